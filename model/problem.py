@@ -1,0 +1,334 @@
+"""Load a problem file: YAML → validated ProblemSpec → SI System. Every unit conversion of
+input data happens here (with the factors of model.units).
+
+Any defect in the file raises ProblemError naming the file, the key path, the value and what
+was expected; callers never see a pydantic or YAML traceback.
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from model import units
+from model.schema import ElementSpec, ProblemSpec
+from model.system import Body, Element, System
+
+MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
+MAX_PLAUSIBLE_RATE_N_PER_MM = 1e5  # an elastomeric element stiffer than this was written in N/m
+MAX_GYRATION_RADIUS_M = 5.0  # √(I/m) above this: inertia was written in kg·mm²
+
+
+class ProblemError(ValueError):
+    """A defect in a problem file: file, key path, value, what was expected."""
+
+    def __init__(self, file: str, path: str, value: Any, expected: str):
+        self.file, self.path, self.value, self.expected = file, path, value, expected
+        super().__init__(f"{file}: {path}: {_show(value)}: {expected}")
+
+
+class ProblemErrors(ValueError):
+    """Several defects at once (from one validation pass)."""
+
+    def __init__(self, errors: list[ProblemError]):
+        self.errors = errors
+        super().__init__("\n".join(str(e) for e in errors))
+
+
+def _show(value: Any) -> str:
+    text = repr(value) if not isinstance(value, dict) else "{" + ", ".join(map(str, value)) + "}"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+# ------------------------------------------------------------------------------------ YAML
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader, node, deep=False):
+    seen = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
+                key_node.start_mark,
+            )
+        seen[key] = key_node.start_mark.line
+    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+
+_UniqueKeyLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
+)
+
+
+def read_yaml(path: Path) -> dict:
+    file = str(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProblemError(file, "(file)", file, f"cannot be read ({exc.strerror})") from None
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(YAML)"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ProblemError(file, where, "YAML", f"is not valid YAML: {problem}") from None
+    if not isinstance(data, dict):
+        raise ProblemError(file, "(top level)", data, "expected a mapping of keys")
+    return data
+
+
+# ------------------------------------------------------------------------------ validation
+
+
+def _loc_path(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top level)"
+
+
+def _model_at(cls: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
+    """Walk the schema along a pydantic error location to the model holding its last key."""
+    current: Any = cls
+    for part in loc:
+        current = _step(current, part)
+        if current is None:
+            return None
+    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+
+
+def _step(tp: Any, part: Any) -> Any:
+    while True:  # unwrap Optional / unions of one model
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        origin = typing.get_origin(tp)
+        if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+            models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+            tp = models[0] if models else (args[0] if args else None)
+            continue
+        if origin is typing.Annotated:
+            tp = args[0]
+            continue
+        break
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        field = tp.model_fields.get(part)
+        return field.annotation if field else None
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin is dict:
+        return args[1]
+    if origin is tuple and args:
+        return args[0] if len(args) == 2 and args[1] is Ellipsis else args[min(part, len(args) - 1)]
+    return None
+
+
+def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
+    out = []
+    for err in exc.errors():
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+        # drop union-branch tags pydantic inserts (e.g. 'tuple[float, float, float]')
+        loc = tuple(p for p in loc if not (isinstance(p, str) and "[" in p))
+        path = _loc_path(loc)
+        value = err.get("input")
+        if err["type"] == "extra_forbidden":
+            owner = _model_at(ProblemSpec, loc[:-1])
+            allowed = ", ".join(owner.model_fields) if owner else "see `mountopt schema`"
+            out.append(ProblemError(file, path, loc[-1], f"unknown key; allowed keys: {allowed}"))
+        elif err["type"] == "missing":
+            out.append(ProblemError(file, path, "(missing)", "required key is missing"))
+        else:
+            msg = err["msg"].removeprefix("Value error, ")
+            out.append(ProblemError(file, path, value, f"expected {msg[0].lower()}{msg[1:]}"
+                                    if not msg.startswith(("expected", "unknown", "upper"))
+                                    else msg))
+    # one message per key path: union branches repeat the same defect
+    unique, seen = [], set()
+    for e in out:
+        if e.path not in seen:
+            unique.append(e)
+            seen.add(e.path)
+    return unique
+
+
+def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
+    errs: list[ProblemError] = []
+    for name, b in spec.bodies.items():
+        errs += _inertia_errors(file, f"bodies.{name}", b)
+    for name, e in spec.elements.items():
+        errs += _element_errors(file, f"elements.{name}", e, spec)
+    errs += _reference_errors(file, spec)
+    return errs
+
+
+def inertia_tensor(b) -> np.ndarray:
+    """The 3×3 tensor (tensor-sign entries) from a BodySpec's inertia entry."""
+    raw = np.array(b.inertia_kg_m2, dtype=float)
+    tensor = np.diag(raw) if raw.ndim == 1 else raw
+    if b.inertia_convention == "products":
+        tensor = np.diag(np.diag(tensor)) - (tensor - np.diag(np.diag(tensor)))
+    return tensor
+
+
+def _inertia_errors(file, path, b) -> list[ProblemError]:
+    t = inertia_tensor(b)
+    key = f"{path}.inertia_kg_m2"
+    if not np.allclose(t, t.T, rtol=1e-9, atol=1e-12):
+        return [ProblemError(file, key, t.tolist(), "expected a symmetric 3×3 tensor")]
+    eig = np.linalg.eigvalsh(t)
+    if eig.min() <= 0:
+        return [ProblemError(file, key, t.tolist(),
+                             f"expected a positive definite tensor (eigenvalues {eig.round(6)}); "
+                             "check the sign convention of the products of inertia")]
+    if math.sqrt(eig.max() / b.mass_kg) > MAX_GYRATION_RADIUS_M:
+        return [ProblemError(file, key, t.tolist(),
+                             f"radius of gyration {math.sqrt(eig.max() / b.mass_kg):.3g} m is "
+                             "implausible: expected kg·m² (was it written in kg·mm²?)")]
+    return []
+
+
+def _element_errors(file, path, e: ElementSpec, spec: ProblemSpec) -> list[ProblemError]:
+    errs = []
+    for end, key in ((e.body, "body"), (e.to, "to")):
+        if end != "ground" and end not in spec.bodies:
+            errs.append(ProblemError(file, f"{path}.{key}", end,
+                                     f"expected a body name ({', '.join(spec.bodies)}) or ground"))
+    if e.body == e.to:
+        errs.append(ProblemError(file, f"{path}.to", e.to, "expected a different body than `body`"))
+    for j, k in enumerate(e.rates_n_per_mm):
+        if k > MAX_PLAUSIBLE_RATE_N_PER_MM:
+            errs.append(ProblemError(file, f"{path}.rates_n_per_mm[{j}]", k,
+                                     "implausibly stiff: expected N/mm (was it written in N/m?)"))
+    if errs:
+        return errs
+    ends = [spec.bodies[n] for n in (e.body, e.to) if n != "ground"]
+    dist = min(math.dist(e.point_mm, b.cg_mm) for b in ends) * units.MM
+    if dist > MAX_POINT_DISTANCE_M:
+        errs.append(ProblemError(file, f"{path}.point_mm", list(e.point_mm),
+                                 f"is {dist:.2f} m from the CG of every body it joins; expected "
+                                 f"within {MAX_POINT_DISTANCE_M:g} m (mm, not another unit?)"))
+    return errs
+
+
+def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
+    errs = []
+    bodies = spec.bodies
+    if spec.excitation and spec.excitation.body not in bodies:
+        errs.append(ProblemError(file, "excitation.body", spec.excitation.body,
+                                 f"expected a body name ({', '.join(bodies)})"))
+    if spec.dsr and spec.dsr.body not in bodies:
+        errs.append(ProblemError(file, "dsr.body", spec.dsr.body,
+                                 f"expected a body name ({', '.join(bodies)})"))
+    lc = spec.load_cases
+    if lc:
+        if lc.body not in bodies:
+            errs.append(ProblemError(file, "load_cases.body", lc.body,
+                                     f"expected a body name ({', '.join(bodies)})"))
+        for name, case in lc.cases.items():
+            for j, other in enumerate(case.combine):
+                if other not in lc.cases or other == name:
+                    errs.append(ProblemError(file, f"load_cases.cases.{name}.combine[{j}]", other,
+                                             f"expected another load case ({', '.join(lc.cases)})"))
+        for j, lim in enumerate(lc.limits):
+            if lim.element not in spec.elements:
+                errs.append(ProblemError(file, f"load_cases.limits[{j}].element", lim.element,
+                                         f"expected an element name ({', '.join(spec.elements)})"))
+            for c in lim.load_cases or ():
+                if c not in lc.cases:
+                    errs.append(ProblemError(file, f"load_cases.limits[{j}].load_cases", c,
+                                             f"expected a load case ({', '.join(lc.cases)})"))
+    return errs
+
+
+# ------------------------------------------------------------------------------ SI system
+
+
+def to_system(spec: ProblemSpec, name: str) -> System:
+    """The SI model of a validated spec (the one place engineering units become SI)."""
+    eta_global = spec.damping.loss_factor or 0.0
+    bodies = tuple(
+        Body(
+            name=n,
+            mass=b.mass_kg,
+            cg=tuple(units.mm(c) for c in b.cg_mm),
+            inertia=tuple(tuple(r) for r in inertia_tensor(b).tolist()),
+            dofs=tuple(b.dofs),
+            free=b.free,
+            crank_axis=b.crank_axis,
+        )
+        for n, b in spec.bodies.items()
+    )
+    elements = tuple(
+        Element(
+            name=n,
+            body_a=e.body,
+            body_b=None if e.to == "ground" else e.to,
+            point=tuple(units.mm(c) for c in e.point_mm),
+            rates=tuple(units.rate(k) for k in e.rates_n_per_mm),
+            angles=tuple(a * units.DEG for a in e.angles_deg),
+            damping=tuple(c * units.NS_PER_MM for c in e.damping_n_s_per_mm),
+            loss_factor=e.loss_factor if e.loss_factor is not None else eta_global,
+            kind=e.kind,
+        )
+        for n, e in spec.elements.items()
+    )
+    return System(bodies, elements, name)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem: its file, the typed spec (engineering units) and the SI system."""
+
+    path: Path
+    name: str
+    spec: ProblemSpec
+    system: System
+    raw: dict
+
+    @property
+    def excitation_hz(self) -> float | None:
+        ex = self.spec.excitation
+        return units.rpm_to_hz(ex.idle_rpm, ex.order) if ex else None
+
+    def error(self, path: str, value: Any, expected: str) -> ProblemError:
+        return ProblemError(str(self.path), path, value, expected)
+
+
+def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
+    try:
+        spec = ProblemSpec.model_validate(data)
+    except ValidationError as exc:
+        errs = _pydantic_errors(file, exc)
+        raise (errs[0] if len(errs) == 1 else ProblemErrors(errs)) from None
+    errs = _semantic_errors(file, spec)
+    if errs:
+        raise errs[0] if len(errs) == 1 else ProblemErrors(errs)
+    return spec
+
+
+def load_problem(path: str | Path) -> Problem:
+    path = Path(path)
+    data = read_yaml(path)
+    spec = validate(data, str(path))
+    name = spec.name or path.stem
+    return Problem(path, name, spec, to_system(spec, name), data)
+
+
+def from_dict(data: dict, file: str = "<problem>") -> Problem:
+    spec = validate(data, file)
+    name = spec.name or Path(file).stem
+    return Problem(Path(file), name, spec, to_system(spec, name), data)
