@@ -274,7 +274,7 @@ class DesignSpec(Strict):
     def _known_terms(cls, v):
         bad = [k for k in v if k not in OBJECTIVE_TERMS]
         if bad:
-            raise ValueError(f"unknown objective term {bad[0]!r}; expected one of {OBJECTIVE_TERMS}")
+            raise ValueError(f"unknown objective term {bad[0]!r}; expected {OBJECTIVE_TERMS}")
         if not v or not any(w > 0 for w in v.values()):
             raise ValueError("expected at least one objective term with a positive weight")
         return v

@@ -1,0 +1,1 @@
+"""mountopt: the command-line application over `model` (physics) and `optim` (solvers)."""

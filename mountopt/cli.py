@@ -1,0 +1,68 @@
+"""`mountopt` command line. Each subcommand lives in mountopt/cmd_<name>.py with
+`add_arguments(parser)` and `run(args) -> exit code`; modules are imported only when used.
+
+Exit codes shared by every command: 0 ok, 2 invalid input (message on stderr); commands that
+judge a design add 1 (not optimal / violates a constraint) and 3 (certified infeasible).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "modes": "natural frequencies, KEF and mode names (Table II of the paper)",
+    "respond": "harmonic response at idle, DSR acceleration over rpm, static load cases",
+    "solve": "optimise the declared design problem (CasADi + IPOPT), verified by numpy",
+    "check": "evaluate constraints and certify feasibility with the convex relaxation",
+    "compare": "solve one problem with several optimisers and compare verified results",
+    "sweep": "scale rates from soft to hard (the paper's optimisation programme)",
+    "pareto": "NVH vs durability front by the epsilon-constraint method",
+    "schema": "print the JSON schema of problem files",
+}
+EXIT_OK, EXIT_NOT_MET, EXIT_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
+
+
+def _available() -> dict[str, object]:
+    mods = {}
+    for name in COMMANDS:
+        try:
+            mods[name] = importlib.import_module(f"mountopt.cmd_{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"mountopt.cmd_{name}":
+                raise
+    return mods
+
+
+def build_parser(mods) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mountopt",
+        description="Design engine-mount systems: modal analysis, forced response, certified "
+        "feasibility and optimisation of mount rates.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, mod in mods.items():
+        p = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])
+        mod.add_arguments(p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from model.modal import UnrestrainedDofError
+    from model.problem import ProblemError, ProblemErrors
+
+    mods = _available()
+    args = build_parser(mods).parse_args(argv)
+    try:
+        return int(mods[args.command].run(args))
+    except (ProblemError, ProblemErrors) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except UnrestrainedDofError as exc:
+        print(f"error: {getattr(args, 'file', '')}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

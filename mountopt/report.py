@@ -1,0 +1,206 @@
+"""Shared output helpers: mode tables, JSON/CSV writers and plots (matplotlib, imported lazily)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from model.modal import Modes, tra_angles_deg
+from model.system import System
+
+ISOLATION_RATIO = math.sqrt(2.0)
+KEF_NOTE = (
+    "KEF in percent per DOF with the full mass matrix; each mode's entries sum to 100. With "
+    "products of inertia a small negative entry can appear: it is that DOF's share of a cross "
+    "term, not an error."
+)
+
+
+def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATION_RATIO) -> bool:
+    """Inside the isolation band (f_exc/r, f_exc·r): the mode is not isolated from f_exc."""
+    return f_exc is not None and f_exc / ratio < freq_hz < f_exc * ratio
+
+
+def modes_dict(system: System, modes: Modes, f_exc: float | None) -> dict:
+    """Machine-readable modal results (the `mountopt modes --json` payload)."""
+    tra = tra_angles_deg(system, modes)
+    out_modes = []
+    names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
+    for j, f in enumerate(modes.frequencies_hz):
+        entry = {
+            "number": j + 1,
+            "frequency_hz": float(f),
+            "name": names[j],
+            "dominant_dof": dom[j],
+            "decoupling_percent": float(dec[j]),
+            "kef": {lab: float(modes.kef[i, j]) for i, lab in enumerate(modes.dof_labels)},
+            "body_energy": {b: float(modes.body_energy[i, j])
+                            for i, b in enumerate(modes.body_names)},
+            "near_excitation": near_excitation(f, f_exc),
+        }
+        if tra is not None:
+            entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])
+        out_modes.append(entry)
+    return {
+        "problem": system.name,
+        "excitation_hz": f_exc,
+        "isolation_band_hz": None if f_exc is None else
+        [f_exc / ISOLATION_RATIO, f_exc * ISOLATION_RATIO],
+        "dofs": list(modes.dof_labels),
+        "modes": out_modes,
+        "notes": KEF_NOTE,
+    }
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str | None = None
+                 ) -> str:
+    """Plain-text table; numbers right-aligned, text left-aligned."""
+    cells = [[str(c) for c in r] for r in rows]
+    widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h)
+              for i, h in enumerate(headers)]
+    aligns = aligns or "".join("r" if rows and isinstance(rows[0][i], (int, float, np.floating))
+                               else "l" for i in range(len(headers)))
+
+    def line(vals):
+        return "  ".join(v.rjust(w) if a == "r" else v.ljust(w)
+                         for v, w, a in zip(vals, widths, aligns, strict=True)).rstrip()
+
+    sep = "  ".join("-" * w for w in widths)
+    return "\n".join([line(headers), sep, *(line(r) for r in cells)])
+
+
+def modes_table(report: dict) -> str:
+    """A table like the paper's Table II, with energy per body and the TRA angle."""
+    bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
+    has_tra = bool(report["modes"]) and "tra_angle_deg" in report["modes"][0]
+    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [f"{b} %" for b in bodies]
+    if has_tra:
+        headers.append("TRA angle")
+    headers.append("")
+    rows = []
+    for m in report["modes"]:
+        row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
+               f"{m['decoupling_percent']:.1f}"]
+        row += [f"{m['body_energy'][b]:.1f}" for b in bodies]
+        if has_tra:
+            a = m["tra_angle_deg"]
+            row.append("-" if a is None else f"{a:.1f}°")
+        row.append("<- within √2 of excitation" if m["near_excitation"] else "")
+        rows.append(row)
+    aligns = "rrllr" + "r" * len(bodies) + ("r" if has_tra else "") + "l"
+    return format_table(headers, rows, aligns)
+
+
+def write_json(path: Path, payload: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def write_csv(path: Path, headers: Sequence[str], rows: Sequence[Sequence]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(headers)
+        w.writerows(rows)
+
+
+def write_modes_csv(path: Path, report: dict) -> None:
+    dofs = report["dofs"]
+    bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
+    headers = ["mode", "frequency_hz", "name", "dominant_dof", "decoupling_percent"]
+    headers += [f"energy_{b}_percent" for b in bodies] + [f"kef_{d}_percent" for d in dofs]
+    rows = [[m["number"], m["frequency_hz"], m["name"], m["dominant_dof"], m["decoupling_percent"],
+             *(m["body_energy"][b] for b in bodies), *(m["kef"][d] for d in dofs)]
+            for m in report["modes"]]
+    write_csv(path, headers, rows)
+
+
+# ----------------------------------------------------------------------------------- plots
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
+    plt = pyplot()
+    dofs = report["dofs"]
+    kef = np.array([[m["kef"][d] for m in report["modes"]] for d in dofs])
+    n_modes = kef.shape[1]
+    fig, ax = plt.subplots(figsize=(max(5, 0.55 * n_modes + 2), max(3.5, 0.35 * len(dofs) + 1.5)))
+    im = ax.imshow(kef, cmap="viridis", vmin=0, vmax=100, aspect="auto")
+    ax.set_yticks(range(len(dofs)), dofs, fontsize=8)
+    ax.set_xticks(range(n_modes),
+                  [f"{m['number']}\n{m['frequency_hz']:.2f}" for m in report["modes"]], fontsize=7)
+    ax.set_xlabel("mode / frequency (Hz)")
+    if n_modes <= 20:
+        for i in range(len(dofs)):
+            for j in range(n_modes):
+                if kef[i, j] >= 5:
+                    ax.text(j, i, f"{kef[i, j]:.0f}", ha="center", va="center", fontsize=6,
+                            color="white" if kef[i, j] < 60 else "black")
+    fig.colorbar(im, ax=ax, label="KEF %")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
+    """Frequencies by dominant body against the excitation and its √2 isolation band.
+
+    `reports` maps a label (e.g. 'baseline', 'optimum') to a modes report; several labels are
+    drawn side by side within each body's column.
+    """
+    plt = pyplot()
+    first = next(iter(reports.values()))
+    bodies = sorted({m["name"].split(" ")[0] for r in reports.values() for m in r["modes"]},
+                    key=lambda b: ["engine", "chassis", "wheel"].index(b)
+                    if b in ("engine", "chassis", "wheel") else 9)
+    fig, ax = plt.subplots(figsize=(max(5, 1.8 * len(bodies) + 2), 4.5))
+    f_exc = first["excitation_hz"]
+    if f_exc:
+        lo, hi = first["isolation_band_hz"]
+        ax.axhspan(lo, hi, color="tab:red", alpha=0.12, label="√2 isolation band")
+        ax.axhline(f_exc, color="tab:red", lw=1.2, label=f"excitation {f_exc:.2f} Hz")
+    colors = ["tab:blue", "tab:green", "tab:orange", "tab:purple"]
+    width = 0.7 / max(len(reports), 1)
+    for k, (label, rep) in enumerate(reports.items()):
+        for m in rep["modes"]:
+            b = m["name"].split(" ")[0]
+            x = bodies.index(b) - 0.35 + width * (k + 0.5)
+            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45,
+                      color=colors[k % len(colors)], lw=2,
+                      label=label if m is rep["modes"][0] else None)
+            if b == "engine":
+                ax.annotate(" ".join(m["name"].split(" ")[1:]), (x + width * 0.45,
+                            m["frequency_hz"]), fontsize=6, va="center")
+    ax.set_xticks(range(len(bodies)), bodies)
+    ax.set_xlim(-0.6, len(bodies) - 0.2)
+    ax.set_ylabel("frequency (Hz)")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="upper left")
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
