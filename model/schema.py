@@ -230,6 +230,13 @@ class SeparationSpec(Strict):
     delta_hz: Positive
 
 
+class ComplianceSpec(Strict):
+    """Static work fᵀu = fᵀK⁻¹f of a load case ≤ max (N·mm = mJ): convex in the rates."""
+
+    load_case: str
+    max_n_mm: Positive
+
+
 class ConstraintsSpec(Strict):
     windows: tuple[WindowSpec, ...] = ()
     isolation: IsolationSpec | None = None
@@ -237,6 +244,7 @@ class ConstraintsSpec(Strict):
     decoupling: tuple[DecouplingSpec, ...] = ()
     separation: tuple[SeparationSpec, ...] = ()
     deflection_limits: bool = Field(True, description="enforce load_cases.limits")
+    compliance: tuple[ComplianceSpec, ...] = ()
     dsr_max_mm_s2: Positive | None = None
 
 

@@ -204,3 +204,89 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+# -------------------------------------------------------------- forced response (respond)
+
+
+def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dict],
+                   title: str) -> None:
+    """DSR acceleration (mm/s²) against rpm, total and per order, with the idle point and the
+    rpm of each resonance of an excited-body mode with an order marked (like the paper's
+    Fig. 4). `sweep` holds numpy arrays (model.response.sweep)."""
+    plt = pyplot()
+    rpm = np.asarray(sweep["rpm"])
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.semilogy(rpm, sweep["dsr_acceleration_mm_s2"], color="black", lw=1.6,
+                label="root-sum-square of orders")
+    if len(sweep["per_order"]) > 1:
+        for order, acc in sweep["per_order"].items():
+            ax.semilogy(rpm, acc, lw=0.9, alpha=0.8, label=f"order {order:g}")
+    ax.plot([idle["rpm"]], [idle["dsr_acceleration_mm_s2"]], "o", color="tab:red", zorder=5,
+            label=f"idle {idle['rpm']:g} rpm: {idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
+    for r in resonances:
+        ax.axvline(r["rpm"], color="tab:gray", lw=0.7, ls="--")
+        ax.annotate(f"{r['name']} ×{r['order']:g}", (r["rpm"], 1.0),
+                    xycoords=("data", "axes fraction"), rotation=90, fontsize=6,
+                    ha="right", va="top", color="tab:gray")
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("DSR acceleration (mm/s²)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], title: str
+                    ) -> None:
+    """|deflection| (mm) of each mount and local axis per load case, limits marked."""
+    plt = pyplot()
+    cases = [r["name"] for r in rows]
+    mounts = list(rows[0]["mount_deflection_mm"]) if rows else []
+    fig, axes = plt.subplots(1, max(len(mounts), 1), figsize=(3.2 * max(len(mounts), 1) + 1, 4),
+                             sharey=True, squeeze=False)
+    width = 0.8 / max(len(cases), 1)
+    for k, m in enumerate(mounts):
+        ax = axes[0, k]
+        for c, r in enumerate(rows):
+            vals = np.abs(r["mount_deflection_mm"][m])
+            ax.bar(np.arange(3) - 0.4 + width * (c + 0.5), vals, width,
+                   label=r["name"] if k == 0 else None)
+        for lim in limits:
+            if lim["element"] == m:
+                j = "uvw".index(lim["axis"])
+                ax.hlines(lim["limit_mm"], j - 0.45, j + 0.45, color="tab:red", lw=1.5)
+        ax.set_xticks(range(3), ["u", "v", "w"])
+        ax.set_title(m, fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].set_ylabel("|deflection| (mm), red: limit")
+    if cases:
+        fig.legend(fontsize=7, loc="upper right")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def load_case_table(rows: Sequence[dict]) -> str:
+    """Per load case and mount: local deflection (mm) and force (N)."""
+    table = []
+    for r in rows:
+        for m, d in r["mount_deflection_mm"].items():
+            f = r["mount_force_n"][m]
+            table.append([r["name"], m, *(f"{v:.3f}" for v in d), *(f"{v:.1f}" for v in f)])
+    return format_table(["case", "mount", "u mm", "v mm", "w mm", "Fu N", "Fv N", "Fw N"],
+                        table, "llrrrrrr")
+
+
+def limits_table(limits: Sequence[dict]) -> str:
+    """Declared deflection limits per load case with margin and pass/fail."""
+    table = [[r["load_case"], r["element"], r["axis"], f"{r['deflection_mm']:.3f}",
+              f"{r['limit_mm']:.3f}", f"{r['margin_mm']:.3f}",
+              "pass" if r["satisfied"] else "FAIL"] for r in limits]
+    return format_table(["case", "element", "axis", "deflection mm", "limit mm", "margin mm",
+                         ""], table, "lllrrrl")

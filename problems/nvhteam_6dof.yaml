@@ -41,3 +41,65 @@ damping:
 excitation:
   idle_rpm: 1000                   # source idle speed
   order: 2                         # 2nd order: a 4-cylinder's firing (source FRF)
+
+# Static load cases: the source's six g-loads on the engine mass, F = m·g·[ax, ay, az] at the
+# engine CG (d'Alembert load in g; az = −1 is the engine weight). The source's x axis points
+# rearward, so ax < 0 is a forward load on the engine (the vehicle braking) and ax > 0 a
+# rearward one (the vehicle accelerating). With x rearward and z up in a right-handed frame
+# the y axis points to the vehicle's right (the driver-side wheels 1, 2 are at y < 0: left-hand
+# drive), so ay > 0 pushes the engine to the right: the vehicle cornering LEFT (centripetal
+# acceleration to the left, inertial load to the right); ay < 0: cornering right.
+# (0, 0, 2.5) is taken as written: an upward 2.5 g load (the engine thrown up, as in rebound
+# after a bump); the downward bump load would give the same magnitudes, sign reversed.
+# Static rate = dynamic / 1.5 (source) → static_ratio 0.6667.
+load_cases:
+  body: engine
+  static_ratio: 0.6667
+  cases:
+    1g_down:
+      accel_g: [0, 0, -1]
+    braking_0.4g:
+      accel_g: [-0.4, 0, -1]
+    acceleration_0.8g:
+      accel_g: [0.8, 0, -1]
+    cornering_left_0.8g:
+      accel_g: [0, 0.8, -1]
+    cornering_right_0.8g:
+      accel_g: [0, -0.8, -1]
+    bump_2.5g:
+      accel_g: [0, 0, 2.5]
+  # Limits ASSUMED (the source gives none): |static deflection| per mount and local axis,
+  # typical free travel of rubber mounts before their snubbers: 8 mm on the horizontal axes
+  # (u, v), 10 mm on the vertical load axis (w), and 15 mm vertical in the 2.5 g case (a short
+  # abuse load: travel to the hard snubber). Local axes: mount_1 is yawed 90° (u = vehicle y,
+  # v = −x, w = z), mount_2 is aligned (u, v, w = x, y, z), mount_3 is pitched −10° (w ≈ z).
+  # Baseline static deflections (K_static = 0.6667 K, computed with model.system): largest
+  # |w| 6.7 mm (mount_1, cornering_left_0.8g), largest |u|, |v| 6.0 mm (mount_1.u, same case)
+  # and 5.7 mm (mount_2.v, cornering_right_0.8g); bump_2.5g w 13.3 mm at mount_1 (the case
+  # nearest its limit, 89 %). Same cases and limits as nvhteam_13dof.yaml (the coupled model
+  # gives the same mount deflections: the chassis is rigid).
+  limits:
+    - {element: mount_1, axis: u, limit_mm: 8}
+    - {element: mount_1, axis: v, limit_mm: 8}
+    - element: mount_1
+      axis: w
+      limit_mm: 10
+      load_cases: [1g_down, braking_0.4g, acceleration_0.8g, cornering_left_0.8g,
+                   cornering_right_0.8g]
+    - {element: mount_1, axis: w, limit_mm: 15, load_cases: [bump_2.5g]}
+    - {element: mount_2, axis: u, limit_mm: 8}
+    - {element: mount_2, axis: v, limit_mm: 8}
+    - element: mount_2
+      axis: w
+      limit_mm: 10
+      load_cases: [1g_down, braking_0.4g, acceleration_0.8g, cornering_left_0.8g,
+                   cornering_right_0.8g]
+    - {element: mount_2, axis: w, limit_mm: 15, load_cases: [bump_2.5g]}
+    - {element: mount_3, axis: u, limit_mm: 8}
+    - {element: mount_3, axis: v, limit_mm: 8}
+    - element: mount_3
+      axis: w
+      limit_mm: 10
+      load_cases: [1g_down, braking_0.4g, acceleration_0.8g, cornering_left_0.8g,
+                   cornering_right_0.8g]
+    - {element: mount_3, axis: w, limit_mm: 15, load_cases: [bump_2.5g]}

@@ -1,0 +1,192 @@
+"""Static load cases: quasi-static loads on a body, solved exactly on the static stiffness.
+
+A load case (`load_cases.cases.<name>`) puts on `load_cases.body` (default engine), at its CG:
+
+- F = m·g·accel_g: the quasi-static inertia/gravity load of the body, accel_g in g along the
+  global axes (1 g down, the body's weight, is [0, 0, −1]; 0.8 g braking with an x axis pointing
+  forward is [−0.8, 0, −1] plus weight if written so). Only that body is loaded: the mount
+  deflections do not depend on loads on the bodies beyond the mounts.
+- M = torque_n_m · gear_ratio · efficiency · â about the unit crank axis â of the body: the
+  torque reaction on the powertrain (give the sign as the block feels it).
+- force_n, moment_n_m: further forces and moments at the CG.
+- combine: the loads of the listed cases are added (resolved recursively).
+
+The static stiffness scales each element's rates by its `static_ratio` (static / dynamic rate),
+else by `load_cases.static_ratio` (datasets use 1/1.3–1/1.5). u = K_s⁻¹F exactly (a linear
+solve; no bounds). Element deflections are in the element's local axes, u = Aᵀ(d_body − d_to);
+the force an element transmits to its `to` body is k_s·u.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import scipy.linalg
+
+from model import units
+from model.excitation import generalized_force
+from model.modal import RIGID_RTOL
+from model.system import LOCAL_AXES, System, assemble, element_deflection_map
+
+RESIDUAL_RTOL = 1e-9  # ‖K u − F‖ / ‖F‖ above this: the solve is not trusted
+
+
+def _spec(problem):
+    lc = problem.spec.load_cases
+    if lc is None:
+        raise problem.error("load_cases", "(missing)",
+                            "expected a `load_cases` section (body, static_ratio, cases, limits)")
+    return lc
+
+
+def _own_wrench(problem, name: str) -> np.ndarray:
+    """(6,) SI force and moment at the load body's CG from the case's own terms."""
+    lc = _spec(problem)
+    case = lc.cases[name]
+    body = problem.system.body(lc.body)
+    force = body.mass * units.G * np.asarray(case.accel_g, dtype=float)
+    force = force + np.asarray(case.force_n, dtype=float)
+    moment = np.asarray(case.moment_n_m, dtype=float).copy()
+    if case.torque_n_m:
+        if body.crank_axis is None:
+            raise problem.error(f"load_cases.cases.{name}.torque_n_m", case.torque_n_m,
+                                f"expected body {lc.body!r} to declare a crank_axis for the "
+                                "torque reaction")
+        axis = np.asarray(body.crank_axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        moment = moment + case.torque_n_m * case.gear_ratio * case.efficiency * axis
+    return np.concatenate([force, moment])
+
+
+def load_wrenches(problem) -> dict[str, np.ndarray]:
+    """(6,) SI force and moment at the load body's CG per case, combinations resolved."""
+    lc = _spec(problem)
+    done: dict[str, np.ndarray] = {}
+
+    def resolve(name: str, stack: tuple[str, ...]) -> np.ndarray:
+        if name in done:
+            return done[name]
+        if name in stack:
+            cycle = " -> ".join((*stack[stack.index(name):], name))
+            raise problem.error(f"load_cases.cases.{name}.combine", cycle,
+                                "expected combinations without a cycle")
+        w = _own_wrench(problem, name)
+        for other in lc.cases[name].combine:
+            w = w + resolve(other, (*stack, name))
+        done[name] = w
+        return w
+
+    return {name: resolve(name, ()) for name in lc.cases}
+
+
+def load_vectors(problem) -> dict[str, np.ndarray]:
+    """Generalised static force vector (n,) per load case (SI), combinations resolved."""
+    body = _spec(problem).body
+    return {name: generalized_force(problem.system, body, w[:3], w[3:])
+            for name, w in load_wrenches(problem).items()}
+
+
+def static_ratios(problem) -> dict[str, float]:
+    """Static / dynamic rate ratio per element (its own, else the load cases' global one)."""
+    lc = problem.spec.load_cases
+    default = lc.static_ratio if lc else 1.0
+    return {name: (e.static_ratio if e.static_ratio is not None else default)
+            for name, e in problem.spec.elements.items()}
+
+
+def static_rates(problem, rates: Mapping | None = None) -> dict[str, np.ndarray]:
+    """Static rates (N/m) per element: (rates or declared rates) × static ratio."""
+    rates = rates or {}
+    ratio = static_ratios(problem)
+    return {e.name: np.asarray(rates.get(e.name, e.rates), dtype=float) * ratio[e.name]
+            for e in problem.system.elements}
+
+
+def static_stiffness(problem, rates: Mapping | None = None) -> np.ndarray:
+    """K on the static rates (n × n, N/m): each element's rates × its static ratio."""
+    return assemble(problem.system, static_rates(problem, rates))
+
+
+def static_solve(problem, rates: Mapping | None = None) -> dict[str, np.ndarray]:
+    """u (n,) per load case from K_s·u = F (exact linear solve)."""
+    K = static_stiffness(problem, rates)
+    M = problem.system.mass_matrix()
+    lam = scipy.linalg.eigh(K, M, eigvals_only=True)
+    if lam.min() <= RIGID_RTOL * max(lam.max(), 1e-30):
+        raise problem.error("load_cases", "(static stiffness)",
+                            "expected every DOF held by a spring: the static stiffness is "
+                            "singular (a free body or unrestrained DOF cannot carry a static "
+                            "load)")
+    F = load_vectors(problem)
+    names = list(F)
+    if not names:
+        return {}
+    U = np.linalg.solve(K, np.array([F[c] for c in names]).T).T
+    for name, u in zip(names, U, strict=True):
+        res = np.linalg.norm(K @ u - F[name])
+        if res > RESIDUAL_RTOL * max(np.linalg.norm(F[name]), 1e-300):
+            raise problem.error(f"load_cases.cases.{name}", "(solve)",
+                                f"static solve residual {res:.3g} N: ill-conditioned stiffness")
+    return dict(zip(names, U, strict=True))
+
+
+def element_deflections(system: System, u) -> dict[str, np.ndarray]:
+    """Local-axis deflection (u, v, w) in m of every element, u = Aᵀ(d_body − d_to)."""
+    u = np.asarray(u)
+    return {e.name: element_deflection_map(system, e) @ u for e in system.elements}
+
+
+def evaluate_limits(problem, rates: Mapping | None = None,
+                    displacements: Mapping[str, np.ndarray] | None = None) -> list[dict]:
+    """One row per declared limit and load case it applies to.
+
+    {load_case, element, axis, deflection_mm (signed), limit_mm, margin_mm = limit − |defl.|,
+    satisfied (margin ≥ 0)}. `displacements` (from static_solve) avoids solving again.
+    """
+    lc = _spec(problem)
+    u_cases = static_solve(problem, rates) if displacements is None else displacements
+    rows = []
+    for case, u in u_cases.items():
+        defl = element_deflections(problem.system, u)
+        for lim in lc.limits:
+            if lim.load_cases is not None and case not in lim.load_cases:
+                continue
+            d = units.to_mm(float(defl[lim.element][LOCAL_AXES.index(lim.axis)]))
+            margin = lim.limit_mm - abs(d)
+            rows.append({"load_case": case, "element": lim.element, "axis": lim.axis,
+                         "deflection_mm": d, "limit_mm": lim.limit_mm, "margin_mm": margin,
+                         "satisfied": bool(margin >= 0.0)})
+    return rows
+
+
+def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
+    """Per load case: load, CG displacement (mm) and rotation (mrad) of the load body, each
+    element at that body (its mounts) with local deflection (mm) and force (N), limit rows and
+    the violated ones."""
+    lc = _spec(problem)
+    system = problem.system
+    u_cases = static_solve(problem, rates)
+    wrenches = load_wrenches(problem)
+    limits = evaluate_limits(problem, rates, u_cases)
+    k_static = static_rates(problem, rates)
+    g = system.placement[lc.body]
+    mounts = [e.name for e in system.elements if lc.body in (e.body_a, e.body_b)]
+    out = []
+    for case, u in u_cases.items():
+        defl = element_deflections(system, u)
+        cg = g @ u
+        rows = [r for r in limits if r["load_case"] == case]
+        out.append({
+            "name": case,
+            "body": lc.body,
+            "force_n": wrenches[case][:3].tolist(),
+            "moment_n_m": wrenches[case][3:].tolist(),
+            "cg_displacement_mm": units.to_mm(cg[:3]).tolist(),
+            "cg_rotation_mrad": (cg[3:] * 1e3).tolist(),
+            "mount_deflection_mm": {m: units.to_mm(defl[m]).tolist() for m in mounts},
+            "mount_force_n": {m: (k_static[m] * defl[m]).tolist() for m in mounts},
+            "limits": rows,
+            "violations": [r for r in rows if not r["satisfied"]],
+        })
+    return out

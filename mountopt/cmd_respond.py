@@ -1,0 +1,186 @@
+"""`mountopt respond FILE`: harmonic response at idle, DSR acceleration over rpm, load cases.
+
+Prints the excitation frequency at idle, the DSR acceleration at idle (mm/s², root-sum-square
+over the declared orders, each order listed), the modes contributing most at idle, the mount
+forces, and the static load-case table with pass/fail per declared limit. Writes
+OUT/<problem>/response.json, sweep.csv, dsr_sweep.png, and (with load cases) load_cases.csv and
+load_cases.png. Exit 0 (the limit verdicts are reported, not judged), 2 on invalid input.
+"""
+
+from __future__ import annotations
+
+from mountopt import report
+from mountopt.common import add_file_arguments, load, print_json, results_dir
+
+TOP_MODES = 5
+
+
+def add_arguments(parser):
+    add_file_arguments(parser)
+    parser.add_argument("--method", choices=("auto", "modal", "direct"),
+                        help="override damping.method of the problem file")
+
+
+def _key(order: float) -> str:
+    return f"{order:g}"
+
+
+def _payload(problem, idle, sw, res, cases, limits) -> dict:
+    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}.",
+             "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
+             "transmits to its `to` body; root-sum-square over orders."]
+    if idle["reference_method"] != idle["method"]:
+        notes.append("Damping is not proportional: the modal values are an approximation; the "
+                     "direct solve (direct_*) is the reference.")
+    return {
+        "problem": problem.name,
+        "dofs": problem.system.n,
+        "idle": idle,
+        "sweep": {
+            "rpm": sw["rpm"],
+            "orders": sw["orders"],
+            "method": sw["method"],
+            "dsr_acceleration_mm_s2": sw["dsr_acceleration_mm_s2"],
+            "per_order": {_key(o): v for o, v in sw["per_order"].items()},
+            **({"direct_dsr_acceleration_mm_s2": sw["direct_dsr_acceleration_mm_s2"]}
+               if "direct_dsr_acceleration_mm_s2" in sw else {}),
+            "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
+                              for m, v in sw["mount_force_n"].items()},
+            "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
+        },
+        "resonances": res,
+        "load_cases": cases,
+        "limits": limits,
+        "notes": notes,
+    }
+
+
+def _sweep_csv(path, sw) -> None:
+    orders = sw["orders"]
+    mounts = list(sw["mount_force_n"])
+    headers = ["rpm", "dsr_acceleration_mm_s2"]
+    headers += [f"dsr_order_{_key(o)}_mm_s2" for o in orders]
+    if "direct_dsr_acceleration_mm_s2" in sw:
+        headers.append("direct_dsr_acceleration_mm_s2")
+    headers += [f"{m}_force_{a}_n" for m in mounts for a in "uvw"]
+    rows = []
+    for i, rpm in enumerate(sw["rpm"]):
+        row = [rpm, sw["dsr_acceleration_mm_s2"][i], *(sw["per_order"][o][i] for o in orders)]
+        if "direct_dsr_acceleration_mm_s2" in sw:
+            row.append(sw["direct_dsr_acceleration_mm_s2"][i])
+        row += [sw["mount_force_n"][m][i, j] for m in mounts for j in range(3)]
+        rows.append(row)
+    report.write_csv(path, headers, rows)
+
+
+def run(args) -> int:
+    from model.loads import evaluate_limits, load_case_report
+    from model.modal import solve_modes
+    from model.response import dsr_idle, resonances, sweep
+
+    problem = load(args)
+    spec = problem.spec
+    if spec.excitation is None:
+        raise problem.error("excitation", "(missing)",
+                            "respond needs an `excitation` section (idle_rpm and engine or "
+                            "harmonics)")
+    if spec.dsr is None:
+        raise problem.error("dsr", "(missing)",
+                            "respond needs a `dsr` section (body, point_mm, direction) naming "
+                            "the driver's seat rail point")
+    idle = dsr_idle(problem, method=args.method)
+    sw = sweep(problem, method=args.method)
+    res = resonances(problem, solve_modes(problem.system))
+    cases = load_case_report(problem) if spec.load_cases else []
+    limits = evaluate_limits(problem) if spec.load_cases else []
+
+    out = results_dir(args, problem)
+    payload = _payload(problem, idle, sw, res, cases, limits)
+    report.write_json(out / "response.json", payload)
+    _sweep_csv(out / "sweep.csv", sw)
+    report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
+                          f"{problem.name}: DSR {spec.dsr.direction} acceleration "
+                          f"({idle['method']})")
+    written = ["response.json", "sweep.csv", "dsr_sweep.png"]
+    if cases:
+        report.write_csv(out / "load_cases.csv",
+                         ["load_case", "element", "axis", "deflection_mm", "limit_mm",
+                          "margin_mm", "satisfied"],
+                         [[r[k] for k in ("load_case", "element", "axis", "deflection_mm",
+                                          "limit_mm", "margin_mm", "satisfied")]
+                          for r in limits])
+        report.plot_load_cases(out / "load_cases.png", cases, limits,
+                               f"{problem.name}: mount deflections per load case (static)")
+        written += ["load_cases.csv", "load_cases.png"]
+    if args.json:
+        print_json(payload)
+        return 0
+    _print_text(problem, idle, sw, res, cases, limits)
+    print(f"\nwrote {out}/{', '.join(written)}")
+    return 0
+
+
+def _print_text(problem, idle, sw, res, cases, limits) -> None:
+    spec = problem.spec
+    ex, d = spec.excitation, spec.dsr
+    print(f"{problem.name}: {problem.system.n} DOF, excitation on {ex.body}, method "
+          f"{idle['method']} (reference: {idle['reference_method']})")
+    print(f"idle: {idle['rpm']:g} rpm, order {ex.order:g} -> {idle['frequency_hz']:.2f} Hz")
+    line = (f"DSR acceleration at idle ({d.body} point {list(d.point_mm)} mm, {d.direction}): "
+            f"{idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
+    if "direct_dsr_acceleration_mm_s2" in idle:
+        line += f" (modal); direct solve, the reference: " \
+                f"{idle['direct_dsr_acceleration_mm_s2']:.2f} mm/s²"
+    print(line)
+    print(f"  = {idle['definition']}")
+    rows = [[_key(e["order"]), f"{e['frequency_hz']:.2f}", f"{e['dsr_acceleration_mm_s2']:.3f}",
+             *([f"{e['direct_dsr_acceleration_mm_s2']:.3f}"]
+               if "direct_dsr_acceleration_mm_s2" in e else []),
+             f"{e['phase_deg']:.1f}", e["method"], "; ".join(e["sources"])]
+            for e in idle["per_order"]]
+    has_ref = "direct_dsr_acceleration_mm_s2" in idle
+    print(report.format_table(
+        ["order", "Hz", "mm/s²", *(["direct mm/s²"] if has_ref else []), "phase °", "method",
+         "sources"], rows, "rrr" + ("r" if has_ref else "") + "rll"))
+
+    top = idle["top_modes"]
+    print(f"\ntop contributing modes at idle (order {_key(top['order'])}; share of the DSR "
+          "acceleration, signed projection, sums to 100 over all modes):")
+    print(report.format_table(
+        ["mode", "name", "Hz", "share %", "|a_r| mm/s²"],
+        [[m["mode"], m["name"], f"{m['frequency_hz']:.2f}", f"{m['share_percent']:.1f}",
+          f"{m['magnitude_mm_s2']:.3f}"] for m in top["modes"][:TOP_MODES]], "rlrrr"))
+
+    print("\nmount forces at idle (N amplitudes, local u v w, to the `to` body):")
+    print(report.format_table(["mount", "Fu", "Fv", "Fw"],
+                              [[m, *(f"{v:.2f}" for v in f)]
+                               for m, f in idle["mount_force_n"].items()], "lrrr"))
+
+    rpm, acc = sw["rpm"], sw["dsr_acceleration_mm_s2"]
+    i = int(acc.argmax())
+    print(f"\nsweep {rpm[0]:g}-{rpm[-1]:g} rpm ({len(rpm)} points, orders "
+          f"{', '.join(_key(o) for o in sw['orders'])}): peak {acc[i]:.2f} mm/s² at "
+          f"{rpm[i]:.0f} rpm")
+    if res:
+        print("resonances of excited-body modes in the sweep: " + "; ".join(
+            f"{r['name']} {r['frequency_hz']:.2f} Hz x order {r['order']:g} at {r['rpm']:.0f} rpm"
+            for r in res))
+
+    if not cases:
+        print("\nno load_cases declared")
+        return
+    lc = spec.load_cases
+    print(f"\nstatic load cases on {lc.body} (static/dynamic rate {lc.static_ratio:g} unless an "
+          "element sets its own):")
+    print(report.format_table(
+        ["case", "CG x mm", "y", "z", "rx mrad", "ry", "rz"],
+        [[r["name"], *(f"{v:.3f}" for v in r["cg_displacement_mm"]),
+          *(f"{v:.3f}" for v in r["cg_rotation_mrad"])] for r in cases], "lrrrrrr"))
+    print()
+    print(report.load_case_table(cases))
+    if limits:
+        n_fail = sum(not r["satisfied"] for r in limits)
+        print(f"\ndeflection limits: {len(limits) - n_fail} pass, {n_fail} fail")
+        print(report.limits_table(limits))
+    else:
+        print("\nno deflection limits declared")

@@ -1,0 +1,292 @@
+"""The declared design problem as typed SI objects, shared by every formulation.
+
+Rates: every element axis rate is a constant, a design variable, or a fixed ratio of another
+rate (links), so the rate vector is affine in the variables: r = r₀ + P·k (N/m). K is then
+affine in k (K = B diag(r) Bᵀ) — the property the convex relaxation relies on. Positions and
+angles, when declared, enter K nonlinearly (IPOPT only).
+
+Mode identity: the modes of the excited body ('engine') are those whose kinetic energy is
+mostly in that body; each is given one of the body's DOFs by a maximum-KEF assignment, so
+"engine.rz" names one mode even when two modes share a dominant DOF (dataset A).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from model import units
+from model.modal import DIRECTION_NAMES, Modes, solve_modes
+from model.problem import Problem
+from model.system import LOCAL_AXES, Element, System, rate_basis
+
+NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z", "bounce/vertical": "z"}
+
+
+@dataclass(frozen=True)
+class RateVariable:
+    name: str  # "<element>.<axis>"
+    element: str
+    axis: int
+    lower: float  # N/m
+    upper: float
+    start: float
+    baseline: float
+
+    @property
+    def nominal(self) -> float:
+        """Scale of the variable (methods.md: design x = k / k_nominal)."""
+        return self.baseline
+
+
+@dataclass(frozen=True)
+class GeometryVariable:
+    """A mount position (m) or angle (rad) vector, each component within a box."""
+
+    name: str  # "<element>.position" or "<element>.angles"
+    element: str
+    kind: str  # "position" | "angles"
+    lower: np.ndarray
+    upper: np.ndarray
+    start: np.ndarray
+
+
+@dataclass(frozen=True)
+class DesignProblem:
+    problem: Problem
+    variables: tuple[RateVariable, ...]
+    geometry: tuple[GeometryVariable, ...]
+    base_rates: np.ndarray  # (3E,) N/m: rates with every variable at zero
+    rate_map: np.ndarray  # (3E, nv): r = base_rates + rate_map @ k
+    body: str  # the excited body whose modes are constrained
+
+    @property
+    def system(self) -> System:
+        return self.problem.system
+
+    @property
+    def names(self) -> list[str]:
+        return [v.name for v in self.variables]
+
+    @property
+    def f_exc(self) -> float | None:
+        return self.problem.excitation_hz
+
+    @property
+    def spec(self):
+        return self.problem.spec.design
+
+    @property
+    def lower(self) -> np.ndarray:
+        return np.array([v.lower for v in self.variables])
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.array([v.upper for v in self.variables])
+
+    @property
+    def start(self) -> np.ndarray:
+        return np.array([v.start for v in self.variables])
+
+    @property
+    def baseline(self) -> np.ndarray:
+        return np.array([v.baseline for v in self.variables])
+
+    @cached_property
+    def basis(self) -> np.ndarray:
+        return rate_basis(self.system)[0]
+
+    def rate_vector(self, k):
+        """All element rates (3E,) for variables k (numpy or CasADi)."""
+        return self.base_rates + self.rate_map @ k
+
+    def rates(self, k) -> dict[str, np.ndarray]:
+        r = np.asarray(self.rate_vector(np.asarray(k, dtype=float))).reshape(-1)
+        return {e.name: r[3 * i: 3 * i + 3] for i, e in enumerate(self.system.elements)}
+
+    def stiffness(self, k) -> np.ndarray:
+        """K(k) = B diag(r(k)) Bᵀ (fixed geometry)."""
+        r = np.asarray(self.rate_vector(np.asarray(k, dtype=float))).reshape(-1)
+        return (self.basis * r) @ self.basis.T
+
+    def system_at(self, k, geometry: dict[str, np.ndarray] | None = None) -> System:
+        """The numpy System with the design's rates (and positions/angles) filled in."""
+        rates = self.rates(k)
+        geometry = geometry or {}
+        elements = []
+        for e in self.system.elements:
+            e2 = replace(e, rates=tuple(float(x) for x in rates[e.name]))
+            if f"{e.name}.position" in geometry:
+                e2 = replace(e2, point=tuple(float(x) for x in geometry[f"{e.name}.position"]))
+            if f"{e.name}.angles" in geometry:
+                e2 = replace(e2, angles=tuple(float(x) for x in geometry[f"{e.name}.angles"]))
+            elements.append(e2)
+        return self.system.replace_elements(elements)
+
+    def variables_n_per_mm(self, k) -> dict[str, float]:
+        return {v.name: float(units.to_n_per_mm(x)) for v, x in zip(self.variables, k, strict=True)}
+
+
+# ------------------------------------------------------------------------------ building
+
+
+def design_problem(problem: Problem) -> DesignProblem:
+    """Validate the `design:` section against the model and build the affine rate map."""
+    spec = problem.spec.design
+    if spec is None:
+        raise problem.error("design", "(missing)", "a `design:` section is needed to optimise")
+    system = problem.system
+    elements = {e.name: i for i, e in enumerate(system.elements)}
+    n_rates = 3 * len(system.elements)
+    own = np.array([r for e in system.elements for r in e.rates], dtype=float)
+
+    variables, var_col = [], {}
+    for j, v in enumerate(spec.variables):
+        path = f"design.variables[{j}]"
+        if v.element not in elements:
+            raise problem.error(f"{path}.element", v.element,
+                                f"expected an element name ({', '.join(elements)})")
+        name = f"{v.element}.{v.axis}"
+        if name in var_col:
+            raise problem.error(f"{path}", name, "expected each element axis declared once")
+        axis = LOCAL_AXES.index(v.axis)
+        baseline = own[3 * elements[v.element] + axis]
+        start = units.rate(v.start_n_per_mm) if v.start_n_per_mm else baseline
+        lo, hi = units.rate(v.lower_n_per_mm), units.rate(v.upper_n_per_mm)
+        if not lo <= start <= hi:
+            raise problem.error(f"{path}.start_n_per_mm", units.to_n_per_mm(start),
+                                f"expected within [{v.lower_n_per_mm}, {v.upper_n_per_mm}] N/mm")
+        var_col[name] = len(variables)
+        variables.append(RateVariable(name, v.element, axis, lo, hi, start, baseline))
+
+    links = _expand_links(problem, elements, var_col)
+    base, pmap = own.copy(), np.zeros((n_rates, len(variables)))
+    for name, col in var_col.items():
+        el, ax = name.split(".")
+        row = 3 * elements[el] + LOCAL_AXES.index(ax)
+        base[row], pmap[row, col] = 0.0, 1.0
+    for target, (source, ratio) in _resolve_links(problem, links, var_col).items():
+        el, ax = target.split(".")
+        row = 3 * elements[el] + LOCAL_AXES.index(ax)
+        if source in var_col:
+            base[row], pmap[row] = 0.0, 0.0
+            pmap[row, var_col[source]] = ratio
+        else:
+            sel, sax = source.split(".")
+            base[row] = ratio * own[3 * elements[sel] + LOCAL_AXES.index(sax)]
+            pmap[row] = 0.0
+
+    geometry = _geometry_variables(problem, elements)
+    body = problem.spec.excitation.body if problem.spec.excitation else "engine"
+    if body not in {b.name for b in system.bodies}:
+        body = system.bodies[0].name
+    return DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+
+
+def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str]]:
+    out = []
+    for j, link in enumerate(problem.spec.design.links):
+        path = f"design.links[{j}]"
+        if link.kind == "equal":
+            for key, val in (("a", link.a), ("b", link.b)):
+                if val not in elements:
+                    raise problem.error(f"{path}.{key}", val,
+                                        "expected an element name for an 'equal' link")
+            for ax in LOCAL_AXES:
+                out.append((f"{link.a}.{ax}", f"{link.b}.{ax}", 1.0, path))
+        else:
+            for key, val in (("a", link.a), ("b", link.b)):
+                el, _, ax = val.partition(".")
+                if el not in elements or ax not in LOCAL_AXES:
+                    raise problem.error(f"{path}.{key}", val,
+                                        "expected '<element>.<axis>' with axis u, v or w")
+            out.append((link.a, link.b, link.ratio, path))
+    return out
+
+
+def _resolve_links(problem, links, var_col) -> dict[str, tuple[str, float]]:
+    """target → (variable or constant source, total ratio); rejects cycles and conflicts."""
+    direct = {}
+    for target, source, ratio, path in links:
+        if target in var_col:
+            raise problem.error(f"{path}.a", target,
+                                "is a design variable; a linked rate must not also be a variable")
+        if target in direct:
+            raise problem.error(f"{path}.a", target, "is linked twice; expected one link per rate")
+        direct[target] = (source, ratio, path)
+    out = {}
+    for target in direct:
+        seen, ratio, node = {target}, 1.0, target
+        while node in direct:
+            src, r, path = direct[node]
+            ratio *= r
+            if src in seen:
+                raise problem.error(path, src, "closes a cycle of links")
+            seen.add(src)
+            node = src
+        out[target] = (node, ratio)
+    return out
+
+
+def _geometry_variables(problem, elements) -> list[GeometryVariable]:
+    spec, system = problem.spec.design, problem.system
+    out = []
+    for j, pv in enumerate(spec.positions):
+        path = f"design.positions[{j}]"
+        if pv.element not in elements:
+            raise problem.error(f"{path}.element", pv.element, "expected an element name")
+        start = np.array(system.element(pv.element).point)
+        lo, hi = np.array(pv.lower_mm) * units.MM, np.array(pv.upper_mm) * units.MM
+        if np.any(lo > start + 1e-12) or np.any(hi < start - 1e-12):
+            raise problem.error(path, [list(pv.lower_mm), list(pv.upper_mm)],
+                                "expected a box [lower_mm, upper_mm] containing the element point")
+        out.append(GeometryVariable(f"{pv.element}.position", pv.element, "position", lo, hi,
+                                    start))
+    for j, av in enumerate(spec.angles):
+        path = f"design.angles[{j}]"
+        if av.element not in elements:
+            raise problem.error(f"{path}.element", av.element, "expected an element name")
+        start = np.array(system.element(av.element).angles)
+        lo, hi = np.array(av.lower_deg) * units.DEG, np.array(av.upper_deg) * units.DEG
+        if np.any(lo > start + 1e-12) or np.any(hi < start - 1e-12):
+            raise problem.error(path, [list(av.lower_deg), list(av.upper_deg)],
+                                "expected bounds containing the element's angles_deg")
+        out.append(GeometryVariable(f"{av.element}.angles", av.element, "angles", lo, hi, start))
+    return out
+
+
+# --------------------------------------------------------------------------- mode identity
+
+
+def body_modes(modes: Modes, body: str) -> list[int]:
+    """Indices of the modes whose kinetic energy is mostly in `body`."""
+    return [j for j, b in enumerate(modes.dominant_bodies) if b == body]
+
+
+def identify(system: System, modes: Modes, body: str) -> dict[str, int]:
+    """DOF label of `body` → mode index, by maximum total KEF assignment over its modes."""
+    cols = body_modes(modes, body)
+    rows = [i for i, lab in enumerate(system.dof_labels) if lab.split(".")[0] == body]
+    if not cols or not rows:
+        return {}
+    r, c = linear_sum_assignment(-modes.kef[np.ix_(rows, cols)])
+    return {system.dof_labels[rows[i]]: cols[j] for i, j in zip(r, c, strict=True)}
+
+
+def mode_label(text: str, body: str) -> str:
+    """Accept 'engine.rz' or 'engine yaw' / 'yaw'; return the DOF label 'engine.rz'."""
+    if "." in text:
+        return text
+    words = text.replace("_", " ").split()
+    if words and words[0] == body:
+        words = words[1:]
+    axis = NAME_TO_AXIS.get(" ".join(words), " ".join(words))
+    return f"{body}.{axis}"
+
+
+def start_modes(dp: DesignProblem) -> tuple[System, Modes]:
+    system = dp.system_at(dp.start)
+    return system, solve_modes(system)

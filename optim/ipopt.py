@@ -1,0 +1,655 @@
+"""CasADi + IPOPT formulation of the declared design problem.
+
+Scaling (methods.md): D = diag(M)^-½, Ms = D M D, Ks = D K D / ω_ref² with ω_ref = 2π f_exc
+(or a mean start frequency), rates x = k / k_baseline. Eigenvalues μ of (Ks, Ms) are (f/f_ref)².
+
+Blocks of variables, each added only when a constraint or objective term needs it:
+- rates x (and mount positions / angles, which make K nonlinear);
+- eigenpairs in the square diagonal form Φᵀ Ks Φ = diag(μ), Φᵀ Ms Φ = I (all n pairs; a subset
+  would only give Ritz values), started from the numpy modal analysis, so each pair keeps its
+  identity by continuity (methods.md: the only robust form for mode-specific constraints);
+- per engine order at idle the real 2n form [[A, −B], [B, A]] [Yr; Yi] = [Gr; Gi] of
+  (K + iH − ω²M + iωC) X = F, with C also holding modal damping Ms Φ diag(2ζ√μ) Φᵀ Ms;
+- per load case the static solve K_static u = F as equality constraints (never |K⁻¹|).
+
+Band exclusions and subsystem separations are not convex: each side is a case, the cases differ
+only in variable / constraint bounds, so the NLP is built once and re-solved per case.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from model.system import assemble, casadi_ops, element_deflection_map
+from optim.constraints import (
+    Band,
+    Constraint,
+    Decoupling,
+    Deflection,
+    DsrMax,
+    Separation,
+    Window,
+    declared_constraints,
+)
+from optim.design import DesignProblem, body_modes, identify, start_modes
+from optim.objective import (
+    damped_matrices,
+    objective_refs,
+    objective_terms,
+    static_ratios,
+    weighted_objective,
+)
+from optim.result import Result, SolverStats, Status, final_status, ipopt_status
+from optim.verify import verify
+
+MAX_CASES = 128
+POSITION_SCALE_M = 0.01  # position variables in cm
+ANGLE_SCALE_RAD = 0.1
+
+
+@dataclass
+class Block:
+    start: int
+    size: int
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.start, self.start + self.size)
+
+
+@dataclass
+class Case:
+    """Bounds of one side-enumeration case."""
+
+    description: str
+    mu_bounds: dict[int, tuple[float, float]] = field(default_factory=dict)
+    g_bounds: dict[int, tuple[float, float]] = field(default_factory=dict)
+
+
+class IpoptFormulation:
+    """The NLP of one design problem structure, built once, solved for any bounds and start."""
+
+    def __init__(self, dp: DesignProblem, constraints: list[Constraint] | None = None):
+        import casadi as ca
+
+        t0 = time.perf_counter()
+        self.ca = ca
+        self.dp = dp
+        self.constraints = declared_constraints(dp) if constraints is None else constraints
+        self.terms = dict(dp.spec.objective)
+        self.system = dp.system
+        self.n = self.system.n
+        self._scales()
+        self._start_system, self._start_modes = start_modes(dp)
+        self.tracked = identify(self._start_system, self._start_modes, dp.body)
+        self.body_pairs = body_modes(self._start_modes, dp.body)
+        self._x_parts, self._blocks = [], {}
+        self._g_parts, self._g_lb, self._g_ub, self._g_index = [], [], [], {}
+        self._build()
+        self.build_time_s = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ scaling & blocks
+
+    def _scales(self):
+        dp = self.dp
+        mass = self.system.mass_matrix()
+        self.mass = mass
+        self.D = np.diag(1.0 / np.sqrt(np.diag(mass)))
+        self.Ms = self.D @ mass @ self.D
+        f_ref = dp.f_exc
+        if not f_ref:
+            _, modes = start_modes(dp)
+            f = modes.frequencies_hz
+            f_ref = float(np.exp(np.mean(np.log(f[f > 0]))))
+        self.f_ref = f_ref
+        self.w_ref2 = (2 * math.pi * f_ref) ** 2
+        self.nominal = dp.baseline
+
+    def _var(self, name: str, size: int, lower, upper):
+        sym = self.ca.MX.sym(name, size)
+        start = sum(b.size for b in self._blocks.values())
+        self._blocks[name] = Block(start, size, np.broadcast_to(lower, size).astype(float).copy(),
+                                   np.broadcast_to(upper, size).astype(float).copy())
+        self._x_parts.append(sym)
+        return sym
+
+    def _con(self, name: str, expr, lower, upper):
+        ca = self.ca
+        expr = ca.vec(expr)
+        start = sum(len(lb) for lb in self._g_lb)
+        size = expr.shape[0]
+        self._g_index[name] = slice(start, start + size)
+        self._g_parts.append(expr)
+        self._g_lb.append(np.broadcast_to(lower, size).astype(float).copy())
+        self._g_ub.append(np.broadcast_to(upper, size).astype(float).copy())
+
+    # ---------------------------------------------------------------------------- model
+
+    def _needs(self):
+        mode_kinds = (Window, Band, Decoupling, Separation)
+        eig = any(isinstance(c, mode_kinds) for c in self.constraints) or "decoupling" in self.terms
+        harmonic = any(isinstance(c, DsrMax) for c in self.constraints) or any(
+            t in self.terms for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"))
+        zeta = self.dp.problem.spec.damping.modal_ratio or 0.0
+        eig = eig or (harmonic and zeta > 0)
+        static = any(isinstance(c, Deflection) for c in self.constraints) or any(
+            t in self.terms for t in ("deflection_total", "deflection_max"))
+        return eig, harmonic, static, zeta
+
+    def _build(self):
+        ca, dp, n = self.ca, self.dp, self.n
+        ops = casadi_ops()
+        nv = len(dp.variables)
+        x = self._var("rates", nv, dp.lower / self.nominal, dp.upper / self.nominal)
+        k = self.nominal * x
+        r = dp.rate_vector(k)
+        rates = {e.name: r[3 * i: 3 * i + 3] for i, e in enumerate(self.system.elements)}
+        self.points, self.angles = {}, {}
+        for gv in dp.geometry:
+            scale = POSITION_SCALE_M if gv.kind == "position" else ANGLE_SCALE_RAD
+            s = self._var(gv.name, 3, (gv.lower - gv.start) / scale, (gv.upper - gv.start) / scale)
+            value = [gv.start[i] + scale * s[i] for i in range(3)]
+            (self.points if gv.kind == "position" else self.angles)[gv.element] = value
+        geometry = {"points": self.points, "angles": self.angles}
+        K = assemble(self.system, rates, ops=ops, **geometry)
+        Ks = self.D @ K @ self.D / self.w_ref2
+        self.rates_expr, self.geometry_expr = rates, geometry
+        eig, harmonic, static, zeta = self._needs()
+        self.has_eig, self.has_harmonic, self.has_static = eig, harmonic, static
+        sym = {"x": x}
+        if eig:
+            phi = self._var("phi", n * n, -np.inf, np.inf)
+            mu = self._var("mu", n, 0.0, np.inf)
+            Phi = ca.reshape(phi, n, n)
+            iu = np.triu_indices(n)
+            flat = (iu[1] * n + iu[0]).tolist()  # column-major index of the upper triangle
+            self._con("eig_k", ca.vec(Phi.T @ Ks @ Phi - ca.diag(mu))[flat], 0.0, 0.0)
+            self._con("eig_m", ca.vec(Phi.T @ self.Ms @ Phi - np.eye(n))[flat], 0.0, 0.0)
+            sym.update(Phi=Phi, mu=mu)
+        if harmonic:
+            sym.update(self._harmonic_block(rates, geometry, Ks, sym, zeta, ops))
+        if static:
+            sym.update(self._static_block(rates, geometry, ops))
+        self._mode_constraints(sym)
+        objective, self.term_exprs = self._objective(sym, k)
+        X = ca.vertcat(*self._x_parts)
+        G = ca.vertcat(*self._g_parts) if self._g_parts else ca.MX.zeros(0, 1)
+        self.sym = sym
+        self.X = X
+        self.objective_expr = objective
+        self.lbg = np.concatenate(self._g_lb) if self._g_lb else np.zeros(0)
+        self.ubg = np.concatenate(self._g_ub) if self._g_ub else np.zeros(0)
+        self.lbx = np.concatenate([b.lower for b in self._blocks.values()])
+        self.ubx = np.concatenate([b.upper for b in self._blocks.values()])
+        self.term_function = ca.Function("terms", [X], list(self.term_exprs.values()))
+        self.g_function = ca.Function("g", [X], [G])
+        opts = dp.spec.solver
+        self.solver = ca.nlpsol("mounts", "ipopt", {"x": X, "f": objective, "g": G}, {
+            "ipopt.tol": opts.tol,
+            "ipopt.max_iter": opts.max_iter,
+            "ipopt.print_level": opts.print_level,
+            "ipopt.sb": "yes",
+            "ipopt.mu_strategy": "adaptive",
+            "print_time": False,
+        })
+
+    def _harmonic_block(self, rates, geometry, Ks, sym, zeta, ops):
+        """Real 2n form of the forced response at idle, one block per engine order."""
+        from model.excitation import excitation_vectors
+        from model.response import dsr_row
+
+        ca, n, dp = self.ca, self.n, self.dp
+        problem = dp.problem
+        rpm = problem.spec.excitation.idle_rpm
+        eta = {e.name: e.loss_factor for e in self.system.elements if e.loss_factor}
+        H = assemble(self.system, {name: eta[name] * rates[name] for name in eta}, ops=ops,
+                     **geometry) if eta else ca.MX.zeros(n, n)
+        damp = {e.name: e.damping for e in self.system.elements if any(e.damping)}
+        C = assemble(self.system, damp, ops=ops, **geometry) if damp else ca.MX.zeros(n, n)
+        Hs = self.D @ H @ self.D / self.w_ref2
+        Cs = self.D @ C @ self.D / math.sqrt(self.w_ref2)
+        if zeta > 0:
+            Phi, mu = sym["Phi"], sym["mu"]
+            Cs = Cs + self.Ms @ Phi @ ca.diag(2 * zeta * ca.sqrt(mu)) @ Phi.T @ self.Ms
+        row = dsr_row(problem) if problem.spec.dsr is not None else None
+        orders = []
+        for j, (order, F) in enumerate(excitation_vectors(problem, rpm)):
+            omega = 2 * math.pi * order * rpm / 60.0
+            Om = omega / math.sqrt(self.w_ref2)
+            DF = self.D @ F / self.w_ref2
+            scale = float(np.linalg.norm(DF)) or 1.0
+            y = self._var(f"harmonic_{j}", 2 * n, -np.inf, np.inf)
+            yr, yi = y[:n], y[n:]
+            A = Ks - Om**2 * self.Ms
+            B = Hs + Om * Cs
+            self._con(f"harmonic_{j}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
+            self._con(f"harmonic_{j}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
+            # physical response X = scale · D · Y
+            xr, xi = scale * (self.D @ yr), scale * (self.D @ yi)
+            orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
+        return {"orders": orders, "dsr_row": row}
+
+    def _static_block(self, rates, geometry, ops):
+        from model.loads import load_vectors
+
+        ca, n, dp = self.ca, self.n, self.dp
+        problem = dp.problem
+        ratio = static_ratios(problem)
+        Kst = assemble(self.system, {name: ratio[name] * rates[name] for name in rates},
+                       ops=ops, **geometry)
+        Kst_s = self.D @ Kst @ self.D / self.w_ref2
+        static = {}
+        for j, (case, F) in enumerate(load_vectors(problem).items()):
+            DF = self.D @ F / self.w_ref2
+            scale = float(np.linalg.norm(DF)) or 1.0
+            w = self._var(f"static_{j}", n, -np.inf, np.inf)
+            self._con(f"static_{j}", Kst_s @ w - DF / scale, 0.0, 0.0)
+            static[case] = scale * (self.D @ w)  # physical u (m)
+        defl = {}
+        for e in self.system.elements:
+            dmap = element_deflection_map(self.system, e, self.points.get(e.name),
+                                          self.angles.get(e.name), ops)
+            for case, u in static.items():
+                defl[(case, e.name)] = dmap @ u
+        return {"static": static, "deflections": defl}
+
+    # -------------------------------------------------------------------- constraints
+
+    def _mode_constraints(self, sym):
+        ca = self.ca
+        self.window_bounds: dict[int, tuple[float, float]] = {}
+        self.band_constraints: list[Band] = []
+        self.separations: list[tuple[Separation, str]] = []
+        for c in self.constraints:
+            if isinstance(c, Window):
+                j = self._pair(c.label)
+                lo, hi = self.window_bounds.get(j, (0.0, np.inf))
+                self.window_bounds[j] = (max(lo, (c.lo_hz / self.f_ref) ** 2),
+                                         min(hi, (c.hi_hz / self.f_ref) ** 2))
+            elif isinstance(c, Band):
+                self.band_constraints.append(c)
+            elif isinstance(c, Decoupling):
+                j = self._pair(c.label)
+                i = self.system.dof_index(c.label)
+                Phi = sym["Phi"]
+                kef = Phi[i, j] * (self.Ms[i, :] @ Phi[:, j])
+                self._con(f"decoupling {c.label}", kef, c.min_percent / 100.0, np.inf)
+            elif isinstance(c, Separation):
+                j = self._pair(c.label)
+                others = self._other_pairs(c.other)
+                if not others:
+                    raise self.dp.problem.error("design.constraints.separation", c.other,
+                                                "has no modes at the start design")
+                mu = sym["mu"]
+                gap = ca.vertcat(*[ca.sqrt(mu[j]) - ca.sqrt(mu[m]) for m in others])
+                name = f"separation {c.label}-{c.other}"
+                self._con(name, gap, -np.inf, np.inf)  # side set per case
+                self.separations.append((c, name))
+            elif isinstance(c, Deflection):
+                d = sym["deflections"][(c.load_case, c.element)][c.axis]
+                self._con(c.name, d / c.limit_m, -1.0, 1.0)
+            elif isinstance(c, DsrMax):
+                a2 = self._dsr_squared(sym)
+                self._con(c.name, a2 / c.limit_mm_s2**2, -np.inf, 1.0)
+
+    def _pair(self, label: str) -> int:
+        if label not in self.tracked:
+            raise self.dp.problem.error("design.constraints", label,
+                                        f"no {self.dp.body} mode is identified as {label} at "
+                                        "the start design")
+        return self.tracked[label]
+
+    def _other_pairs(self, other: str) -> list[int]:
+        modes = self._start_modes
+        if "." in other:
+            return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
+        return body_modes(modes, other)
+
+    def cases(self) -> list[Case]:
+        """Every side choice of the non-convex constraints (bands, separations)."""
+        band_choices = [[None]]
+        for band in self.band_constraints:
+            pairs = sorted(self.body_pairs, key=lambda j: self._start_modes.eigenvalues[j])
+            lo2, hi2 = (band.lo_hz / self.f_ref) ** 2, (band.hi_hz / self.f_ref) ** 2
+            band_choices.append([(pairs, m, lo2, hi2) for m in range(len(pairs) + 1)])
+        band_choices = band_choices[1:] or [[None]]
+        sep_choices = [[(name, side) for side in (+1, -1)] for _, name in self.separations]
+        out = []
+        for combo in itertools.product(*band_choices, *sep_choices):
+            case = Case("", dict(self.window_bounds), {})
+            words = []
+            for item in combo:
+                if item is None:
+                    continue
+                if len(item) == 4:
+                    pairs, m, lo2, hi2 = item
+                    for rank, j in enumerate(pairs):
+                        lo, hi = case.mu_bounds.get(j, (0.0, np.inf))
+                        case.mu_bounds[j] = (lo, min(hi, lo2)) if rank < m else (max(lo, hi2), hi)
+                    words.append(f"{m} {self.dp.body} modes below the band")
+                else:
+                    name, side = item
+                    c = next(c for c, nm in self.separations if nm == name)
+                    d = c.delta_hz / self.f_ref
+                    case.g_bounds[name] = (d, np.inf) if side > 0 else (-np.inf, -d)
+                    words.append(f"{c.label} {'above' if side > 0 else 'below'} {c.other}")
+            if any(lo > hi for lo, hi in case.mu_bounds.values()):
+                continue  # a window and a band side that cannot both hold
+            case.description = ", ".join(words) or "single case"
+            out.append(case)
+        return out[:MAX_CASES]
+
+    # ----------------------------------------------------------------------- objective
+
+    def _dsr_squared(self, sym):
+        """|a|² summed over orders, a in mm/s²."""
+        row = sym["dsr_row"]
+        total = 0
+        for o in sym["orders"]:
+            w2 = o["omega"] ** 2 * 1e3
+            total = total + (w2 * (row @ o["xr"])) ** 2 + (w2 * (row @ o["xi"])) ** 2
+        return total
+
+    def _mount_force_squared(self, sym) -> dict[str, object]:
+        """|f|² (N²) per mount, summed over axes and orders (force into the chassis side)."""
+        ops = casadi_ops()
+        out = {}
+        for e in self.system.elements:
+            if e.kind != "mount":
+                continue
+            dmap = element_deflection_map(self.system, e, self.points.get(e.name),
+                                          self.angles.get(e.name), ops)
+            k = self.rates_expr[e.name]
+            c = np.asarray(e.damping)
+            total = 0
+            for o in sym["orders"]:
+                dr, di = dmap @ o["xr"], dmap @ o["xi"]
+                loss = e.loss_factor * k + o["omega"] * c
+                fr = k * dr - loss * di
+                fi = k * di + loss * dr
+                total = total + self.ca.sumsqr(fr) + self.ca.sumsqr(fi)
+            out[e.name] = total
+        return out
+
+    def _objective(self, sym, k):
+        ca = self.ca
+        exprs = {}
+        for term in self.terms:
+            if term == "dsr_idle":
+                exprs[term] = ca.sqrt(self._dsr_squared(sym))
+            elif term in ("mount_force_peak", "mount_force_sum"):
+                f2 = self._mount_force_squared(sym)
+                if term == "mount_force_sum":
+                    exprs[term] = sum(ca.sqrt(v + 1e-12) for v in f2.values())
+                else:
+                    start_vals = self._start_values({nm: ca.sqrt(v) for nm, v in f2.items()})
+                    ref = max(start_vals.values()) or 1.0
+                    t = self._var("force_peak", 1, 0.0, np.inf)
+                    self._con("force_peak_epigraph",
+                              ca.vertcat(*[v / ref**2 - t for v in f2.values()]), -np.inf, 0.0)
+                    exprs[term] = ref * ca.sqrt(t + 1e-16)
+                    self._peak_refs = getattr(self, "_peak_refs", {}) | {"force_peak": ref}
+            elif term == "deflection_total":
+                exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v) for (_, el), v in
+                                                sym["deflections"].items()
+                                                if self.system.element(el).kind == "mount"))
+            elif term == "deflection_max":
+                mounts = [v for (_, el), v in sym["deflections"].items()
+                          if self.system.element(el).kind == "mount"]
+                d = ca.vertcat(*mounts) * 1e3
+                ref = float(np.max(np.abs(self._start_values({"d": d})["d"]))) or 1.0
+                t = self._var("deflection_peak", 1, 0.0, np.inf)
+                self._con("deflection_peak_epigraph",
+                          ca.vertcat(d / ref - t, -d / ref - t), -np.inf, 0.0)
+                exprs[term] = ref * t
+                self._peak_refs = getattr(self, "_peak_refs", {}) | {"deflection_peak": ref}
+            elif term == "rate_deviation":
+                base = self.dp.baseline
+                exprs[term] = ca.sumsqr((k - base) / base) / max(len(base), 1)
+            elif term == "decoupling":
+                Phi = sym["Phi"]
+                vals = []
+                for label, j in self.tracked.items():
+                    i = self.system.dof_index(label)
+                    vals.append(1.0 - Phi[i, j] * (self.Ms[i, :] @ Phi[:, j]))
+                exprs[term] = sum(vals) / max(len(vals), 1)
+        refs = objective_refs(self.dp)
+        total = sum(self.terms[t] * exprs[t] / refs[t] for t in exprs)
+        return total, exprs
+
+    def _start_values(self, exprs: dict) -> dict:
+        """Evaluate expressions of the variables built so far at the numeric start point."""
+        ca = self.ca
+        X = ca.vertcat(*self._x_parts)
+        x0 = self.start_point()
+        f = ca.Function("f", [X], list(exprs.values()))
+        vals = f(x0[: X.shape[0]])
+        vals = vals if isinstance(vals, (list, tuple)) else [vals]
+        return {k: np.array(v.full()).reshape(-1) if v.numel() > 1 else float(v)
+                for k, v in zip(exprs, vals, strict=True)}
+
+    # ------------------------------------------------------------------------- solving
+
+    def start_point(self, k0: np.ndarray | None = None) -> np.ndarray:
+        """Numeric values of every block at rates k0 (default the declared start)."""
+        dp = self.dp
+        k0 = dp.start if k0 is None else k0
+        parts = []
+        system = dp.system_at(k0)
+        for name, block in self._blocks.items():
+            if name == "rates":
+                parts.append(k0 / self.nominal)
+            elif name in {gv.name for gv in dp.geometry}:
+                parts.append(np.zeros(3))
+            elif name == "phi":
+                from model.modal import solve_modes
+
+                modes = solve_modes(system)
+                self._x0_modes = modes
+                perm = self._column_order(system, modes)
+                self._x0_perm = perm
+                parts.append(np.linalg.solve(self.D, modes.shapes[:, perm]).reshape(-1, order="F"))
+            elif name == "mu":
+                parts.append(self._x0_modes.eigenvalues[self._x0_perm] / self.w_ref2)
+            elif name.startswith("harmonic_"):
+                parts.append(self._harmonic_start(system, int(name.split("_")[1])))
+            elif name.startswith("static_"):
+                parts.append(self._static_start(system, int(name.split("_")[1])))
+            elif name in ("force_peak", "deflection_peak"):
+                parts.append(np.ones(1))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _column_order(self, system, modes) -> list[int]:
+        """Which numpy mode starts in each eigenpair column.
+
+        At the declared start this is the identity. From another design (a restart) the modes
+        identified by KEF as each constrained label go to that label's column, and the excited
+        body's modes to the band columns in ascending order, so every constraint that names a
+        pair index means the same mode again.
+        """
+        n = self.n
+        ident = identify(system, modes, self.dp.body)
+        perm: list[int | None] = [None] * n
+        if any(isinstance(c, (Window, Decoupling, Separation)) for c in self.constraints):
+            for label, col in self.tracked.items():
+                if label in ident:
+                    perm[col] = ident[label]
+        else:
+            cols = sorted(self.body_pairs, key=lambda j: self._start_modes.eigenvalues[j])
+            now = sorted(body_modes(modes, self.dp.body), key=lambda j: modes.eigenvalues[j])
+            for col, j in zip(cols, now, strict=False):
+                perm[col] = j
+        rest = iter(j for j in range(n) if j not in set(perm))
+        return [p if p is not None else next(rest) for p in perm]
+
+    def _harmonic_start(self, system, j):
+        from model.excitation import excitation_vectors
+        from model.response import direct_solve
+
+        problem = self.dp.problem
+        rpm = problem.spec.excitation.idle_rpm
+        order, F = excitation_vectors(problem, rpm)[j]
+        omega = 2 * math.pi * order * rpm / 60.0
+        K, M, C, H = damped_matrices(problem, system, getattr(self, "_x0_modes", None))
+        X = direct_solve(M, K, C, H, np.array([omega]), F)[0]
+        DF = self.D @ F / self.w_ref2
+        scale = float(np.linalg.norm(DF)) or 1.0
+        Y = np.linalg.solve(self.D, X) / scale
+        return np.concatenate([Y.real, Y.imag])
+
+    def _static_start(self, system, j):
+        from model.loads import load_vectors
+
+        problem = self.dp.problem
+        ratio = static_ratios(problem)
+        Kst = assemble(system, {e.name: ratio[e.name] * np.asarray(e.rates)
+                                for e in system.elements})
+        F = list(load_vectors(problem).values())[j]
+        u = np.linalg.solve(Kst, F)
+        DF = self.D @ F / self.w_ref2
+        scale = float(np.linalg.norm(DF)) or 1.0
+        return np.linalg.solve(self.D, u) / scale
+
+    def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None) -> dict:
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        rates = self._blocks["rates"].slice
+        if lower is not None:
+            lbx[rates] = np.maximum(lbx[rates], lower / self.nominal)
+        if upper is not None:
+            ubx[rates] = np.minimum(ubx[rates], upper / self.nominal)
+        if "mu" in self._blocks:
+            mu = self._blocks["mu"].slice
+            for j, (lo, hi) in case.mu_bounds.items():
+                lbx[mu.start + j], ubx[mu.start + j] = lo, hi
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        for name, (lo, hi) in case.g_bounds.items():
+            lbg[self._g_index[name]], ubg[self._g_index[name]] = lo, hi
+        x0 = np.clip(x0, lbx, ubx)
+        t0 = time.perf_counter()
+        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        wall = time.perf_counter() - t0
+        stats = self.solver.stats()
+        x = np.array(sol["x"].full()).reshape(-1)
+        return {"x": x, "f": float(sol["f"]), "wall": wall,
+                "return_status": stats.get("return_status", "unknown"),
+                "iterations": stats.get("iter_count"),
+                "status": ipopt_status(stats.get("return_status", "")),
+                "evaluations": stats.get("n_call_nlp_f")}
+
+    def design_of(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        k = x[self._blocks["rates"].slice] * self.nominal
+        geometry = {}
+        for gv in self.dp.geometry:
+            scale = POSITION_SCALE_M if gv.kind == "position" else ANGLE_SCALE_RAD
+            geometry[gv.name] = gv.start + scale * x[self._blocks[gv.name].slice]
+        return k, geometry
+
+    def tracked_shapes(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Solver eigenvectors (physical) of the excited body's pairs, by start label."""
+        if "phi" not in self._blocks:
+            return {}
+        Phi = x[self._blocks["phi"].slice].reshape(self.n, self.n, order="F")
+        phys = self.D @ Phi
+        names = {j: label for label, j in self.tracked.items()}
+        return {names.get(j, f"pair {j + 1}"): phys[:, j] for j in self.body_pairs}
+
+
+def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
+          formulation: IpoptFormulation | None = None, progress=None) -> Result:
+    """Solve every case, verify each design with numpy, return the best verified one."""
+    t0 = time.perf_counter()
+    form = formulation or IpoptFormulation(dp)
+    build = form.build_time_s if formulation is None else 0.0
+    k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
+    x0 = form.start_point(k0)
+    cases = form.cases()
+    runs, best = [], None
+    refs = objective_refs(dp)
+    for case in cases:
+        start_x = x0
+        for attempt in range(1 + MAX_RESTARTS):
+            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs)
+            run["restarts"] = attempt
+            if run["verification"].satisfied or run["status"] not in _SOLVED:
+                break
+            # Solved but a constraint fails on the numpy model: the tracked pairs drifted
+            # away from the modes the constraints name. Re-identify there and solve again.
+            start_x = form.start_point(run["k"])
+        runs.append(run)
+        if progress:
+            progress(run)
+        ok = run["status"] in _SOLVED and run["verification"].satisfied
+        if ok and (best is None or _better(run, best)):
+            best = run
+    wall = time.perf_counter() - t0
+    chosen = best or _least_violating(runs)
+    start_terms = objective_terms(dp, k0)
+    solver_status = chosen["status"] if best else _overall_failure(runs)
+    status = final_status(solver_status, chosen["verification"].satisfied)
+    if best is None and solver_status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE):
+        status = Status.ERROR
+    stats = SolverStats(
+        "ipopt",
+        iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
+        evaluations=sum(r["raw"]["evaluations"] or 0 for r in runs),
+        wall_time_s=wall,
+        build_time_s=build,
+        return_status=chosen["raw"]["return_status"],
+        extra={"cases_run": len(runs), "chosen_case": chosen["case"],
+               "case_results": [{"case": r["case"], "status": str(r["status"]),
+                                 "return_status": r["raw"]["return_status"],
+                                 "iterations": r["raw"]["iterations"],
+                                 "objective": r["objective"],
+                                 "verified": r["verification"].satisfied,
+                                 "wall_time_s": r["raw"]["wall"]} for r in runs]},
+    )
+    message = "" if best else "no case gave a design that passed verification"
+    variables = dp.variables_n_per_mm(chosen["k"])
+    for name, value in chosen["geometry"].items():
+        factor = 1e3 if name.endswith(".position") else 180 / math.pi
+        variables.update({f"{name}[{i}]": float(v * factor) for i, v in enumerate(value)})
+    return Result(status, solver_status, variables, chosen["objective"],
+                  weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
+                  message, extra={"terms": chosen["terms"], "terms_start": start_terms,
+                                  "k": chosen["k"], "geometry": chosen["geometry"]})
+
+
+_SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
+MAX_RESTARTS = 2
+
+
+def _solve_and_verify(dp, form, case, x0, lower, upper, refs) -> dict:
+    raw = form.solve_case(case, x0, lower, upper)
+    k, geometry = form.design_of(raw["x"])
+    ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
+                 constraints=form.constraints)
+    terms = objective_terms(dp, k, geometry)
+    return {"case": case.description, "status": raw["status"], "raw": raw, "k": k,
+            "geometry": geometry, "verification": ver, "terms": terms,
+            "objective": weighted_objective(dp, terms, refs)}
+
+
+def _better(a, b) -> bool:
+    return a["objective"] < b["objective"] - 1e-12
+
+
+def _least_violating(runs):
+    return min(runs, key=lambda r: (r["verification"].max_violation, r["objective"]))
+
+
+def _overall_failure(runs) -> Status:
+    statuses = {r["status"] for r in runs}
+    if statuses == {Status.INFEASIBLE}:
+        return Status.INFEASIBLE
+    if Status.LIMIT in statuses:
+        return Status.LIMIT
+    if statuses & {Status.OPTIMAL, Status.OPTIMAL_INACCURATE}:
+        return Status.OPTIMAL_INACCURATE
+    return Status.ERROR

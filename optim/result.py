@@ -1,0 +1,81 @@
+"""One status vocabulary and one result type for every solver."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any
+
+
+class Status(str, Enum):
+    OPTIMAL = "optimal"
+    OPTIMAL_INACCURATE = "optimal_inaccurate"  # e.g. IPOPT "Solved_To_Acceptable_Level"
+    INFEASIBLE = "infeasible"
+    LIMIT = "limit"  # iteration or time limit
+    ERROR = "error"  # solver failure, or a design that failed verification
+
+    def __str__(self) -> str:
+        return self.value
+
+
+IPOPT_STATUS = {
+    "Solve_Succeeded": Status.OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.OPTIMAL_INACCURATE,
+    "Feasible_Point_Found": Status.OPTIMAL_INACCURATE,
+    "Infeasible_Problem_Detected": Status.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Status.LIMIT,
+    "Maximum_CpuTime_Exceeded": Status.LIMIT,
+    "Maximum_WallTime_Exceeded": Status.LIMIT,
+}
+
+
+def ipopt_status(return_status: str) -> Status:
+    return IPOPT_STATUS.get(return_status, Status.ERROR)
+
+
+@dataclass
+class SolverStats:
+    name: str
+    iterations: int | None = None
+    evaluations: int | None = None
+    wall_time_s: float | None = None
+    build_time_s: float | None = None
+    return_status: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        out = {k: v for k, v in self.__dict__.items() if k != "extra"}
+        out.update(self.extra)
+        return out
+
+
+@dataclass
+class Result:
+    """A solver's answer. `status` is OPTIMAL only when the solver said so AND the independent
+    numpy verification passed; `solver_status` keeps what the solver itself reported."""
+
+    status: Status
+    solver_status: Status
+    variables: dict[str, float]  # "<element>.<axis>" → N/mm; positions in mm, angles in deg
+    objective: float | None
+    objective_start: float | None
+    verification: Any = None  # optim.verify.Verification
+    stats: SolverStats | None = None
+    message: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def verified(self) -> bool:
+        return self.verification is not None and self.verification.satisfied
+
+    def __repr__(self) -> str:
+        obj = "n/a" if self.objective is None else f"{self.objective:.6g}"
+        return (f"Result(status={self.status}, solver_status={self.solver_status}, "
+                f"objective={obj}, verified={self.verified}, n_vars={len(self.variables)})")
+
+
+def final_status(solver_status: Status, verified: bool) -> Status:
+    """A design that fails verification is never reported optimal."""
+    if solver_status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and not verified:
+        return Status.ERROR
+    return solver_status

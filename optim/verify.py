@@ -1,0 +1,179 @@
+"""Independent verification of a design with the plain numpy model.
+
+Whatever a solver returns is re-evaluated here from scratch: modal analysis (scipy eigh),
+mode identity by KEF, decoupling, static deflections (K u = F) and the DSR response. Each
+declared constraint becomes a Check with value, limit and margin (margin ≥ 0 means met).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from model.modal import Modes, solve_modes
+from optim.constraints import (
+    Band,
+    Constraint,
+    Decoupling,
+    Deflection,
+    DsrMax,
+    Separation,
+    Window,
+    declared_constraints,
+)
+from optim.design import DesignProblem, body_modes, identify
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    value: float
+    limit: float
+    margin: float
+    satisfied: bool
+    unit: str = ""
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "value": self.value, "limit": self.limit,
+                "margin": self.margin, "satisfied": self.satisfied, "unit": self.unit}
+
+
+@dataclass
+class Verification:
+    checks: list[Check]
+    modes: Modes
+    identity: dict[str, int]
+    dsr: dict | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def satisfied(self) -> bool:
+        return all(c.satisfied for c in self.checks)
+
+    @property
+    def max_violation(self) -> float:
+        """Largest violation relative to its limit (0 when every constraint holds)."""
+        worst = 0.0
+        for c in self.checks:
+            if not c.satisfied:
+                worst = max(worst, -c.margin / max(abs(c.limit), 1e-12))
+        return worst
+
+    def to_dict(self) -> list[dict]:
+        return [c.to_dict() for c in self.checks]
+
+
+def _check(name, value, limit, margin, tol, unit) -> Check:
+    scale = max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
+    return Check(name, float(value), float(limit), float(margin),
+                 bool(margin >= -tol * scale), unit)
+
+
+def design_problem_at(dp: DesignProblem, k, geometry=None):
+    """The Problem with the design filled in (for the numpy response and load functions)."""
+    return dataclasses.replace(dp.problem, system=dp.system_at(k, geometry))
+
+
+def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
+           tracked_shapes: dict[str, np.ndarray] | None = None,
+           constraints: list[Constraint] | None = None) -> Verification:
+    """Re-evaluate every declared constraint at design k (N/m) with the numpy model.
+
+    tracked_shapes: the solver's own eigenvectors of the tracked modes; each must still be a
+    mode of the excited body (no swap with a chassis or wheel mode).
+    """
+    tol = dp.spec.solver.verify_tol if tol is None else tol
+    constraints = declared_constraints(dp) if constraints is None else constraints
+    problem = design_problem_at(dp, k, geometry)
+    system = problem.system
+    modes = solve_modes(system)
+    freqs = modes.frequencies_hz
+    ident = identify(system, modes, dp.body)
+    checks: list[Check] = []
+    dsr = None
+    deflections = None
+    for c in constraints:
+        if isinstance(c, Window):
+            j = ident.get(c.label)
+            if j is None:
+                checks.append(Check(c.name, float("nan"), c.lo_hz, -1.0, False, "Hz"))
+                continue
+            f = freqs[j]
+            margin = min(f - c.lo_hz, c.hi_hz - f)
+            checks.append(_check(c.name, f, c.lo_hz if f - c.lo_hz < c.hi_hz - f else c.hi_hz,
+                                 margin, tol, "Hz"))
+        elif isinstance(c, Band):
+            for j in body_modes(modes, c.body):
+                f = freqs[j]
+                margin = max(c.lo_hz - f, f - c.hi_hz)
+                limit = c.lo_hz if f < 0.5 * (c.lo_hz + c.hi_hz) else c.hi_hz
+                checks.append(_check(f"{c.source}: {modes.names[j]} (mode {j + 1}) outside "
+                                     f"({c.lo_hz:.3f}, {c.hi_hz:.3f}) Hz", f, limit, margin,
+                                     tol, "Hz"))
+        elif isinstance(c, Decoupling):
+            j = ident.get(c.label)
+            value = float("nan") if j is None else modes.kef[system.dof_index(c.label), j]
+            checks.append(_check(c.name, value, c.min_percent,
+                                 -1.0 if j is None else value - c.min_percent, tol, "%"))
+        elif isinstance(c, Separation):
+            j = ident.get(c.label)
+            others = _other_modes(system, modes, c.other)
+            if j is None or not others:
+                checks.append(Check(c.name, float("nan"), c.delta_hz, -1.0, False, "Hz"))
+                continue
+            gap = min(abs(freqs[j] - freqs[m]) for m in others)
+            checks.append(_check(c.name, gap, c.delta_hz, gap - c.delta_hz, tol, "Hz"))
+        elif isinstance(c, Deflection):
+            if deflections is None:
+                deflections = _deflections(problem)
+            d = deflections[c.load_case][c.element][c.axis]
+            checks.append(_check(c.name, abs(d) * 1e3, c.limit_m * 1e3,
+                                 (c.limit_m - abs(d)) * 1e3, tol, "mm"))
+        elif isinstance(c, DsrMax):
+            dsr = dsr or _dsr(problem)
+            a = dsr["dsr_acceleration_mm_s2"]
+            checks.append(_check(c.name, a, c.limit_mm_s2, c.limit_mm_s2 - a, tol, "mm/s^2"))
+    if tracked_shapes:
+        checks += _identity_checks(system, modes, dp.body, tracked_shapes)
+    return Verification(checks, modes, ident, dsr)
+
+
+def _other_modes(system, modes: Modes, other: str) -> list[int]:
+    if "." in other:
+        return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
+    return body_modes(modes, other)
+
+
+def _deflections(problem) -> dict[str, dict[str, np.ndarray]]:
+    from model.loads import element_deflections, static_solve
+
+    return {case: element_deflections(problem.system, u)
+            for case, u in static_solve(problem).items()}
+
+
+def _dsr(problem) -> dict:
+    from model.response import dsr_idle
+
+    return dsr_idle(problem)
+
+
+def _identity_checks(system, modes: Modes, body: str, tracked_shapes) -> list[Check]:
+    """Did a tracked mode of `body` swap with another body's mode (engine bounce with wheel
+    hop)? Each solver eigenvector is matched to the numpy mode of largest MAC, which must be
+    a mode of `body`. (Label changes among the body's own modes are judged by the KEF-based
+    checks above, which identify modes afresh.)"""
+    mass = system.mass_matrix()
+    shapes = modes.shapes
+    norms = np.einsum("ij,ij->j", shapes, mass @ shapes)
+    bodies = modes.dominant_bodies
+    out = []
+    for label, phi in tracked_shapes.items():
+        macs = (phi @ mass @ shapes) ** 2 / ((phi @ mass @ phi) * norms)
+        j = int(np.argmax(macs))
+        ok = bodies[j] == body and macs[j] >= 0.5
+        out.append(Check(f"mode identity: solver's {label} pair is {modes.names[j]} "
+                         f"(mode {j + 1}, MAC {macs[j]:.3f})", float(macs[j]), 0.5,
+                         float(macs[j] - 0.5) if bodies[j] == body else -1.0, bool(ok), "MAC"))
+    return out
