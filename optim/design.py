@@ -21,7 +21,7 @@ from scipy.optimize import linear_sum_assignment
 from model import units
 from model.modal import DIRECTION_NAMES, Modes, solve_modes
 from model.problem import Problem
-from model.system import LOCAL_AXES, Element, System, rate_basis
+from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z", "bounce/vertical": "z"}
 

@@ -28,6 +28,7 @@ import numpy as np
 from model.system import assemble, casadi_ops, element_deflection_map
 from optim.constraints import (
     Band,
+    Compliance,
     Constraint,
     Decoupling,
     Deflection,
@@ -37,17 +38,12 @@ from optim.constraints import (
     declared_constraints,
 )
 from optim.design import DesignProblem, body_modes, identify, start_modes
-from optim.objective import (
-    damped_matrices,
-    objective_refs,
-    objective_terms,
-    static_ratios,
-    weighted_objective,
-)
+from optim.objective import mount_names, objective_refs, objective_terms, weighted_objective
 from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
+IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
 POSITION_SCALE_M = 0.01  # position variables in cm
 ANGLE_SCALE_RAD = 0.1
 
@@ -139,7 +135,7 @@ class IpoptFormulation:
             t in self.terms for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"))
         zeta = self.dp.problem.spec.damping.modal_ratio or 0.0
         eig = eig or (harmonic and zeta > 0)
-        static = any(isinstance(c, Deflection) for c in self.constraints) or any(
+        static = any(isinstance(c, (Deflection, Compliance)) for c in self.constraints) or any(
             t in self.terms for t in ("deflection_total", "deflection_max"))
         return eig, harmonic, static, zeta
 
@@ -173,6 +169,7 @@ class IpoptFormulation:
             self._con("eig_k", ca.vec(Phi.T @ Ks @ Phi - ca.diag(mu))[flat], 0.0, 0.0)
             self._con("eig_m", ca.vec(Phi.T @ self.Ms @ Phi - np.eye(n))[flat], 0.0, 0.0)
             sym.update(Phi=Phi, mu=mu)
+            self._identity_constraints(Phi)
         if harmonic:
             sym.update(self._harmonic_block(rates, geometry, Ks, sym, zeta, ops))
         if static:
@@ -199,6 +196,21 @@ class IpoptFormulation:
             "ipopt.mu_strategy": "adaptive",
             "print_time": False,
         })
+
+    def _identity_constraints(self, Phi):
+        """Each tracked pair keeps most of its kinetic energy in the excited body (≥ 50 %).
+
+        Without this the square eigenpair form may satisfy a window by letting the tracked pair
+        become another eigenpair (an engine window met by a wheel-hop eigenvector).
+        """
+        rows = [i for i, lab in enumerate(self.system.dof_labels)
+                if lab.split(".")[0] == self.dp.body]
+        if len(rows) == self.n or not self.body_pairs:
+            return
+        Ms_rows = self.Ms[rows, :]
+        share = self.ca.vertcat(*[
+            self.ca.sum1(Phi[rows, j] * (Ms_rows @ Phi[:, j])) for j in self.body_pairs])
+        self._con("identity", share, IDENTITY_SHARE, np.inf)
 
     def _harmonic_block(self, rates, geometry, Ks, sym, zeta, ops):
         """Real 2n form of the forced response at idle, one block per engine order."""
@@ -237,16 +249,16 @@ class IpoptFormulation:
         return {"orders": orders, "dsr_row": row}
 
     def _static_block(self, rates, geometry, ops):
-        from model.loads import load_vectors
+        from model.loads import load_vectors, static_ratios
 
-        ca, n, dp = self.ca, self.n, self.dp
+        n, dp = self.n, self.dp
         problem = dp.problem
         ratio = static_ratios(problem)
         Kst = assemble(self.system, {name: ratio[name] * rates[name] for name in rates},
                        ops=ops, **geometry)
         Kst_s = self.D @ Kst @ self.D / self.w_ref2
-        static = {}
-        for j, (case, F) in enumerate(load_vectors(problem).items()):
+        static, self.load_vectors = {}, load_vectors(problem)
+        for j, (case, F) in enumerate(self.load_vectors.items()):
             DF = self.D @ F / self.w_ref2
             scale = float(np.linalg.norm(DF)) or 1.0
             w = self._var(f"static_{j}", n, -np.inf, np.inf)
@@ -279,7 +291,7 @@ class IpoptFormulation:
                 j = self._pair(c.label)
                 i = self.system.dof_index(c.label)
                 Phi = sym["Phi"]
-                kef = Phi[i, j] * (self.Ms[i, :] @ Phi[:, j])
+                kef = Phi[i, j] * (self.Ms[i:i + 1, :] @ Phi[:, j])
                 self._con(f"decoupling {c.label}", kef, c.min_percent / 100.0, np.inf)
             elif isinstance(c, Separation):
                 j = self._pair(c.label)
@@ -295,6 +307,9 @@ class IpoptFormulation:
             elif isinstance(c, Deflection):
                 d = sym["deflections"][(c.load_case, c.element)][c.axis]
                 self._con(c.name, d / c.limit_m, -1.0, 1.0)
+            elif isinstance(c, Compliance):
+                work = self.load_vectors[c.load_case][None, :] @ sym["static"][c.load_case]
+                self._con(c.name, work / c.limit_j, -np.inf, 1.0)
             elif isinstance(c, DsrMax):
                 a2 = self._dsr_squared(sym)
                 self._con(c.name, a2 / c.limit_mm_s2**2, -np.inf, 1.0)
@@ -350,7 +365,7 @@ class IpoptFormulation:
 
     def _dsr_squared(self, sym):
         """|a|² summed over orders, a in mm/s²."""
-        row = sym["dsr_row"]
+        row = sym["dsr_row"][None, :]
         total = 0
         for o in sym["orders"]:
             w2 = o["omega"] ** 2 * 1e3
@@ -361,9 +376,8 @@ class IpoptFormulation:
         """|f|² (N²) per mount, summed over axes and orders (force into the chassis side)."""
         ops = casadi_ops()
         out = {}
-        for e in self.system.elements:
-            if e.kind != "mount":
-                continue
+        for name in mount_names(self.system, self.dp.body):
+            e = self.system.element(name)
             dmap = element_deflection_map(self.system, e, self.points.get(e.name),
                                           self.angles.get(e.name), ops)
             k = self.rates_expr[e.name]
@@ -397,12 +411,12 @@ class IpoptFormulation:
                     exprs[term] = ref * ca.sqrt(t + 1e-16)
                     self._peak_refs = getattr(self, "_peak_refs", {}) | {"force_peak": ref}
             elif term == "deflection_total":
+                names = set(mount_names(self.system, self.dp.body))
                 exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v) for (_, el), v in
-                                                sym["deflections"].items()
-                                                if self.system.element(el).kind == "mount"))
+                                                sym["deflections"].items() if el in names))
             elif term == "deflection_max":
-                mounts = [v for (_, el), v in sym["deflections"].items()
-                          if self.system.element(el).kind == "mount"]
+                names = set(mount_names(self.system, self.dp.body))
+                mounts = [v for (_, el), v in sym["deflections"].items() if el in names]
                 d = ca.vertcat(*mounts) * 1e3
                 ref = float(np.max(np.abs(self._start_values({"d": d})["d"]))) or 1.0
                 t = self._var("deflection_peak", 1, 0.0, np.inf)
@@ -418,7 +432,7 @@ class IpoptFormulation:
                 vals = []
                 for label, j in self.tracked.items():
                     i = self.system.dof_index(label)
-                    vals.append(1.0 - Phi[i, j] * (self.Ms[i, :] @ Phi[:, j]))
+                    vals.append(1.0 - Phi[i, j] * (self.Ms[i:i + 1, :] @ Phi[:, j]))
                 exprs[term] = sum(vals) / max(len(vals), 1)
         refs = objective_refs(self.dp)
         total = sum(self.terms[t] * exprs[t] / refs[t] for t in exprs)
@@ -443,7 +457,7 @@ class IpoptFormulation:
         k0 = dp.start if k0 is None else k0
         parts = []
         system = dp.system_at(k0)
-        for name, block in self._blocks.items():
+        for name in self._blocks:
             if name == "rates":
                 parts.append(k0 / self.nominal)
             elif name in {gv.name for gv in dp.geometry}:
@@ -490,29 +504,29 @@ class IpoptFormulation:
         return [p if p is not None else next(rest) for p in perm]
 
     def _harmonic_start(self, system, j):
-        from model.excitation import excitation_vectors
-        from model.response import direct_solve
+        import dataclasses
 
-        problem = self.dp.problem
+        from model.excitation import excitation_vectors
+        from model.response import dynamics
+
+        problem = dataclasses.replace(self.dp.problem, system=system)
         rpm = problem.spec.excitation.idle_rpm
         order, F = excitation_vectors(problem, rpm)[j]
         omega = 2 * math.pi * order * rpm / 60.0
-        K, M, C, H = damped_matrices(problem, system, getattr(self, "_x0_modes", None))
-        X = direct_solve(M, K, C, H, np.array([omega]), F)[0]
+        X = dynamics(problem).solve(np.array([omega]), F, "direct")[0]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
         Y = np.linalg.solve(self.D, X) / scale
         return np.concatenate([Y.real, Y.imag])
 
     def _static_start(self, system, j):
-        from model.loads import load_vectors
+        import dataclasses
 
-        problem = self.dp.problem
-        ratio = static_ratios(problem)
-        Kst = assemble(system, {e.name: ratio[e.name] * np.asarray(e.rates)
-                                for e in system.elements})
+        from model.loads import load_vectors, static_solve
+
+        problem = dataclasses.replace(self.dp.problem, system=system)
         F = list(load_vectors(problem).values())[j]
-        u = np.linalg.solve(Kst, F)
+        u = list(static_solve(problem).values())[j]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
         return np.linalg.solve(self.D, u) / scale

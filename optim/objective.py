@@ -2,8 +2,8 @@
 
 Terms (names used in the problem file's `design.objective`, each with an explicit weight):
 - dsr_idle: DSR acceleration at idle, root-sum-square over the declared orders (mm/s²);
-- mount_force_peak / mount_force_sum: amplitude of the dynamic force through each mount at
-  idle (all axes, RSS over orders), the largest / the sum (N);
+- mount_force_peak / mount_force_sum: amplitude of the dynamic force through each mount (every
+  element attached to the excited body) at idle, all axes, RSS over orders; largest / sum (N);
 - deflection_total: √(Σ d²) over load cases, mounts and local axes (mm);
 - deflection_max: the largest |d| over load cases, mounts and axes (mm);
 - rate_deviation: mean of ((k − k_baseline) / k_baseline)² over the variables (–);
@@ -15,11 +15,7 @@ design for dimensional terms (so weights are dimensionless) and 1 for the others
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-
-from model.system import element_deflection_map
 
 # term → (unit, normalised by its baseline value)
 TERM_UNITS = {
@@ -33,57 +29,9 @@ TERM_UNITS = {
 }
 
 
-def static_ratios(problem) -> dict[str, float]:
-    """Static / dynamic rate per element: its own `static_ratio`, else load_cases' ratio."""
-    lc = problem.spec.load_cases
-    default = lc.static_ratio if lc else 1.0
-    return {name: (e.static_ratio or default) for name, e in problem.spec.elements.items()}
-
-
-def damped_matrices(problem, system, modes=None):
-    """K, M, C (viscous + modal damping), H (hysteretic), numpy."""
-    from model.modal import solve_modes
-    from model.system import damping_matrix, hysteretic_matrix, stiffness_matrix
-
-    K, M = stiffness_matrix(system), system.mass_matrix()
-    C, H = damping_matrix(system), hysteretic_matrix(system)
-    zeta = problem.spec.damping.modal_ratio or 0.0
-    if zeta > 0:
-        modes = modes or solve_modes(system)
-        w = np.sqrt(np.clip(modes.eigenvalues, 0, None))
-        MPhi = M @ modes.shapes
-        C = C + MPhi @ np.diag(2 * zeta * w) @ MPhi.T
-    return K, M, C, H
-
-
-def idle_responses(problem, system) -> list[tuple[float, float, np.ndarray]]:
-    """(order, ω, X complex (n,)) of the direct solve at idle, one per engine order."""
-    from model.excitation import excitation_vectors
-    from model.response import direct_solve
-
-    rpm = problem.spec.excitation.idle_rpm
-    K, M, C, H = damped_matrices(problem, system)
-    out = []
-    for order, F in excitation_vectors(problem, rpm):
-        omega = 2 * math.pi * order * rpm / 60.0
-        out.append((order, omega, direct_solve(M, K, C, H, np.array([omega]), F)[0]))
-    return out
-
-
-def mount_force_amplitudes(system, responses) -> dict[str, float]:
-    """|f| (N) through each mount, all local axes, RSS over orders."""
-    out = {}
-    for e in system.elements:
-        if e.kind != "mount":
-            continue
-        d = element_deflection_map(system, e)
-        k, c = np.asarray(e.rates), np.asarray(e.damping)
-        total = 0.0
-        for _, omega, X in responses:
-            f = (k * (1 + 1j * e.loss_factor) + 1j * omega * c) * (d @ X)
-            total += float(np.sum(np.abs(f) ** 2))
-        out[e.name] = math.sqrt(total)
-    return out
+def mount_names(system, body: str) -> list[str]:
+    """The mounts of the excited body: every element attached to it (as model.response)."""
+    return [e.name for e in system.elements if body in (e.body_a, e.body_b)]
 
 
 def objective_terms(dp, k, geometry=None) -> dict[str, float]:
@@ -95,14 +43,13 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
     out = {}
     terms = dp.spec.objective
     if {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(terms):
-        responses = idle_responses(problem, system)
-        if "dsr_idle" in terms:
-            from model.response import dsr_row
+        from model.response import dsr_idle
 
-            row = dsr_row(problem)
-            out["dsr_idle"] = math.sqrt(sum((omega**2 * abs(row @ X) * 1e3) ** 2
-                                            for _, omega, X in responses))
-        forces = mount_force_amplitudes(system, responses)
+        idle = dsr_idle(problem)
+        dsr = idle.get("direct_dsr_acceleration_mm_s2", idle["dsr_acceleration_mm_s2"])
+        forces = {m: float(np.linalg.norm(f)) for m, f in idle["mount_force_n"].items()}
+        if "dsr_idle" in terms:
+            out["dsr_idle"] = dsr
         if "mount_force_peak" in terms:
             out["mount_force_peak"] = max(forces.values())
         if "mount_force_sum" in terms:
@@ -110,9 +57,10 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
     if {"deflection_total", "deflection_max"} & set(terms):
         from model.loads import element_deflections, static_solve
 
+        mounts = set(mount_names(system, dp.body))
         d = np.array([v for u in static_solve(problem).values()
                       for name, v in element_deflections(system, u).items()
-                      if system.element(name).kind == "mount"]) * 1e3
+                      if name in mounts]) * 1e3
         if "deflection_total" in terms:
             out["deflection_total"] = float(np.sqrt(np.sum(d**2)))
         if "deflection_max" in terms:

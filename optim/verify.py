@@ -15,6 +15,7 @@ import numpy as np
 from model.modal import Modes, solve_modes
 from optim.constraints import (
     Band,
+    Compliance,
     Constraint,
     Decoupling,
     Deflection,
@@ -131,6 +132,10 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
             d = deflections[c.load_case][c.element][c.axis]
             checks.append(_check(c.name, abs(d) * 1e3, c.limit_m * 1e3,
                                  (c.limit_m - abs(d)) * 1e3, tol, "mm"))
+        elif isinstance(c, Compliance):
+            work = _compliance(problem, c.load_case)
+            checks.append(_check(c.name, work * 1e3, c.limit_j * 1e3, (c.limit_j - work) * 1e3,
+                                 tol, "N.mm"))
         elif isinstance(c, DsrMax):
             dsr = dsr or _dsr(problem)
             a = dsr["dsr_acceleration_mm_s2"]
@@ -151,6 +156,13 @@ def _deflections(problem) -> dict[str, dict[str, np.ndarray]]:
 
     return {case: element_deflections(problem.system, u)
             for case, u in static_solve(problem).items()}
+
+
+def _compliance(problem, case: str) -> float:
+    """fᵀu (J) of a load case on the static stiffness."""
+    from model.loads import load_vectors, static_solve
+
+    return float(load_vectors(problem)[case] @ static_solve(problem)[case])
 
 
 def _dsr(problem) -> dict:

@@ -1,0 +1,325 @@
+"""`mountopt solve FILE`: optimise the declared design problem with CasADi + IPOPT.
+
+The convex relaxation runs first (unless --no-relaxation): a certified-infeasible problem stops
+at once with its certificate; otherwise its tightest rate bounds become IPOPT's box (the
+`solver.relaxed_bounds` option) and its max-margin design may be the start (`convex_start`).
+Every IPOPT design is re-verified with the numpy model; exit 0 only if optimal and verified.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import sys
+
+import numpy as np
+import yaml
+
+from mountopt import report
+from mountopt.cli import EXIT_NOT_MET, EXIT_OK
+from mountopt.common import add_file_arguments, load, print_json, results_dir
+
+
+def add_arguments(parser):
+    add_file_arguments(parser)
+    parser.add_argument("--tol", type=float, help="IPOPT tolerance (overrides design.solver.tol)")
+    parser.add_argument("--max-iter", type=int, help="IPOPT iteration limit")
+    parser.add_argument("--print-level", type=int, help="IPOPT print level 0-12")
+    parser.add_argument("--no-relaxation", action="store_true",
+                        help="skip the convex relaxation (declared bounds, declared start)")
+    parser.add_argument("--convex-start", action="store_true",
+                        help="start from the relaxation's max-margin design")
+
+
+def solver_overrides(problem, args):
+    """The problem with CLI solver options applied (the file itself is never modified)."""
+    import dataclasses
+
+    design = problem.spec.design
+    if design is None:
+        raise problem.error("design", "(missing)", "a `design:` section is needed to solve")
+    updates = {k: v for k, v in (("tol", args.tol), ("max_iter", args.max_iter),
+                                 ("print_level", args.print_level)) if v is not None}
+    if getattr(args, "convex_start", False):
+        updates["convex_start"] = True
+    if getattr(args, "no_relaxation", False):
+        updates["relaxed_bounds"] = False
+    if not updates:
+        return problem
+    solver = design.solver.model_copy(update=updates)
+    spec = problem.spec.model_copy(update={"design": design.model_copy(update={"solver": solver})})
+    return dataclasses.replace(problem, spec=spec)
+
+
+def relaxation_for(dp, use: bool):
+    """Run the convex relaxation when the solve options ask for it (None otherwise)."""
+    opts = dp.spec.solver
+    if not use or not (opts.relaxed_bounds or opts.convex_start):
+        return None
+    from optim.convex import relax
+
+    return relax(dp)
+
+
+def run(args) -> int:
+    from optim.design import design_problem
+    from optim.ipopt import solve
+
+    problem = solver_overrides(load(args), args)
+    dp = design_problem(problem)
+    out = results_dir(args, problem, "solve")
+    relaxation = relaxation_for(dp, not args.no_relaxation)
+    if relaxation is not None and relaxation.certified_infeasible:
+        payload = infeasible_payload(dp, relaxation)
+        report.write_json(out / "result.json", payload)
+        if args.json:
+            print_json(payload)
+        else:
+            print(f"{problem.name}: infeasible (certified by the convex relaxation); IPOPT not run")
+            print(relaxation.certificate.get("summary", "") if relaxation.certificate else "")
+        return EXIT_NOT_MET
+    lower = upper = start = None
+    notes = []
+    if relaxation is not None and dp.spec.solver.relaxed_bounds and relaxation.feasible:
+        lower, upper = relaxation.lower, relaxation.upper
+        notes.append("IPOPT box = the convex relaxation's tightest bounds "
+                     f"({relaxation.model}); disable with --no-relaxation")
+    if relaxation is not None and dp.spec.solver.convex_start and \
+            relaxation.max_margin_design is not None:
+        start = relaxation.max_margin_design
+        notes.append("IPOPT started from the relaxation's max-margin design")
+    progress = _progress_bar(args)
+    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress.update)
+    progress.close()
+    payload = result_payload(dp, result, relaxation, notes)
+    write_outputs(out, dp, result, payload)
+    if args.json:
+        print_json(payload)
+    else:
+        print_summary(dp, result, payload, out)
+    return EXIT_OK if result.status.value == "optimal" and result.verified else EXIT_NOT_MET
+
+
+class _NoBar:
+    def update(self, run):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress_bar(args):
+    if not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+
+    bar = tqdm(desc="cases", unit="case", file=sys.stderr, leave=False)
+
+    class _Bar:
+        def update(self, run):
+            bar.update(1)
+
+        def close(self):
+            bar.close()
+
+    return _Bar()
+
+
+# ---------------------------------------------------------------------------- payloads
+
+
+def result_payload(dp, result, relaxation, notes) -> dict:
+    from optim.objective import TERM_UNITS
+
+    ver = result.verification
+    stats = result.stats.to_dict() if result.stats else {}
+    k = result.extra["k"]
+    geometry = result.extra.get("geometry", {})
+    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc)
+    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc)
+    if dp.geometry:
+        notes.append("mount positions/angles are design variables: the convex relaxation does "
+                     "not cover them (its bounds assume the declared geometry)")
+    return {
+        "problem": dp.problem.name,
+        "status": str(result.status),
+        "solver_status": str(result.solver_status),
+        "verified": result.verified,
+        "message": result.message,
+        "objective": result.objective,
+        "objective_start": result.objective_start,
+        "objective_terms": {t: {"start": result.extra["terms_start"].get(t),
+                                "optimum": result.extra["terms"].get(t),
+                                "weight": w, "unit": TERM_UNITS[t][0]}
+                            for t, w in dp.spec.objective.items()},
+        "variables": result.variables,
+        "variables_start": dp.variables_n_per_mm(dp.start),
+        "bounds": {v.name: [v.lower / 1e3, v.upper / 1e3] for v in dp.variables},
+        "constraints": ver.to_dict(),
+        "max_violation": ver.max_violation,
+        "solver": stats,
+        "relaxation": relaxation.to_dict() if relaxation is not None else None,
+        "modes_start": before["modes"],
+        "modes_optimum": after["modes"],
+        "notes": notes,
+    }
+
+
+def infeasible_payload(dp, relaxation) -> dict:
+    return {
+        "problem": dp.problem.name,
+        "status": "infeasible",
+        "solver_status": "infeasible",
+        "verified": False,
+        "message": "certified infeasible by the convex relaxation; IPOPT was not run",
+        "objective": None,
+        "variables": {},
+        "constraints": [],
+        "solver": {"name": "clarabel (relaxation)"},
+        "relaxation": relaxation.to_dict(),
+    }
+
+
+def _modes(dp, k):
+    from model.modal import solve_modes
+
+    return solve_modes(dp.system_at(k))
+
+
+# ----------------------------------------------------------------------------- outputs
+
+
+def design_yaml(dp, result) -> dict:
+    """The user's problem data with the optimal rates (and geometry) filled in."""
+    data = copy.deepcopy(dp.problem.raw)
+    rates = dp.rates(result.extra["k"])
+    for name, el in data["elements"].items():
+        new = [round(float(x) / 1e3, 6) for x in rates[name]]
+        if not np.allclose(new, el["rates_n_per_mm"], rtol=1e-9):
+            el["rates_n_per_mm"] = new
+    for gname, value in result.extra.get("geometry", {}).items():
+        element, kind = gname.split(".")
+        if kind == "position":
+            data["elements"][element]["point_mm"] = [round(float(v) * 1e3, 6) for v in value]
+        else:
+            data["elements"][element]["angles_deg"] = [round(math.degrees(v), 6) for v in value]
+    for var in data.get("design", {}).get("variables", []):
+        name = f"{var['element']}.{var['axis']}"
+        if name in result.variables:
+            value = result.variables[name]
+            var["start_n_per_mm"] = round(min(max(value, var["lower_n_per_mm"]),
+                                              var["upper_n_per_mm"]), 6)
+    data["name"] = f"{dp.problem.name}_design"
+    return data
+
+
+def write_outputs(out, dp, result, payload) -> None:
+    report.write_json(out / "result.json", payload)
+    header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
+              f"verified {result.verified}.\n# The original problem file is unchanged; this "
+              "copy has the optimal rates filled in.\n")
+    (out / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
+                                                             sort_keys=False))
+    (out / "report.md").write_text(report_md(dp, result, payload))
+    before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
+              "isolation_band_hz": _band(dp.f_exc)}
+    after = dict(before, modes=payload["modes_optimum"])
+    report.plot_mode_map(out / "mode_map.png", {"start": before, "optimum": after},
+                         f"{dp.problem.name}: modes before / after")
+    if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
+        _plot_dsr(out / "dsr_vs_rpm.png", dp, result)
+
+
+def _band(f):
+    return None if f is None else [f / report.ISOLATION_RATIO, f * report.ISOLATION_RATIO]
+
+
+def _plot_dsr(path, dp, result) -> None:
+    from model.response import dsr_sweep
+    from optim.verify import design_problem_at
+
+    curves = {"start": dsr_sweep(design_problem_at(dp, dp.start)),
+              "optimum": dsr_sweep(design_problem_at(dp, result.extra["k"],
+                                                     result.extra.get("geometry")))}
+    plt = report.pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, sw in curves.items():
+        ax.semilogy(sw["rpm"], sw["dsr_acceleration_mm_s2"], label=label)
+    ax.axvline(dp.problem.spec.excitation.idle_rpm, color="tab:red", ls="--", lw=1, label="idle")
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("DSR acceleration (mm/s²)")
+    ax.set_title(f"{dp.problem.name}: DSR acceleration before / after")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def report_md(dp, result, payload) -> str:
+    lines = [f"# {dp.problem.name}: mount-rate optimisation", "",
+             f"- status: **{result.status}** (IPOPT: {result.solver_status}, verified by the "
+             f"numpy model: {result.verified})",
+             f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g} → "
+             f"{payload['objective']:.6g}"]
+    s = payload["solver"]
+    lines.append(f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
+                 f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
+    lines += [f"- {n}" for n in payload["notes"]]
+    lines += ["", "## Objective terms", "", "| term | start | optimum | unit | weight |",
+              "|---|---|---|---|---|"]
+    for t, v in payload["objective_terms"].items():
+        lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {v['unit']} | "
+                     f"{v['weight']:g} |")
+    lines += ["", "## Variables (N/mm)", "", "| variable | start | optimum | bounds |",
+              "|---|---|---|---|"]
+    for name, value in payload["variables"].items():
+        b = payload["bounds"].get(name)
+        lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
+                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} |")
+    lines += ["", "## Constraints (numpy verification)", "",
+              "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
+    for c in payload["constraints"]:
+        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
+                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
+    lines += ["", "## Modes before → after", "", "| # | start Hz | start mode | optimum Hz | "
+              "optimum mode | KEF % |", "|---|---|---|---|---|---|"]
+    for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True):
+        lines.append(f"| {a['number']} | {a['frequency_hz']:.3f} | {a['name']} | "
+                     f"{b['frequency_hz']:.3f} | {b['name']} | {b['decoupling_percent']:.1f} |")
+    lines += ["", "Plots: `mode_map.png`, `dsr_vs_rpm.png` (when the problem declares a DSR).", ""]
+    return "\n".join(lines)
+
+
+def _fmt(v) -> str:
+    return "–" if v is None else f"{v:.4g}"
+
+
+def print_summary(dp, result, payload, out) -> None:
+    print(f"{dp.problem.name}: status {result.status} (IPOPT {result.solver_status}, "
+          f"verified {result.verified})")
+    if result.message:
+        print(f"  {result.message}")
+    for n in payload["notes"]:
+        print(f"  note: {n}")
+    print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
+    for t, v in payload["objective_terms"].items():
+        print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
+    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}"]
+            for name, value in payload["variables"].items()]
+    print(report.format_table(["variable", "start N/mm", "optimum N/mm"], rows, "lrr"))
+    print()
+    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
+             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
+            for c in payload["constraints"]]
+    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    print()
+    rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], f"{b['frequency_hz']:.2f}",
+             b["name"], f"{b['decoupling_percent']:.1f}"]
+            for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True)]
+    print(report.format_table(["#", "start Hz", "start mode", "opt Hz", "opt mode", "KEF %"],
+                              rows, "rrlrlr"))
+    s = payload["solver"]
+    print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
+          f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
+    print(f"wrote {out}/result.json, design.yaml, report.md, mode_map.png")

@@ -1,0 +1,260 @@
+"""CasADi + IPOPT formulation: analytic optima, grid cross-check, derivatives, verification."""
+
+import copy
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from model.problem import from_dict
+from optim import ipopt
+from optim.design import design_problem
+from optim.result import Status
+from optim.verify import verify
+
+G = 9.80665
+
+
+def one_dof(lo_hz=10.0, start=50.0):
+    """A 100 kg mass on one vertical spring (z only), rate the only variable."""
+    return {
+        "bodies": {"engine": {"mass_kg": 100.0, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [1, 1, 1], "dofs": ["z"]}},
+        "elements": {"m": {"body": "engine", "point_mm": [0, 0, 0],
+                           "rates_n_per_mm": [start, start, start]}},
+        "design": {
+            "variables": [{"element": "m", "axis": "w", "lower_n_per_mm": 10,
+                           "upper_n_per_mm": 1000}],
+            "constraints": {"windows": [{"mode": "engine.z", "lo_hz": lo_hz}]},
+            "objective": {"rate_deviation": 1.0},
+        },
+    }
+
+
+def test_one_dof_optimum_lands_on_frequency_limit():
+    # closed form: f = √(k/m)/2π ≥ f_lo with k pulled towards 50 N/mm ⇒ k* = m (2π f_lo)²
+    dp = design_problem(from_dict(one_dof(lo_hz=10.0)))
+    res = ipopt.solve(dp)
+    k_star = 100.0 * (2 * math.pi * 10.0) ** 2 / 1e3  # N/mm
+    assert res.status == Status.OPTIMAL and res.verified
+    assert res.variables["m.w"] == pytest.approx(k_star, rel=1e-6)
+
+
+def two_mass_problem():
+    """Engine (z, ry) on a front and a rear spring: two rates, a pitch window and a bounce
+    window, objective: max static deflection under 1 g down (drives rates up) plus rate
+    deviation (drives them back to the baseline)."""
+    return {
+        "bodies": {"engine": {"mass_kg": 120.0, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [4.0, 5.0, 4.0], "dofs": ["z", "ry"]}},
+        "elements": {
+            "front": {"body": "engine", "point_mm": [300, 0, 0], "rates_n_per_mm": [100] * 3},
+            "rear": {"body": "engine", "point_mm": [-200, 0, 0], "rates_n_per_mm": [100] * 3},
+        },
+        "load_cases": {"cases": {"down": {"accel_g": [0, 0, -1]}}},
+        "design": {
+            "variables": [
+                {"element": "front", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
+                {"element": "rear", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
+            ],
+            "constraints": {"windows": [{"mode": "engine.z", "lo_hz": 0, "hi_hz": 9.0},
+                                        {"mode": "engine.ry", "lo_hz": 0, "hi_hz": 11.0}]},
+            "objective": {"deflection_max": 1.0},
+        },
+    }
+
+
+def test_two_variables_against_dense_grid():
+    # independent computation: every point of a 121 × 121 log grid evaluated by the numpy
+    # verification; the best feasible grid value bounds IPOPT's verified optimum from above
+    dp = design_problem(from_dict(two_mass_problem()))
+    res = ipopt.solve(dp)
+    assert res.status == Status.OPTIMAL and res.verified
+    best = math.inf
+    grid = np.geomspace(20e3, 400e3, 121)
+    for kf, kr in itertools.product(grid, grid):
+        k = np.array([kf, kr])
+        if verify(dp, k).satisfied:
+            from optim.objective import objective_terms
+
+            best = min(best, objective_terms(dp, k)["deflection_max"])
+    got = res.extra["terms"]["deflection_max"]
+    assert got <= best + 1e-9
+    assert got == pytest.approx(best, rel=0.02)  # grid spacing 2.5 %: the optimum is close
+
+
+def test_constraint_jacobian_matches_finite_differences():
+    # exact derivatives of every constraint of a problem with eigenpairs, static and harmonic
+    # blocks against central differences at the start point
+    import casadi as ca
+
+    data = two_mass_problem()
+    data["excitation"] = {"idle_rpm": 850, "order": 1,
+                          "harmonics": [{"order": 1, "force_n": [0, 0, 100],
+                                         "moment_n_m": [0, 20, 0]}]}
+    data["dsr"] = {"body": "engine", "point_mm": [100, 0, 0]}
+    data["damping"] = {"loss_factor": 0.1}
+    data["design"]["constraints"]["dsr_max_mm_s2"] = 1e5
+    data["design"]["constraints"]["decoupling"] = [{"mode": "engine.z", "min_percent": 50}]
+    data["design"]["objective"] = {"dsr_idle": 1.0, "deflection_max": 0.5}
+    dp = design_problem(from_dict(data))
+    form = ipopt.IpoptFormulation(dp)
+    x0 = form.start_point() + 1e-3 * np.random.default_rng(0).standard_normal(form.X.shape[0])
+    jac = ca.Function("j", [form.X], [ca.jacobian(form.g_function(form.X), form.X)])
+    J = np.array(jac(x0).full())
+    h = 1e-6
+    fd = np.zeros_like(J)
+    for i in range(len(x0)):
+        e = np.zeros_like(x0)
+        e[i] = h
+        fd[:, i] = (np.array(form.g_function(x0 + e).full()).ravel()
+                    - np.array(form.g_function(x0 - e).full()).ravel()) / (2 * h)
+    assert np.max(np.abs(J - fd)) <= 1e-6 * max(1.0, np.max(np.abs(J)))
+
+
+def test_start_point_satisfies_the_model_equations():
+    # the numeric start (numpy eigh, direct and static solves) must zero the equality blocks
+    data = two_mass_problem()
+    data["excitation"] = {"idle_rpm": 850, "harmonics": [{"order": 1, "force_n": [0, 0, 100]}]}
+    data["dsr"] = {"body": "engine", "point_mm": [100, 0, 0]}
+    data["design"]["objective"] = {"dsr_idle": 1.0}
+    dp = design_problem(from_dict(data))
+    form = ipopt.IpoptFormulation(dp)
+    g = np.array(form.g_function(form.start_point()).full()).ravel()
+    eq = form.lbg == form.ubg
+    assert np.max(np.abs(g[eq])) < 1e-9
+
+
+def test_symbolic_dsr_equals_numpy_response():
+    # the NLP's DSR term at the start equals model.response.dsr_idle (independent numpy path)
+    from model.response import dsr_idle
+
+    data = two_mass_problem()
+    data["excitation"] = {"idle_rpm": 850, "harmonics": [
+        {"order": 1, "force_n": [0, 0, 100]}, {"order": 1.5, "moment_n_m": [0, 30, 0]}]}
+    data["dsr"] = {"body": "engine", "point_mm": [100, 0, 0]}
+    data["damping"] = {"loss_factor": 0.08, "modal_ratio": 0.02}
+    data["design"]["objective"] = {"dsr_idle": 1.0}
+    problem = from_dict(data)
+    dp = design_problem(problem)
+    form = ipopt.IpoptFormulation(dp)
+    value = float(form.term_function(form.start_point()))
+    ref = dsr_idle(problem)
+    ref = ref.get("direct_dsr_acceleration_mm_s2", ref["dsr_acceleration_mm_s2"])
+    assert value == pytest.approx(ref, rel=1e-9)
+
+
+def symmetric_four_mounts():
+    """A body with Ixx = Iyy on four identical mounts at (±a, ±a): roll and pitch coincide
+    (closed form ω² = 4 k a² / I for both), so the optimum has a repeated eigenvalue."""
+    return {
+        "bodies": {"engine": {"mass_kg": 100.0, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [5.0, 5.0, 7.0], "dofs": ["z", "rx", "ry"]}},
+        "elements": {f"m{i}": {"body": "engine", "point_mm": [sx * 250, sy * 250, 0],
+                               "rates_n_per_mm": [100, 100, 100]}
+                     for i, (sx, sy) in enumerate([(1, 1), (1, -1), (-1, 1), (-1, -1)])},
+        "design": {
+            "variables": [{"element": "m0", "axis": "w", "lower_n_per_mm": 10,
+                           "upper_n_per_mm": 1000}],
+            "links": [{"kind": "ratio", "a": f"m{i}.w", "b": "m0.w"} for i in (1, 2, 3)],
+            "constraints": {"windows": [{"mode": "engine.rx", "lo_hz": 14.0},
+                                        {"mode": "engine.ry", "lo_hz": 14.0}]},
+            "objective": {"rate_deviation": 1.0},
+        },
+    }
+
+
+def test_repeated_eigenvalue_at_optimum_converges_and_verifies():
+    dp = design_problem(from_dict(symmetric_four_mounts()))
+    res = ipopt.solve(dp)
+    assert res.status == Status.OPTIMAL and res.verified
+    # closed form: 4 k a² = I ω² at ω = 2π·14 Hz, a = 0.25 m, I = 5 kg·m²
+    k = 5.0 * (2 * math.pi * 14.0) ** 2 / (4 * 0.25**2) / 1e3
+    assert res.variables["m0.w"] == pytest.approx(k, rel=1e-6)
+    f = res.verification.modes.frequencies_hz
+    assert sorted(f)[1] == pytest.approx(sorted(f)[2], rel=1e-9)  # roll = pitch
+
+
+def crossing_problem():
+    """Engine bounce (z) at 8 Hz on a mount to ground, weakly coupled (5 N/mm) to a wheel whose
+    hop is at 13 Hz: a window asks engine bounce above 16 Hz, so the tracked engine mode must
+    cross (veer past) the wheel-hop mode."""
+    return {
+        "bodies": {
+            "engine": {"mass_kg": 120.0, "cg_mm": [0, 0, 500], "inertia_kg_m2": [4, 4, 4],
+                       "dofs": ["z"]},
+            "wheel_FL": {"mass_kg": 30.0, "cg_mm": [0, 0, 0], "inertia_kg_m2": [1, 1, 1],
+                         "dofs": ["z"]},
+        },
+        "elements": {
+            "mount": {"body": "engine", "point_mm": [0, 0, 400],
+                      "rates_n_per_mm": [300, 300, 300]},
+            "link": {"kind": "bushing", "body": "engine", "to": "wheel_FL",
+                     "point_mm": [0, 0, 200], "rates_n_per_mm": [5, 5, 5]},
+            "tyre": {"kind": "tyre", "body": "wheel_FL", "point_mm": [0, 0, 0],
+                     "rates_n_per_mm": [100, 100, 200]},
+        },
+        "design": {
+            "variables": [{"element": "mount", "axis": "w", "lower_n_per_mm": 50,
+                           "upper_n_per_mm": 5000}],
+            "constraints": {"windows": [{"mode": "engine.z", "lo_hz": 16.0}]},
+            "objective": {"rate_deviation": 1.0},
+        },
+    }
+
+
+def test_tracked_mode_crosses_wheel_hop_and_identity_is_verified():
+    problem = from_dict(crossing_problem())
+    dp = design_problem(problem)
+    from model.modal import solve_modes
+
+    start = solve_modes(problem.system)
+    assert start.dominant_bodies[0] == "engine"  # engine bounce below wheel hop at the start
+    res = ipopt.solve(dp)
+    assert res.status == Status.OPTIMAL and res.verified
+    modes = res.verification.modes
+    j = res.verification.identity["engine.z"]
+    assert modes.frequencies_hz[j] >= 16.0 * (1 - 1e-6)
+    assert j == 1 and modes.dominant_bodies[0] == "wheel_FL"  # the two modes swapped order
+    assert any(c.name.startswith("mode identity") and c.satisfied
+               for c in res.verification.checks)
+
+
+def test_verification_rejects_a_design_that_violates_a_constraint():
+    # a design below the window must never verify (the 1-DOF closed form gives f = 7.1 Hz)
+    dp = design_problem(from_dict(one_dof(lo_hz=10.0)))
+    ver = verify(dp, np.array([200e3]))
+    assert not ver.satisfied
+    f = math.sqrt(200e3 / 100.0) / (2 * math.pi)
+    assert ver.checks[0].value == pytest.approx(f, rel=1e-12)
+
+
+def test_infeasible_window_is_not_reported_optimal():
+    # closed form: the stiffest rate (1000 N/mm) gives f = √(1e6/100)/2π = 15.9 Hz < 20 Hz
+    dp = design_problem(from_dict(one_dof(lo_hz=20.0)))
+    res = ipopt.solve(dp)
+    assert res.status != Status.OPTIMAL and not res.verified
+
+
+def test_problem_structure_is_reused_for_new_bounds():
+    dp = design_problem(from_dict(one_dof(lo_hz=10.0)))
+    form = ipopt.IpoptFormulation(dp)
+    first = ipopt.solve(dp, formulation=form)
+    second = ipopt.solve(dp, formulation=form, lower=np.array([500e3]))
+    assert first.variables["m.w"] < 500
+    assert second.variables["m.w"] == pytest.approx(500.0, rel=1e-8)  # the new bound is active
+    assert second.stats.build_time_s == 0.0
+
+
+def test_invalid_design_references_give_clear_errors():
+    from model.problem import ProblemError
+
+    data = copy.deepcopy(one_dof())
+    data["design"]["variables"][0]["element"] = "nope"
+    with pytest.raises(ProblemError, match=r"design.variables\[0\].element: 'nope'"):
+        design_problem(from_dict(data))
+    data = copy.deepcopy(one_dof())
+    data["design"]["variables"][0]["start_n_per_mm"] = 5000
+    with pytest.raises(ProblemError, match="start_n_per_mm: 5000"):
+        design_problem(from_dict(data))
