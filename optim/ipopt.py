@@ -531,7 +531,8 @@ class IpoptFormulation:
         scale = float(np.linalg.norm(DF)) or 1.0
         return np.linalg.solve(self.D, u) / scale
 
-    def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None) -> dict:
+    def case_bounds(self, case: Case, lower=None, upper=None):
+        """(lbx, ubx, lbg, ubg) of one case, the rate box optionally tightened."""
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         rates = self._blocks["rates"].slice
         if lower is not None:
@@ -545,7 +546,15 @@ class IpoptFormulation:
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         for name, (lo, hi) in case.g_bounds.items():
             lbg[self._g_index[name]], ubg[self._g_index[name]] = lo, hi
+        return lbx, ubx, lbg, ubg
+
+    def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None,
+                   backend=None) -> dict:
+        """Solve one case with IPOPT (or `backend(form, x0, bounds) -> raw dict`)."""
+        lbx, ubx, lbg, ubg = bounds = self.case_bounds(case, lower, upper)
         x0 = np.clip(x0, lbx, ubx)
+        if backend is not None:
+            return backend(self, x0, bounds)
         t0 = time.perf_counter()
         sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         wall = time.perf_counter() - t0
@@ -576,8 +585,12 @@ class IpoptFormulation:
 
 
 def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
-          formulation: IpoptFormulation | None = None, progress=None) -> Result:
-    """Solve every case, verify each design with numpy, return the best verified one."""
+          formulation: IpoptFormulation | None = None, progress=None, backend=None,
+          name: str = "ipopt") -> Result:
+    """Solve every case, verify each design with numpy, return the best verified one.
+
+    backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
+    """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
     build = form.build_time_s if formulation is None else 0.0
@@ -589,7 +602,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     for case in cases:
         start_x = x0
         for attempt in range(1 + MAX_RESTARTS):
-            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs)
+            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend)
             run["restarts"] = attempt
             if run["verification"].satisfied or run["status"] not in _SOLVED:
                 break
@@ -610,7 +623,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     if best is None and solver_status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE):
         status = Status.ERROR
     stats = SolverStats(
-        "ipopt",
+        name,
         iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
         evaluations=sum(r["raw"]["evaluations"] or 0 for r in runs),
         wall_time_s=wall,
@@ -639,8 +652,8 @@ _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
 MAX_RESTARTS = 2
 
 
-def _solve_and_verify(dp, form, case, x0, lower, upper, refs) -> dict:
-    raw = form.solve_case(case, x0, lower, upper)
+def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend=None) -> dict:
+    raw = form.solve_case(case, x0, lower, upper, backend)
     k, geometry = form.design_of(raw["x"])
     ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
                  constraints=form.constraints)
