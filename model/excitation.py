@@ -1,7 +1,8 @@
 """Engine excitation: harmonic forces and moments at the excited body's CG, per engine order.
 
 Phasor convention. A harmonic of order n at crank speed ω = 2π·rpm/60 is the real signal
-Re(X·e^{i·n·θ}) with θ = ω·t the crank angle, θ = 0 at top dead centre (TDC) of cylinder 1.
+Re(X·e^{i·n·θ}) with θ = ω·t the crank angle, θ = 0 at top dead centre (TDC) of cylinder 1,
+the crank turning right-handedly about +â (the body's unit `crank_axis`).
 Every amplitude is an actual amplitude at the given rpm (N, N·m), in global axes, applied at the
 CG of `excitation.body` (default engine). There is no reaction body: the block is excited.
 

@@ -87,11 +87,17 @@ def load_vectors(problem) -> dict[str, np.ndarray]:
             for name, w in load_wrenches(problem).items()}
 
 
+RUBBER_KINDS = ("mount", "bushing")  # elastomers: static rate below dynamic rate
+
+
 def static_ratios(problem) -> dict[str, float]:
-    """Static / dynamic rate ratio per element (its own, else the load cases' global one)."""
+    """Static / dynamic rate ratio per element: its own `static_ratio`, else the load cases'
+    global ratio for elastomeric elements (mounts, bushings) and 1 for steel springs and tyres
+    (suspension, tyre), whose static and dynamic rates are the same."""
     lc = problem.spec.load_cases
     default = lc.static_ratio if lc else 1.0
-    return {name: (e.static_ratio if e.static_ratio is not None else default)
+    return {name: (e.static_ratio if e.static_ratio is not None
+                   else default if e.kind in RUBBER_KINDS else 1.0)
             for name, e in problem.spec.elements.items()}
 
 

@@ -123,8 +123,7 @@ def _canonical_basis(mass: np.ndarray, lam: np.ndarray, phi: np.ndarray) -> np.n
         if stop - start > 1:
             v = phi[:, start:stop]
             coords = v.T @ mass  # m × n: modal coordinate of a unit motion of each DOF
-            _, _, piv = scipy.linalg.qr(coords, pivoting=True, mode="economic")
-            q, _ = np.linalg.qr(coords[:, piv[: stop - start]])
+            q, _ = np.linalg.qr(coords[:, _stable_pivots(coords, stop - start)])
             phi[:, start:stop] = v @ q
         start = stop
     weights = np.sqrt(np.abs(np.diag(mass)))[:, None] * phi
@@ -133,6 +132,25 @@ def _canonical_basis(mass: np.ndarray, lam: np.ndarray, phi: np.ndarray) -> np.n
         if weights[i, j] < 0:
             phi[:, j] = -phi[:, j]
     return phi
+
+
+def _stable_pivots(coords: np.ndarray, m: int) -> list[int]:
+    """Column pivots of a pivoted QR (largest residual norm first) with ties, within
+    round-off, going to the first DOF in declaration order.
+
+    LAPACK's pivoted QR breaks exact ties (a symmetric body: x and y alike) by round-off, so
+    the basis, and the mode names, flipped with the element order or the LAPACK basis.
+    """
+    r = np.array(coords, dtype=float)
+    piv: list[int] = []
+    for _ in range(m):
+        norms = np.linalg.norm(r, axis=0)
+        norms[piv] = 0.0
+        i = _argmax_stable(norms / max(norms.max(), 1e-300))
+        piv.append(i)
+        u = r[:, i] / norms[i]
+        r -= np.outer(u, u @ r)
+    return piv
 
 
 def solve_modes(system: System, stiffness: np.ndarray | None = None) -> Modes:

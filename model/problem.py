@@ -84,7 +84,9 @@ def read_yaml(path: Path) -> dict:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(YAML)"
         problem = getattr(exc, "problem", None) or str(exc)
-        raise ProblemError(file, where, "YAML", f"is not valid YAML: {problem}") from None
+        lines = text.splitlines()
+        source = lines[mark.line].strip() if mark and mark.line < len(lines) else "(end of file)"
+        raise ProblemError(file, where, source, f"is not valid YAML: {problem}") from None
     if not isinstance(data, dict):
         raise ProblemError(file, "(top level)", data, "expected a mapping of keys")
     return data
@@ -149,13 +151,19 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
             owner = _model_at(ProblemSpec, loc[:-1])
             allowed = ", ".join(owner.model_fields) if owner else "see `mountopt schema`"
             out.append(ProblemError(file, path, loc[-1], f"unknown key; allowed keys: {allowed}"))
+        elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            # a list shorter than its tuple ([1, 2] for a 3-vector): not a missing key
+            out.append(ProblemError(file, _loc_path(loc[:-1]), value,
+                                    f"too few values: item [{loc[-1]}] is missing"))
         elif err["type"] == "missing":
             out.append(ProblemError(file, path, "(missing)", "required key is missing"))
+        elif err["type"] == "too_long":
+            ctx = err.get("ctx") or {}
+            out.append(ProblemError(file, path, value, f"expected at most {ctx.get('max_length')} "
+                                    f"values, got {ctx.get('actual_length')}"))
         else:
-            msg = err["msg"].removeprefix("Value error, ")
-            out.append(ProblemError(file, path, value, f"expected {msg[0].lower()}{msg[1:]}"
-                                    if not msg.startswith(("expected", "unknown", "upper"))
-                                    else msg))
+            out.append(ProblemError(file, path, value,
+                                    _expected(err["msg"].removeprefix("Value error, "))))
     # one message per key path: union branches repeat the same defect
     unique, seen = [], set()
     for e in out:
@@ -163,6 +171,17 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
             unique.append(e)
             seen.add(e.path)
     return unique
+
+
+def _expected(msg: str) -> str:
+    """pydantic's 'Input should be greater than 0' → 'expected a value greater than 0'."""
+    if msg.startswith(("expected", "unknown", "upper")):
+        return msg
+    if msg.startswith("Input should be "):
+        rest = msg.removeprefix("Input should be ")
+        rest = rest.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
+        return "expected " + ("a value " + rest if rest.startswith(("greater", "less")) else rest)
+    return f"expected {msg[0].lower()}{msg[1:]}"
 
 
 def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
@@ -233,8 +252,37 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     if spec.dsr and spec.dsr.body not in bodies:
         errs.append(ProblemError(file, "dsr.body", spec.dsr.body,
                                  f"expected a body name ({', '.join(bodies)})"))
+    if spec.dsr and spec.dsr.body in bodies:
+        dist = math.dist(spec.dsr.point_mm, bodies[spec.dsr.body].cg_mm) * units.MM
+        if dist > MAX_POINT_DISTANCE_M:
+            errs.append(ProblemError(file, "dsr.point_mm", list(spec.dsr.point_mm),
+                                     f"is {dist:.2f} m from the CG of body {spec.dsr.body!r}; "
+                                     f"expected within {MAX_POINT_DISTANCE_M:g} m (mm, not "
+                                     "another unit?)"))
+    ex = spec.excitation
+    if ex and ex.engine and ex.body in bodies:
+        axis = bodies[ex.body].crank_axis
+        if axis is None:
+            errs.append(ProblemError(file, f"bodies.{ex.body}.crank_axis", None,
+                                     "expected the crank axis direction of the excited body "
+                                     "(excitation.engine derives its orders from it)"))
+        elif not np.any(ex.engine.cylinder_axis) or np.linalg.norm(
+                np.cross(_unit(axis), _unit(ex.engine.cylinder_axis))) < 1e-6:
+            errs.append(ProblemError(file, "excitation.engine.cylinder_axis",
+                                     list(ex.engine.cylinder_axis),
+                                     "expected a non-zero bore direction not parallel to the "
+                                     "crank axis "
+                                     f"{list(axis)}"))
     lc = spec.load_cases
+    if lc and lc.body in bodies and bodies[lc.body].crank_axis is None:
+        for name, case in lc.cases.items():
+            if case.torque_n_m:
+                errs.append(ProblemError(file, f"load_cases.cases.{name}.torque_n_m",
+                                         case.torque_n_m,
+                                         f"expected body {lc.body!r} to declare a crank_axis "
+                                         "(the torque reaction acts about it)"))
     if lc:
+        errs += _combine_cycles(file, lc)
         if lc.body not in bodies:
             errs.append(ProblemError(file, "load_cases.body", lc.body,
                                      f"expected a body name ({', '.join(bodies)})"))
@@ -251,6 +299,29 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
                 if c not in lc.cases:
                     errs.append(ProblemError(file, f"load_cases.limits[{j}].load_cases", c,
                                              f"expected a load case ({', '.join(lc.cases)})"))
+    return errs
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / np.linalg.norm(v)
+
+
+def _combine_cycles(file: str, lc) -> list[ProblemError]:
+    """A load case that combines itself through other cases (a → b → a) has no total."""
+    errs, reported = [], set()
+    for start in lc.cases:
+        stack = [(start, (start,))]
+        while stack:
+            name, path = stack.pop()
+            for other in lc.cases[name].combine if name in lc.cases else ():
+                if other == start and len(path) > 1 and start not in reported:
+                    reported.update(path)
+                    errs.append(ProblemError(file, f"load_cases.cases.{start}.combine",
+                                             " -> ".join((*path, start)),
+                                             "expected combinations without a cycle"))
+                elif other not in path and other in lc.cases:
+                    stack.append((other, (*path, other)))
     return errs
 
 

@@ -40,6 +40,7 @@ from model.system import (
 )
 
 DIRECT_CHUNK = 2048  # frequencies per batched solve (memory: chunk × n² complex)
+MATMUL_BLOCK = 131_072  # m·n·k per GEMM in tall_matmul (below OpenBLAS's threading threshold)
 RESIDUAL_RTOL = 1e-10  # relative residual of the "eig" direct solve before falling back to LU
 PROPORTIONAL_RTOL = 1e-9  # off-diagonal / diagonal norm of ΦᵀCΦ below this: proportional
 RSS_DEFINITION = (
@@ -80,6 +81,23 @@ def point_response(row: np.ndarray, X: np.ndarray, omegas, quantity: str = "acce
 
 
 # -------------------------------------------------------------------------------- solvers
+
+
+def tall_matmul(X: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """X (nf, n) @ A (n, m) in row chunks small enough that BLAS runs it single-threaded.
+
+    Measured on the shared 2-core machines: a (2000 × 16)·(16 × 16) complex product took
+    10 ms when OpenBLAS threaded it while the other core was busy, 0.1 ms in 500-row chunks
+    (OpenBLAS threads a GEMM above m·n·k ≈ 2.6e5). Mixed real/complex operands are cast to
+    complex first (numpy's mixed-dtype matmul bypasses BLAS and is ~10× slower).
+    """
+    if np.iscomplexobj(X) != np.iscomplexobj(A):
+        X, A = X.astype(complex, copy=False), A.astype(complex, copy=False)
+    rows = max(1, MATMUL_BLOCK // max(1, A.shape[0] * A.shape[1]))
+    if X.shape[0] <= rows:
+        return X @ A
+    return np.concatenate([X[lo:lo + rows] @ A for lo in range(0, X.shape[0], rows)])
+
 
 
 def _forces(F, nf: int, n: int) -> np.ndarray:
@@ -148,14 +166,14 @@ def _direct_eig(M, A0, C, w, F) -> np.ndarray:
     except np.linalg.LinAlgError:
         return np.full((len(w), n), np.nan, dtype=complex)
     with np.errstate(divide="ignore", invalid="ignore"):
-        G = (F @ P.T) / (1j * w[:, None] - lam)
-    return G @ V[:n].T
+        G = tall_matmul(F, P.T) / (1j * w[:, None] - lam)
+    return tall_matmul(G, V[:n].T)
 
 
 def _residual_too_large(M, A0, C, w, F, X) -> np.ndarray:
     """Per frequency: ‖A(ω)X − F‖ > RESIDUAL_RTOL·(‖A(ω)‖‖X‖ + ‖F‖) (Frobenius bound of ‖A‖)."""
-    Mc, Cc = M.astype(complex), C.astype(complex)  # complex GEMM: mixed dtypes skip BLAS
-    R = X @ A0.T - (w**2)[:, None] * (X @ Mc.T) + (1j * w)[:, None] * (X @ Cc.T) - F
+    R = (tall_matmul(X, A0.T) - (w**2)[:, None] * tall_matmul(X, M.T)
+         + (1j * w)[:, None] * tall_matmul(X, C.T) - F)
     norm_a = np.linalg.norm(A0) + w**2 * np.linalg.norm(M) + w * np.linalg.norm(C)
     scale = norm_a * np.linalg.norm(X, axis=1) + np.linalg.norm(F, axis=1)
     res = np.linalg.norm(R, axis=1)
@@ -180,8 +198,7 @@ def modal_solve(eigenvalues, shapes, zeta, omegas, F, n_modes=None, eta=None) ->
     F = _forces(F, len(w), phi.shape[0])
     wr = np.sqrt(np.clip(lam, 0.0, None))
     denom = lam * (1 + 1j * eta) - (w**2)[:, None] + 2j * zeta * wr * w[:, None]
-    phi_c = phi.astype(complex)  # complex GEMM: mixed dtypes skip BLAS
-    return ((F @ phi_c) / denom) @ phi_c.T
+    return tall_matmul(tall_matmul(F, phi) / denom, phi.T)
 
 
 def modal_damping_matrix(M, eigenvalues, shapes, zeta) -> np.ndarray:
@@ -209,7 +226,7 @@ def element_forces(system: System, q, rates: Mapping | None = None, omega=None
     rates = rates or {}
     q = np.asarray(q)
     maps = np.vstack([element_deflection_map(system, e) for e in system.elements])  # (3E, n)
-    u_all = q @ (maps.astype(q.dtype) if np.iscomplexobj(q) else maps).T  # (..., 3E)
+    u_all = tall_matmul(q.reshape(-1, q.shape[-1]), maps.T).reshape(*q.shape[:-1], -1)
     out = {}
     for j, e in enumerate(system.elements):
         u = u_all[..., 3 * j:3 * j + 3]
@@ -254,6 +271,12 @@ class Dynamics:
                                     / (2 * safe), 0.0)
         eta = np.where(wr > 0, np.einsum("ir,ij,jr->r", phi, self.H, phi) / safe**2, 0.0)
         return zeta, eta
+
+    @property
+    def damping_summary(self) -> dict:
+        return {"viscous": bool(self.C.any()), "hysteretic": bool(self.H.any()),
+                "modal_ratio": self.zeta, "proportional": self.proportional,
+                "undamped": not (self.C.any() or self.H.any() or self.zeta)}
 
     def solve(self, omegas, F, method: str | None = None) -> np.ndarray:
         method = method or self.method
@@ -361,8 +384,11 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     Returns {"rpm", "frequency_hz", "dsr_acceleration_mm_s2", "definition", "method",
     "reference_method", "per_order": [{order, frequency_hz, sources, dsr_acceleration_mm_s2,
     phase_deg, method, participation, mount_force_n, (direct|modal)_dsr_acceleration_mm_s2}],
-    "top_modes", "mount_force_n", "dsr"}; with a modal method on non-proportional damping the
-    direct values are given too (`direct_dsr_acceleration_mm_s2`) and are the reference.
+    "top_modes", "mount_force_n", "dsr", "damping"}; with a modal method on non-proportional
+    damping the direct values are given too (`direct_dsr_acceleration_mm_s2`) and are the
+    reference (participation and mount forces then come from the direct solve). Mount forces
+    (amplitudes per local axis, root-sum-square over orders) use `rates` or the declared rates:
+    pass `rates` for a new design.
     """
     ex = _excitation(problem)
     row = dsr_row(problem)
@@ -409,6 +435,7 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
         "top_modes": {"order": dominant["order"], "modes": dominant["participation"][:5]},
         "mount_force_n": {m: np.sqrt(v).tolist() for m, v in forces_sq.items()},
         "dsr": problem.spec.dsr.model_dump(),
+        "damping": dyn.damping_summary,
     }
     if both:
         out["modal_dsr_acceleration_mm_s2"] = out["dsr_acceleration_mm_s2"]

@@ -156,7 +156,9 @@ class LimitSpec(Strict):
 
 class LoadCasesSpec(Strict):
     body: str = "engine"
-    static_ratio: Positive = Field(1.0, description="static / dynamic rate (e.g. 0.667)")
+    static_ratio: Positive = Field(
+        1.0, description="static / dynamic rate of mounts and bushings (e.g. 0.667); "
+        "suspension springs and tyres keep 1 unless they declare their own")
     cases: dict[str, LoadCaseSpec]
     limits: tuple[LimitSpec, ...] = ()
 

@@ -29,6 +29,9 @@ def _payload(problem, idle, sw, res, cases, limits) -> dict:
     notes = [f"dsr_acceleration_mm_s2: {idle['definition']}.",
              "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
              "transmits to its `to` body; root-sum-square over orders."]
+    if idle["damping"]["undamped"]:
+        notes.append("No damping declared (no dampers, loss factors or modal ratio): the "
+                     "response is undamped and unbounded at resonance.")
     if idle["reference_method"] != idle["method"]:
         notes.append("Damping is not proportional: the modal values are an approximation; the "
                      "direct solve (direct_*) is the reference.")
@@ -133,6 +136,8 @@ def _print_text(problem, idle, sw, res, cases, limits) -> None:
                 f"{idle['direct_dsr_acceleration_mm_s2']:.2f} mm/s²"
     print(line)
     print(f"  = {idle['definition']}")
+    if idle["damping"]["undamped"]:
+        print("  note: no damping declared; the response is unbounded at resonance")
     rows = [[_key(e["order"]), f"{e['frequency_hz']:.2f}", f"{e['dsr_acceleration_mm_s2']:.3f}",
              *([f"{e['direct_dsr_acceleration_mm_s2']:.3f}"]
                if "direct_dsr_acceleration_mm_s2" in e else []),

@@ -6,19 +6,29 @@ Uses problems/paper_16dof.yaml when it exists and declares an excitation and a D
 otherwise a 16-DOF problem with plausible small-car numbers built here (3-cylinder engine on
 four mounts, chassis on suspension and tyres, 850 rpm idle). Every timing is the best of
 REPEATS runs after one warm-up, measured in this run. Target: vectorised sweep ≤ 50 ms.
+
+BLAS threads: unless OPENBLAS_NUM_THREADS is set, this script sets it to 1 before numpy is
+imported. The matrices are 16 × 16, so threading can only add overhead, and on the shared
+2-core machines a threaded BLAS call (and the worker threads it leaves spinning) made single
+operations take 0.1–28 ms at random while other jobs ran. Run with OPENBLAS_NUM_THREADS=2 to
+measure the threaded configuration; the setting in force is printed.
 """
 
 from __future__ import annotations
 
-import sys
-import time
-from pathlib import Path
+import os
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from model.excitation import crank_speed, excitation_sweep
-from model.problem import from_dict, load_problem
-from model.response import direct_solve, dsr_row, dynamics, modal_solve, sweep
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from model.excitation import crank_speed, excitation_sweep  # noqa: E402
+from model.problem import from_dict, load_problem  # noqa: E402
+from model.response import direct_solve, dsr_row, dynamics, modal_solve, sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 N_POINTS = 2000
@@ -114,7 +124,8 @@ def main() -> int:
         return float(np.abs(a - b).max() / np.abs(b).max())
 
     print(f"model: {source}; {problem.system.n} DOF; {N_POINTS} frequencies "
-          f"(order {order:g}, {rpm[0]:g}-{rpm[-1]:g} rpm); best of {REPEATS}")
+          f"(order {order:g}, {rpm[0]:g}-{rpm[-1]:g} rpm); best of {REPEATS}; "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
     print(f"direct, per-frequency loop (baseline)      {t_loop:8.2f} ms")
     print(f"direct, vectorised eig (default)           {t_eig:8.2f} ms   "
           f"x{t_loop / t_eig:6.1f}   max rel diff vs loop {rel(X_eig, X_loop):.1e}")
@@ -125,9 +136,9 @@ def main() -> int:
           f"x{t_mloop / t_modal:6.1f}   max rel diff vs loop {rel(X_modal, Xm_loop):.1e}")
     print(f"response.sweep (all orders, DSR + element forces, direct)  {t_sweep:8.2f} ms")
     dsr_diff = rel(X_eig @ row, X_loop @ row)
-    ok = t_eig <= TARGET_MS and t_modal <= TARGET_MS
-    print(f"target: vectorised sweep <= {TARGET_MS:g} ms: {'met' if ok else 'MISSED'} "
-          f"(DSR rel diff eig vs loop {dsr_diff:.1e})")
+    ok = max(t_eig, t_modal, t_sweep) <= TARGET_MS
+    print(f"target: vectorised sweep <= {TARGET_MS:g} ms (direct, modal and response.sweep): "
+          f"{'met' if ok else 'MISSED'} (DSR rel diff eig vs loop {dsr_diff:.1e})")
     return 0 if ok else 1
 
 

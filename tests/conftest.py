@@ -1,0 +1,71 @@
+"""Shared fixtures: random multi-body models and the shipped problem files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from model.system import AXES, Body, Element, System
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _random_spd(rng: np.random.Generator, lo: float, hi: float) -> np.ndarray:
+    q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    a = q @ np.diag(rng.uniform(lo, hi, 3)) @ q.T
+    return (a + a.T) / 2
+
+
+def make_random_system(
+    seed: int,
+    n_bodies: int = 3,
+    full_dofs: bool = False,
+    n_ground: int = 3,
+    n_links: int = 4,
+) -> System:
+    """Random bodies (products of inertia, DOF subsets unless full_dofs) and elements.
+
+    Every body has `n_ground` elements to ground at random points with three positive rates
+    (three non-collinear points hold all six DOF, so K is positive definite), plus `n_links`
+    elements between random pairs of bodies; all elements have random Euler angles.
+    """
+    rng = np.random.default_rng(seed)
+    bodies = []
+    for i in range(n_bodies):
+        if full_dofs or i == 0:
+            dofs = AXES
+        else:
+            k = int(rng.integers(1, 7))
+            dofs = tuple(a for a in AXES if a in set(rng.choice(AXES, k, replace=False)))
+        inertia = _random_spd(rng, 0.5, 8.0)
+        bodies.append(Body(f"b{i}", float(rng.uniform(5.0, 200.0)),
+                           tuple(rng.uniform(-1.0, 1.0, 3)),
+                           tuple(tuple(r) for r in inertia), dofs))
+    elements = []
+
+    def element(name, a, b, around):
+        return Element(name, a, b, tuple(np.asarray(around) + rng.uniform(-0.4, 0.4, 3)),
+                       tuple(rng.uniform(2e4, 3e5, 3)), tuple(rng.uniform(-np.pi, np.pi, 3)))
+
+    for b in bodies:
+        for j in range(n_ground):
+            elements.append(element(f"g_{b.name}_{j}", b.name, None, b.cg))
+    for j in range(n_links if n_bodies > 1 else 0):
+        ia, ib = rng.choice(n_bodies, 2, replace=False)
+        a, b = bodies[ia], bodies[ib]
+        mid = (np.asarray(a.cg) + np.asarray(b.cg)) / 2
+        elements.append(element(f"link_{j}", a.name, b.name, mid))
+    return System(tuple(bodies), tuple(elements), f"random_{seed}")
+
+
+@pytest.fixture
+def random_system():
+    """Factory: random_system(seed, n_bodies=3, full_dofs=False, n_ground=3, n_links=4)."""
+    return make_random_system
+
+
+@pytest.fixture
+def problems_dir() -> Path:
+    return PROBLEMS

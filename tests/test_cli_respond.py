@@ -1,0 +1,145 @@
+"""`mountopt respond`: JSON payload, files written, text report, exit codes."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from model.problem import load_problem
+from model.response import dsr_idle
+from mountopt.cli import main
+
+# datasets.md, Dataset A (NVHteam / SAIPA): engine on three mounts, rigid base
+ENGINE_CG = np.array([-807.342, -153.998, 312.416])
+MOUNTS = {
+    "mount_1": ((92.658, 322.269, 128.244), (0, 0, 90), (91, 200, 155)),
+    "mount_2": ((325.658, -336.683, -255.416), (0, 0, 0), (147, 61, 140)),
+    "mount_3": ((-188.252, -275.998, -196.249), (0, -10, 0), (80, 156, 150)),
+}
+
+
+def problem_dict(**drop_or_replace):
+    d = {
+        "name": "respond_case",
+        "bodies": {"engine": {
+            "mass_kg": 122.922, "cg_mm": ENGINE_CG.tolist(),
+            "inertia_kg_m2": [[5.163, 0.301, -0.368], [0.301, 3.458, 0.222],
+                              [-0.368, 0.222, 4.431]],
+            "crank_axis": [0, 1, 0]}},
+        "elements": {n: {"body": "engine", "point_mm": (ENGINE_CG + r).tolist(),
+                         "rates_n_per_mm": list(k), "angles_deg": list(a)}
+                     for n, (r, a, k) in MOUNTS.items()},
+        "damping": {"loss_factor": 0.1},
+        "excitation": {"idle_rpm": 850, "order": 1, "sweep_points": 101, "engine": {
+            "cylinders": 3, "reciprocating_mass_kg": 0.45, "crank_radius_mm": 38,
+            "conrod_length_mm": 135, "cylinder_spacing_mm": 82,
+            "torque_fluctuation_n_m": 30}},
+        "dsr": {"body": "engine", "point_mm": [-800, 0, 300], "direction": "z"},
+        "load_cases": {"static_ratio": 0.6667,
+                       "cases": {"1g": {"accel_g": [0, 0, -1]},
+                                 "bump": {"accel_g": [0, 0, 2.5]}},
+                       "limits": [{"element": "mount_1", "axis": "w", "limit_mm": 8.0},
+                                  {"element": "mount_2", "axis": "v", "limit_mm": 1.0}]},
+    }
+    for key, value in drop_or_replace.items():
+        if value is None:
+            d.pop(key)
+        else:
+            d[key] = value
+    return d
+
+
+def write(tmp_path, data, name="case.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_json_payload_and_files(tmp_path, capsys):
+    path = write(tmp_path, problem_dict())
+    out = tmp_path / "out"
+    assert main(["respond", str(path), "--json", "--out", str(out)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    idle = payload["idle"]
+    assert idle["rpm"] == 850
+    assert idle["frequency_hz"] == pytest.approx(850 / 60)  # order 1 × rpm / 60
+    # the same number as the library call (direct: the model has loss factors)
+    ref = dsr_idle(load_problem(path))
+    assert idle["dsr_acceleration_mm_s2"] == pytest.approx(ref["dsr_acceleration_mm_s2"],
+                                                           rel=1e-12)
+    assert idle["method"] == "direct"
+    assert [e["order"] for e in idle["per_order"]] == [1.0, 1.5, 2.0]  # I3 orders
+    assert len(payload["sweep"]["rpm"]) == 101 == len(payload["sweep"]["dsr_acceleration_mm_s2"])
+    assert payload["sweep"]["rpm"][0] == 600 and payload["sweep"]["rpm"][-1] == 6000
+    cases = {c["name"]: c for c in payload["load_cases"]}
+    assert set(cases) == {"1g", "bump"}
+    assert set(cases["1g"]["mount_deflection_mm"]) == set(MOUNTS)
+    assert all(len(v) == 3 for v in cases["1g"]["mount_force_n"].values())
+    # every violation is a declared limit whose |deflection| exceeds it
+    for c in cases.values():
+        for v in c["violations"]:
+            d = c["mount_deflection_mm"][v["element"]]["uvw".index(v["axis"])]
+            assert abs(d) > v["limit_mm"] and v["margin_mm"] < 0
+    # bump (2.5 g, static rates) puts mount_1 w beyond 8 mm; mount_2 v beyond 1 mm in 1 g
+    assert {(v["element"], v["axis"]) for v in cases["bump"]["violations"]} >= {
+        ("mount_1", "w")}
+    assert ("mount_2", "v") in {(v["element"], v["axis"]) for v in cases["1g"]["violations"]}
+    folder = out / "respond_case"
+    for f in ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.png",
+              "load_cases.csv"):
+        assert (folder / f).stat().st_size > 0, f
+    with (folder / "sweep.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 101
+    assert float(rows[0]["rpm"]) == 600.0
+    assert float(rows[-1]["dsr_acceleration_mm_s2"]) == pytest.approx(
+        payload["sweep"]["dsr_acceleration_mm_s2"][-1], rel=1e-12)
+    saved = json.loads((folder / "response.json").read_text())
+    assert saved["idle"]["dsr_acceleration_mm_s2"] == idle["dsr_acceleration_mm_s2"]
+
+
+def test_text_report(tmp_path, capsys):
+    path = write(tmp_path, problem_dict())
+    assert main(["respond", str(path), "--out", str(tmp_path / "out")]) == 0
+    text = capsys.readouterr().out
+    assert "850 rpm, order 1 -> 14.17 Hz" in text
+    assert "mm/s²" in text and "root-sum-square" in text
+    assert "top contributing modes at idle" in text
+    assert "FAIL" in text and "pass" in text
+
+
+def test_forced_modal_method_reports_direct_reference(tmp_path, capsys):
+    path = write(tmp_path, problem_dict(damping={"loss_factor": 0.1, "modal_ratio": 0.02},
+                                        elements={**problem_dict()["elements"], "mount_1": {
+                                            **problem_dict()["elements"]["mount_1"],
+                                            "damping_n_s_per_mm": [0, 0, 1.0]}}))
+    assert main(["respond", str(path), "--json", "--method", "modal",
+                 "--out", str(tmp_path / "out")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["idle"]["method"] == "modal"
+    assert payload["idle"]["reference_method"] == "direct"
+    assert "direct_dsr_acceleration_mm_s2" in payload["idle"]
+    assert any("reference" in n for n in payload["notes"])
+
+
+@pytest.mark.parametrize("missing", ["excitation", "dsr"])
+def test_missing_section_exits_2_naming_the_key(tmp_path, capsys, missing):
+    path = write(tmp_path, problem_dict(**{missing: None}))
+    assert main(["respond", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: {missing}: " in err and f"`{missing}` section" in err
+
+
+def test_invalid_reference_exits_2(tmp_path, capsys):
+    path = write(tmp_path, problem_dict(dsr={"body": "chassis", "point_mm": [0, 0, 0]}))
+    assert main(["respond", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "dsr.body: 'chassis'" in capsys.readouterr().err
+
+
+def test_without_load_cases(tmp_path, capsys):
+    path = write(tmp_path, problem_dict(load_cases=None))
+    assert main(["respond", str(path), "--json", "--out", str(tmp_path / "out")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["load_cases"] == [] and payload["limits"] == []
