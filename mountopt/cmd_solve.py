@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 
 import numpy as np
 import yaml
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
-from mountopt.common import add_file_arguments, load, print_json, results_dir
+from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
 
 
 def add_arguments(parser):
@@ -88,7 +87,7 @@ def run(args) -> int:
             relaxation.max_margin_design is not None:
         start = relaxation.max_margin_design
         notes.append("IPOPT started from the relaxation's max-margin design")
-    progress = _progress_bar(args)
+    progress = progress_bar("IPOPT cases")
     result = solve(dp, lower=lower, upper=upper, start=start, progress=progress.update)
     progress.close()
     payload = result_payload(dp, result, relaxation, notes)
@@ -98,31 +97,6 @@ def run(args) -> int:
     else:
         print_summary(dp, result, payload, out)
     return EXIT_OK if result.status.value == "optimal" and result.verified else EXIT_NOT_MET
-
-
-class _NoBar:
-    def update(self, run):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress_bar(args):
-    if not sys.stderr.isatty():
-        return _NoBar()
-    from tqdm import tqdm
-
-    bar = tqdm(desc="cases", unit="case", file=sys.stderr, leave=False)
-
-    class _Bar:
-        def update(self, run):
-            bar.update(1)
-
-        def close(self):
-            bar.close()
-
-    return _Bar()
 
 
 # ---------------------------------------------------------------------------- payloads
@@ -235,12 +209,12 @@ def _band(f):
 
 
 def _plot_dsr(path, dp, result) -> None:
-    from model.response import dsr_sweep
+    from model.response import sweep
     from optim.verify import design_problem_at
 
-    curves = {"start": dsr_sweep(design_problem_at(dp, dp.start)),
-              "optimum": dsr_sweep(design_problem_at(dp, result.extra["k"],
-                                                     result.extra.get("geometry")))}
+    curves = {"start": sweep(design_problem_at(dp, dp.start)),
+              "optimum": sweep(design_problem_at(dp, result.extra["k"],
+                                                 result.extra.get("geometry")))}
     plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, sw in curves.items():

@@ -29,3 +29,27 @@ def print_json(payload: dict) -> None:
     from mountopt.report import _json_default
 
     print(json.dumps(payload, indent=2, default=_json_default))
+
+
+class _Progress:
+    """A tqdm bar on stderr (never stdout, so --json output stays clean)."""
+
+    def __init__(self, desc: str, total: int | None):
+        import os
+        import sys
+
+        from tqdm import tqdm
+
+        enabled = sys.stderr.isatty() or os.environ.get("MOUNTOPT_PROGRESS") == "1"
+        self.bar = tqdm(desc=desc, total=total, file=sys.stderr, leave=False,
+                        disable=not enabled)
+
+    def update(self, _item=None) -> None:
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def progress_bar(desc: str, total: int | None = None) -> _Progress:
+    return _Progress(desc, total)

@@ -43,9 +43,19 @@ from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
+ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
+SYMBOLS = "MX"  # matrix graph: with the analytic eigen-block Hessian it builds in ~0.1 s
+ANALYTIC_HESSIAN = True  # closed-form eigen-block Hessian (see _hessian_of_lagrangian)
+EXPAND = False  # the Hessian and Jacobian are SX already; expanding the rest costs more
 POSITION_SCALE_M = 0.01  # position variables in cm
 ANGLE_SCALE_RAD = 0.1
+
+
+def _zeros(*shape):
+    import casadi as ca
+
+    return getattr(ca, SYMBOLS).zeros(*shape)
 
 
 @dataclass
@@ -72,9 +82,13 @@ class Case:
 class IpoptFormulation:
     """The NLP of one design problem structure, built once, solved for any bounds and start."""
 
-    def __init__(self, dp: DesignProblem, constraints: list[Constraint] | None = None):
+    def __init__(self, dp: DesignProblem, constraints: list[Constraint] | None = None, *,
+                 envelope: bool = False):
+        """envelope: add a constraint block holding every mount deflection of every load case
+        (mm, bounds ±∞ until a caller sets them: the ε of the Pareto front)."""
         import casadi as ca
 
+        self.envelope = envelope
         t0 = time.perf_counter()
         self.ca = ca
         self.dp = dp
@@ -109,7 +123,7 @@ class IpoptFormulation:
         self.nominal = dp.baseline
 
     def _var(self, name: str, size: int, lower, upper):
-        sym = self.ca.MX.sym(name, size)
+        sym = getattr(self.ca, SYMBOLS).sym(name, size)
         start = sum(b.size for b in self._blocks.values())
         self._blocks[name] = Block(start, size, np.broadcast_to(lower, size).astype(float).copy(),
                                    np.broadcast_to(upper, size).astype(float).copy())
@@ -136,7 +150,7 @@ class IpoptFormulation:
         zeta = self.dp.problem.spec.damping.modal_ratio or 0.0
         eig = eig or (harmonic and zeta > 0)
         static = any(isinstance(c, (Deflection, Compliance)) for c in self.constraints) or any(
-            t in self.terms for t in ("deflection_total", "deflection_max"))
+            t in self.terms for t in ("deflection_total", "deflection_max")) or self.envelope
         return eig, harmonic, static, zeta
 
     def _build(self):
@@ -155,7 +169,7 @@ class IpoptFormulation:
             (self.points if gv.kind == "position" else self.angles)[gv.element] = value
         geometry = {"points": self.points, "angles": self.angles}
         K = assemble(self.system, rates, ops=ops, **geometry)
-        Ks = self.D @ K @ self.D / self.w_ref2
+        Ks = self._structural(self.D @ K @ self.D / self.w_ref2)
         self.rates_expr, self.geometry_expr = rates, geometry
         eig, harmonic, static, zeta = self._needs()
         self.has_eig, self.has_harmonic, self.has_static = eig, harmonic, static
@@ -169,15 +183,20 @@ class IpoptFormulation:
             self._con("eig_k", ca.vec(Phi.T @ Ks @ Phi - ca.diag(mu))[flat], 0.0, 0.0)
             self._con("eig_m", ca.vec(Phi.T @ self.Ms @ Phi - np.eye(n))[flat], 0.0, 0.0)
             sym.update(Phi=Phi, mu=mu)
+            self._Ks = Ks
             self._identity_constraints(Phi)
         if harmonic:
             sym.update(self._harmonic_block(rates, geometry, Ks, sym, zeta, ops))
         if static:
             sym.update(self._static_block(rates, geometry, ops))
+            if self.envelope:
+                names = set(mount_names(self.system, dp.body))
+                d = ca.vertcat(*[v for (_, el), v in sym["deflections"].items() if el in names])
+                self._con(ENVELOPE, d * 1e3, -np.inf, np.inf)
         self._mode_constraints(sym)
         objective, self.term_exprs = self._objective(sym, k)
         X = ca.vertcat(*self._x_parts)
-        G = ca.vertcat(*self._g_parts) if self._g_parts else ca.MX.zeros(0, 1)
+        G = ca.vertcat(*self._g_parts) if self._g_parts else _zeros(0, 1)
         self.sym = sym
         self.X = X
         self.objective_expr = objective
@@ -188,14 +207,97 @@ class IpoptFormulation:
         self.term_function = ca.Function("terms", [X], list(self.term_exprs.values()))
         self.g_function = ca.Function("g", [X], [G])
         opts = dp.spec.solver
-        self.solver = ca.nlpsol("mounts", "ipopt", {"x": X, "f": objective, "g": G}, {
+        options = {
             "ipopt.tol": opts.tol,
             "ipopt.max_iter": opts.max_iter,
             "ipopt.print_level": opts.print_level,
             "ipopt.sb": "yes",
             "ipopt.mu_strategy": "adaptive",
             "print_time": False,
-        })
+            "expand": EXPAND,
+        }
+        if eig and ANALYTIC_HESSIAN:
+            options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
+            options["jac_g"] = self._scalar_jacobian(X, G)
+        self.solver = ca.nlpsol("mounts", "ipopt", {"x": X, "f": objective, "g": G}, options)
+
+    def _hessian_of_lagrangian(self, X, objective):
+        """Exact Hessian of the Lagrangian, the eigenpair block in closed form.
+
+        With W, Z the symmetric multiplier matrices of ΦᵀKsΦ = diag(μ) and ΦᵀMsΦ = I (upper
+        triangles), that block contributes tr(WΦᵀKsΦ) + tr(ZΦᵀMsΦ): its Hessian in vec(Φ) is
+        2(W ⊗ Ks + Z ⊗ Ms), its cross term with the design v is ∂vec(2KsΦW)/∂v, and the v–v
+        term exists only when geometry makes Ks nonlinear. Automatic differentiation of this
+        dense block was the 2–5 s build cost of methods.md; the rest (response and static
+        blocks, objective) is differentiated by CasADi, on scalar (SX) expressions so that its
+        sparsity is exact.
+        """
+        ca, n = self.ca, self.n
+        N, m = X.shape[0], int(self.lbg.size)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", m)
+        ek, em = self._g_index["eig_k"], self._g_index["eig_m"]
+        rest = 0
+        for part, (name, sl) in zip(self._g_parts, self._g_index.items(), strict=True):
+            if name not in ("eig_k", "eig_m"):
+                rest = rest + ca.dot(lam_g[sl], part)
+        lagrangian_rest = ca.Function("l_rest", [X, lam_f, lam_g],
+                                      [lam_f * objective + rest]).expand()
+        ks_of = ca.Function("ks", [X], [self._Ks]).expand()
+        xs, lf, lg = ca.SX.sym("x", N), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", m)
+        H = ca.hessian(lagrangian_rest(xs, lf, lg), xs)[0]
+        nv = self._blocks["phi"].start  # rates and geometry come first
+        v, Phi = xs[:nv], ca.reshape(xs[nv: nv + n * n], n, n)
+        Ks = ks_of(xs)
+        W, Z = self._sym_from_triu(lg[ek]), self._sym_from_triu(lg[em])
+        Ms = getattr(self, "_Ms_sparse", ca.DM(self.Ms))
+        hpp = 2 * (ca.kron(W, Ks) + ca.kron(Z, Ms))
+        hpv = ca.jacobian(ca.vec(2 * Ks @ Phi @ W), v)
+        hvv = (ca.hessian(ca.trace(W @ Phi.T @ Ks @ Phi), v)[0] if self.dp.geometry
+               else ca.SX(nv, nv))
+        tail = N - nv - n * n
+        H_eig = ca.blockcat([[hvv, hpv.T, ca.SX(nv, tail)],
+                             [hpv, hpp, ca.SX(n * n, tail)],
+                             [ca.SX(tail, nv), ca.SX(tail, n * n), ca.SX(tail, tail)]])
+        return ca.Function("nlp_hess_l", [xs, ca.SX.sym("p", 0), lf, lg], [ca.triu(H + H_eig)],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def _scalar_jacobian(self, X, G):
+        """Constraint Jacobian differentiated on scalar (SX) expressions: exact sparsity and
+        fast evaluation, at a small build cost."""
+        ca = self.ca
+        g_of = ca.Function("g_all", [X], [G]).expand()
+        xs = ca.SX.sym("x", X.shape[0])
+        gs = g_of(xs)
+        return ca.Function("nlp_jac_g", [xs, ca.SX.sym("p", 0)], [gs, ca.jacobian(gs, xs)],
+                           ["x", "p"], ["g", "jac_g_x"])
+
+    def _sym_from_triu(self, v):
+        """Symmetric W with Σ_{i≤j} v_ij E_ij = tr(W E) for symmetric E (off-diagonals halved)."""
+        ca, n = self.ca, self.n
+        iu = np.triu_indices(n)
+        entries = []
+        for idx, (i, j) in enumerate(zip(*iu, strict=True)):
+            if i == j:
+                entries.append((i * n + i, idx, 1.0))
+            else:
+                entries += [(j * n + i, idx, 0.5), (i * n + j, idx, 0.5)]
+        entries.sort(key=lambda t: (t[1], t[0]))  # column-major order of the sparse matrix
+        rows, cols, vals = zip(*entries, strict=True)
+        P = ca.DM(ca.Sparsity.triplet(n * n, len(iu[0]), list(rows), list(cols)), list(vals))
+        return ca.reshape(ca.mtimes(P, v), n, n)  # works on SX and MX alike
+
+    def _structural(self, Ks):
+        """Ks projected on its structural sparsity (DOF pairs some element couples), so the
+        eigen block's Jacobian and Hessian carry no structural zeros. Dense with geometry
+        variables (moving a mount can couple new DOF pairs)."""
+        if self.dp.geometry:
+            return Ks
+        B = np.abs(self.dp.basis)
+        pattern = (B @ B.T > 0) | (self.Ms != 0)
+        rows, cols = np.nonzero(pattern.T)  # column-major (CCS) order
+        sp = self.ca.Sparsity.triplet(self.n, self.n, cols.tolist(), rows.tolist())
+        self._Ms_sparse = self.ca.DM(sp, self.Ms.T[pattern.T].tolist())
+        return self.ca.project(Ks, sp)
 
     def _identity_constraints(self, Phi):
         """Each tracked pair keeps most of its kinetic energy in the excited body (≥ 50 %).
@@ -222,9 +324,9 @@ class IpoptFormulation:
         rpm = problem.spec.excitation.idle_rpm
         eta = {e.name: e.loss_factor for e in self.system.elements if e.loss_factor}
         H = assemble(self.system, {name: eta[name] * rates[name] for name in eta}, ops=ops,
-                     **geometry) if eta else ca.MX.zeros(n, n)
+                     **geometry) if eta else _zeros(n, n)
         damp = {e.name: e.damping for e in self.system.elements if any(e.damping)}
-        C = assemble(self.system, damp, ops=ops, **geometry) if damp else ca.MX.zeros(n, n)
+        C = assemble(self.system, damp, ops=ops, **geometry) if damp else _zeros(n, n)
         Hs = self.D @ H @ self.D / self.w_ref2
         Cs = self.D @ C @ self.D / math.sqrt(self.w_ref2)
         if zeta > 0:
@@ -360,6 +462,34 @@ class IpoptFormulation:
             case.description = ", ".join(words) or "single case"
             out.append(case)
         return out[:MAX_CASES]
+
+    def screen(self, case: Case, lower=None, upper=None) -> str | None:
+        """Why a case cannot be feasible in the rate box (None if it may be).
+
+        K = Σ kᵢ bᵢbᵢᵀ grows in every rate, so with the geometry fixed the sorted eigenvalues
+        obey λⱼ(K(k_lo)) ≤ λⱼ(K(k)) ≤ λⱼ(K(k_hi)) (Weyl's monotonicity). A case asking r
+        distinct pairs to lie above t needs r eigenvalues of K(k_hi) above t; one asking r pairs
+        below t needs r eigenvalues of K(k_lo) below t. A rigorous, cheap necessary test.
+        """
+        if self.dp.geometry or not case.mu_bounds:
+            return None
+        import scipy.linalg
+
+        lo = self.dp.lower if lower is None else np.maximum(self.dp.lower, lower)
+        hi = self.dp.upper if upper is None else np.minimum(self.dp.upper, upper)
+        lam_lo = scipy.linalg.eigvalsh(self.dp.stiffness(lo), self.mass) / self.w_ref2
+        lam_hi = scipy.linalg.eigvalsh(self.dp.stiffness(hi), self.mass) / self.w_ref2
+        need_above = sorted((b[0] for b in case.mu_bounds.values() if b[0] > 0), reverse=True)
+        need_below = sorted(b[1] for b in case.mu_bounds.values() if np.isfinite(b[1]))
+        for i, t in enumerate(need_above):
+            if lam_hi[-1 - i] < t:
+                return (f"at the stiffest rates only {int(np.sum(lam_hi >= t))} modes reach "
+                        f"{self.f_ref * np.sqrt(t):.2f} Hz; the case needs {i + 1}")
+        for i, t in enumerate(need_below):
+            if lam_lo[i] > t:
+                return (f"at the softest rates only {int(np.sum(lam_lo <= t))} modes lie below "
+                        f"{self.f_ref * np.sqrt(t):.2f} Hz; the case needs {i + 1}")
+        return None
 
     # ----------------------------------------------------------------------- objective
 
@@ -586,10 +716,13 @@ class IpoptFormulation:
 
 def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           formulation: IpoptFormulation | None = None, progress=None, backend=None,
-          name: str = "ipopt") -> Result:
+          name: str = "ipopt", g_bounds: dict | None = None,
+          extra_constraints: list[Constraint] | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
+    g_bounds / extra_constraints: bounds on named constraint blocks (e.g. the Pareto ε) and the
+    matching constraints the numpy verification must check as well.
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -597,12 +730,21 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
     x0 = form.start_point(k0)
     cases = form.cases()
+    for case in cases:
+        case.g_bounds.update(g_bounds or {})
     runs, best = [], None
     refs = objective_refs(dp)
+    screened = []
+    for case in cases:
+        reason = form.screen(case, lower, upper)
+        if reason:
+            screened.append({"case": case.description, "reason": reason})
+    cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
     for case in cases:
         start_x = x0
         for attempt in range(1 + MAX_RESTARTS):
-            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend)
+            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
+                                    form.constraints + list(extra_constraints or ()))
             run["restarts"] = attempt
             if run["verification"].satisfied or run["status"] not in _SOLVED:
                 break
@@ -616,8 +758,19 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if ok and (best is None or _better(run, best)):
             best = run
     wall = time.perf_counter() - t0
-    chosen = best or _least_violating(runs)
     start_terms = objective_terms(dp, k0)
+    if not runs:  # every case ruled out by the eigenvalue bounds of the rate box
+        ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
+        stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
+                            build_time_s=build, return_status="not run",
+                            extra={"cases_run": 0, "cases_screened_out": screened})
+        value = weighted_objective(dp, start_terms, refs)
+        return Result(Status.INFEASIBLE, Status.INFEASIBLE, dp.variables_n_per_mm(k0), value,
+                      value, ver, stats, "every case is infeasible within the rate bounds "
+                      "(Weyl eigenvalue bounds at the softest and stiffest rates); no design "
+                      "returned", extra={"terms": start_terms, "terms_start": start_terms,
+                                         "k": k0, "geometry": {}})
+    chosen = best or _least_violating(runs)
     solver_status = chosen["status"] if best else _overall_failure(runs)
     status = final_status(solver_status, chosen["verification"].satisfied)
     if best is None and solver_status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE):
@@ -629,7 +782,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen["raw"]["return_status"],
-        extra={"cases_run": len(runs), "chosen_case": chosen["case"],
+        extra={"cases_run": len(runs), "cases_screened_out": screened,
+               "chosen_case": chosen["case"],
                "case_results": [{"case": r["case"], "status": str(r["status"]),
                                  "return_status": r["raw"]["return_status"],
                                  "iterations": r["raw"]["iterations"],
@@ -652,11 +806,11 @@ _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
 MAX_RESTARTS = 2
 
 
-def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend=None) -> dict:
+def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints) -> dict:
     raw = form.solve_case(case, x0, lower, upper, backend)
     k, geometry = form.design_of(raw["x"])
     ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
-                 constraints=form.constraints)
+                 constraints=constraints)
     terms = objective_terms(dp, k, geometry)
     return {"case": case.description, "status": raw["status"], "raw": raw, "k": k,
             "geometry": geometry, "verification": ver, "terms": terms,

@@ -79,7 +79,8 @@ def design_problem_at(dp: DesignProblem, k, geometry=None):
 
 def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
            tracked_shapes: dict[str, np.ndarray] | None = None,
-           constraints: list[Constraint] | None = None) -> Verification:
+           constraints: list[Constraint] | None = None,
+           modes: Modes | None = None) -> Verification:
     """Re-evaluate every declared constraint at design k (N/m) with the numpy model.
 
     tracked_shapes: the solver's own eigenvectors of the tracked modes; each must still be a
@@ -89,7 +90,7 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
     constraints = declared_constraints(dp) if constraints is None else constraints
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
-    modes = solve_modes(system)
+    modes = solve_modes(system) if modes is None else modes  # e.g. from the batched evaluation
     freqs = modes.frequencies_hz
     ident = identify(system, modes, dp.body)
     checks: list[Check] = []

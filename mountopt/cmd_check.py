@@ -1,0 +1,205 @@
+"""`mountopt check FILE [--design DESIGN.yaml]`: evaluate a design, certify feasibility.
+
+1. Every declared constraint (and the declared rate bounds) at the baseline design, or at the
+   design read from DESIGN.yaml (a problem file whose element rates are the design, e.g. the
+   design.yaml written by `mountopt solve`), re-evaluated with the numpy model
+   (`optim.verify.verify`): value, limit, margin, pass/fail.
+2. The convex relaxation (`optim.convex.relax`): feasible / infeasible (certified) / unknown,
+   the tightest rate bounds (declared → relaxed, N/mm), the max-margin design, and what the
+   relaxation covers and does not cover.
+
+Exit codes: 0 the design meets every constraint; 1 it violates one; 3 the problem is
+certified infeasible within the declared bounds; 2 invalid input.
+Writes OUT/<problem-name>/check/check.json.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mountopt import report
+from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
+from mountopt.common import add_file_arguments, load, print_json, results_dir
+
+BOUND_RTOL = 1e-9
+
+
+def add_arguments(parser):
+    add_file_arguments(parser)
+    parser.add_argument("--design", metavar="DESIGN.yaml",
+                        help="problem file whose element rates are the design to check (e.g. "
+                        "the design.yaml of `mountopt solve`); default: the baseline rates")
+    parser.add_argument("--solver", choices=["clarabel", "scs"], default="clarabel",
+                        help="conic solver of the relaxation (default clarabel)")
+
+
+def design_from_file(dp, path):
+    """(k (N/m), geometry or None) of the design variables, read from a problem file.
+
+    Every rate the problem fixes (constants, linked rates) must agree with the file: the
+    checked design is then exactly the file's design.
+    """
+    from model.problem import ProblemError, load_problem
+    from model.system import LOCAL_AXES
+
+    other = load_problem(path)
+    file = str(path)
+    names = {e.name for e in other.system.elements}
+    for e in dp.system.elements:
+        if e.name not in names:
+            raise ProblemError(file, f"elements.{e.name}", "(missing)",
+                               f"expected the element {e.name} of {dp.problem.path}")
+    k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])
+    implied = dp.rates(k)
+    for e in dp.system.elements:
+        given = np.asarray(other.system.element(e.name).rates)
+        for j in range(3):
+            if not np.isclose(given[j], implied[e.name][j], rtol=1e-6, atol=0.0):
+                raise ProblemError(
+                    file, f"elements.{e.name}.rates_n_per_mm[{j}]", given[j] / 1e3,
+                    f"differs from {implied[e.name][j] / 1e3:g} N/mm implied by the design "
+                    f"variables and links of {dp.problem.path} ({e.name}.{LOCAL_AXES[j]} is not "
+                    "a design variable, or is linked to one)")
+    geometry = {}
+    kinds = {"position": "point", "angles": "angles"}
+    for gv in dp.geometry:
+        geometry[gv.name] = np.asarray(getattr(other.system.element(gv.element),
+                                               kinds[gv.kind]), dtype=float)
+    for e in dp.system.elements:
+        o = other.system.element(e.name)
+        for kind, attr, key in (("position", "point", "point_mm"),
+                                ("angles", "angles", "angles_deg")):
+            if f"{e.name}.{kind}" not in geometry and not np.allclose(
+                    getattr(o, attr), getattr(e, attr), rtol=0, atol=1e-9):
+                raise ProblemError(file, f"elements.{e.name}.{key}", "(changed)",
+                                   f"expected the geometry of {dp.problem.path}: {e.name} "
+                                   f"{kind} is not a design variable")
+    return k, (geometry or None)
+
+
+def bound_checks(dp, k) -> list:
+    """The declared rate bounds as checks (a design outside them does not meet the problem)."""
+    from optim.verify import Check
+
+    out = []
+    for v, x in zip(dp.variables, k, strict=True):
+        lo, hi, val = v.lower / 1e3, v.upper / 1e3, float(x) / 1e3
+        margin = min(val - lo, hi - val)
+        out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
+                         lo if val - lo < hi - val else hi, margin,
+                         bool(margin >= -BOUND_RTOL * hi), "N/mm"))
+    return out
+
+
+def run(args) -> int:
+    from optim.convex import relax
+    from optim.design import design_problem
+    from optim.verify import verify
+
+    problem = load(args)
+    dp = design_problem(problem)
+    if args.design:
+        k, geometry = design_from_file(dp, args.design)
+        source = str(args.design)
+    else:
+        k, geometry, source = dp.baseline, None, "baseline"
+    ver = verify(dp, k, geometry)
+    checks = ver.checks + bound_checks(dp, k)
+    design_ok = all(c.satisfied for c in checks)
+    rel = relax(dp, solver=args.solver.upper())
+    if rel.certified_infeasible:
+        code = EXIT_INFEASIBLE
+    else:
+        code = EXIT_OK if design_ok else EXIT_NOT_MET
+    notes = []
+    if rel.certified_infeasible and design_ok:
+        notes.append("the design passes the numpy verification (tolerance "
+                     f"{dp.spec.solver.verify_tol:g}) although the relaxation certifies the "
+                     "problem infeasible: the design meets the constraints only within the "
+                     "verification tolerance")
+    if geometry:
+        notes.append("the design changes mount positions/angles; the relaxation uses the "
+                     "declared geometry")
+    payload = {
+        "problem": problem.name,
+        "file": str(problem.path),
+        "design_source": source,
+        "design": dp.variables_n_per_mm(k),
+        "design_feasible": design_ok,
+        "constraints": [c.to_dict() for c in checks],
+        "max_violation": ver.max_violation,
+        "relaxation": rel.to_dict(),
+        "exit_code": code,
+        "notes": notes,
+    }
+    out = results_dir(args, problem, "check")
+    report.write_json(out / "check.json", payload)
+    if args.json:
+        print_json(payload)
+    else:
+        print_text(dp, payload, rel, out)
+    return code
+
+
+def _hz(v) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def print_text(dp, payload, rel, out) -> None:
+    name = payload["problem"]
+    print(f"{name}: check of the {payload['design_source']} design")
+    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
+             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
+            for c in payload["constraints"]]
+    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    bad = sum(not c["satisfied"] for c in payload["constraints"])
+    print(f"design meets every declared constraint: "
+          f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")
+    print()
+    print(f"convex relaxation ({rel.model}; {rel.stats.name}): {rel.verdict}")
+    if rel.feasible is True:
+        print("  the covered statements can be met within the rate bounds (a necessary "
+              "condition; the uncovered constraints below are not checked by it)")
+    elif rel.certified_infeasible:
+        print("  no design within the declared rate bounds can meet the targets")
+        print(f"  {rel.certificate['summary']}")
+    elif rel.feasible is False:
+        print("  the rigid-base statements are infeasible (certificate checked), which does "
+              "not certify the declared coupled problem")
+    else:
+        print("  neither certified infeasible nor shown feasible: see the cases")
+    for c in rel.cases:
+        extra = f", margin {c['margin']:.4g}" if c.get("margin") is not None else ""
+        why = f" ({c['reason']})" if c.get("reason") else ""
+        print(f"  case {c['name']}: {c['verdict']}{extra}{why}")
+    print(f"  relaxed bounds ({rel.bounds_source}):")
+    rows = [[nm, f"[{lo:g}, {hi:g}]", f"[{rlo:.2f}, {rhi:.2f}]"]
+            for nm, (lo, hi), (rlo, rhi) in zip(
+                rel.names, ((a / 1e3, b / 1e3) for a, b in zip(rel.declared_lower,
+                                                             rel.declared_upper, strict=True)),
+                rel.bounds.values(), strict=True)]
+    print(_indent(report.format_table(["variable", "declared N/mm", "relaxed N/mm"], rows,
+                                      "lrr")))
+    if rel.max_margin_design is not None:
+        print(f"  max-margin design (margin {rel.margin:.4g} in (f/f_ref)^2, f_ref "
+              f"{rel.f_ref_hz:.3f} Hz; meets every declared constraint: "
+              f"{'yes' if rel.max_margin_verified else 'no'}):")
+        rows = [[nm, f"{v / 1e3:.2f}"] for nm, v in zip(rel.names, rel.max_margin_design,
+                                                        strict=True)]
+        print(_indent(report.format_table(["variable", "N/mm"], rows, "lr")))
+        rows = [[g["mode"], _hz(g["rigid_base_hz"]), _hz(g["declared_hz"])] for g in rel.gap]
+        print(_indent(report.format_table(["mode", "rigid base Hz", "declared model Hz"],
+                                          rows, "lrr")))
+    print("  covers:")
+    for c in rel.covers:
+        print(f"    - {c}")
+    print("  does not cover:")
+    for c in rel.does_not_cover or ["(nothing else declared)"]:
+        print(f"    - {c}")
+    for n in rel.notes + payload["notes"]:
+        print(f"  note: {n}")
+    print(f"wrote {out}/check.json")
+
+
+def _indent(text: str, pad: str = "    ") -> str:
+    return "\n".join(pad + line for line in text.splitlines())

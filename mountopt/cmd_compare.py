@@ -1,0 +1,103 @@
+"""`mountopt compare FILE`: one declared problem, several optimisers, one verified table."""
+
+from __future__ import annotations
+
+import yaml
+
+from mountopt import report
+from mountopt.cli import EXIT_NOT_MET, EXIT_OK
+from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
+
+HEADERS = ["method", "status", "verified objective", "max violation", "evaluations",
+           "iterations", "wall time s", "vs IPOPT", "best"]
+
+
+def add_arguments(parser):
+    add_file_arguments(parser)
+    parser.add_argument("--de-maxiter", type=int, default=50,
+                        help="differential_evolution generations (default 50)")
+    parser.add_argument("--de-popsize", type=int, default=10,
+                        help="differential_evolution population factor (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="differential_evolution seed")
+
+
+def _cells(r) -> list:
+    def num(v, fmt):
+        return "–" if v is None else format(v, fmt)
+
+    return [r["method"], r["status"], num(r["objective"], ".6g"), num(r["max_violation"], ".3g"),
+            num(r["evaluations"], "d"), num(r["iterations"], "d"), num(r["wall_time_s"], ".3f"),
+            r["vs_ipopt"] or "–", "*" if r["best"] else ""]
+
+
+def run(args) -> int:
+    from mountopt.cmd_solve import design_yaml
+    from optim.compare import compare
+    from optim.design import design_problem
+
+    problem = load(args)
+    dp = design_problem(problem)
+    bar = progress_bar("compare", 6)
+    out = compare(dp, de_maxiter=args.de_maxiter, de_popsize=args.de_popsize, seed=args.seed,
+                  progress=bar.update)
+    bar.close()
+    rows = out["runs"]
+    folder = results_dir(args, problem, "compare")
+    payload = {"problem": problem.name,
+               "runs": [{k: v for k, v in r.items() if k != "k"} for r in rows],
+               "best": out["best"],
+               "notes": ["objective and max_violation are re-evaluated by the numpy model for "
+                         "every method; max_violation is relative to each constraint's limit"]}
+    if out["best_k"] is not None:
+        best = next(r for r in rows if r["best"])
+        result = _Shim(dp, best)
+        header = (f"# Best verified design of `mountopt compare {problem.path}`: "
+                  f"{best['method']}.\n")
+        (folder / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
+                                                                    sort_keys=False))
+    report.write_json(folder / "compare.json", payload)
+    table = [_cells(r) for r in rows]
+    report.write_csv(folder / "compare.csv", HEADERS, table)
+    (folder / "compare.md").write_text(_markdown(problem.name, table))
+    _bar_chart(folder / "compare.png", problem.name, rows)
+    if args.json:
+        print_json(payload)
+    else:
+        print(report.format_table(HEADERS, table, "llrrrrrll"))
+        print(f"\nbest verified: {out['best'] or 'none'}")
+        print(f"wrote {folder}/compare.json, compare.csv, compare.md, compare.png"
+              + (", design.yaml" if out["best_k"] is not None else ""))
+    return EXIT_OK if out["best"] else EXIT_NOT_MET
+
+
+class _Shim:
+    """The parts of a Result that design_yaml reads."""
+
+    def __init__(self, dp, row):
+        self.extra = {"k": row["k"]}
+        self.variables = dp.variables_n_per_mm(row["k"])
+
+
+def _markdown(name, table) -> str:
+    lines = [f"# {name}: solver comparison", "", "| " + " | ".join(HEADERS) + " |",
+             "|" + "---|" * len(HEADERS)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in table]
+    return "\n".join(lines) + "\n"
+
+
+def _bar_chart(path, name, rows) -> None:
+    plt = report.pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    labels = [r["method"].replace(" (", "\n(") for r in rows]
+    colors = ["tab:green" if r["verified"] else "tab:red" for r in rows]
+    a1.bar(range(len(rows)), [r["objective"] or 0 for r in rows], color=colors)
+    a1.set_title("verified objective (green: verified)")
+    a2.bar(range(len(rows)), [r["wall_time_s"] or 0 for r in rows], color="tab:blue")
+    a2.set_yscale("log")
+    a2.set_title("wall time (s)")
+    for ax in (a1, a2):
+        ax.set_xticks(range(len(rows)), labels, fontsize=6, rotation=30, ha="right")
+    fig.suptitle(f"{name}: solver comparison", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,90 @@
+"""`mountopt pareto FILE`: the NVH–durability front by the ε-constraint method."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mountopt import report
+from mountopt.cli import EXIT_NOT_MET, EXIT_OK
+from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
+
+
+def add_arguments(parser):
+    add_file_arguments(parser)
+    parser.add_argument("--points", type=int, default=30, help="points on the front")
+    parser.add_argument("--no-sweep", action="store_true",
+                        help="do not draw the soft-to-hard sweep on the plot")
+
+
+def run(args) -> int:
+    import yaml
+
+    from optim.design import design_problem
+    from optim.tradeoff import pareto, sweep
+
+    problem = load(args)
+    if args.points < 2:
+        raise problem.error("--points", args.points, "expected at least 2 points")
+    dp = design_problem(problem)
+    bar = progress_bar("pareto", args.points)
+    out = pareto(dp, args.points, progress=bar.update)
+    bar.close()
+    folder = results_dir(args, problem, "pareto")
+    report.write_json(folder / "pareto.json", out)
+    term = out["term"]
+    rows = [[f"{p['epsilon_mm']:.3f}", p["status"], "yes" if p["verified"] else "no",
+             "–" if p["nvh"] is None else f"{p['nvh']:.4g}", f"{p['max_deflection_mm']:.3f}"]
+            for p in out["points"]]
+    headers = ["epsilon mm", "status", "verified", term, "max deflection mm"]
+    report.write_csv(folder / "pareto.csv", headers, rows)
+    designs = folder / "designs"
+    designs.mkdir(exist_ok=True)
+    for i, p in enumerate(out["points"]):
+        data = {"epsilon_mm": p["epsilon_mm"], "verified": p["verified"],
+                "variables_n_per_mm": p["variables"]}
+        (designs / f"point_{i:02d}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    sw = None if args.no_sweep else sweep(dp, np.geomspace(0.3, 3.0, 40))
+    plot(folder / "pareto.png", problem, out, sw)
+    if args.json:
+        print_json(out)
+    else:
+        print(report.format_table(headers, rows, "rllrr"))
+        if out.get("message"):
+            print(out["message"])
+        bad = out.get("infeasible_epsilon_mm", [])
+        if bad:
+            print(f"\nnot verified at epsilon = {', '.join(f'{e:.3f}' for e in bad)} mm")
+        print(f"\n{len(out['points'])} points in {out['wall_time_s']:.2f} s; wrote "
+              f"{folder}/pareto.json, pareto.csv, pareto.png, designs/")
+    return EXIT_OK if out["points"] and all(p["verified"] for p in out["points"]) \
+        else EXIT_NOT_MET
+
+
+def plot(path, problem, out, sw) -> None:
+    plt = report.pyplot()
+    term = out["term"]
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    pts = [p for p in out["points"] if p["verified"]]
+    ax.plot([p["max_deflection_mm"] for p in pts], [p["nvh"] for p in pts], "o-",
+            color="tab:blue", ms=4, label="Pareto front (verified IPOPT)")
+    bad = [p for p in out["points"] if not p["verified"]]
+    if bad:
+        ax.plot([p["epsilon_mm"] for p in bad], [p["nvh"] or np.nan for p in bad], "x",
+                color="tab:red", label="not verified")
+    if sw is not None:
+        key = "dsr_idle_mm_s2" if term == "dsr_idle" else None
+        if key and key in sw["rows"][0]:
+            ax.plot([r["max_deflection_mm"] for r in sw["rows"]], [r[key] for r in sw["rows"]],
+                    "--", color="tab:gray", label="soft-to-hard sweep (all rates × s)")
+    if out.get("baseline"):
+        b = out["baseline"]
+        ax.plot([b["max_deflection_mm"]], [b["nvh"]], "s", color="tab:orange", label="baseline")
+    ax.set_xlabel("max static mount deflection over the load cases (mm)")
+    ax.set_ylabel(term)
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{problem.name}: NVH vs durability", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

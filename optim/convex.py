@@ -1,0 +1,1151 @@
+"""Convex relaxation of the declared design problem (cvxpy + Clarabel).
+
+Before any search, this tells whether the covered targets can be met at all within the rate
+bounds, and how far each rate may move.
+
+Model. The LMIs are stated on the engine on a rigid base derived from the declared vehicle
+(`model.presets.rigid_base(system, dp.body)`: every other body fixed). For a one-body problem
+that IS the declared model and the relaxation is rigorous. For a coupled model (13/16 DOF) it
+is not: mode constraints of the coupled model (engine-dominated modes by KEF) do not imply any
+LMI of the rigid-base model (a chassis or wheel mode coupled into an engine mode can push the
+engine-dominated frequency either way), so a rigid-base certificate proves infeasibility of the
+rigid-base statement only; the coupled frequencies at the max-margin design show the gap.
+Compliance IS rigorously relaxed on the rigid base (the engine block of K⁻¹ of the coupled
+model dominates the inverse of the engine block: f_eᵀ(K⁻¹)_ee f_e ≥ f_eᵀ K_ee⁻¹ f_e).
+
+With K affine in the variables (K = B diag(r) Bᵀ, r = r₀ + P k) the generalised eigenvalues
+ω² of (K, M) are constrained through A(x) = Rᵀ K R / ω_ref², R = D·Ms^-½ (D = diag(M)^-½,
+Ms = D M D as in methods.md "Scaling"), x = k / k_nominal; eig(A) = (f / f_ref)² exactly, so
+every margin is in those units and every matrix entry is O(1).
+
+What the declared constraints imply (convex statements used):
+- Windows. On the rigid base every mode is a body mode and the KEF assignment of
+  `optim.design.identify` is a bijection between the body's DOFs and its modes. With per-DOF
+  intervals [lo_j, hi_j] (several windows on one label intersected, an unwindowed DOF
+  [0, ∞)), a bijection σ with ω²_σ(j) ∈ [lo_j², hi_j²] implies, for the sorted eigenvalues,
+  ω²_(i) ≥ (sorted lo²)_i and ω²_(i) ≤ (sorted hi²)_i, hence the Ky Fan statements
+    sum of the m lowest ω² ≥ sum of the m lowest lo²   (concave ≥: convex, an LMI)
+    sum of the m highest ω² ≤ sum of the m highest hi² (convex ≤: an LMI), m = 1..n.
+  m = 1 gives K − aM ⪰ 0 with a = min lo² (non-trivial only when every DOF has a window) and
+  bM − K ⪰ 0 with b = max hi²; m = n is the trace (linear). Statements implied by the box
+  alone (K is monotone in every rate) or by the m = 1 statement are dropped. Not imposed
+  (implied but not in this family): which mode carries which window, per-rank bounds such as
+  ω²_(1) ≤ (sorted hi²)_1, and mixed statements such as ω²_max − ω²_min ≤ max(hi_j² − lo_k²).
+- Bands (isolation / exclusion): no body mode in (lo, hi). The allowed set [0, ∞) minus the
+  bands is a union of intervals I_1 … I_r. "Every mode in I_s" is convex (a case per s); a
+  spread of the modes over several intervals is not. A spread whose counts cannot be matched
+  to the windows (bipartite matching of DOFs to intervals) is eliminated exactly; a spread that
+  survives is NOT covered, and then infeasibility of all convex cases certifies nothing: the
+  answer is `unknown` unless the windows-only relaxation (valid for every case) is infeasible.
+- Compliance fᵀK_s⁻¹f ≤ t (static stiffness: rates × static ratio): [[K_s, f], [fᵀ, t]] ⪰ 0.
+- Links and box bounds: exact (affine rate map).
+Not covered: decoupling (KEF), separation, per-axis deflection limits, DSR, band spreads
+(mixed cases) that survive elimination, mount positions and angles (fixed at the declared
+geometry: K is not affine in them).
+
+Outputs (see `Relaxation`): per convex case a max-margin problem (maximise m with every
+statement holding with margin m: K − aM ⪰ mI-type in the scaled form); m > 0 gives a strictly
+feasible design (checked with numpy eigenvalues), m < 0 a Farkas certificate (its duals),
+checked independently in numpy (`check_certificate`). Tightest bounds: one DPP problem per
+case with a Parameter c, min c·x for c = ±eᵢ, canonicalised once, re-solved 2n times; each
+reported bound is the dual (Lagrangian) bound recomputed in numpy from the solver's duals, so
+it is a certified outer bound of the convex set however inexact the solver was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from scipy.optimize import linear_sum_assignment
+
+from model.presets import rigid_base
+from model.system import System, rate_basis, stiffness_matrix
+from optim.constraints import (
+    Band,
+    Compliance,
+    Constraint,
+    Deflection,
+    Window,
+    declared_constraints,
+)
+from optim.design import DesignProblem
+from optim.result import SolverStats, Status
+
+SOLVERS = ("CLARABEL", "SCS")
+SCS_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000}
+MARGIN_TOL = 1e-7  # |margin| below this (in (f/f_ref)² units): numerically on the boundary
+CHECK_RTOL = 1e-9  # certificate value must be below −CHECK_RTOL × its magnitude scale
+SYM_RTOL = 1e-12  # relative asymmetry tolerated in a matrix before it enters an LMI
+FEAS_RTOL = 1e-9  # numpy re-check of a design against a statement
+MIXED_CASES_MAX = 10_000
+
+
+# ------------------------------------------------------------------------------- statements
+
+
+@dataclass(frozen=True)
+class Spectral:
+    """side 'lower': the sum of the m lowest ω² ≥ t; 'upper': the m highest ω² ≤ t (rad²/s²)."""
+
+    side: str
+    m: int
+    t: float
+    n: int
+    body: str = "engine"
+
+    @property
+    def rms_hz(self) -> float:
+        return math.sqrt(self.t / self.m) / (2 * math.pi)
+
+    @property
+    def statement(self) -> str:
+        op = ">=" if self.side == "lower" else "<="
+        which = "lowest" if self.side == "lower" else "highest"
+        if self.m == 1:
+            return f"every {self.body} mode {op} {self.rms_hz:.4g} Hz"
+        if self.m == self.n:
+            return (f"sum of all {self.n} {self.body} omega^2 (trace) {op} {self.t:.6g} rad^2/s^2 "
+                    f"(RMS frequency {op} {self.rms_hz:.4g} Hz)")
+        return (f"sum of the {self.m} {which} {self.body} omega^2 {op} {self.t:.6g} rad^2/s^2 "
+                f"(their RMS frequency {op} {self.rms_hz:.4g} Hz)")
+
+
+@dataclass(frozen=True)
+class ComplianceLMI:
+    """fᵀ K_s⁻¹ f ≤ t on the rigid base, K_s the static stiffness."""
+
+    load_case: str
+    f: np.ndarray  # (n,) generalised load on the rigid-base DOFs (N, N·m)
+    t: float  # J
+
+    @property
+    def statement(self) -> str:
+        return f"compliance {self.load_case} <= {self.t * 1e3:g} N.mm (Schur complement LMI)"
+
+
+Statement = Spectral | ComplianceLMI
+
+
+def spectral_statements(lo_hz, hi_hz, body: str = "engine") -> list[Spectral]:
+    """The Ky Fan statements implied by per-DOF windows (module docstring), before pruning."""
+    n = len(lo_hz)
+    lo2 = np.sort((2 * np.pi * np.asarray(lo_hz, dtype=float)) ** 2)
+    hi2 = np.sort((2 * np.pi * np.asarray(hi_hz, dtype=float)) ** 2)[::-1]
+    out = []
+    for m in range(1, n + 1):
+        t = float(lo2[:m].sum())
+        if t > 0 and not (m > 1 and t <= m * lo2[0] * (1 + 1e-12)):
+            out.append(Spectral("lower", m, t, n, body))
+        tu = float(hi2[:m].sum())
+        if np.isfinite(tu) and not (m > 1 and tu >= m * hi2[0] * (1 - 1e-12)):
+            out.append(Spectral("upper", m, tu, n, body))
+    return out
+
+
+# ------------------------------------------------------------------------ the rigid-base model
+
+
+def _symmetric(name: str, a: np.ndarray) -> np.ndarray:
+    """Assert symmetry before a matrix enters a PSD constraint (cvxpy's `>>` would silently
+    use the symmetric part), then return the exactly symmetric matrix."""
+    a = np.asarray(a, dtype=float)
+    scale = max(float(np.abs(a).max()), 1e-300)
+    asym = float(np.abs(a - a.T).max())
+    if asym > SYM_RTOL * scale:
+        raise AssertionError(f"{name} is not symmetric (max |A - A^T| = {asym:.3g}, "
+                             f"max |A| = {scale:.3g}): assembly bug")
+    return 0.5 * (a + a.T)
+
+
+class RigidBaseModel:
+    """Everything the relaxation states, built from the declared problem.
+
+    Two assemblies on purpose: the cvxpy side uses `rate_basis` (K = B diag(r) Bᵀ), the
+    numpy checks (`k_matrix`) use `stiffness_matrix`, the plain element-by-element assembly.
+    """
+
+    def __init__(self, dp: DesignProblem, system: System | None = None):
+        """system: the model the statements are made on; default the rigid base derived from
+        the declared model (a benchmark may pass the declared coupled model itself)."""
+        from model.loads import static_ratios
+
+        self.dp = dp
+        declared = dp.system
+        self.declared_is_rigid_base = len(declared.bodies) == 1
+        if system is None:
+            system = declared if self.declared_is_rigid_base else rigid_base(declared, dp.body)
+        self.system: System = system
+        self.body = dp.body
+        self.n = self.system.n
+        self.nv = len(dp.variables)
+        self.mass = self.system.mass_matrix()
+        self.chol = np.linalg.cholesky(self.mass)
+        self.ratio = static_ratios(dp.problem)
+        self.nominal = dp.baseline.astype(float)
+        # scaling (methods.md): D = diag(M)^-1/2, Ms = D M D; R = D Ms^-1/2, Rᵀ M R = I
+        d = np.diag(1.0 / np.sqrt(np.diag(self.mass)))
+        ms = _symmetric("Ms", d @ self.mass @ d)
+        w, v = np.linalg.eigh(ms)
+        self.R = d @ (v @ np.diag(w ** -0.5) @ v.T)
+        self.f_ref = dp.f_exc or self._mean_frequency(dp.start)
+        self.w_ref2 = (2 * math.pi * self.f_ref) ** 2
+        # affine pieces on the rigid base (cvxpy side): K(k) = K0 + Σ k_i K_i
+        basis, labels = rate_basis(self.system)
+        index = {e.name: i for i, e in enumerate(declared.elements)}
+        rows = np.array([3 * index[name] + j for name, j in labels], dtype=int)
+        base, pmap = dp.base_rates[rows], dp.rate_map[rows]
+        sratio = np.array([self.ratio[name] for name, _ in labels])
+        self.K0 = _symmetric("K0", (basis * base) @ basis.T)
+        self.Ki = np.array([_symmetric(f"K[{v.name}]", (basis * pmap[:, i]) @ basis.T)
+                            for i, v in enumerate(dp.variables)]).reshape(self.nv, self.n, self.n)
+        self.Ks0 = _symmetric("Kstatic0", (basis * (sratio * base)) @ basis.T)
+        self.Ksi = np.array([_symmetric(f"Kstatic[{v.name}]",
+                                        (basis * (sratio * pmap[:, i])) @ basis.T)
+                             for i, v in enumerate(dp.variables)]).reshape(self.nv, self.n, self.n)
+        for i, ki in enumerate(self.Ki):
+            if np.linalg.eigvalsh(ki).min() < -1e-9 * max(np.abs(ki).max(), 1e-300):
+                raise AssertionError(f"K[{dp.variables[i].name}] is not PSD: rates must enter "
+                                     "with positive ratios")
+        self.active = np.array([np.abs(ki).max() > 0 for ki in self.Ki], dtype=bool)
+
+    # ---- scaled data for cvxpy
+    def scaled(self, kmat: np.ndarray, name: str) -> np.ndarray:
+        return _symmetric(name, self.R.T @ kmat @ self.R / self.w_ref2)
+
+    def a_pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """A(x) = A0 + Σ x_i A_i, eig(A) = (f/f_ref)², x = k / k_nominal."""
+        a0 = self.scaled(self.K0, "A0")
+        ai = np.array([self.scaled(self.nominal[i] * self.Ki[i], f"A[{i}]")
+                       for i in range(self.nv)]).reshape(self.nv, self.n, self.n)
+        return a0, ai
+
+    # ---- independent numpy evaluation (element-by-element assembly)
+    def rates_at(self, k) -> dict[str, np.ndarray]:
+        rates = self.dp.rates(np.asarray(k, dtype=float))
+        return {e.name: rates[e.name] for e in self.system.elements}
+
+    def k_matrix(self, k, static: bool = False) -> np.ndarray:
+        rates = self.rates_at(k)
+        if static:
+            rates = {name: self.ratio[name] * r for name, r in rates.items()}
+        return stiffness_matrix(self.system, rates)
+
+    def omega2(self, k) -> np.ndarray:
+        return scipy.linalg.eigh(self.k_matrix(k), self.mass, eigvals_only=True)
+
+    def frequencies_hz(self, k) -> np.ndarray:
+        return np.sqrt(np.clip(self.omega2(k), 0.0, None)) / (2 * math.pi)
+
+    def _mean_frequency(self, k) -> float:
+        f = self.frequencies_hz(k)
+        return float(np.exp(np.mean(np.log(f[f > 0]))))
+
+    def affine(self, static: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(K(0), [∂K/∂k_i]) from the numpy assembly: K is affine in k, so differences are
+        exact up to round-off."""
+        zero = np.zeros(self.nv)
+        k0 = self.k_matrix(zero, static)
+        parts = []
+        for i in range(self.nv):
+            e = zero.copy()
+            e[i] = self.nominal[i]
+            parts.append((self.k_matrix(e, static) - k0) / self.nominal[i])
+        return k0, np.array(parts).reshape(self.nv, self.n, self.n)
+
+    def load_vectors(self) -> dict[str, np.ndarray]:
+        from model.loads import load_vectors
+
+        problem = dataclasses.replace(self.dp.problem, system=self.system)
+        return load_vectors(problem)
+
+    def meets(self, k, statements, rtol: float = FEAS_RTOL) -> tuple[bool, list[dict]]:
+        """Numpy re-check of a design against the statements (eigenvalues, linear solves)."""
+        lam = np.sort(self.omega2(k))
+        rows, ok = [], True
+        for s in statements:
+            if isinstance(s, Spectral):
+                v = float(lam[: s.m].sum() if s.side == "lower" else lam[::-1][: s.m].sum())
+                good = v >= s.t * (1 - rtol) if s.side == "lower" else v <= s.t * (1 + rtol)
+            else:
+                ks = self.k_matrix(k, static=True)
+                v = float(s.f @ np.linalg.solve(ks, s.f))
+                good = v <= s.t * (1 + rtol)
+            rows.append({"statement": s.statement, "value": v, "limit": s.t, "met": bool(good)})
+            ok = ok and good
+        return ok, rows
+
+
+# -------------------------------------------------------------------- the independent check
+
+
+@dataclass
+class Certificate:
+    """Physical dual matrices, one per statement: G (n×n) for a spectral statement, Z
+    ((n+1)×(n+1)) for a compliance statement."""
+
+    statements: list
+    matrices: list
+
+
+class Checker:
+    """Numpy re-evaluation of duals: the Lagrangian φ(k) = Σ_b φ_b(k), each φ_b ≥ 0 on the
+    feasible set by construction, is affine in k; its extreme over the box is exact (each
+    variable at the end that maximises / minimises its term).
+
+    Spectral lower (sum of m lowest ω² ≥ t): with Y = Lᵀ G L (M = L Lᵀ) repaired to
+    0 ⪯ Y ⪯ ν I, tr Y = m ν (eigenvalues clipped at 0, then + εI), φ = tr(G K(k)) − ν t ≥ 0,
+    because tr(G K) = tr(Y L⁻¹ K L⁻ᵀ) ≥ ν·(sum of the m lowest ω²) (Ky Fan). Upper: φ =
+    ν t − tr(G K(k)). Compliance: Z ⪰ 0 (clipped), φ = tr(Z [[K_s(k), f], [fᵀ, t]]) ≥ 0.
+    """
+
+    def __init__(self, model: RigidBaseModel):
+        self.model = model
+        self.k0, self.kd = model.affine(static=False)
+        self.s0, self.sd = None, None
+        self.lower, self.upper = model.dp.lower, model.dp.upper
+
+    def _static(self):
+        if self.s0 is None:
+            self.s0, self.sd = self.model.affine(static=True)
+        return self.s0, self.sd
+
+    def repaired(self, statement, mat):
+        mat = 0.5 * (np.asarray(mat, dtype=float) + np.asarray(mat, dtype=float).T)
+        if isinstance(statement, ComplianceLMI):
+            w, v = np.linalg.eigh(mat)
+            return (v * np.clip(w, 0.0, None)) @ v.T, None
+        n, m = self.model.n, statement.m
+        L = self.model.chol
+        y = L.T @ mat @ L
+        w, v = np.linalg.eigh(0.5 * (y + y.T))
+        w = np.clip(w, 0.0, None)
+        if m == n:
+            w = np.full(n, w.mean())
+        elif m > 1:
+            excess = w.max() - w.sum() / m
+            if excess > 0:
+                w = w + excess / (n / m - 1)
+        nu = float(w.sum() / m)
+        y = (v * w) @ v.T
+        linv = np.linalg.inv(L)
+        return linv.T @ y @ linv, nu
+
+    def term(self, statement, mat) -> tuple[float, np.ndarray, float]:
+        """φ_b(k) = c0 + g·k for the repaired dual, and a magnitude scale of its parts."""
+        mat, nu = self.repaired(statement, mat)
+        if isinstance(statement, ComplianceLMI):
+            s0, sd = self._static()
+            n = self.model.n
+            z11, z12, z22 = mat[:n, :n], mat[:n, n], mat[n, n]
+            c0 = float(np.sum(z11 * s0) + 2 * z12 @ statement.f + z22 * statement.t)
+            g = np.einsum("ij,kij->k", z11, sd)
+            scale = abs(float(np.sum(z11 * s0))) + abs(2 * z12 @ statement.f) + \
+                abs(z22 * statement.t)
+            return c0, g, scale
+        sign = 1.0 if statement.side == "lower" else -1.0
+        tr0 = float(np.sum(mat * self.k0))
+        g = sign * np.einsum("ij,kij->k", mat, self.kd)
+        c0 = sign * (tr0 - nu * statement.t)
+        return c0, g, abs(tr0) + abs(nu * statement.t)
+
+    def lagrangian(self, cert: Certificate) -> tuple[float, np.ndarray, float]:
+        c0, g, scale = 0.0, np.zeros(self.model.nv), 0.0
+        for s, mat in zip(cert.statements, cert.matrices, strict=True):
+            a, b, sc = self.term(s, mat)
+            c0, g, scale = c0 + a, g + b, scale + sc
+        return c0, g, scale
+
+    def box_max(self, c0, g) -> float:
+        return float(c0 + np.sum(np.maximum(g * self.lower, g * self.upper)))
+
+    def box_min(self, c0, g) -> float:
+        return float(c0 + np.sum(np.minimum(g * self.lower, g * self.upper)))
+
+    def check_infeasible(self, cert: Certificate) -> dict:
+        """Farkas: φ ≥ 0 on the feasible set; max over the box of φ < 0 ⇒ the set is empty."""
+        c0, g, scale = self.lagrangian(cert)
+        value = self.box_max(c0, g)
+        scale += float(np.sum(np.abs(g) * np.maximum(np.abs(self.lower), np.abs(self.upper))))
+        passed = bool(value < -CHECK_RTOL * max(scale, 1e-300))
+        return {"max_over_box": value, "scale": scale, "passed": passed}
+
+    def bound(self, i: int, sense: float, cert: Certificate) -> float:
+        """Certified bound on k_i: sense +1 → lower bound, −1 → upper bound (N/m).
+
+        The duals are those of min sense·x_i, x = k / k_nominal, so φ enters scaled by
+        k_nominal,i: for feasible k, sense·k_i ≥ sense·k_i − k_nom,i·φ(k) ≥ the minimum of that
+        affine function over the box."""
+        c0, g, _ = self.lagrangian(cert)
+        nom = self.model.nominal[i]
+        c0, g = nom * c0, -nom * g
+        g[i] += sense
+        return sense * self.box_min(-c0, g)
+
+
+# ------------------------------------------------------------------------------- cvxpy side
+
+
+class _Lmis:
+    """The statements of one case as cvxpy constraints, with their duals → physical matrices."""
+
+    def __init__(self, model: RigidBaseModel, statements, x, margin, a0, ai):
+        import cvxpy as cp
+
+        self.model, self.statements = model, statements
+        n, nv = model.n, model.nv
+        self.handles = []
+        amat = ai.reshape(nv, n * n).T
+        a_expr = a0 + cp.reshape(amat @ x, (n, n), order="F") if nv else a0
+        eye = np.eye(n)
+        cons = []
+        for s in statements:
+            if isinstance(s, ComplianceLMI):
+                h = self._compliance(s, x, margin, cp)
+            else:
+                tmu = s.t / model.w_ref2
+                if s.m == s.n:
+                    tr0, tri = float(np.trace(a0)), np.trace(ai, axis1=1, axis2=2)
+                    expr = tr0 + tri @ x
+                    c = (expr >= tmu + s.n * margin) if s.side == "lower" else \
+                        (expr <= tmu - s.n * margin)
+                    h = ("trace", [c])
+                elif s.m == 1:
+                    c = (a_expr - (tmu + margin) * eye >> 0) if s.side == "lower" else \
+                        ((tmu - margin) * eye - a_expr >> 0)
+                    h = ("lmi", [c])
+                else:
+                    sv = cp.Variable()
+                    z = cp.Variable((n, n), PSD=True)
+                    if s.side == "lower":
+                        c1 = a_expr - (margin + sv) * eye + z >> 0
+                        c2 = s.m * sv - cp.trace(z) >= tmu
+                    else:
+                        c1 = sv * eye + z - a_expr - margin * eye >> 0
+                        c2 = s.m * sv + cp.trace(z) <= tmu
+                    h = ("lmi", [c1, c2])
+            self.handles.append(h)
+            cons += h[1]
+        self.constraints = cons
+
+    def _compliance(self, s: ComplianceLMI, x, margin, cp):
+        model = self.model
+        n, nv = model.n, model.nv
+        g = model.R.T @ s.f / (math.sqrt(model.w_ref2) * math.sqrt(s.t))
+        s0 = np.zeros((n + 1, n + 1))
+        s0[:n, :n] = model.scaled(model.Ks0, "Kstatic_s0")
+        s0[:n, n] = s0[n, :n] = g
+        s0[n, n] = 1.0
+        s0 = _symmetric(f"compliance {s.load_case}", s0)
+        si = np.zeros((nv, n + 1, n + 1))
+        for i in range(nv):
+            si[i, :n, :n] = model.scaled(model.nominal[i] * model.Ksi[i], f"Kstatic_s[{i}]")
+        smat = si.reshape(nv, (n + 1) ** 2).T
+        expr = s0 + cp.reshape(smat @ x, (n + 1, n + 1), order="F") if nv else s0
+        c = expr - margin * np.eye(n + 1) >> 0
+        self._tmat = getattr(self, "_tmat", {})
+        t = np.zeros((n + 1, n + 1))
+        t[:n, :n] = model.R / math.sqrt(model.w_ref2)
+        t[n, n] = 1.0 / math.sqrt(s.t)
+        self._tmat[s.load_case] = t
+        return ("compliance", [c])
+
+    def certificate(self) -> Certificate | None:
+        model = self.model
+        mats = []
+        for s, (kind, cons) in zip(self.statements, self.handles, strict=True):
+            dual = cons[0].dual_value
+            if dual is None:
+                return None
+            if kind == "compliance":
+                t = self._tmat[s.load_case]
+                mats.append(t @ np.asarray(dual) @ t.T)
+            elif kind == "trace":
+                nu = float(np.asarray(dual).reshape(-1)[0])
+                mats.append(nu * model.R @ model.R.T / model.w_ref2)
+            else:
+                y = np.asarray(dual, dtype=float)
+                mats.append(model.R @ y @ model.R.T / model.w_ref2)
+        return Certificate(list(self.statements), mats)
+
+
+_CVX_STATUS = {
+    "optimal": Status.OPTIMAL,
+    "optimal_inaccurate": Status.OPTIMAL_INACCURATE,
+    "infeasible": Status.INFEASIBLE,
+    "infeasible_inaccurate": Status.INFEASIBLE,
+    "user_limit": Status.LIMIT,
+}
+
+
+def cvxpy_status(text: str | None) -> Status:
+    return _CVX_STATUS.get(text or "", Status.ERROR)
+
+
+def _solve(prob, solver: str) -> tuple[Status, str, float, int | None]:
+    import cvxpy as cp
+
+    opts = SCS_OPTIONS if solver == "SCS" else {}
+    t0 = time.perf_counter()
+    try:
+        prob.solve(solver=solver, **opts)
+        text = prob.status
+    except cp.error.SolverError as exc:
+        text = f"solver_error: {exc}"
+    wall = time.perf_counter() - t0
+    stats = getattr(prob, "solver_stats", None)
+    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    return cvxpy_status(prob.status if not text.startswith("solver_error") else None), text, \
+        wall, iters
+
+
+class CaseProblem:
+    """One convex case: its max-margin problem and its DPP bound problem (built lazily)."""
+
+    def __init__(self, model: RigidBaseModel, statements, solver: str):
+        self.model, self.statements, self.solver = model, list(statements), solver
+        self.a0, self.ai = model.a_pieces()
+        self.lower_x = model.dp.lower / model.nominal
+        self.upper_x = model.dp.upper / model.nominal
+        self._bound = None
+        self.solves = 0
+        self.wall = 0.0
+        self.iterations = 0
+
+    def _record(self, wall, iters):
+        self.solves += 1
+        self.wall += wall
+        self.iterations += iters or 0
+
+    def max_margin(self) -> dict:
+        import cvxpy as cp
+
+        model = self.model
+        x = cp.Variable(model.nv)
+        margin = cp.Variable()
+        lmis = _Lmis(model, self.statements, x, margin, self.a0, self.ai)
+        prob = cp.Problem(cp.Maximize(margin),
+                          [*lmis.constraints, x >= self.lower_x, x <= self.upper_x])
+        status, text, wall, iters = _solve(prob, self.solver)
+        self._record(wall, iters)
+        out = {"status": status, "solver_status": text, "margin": None, "k": None,
+               "certificate": None}
+        if status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) and x.value is not None:
+            xv = np.clip(np.asarray(x.value, dtype=float), self.lower_x, self.upper_x)
+            out.update(margin=float(margin.value), k=xv * model.nominal,
+                       certificate=lmis.certificate())
+        return out
+
+    def bounds(self, checker: Checker, skip: np.ndarray) -> dict:
+        """min/max of every active variable over the case's set: 2n solves of one DPP problem."""
+        import cvxpy as cp
+
+        model = self.model
+        nv = model.nv
+        if self._bound is None:
+            x = cp.Variable(nv)
+            c = cp.Parameter(nv)
+            lmis = _Lmis(model, self.statements, x, 0.0, self.a0, self.ai)
+            prob = cp.Problem(cp.Minimize(c @ x),
+                              [*lmis.constraints, x >= self.lower_x, x <= self.upper_x])
+            assert prob.is_dpp()
+            self._bound = (prob, x, c, lmis)
+        prob, x, c, lmis = self._bound
+        lower, upper = model.dp.lower.copy(), model.dp.upper.copy()
+        primal_lo, primal_hi = lower.copy(), upper.copy()
+        designs_lo = np.full((nv, nv), np.nan)
+        designs_hi = np.full((nv, nv), np.nan)
+        statuses, t_first = [], None
+        for i in range(nv):
+            if skip[i]:
+                continue
+            for sense in (+1.0, -1.0):
+                cv = np.zeros(nv)
+                cv[i] = sense
+                c.value = cv
+                status, text, wall, iters = _solve(prob, self.solver)
+                self._record(wall, iters)
+                t_first = wall if t_first is None else t_first
+                statuses.append(status)
+                if status not in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE) or x.value is None:
+                    continue  # keep the declared bound (safe)
+                xv = np.clip(np.asarray(x.value, dtype=float), self.lower_x, self.upper_x)
+                cert = lmis.certificate()
+                if cert is None:
+                    continue
+                b = checker.bound(i, sense, cert)
+                if sense > 0:
+                    lower[i] = max(lower[i], b)
+                    primal_lo[i], designs_lo[i] = xv[i] * model.nominal[i], xv * model.nominal
+                else:
+                    upper[i] = min(upper[i], b)
+                    primal_hi[i], designs_hi[i] = xv[i] * model.nominal[i], xv * model.nominal
+        return {"lower": lower, "upper": upper, "primal_lower": primal_lo,
+                "primal_upper": primal_hi, "designs_lower": designs_lo,
+                "designs_upper": designs_hi, "statuses": statuses, "first_solve_s": t_first}
+
+
+# ------------------------------------------------------------------------------- the cases
+
+
+@dataclass
+class Case:
+    name: str
+    kind: str  # "convex" | "eliminated" | "not covered"
+    statements: list = field(default_factory=list)
+    intervals_hz: list | None = None
+    reason: str = ""
+    verdict: str = "pending"  # feasible | infeasible (certified) | infeasible | unknown | ...
+    margin: float | None = None
+    k: np.ndarray | None = None
+    status: Status | None = None
+    solver_status: str | None = None
+    check: dict | None = None
+    design_check: list | None = None
+    certificate: Certificate | None = None
+    bounds: dict | None = None
+    problem: CaseProblem | None = None
+
+    def to_dict(self, names) -> dict:
+        out = {"name": self.name, "kind": self.kind, "verdict": self.verdict,
+               "statements": [s.statement for s in self.statements]}
+        if self.reason:
+            out["reason"] = self.reason
+        if self.intervals_hz is not None:
+            out["intervals_hz"] = [[lo, None if math.isinf(hi) else hi]
+                                   for lo, hi in self.intervals_hz]
+        if self.status is not None:
+            out["solver"] = {"status": str(self.status), "return_status": self.solver_status}
+        if self.margin is not None:
+            out["margin"] = self.margin
+        if self.k is not None:
+            out["max_margin_design_n_per_mm"] = {n: float(v) / 1e3
+                                                 for n, v in zip(names, self.k, strict=True)}
+        if self.design_check is not None:
+            out["design_check"] = self.design_check
+        if self.check is not None:
+            out["certificate_check"] = self.check
+        return out
+
+
+def _intersect(a, b):
+    lo, hi = max(a[0], b[0]), min(a[1], b[1])
+    return (lo, hi) if lo <= hi else None
+
+
+def allowed_intervals(bands: list[Band]) -> list[tuple[float, float]]:
+    """[0, ∞) minus the union of the open bands (lo, hi): sorted closed intervals (Hz);
+    [(0, ∞)] without bands."""
+    out, start = [], 0.0
+    for lo, hi in sorted((b.lo_hz, b.hi_hz) for b in bands):
+        if lo >= start:
+            out.append((start, lo))
+        start = max(start, hi)
+    out.append((start, math.inf))
+    return out
+
+
+def _compositions(n: int, r: int):
+    """Counts (c_1..c_r), Σ = n, c_s ≥ 0."""
+    for cuts in itertools.combinations(range(n + r - 1), r - 1):
+        parts, prev = [], -1
+        for cut in (*cuts, n + r - 1):
+            parts.append(cut - prev - 1)
+            prev = cut
+        yield tuple(parts)
+
+
+def _matchable(intervals, allowed, counts) -> bool:
+    """Can the DOFs be assigned to count-many slots of each allowed interval, each DOF's
+    window meeting its slot's interval? (exact feasibility in eigenvalue space)"""
+    slots = [s for s, c in enumerate(counts) for _ in range(c)]
+    cost = np.array([[0.0 if _intersect(iv, allowed[s]) else 1.0 for s in slots]
+                     for iv in intervals])
+    r, c = linear_sum_assignment(cost)
+    return float(cost[r, c].sum()) == 0.0
+
+
+# --------------------------------------------------------------------------------- result
+
+
+@dataclass
+class Relaxation:
+    """Result of `relax`. Rates in N/m aligned with dp.variables; `bounds` in N/mm.
+
+    feasible: True — a convex case (every body mode on one side of each band, with the window
+    statements and compliance) has a design meeting all its statements (numpy re-check);
+    False — every case is excluded (eliminated exactly, or a Farkas certificate that passed
+    the numpy check); None — unknown (band spreads not covered, numerically borderline, or a
+    solver failure). It is about the covered statements only (`covers`), necessary
+    conditions for the declared problem. certified_infeasible: feasible is False AND the model
+    is the declared one (a one-body problem without position/angle variables), so the
+    declared problem is proven infeasible within the rate bounds.
+    """
+
+    status: Status
+    feasible: bool | None
+    certified_infeasible: bool
+    certificate: dict | None
+    lower: np.ndarray
+    upper: np.ndarray
+    bounds: dict[str, tuple[float, float]]
+    max_margin_design: np.ndarray | None
+    margin: float | None
+    covers: list[str]
+    does_not_cover: list[str]
+    model: str
+    coupled_frequencies_hz: list | None
+    stats: SolverStats
+    cases: list[dict]
+    rigorous: bool = True
+    declared_lower: np.ndarray | None = None
+    declared_upper: np.ndarray | None = None
+    names: list[str] = field(default_factory=list)
+    primal_lower: np.ndarray | None = None
+    primal_upper: np.ndarray | None = None
+    bound_designs_lower: np.ndarray | None = None  # row i: the design minimising rate i
+    bound_designs_upper: np.ndarray | None = None
+    bounds_source: str = ""
+    rigid_base_frequencies_hz: list | None = None
+    max_margin_verified: bool | None = None
+    max_margin_violations: list[str] = field(default_factory=list)
+    f_ref_hz: float | None = None
+    notes: list[str] = field(default_factory=list)
+    gap: list[dict] = field(default_factory=list)  # body modes: rigid base vs declared, Hz
+
+    @property
+    def verdict(self) -> str:
+        if self.feasible is True:
+            return "feasible"
+        if self.feasible is False:
+            return "infeasible (certified)" if self.certified_infeasible else \
+                "infeasible (certified for the rigid-base model only)"
+        return "unknown"
+
+    def to_dict(self) -> dict:
+        def mm(a):
+            return None if a is None else {n: float(v) / 1e3
+                                           for n, v in zip(self.names, a, strict=True)}
+
+        return {
+            "status": str(self.status),
+            "verdict": self.verdict,
+            "feasible": self.feasible,
+            "certified_infeasible": self.certified_infeasible,
+            "rigorous": self.rigorous,
+            "model": self.model,
+            "f_ref_hz": self.f_ref_hz,
+            "certificate": self.certificate,
+            "bounds": {k: [float(a), float(b)] for k, (a, b) in self.bounds.items()},
+            "declared_bounds": {n: [float(a) / 1e3, float(b) / 1e3] for n, a, b in
+                                zip(self.names, self.declared_lower, self.declared_upper,
+                                    strict=True)} if self.declared_lower is not None else None,
+            "bounds_source": self.bounds_source,
+            "primal_bounds": {n: [float(a) / 1e3, float(b) / 1e3] for n, a, b in
+                              zip(self.names, self.primal_lower, self.primal_upper,
+                                  strict=True)} if self.primal_lower is not None else None,
+            "max_margin_design": mm(self.max_margin_design),
+            "margin": self.margin,
+            "max_margin_verified": self.max_margin_verified,
+            "max_margin_violations": self.max_margin_violations,
+            "rigid_base_frequencies_hz": self.rigid_base_frequencies_hz,
+            "coupled_frequencies_hz": self.coupled_frequencies_hz,
+            "gap": self.gap,
+            "covers": self.covers,
+            "does_not_cover": self.does_not_cover,
+            "cases": self.cases,
+            "notes": self.notes,
+            "stats": self.stats.to_dict(),
+        }
+
+
+# ------------------------------------------------------------------------------------ relax
+
+
+def _window_intervals(model: RigidBaseModel, constraints) -> tuple[list, list[str]]:
+    labels = list(model.system.dof_labels)
+    iv = [(0.0, math.inf)] * len(labels)
+    for c in constraints:
+        if isinstance(c, Window) and c.label in labels:
+            j = labels.index(c.label)
+            iv[j] = (max(iv[j][0], c.lo_hz), min(iv[j][1], c.hi_hz))
+    empty = [f"windows on {labels[j]} ask for [{lo:g}, {hi:g}] Hz (empty)"
+             for j, (lo, hi) in enumerate(iv) if lo > hi]
+    return iv, empty
+
+
+def _prune(model: RigidBaseModel, statements) -> tuple[list, list[str]]:
+    """Drop statements implied by the box alone: K(k) is monotone in each rate (every ∂K/∂k_i
+    is PSD), so every ω²_(i) is monotone too (Weyl)."""
+    lam_lo = np.sort(model.omega2(model.dp.lower))
+    lam_hi = np.sort(model.omega2(model.dp.upper))
+    kept, dropped = [], []
+    for s in statements:
+        if isinstance(s, Spectral):
+            if s.side == "lower" and lam_lo[: s.m].sum() >= s.t * (1 + 1e-9):
+                dropped.append(s.statement)
+                continue
+            if s.side == "upper" and lam_hi[::-1][: s.m].sum() <= s.t * (1 - 1e-9):
+                dropped.append(s.statement)
+                continue
+        kept.append(s)
+    return kept, dropped
+
+
+def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
+          constraints: list[Constraint] | None = None) -> Relaxation:
+    """The convex relaxation: feasibility (certified), tightest bounds, max-margin design."""
+    solver = solver.upper()
+    if solver not in SOLVERS:
+        raise ValueError(f"solver {solver!r}: expected one of {SOLVERS}")
+    t_start = time.perf_counter()
+    constraints = declared_constraints(dp) if constraints is None else constraints
+    model = RigidBaseModel(dp)
+    checker = Checker(model)
+    rigorous = model.declared_is_rigid_base and not dp.geometry
+    scope = _Scope()
+    compliance = _scope_of(dp, model, constraints, scope)
+    cases = _cases(model, constraints, scope)
+    solved = []
+    for case in cases:
+        if case.kind == "convex":
+            problem = _solve_case(case, model, checker, compliance, solver, scope)
+            solved += [problem] if problem is not None else []
+    used = list(dict.fromkeys(s.statement for c in cases for s in c.statements
+                              if isinstance(s, Spectral)))
+    if used:
+        scope.covers.append("implied spectral statements (rigid base): " + "; ".join(used))
+    feasible, pure, every = _verdict(cases)
+    bounds = _bounds(dp, model, checker, feasible, pure, every, scope)
+    best = max((c for c in pure if c.verdict == FEASIBLE and c.k is not None),
+               key=lambda c: c.margin, default=None)
+    if best is None and every is not None and every.k is not None:
+        best = every
+        scope.notes.append("max-margin design from the windows-only relaxation (no convex band "
+                           "case is feasible): it does not meet the band")
+    design = _design_report(dp, model, best, constraints)
+    status = _overall_status(cases, feasible)
+    stats = SolverStats(
+        name=solver, iterations=sum(c.iterations for c in solved) or None,
+        wall_time_s=time.perf_counter() - t_start, return_status=str(status),
+        extra={"solves": sum(c.solves for c in solved),
+               "solve_time_s": sum(c.wall for c in solved),
+               "bound_solves": sum(len(c.bounds["statuses"]) for c in cases if c.bounds),
+               "first_bound_solve_s": next((c.bounds["first_solve_s"] for c in cases
+                                            if c.bounds), None)})
+    lower, upper = bounds["lower"], bounds["upper"]
+    return Relaxation(
+        status=status, feasible=feasible, certified_infeasible=feasible is False and rigorous,
+        certificate=_certificate(cases, model, rigorous) if feasible is False else None,
+        lower=lower, upper=upper,
+        bounds={nm: (float(a) / 1e3, float(b) / 1e3)
+                for nm, a, b in zip(dp.names, lower, upper, strict=True)},
+        max_margin_design=None if best is None else best.k,
+        margin=None if best is None else best.margin,
+        covers=scope.covers, does_not_cover=scope.not_covered,
+        model=("engine on rigid base (the declared model)" if model.declared_is_rigid_base
+               else f"{dp.body} on rigid base (chassis fixed), derived from the declared "
+               f"{dp.system.n}-DOF model"),
+        coupled_frequencies_hz=design["coupled"], stats=stats,
+        cases=[c.to_dict(dp.names) for c in cases], rigorous=rigorous,
+        declared_lower=dp.lower, declared_upper=dp.upper, names=dp.names,
+        primal_lower=bounds["primal_lower"], primal_upper=bounds["primal_upper"],
+        bound_designs_lower=bounds["designs_lower"], bound_designs_upper=bounds["designs_upper"],
+        bounds_source=bounds["source"], rigid_base_frequencies_hz=design["rigid_base"],
+        max_margin_verified=design["verified"], max_margin_violations=design["violations"],
+        f_ref_hz=model.f_ref, notes=scope.notes, gap=design["gap"])
+
+
+FEASIBLE, CERTIFIED, UNKNOWN = "feasible", "infeasible (certified)", "unknown"
+EVERY_CASE = "every case (window and compliance statements only, valid for every spread)"
+
+
+@dataclass
+class _Scope:
+    """What the relaxation says about itself, collected while it is built."""
+
+    covers: list[str] = field(default_factory=lambda: [
+        "rate bounds (box) and links: exact (the rates are affine in the variables)"])
+    not_covered: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[ComplianceLMI]:
+    """Sort the constraints into covered / not covered; the compliance statements."""
+    body = dp.body
+    if not model.declared_is_rigid_base:
+        scope.not_covered.append(
+            f"the declared {dp.system.n}-DOF coupled model: mode statements are made on the "
+            f"{body} on a rigid base, an approximation (not a relaxation) of the coupled "
+            "engine-dominated modes; see coupled_frequencies_hz for the gap")
+    if dp.geometry:
+        scope.not_covered.append("mount positions and angles (fixed at the declared geometry: "
+                                 "K is not affine in them); bounds assume the declared geometry")
+    compliance, deflections = [], []
+    for c in constraints:
+        if isinstance(c, Window) and c.label not in model.system.dof_labels:
+            scope.not_covered.append(f"{c.name}: not a DOF of the rigid-base model")
+        elif isinstance(c, Compliance):
+            lc = dp.problem.spec.load_cases
+            if lc is None or lc.body != body:
+                scope.not_covered.append(f"{c.name}: the load acts on another body than {body}")
+                continue
+            compliance.append(ComplianceLMI(c.load_case, model.load_vectors()[c.load_case],
+                                            c.limit_j))
+            scope.covers.append(f"{c.name}: Schur complement LMI on the static stiffness "
+                                "(rigorous: the rigid-base compliance is a lower bound of the "
+                                "coupled one)")
+        elif isinstance(c, Band):
+            scope.covers.append(f"{c.name}: the convex cases 'every {body} mode below "
+                                f"{c.lo_hz:.3f} Hz' and 'every {body} mode above "
+                                f"{c.hi_hz:.3f} Hz'")
+        elif isinstance(c, Deflection):
+            deflections.append(c)
+        elif not isinstance(c, Window):
+            scope.not_covered.append(f"{c.name} (not convex in the rates)")
+    if deflections:
+        cases = sorted({c.load_case for c in deflections})
+        scope.not_covered.append(f"per-axis static deflection limits ({len(deflections)} rows, "
+                                 f"load cases {', '.join(cases)}): not convex in the rates")
+    iv, _ = _window_intervals(model, constraints)
+    windowed = {c.label for c in constraints if isinstance(c, Window)}
+    if windowed and not (len(set(iv)) == 1 and windowed >= set(model.system.dof_labels)):
+        scope.not_covered.append("windows: which mode carries which window (mode identity by "
+                                 "KEF is not convex); only the implied spectral statements are "
+                                 "imposed")
+    return compliance
+
+
+def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
+    """The cases of the problem: convex ones, exactly eliminated ones, uncovered spreads."""
+    labels, body, n = model.system.dof_labels, model.body, model.n
+    iv, empty = _window_intervals(model, constraints)
+    if empty:
+        return [Case("windows", "eliminated", reason="; ".join(empty))]
+    bands = [c for c in constraints if isinstance(c, Band)]
+    allowed = allowed_intervals(bands)
+    pieces = [[p for p in (_intersect(w, a) for a in allowed) if p] for w in iv]
+    lost = [labels[j] for j, p in enumerate(pieces) if not p]
+    if lost:
+        return [Case("windows and bands", "eliminated",
+                     reason=f"the windows of {', '.join(lost)} lie inside a band")]
+    hull = [(min(p[0] for p in ps), max(p[1] for p in ps)) for ps in pieces]
+    if len(allowed) == 1:
+        windows = any(isinstance(c, Window) for c in constraints)
+        return [Case("windows" if windows else "all constraints", "convex", intervals_hz=hull)]
+    cases = []
+    for a in allowed:  # every mode in one allowed interval: convex
+        ivs = [_intersect(w, a) for w in iv]
+        name = f"every {body} mode in [{a[0]:.3f}, {a[1]:.4g}] Hz"
+        bad = [labels[j] for j, v in enumerate(ivs) if v is None]
+        cases.append(Case(name, "eliminated", reason=f"the windows of {', '.join(bad)} do not "
+                          "meet this interval") if bad else
+                     Case(name, "convex", intervals_hz=ivs))
+    alive, dead = [], 0
+    for j, counts in enumerate(_compositions(n, len(allowed))):
+        if j > MIXED_CASES_MAX:  # too many to enumerate: treat the rest as possible
+            alive.append(counts)
+            break
+        if sum(1 for c in counts if c) >= 2:
+            if _matchable(iv, allowed, counts):
+                alive.append(counts)
+            else:
+                dead += 1
+    if dead:
+        scope.covers.append(f"band mixed cases: {dead} spread(s) excluded exactly by the "
+                            "windows (no assignment of the DOFs' windows to the allowed "
+                            "intervals)")
+    if alive:
+        desc = "; ".join(", ".join(f"{c} in [{allowed[s][0]:.3f}, {allowed[s][1]:.4g}]"
+                                   for s, c in enumerate(cnt) if c) for cnt in alive[:6])
+        more = "" if len(alive) <= 6 else f" (+{len(alive) - 6} more)"
+        scope.not_covered.append(f"band mixed cases (modes on both sides, not convex): "
+                                 f"{len(alive)} spread(s) of the {n} {body} modes not excluded "
+                                 f"by the windows: {desc}{more}")
+        cases.append(Case(EVERY_CASE, "convex", intervals_hz=hull))
+        cases.append(Case(f"{len(alive)} mixed spread(s)", "not covered",
+                          reason="modes on both sides of a band: not convex"))
+    return cases
+
+
+def _solve_case(case: Case, model, checker, compliance, solver, scope) -> CaseProblem | None:
+    """Statements of a convex case (pruned), its max-margin problem, the numpy re-checks."""
+    lo = [a for a, _ in case.intervals_hz]
+    hi = [b for _, b in case.intervals_hz]
+    kept, dropped = _prune(model, spectral_statements(lo, hi, model.body))
+    for d in dropped:
+        note = f"implied by the box alone (dropped): {d}"
+        if note not in scope.notes:
+            scope.notes.append(note)
+    case.statements = kept + compliance
+    if not case.statements:
+        case.verdict, case.reason = FEASIBLE, "no statement left (all implied by the box)"
+        return None
+    problem = CaseProblem(model, case.statements, solver)
+    case.problem = problem
+    res = problem.max_margin()
+    case.status, case.solver_status = res["status"], res["solver_status"]
+    case.margin, case.certificate = res["margin"], res["certificate"]
+    case.verdict = UNKNOWN
+    if res["k"] is None:
+        case.reason = f"solver: {res['solver_status']}"
+        return problem
+    ok, case.design_check = model.meets(res["k"], case.statements)
+    if ok:
+        case.k = res["k"]
+    if case.margin > MARGIN_TOL:
+        if ok:
+            case.verdict = FEASIBLE
+        else:
+            case.reason = "the max-margin design failed the numpy re-check"
+    elif case.margin < -MARGIN_TOL and case.certificate is not None:
+        case.check = checker.check_infeasible(case.certificate)
+        if case.check["passed"]:
+            case.verdict = CERTIFIED
+        else:
+            case.reason = "the solver's certificate failed the numpy check"
+    else:
+        case.reason = f"margin {case.margin:.3g}: numerically on the boundary"
+    return problem
+
+
+def _verdict(cases: list[Case]) -> tuple[bool | None, list[Case], Case | None]:
+    for c in cases:
+        if c.kind == "eliminated":
+            c.verdict = CERTIFIED
+        elif c.kind == "not covered":
+            c.verdict = UNKNOWN
+    every = next((c for c in cases if c.name == EVERY_CASE), None)
+    pure = [c for c in cases if c is not every and c.kind in ("convex", "eliminated")]
+    uncovered = any(c.kind == "not covered" for c in cases)
+    if every is not None and every.verdict == CERTIFIED:
+        feasible = False  # the windows-only set contains every case
+    elif any(c.verdict == FEASIBLE for c in pure):
+        feasible = True
+    elif all(c.verdict == CERTIFIED for c in pure) and not uncovered:
+        feasible = False
+    else:
+        feasible = None
+    return feasible, pure, every
+
+
+def _bounds(dp, model, checker, feasible, pure, every, scope) -> dict:
+    """Envelope of the certified bounds over the sets that may hold a feasible design."""
+    out = {"lower": dp.lower.copy(), "upper": dp.upper.copy(), "primal_lower": None,
+           "primal_upper": None, "designs_lower": None, "designs_upper": None}
+    if every is not None:  # spreads survive: the windows-only set contains every case
+        cases = [every] if every.verdict != CERTIFIED else []
+    else:
+        cases = [c for c in pure if c.verdict != CERTIFIED]
+    if feasible is False or not cases:
+        out["source"] = "declared (no feasible case: the relaxation gives no bounds)"
+        return out
+    if any(c.problem is None for c in cases):
+        out["source"] = "declared (a case with no statement: the box itself)"
+        return out
+    nv = model.nv
+    env = {"lower": np.full(nv, np.inf), "upper": np.full(nv, -np.inf)}
+    for key in ("primal_lower", "primal_upper"):
+        out[key] = np.full(nv, np.nan)
+    for key in ("designs_lower", "designs_upper"):
+        out[key] = np.full((nv, nv), np.nan)
+    skip = ~model.active
+    for c in cases:
+        b = c.bounds = c.problem.bounds(checker, skip)
+        for side, better in (("lower", np.less), ("upper", np.greater)):
+            take = better(b[side], env[side])
+            env[side][take] = b[side][take]
+            out[f"primal_{side}"][take] = b[f"primal_{side}"][take]
+            out[f"designs_{side}"][take] = b[f"designs_{side}"][take]
+    out["lower"] = np.clip(env["lower"], dp.lower, dp.upper)
+    out["upper"] = np.clip(env["upper"], dp.lower, dp.upper)
+    out["source"] = ("relaxation: certified dual bounds (numpy Lagrangian of the solver's "
+                     "duals) over " + " | ".join(f"'{c.name}'" for c in cases))
+    if skip.any():
+        scope.notes.append("rates that do not enter the rigid-base model keep their declared "
+                           "bounds: " + ", ".join(np.array(dp.names)[skip]))
+    return out
+
+
+def _design_report(dp, model: RigidBaseModel, best: Case | None, constraints) -> dict:
+    """Frequencies of the max-margin design on both models (the gap) and its verification."""
+    out = {"coupled": None, "rigid_base": None, "gap": [], "verified": None, "violations": []}
+    if best is None:
+        return out
+    from model.modal import solve_modes
+    from optim.design import identify
+    from optim.verify import verify
+
+    k = best.k
+    declared = dp.system_at(k)
+    declared_modes = solve_modes(declared)
+    rb = model.system.replace_elements(
+        [dataclasses.replace(e, rates=tuple(model.rates_at(k)[e.name]))
+         for e in model.system.elements])
+    rb_modes = solve_modes(rb)
+    rb_id = identify(rb, rb_modes, model.body)
+    dec_id = identify(declared, declared_modes, model.body)
+    ver = verify(dp, k, constraints=constraints)
+    out.update(
+        coupled=[float(f) for f in declared_modes.frequencies_hz],
+        rigid_base=[float(f) for f in rb_modes.frequencies_hz],
+        gap=[{"mode": lab, "rigid_base_hz": float(rb_modes.frequencies_hz[j]),
+              "declared_hz": (float(declared_modes.frequencies_hz[dec_id[lab]])
+                              if lab in dec_id else None)}
+             for lab, j in sorted(rb_id.items(), key=lambda t: t[1])],
+        verified=ver.satisfied, violations=[c.name for c in ver.checks if not c.satisfied])
+    return out
+
+
+def _certificate(cases: list[Case], model, rigorous: bool) -> dict:
+    parts = []
+    for c in cases:
+        if c.kind == "eliminated":
+            parts.append({"case": c.name, "kind": "exact (combinatorial)", "reason": c.reason,
+                          "passed": True})
+        elif c.certificate is not None and c.check is not None:
+            parts.append({"case": c.name, "kind": "Farkas (dual of the max-margin problem)",
+                          "margin": c.margin, **c.check,
+                          "statements": [_statement_dict(s, g) for s, g in
+                                         zip(c.certificate.statements, c.certificate.matrices,
+                                             strict=True)]})
+    scope = "the declared problem" if rigorous else "the rigid-base statements only"
+    said = [f"{p['case']}: " + (p["reason"] if "reason" in p else
+                                f"Farkas certificate, max over the box {p['max_over_box']:.3g} "
+                                "< 0") for p in parts]
+    return {
+        "summary": ("infeasible within the declared rate bounds: " + "; ".join(said) +
+                    f" (certifies {scope})"),
+        "check": ("numpy, independent of cvxpy: per statement the dual matrix is repaired (PSD, "
+                  "Ky Fan normalisation 0 <= Y <= nu I, tr Y = m nu) so each term phi_b(k) >= 0 "
+                  "on the feasible set; phi = sum phi_b is affine in the rates (K from "
+                  "model.system.stiffness_matrix); its maximum over the box, each rate at the "
+                  "end that maximises its term, is < 0"),
+        "cases": parts,
+    }
+
+
+def _statement_dict(s: Statement, matrix) -> dict:
+    """A certificate entry: the statement and its physical dual matrix (G: n×n, SI, for a
+    spectral statement on (K, M); Z: (n+1)×(n+1) for [[K_s, f], [fᵀ, t]])."""
+    if isinstance(s, Spectral):
+        return {"statement": s.statement, "kind": "spectral", "side": s.side, "m": s.m,
+                "threshold_rad2_s2": s.t, "matrix": np.asarray(matrix).tolist()}
+    return {"statement": s.statement, "kind": "compliance", "load_case": s.load_case,
+            "load": s.f.tolist(), "limit_j": s.t, "matrix": np.asarray(matrix).tolist()}
+
+
+def _overall_status(cases: list[Case], feasible: bool | None) -> Status:
+    if feasible is False:
+        return Status.INFEASIBLE
+    statuses = [c.status for c in cases if c.status is not None]
+    if any(s in (Status.ERROR, Status.LIMIT) for s in statuses) and feasible is None:
+        return next(s for s in statuses if s in (Status.ERROR, Status.LIMIT))
+    if any(s == Status.OPTIMAL_INACCURATE for s in statuses):
+        return Status.OPTIMAL_INACCURATE
+    return Status.OPTIMAL

@@ -1,0 +1,179 @@
+"""Trade-off studies: the paper's soft-to-hard sweep and the NVH–durability Pareto front.
+
+sweep: every selected rate × s for s from soft to hard (the paper's "optimisation programme"),
+modes by the batched modal evaluation, constraints and objective by the numpy model.
+pareto: ε-constraint front, minimise the NVH term subject to max static mount deflection ≤ ε,
+one IPOPT structure re-solved per ε (warm-started from the previous point), each verified.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from optim.constraints import Deflection
+from optim.design import DesignProblem, body_modes
+from optim.objective import mount_names, objective_refs, objective_terms, weighted_objective
+from optim.verify import design_problem_at, verify
+
+
+def with_objective(dp: DesignProblem, objective: dict[str, float]) -> DesignProblem:
+    """The same design problem with another objective (the file is not touched)."""
+    design = dp.spec.model_copy(update={"objective": objective})
+    spec = dp.problem.spec.model_copy(update={"design": design})
+    return dataclasses.replace(dp, problem=dataclasses.replace(dp.problem, spec=spec))
+
+
+def selected_mask(dp: DesignProblem, selection: str | None) -> np.ndarray:
+    """Variables to scale: all, or a comma list of element names / '<element>.<axis>'."""
+    if not selection:
+        return np.ones(len(dp.variables), dtype=bool)
+    wanted = [s.strip() for s in selection.split(",") if s.strip()]
+    mask = np.array([v.name in wanted or v.element in wanted for v in dp.variables])
+    unknown = [w for w in wanted if not any(w in (v.name, v.element) for v in dp.variables)]
+    if unknown:
+        raise dp.problem.error("--rates", unknown[0],
+                               f"expected design variables or their elements "
+                               f"({', '.join(v.name for v in dp.variables)})")
+    return mask
+
+
+def nvh_term(dp: DesignProblem) -> str:
+    """The NVH objective of the front: the declared one if any, else DSR or mount force."""
+    for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"):
+        if t in dp.spec.objective:
+            return t
+    return "dsr_idle" if dp.problem.spec.dsr is not None else "mount_force_peak"
+
+
+# ------------------------------------------------------------------------------- sweep
+
+
+def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
+    from model.batch import BatchModal
+    from model.modal import Modes
+    from model.response import dsr_idle
+
+    scales = np.asarray(scales, dtype=float)
+    mask = selected_mask(dp, selection)
+    designs = np.array([np.where(mask, dp.baseline * s, dp.baseline) for s in scales])
+    t0 = time.perf_counter()
+    rates = np.array([np.asarray(dp.rate_vector(k)).reshape(-1) for k in designs])
+    system = dp.system
+    batch = BatchModal(system).modes(rates)
+    body_names = tuple(b.name for b in system.bodies)
+    refs = objective_refs(dp)
+    mounts = set(mount_names(system, dp.body))
+    has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
+    has_loads = bool(dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases)
+    rows = []
+    for i, (s, k) in enumerate(zip(scales, designs, strict=True)):
+        kef = batch.kef[i]
+        modes = Modes(system.dof_labels, body_names, (2 * np.pi * batch.frequencies_hz[i]) ** 2,
+                      batch.shapes[i], kef,
+                      np.array([kef[sl].sum(axis=0) for sl in system.body_slices.values()]))
+        ver = verify(dp, k, modes=modes)
+        problem = design_problem_at(dp, k)
+        row = {"scale": float(s), "variables": dp.variables_n_per_mm(k),
+               "feasible": ver.satisfied,
+               "checks": {c.name: c.satisfied for c in ver.checks},
+               "engine_modes": [{"frequency_hz": float(modes.frequencies_hz[j]),
+                                 "name": modes.names[j],
+                                 "decoupling_percent": float(modes.decoupling[j])}
+                                for j in body_modes(modes, dp.body)]}
+        if has_dsr:
+            row["dsr_idle_mm_s2"] = dsr_idle(problem)["dsr_acceleration_mm_s2"]
+        if has_loads:
+            from model.loads import element_deflections, static_solve
+
+            d = [np.max(np.abs(v)) for u in static_solve(problem).values()
+                 for name, v in element_deflections(system, u).items() if name in mounts]
+            row["max_deflection_mm"] = float(max(d) * 1e3) if d else 0.0
+        terms = objective_terms(dp, k)
+        row["objective"] = weighted_objective(dp, terms, refs)
+        row["terms"] = terms
+        rows.append(row)
+        if progress:
+            progress(row)
+    feasible = [r for r in rows if r["feasible"]]
+    best = min(feasible, key=lambda r: r["objective"]) if feasible else None
+    return {"scales": scales.tolist(), "selection": [v.name for v, m in
+                                                     zip(dp.variables, mask, strict=True) if m],
+            "rows": rows, "transitions": transitions(rows),
+            "recommended": None if best is None else best["scale"],
+            "wall_time_s": time.perf_counter() - t0}
+
+
+def transitions(rows) -> list[dict]:
+    """Where each constraint starts or stops holding between consecutive scales."""
+    out = []
+    for a, b in zip(rows, rows[1:], strict=False):
+        for name, ok in b["checks"].items():
+            before = a["checks"].get(name)
+            if before is not None and before != ok:
+                out.append({"constraint": name, "between": [a["scale"], b["scale"]],
+                            "event": "starts holding" if ok else "stops holding"})
+    return out
+
+
+# ------------------------------------------------------------------------------ pareto
+
+
+def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
+    """ε-constraint front NVH vs max static mount deflection, every point verified."""
+    from optim import ipopt
+
+    if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
+        raise dp.problem.error("load_cases", "(missing)",
+                               "the durability axis of the front needs load cases")
+    t0 = time.perf_counter()
+    term = nvh_term(dp)
+    dp_nvh, dp_dur = with_objective(dp, {term: 1.0}), with_objective(dp, {"deflection_max": 1.0})
+    form = ipopt.IpoptFormulation(dp_nvh, envelope=True)
+    stiff = ipopt.solve(dp_dur)
+    soft = ipopt.solve(dp_nvh, formulation=form)
+    eps_lo = stiff.extra["terms"]["deflection_max"] if stiff.verified else None
+    eps_hi = _max_deflection(dp, soft.extra["k"]) if soft.verified else None
+    if eps_lo is None or eps_hi is None:
+        return {"term": term, "points": [], "message": "the end points did not verify: "
+                f"min deflection {stiff.status}, min {term} {soft.status}",
+                "wall_time_s": time.perf_counter() - t0}
+    lo = eps_lo * (1 + 1e-6)
+    grid = np.linspace(lo, max(eps_hi, lo), points) if eps_hi > lo else np.array([lo])
+    names = mount_names(dp.system, dp.body)
+    cases = list(dp.problem.spec.load_cases.cases)
+    out, start = [], stiff.extra["k"]
+    for eps in grid:
+        extra = [Deflection(c, m, a, eps * 1e-3) for c in cases for m in names for a in range(3)]
+        res = ipopt.solve(dp_nvh, formulation=form, start=start,
+                          g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra)
+        k = res.extra["k"]
+        point = {"epsilon_mm": float(eps), "status": str(res.status), "verified": res.verified,
+                 "nvh": res.extra["terms"].get(term), "max_deflection_mm": _max_deflection(dp, k),
+                 "variables": res.variables, "iterations": res.stats.iterations,
+                 "wall_time_s": res.stats.wall_time_s}
+        out.append(point)
+        if res.verified:
+            start = k  # warm start the next ε from this design
+        if progress:
+            progress(point)
+    base = objective_terms(dp_nvh, dp.baseline)
+    return {"term": term, "points": out,
+            "baseline": {"nvh": base.get(term),
+                         "max_deflection_mm": _max_deflection(dp, dp.baseline)},
+            "end_points": {"min_deflection_mm": eps_lo, "deflection_at_min_nvh_mm": eps_hi},
+            "infeasible_epsilon_mm": [p["epsilon_mm"] for p in out if not p["verified"]],
+            "wall_time_s": time.perf_counter() - t0}
+
+
+def _max_deflection(dp: DesignProblem, k) -> float:
+    from model.loads import element_deflections, static_solve
+
+    problem = design_problem_at(dp, k)
+    names = set(mount_names(dp.system, dp.body))
+    d = [np.max(np.abs(v)) for u in static_solve(problem).values()
+         for name, v in element_deflections(problem.system, u).items() if name in names]
+    return float(max(d) * 1e3)
+
