@@ -684,7 +684,11 @@ class Relaxation:
     solver failure). It is about the covered statements only (`covers`), necessary
     conditions for the declared problem. certified_infeasible: feasible is False AND the model
     is the declared one (a one-body problem without position/angle variables), so the
-    declared problem is proven infeasible within the rate bounds.
+    declared problem is proven infeasible within the rate bounds. status: the shared
+    vocabulary for the relaxation's own solves (INFEASIBLE when every case is excluded; ERROR
+    / LIMIT when a solver failure leaves the answer unknown). rigorous: False for a coupled
+    model or with position/angle variables — then the bounds and the max-margin design come
+    from the rigid-base statements and are not guaranteed to contain the declared optimum.
     """
 
     status: Status
@@ -928,7 +932,14 @@ def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
     if empty:
         return [Case("windows", "eliminated", reason="; ".join(empty))]
     bands = [c for c in constraints if isinstance(c, Band)]
-    allowed = allowed_intervals(bands)
+    # an allowed interval below the lowest frequency at the lower box (or above the highest at
+    # the upper box) holds no mode of any design in the box: K is monotone in every rate
+    f_lo = model.frequencies_hz(model.dp.lower).min() * (1 - 1e-9)
+    f_hi = model.frequencies_hz(model.dp.upper).max() * (1 + 1e-9)
+    allowed = [a for a in allowed_intervals(bands) if a[1] >= f_lo and a[0] <= f_hi]
+    if not allowed:
+        return [Case("bands", "eliminated", reason=f"every design in the box has its modes in "
+                     f"[{f_lo:.4g}, {f_hi:.4g}] Hz, inside the bands")]
     pieces = [[p for p in (_intersect(w, a) for a in allowed) if p] for w in iv]
     lost = [labels[j] for j, p in enumerate(pieces) if not p]
     if lost:

@@ -1,0 +1,127 @@
+"""`mountopt check`: JSON payload, check.json, exit codes 0 / 1 / 2 / 3, --design, --solver."""
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from model.problem import read_yaml
+from mountopt.cli import main
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+DOFS = ["x", "y", "z", "rx", "ry", "rz"]
+
+
+def window_problem(tmp_path, lo_hz=8.0, hi_hz=26.0) -> Path:
+    """Dataset A (datasets.md; problems/nvhteam_6dof.yaml data), nine rates in 40–300 N/mm,
+    every engine mode in [lo, hi]. The baseline violates it (7.45 Hz lowest mode, datasets.md)."""
+    d = copy.deepcopy(read_yaml(PROBLEMS / "nvhteam_6dof.yaml"))
+    d.pop("load_cases")
+    d["name"] = "window_check"
+    d["design"] = {
+        "variables": [{"element": f"mount_{i}", "axis": ax, "lower_n_per_mm": 40,
+                       "upper_n_per_mm": 300} for i in (1, 2, 3) for ax in "uvw"],
+        "constraints": {"windows": [{"mode": f"engine.{a}", "lo_hz": lo_hz, "hi_hz": hi_hz}
+                                    for a in DOFS]},
+        "objective": {"rate_deviation": 1.0},
+    }
+    path = tmp_path / "window_check.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    return path
+
+
+def run_json(capsys, *argv):
+    code = main(["check", *map(str, argv), "--json"])
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_certified_infeasible_problem_exits_3(tmp_path, capsys):
+    code, out = run_json(capsys, PROBLEMS / "infeasible_window.yaml", "--out", tmp_path)
+    assert code == 3
+    rel = out["relaxation"]
+    assert out["design_feasible"] is False
+    assert rel["status"] == "infeasible" and rel["certified_infeasible"] is True
+    assert rel["certificate"]["cases"][0]["passed"] is True
+    assert set(rel["bounds"]) == {f"mount_{i}.{a}" for i in (1, 2, 3) for a in "uvw"}
+    assert rel["max_margin_design"] is None
+    written = json.loads((tmp_path / "infeasible_window" / "check" / "check.json").read_text())
+    assert written["relaxation"]["certified_infeasible"] is True
+
+
+def test_baseline_violation_exits_1_and_reports_bounds(tmp_path, capsys):
+    path = window_problem(tmp_path)
+    code, out = run_json(capsys, path, "--out", tmp_path)
+    assert code == 1 and out["design_feasible"] is False
+    # dataset A's baseline lowest mode 7.4515 Hz (datasets.md) is below the 8 Hz window
+    failing = [c for c in out["constraints"] if not c["satisfied"]]
+    assert any(abs(c["value"] - 7.4515) < 1e-3 for c in failing)
+    rel = out["relaxation"]
+    assert rel["feasible"] is True and rel["certified_infeasible"] is False
+    lo, hi = rel["bounds"]["mount_1.v"]
+    assert 40.0 < lo < hi <= 300.0  # a relaxed bound tighter than the declared one
+    assert set(rel["max_margin_design"]) == set(rel["bounds"])
+    assert rel["covers"] and rel["does_not_cover"] == []
+
+
+def test_design_file_at_the_max_margin_design_exits_0(tmp_path, capsys):
+    path = window_problem(tmp_path)
+    _, out = run_json(capsys, path, "--out", tmp_path)
+    design = out["relaxation"]["max_margin_design"]
+    data = yaml.safe_load(path.read_text())
+    for name, value in design.items():
+        element, axis = name.split(".")
+        data["elements"][element]["rates_n_per_mm"]["uvw".index(axis)] = value
+    design_path = tmp_path / "design.yaml"
+    design_path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, out2 = run_json(capsys, path, "--design", design_path, "--out", tmp_path)
+    assert code == 0 and out2["design_feasible"] is True
+    assert out2["design"] == pytest.approx(design, rel=1e-9)
+    assert all(c["satisfied"] for c in out2["constraints"])
+
+
+def test_design_file_changing_a_fixed_rate_is_invalid_input(tmp_path, capsys):
+    path = window_problem(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["design"]["variables"] = data["design"]["variables"][:8]  # mount_3.w now fixed
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    design = copy.deepcopy(data)
+    design["elements"]["mount_3"]["rates_n_per_mm"][2] = 99.0
+    design_path = tmp_path / "design.yaml"
+    design_path.write_text(yaml.safe_dump(design, sort_keys=False))
+    code = main(["check", str(path), "--design", str(design_path), "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "elements.mount_3.rates_n_per_mm[2]" in err
+
+
+def test_rate_outside_declared_bounds_is_a_violation(tmp_path, capsys):
+    path = window_problem(tmp_path, lo_hz=5.0, hi_hz=30.0)  # the baseline meets this window
+    data = yaml.safe_load(path.read_text())
+    data["design"]["variables"][1].update(upper_n_per_mm=150, start_n_per_mm=100)
+    # mount_1.v baseline is 200 N/mm (datasets.md): outside its declared bounds
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code, out = run_json(capsys, path, "--out", tmp_path)
+    failing = [c["name"] for c in out["constraints"] if not c["satisfied"]]
+    assert code == 1 and failing == ["bounds mount_1.v [40, 150] N/mm"]
+
+
+def test_problem_without_design_section_is_invalid_input(tmp_path, capsys):
+    code = main(["check", str(PROBLEMS / "nvhteam_6dof.yaml"), "--out", str(tmp_path)])
+    assert code == 2 and "design" in capsys.readouterr().err
+
+
+def test_text_report_and_scs_backend(tmp_path, capsys):
+    path = window_problem(tmp_path)
+    code = main(["check", str(path), "--out", str(tmp_path), "--solver", "scs"])
+    text = capsys.readouterr().out
+    assert code == 1
+    assert "convex relaxation" in text and "SCS" in text and "relaxed bounds" in text
+    assert "max-margin design" in text
+    written = json.loads((tmp_path / "window_check" / "check" / "check.json").read_text())
+    _, clarabel = run_json(capsys, path, "--out", tmp_path)
+    # agreement to 1e-3 of the 260 N/mm box width
+    for name, (lo, hi) in clarabel["relaxation"]["bounds"].items():
+        scs_lo, scs_hi = written["relaxation"]["bounds"][name]
+        assert np.isclose(lo, scs_lo, atol=0.26) and np.isclose(hi, scs_hi, atol=0.26)
