@@ -5,14 +5,19 @@ The mass matrix is fixed and K is linear in the rates, K(k) = B diag(k) Bᵀ
 
     A(k) = L⁻¹ K(k) L⁻ᵀ = C diag(k) Cᵀ,   vec A(k) = Σ_p k_p vec(c_p c_pᵀ),
 
-so the standard symmetric matrices A of all designs are one matrix product (designs × 3E) @
+so the standard symmetric matrices of all designs are one matrix product (designs × 3E) @
 (3E × n²), followed by a stacked `np.linalg.eigvalsh` / `np.linalg.eigh` on (N, n, n). An
 eigenvector y of A gives the mass-normalised shape φ = L⁻ᵀ y, and M φ = L y, so the kinetic energy
 fractions φ ∘ (M φ) need no product with M.
 
-Work is done in chunks of `chunk_size` designs (the temporaries of a chunk stay in cache; a full
-(1e5, 16, 16) array is 205 MB), optionally on `workers` threads: numpy releases the GIL in the
-stacked LAPACK calls, so two threads use both cores of a 2-core machine.
+Work is done in chunks of `chunk_size` designs (a chunk's temporaries stay in cache; a full
+(1e5, 16, 16) array is 205 MB). `processes=2` spreads large batches over two worker processes
+started with OPENBLAS_NUM_THREADS=1 (threads do not help: OpenBLAS's own thread pool in the
+parent process slows concurrent LAPACK calls); results come back through shared memory files.
+Spawned workers re-import the caller's main module: scripts need `if __name__ == "__main__":`.
+Measured with tests/bench/bench_modal.py (16 DOF, 2-core machine, designs/s): one process
+~100k eigenvalues only / ~41k with shapes + KEF; two processes 147k-179k / 59k-73k while the
+second core is free (no gain when another job holds it); a scipy.linalg.eigh loop 30k / 20k.
 
 Unlike `model.modal.solve_modes`, nothing here canonicalises the basis inside a degenerate
 eigenspace (KEF of exactly repeated modes is basis-dependent) and no rigid-body check is made:
@@ -21,7 +26,10 @@ use `solve_modes` for mode names and on the nominal design.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+import os
+import tempfile
+import uuid
+import weakref
 from typing import NamedTuple
 
 import numpy as np
@@ -30,7 +38,12 @@ import scipy.linalg
 from model.system import System, rate_basis
 
 DEFAULT_CHUNK = 2048
-GEMM_ROWS = 16  # designs per small GEMM in _standard (see there)
+GEMM_ROWS = 16  # designs per small GEMM in _Kernel.standard (see there)
+MIN_ROWS_PER_PROCESS = 2048  # fewer rows per process: the batch stays in the caller
+# tasks are handed out one at a time: at least TASKS_PER_PROCESS per process and at most
+# CHUNKS_PER_TASK chunks each, so a worker slowed by other load on its core gets fewer
+TASKS_PER_PROCESS = 4
+CHUNKS_PER_TASK = 4
 
 
 class BatchModes(NamedTuple):
@@ -41,30 +54,80 @@ class BatchModes(NamedTuple):
     kef: np.ndarray  # (N, n, n): [design, DOF, mode], percent, full mass matrix
 
 
+class _Kernel:
+    """The arrays and loops of the computation (small and picklable: sent to workers)."""
+
+    def __init__(self, mass: np.ndarray, basis: np.ndarray, chunk_size: int):
+        n = len(mass)
+        self.n, self.n_rates, self.chunk_size = n, basis.shape[1], chunk_size
+        self.chol = np.linalg.cholesky(mass)  # M = L Lᵀ
+        self.chol_inv = scipy.linalg.solve_triangular(self.chol, np.eye(n), lower=True)
+        c = self.chol_inv @ basis  # C = L⁻¹ B, one column per rate
+        # row p is vec(c_p c_pᵀ): vec A(k) = k @ vec_basis
+        self.vec_basis = np.einsum("ip,jp->pij", c, c).reshape(self.n_rates, n * n)
+        self.mass_diag = np.diag(mass).copy()
+
+    def run(self, rates, lam, shapes_t=None, kef_t=None) -> None:
+        """Fill lam (rows, n) and, if given, shapes_t / kef_t ([design, mode, DOF]) by chunks."""
+        for i in range(0, len(rates), self.chunk_size):
+            s = slice(i, i + self.chunk_size)
+            if shapes_t is None:
+                lam[s] = np.linalg.eigvalsh(self.standard(rates[s]))
+            else:
+                self.modes_chunk(rates[s], lam[s], shapes_t[s], kef_t[s])
+
+    def standard(self, rates: np.ndarray) -> np.ndarray:
+        """A = L⁻¹ K L⁻ᵀ of each design, (c, n, n), from vec A = k @ vec_basis.
+
+        A stack of small GEMMs (GEMM_ROWS designs each) rather than one large one: OpenBLAS
+        runs a large GEMM on all cores and its idle threads then spin, which made the
+        following stacked eigh ~2x slower on a 2-core machine.
+        """
+        c, nn = len(rates), self.n * self.n
+        out = np.empty((c, nn))
+        whole = c - c % GEMM_ROWS
+        if whole:
+            np.matmul(rates[:whole].reshape(-1, GEMM_ROWS, self.n_rates), self.vec_basis,
+                      out=out[:whole].reshape(-1, GEMM_ROWS, nn))
+        if whole < c:
+            np.matmul(rates[whole:], self.vec_basis, out=out[whole:])
+        return out.reshape(c, self.n, self.n)
+
+    def modes_chunk(self, rates, lam_out, shapes_out, kef_out) -> None:
+        lam, y = np.linalg.eigh(self.standard(rates))
+        lam_out[:] = lam
+        yt = y.transpose(0, 2, 1)  # [design, mode, :] = eigenvector of A
+        np.matmul(yt, self.chol_inv, out=shapes_out)  # φᵀ = yᵀ L⁻¹   (φ = L⁻ᵀ y)
+        np.matmul(yt, self.chol.T, out=kef_out)  # (M φ)ᵀ = yᵀ Lᵀ   (M φ = L y)
+        kef_out *= shapes_out  # φ_i (M φ)_i: the product does not depend on the sign
+        kef_out *= (100.0 / kef_out.sum(axis=2))[:, :, None]
+        # sign as model.modal: the entry of largest √M_ii-weighted magnitude is positive
+        weight = shapes_out * shapes_out
+        weight *= self.mass_diag
+        lead = weight.argmax(axis=2)
+        negative = np.take_along_axis(shapes_out, lead[:, :, None], axis=2) < 0
+        shapes_out *= np.where(negative, -1.0, 1.0)
+
+
 class BatchModal:
     """Eigenvalues, frequencies, shapes and KEF of `system` for N rate vectors at once.
 
     Rates are arrays (N, 3E) in N/m whose columns follow `labels`: (element name, local axis
     index 0/1/2 = u/v/w), elements in declaration order. `scaled_rates` builds them from the
-    system's own rates.
+    system's own rates. With `processes` ≥ 2 use it as a context manager (or call `close`).
     """
 
-    def __init__(self, system: System, chunk_size: int = DEFAULT_CHUNK, workers: int = 1):
-        if chunk_size < 1 or workers < 1:
-            raise ValueError(f"chunk_size and workers must be >= 1, got {chunk_size}, {workers}")
+    def __init__(self, system: System, chunk_size: int = DEFAULT_CHUNK, processes: int = 0):
+        if chunk_size < 1 or processes < 0:
+            raise ValueError(f"chunk_size must be >= 1 and processes >= 0, got {chunk_size}, "
+                             f"{processes}")
         self.system = system
-        self.chunk_size = int(chunk_size)
-        self.workers = int(workers)
         self.mass = system.mass_matrix()
         basis, self.labels = rate_basis(system)
-        n = system.n
-        self._chol = np.linalg.cholesky(self.mass)  # M = L Lᵀ
-        self._chol_inv = scipy.linalg.solve_triangular(self._chol, np.eye(n), lower=True)
-        c = self._chol_inv @ basis  # C = L⁻¹ B, one column per rate
-        # row p is vec(c_p c_pᵀ): vec A(k) = k @ _vec_basis
-        self._vec_basis = np.einsum("ip,jp->pij", c, c).reshape(len(self.labels), n * n)
-        self._mass_diag = np.diag(self.mass).copy()
         self.nominal_rates = np.array([r for e in system.elements for r in e.rates], dtype=float)
+        self._kernel = _Kernel(self.mass, basis, int(chunk_size))
+        self.processes = int(processes)
+        self._pool = None
 
     @property
     def n(self) -> int:
@@ -89,10 +152,8 @@ class BatchModal:
         elif f.ndim == 2 and f.shape[1] == n_el:
             f = np.repeat(f, 3, axis=1)
         if f.ndim != 2 or f.shape[1] != 3 * n_el:
-            raise ValueError(
-                f"factors of shape {np.shape(factors)}: expected (N,), (N, {n_el}) or "
-                f"(N, {3 * n_el})"
-            )
+            raise ValueError(f"factors of shape {np.shape(factors)}: expected (N,), (N, {n_el}) "
+                             f"or (N, {3 * n_el})")
         return f * self.nominal_rates
 
     def _check(self, rates) -> np.ndarray:
@@ -100,20 +161,15 @@ class BatchModal:
         if r.ndim == 1:
             r = r[None, :]
         if r.ndim != 2 or r.shape[1] != len(self.labels):
-            raise ValueError(
-                f"rates of shape {np.shape(rates)}: expected (N, {len(self.labels)}) in N/m, "
-                "columns as BatchModal.labels"
-            )
-        return r
+            raise ValueError(f"rates of shape {np.shape(rates)}: expected (N, {len(self.labels)}) "
+                             "in N/m, columns as BatchModal.labels")
+        return np.ascontiguousarray(r)
 
     # --------------------------------------------------------------------------- results
 
     def eigenvalues(self, rates) -> np.ndarray:
         """ω² (rad²/s²) per design, ascending: (N, n)."""
-        r = self._check(rates)
-        lam = np.empty((len(r), self.n))
-        self._run(r, lambda s: self._eigvals_chunk(r[s], lam[s]))
-        return lam
+        return self._compute(self._check(rates), full=False)[0]
 
     def frequencies_hz(self, rates) -> np.ndarray:
         """Natural frequencies (Hz) per design, ascending: (N, n); rigid modes give 0."""
@@ -125,62 +181,87 @@ class BatchModal:
         Shape signs follow `model.modal.solve_modes` (largest √M_ii-weighted entry positive);
         KEF equals `model.modal.kinetic_energy_fractions(M, shapes)` per design.
         """
-        r = self._check(rates)
-        n = self.n
-        lam = np.empty((len(r), n))
+        lam, shapes_t, kef_t = self._compute(self._check(rates), full=True)
         # stored [design, mode, DOF] (DOF contiguous), returned as transposed views
-        shapes_t = np.empty((len(r), n, n))
-        kef_t = np.empty((len(r), n, n))
-        self._run(r, lambda s: self._modes_chunk(r[s], lam[s], shapes_t[s], kef_t[s]))
         return BatchModes(_to_hz(lam), shapes_t.transpose(0, 2, 1), kef_t.transpose(0, 2, 1))
 
-    # ---------------------------------------------------------------------------- kernel
+    # ------------------------------------------------------------------------ execution
 
-    def _run(self, rates: np.ndarray, job) -> None:
-        slices = [slice(i, min(i + self.chunk_size, len(rates)))
-                  for i in range(0, len(rates), self.chunk_size)]
-        if self.workers == 1 or len(slices) == 1:
-            for s in slices:
-                job(s)
-            return
-        with ThreadPoolExecutor(self.workers) as pool:
-            for _ in pool.map(job, slices):  # re-raises a worker's exception
-                pass
+    def _compute(self, rates: np.ndarray, full: bool):
+        n_rows, n = len(rates), self.n
+        if self.processes >= 2 and n_rows >= MIN_ROWS_PER_PROCESS * self.processes:
+            return self._compute_parallel(rates, full)
+        out = [np.empty((n_rows, n))] + ([np.empty((n_rows, n, n)) for _ in "sk"] if full else [])
+        self._kernel.run(rates, *out)
+        return out
 
-    def _standard(self, rates: np.ndarray) -> np.ndarray:
-        """A = L⁻¹ K L⁻ᵀ of each design, (c, n, n), from vec A = k @ _vec_basis.
+    def _compute_parallel(self, rates: np.ndarray, full: bool):
+        n_rows, n = len(rates), self.n
+        shapes = [rates.shape, (n_rows, n)] + ([(n_rows, n, n)] * 2 if full else [])
+        folder = "/dev/shm" if os.path.isdir("/dev/shm") else tempfile.gettempdir()
+        paths = [os.path.join(folder, f"mountopt-batch-{uuid.uuid4().hex}.f8") for _ in shapes]
+        try:
+            arrays = [np.memmap(p, dtype=float, mode="w+", shape=s)
+                      for p, s in zip(paths, shapes, strict=True)]
+            arrays[0][:] = rates
+            step = min(-(-n_rows // (TASKS_PER_PROCESS * self.processes)),
+                       CHUNKS_PER_TASK * self._kernel.chunk_size)
+            tasks = [(paths, shapes, i, min(i + step, n_rows)) for i in range(0, n_rows, step)]
+            self._ensure_pool().map(_worker_task, tasks, chunksize=1)
+        finally:
+            for p in paths:  # the parent's mappings outlive the names
+                if os.path.exists(p):
+                    os.unlink(p)
+        return [a.view(np.ndarray) for a in arrays[1:]]
 
-        The product is a stack of small GEMMs (GEMM_ROWS designs each) rather than one large
-        one: OpenBLAS runs a large GEMM on all cores and its idle threads then spin, which made
-        the following stacked eigh ~2x slower on a 2-core machine; small GEMMs stay on the
-        calling thread.
-        """
-        c, p = rates.shape
-        out = np.empty((c, self.n * self.n))
-        whole = c - c % GEMM_ROWS
-        if whole:
-            np.matmul(rates[:whole].reshape(-1, GEMM_ROWS, p), self._vec_basis,
-                      out=out[:whole].reshape(-1, GEMM_ROWS, self.n * self.n))
-        if whole < c:
-            np.matmul(rates[whole:], self._vec_basis, out=out[whole:])
-        return out.reshape(c, self.n, self.n)
+    def _ensure_pool(self):
+        if self._pool is None:
+            import multiprocessing
 
-    def _eigvals_chunk(self, rates, lam_out) -> None:
-        lam_out[:] = np.linalg.eigvalsh(self._standard(rates))
+            saved = {k: os.environ.get(k) for k in _SINGLE_THREAD_ENV}
+            os.environ.update(_SINGLE_THREAD_ENV)  # read by the children at start-up
+            try:
+                ctx = multiprocessing.get_context("spawn")
+                self._pool = ctx.Pool(self.processes, _worker_init, (self._kernel,))
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+            self._finalizer = weakref.finalize(self, self._pool.terminate)
+        return self._pool
 
-    def _modes_chunk(self, rates, lam_out, shapes_out, kef_out) -> None:
-        lam, y = np.linalg.eigh(self._standard(rates))
-        lam_out[:] = lam
-        yt = y.transpose(0, 2, 1)  # [design, mode, :] = eigenvector of A
-        np.matmul(yt, self._chol_inv, out=shapes_out)  # φᵀ = yᵀ L⁻¹   (φ = L⁻ᵀ y)
-        np.matmul(yt, self._chol.T, out=kef_out)  # (M φ)ᵀ = yᵀ Lᵀ   (M φ = L y)
-        kef_out *= shapes_out  # φ_i (M φ)_i, before any sign flip (the product is sign-free)
-        kef_out *= (100.0 / kef_out.sum(axis=2))[:, :, None]
-        weight = shapes_out * shapes_out
-        weight *= self._mass_diag
-        lead = weight.argmax(axis=2)
-        negative = np.take_along_axis(shapes_out, lead[:, :, None], axis=2) < 0
-        shapes_out *= np.where(negative, -1.0, 1.0)
+    def close(self) -> None:
+        """Stop the worker processes (if any were started)."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool.join()
+            self._finalizer.detach()
+            self._pool = None
+
+    def __enter__(self) -> BatchModal:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+_SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+_WORKER_KERNEL: _Kernel | None = None
+
+
+def _worker_init(kernel: _Kernel) -> None:
+    global _WORKER_KERNEL
+    _WORKER_KERNEL = kernel
+
+
+def _worker_task(task) -> None:
+    paths, shapes, start, stop = task
+    arrays = [np.memmap(p, dtype=float, mode="r+", shape=s)
+              for p, s in zip(paths, shapes, strict=True)]
+    rates, *out = arrays
+    _WORKER_KERNEL.run(rates[start:stop], *(a[start:stop] for a in out))
 
 
 def _to_hz(lam: np.ndarray) -> np.ndarray:

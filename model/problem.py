@@ -22,7 +22,7 @@ from model.schema import ElementSpec, ProblemSpec
 from model.system import Body, Element, System
 
 MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
-MAX_PLAUSIBLE_RATE_N_PER_MM = 1e5  # an elastomeric element stiffer than this was written in N/m
+MAX_PLAUSIBLE_RATE_N_PER_MM = 2e4  # stiffer than a steel bush: the rate was written in N/m
 MAX_GYRATION_RADIUS_M = 5.0  # √(I/m) above this: inertia was written in kg·mm²
 
 

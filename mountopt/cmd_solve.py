@@ -80,9 +80,14 @@ def run(args) -> int:
     lower = upper = start = None
     notes = []
     if relaxation is not None and dp.spec.solver.relaxed_bounds and relaxation.feasible:
-        lower, upper = relaxation.lower, relaxation.upper
-        notes.append("IPOPT box = the convex relaxation's tightest bounds "
-                     f"({relaxation.model}); disable with --no-relaxation")
+        if relaxation.rigorous:
+            lower, upper = relaxation.lower, relaxation.upper
+            notes.append("IPOPT box = the convex relaxation's tightest bounds "
+                         f"({relaxation.model}); disable with --no-relaxation")
+        else:
+            notes.append(f"relaxed bounds not applied: the relaxation ({relaxation.model}) is "
+                         "not rigorous for this coupled model and could cut off its optimum; "
+                         "IPOPT keeps the declared box")
     if relaxation is not None and dp.spec.solver.convex_start and \
             relaxation.max_margin_design is not None:
         start = relaxation.max_margin_design

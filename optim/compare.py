@@ -54,11 +54,14 @@ def run_convex_start(dp, relaxation) -> dict:
         return _row("ipopt (convex start, relaxed bounds)", status, None, None, None, None, 0.0,
                     note="no strictly feasible convex design")
     t = time.perf_counter()
-    res = ipopt.solve(dp, lower=relaxation.lower, upper=relaxation.upper,
-                      start=relaxation.max_margin_design)
+    box = (relaxation.lower, relaxation.upper) if relaxation.rigorous else (None, None)
+    res = ipopt.solve(dp, lower=box[0], upper=box[1], start=relaxation.max_margin_design)
+    note = [] if relaxation.rigorous else ["declared box: the relaxation is not rigorous for "
+                                           "this coupled model"]
+    if relaxation.stats and relaxation.stats.wall_time_s:
+        note.append(f"relaxation {relaxation.stats.wall_time_s:.3f} s not included")
     return _from_result("ipopt (convex start, relaxed bounds)", res, time.perf_counter() - t,
-                        f"relaxation {relaxation.stats.wall_time_s:.3f} s not included"
-                        if relaxation.stats and relaxation.stats.wall_time_s else "")
+                        "; ".join(note))
 
 
 def run_scipy(dp, method: str) -> dict:

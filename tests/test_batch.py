@@ -99,21 +99,30 @@ def test_scaled_rates_broadcasts_per_design_element_and_rate(random_system):
     assert lam[1] == pytest.approx(2 * lam[0], rel=1e-10)
 
 
-def test_workers_and_chunks_do_not_change_results(random_system):
+def test_chunks_and_worker_processes_do_not_change_results(random_system, monkeypatch):
+    import model.batch
+
     system = random_system(6)
     rates = BatchModal(system).scaled_rates(
         np.random.default_rng(6).uniform(0.5, 2.0, (101, 3 * len(system.elements))))
     serial = BatchModal(system, chunk_size=4096).modes(rates)
-    threaded = BatchModal(system, chunk_size=10, workers=2).modes(rates)
-    for a, b in zip(serial, threaded, strict=True):
-        assert np.array_equal(a, b) or np.abs(a - b).max() <= 1e-10 * np.abs(a).max()
-    assert BatchModal(system, chunk_size=3, workers=2).eigenvalues(rates) == pytest.approx(
-        BatchModal(system).eigenvalues(rates), rel=1e-12)
+    chunked = BatchModal(system, chunk_size=10).modes(rates)
+    monkeypatch.setattr(model.batch, "MIN_ROWS_PER_PROCESS", 1)  # parallel even for 101 rows
+    with BatchModal(system, chunk_size=8, processes=2) as parallel:
+        in_workers = parallel.modes(rates)
+        eigenvalues = parallel.eigenvalues(rates)
+        assert parallel._pool is not None  # the work really went to the worker processes
+    assert parallel._pool is None  # closed by the context manager
+    for other in (chunked, in_workers):
+        for a, b in zip(serial, other, strict=True):
+            assert a.shape == b.shape
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+    assert eigenvalues == pytest.approx((2 * np.pi * serial.frequencies_hz) ** 2, rel=1e-10)
 
 
 def test_bad_rate_shape_is_rejected(random_system):
     batch = BatchModal(random_system(0))
     with pytest.raises(ValueError, match=r"expected \(N, \d+\) in N/m"):
         batch.eigenvalues(np.ones((4, 5)))
-    with pytest.raises(ValueError, match="must be >= 1"):
+    with pytest.raises(ValueError, match="chunk_size must be >= 1"):
         BatchModal(random_system(0), chunk_size=0)

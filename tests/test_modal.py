@@ -162,22 +162,27 @@ def test_stiffness_without_ground_is_psd_and_singular(random_system):
     assert np.sum(np.abs(eig) < 1e-9 * scale) >= 6  # six rigid-body motions of the assembly
 
 
-def collinear_mounts(free: bool = False) -> System:
-    """An engine on two mounts on the vertical line through its CG: nothing holds rz (a
-    point on the z axis does not move when the body turns about that axis)."""
+def engine_on_a_vertical_line(free: bool = False, side_mount: bool = False) -> System:
+    """An engine on two mounts on the vertical line through its CG (plus, optionally, a third
+    mount off that line). Without the side mount nothing holds rz: a point on the z axis does
+    not move when the body turns about that axis."""
     cg = (0.1, 0.2, 0.5)
     engine = Body("engine", 100.0, cg, ((4.0, 0.2, -0.1), (0.2, 3.0, 0.3), (-0.1, 0.3, 5.0)),
                   free=free)
-    mounts = (
+    mounts = [
         Element("lower", "engine", None, (cg[0], cg[1], cg[2] - 0.1), (8e4, 8e4, 1e5)),
         Element("upper", "engine", None, (cg[0], cg[1], cg[2] + 0.2), (8e4, 8e4, 1e5)),
-    )
-    return System((engine,), mounts, "collinear")
+    ]
+    if side_mount:
+        mounts.append(Element("side", "engine", None, (cg[0] + 0.3, cg[1], cg[2]), (8e4, 8e4, 1e5)))
+    return System((engine,), tuple(mounts), "vertical_line")
 
 
-def test_unheld_dof_is_named():
+def test_removing_a_spring_leaves_an_unheld_dof_that_is_named():
+    held = solve_modes(engine_on_a_vertical_line(side_mount=True))
+    assert held.frequencies_hz.min() > 1.0
     with pytest.raises(UnrestrainedDofError, match=r"engine\.rz is held by no spring") as exc:
-        solve_modes(collinear_mounts())
+        solve_modes(engine_on_a_vertical_line(side_mount=False))
     assert exc.value.dofs == ["engine.rz"]
 
 
@@ -192,7 +197,7 @@ def test_body_with_no_element_is_named():
 
 
 def test_free_body_gives_a_zero_hz_mode():
-    modes = solve_modes(collinear_mounts(free=True))
+    modes = solve_modes(engine_on_a_vertical_line(free=True))
     assert modes.frequencies_hz[0] == 0.0
     assert modes.kef[AXES.index("rz"), 0] == pytest.approx(100.0, abs=1e-6)
     assert np.all(modes.frequencies_hz[1:] > 1.0)

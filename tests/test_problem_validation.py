@@ -65,7 +65,7 @@ CASES = [
      ["bodies.engine.inertia_kg_m2", "[0.103, 3.458, 0.222]", "expected a symmetric 3×3 tensor"]),
     ("point-far-from-both-cgs", _two_bodies_far_point,
      # independent computation: |(5000, 0, 3000)| mm = 5.83 m from the chassis CG (origin),
-     # 6.39 m from the engine CG (-807.342, -153.998, 312.416) mm
+     # 6.40 m from the engine CG (-807.342, -153.998, 312.416) mm
      ["elements.mount_1.point_mm", "[5000.0, 0.0, 3000.0]",
       "is 5.83 m from the CG of every body it joins", "within 3 m"]),
     ("missing-body", _set("elements.mount_3.body", "engin"),
@@ -77,7 +77,7 @@ CASES = [
     ("inertia-in-kg-mm2",
      _set("bodies.engine.inertia_kg_m2", [[5163000, 301000, -368000], [301000, 3458000, 222000],
                                           [-368000, 222000, 4431000]]),
-     # independent computation: sqrt(largest eigenvalue 5.4e6 / 122.922 kg) = 208 m
+     # independent computation: sqrt(largest eigenvalue 5.337e6 kg·m² / 122.922 kg) = 208 m
      ["bodies.engine.inertia_kg_m2", "radius of gyration 208 m is implausible",
       "expected kg·m² (was it written in kg·mm²?)"]),
     ("missing-key", lambda d: d["bodies"]["engine"].pop("cg_mm"),
