@@ -85,9 +85,10 @@ def run(args) -> int:
             notes.append("IPOPT box = the convex relaxation's tightest bounds "
                          f"({relaxation.model}); disable with --no-relaxation")
         else:
-            notes.append(f"relaxed bounds not applied: the relaxation ({relaxation.model}) is "
-                         "not rigorous for this coupled model and could cut off its optimum; "
-                         "IPOPT keeps the declared box")
+            why = ("mount positions/angles are variables" if dp.geometry
+                   else "the declared model is coupled, the relaxation is on the rigid base")
+            notes.append(f"relaxed bounds not applied: the relaxation is not rigorous here "
+                         f"({why}) and could cut off the optimum; IPOPT keeps the declared box")
     if relaxation is not None and dp.spec.solver.convex_start and \
             relaxation.max_margin_design is not None:
         start = relaxation.max_margin_design

@@ -56,8 +56,8 @@ def run_convex_start(dp, relaxation) -> dict:
     t = time.perf_counter()
     box = (relaxation.lower, relaxation.upper) if relaxation.rigorous else (None, None)
     res = ipopt.solve(dp, lower=box[0], upper=box[1], start=relaxation.max_margin_design)
-    note = [] if relaxation.rigorous else ["declared box: the relaxation is not rigorous for "
-                                           "this coupled model"]
+    note = [] if relaxation.rigorous else ["declared box: the relaxation is not rigorous here "
+                                           "(coupled model or geometry variables)"]
     if relaxation.stats and relaxation.stats.wall_time_s:
         note.append(f"relaxation {relaxation.stats.wall_time_s:.3f} s not included")
     return _from_result("ipopt (convex start, relaxed bounds)", res, time.perf_counter() - t,

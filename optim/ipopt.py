@@ -44,6 +44,7 @@ from optim.verify import verify
 
 MAX_CASES = 128
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
+LABEL_MARGIN = 1e-3  # KEF fraction by which a label assignment must beat its 2-swap
 IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
 SYMBOLS = "MX"  # matrix graph: with the analytic eigen-block Hessian it builds in ~0.1 s
 ANALYTIC_HESSIAN = True  # closed-form eigen-block Hessian (see _hessian_of_lagrangian)
@@ -376,8 +377,31 @@ class IpoptFormulation:
 
     # -------------------------------------------------------------------- constraints
 
+    def _label_constraints(self, Phi):
+        """Keep the KEF labels of the tracked pairs what they were at the start.
+
+        Labels come from a maximum-KEF assignment (optim.design.identify). Its 2-swap
+        optimality is smooth in Φ: for labelled pairs a, b, KEF(L_a, a) + KEF(L_b, b) ≥
+        KEF(L_a, b) + KEF(L_b, a). Without it the solver may meet a window with the pair that
+        numpy then labels differently (two strongly coupled modes trading their DOFs).
+        """
+        ca = self.ca
+        labelled = [(lab, j) for lab, j in self.tracked.items()]
+        if len(labelled) < 2:
+            return
+
+        def kef(label, j):
+            i = self.system.dof_index(label)
+            return Phi[i, j] * (self.Ms[i:i + 1, :] @ Phi[:, j])
+
+        swaps = [kef(la, a) + kef(lb, b) - kef(la, b) - kef(lb, a)
+                 for (la, a), (lb, b) in itertools.combinations(labelled, 2)]
+        self._con("labels", ca.vertcat(*swaps), LABEL_MARGIN, np.inf)
+
     def _mode_constraints(self, sym):
         ca = self.ca
+        if any(isinstance(c, (Window, Decoupling, Separation)) for c in self.constraints):
+            self._label_constraints(sym["Phi"])
         self.window_bounds: dict[int, tuple[float, float]] = {}
         self.band_constraints: list[Band] = []
         self.separations: list[tuple[Separation, str]] = []

@@ -103,3 +103,36 @@ load_cases:
       load_cases: [1g_down, braking_0.4g, acceleration_0.8g, cornering_left_0.8g,
                    cornering_right_0.8g]
     - {element: mount_3, axis: w, limit_mm: 15, load_cases: [bump_2.5g]}
+
+# Design problem. Frequency bands: the source's own targets per dominant engine DOF
+# (datasets.md): lower 1.05 × (7, 7, 9, 11, 11, 0) Hz, upper 0.95 × (100, 100, 11, 14, 14, 18) Hz.
+# Each band applies to the engine mode identified with that DOF by kinetic energy (a one-to-one
+# maximum-KEF assignment, so the two yaw-led modes of the baseline get distinct labels).
+# With the rates alone (all nine in 30-400 N/mm) these bands cannot all be met — IPOPT and a
+# differential-evolution search both end infeasible, see the issue note — so each mount may
+# also move within ±50 mm of its position (a packaging box, ASSUMED; the source gives none).
+# Objective: stay as close as possible to the baseline rates. The load-case limits above apply.
+design:
+  variables:
+    - {element: mount_1, axis: u, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_1, axis: v, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_1, axis: w, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_2, axis: u, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_2, axis: v, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_2, axis: w, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_3, axis: u, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_3, axis: v, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_3, axis: w, lower_n_per_mm: 30, upper_n_per_mm: 400}
+  positions:   # baseline point ± 50 mm
+    - {element: mount_1, lower_mm: [-764.684, 118.271, 390.660], upper_mm: [-664.684, 218.271, 490.660]}
+    - {element: mount_2, lower_mm: [-531.684, -540.681, 7.000], upper_mm: [-431.684, -440.681, 107.000]}
+    - {element: mount_3, lower_mm: [-1045.594, -479.996, 66.167], upper_mm: [-945.594, -379.996, 166.167]}
+  constraints:
+    windows:
+      - {mode: engine.x, lo_hz: 7.35, hi_hz: 95.0}
+      - {mode: engine.y, lo_hz: 7.35, hi_hz: 95.0}
+      - {mode: engine.z, lo_hz: 9.45, hi_hz: 10.45}
+      - {mode: engine.rx, lo_hz: 11.55, hi_hz: 13.3}
+      - {mode: engine.ry, lo_hz: 11.55, hi_hz: 13.3}
+      - {mode: engine.rz, lo_hz: 0.0, hi_hz: 17.1}
+  objective: {rate_deviation: 1.0}

@@ -108,7 +108,7 @@ def test_rate_outside_declared_bounds_is_a_violation(tmp_path, capsys):
 
 
 def test_problem_without_design_section_is_invalid_input(tmp_path, capsys):
-    code = main(["check", str(PROBLEMS / "nvhteam_6dof.yaml"), "--out", str(tmp_path)])
+    code = main(["check", str(PROBLEMS / "nvhcalc_6dof.yaml"), "--out", str(tmp_path)])
     assert code == 2 and "design" in capsys.readouterr().err
 
 
