@@ -2,10 +2,11 @@
 
 A load case (`load_cases.cases.<name>`) puts on `load_cases.body` (default engine), at its CG:
 
-- F = m·g·accel_g: the quasi-static inertia/gravity load of the body, accel_g in g along the
-  global axes (1 g down, the body's weight, is [0, 0, −1]; 0.8 g braking with an x axis pointing
-  forward is [−0.8, 0, −1] plus weight if written so). Only that body is loaded: the mount
-  deflections do not depend on loads on the bodies beyond the mounts.
+- F = m·g·accel_g: the quasi-static inertia/gravity load of the body. accel_g is the load
+  factor in g along the global axes, i.e. the direction the body is pushed: the weight is
+  [0, 0, −1]; 0.8 g braking in a frame with x forward pushes the engine forward, [0.8, 0, −1]
+  with its weight; cornering to the left pushes it to the right. Only that body is loaded: the
+  mount deflections do not depend on loads on the bodies beyond the mounts.
 - M = torque_n_m · gear_ratio · efficiency · â about the unit crank axis â of the body: the
   torque reaction on the powertrain (give the sign as the block feels it).
 - force_n, moment_n_m: further forces and moments at the CG.

@@ -138,7 +138,8 @@ class PointSpec(Strict):
 
 
 class LoadCaseSpec(Strict):
-    accel_g: Vec3 = Field((0.0, 0.0, 0.0), description="quasi-static acceleration of the body")
+    accel_g: Vec3 = Field((0.0, 0.0, 0.0), description="load factor in g, F = m·g·accel_g: "
+                          "[0, 0, -1] is the weight; braking (x forward) pushes the body +x")
     torque_n_m: float = Field(0.0, description="engine torque; reaction about the crank axis")
     gear_ratio: Positive = 1.0
     efficiency: Annotated[float, Field(gt=0, le=1)] = 1.0

@@ -38,7 +38,13 @@ from optim.constraints import (
     declared_constraints,
 )
 from optim.design import DesignProblem, body_modes, identify, start_modes
-from optim.objective import mount_names, objective_refs, objective_terms, weighted_objective
+from optim.objective import (
+    durability_cases,
+    mount_names,
+    objective_refs,
+    objective_terms,
+    weighted_objective,
+)
 from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
@@ -191,8 +197,7 @@ class IpoptFormulation:
         if static:
             sym.update(self._static_block(rates, geometry, ops))
             if self.envelope:
-                names = set(mount_names(self.system, dp.body))
-                d = ca.vertcat(*[v for (_, el), v in sym["deflections"].items() if el in names])
+                d = ca.vertcat(*self._durability_deflections(sym))
                 self._con(ENVELOPE, d * 1e3, -np.inf, np.inf)
         self._mode_constraints(sym)
         objective, self.term_exprs = self._objective(sym, k)
@@ -263,14 +268,63 @@ class IpoptFormulation:
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def _scalar_jacobian(self, X, G):
-        """Constraint Jacobian differentiated on scalar (SX) expressions: exact sparsity and
-        fast evaluation, at a small build cost."""
-        ca = self.ca
+        """Constraint Jacobian on scalar (SX) expressions, the eigenpair rows in closed form.
+
+        Row (i, j) of ΦᵀAΦ (A = Ks or Ms, i ≤ j) has ∂/∂Φ[:, i] = (AΦ)[:, j] and
+        ∂/∂Φ[:, j] = (AΦ)[:, i] (twice that on the diagonal), −1 on μ_i for Ks when i = j, and
+        (for Ks) ∂/∂v by forward differentiation in the few design variables v. The other
+        rows are differentiated by CasADi.
+        """
+        ca, n = self.ca, self.n
+        N = X.shape[0]
         g_of = ca.Function("g_all", [X], [G]).expand()
-        xs = ca.SX.sym("x", X.shape[0])
+        ks_of = ca.Function("ks", [X], [self._Ks]).expand()
+        xs = ca.SX.sym("x", N)
         gs = g_of(xs)
-        return ca.Function("nlp_jac_g", [xs, ca.SX.sym("p", 0)], [gs, ca.jacobian(gs, xs)],
-                           ["x", "p"], ["g", "jac_g_x"])
+        phi0, mu0 = self._blocks["phi"].start, self._blocks["mu"].start
+        nv = phi0  # rates and geometry come first
+        Phi = ca.reshape(xs[phi0: phi0 + n * n], n, n)
+        Ks = ks_of(xs)
+        Ms = getattr(self, "_Ms_sparse", ca.DM(self.Ms))
+        ek, em = self._g_index["eig_k"], self._g_index["eig_m"]
+        assert ek.start == 0 and em.start == ek.stop  # the eigen rows come first
+        rest = ca.jacobian(gs[em.stop:], xs)
+        jk = self._eig_jacobian(Phi, Ks, N, phi0, mu0, xs[:nv])
+        jm = self._eig_jacobian(Phi, Ms, N, phi0, None, None)
+        return ca.Function("nlp_jac_g", [xs, ca.SX.sym("p", 0)],
+                           [gs, ca.vertcat(jk, jm, rest)], ["x", "p"], ["g", "jac_g_x"])
+
+    def _eig_jacobian(self, Phi, A, N, phi0, mu0, v):
+        """Rows of vec_triu(ΦᵀAΦ) (− diag μ when mu0 is given); see _scalar_jacobian."""
+        ca, n = self.ca, self.n
+        i_idx, j_idx = np.triu_indices(n)
+        m = len(i_idx)
+        a = np.arange(n)
+        r_all, c_all, v_all, f_all = [], [], [], []
+        for r, (i, j) in enumerate(zip(i_idx, j_idx, strict=True)):
+            if i == j:
+                r_all.append(np.full(n, r)), c_all.append(phi0 + a + n * i)
+                v_all.append(a + n * i), f_all.append(np.full(n, 2.0))
+            else:
+                r_all += [np.full(n, r), np.full(n, r)]
+                c_all += [phi0 + a + n * i, phi0 + a + n * j]
+                v_all += [a + n * j, a + n * i]
+                f_all += [np.ones(n), np.ones(n)]
+        rows, cols = np.concatenate(r_all), np.concatenate(c_all)
+        src, fac = np.concatenate(v_all), np.concatenate(f_all)
+        order = np.lexsort((rows, cols))  # column-major (CCS) order
+        sp = ca.Sparsity.triplet(m, N, rows[order].tolist(), cols[order].tolist())
+        AP = ca.vec(A @ Phi)  # (AΦ)[a, c] at a + n·c
+        J = ca.SX(sp, AP[src[order].tolist()] * ca.DM(fac[order]))
+        if mu0 is not None:
+            diag = [r for r, (i, j) in enumerate(zip(i_idx, j_idx, strict=True)) if i == j]
+            J = J - ca.SX(ca.Sparsity.triplet(m, N, diag, (mu0 + np.arange(n)).tolist()),
+                          ca.DM.ones(n))
+        if v is not None and v.shape[0]:
+            flat = (i_idx + n * j_idx).tolist()  # (i, j) of ΦᵀKsΦ in column-major order
+            Jv = ca.jacobian(ca.vec(Phi.T @ A @ Phi)[flat], v)
+            J = J + ca.horzcat(Jv, ca.SX(m, N - v.shape[0]))
+        return J
 
     def _sym_from_triu(self, v):
         """Symmetric W with Σ_{i≤j} v_ij E_ij = tr(W E) for symmetric E (off-diagonals halved)."""
@@ -546,6 +600,12 @@ class IpoptFormulation:
             out[e.name] = total
         return out
 
+    def _durability_deflections(self, sym) -> list:
+        """Mount deflection vectors (m) of the durability load cases (see optim.objective)."""
+        names = set(mount_names(self.system, self.dp.body))
+        cases = set(durability_cases(self.dp.problem))
+        return [v for (case, el), v in sym["deflections"].items() if el in names and case in cases]
+
     def _objective(self, sym, k):
         ca = self.ca
         exprs = {}
@@ -565,12 +625,10 @@ class IpoptFormulation:
                     exprs[term] = ref * ca.sqrt(t + 1e-16)
                     self._peak_refs = getattr(self, "_peak_refs", {}) | {"force_peak": ref}
             elif term == "deflection_total":
-                names = set(mount_names(self.system, self.dp.body))
-                exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v) for (_, el), v in
-                                                sym["deflections"].items() if el in names))
+                exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v)
+                                                for v in self._durability_deflections(sym)))
             elif term == "deflection_max":
-                names = set(mount_names(self.system, self.dp.body))
-                mounts = [v for (_, el), v in sym["deflections"].items() if el in names]
+                mounts = self._durability_deflections(sym)
                 d = ca.vertcat(*mounts) * 1e3
                 ref = float(np.max(np.abs(self._start_values({"d": d})["d"]))) or 1.0
                 t = self._var("deflection_peak", 1, 0.0, np.inf)

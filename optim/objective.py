@@ -6,6 +6,7 @@ Terms (names used in the problem file's `design.objective`, each with an explici
   element attached to the excited body) at idle, all axes, RSS over orders; largest / sum (N);
 - deflection_total: √(Σ d²) over load cases, mounts and local axes (mm);
 - deflection_max: the largest |d| over load cases, mounts and axes (mm);
+  both over the load cases that some limit names (all cases when no limits are declared);
 - rate_deviation: mean of ((k − k_baseline) / k_baseline)² over the variables (–);
 - decoupling: mean over the excited body's modes of (1 − KEF_own / 100) (–).
 
@@ -27,6 +28,38 @@ TERM_UNITS = {
     "rate_deviation": ("-", False),
     "decoupling": ("-", False),
 }
+
+
+def durability_cases(problem) -> list[str]:
+    """Load cases the deflection terms look at: those some limit names, or all of them.
+
+    A case the engineer left without limits (a torque-reaction case kept for the report, say)
+    must not dominate "the largest deflection".
+    """
+    lc = problem.spec.load_cases
+    if lc is None:
+        return []
+    if not lc.limits:
+        return list(lc.cases)
+    named = {c for lim in lc.limits for c in (lim.load_cases or lc.cases)}
+    return [c for c in lc.cases if c in named]
+
+
+def max_mount_deflection_mm(problem, body: str) -> float:
+    """Largest |deflection| (mm) of the mounts over the durability cases, any local axis."""
+    return float(np.max(np.abs(mount_deflections_mm(problem, body)))) if durability_cases(
+        problem) else 0.0
+
+
+def mount_deflections_mm(problem, body: str) -> np.ndarray:
+    """(cases × mounts, 3) local deflections in mm over the durability cases."""
+    from model.loads import element_deflections, static_solve
+
+    mounts = set(mount_names(problem.system, body))
+    cases = set(durability_cases(problem))
+    return np.array([v for case, u in static_solve(problem).items() if case in cases
+                     for name, v in element_deflections(problem.system, u).items()
+                     if name in mounts]) * 1e3
 
 
 def mount_names(system, body: str) -> list[str]:
@@ -55,12 +88,7 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
         if "mount_force_sum" in terms:
             out["mount_force_sum"] = sum(forces.values())
     if {"deflection_total", "deflection_max"} & set(terms):
-        from model.loads import element_deflections, static_solve
-
-        mounts = set(mount_names(system, dp.body))
-        d = np.array([v for u in static_solve(problem).values()
-                      for name, v in element_deflections(system, u).items()
-                      if name in mounts]) * 1e3
+        d = mount_deflections_mm(problem, dp.body)
         if "deflection_total" in terms:
             out["deflection_total"] = float(np.sqrt(np.sum(d**2)))
         if "deflection_max" in terms:

@@ -15,7 +15,14 @@ import numpy as np
 
 from optim.constraints import Deflection
 from optim.design import DesignProblem, body_modes
-from optim.objective import mount_names, objective_refs, objective_terms, weighted_objective
+from optim.objective import (
+    durability_cases,
+    max_mount_deflection_mm,
+    mount_names,
+    objective_refs,
+    objective_terms,
+    weighted_objective,
+)
 from optim.verify import design_problem_at, verify
 
 
@@ -65,7 +72,6 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
     batch = BatchModal(system).modes(rates)
     body_names = tuple(b.name for b in system.bodies)
     refs = objective_refs(dp)
-    mounts = set(mount_names(system, dp.body))
     has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
     has_loads = bool(dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases)
     rows = []
@@ -86,11 +92,7 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
         if has_dsr:
             row["dsr_idle_mm_s2"] = dsr_idle(problem)["dsr_acceleration_mm_s2"]
         if has_loads:
-            from model.loads import element_deflections, static_solve
-
-            d = [np.max(np.abs(v)) for u in static_solve(problem).values()
-                 for name, v in element_deflections(system, u).items() if name in mounts]
-            row["max_deflection_mm"] = float(max(d) * 1e3) if d else 0.0
+            row["max_deflection_mm"] = max_mount_deflection_mm(problem, dp.body)
         terms = objective_terms(dp, k)
         row["objective"] = weighted_objective(dp, terms, refs)
         row["terms"] = terms
@@ -143,7 +145,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     lo = eps_lo * (1 + 1e-6)
     grid = np.linspace(lo, max(eps_hi, lo), points) if eps_hi > lo else np.array([lo])
     names = mount_names(dp.system, dp.body)
-    cases = list(dp.problem.spec.load_cases.cases)
+    cases = durability_cases(dp.problem)
     out, start = [], stiff.extra["k"]
     for eps in grid:
         extra = [Deflection(c, m, a, eps * 1e-3) for c in cases for m in names for a in range(3)]
@@ -169,11 +171,4 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
 
 
 def _max_deflection(dp: DesignProblem, k) -> float:
-    from model.loads import element_deflections, static_solve
-
-    problem = design_problem_at(dp, k)
-    names = set(mount_names(dp.system, dp.body))
-    d = [np.max(np.abs(v)) for u in static_solve(problem).values()
-         for name, v in element_deflections(problem.system, u).items() if name in names]
-    return float(max(d) * 1e3)
-
+    return max_mount_deflection_mm(design_problem_at(dp, k), dp.body)

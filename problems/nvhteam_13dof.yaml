@@ -30,6 +30,8 @@
 # - Wheel inertias [0.8, 1.2, 0.8] kg·m²: inert (wheels have z only).
 # - Tyres undamped; suspension springs and tyres carry no hysteretic loss (loss_factor 0):
 #   the source damps the suspension with viscous dampers only and the mounts with η = 0.01.
+# - Suspension springs and tyres: static rate = dynamic rate (static_ratio 1.0); the source's
+#   factor 1/1.5 is for the rubber mounts only (load_cases.static_ratio).
 # - Mount static load cases, limits and the DSR point: see the sections below.
 name: nvhteam_13dof
 description: >-
@@ -102,6 +104,7 @@ elements:
     rates_n_per_mm: [20, 25, 20.58]    # source ks1 = 20 580 N/m
     damping_n_s_per_mm: [0, 0, 3.2]    # source cs1 = 3200 N·s/m
     loss_factor: 0.0
+    static_ratio: 1.0
   suspension_RL:
     kind: suspension
     body: chassis
@@ -110,6 +113,7 @@ elements:
     rates_n_per_mm: [20, 25, 19.60]    # source ks2 = 19 600 N/m
     damping_n_s_per_mm: [0, 0, 1.7]    # source cs2 = 1700 N·s/m
     loss_factor: 0.0
+    static_ratio: 1.0
   suspension_RR:
     kind: suspension
     body: chassis
@@ -118,6 +122,7 @@ elements:
     rates_n_per_mm: [20, 25, 19.60]    # source ks3
     damping_n_s_per_mm: [0, 0, 1.7]    # source cs3
     loss_factor: 0.0
+    static_ratio: 1.0
   suspension_FR:
     kind: suspension
     body: chassis
@@ -126,6 +131,7 @@ elements:
     rates_n_per_mm: [20, 25, 20.58]    # source ks4
     damping_n_s_per_mm: [0, 0, 3.2]    # source cs4
     loss_factor: 0.0
+    static_ratio: 1.0
 
   # Tyres: wheel → ground, vertical rate from the source (kt = 200 000 N/m); u, v inert.
   tyre_FL:
@@ -134,24 +140,28 @@ elements:
     point_mm: [-1400, -720, 0]
     rates_n_per_mm: [300, 150, 200]
     loss_factor: 0.0
+    static_ratio: 1.0
   tyre_RL:
     kind: tyre
     body: wheel_RL
     point_mm: [1400, -720, 0]
     rates_n_per_mm: [300, 150, 200]
     loss_factor: 0.0
+    static_ratio: 1.0
   tyre_RR:
     kind: tyre
     body: wheel_RR
     point_mm: [1400, 720, 0]
     rates_n_per_mm: [300, 150, 200]
     loss_factor: 0.0
+    static_ratio: 1.0
   tyre_FR:
     kind: tyre
     body: wheel_FR
     point_mm: [-1400, 720, 0]
     rates_n_per_mm: [300, 150, 200]
     loss_factor: 0.0
+    static_ratio: 1.0
 
 damping:
   loss_factor: 0.01                # source: mount damping c = η·k with η = 0.01 (mounts only;
@@ -187,6 +197,9 @@ dsr:
 # acceleration to the left, inertial load to the right); ay < 0: cornering right.
 # (0, 0, 2.5) is taken as written: an upward 2.5 g load (the engine thrown up, as in rebound
 # after a bump); the downward bump load would give the same magnitudes, sign reversed.
+# Names follow this load convention. Had the source meant the VEHICLE's acceleration in x
+# (braking 0.8 g and acceleration 0.4 g, the usual magnitudes), the two x names would swap;
+# the loads F = m·g·a, hence the deflections, are the same either way.
 # Static rate = dynamic / 1.5 (source) → static_ratio 0.6667.
 load_cases:
   body: engine

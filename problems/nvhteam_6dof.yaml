@@ -51,6 +51,9 @@ excitation:
 # acceleration to the left, inertial load to the right); ay < 0: cornering right.
 # (0, 0, 2.5) is taken as written: an upward 2.5 g load (the engine thrown up, as in rebound
 # after a bump); the downward bump load would give the same magnitudes, sign reversed.
+# Names follow this load convention. Had the source meant the VEHICLE's acceleration in x
+# (braking 0.8 g and acceleration 0.4 g, the usual magnitudes), the two x names would swap;
+# the loads F = m·g·a, hence the deflections, are the same either way.
 # Static rate = dynamic / 1.5 (source) → static_ratio 0.6667.
 load_cases:
   body: engine

@@ -28,8 +28,6 @@ def main() -> None:
     from model.problem import load_problem
     from optim import ipopt
     from optim.design import design_problem
-    from optim.objective import objective_refs, objective_terms, weighted_objective
-    from optim.verify import verify
 
     print(f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '(unset)')}")
     problem = load_problem(args.file)
@@ -62,39 +60,19 @@ def main() -> None:
     print(f"IPOPT repeated solves (new bounds and start, same structure): "
           f"mean {np.mean(repeat):.3f} s, max {np.max(repeat):.3f} s (target < 0.3 s each)")
 
-    # --- the peer: differential evolution on a penalty of the numpy model
-    refs = objective_refs(dp)
-    evaluations = 0
+    # --- the peer: differential evolution on a penalty of the numpy model (optim.compare)
+    from optim.compare import run_differential_evolution
 
-    def penalised(z):
-        nonlocal evaluations
-        evaluations += 1
-        k = np.exp(z)
-        try:
-            ver = verify(dp, k)
-            value = weighted_objective(dp, objective_terms(dp, k), refs)
-        except Exception:  # a singular design: worst value
-            return 1e6
-        violation = sum(max(0.0, -c.margin) / max(abs(c.limit), 1.0) for c in ver.checks)
-        return value + 1e3 * violation
-
-    from scipy.optimize import differential_evolution
-
-    bounds = list(zip(np.log(dp.lower), np.log(dp.upper), strict=True))
-    t = time.perf_counter()
-    de = differential_evolution(penalised, bounds, seed=1, maxiter=args.de_maxiter,
-                                popsize=args.de_popsize, tol=1e-8, polish=False)
-    de_time = time.perf_counter() - t
-    k_de = np.exp(de.x)
-    ver_de = verify(dp, k_de)
-    obj_de = weighted_objective(dp, objective_terms(dp, k_de), refs)
-    print(f"differential_evolution: verified {ver_de.satisfied} (max violation "
-          f"{ver_de.max_violation:.3g}), objective {obj_de:.6g}, evaluations {evaluations}, "
-          f"wall {de_time:.2f} s")
-    ratio = de_time / total
-    better = res.verified and (not ver_de.satisfied or res.objective <= obj_de + 1e-9)
-    print(f"ratio DE / IPOPT wall time: {ratio:.0f}x (target >= 100x); IPOPT objective "
-          f"{'equal or better' if better else 'WORSE'} ({res.objective:.6g} vs {obj_de:.6g})")
+    de = run_differential_evolution(dp, seed=1, maxiter=args.de_maxiter,
+                                    popsize=args.de_popsize)
+    print(f"differential_evolution: verified {de['verified']} (max violation "
+          f"{de['max_violation']:.3g}), objective {de['objective']:.6g}, evaluations "
+          f"{de['evaluations']}, wall {de['wall_time_s']:.2f} s")
+    ratio = de["wall_time_s"] / total
+    better = res.verified and (not de["verified"] or res.objective <= de["objective"] + 1e-9)
+    print(f"ratio DE / IPOPT wall time (IPOPT build + solve): {ratio:.0f}x (target >= 100x); "
+          f"IPOPT objective {'equal or better' if better else 'WORSE'} "
+          f"({res.objective:.6g} vs {de['objective']:.6g})")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,69 @@
+"""The shipped problem files, end to end as a user runs them (`mountopt solve`, `modes`)."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from model.modal import solve_modes
+from model.problem import load_problem
+from mountopt.cli import main
+from optim.design import design_problem
+from optim.verify import verify
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+SHIPPED = ["nvhteam_6dof", "nvhteam_13dof", "nvhcalc_6dof", "paper_16dof", "infeasible_window"]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_problem_loads_and_has_modes(name):
+    problem = load_problem(PROBLEMS / f"{name}.yaml")
+    modes = solve_modes(problem.system)
+    assert len(modes) == problem.system.n and modes.frequencies_hz.min() > 0
+
+
+def test_paper_case_is_the_16_dof_vehicle_with_six_engine_mounts():
+    # paper.md, Table I: engine 6 + chassis 6 + four wheels z; six engine mounts
+    problem = load_problem(PROBLEMS / "paper_16dof.yaml")
+    assert problem.system.n == 16
+    labels = problem.system.dof_labels
+    for wheel in ("FL", "RL", "RR", "FR"):
+        assert f"wheel_{wheel}.z" in labels
+    mounts = [e for e in problem.system.elements if "engine" in (e.body_a, e.body_b)]
+    assert len(mounts) == 6
+    # paper.md: idle 850 rpm, 1st order → 850/60 = 14.17 Hz
+    assert problem.excitation_hz == pytest.approx(850 / 60)
+
+
+@pytest.mark.parametrize("name", ["nvhteam_6dof", "paper_16dof"])
+def test_solve_is_optimal_verified_and_design_yaml_reproduces_it(name, tmp_path, capsys):
+    code = main(["solve", str(PROBLEMS / f"{name}.yaml"), "--json", "--out", str(tmp_path)])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 0 and payload["status"] == "optimal" and payload["verified"]
+    assert all(c["satisfied"] for c in payload["constraints"])
+    folder = tmp_path / name / "solve"
+    for f in ("result.json", "design.yaml", "report.md", "mode_map.png"):
+        assert (folder / f).exists()
+    # the written design, analysed afresh, has the optimum's frequencies (mountopt modes)
+    assert main(["modes", str(folder / "design.yaml"), "--json", "--out", str(tmp_path)]) == 0
+    again = json.loads(capsys.readouterr().out)
+    f_design = [m["frequency_hz"] for m in again["modes"]]
+    f_opt = [m["frequency_hz"] for m in payload["modes_optimum"]]
+    assert f_design == pytest.approx(f_opt, rel=1e-6)
+
+
+def test_infeasible_window_is_infeasible_for_solve(tmp_path, capsys):
+    code = main(["solve", str(PROBLEMS / "infeasible_window.yaml"), "--json",
+                 "--out", str(tmp_path)])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 1 and payload["status"] == "infeasible" and not payload["variables"]
+    assert payload["relaxation"]["certified_infeasible"]
+
+
+def test_baseline_of_paper_case_violates_isolation_as_table_ii_suggests():
+    # datasets.md: against 14.17 Hz the √2 band is (10.02, 20.04) Hz; the paper's engine roll
+    # (10.43 Hz) and yaw (13.00 Hz) lie inside it, so a baseline tuned to Table II must fail
+    dp = design_problem(load_problem(PROBLEMS / "paper_16dof.yaml"))
+    ver = verify(dp, dp.baseline)
+    band = [c for c in ver.checks if c.name.startswith("isolation")]
+    assert band and not all(c.satisfied for c in band)
