@@ -269,6 +269,9 @@ class SolverSpec(Strict):
     relaxed_bounds: bool = Field(True, description="use the convex relaxation's bounds as box")
     convex_start: bool = Field(False, description="start from the convex max-margin design")
     verify_tol: Positive = Field(1e-4, description="relative tolerance of the verification")
+    eigen_form: Literal["auto", "square", "subset"] = Field(
+        "auto", description="eigenpairs as variables: all (square ΦᵀKΦ = Λ, ΦᵀMΦ = I) or only "
+        "the constrained ones (subset); auto: square up to 8 DOF or with modal damping")
 
 
 class DesignSpec(Strict):

@@ -50,6 +50,9 @@ from optim.verify import verify
 
 MAX_CASES = 128
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
+SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
+SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
+SUBSET_ORTHOGONALITY = 0.1  # |φ_aᵀMφ_b| bound between tracked pairs of the subset form
 LABEL_MARGIN = 1e-3  # KEF fraction by which a label assignment must beat its 2-swap
 IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
 SYMBOLS = "MX"  # matrix graph: with the analytic eigen-block Hessian it builds in ~0.1 s
@@ -181,7 +184,9 @@ class IpoptFormulation:
         eig, harmonic, static, zeta = self._needs()
         self.has_eig, self.has_harmonic, self.has_static = eig, harmonic, static
         sym = {"x": x}
-        if eig:
+        self.eigen_form = self._eigen_form(eig, harmonic, zeta)
+        if eig and self.eigen_form == "square":
+            self.pair_columns = list(range(n))
             phi = self._var("phi", n * n, -np.inf, np.inf)
             mu = self._var("mu", n, 0.0, np.inf)
             Phi = ca.reshape(phi, n, n)
@@ -192,6 +197,9 @@ class IpoptFormulation:
             sym.update(Phi=Phi, mu=mu)
             self._Ks = Ks
             self._identity_constraints(Phi)
+        elif eig:
+            sym.update(self._subset_block(Ks))
+            self._identity_constraints(sym["Phi"])
         if harmonic:
             sym.update(self._harmonic_block(rates, geometry, Ks, sym, zeta, ops))
         if static:
@@ -222,7 +230,9 @@ class IpoptFormulation:
             "print_time": False,
             "expand": EXPAND,
         }
-        if eig and ANALYTIC_HESSIAN:
+        if self.eigen_form == "subset":
+            options["expand"] = SUBSET_EXPAND
+        if self.eigen_form == "square" and ANALYTIC_HESSIAN:
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
         self.solver = ca.nlpsol("mounts", "ipopt", {"x": X, "f": objective, "g": G}, options)
@@ -340,6 +350,60 @@ class IpoptFormulation:
         rows, cols, vals = zip(*entries, strict=True)
         P = ca.DM(ca.Sparsity.triplet(n * n, len(iu[0]), list(rows), list(cols)), list(vals))
         return ca.reshape(ca.mtimes(P, v), n, n)  # works on SX and MX alike
+
+    def _eigen_form(self, eig, harmonic, zeta) -> str:
+        """'square' (all n pairs, ΦᵀKΦ = Λ, ΦᵀMΦ = I) or 'subset' (tracked pairs only).
+
+        The square form is the robust one of methods.md, but its KKT system is dense in the
+        n² eigenvector entries: ~14 ms per IPOPT iteration at n = 16 on this machine. On a
+        coupled model only the excited body's pairs (and those a separation names) carry
+        constraints, so they alone are variables there: K φ = λ M φ, φᵀMφ = 1 per pair, and
+        |φ_aᵀ M φ_b| ≤ 0.1 between pairs, which rules out the collapse of two pairs onto one
+        eigenvector that methods.md warns of (exact eigenvectors are M-orthogonal, so the
+        bound is inactive at every true solution). Modal damping needs the whole basis.
+        """
+        choice = self.dp.spec.solver.eigen_form
+        if not eig:
+            return "none"
+        if choice != "auto":
+            return choice
+        if (harmonic and zeta > 0) or self.n <= SQUARE_MAX_DOF:
+            return "square"
+        return "subset"
+
+    def _tracked_columns(self) -> list[int]:
+        """Start modes carried as eigenpairs in the subset form."""
+        cols = set(self.body_pairs)
+        for c in self.constraints:
+            if isinstance(c, Separation):
+                cols |= set(self._other_pairs(c.other))
+        return sorted(cols)
+
+    def _subset_block(self, Ks) -> dict:
+        ca, n = self.ca, self.n
+        cols = self._tracked_columns()
+        self.pair_columns = cols
+        m = len(cols)
+        phi = self._var("phi", n * m, -np.inf, np.inf)
+        mu = self._var("mu", m, 0.0, np.inf)
+        P = ca.reshape(phi, n, m)
+        self._con("eig_r", ca.vec(Ks @ P - self.Ms @ P @ ca.diag(mu)), 0.0, 0.0)
+        gram = P.T @ self.Ms @ P
+        self._con("eig_n", ca.diag(gram), 1.0, 1.0)
+        if m > 1:
+            iu = np.triu_indices(m, 1)
+            self._con("eig_o", ca.vec(gram)[(iu[1] * m + iu[0]).tolist()],
+                      -SUBSET_ORTHOGONALITY, SUBSET_ORTHOGONALITY)
+        # full-size views: column j of Phi is start mode j (zero when it is not tracked)
+        zero = _zeros(n, 1)
+        Phi = ca.horzcat(*[P[:, cols.index(j)] if j in cols else zero for j in range(n)])
+        mu_full = ca.vertcat(*[mu[cols.index(j)] if j in cols else _zeros(1, 1)
+                               for j in range(n)])
+        return {"Phi": Phi, "mu": mu_full}
+
+    def _mu_index(self, j: int) -> int:
+        """Position in the variable vector of the eigenvalue of start mode j."""
+        return self._blocks["mu"].start + self.pair_columns.index(j)
 
     def _structural(self, Ks):
         """Ks projected on its structural sparsity (DOF pairs some element couples), so the
@@ -679,7 +743,7 @@ class IpoptFormulation:
 
                 modes = solve_modes(system)
                 self._x0_modes = modes
-                perm = self._column_order(system, modes)
+                perm = [self._column_order(system, modes)[j] for j in self.pair_columns]
                 self._x0_perm = perm
                 parts.append(np.linalg.solve(self.D, modes.shapes[:, perm]).reshape(-1, order="F"))
             elif name == "mu":
@@ -752,9 +816,8 @@ class IpoptFormulation:
         if upper is not None:
             ubx[rates] = np.minimum(ubx[rates], upper / self.nominal)
         if "mu" in self._blocks:
-            mu = self._blocks["mu"].slice
             for j, (lo, hi) in case.mu_bounds.items():
-                lbx[mu.start + j], ubx[mu.start + j] = lo, hi
+                lbx[self._mu_index(j)], ubx[self._mu_index(j)] = lo, hi
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
         for name, (lo, hi) in case.g_bounds.items():
             lbg[self._g_index[name]], ubg[self._g_index[name]] = lo, hi
@@ -790,10 +853,11 @@ class IpoptFormulation:
         """Solver eigenvectors (physical) of the excited body's pairs, by start label."""
         if "phi" not in self._blocks:
             return {}
-        Phi = x[self._blocks["phi"].slice].reshape(self.n, self.n, order="F")
+        cols = self.pair_columns
+        Phi = x[self._blocks["phi"].slice].reshape(self.n, len(cols), order="F")
         phys = self.D @ Phi
         names = {j: label for label, j in self.tracked.items()}
-        return {names.get(j, f"pair {j + 1}"): phys[:, j] for j in self.body_pairs}
+        return {names.get(j, f"pair {j + 1}"): phys[:, cols.index(j)] for j in self.body_pairs}
 
 
 def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,

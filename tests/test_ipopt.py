@@ -258,3 +258,45 @@ def test_invalid_design_references_give_clear_errors():
     data["design"]["variables"][0]["start_n_per_mm"] = 5000
     with pytest.raises(ProblemError, match="start_n_per_mm: 5000"):
         design_problem(from_dict(data))
+
+
+def test_closed_form_eigen_derivatives_equal_automatic_differentiation():
+    # the hand-written Jacobian and Lagrangian Hessian of the square eigenpair block against
+    # CasADi's own AD of the same expressions, at a random point with random multipliers
+    import casadi as ca
+
+    data = two_mass_problem()
+    data["excitation"] = {"idle_rpm": 850, "harmonics": [{"order": 1, "force_n": [0, 0, 100]}]}
+    data["dsr"] = {"body": "engine", "point_mm": [100, 0, 0]}
+    data["damping"] = {"loss_factor": 0.1}
+    data["design"]["objective"] = {"dsr_idle": 1.0, "deflection_max": 1.0}
+    data["design"]["constraints"]["decoupling"] = [{"mode": "engine.z", "min_percent": 40}]
+    form = ipopt.IpoptFormulation(design_problem(from_dict(data)))
+    assert form.eigen_form == "square"
+    rng = np.random.default_rng(3)
+    x = form.start_point() + 0.01 * rng.standard_normal(form.X.shape[0])
+    lam = rng.standard_normal(form.lbg.size)
+    G = form.g_function(form.X)
+    jac = form._scalar_jacobian(form.X, G)
+    hess = form._hessian_of_lagrangian(form.X, form.objective_expr)
+    ad_jac = ca.Function("aj", [form.X], [ca.jacobian(G, form.X)])
+    lam_sym = ca.MX.sym("l", form.lbg.size)
+    ad_hess = ca.Function("ah", [form.X, lam_sym], [ca.hessian(
+        0.7 * form.objective_expr + ca.dot(lam_sym, G), form.X)[0]])
+    J1, J2 = np.array(jac(x, [])[1].full()), np.array(ad_jac(x).full())
+    H1, H2 = np.array(hess(x, [], 0.7, lam).full()), np.triu(np.array(ad_hess(x, lam).full()))
+    assert np.max(np.abs(J1 - J2)) <= 1e-10 * max(1.0, np.max(np.abs(J2)))
+    assert np.max(np.abs(H1 - H2)) <= 1e-10 * max(1.0, np.max(np.abs(H2)))
+
+
+@pytest.mark.parametrize("form_name", ["square", "subset"])
+def test_subset_and_square_eigen_forms_agree(form_name):
+    # the same coupled crossing problem with every pair as variables, or the tracked ones only
+    data = crossing_problem()
+    data["design"]["solver"] = {"eigen_form": form_name}
+    dp = design_problem(from_dict(data))
+    res = ipopt.solve(dp)
+    assert res.status == Status.OPTIMAL and res.verified
+    ref = design_problem(from_dict(crossing_problem()))
+    assert res.variables["mount.w"] == pytest.approx(ipopt.solve(ref).variables["mount.w"],
+                                                      rel=1e-6)
