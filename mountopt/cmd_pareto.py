@@ -33,9 +33,12 @@ def run(args) -> int:
     report.write_json(folder / "pareto.json", out)
     term = out["term"]
     rows = [[f"{p['epsilon_mm']:.3f}", p["status"], "yes" if p["verified"] else "no",
-             "–" if p["nvh"] is None else f"{p['nvh']:.4g}", f"{p['max_deflection_mm']:.3f}"]
+             "–" if p["nvh"] is None else f"{p['nvh']:.4g}",
+             "–" if p["max_deflection_mm"] is None else f"{p['max_deflection_mm']:.3f}",
+             "end point" if p.get("solved_at_epsilon_mm") is None
+             else f"{p['solved_at_epsilon_mm']:.3f}"]
             for p in out["points"]]
-    headers = ["epsilon mm", "status", "verified", term, "max deflection mm"]
+    headers = ["epsilon mm", "status", "verified", term, "max deflection mm", "solved at eps"]
     report.write_csv(folder / "pareto.csv", headers, rows)
     designs = folder / "designs"
     designs.mkdir(exist_ok=True)
@@ -48,7 +51,7 @@ def run(args) -> int:
     if args.json:
         print_json(out)
     else:
-        print(report.format_table(headers, rows, "rllrr"))
+        print(report.format_table(headers, rows, "rllrrr"))
         if out.get("message"):
             print(out["message"])
         bad = out.get("infeasible_epsilon_mm", [])
@@ -69,8 +72,9 @@ def plot(path, problem, out, sw) -> None:
             color="tab:blue", ms=4, label="Pareto front (verified IPOPT)")
     bad = [p for p in out["points"] if not p["verified"]]
     if bad:
-        ax.plot([p["epsilon_mm"] for p in bad], [p["nvh"] or np.nan for p in bad], "x",
-                color="tab:red", label="not verified")
+        for p in bad:
+            ax.axvline(p["epsilon_mm"], color="tab:red", lw=0.6, alpha=0.5)
+        ax.plot([], [], color="tab:red", lw=0.6, label="ε with no verified design")
     if sw is not None:
         key = "dsr_idle_mm_s2" if term == "dsr_idle" else None
         if key and key in sw["rows"][0]:

@@ -42,7 +42,10 @@ def run_ipopt(dp, **kw) -> dict:
 
     t = time.perf_counter()
     res = ipopt.solve(dp, **kw)
-    return _from_result("ipopt (baseline start)", res, time.perf_counter() - t)
+    row = _from_result("ipopt (baseline start)", res, time.perf_counter() - t,
+                       f"{res.stats.extra.get('cases_run')} case(s)")
+    row["chosen_case"] = res.stats.extra.get("chosen_case")
+    return row
 
 
 def run_convex_start(dp, relaxation) -> dict:
@@ -64,13 +67,16 @@ def run_convex_start(dp, relaxation) -> dict:
                         "; ".join(note))
 
 
-def run_scipy(dp, method: str) -> dict:
+def run_scipy(dp, method: str, side: list[str] | None = None) -> dict:
+    """scipy on the same NLP. With `side`, only the band side IPOPT's enumeration chose is
+    solved (the comparison is of NLP solvers on one NLP; the enumeration is IPOPT's)."""
     from optim import ipopt, scipy_nlp
 
     t = time.perf_counter()
-    res = ipopt.solve(dp, backend=scipy_nlp.BACKENDS[method], name=method)
+    res = ipopt.solve(dp, backend=scipy_nlp.BACKENDS[method], name=method, only_cases=side)
+    note = f"case: {side[0]}" if side else ""
     return _from_result(f"scipy {method} (exact CasADi derivatives)", res,
-                        time.perf_counter() - t)
+                        time.perf_counter() - t, note)
 
 
 def run_differential_evolution(dp, *, seed: int = 0, maxiter: int = 50, popsize: int = 10
@@ -130,11 +136,13 @@ def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, se
         relaxation = relax(dp)
     except ImportError:  # pragma: no cover - the convex module ships with the package
         relaxation = None
+    first = run_ipopt(dp)
+    side = [first["chosen_case"]] if first.get("chosen_case") else None
     steps = [
-        lambda: run_ipopt(dp),
+        lambda: first,
         lambda: run_convex_start(dp, relaxation),
-        lambda: run_scipy(dp, "slsqp"),
-        lambda: run_scipy(dp, "trust-constr"),
+        lambda: run_scipy(dp, "slsqp", side),
+        lambda: run_scipy(dp, "trust-constr", side),
         lambda: run_differential_evolution(dp, seed=seed, maxiter=de_maxiter,
                                            popsize=de_popsize),
         lambda: run_convex_bound(dp, relaxation),

@@ -863,12 +863,15 @@ class IpoptFormulation:
 def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           formulation: IpoptFormulation | None = None, progress=None, backend=None,
           name: str = "ipopt", g_bounds: dict | None = None,
-          extra_constraints: list[Constraint] | None = None) -> Result:
+          extra_constraints: list[Constraint] | None = None,
+          only_cases: list[str] | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
     g_bounds / extra_constraints: bounds on named constraint blocks (e.g. the Pareto ε) and the
     matching constraints the numpy verification must check as well.
+    only_cases: solve just these side cases (by description), e.g. a continuation that stays
+    on the side the full enumeration chose.
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -876,6 +879,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
     x0 = form.start_point(k0)
     cases = form.cases()
+    if only_cases is not None:
+        cases = [c for c in cases if c.description in only_cases]
     for case in cases:
         case.g_bounds.update(g_bounds or {})
     runs, best = [], None

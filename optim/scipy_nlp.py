@@ -77,7 +77,7 @@ def slsqp(form, x0, bounds, max_iter: int = 300) -> dict:
             "status": status, "evaluations": res.nfev}
 
 
-def trust_constr(form, x0, bounds, max_iter: int = 1000) -> dict:
+def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
     from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
     fn = _functions(form)

@@ -146,21 +146,32 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     grid = np.linspace(lo, max(eps_hi, lo), points) if eps_hi > lo else np.array([lo])
     names = mount_names(dp.system, dp.body)
     cases = durability_cases(dp.problem)
-    out, start = [], stiff.extra["k"]
-    for eps in grid:
-        extra = [Deflection(c, m, a, eps * 1e-3) for c in cases for m in names for a in range(3)]
-        res = ipopt.solve(dp_nvh, formulation=form, start=start,
-                          g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra)
-        k = res.extra["k"]
-        point = {"epsilon_mm": float(eps), "status": str(res.status), "verified": res.verified,
-                 "nvh": res.extra["terms"].get(term), "max_deflection_mm": _max_deflection(dp, k),
-                 "variables": res.variables, "iterations": res.stats.iterations,
-                 "wall_time_s": res.stats.wall_time_s}
-        out.append(point)
-        if res.verified:
-            start = k  # warm start the next ε from this design
-        if progress:
-            progress(point)
+    out = []
+    # Two continuations, one solve per ε each: down from the NVH optimum (tightening ε, on the
+    # band side its enumeration chose) and up from the stiffest design (on its side). Each
+    # point starts from the previous design of its pass; the envelope below keeps the best.
+    passes = [(grid[::-1], soft), (grid, stiff)]
+    for eps_seq, origin in passes:
+        side = [origin.stats.extra["chosen_case"]] if origin.stats.extra.get("chosen_case") \
+            else None
+        start = origin.extra["k"]
+        for eps in eps_seq:
+            extra = [Deflection(c, m, a, eps * 1e-3)
+                     for c in cases for m in names for a in range(3)]
+            res = ipopt.solve(dp_nvh, formulation=form, start=start, only_cases=side,
+                              g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra)
+            k = res.extra["k"]
+            point = {"epsilon_mm": float(eps), "status": str(res.status),
+                     "verified": res.verified, "nvh": res.extra["terms"].get(term),
+                     "max_deflection_mm": _max_deflection(dp, k), "variables": res.variables,
+                     "iterations": res.stats.iterations, "wall_time_s": res.stats.wall_time_s,
+                     "solved_at_epsilon_mm": float(eps)}
+            out.append(point)
+            if res.verified:
+                start = k
+            if progress:
+                progress(point)
+    out = lower_envelope(grid, out, [soft, stiff], term, dp)
     base = objective_terms(dp_nvh, dp.baseline)
     return {"term": term, "points": out,
             "baseline": {"nvh": base.get(term),
@@ -168,6 +179,36 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
             "end_points": {"min_deflection_mm": eps_lo, "deflection_at_min_nvh_mm": eps_hi},
             "infeasible_epsilon_mm": [p["epsilon_mm"] for p in out if not p["verified"]],
             "wall_time_s": time.perf_counter() - t0}
+
+
+def lower_envelope(grid, points, extra_results, term, dp) -> list[dict]:
+    """Each ε gets the best verified design found at any ε with deflection ≤ ε.
+
+    Every verified design is feasible for every ε at or above its own max deflection (within
+    the verification tolerance), so a local optimum of one ε-solve never hides a better design
+    found by another: the front is monotone by construction. `solved_at_epsilon_mm` says where
+    each design came from; an ε that no verified design fits is reported unverified.
+    """
+    tol = dp.spec.solver.verify_tol
+    pool = [p for p in points if p["verified"]]
+    for res in extra_results:
+        if res.verified:
+            k = res.extra["k"]
+            pool.append({"nvh": objective_terms(with_objective(dp, {term: 1.0}), k)[term],
+                         "max_deflection_mm": _max_deflection(dp, k), "variables": res.variables,
+                         "status": str(res.status), "verified": True,
+                         "solved_at_epsilon_mm": None, "iterations": res.stats.iterations,
+                         "wall_time_s": res.stats.wall_time_s})
+    out = []
+    for eps in grid:
+        fits = [q for q in pool if q["max_deflection_mm"] <= eps * (1 + tol)]
+        if fits:
+            out.append(dict(min(fits, key=lambda q: q["nvh"]), epsilon_mm=float(eps)))
+        else:
+            out.append({"epsilon_mm": float(eps), "status": "infeasible", "verified": False,
+                        "nvh": None, "max_deflection_mm": None, "variables": {},
+                        "solved_at_epsilon_mm": float(eps)})
+    return out
 
 
 def _max_deflection(dp: DesignProblem, k) -> float:
