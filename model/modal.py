@@ -8,6 +8,7 @@ it is that DOF's share of a cross term, not an error.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -54,25 +55,25 @@ class Modes:
     def frequencies_hz(self) -> np.ndarray:
         return np.sqrt(np.clip(self.eigenvalues, 0.0, None)) / (2 * np.pi)
 
-    @property
+    @cached_property
     def dominant_dof_index(self) -> np.ndarray:
         return np.array([_argmax_stable(self.kef[:, j]) for j in range(len(self.eigenvalues))])
 
-    @property
+    @cached_property
     def dominant_dofs(self) -> list[str]:
         return [self.dof_labels[i] for i in self.dominant_dof_index]
 
-    @property
+    @cached_property
     def decoupling(self) -> np.ndarray:
         """KEF (%) of each mode's dominant DOF."""
         idx = self.dominant_dof_index
         return self.kef[idx, np.arange(len(idx))]
 
-    @property
+    @cached_property
     def dominant_bodies(self) -> list[str]:
         return [self.body_names[_argmax_stable(self.body_energy[:, j])] for j in range(len(self))]
 
-    @property
+    @cached_property
     def names(self) -> list[str]:
         return [mode_name(self, j) for j in range(len(self))]
 

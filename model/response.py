@@ -367,7 +367,8 @@ def _excitation(problem):
     return ex
 
 
-def _mount_names(system: System, body: str) -> list[str]:
+def mount_names(system: System, body: str) -> list[str]:
+    """The mounts of a body: every element attached to it."""
     return [e.name for e in system.elements if body in (e.body_a, e.body_b)]
 
 
@@ -396,7 +397,7 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     rpm = float(ex.idle_rpm)
     both = dyn.reference != dyn.method
     per_order, forces_sq, total_sq, total_ref_sq = [], {}, 0.0, 0.0
-    mounts = _mount_names(dyn.system, ex.body)
+    mounts = mount_names(dyn.system, ex.body)
     for order, F, sources in excitation_sweep(problem, [rpm]):
         w = np.array([order * float(crank_speed(rpm))])
         X = dyn.solve(w, F)
@@ -458,7 +459,7 @@ def sweep(problem, rpm=None, stiffness=None, rates: Mapping | None = None, hyste
     dyn = dynamics(problem, stiffness, rates, hysteretic, method)
     rpm = np.linspace(*ex.sweep_rpm, ex.sweep_points) if rpm is None else \
         np.atleast_1d(np.asarray(rpm, dtype=float))
-    mounts = _mount_names(dyn.system, ex.body)
+    mounts = mount_names(dyn.system, ex.body)
     per_order, per_order_ref, forces_sq = {}, {}, {m: 0.0 for m in mounts}
     both = dyn.reference != dyn.method
     for order, F, _ in excitation_sweep(problem, rpm):

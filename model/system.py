@@ -240,8 +240,32 @@ def relative_kinematics(system: System, element: Element, point=None, ops=NUMPY)
 
 def element_deflection_map(system: System, element: Element, point=None, angles=None, ops=NUMPY):
     """Aᵀ L (3 × n): local deflections (u, v, w) of the element from global q."""
+    if ops is NUMPY and point is None and angles is None:
+        return _cached_deflection_map(system, element)
     a = rotation_matrix(element.angles if angles is None else angles, ops)
     return a.T @ relative_kinematics(system, element, point, ops)
+
+
+_MAP_CACHE: dict = {}
+_MAP_CACHE_SIZE = 4096
+
+
+def _cached_deflection_map(system: System, element: Element) -> np.ndarray:
+    """The numpy map depends on geometry only, not on rates: designs that change rates
+    (sweeps, verification, Monte Carlo) reuse it. Read-only, keyed on everything it uses."""
+    ends = tuple((b.name, b.cg, b.dofs) for b in system.bodies
+                 if b.name in (element.body_a, element.body_b))
+    key = (system.dof_labels, ends, element.body_a, element.body_b, element.point,
+           element.angles)
+    hit = _MAP_CACHE.get(key)
+    if hit is None:
+        a = rotation_matrix(element.angles)
+        hit = a.T @ relative_kinematics(system, element)
+        hit.flags.writeable = False
+        if len(_MAP_CACHE) >= _MAP_CACHE_SIZE:
+            _MAP_CACHE.clear()
+        _MAP_CACHE[key] = hit
+    return hit
 
 
 def assemble(

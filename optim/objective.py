@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from model.response import mount_names
+
 # term → (unit, normalised by its baseline value)
 TERM_UNITS = {
     "dsr_idle": ("mm/s^2", True),
@@ -60,11 +62,6 @@ def mount_deflections_mm(problem, body: str) -> np.ndarray:
     return np.array([v for case, u in static_solve(problem).items() if case in cases
                      for name, v in element_deflections(problem.system, u).items()
                      if name in mounts]) * 1e3
-
-
-def mount_names(system, body: str) -> list[str]:
-    """The mounts of the excited body: every element attached to it (as model.response)."""
-    return [e.name for e in system.elements if body in (e.body_a, e.body_b)]
 
 
 def objective_terms(dp, k, geometry=None) -> dict[str, float]:

@@ -89,11 +89,13 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
                                  "name": modes.names[j],
                                  "decoupling_percent": float(modes.decoupling[j])}
                                 for j in body_modes(modes, dp.body)]}
-        if has_dsr:
-            row["dsr_idle_mm_s2"] = dsr_idle(problem)["dsr_acceleration_mm_s2"]
-        if has_loads:
-            row["max_deflection_mm"] = max_mount_deflection_mm(problem, dp.body)
         terms = objective_terms(dp, k)
+        if has_dsr:
+            row["dsr_idle_mm_s2"] = terms["dsr_idle"] if "dsr_idle" in terms else \
+                dsr_idle(problem)["dsr_acceleration_mm_s2"]
+        if has_loads:
+            row["max_deflection_mm"] = terms["deflection_max"] if "deflection_max" in terms \
+                else max_mount_deflection_mm(problem, dp.body)
         row["objective"] = weighted_objective(dp, terms, refs)
         row["terms"] = terms
         rows.append(row)
