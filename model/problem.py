@@ -43,6 +43,8 @@ class ProblemErrors(ValueError):
 
 
 def _show(value: Any) -> str:
+    if isinstance(value, np.generic):
+        value = value.item()
     text = repr(value) if not isinstance(value, dict) else "{" + ", ".join(map(str, value)) + "}"
     return text if len(text) <= 80 else text[:77] + "..."
 

@@ -148,7 +148,12 @@ def main() -> int:
     bound_timings(dp6)  # warm-up: imports, first canonicalisation paths
     r6 = bound_timings(dp6)
     d16, source = vehicle_16dof()
-    d16["design"] = design_section(mounts, 6.0, 24.0)
+    mounts16 = [n for n, e in d16["elements"].items() if "engine" in (e["body"], e.get("to"))]
+    d16["design"] = design_section(mounts16, 6.0, 24.0)
+    for v in d16["design"]["variables"]:  # keep each baseline rate inside its box
+        k = d16["elements"][v["element"]]["rates_n_per_mm"]["uvw".index(v["axis"])]
+        v["lower_n_per_mm"] = min(v["lower_n_per_mm"], k)
+        v["upper_n_per_mm"] = max(v["upper_n_per_mm"], k)
     dp16 = design_problem(from_dict(d16, "bench_16dof.yaml"))
     r16_rb = bound_timings(dp16)
     r16_full = bound_timings(dp16, system=dp16.system, lo_hz=0.5, hi_hz=30.0)
