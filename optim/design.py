@@ -23,7 +23,7 @@ from model.modal import DIRECTION_NAMES, Modes, solve_modes
 from model.problem import Problem
 from model.system import LOCAL_AXES, System, rate_basis
 
-NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z", "bounce/vertical": "z"}
+NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 
 
 @dataclass(frozen=True)

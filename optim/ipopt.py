@@ -106,8 +106,8 @@ class IpoptFormulation:
         self.terms = dict(dp.spec.objective)
         self.system = dp.system
         self.n = self.system.n
-        self._scales()
         self._start_system, self._start_modes = start_modes(dp)
+        self._scales()
         self.tracked = identify(self._start_system, self._start_modes, dp.body)
         self.body_pairs = body_modes(self._start_modes, dp.body)
         self._x_parts, self._blocks = [], {}
@@ -125,8 +125,7 @@ class IpoptFormulation:
         self.Ms = self.D @ mass @ self.D
         f_ref = dp.f_exc
         if not f_ref:
-            _, modes = start_modes(dp)
-            f = modes.frequencies_hz
+            f = self._start_modes.frequencies_hz
             f_ref = float(np.exp(np.mean(np.log(f[f > 0]))))
         self.f_ref = f_ref
         self.w_ref2 = (2 * math.pi * f_ref) ** 2
@@ -182,7 +181,6 @@ class IpoptFormulation:
         Ks = self._structural(self.D @ K @ self.D / self.w_ref2)
         self.rates_expr, self.geometry_expr = rates, geometry
         eig, harmonic, static, zeta = self._needs()
-        self.has_eig, self.has_harmonic, self.has_static = eig, harmonic, static
         sym = {"x": x}
         self.eigen_form = self._eigen_form(eig, harmonic, zeta)
         if eig and self.eigen_form == "square":
@@ -687,7 +685,6 @@ class IpoptFormulation:
                     self._con("force_peak_epigraph",
                               ca.vertcat(*[v / ref**2 - t for v in f2.values()]), -np.inf, 0.0)
                     exprs[term] = ref * ca.sqrt(t + 1e-16)
-                    self._peak_refs = getattr(self, "_peak_refs", {}) | {"force_peak": ref}
             elif term == "deflection_total":
                 exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v)
                                                 for v in self._durability_deflections(sym)))
@@ -699,7 +696,6 @@ class IpoptFormulation:
                 self._con("deflection_peak_epigraph",
                           ca.vertcat(d / ref - t, -d / ref - t), -np.inf, 0.0)
                 exprs[term] = ref * t
-                self._peak_refs = getattr(self, "_peak_refs", {}) | {"deflection_peak": ref}
             elif term == "rate_deviation":
                 base = self.dp.baseline
                 exprs[term] = ca.sumsqr((k - base) / base) / max(len(base), 1)
