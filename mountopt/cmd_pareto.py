@@ -26,7 +26,7 @@ def run(args) -> int:
     if args.points < 2:
         raise problem.error("--points", args.points, "expected at least 2 points")
     dp = design_problem(problem)
-    bar = progress_bar("pareto", args.points)
+    bar = progress_bar("pareto solves", 2 * args.points)
     out = pareto(dp, args.points, progress=bar.update)
     bar.close()
     folder = results_dir(args, problem, "pareto")

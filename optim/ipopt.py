@@ -22,6 +22,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -49,6 +50,7 @@ from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
+WARM_MAX_ITER = 150  # a warm-started continuation step that needs more is not a small step
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
@@ -233,7 +235,21 @@ class IpoptFormulation:
         if self.eigen_form == "square" and ANALYTIC_HESSIAN:
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
-        self.solver = ca.nlpsol("mounts", "ipopt", {"x": X, "f": objective, "g": G}, options)
+        self._nlp, self._options = {"x": X, "f": objective, "g": G}, options
+        self.solver = ca.nlpsol("mounts", "ipopt", self._nlp, options)
+
+    @cached_property
+    def warm_solver(self):
+        """The same NLP with IPOPT's warm start (primal and dual start, small barrier): for a
+        continuation whose previous solution is close (Pareto ε steps). Built on first use."""
+        options = dict(self._options, **{
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-8,
+            "ipopt.warm_start_mult_bound_push": 1e-8,
+            "ipopt.mu_init": 1e-5,
+            "ipopt.max_iter": min(self.dp.spec.solver.max_iter, WARM_MAX_ITER),
+        })
+        return self.ca.nlpsol("mounts_warm", "ipopt", self._nlp, options)
 
     def _hessian_of_lagrangian(self, X, objective):
         """Exact Hessian of the Lagrangian, the eigenpair block in closed form.
@@ -820,18 +836,27 @@ class IpoptFormulation:
         return lbx, ubx, lbg, ubg
 
     def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None,
-                   backend=None) -> dict:
-        """Solve one case with IPOPT (or `backend(form, x0, bounds) -> raw dict`)."""
+                   backend=None, warm: dict | None = None) -> dict:
+        """Solve one case with IPOPT (or `backend(form, x0, bounds) -> raw dict`).
+
+        warm: {"x", "lam_x", "lam_g"} of a previous solution of this case: IPOPT warm start.
+        """
         lbx, ubx, lbg, ubg = bounds = self.case_bounds(case, lower, upper)
         x0 = np.clip(x0, lbx, ubx)
         if backend is not None:
             return backend(self, x0, bounds)
+        solver, extra = self.solver, {}
+        if warm is not None:
+            solver, x0 = self.warm_solver, np.clip(warm["x"], lbx, ubx)
+            extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
         t0 = time.perf_counter()
-        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
         wall = time.perf_counter() - t0
-        stats = self.solver.stats()
+        stats = solver.stats()
         x = np.array(sol["x"].full()).reshape(-1)
         return {"x": x, "f": float(sol["f"]), "wall": wall,
+                "lam_x": np.array(sol["lam_x"].full()).reshape(-1),
+                "lam_g": np.array(sol["lam_g"].full()).reshape(-1),
                 "return_status": stats.get("return_status", "unknown"),
                 "iterations": stats.get("iter_count"),
                 "status": ipopt_status(stats.get("return_status", "")),
@@ -860,7 +885,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           formulation: IpoptFormulation | None = None, progress=None, backend=None,
           name: str = "ipopt", g_bounds: dict | None = None,
           extra_constraints: list[Constraint] | None = None,
-          only_cases: list[str] | None = None) -> Result:
+          only_cases: list[str] | None = None, warm: dict | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
@@ -868,6 +893,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     matching constraints the numpy verification must check as well.
     only_cases: solve just these side cases (by description), e.g. a continuation that stays
     on the side the full enumeration chose.
+    warm: Result.extra["warm"] of a previous solve with this formulation: its case starts from
+    that primal-dual point with IPOPT's warm start (first attempt only).
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -890,8 +917,10 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     for case in cases:
         start_x = x0
         for attempt in range(1 + MAX_RESTARTS):
+            use = warm if (attempt == 0 and warm and warm.get("case") == case.description
+                           and len(warm["x"]) == form.X.shape[0]) else None
             run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
-                                    form.constraints + list(extra_constraints or ()))
+                                    form.constraints + list(extra_constraints or ()), use)
             run["restarts"] = attempt
             if run["verification"].satisfied or run["status"] not in _SOLVED:
                 break
@@ -946,15 +975,20 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     return Result(status, solver_status, variables, chosen["objective"],
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
-                                  "k": chosen["k"], "geometry": chosen["geometry"]})
+                                  "k": chosen["k"], "geometry": chosen["geometry"],
+                                  "warm": {"case": chosen["case"], "x": chosen["raw"]["x"],
+                                           "lam_x": chosen["raw"].get("lam_x"),
+                                           "lam_g": chosen["raw"].get("lam_g")}
+                                  if chosen["raw"].get("lam_x") is not None else None})
 
 
 _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
 MAX_RESTARTS = 2
 
 
-def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints) -> dict:
-    raw = form.solve_case(case, x0, lower, upper, backend)
+def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,
+                      warm=None) -> dict:
+    raw = form.solve_case(case, x0, lower, upper, backend, warm)
     k, geometry = form.design_of(raw["x"])
     ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
                  constraints=constraints)

@@ -152,16 +152,17 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     # Two continuations, one solve per ε each: down from the NVH optimum (tightening ε, on the
     # band side its enumeration chose) and up from the stiffest design (on its side). Each
     # point starts from the previous design of its pass; the envelope below keeps the best.
-    passes = [(grid[::-1], soft), (grid, stiff)]
-    for eps_seq, origin in passes:
+    passes = [(grid[::-1], soft, True), (grid, stiff, False)]
+    for eps_seq, origin, tightening in passes:
         side = [origin.stats.extra["chosen_case"]] if origin.stats.extra.get("chosen_case") \
             else None
-        start = origin.extra["k"]
+        start, warm = origin.extra["k"], origin.extra.get("warm")
         for eps in eps_seq:
             extra = [Deflection(c, m, a, eps * 1e-3)
                      for c in cases for m in names for a in range(3)]
             res = ipopt.solve(dp_nvh, formulation=form, start=start, only_cases=side,
-                              g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra)
+                              g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,
+                              warm=warm)
             k = res.extra["k"]
             point = {"epsilon_mm": float(eps), "status": str(res.status),
                      "verified": res.verified, "nvh": res.extra["terms"].get(term),
@@ -169,10 +170,12 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
                      "iterations": res.stats.iterations, "wall_time_s": res.stats.wall_time_s,
                      "solved_at_epsilon_mm": float(eps)}
             out.append(point)
-            if res.verified:
-                start = k
             if progress:
                 progress(point)
+            if res.verified:
+                start, warm = k, res.extra.get("warm")
+            elif tightening:
+                break  # a tighter ε on this side will not be easier; the other pass covers it
     out = lower_envelope(grid, out, [soft, stiff], term, dp)
     base = objective_terms(dp_nvh, dp.baseline)
     return {"term": term, "points": out,
