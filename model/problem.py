@@ -166,9 +166,10 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
         else:
             out.append(ProblemError(file, path, value,
                                     _expected(err["msg"].removeprefix("Value error, "))))
-    # one message per key path: union branches repeat the same defect
+    # one message per key path: union branches repeat the same defect; an unknown key first
+    # (a misspelt key also makes the intended one "missing")
     unique, seen = [], set()
-    for e in out:
+    for e in sorted(out, key=lambda e: not e.expected.startswith("unknown key")):
         if e.path not in seen:
             unique.append(e)
             seen.add(e.path)
