@@ -272,6 +272,8 @@ class SolverSpec(Strict):
     eigen_form: Literal["auto", "square", "subset"] = Field(
         "auto", description="eigenpairs as variables: all (square ΦᵀKΦ = Λ, ΦᵀMΦ = I) or only "
         "the constrained ones (subset); auto: square up to 8 DOF or with modal damping")
+    workers: Annotated[int, Field(ge=1)] | None = Field(
+        None, description="processes solving the side cases in parallel; default one per core")
 
 
 class DesignSpec(Strict):

@@ -27,6 +27,7 @@ from functools import cached_property
 import numpy as np
 
 from model.system import assemble, casadi_ops, element_deflection_map
+from optim import parallel
 from optim.constraints import (
     Band,
     Compliance,
@@ -678,18 +679,24 @@ class IpoptFormulation:
             out[e.name] = total
         return out
 
-    def _durability_deflections(self, sym) -> list:
-        """Mount deflection vectors (m) of the durability load cases (see optim.objective)."""
+    def _durability_keys(self) -> list[tuple[str, str]]:
+        """(load case, mount) of the durability load cases (see optim.objective)."""
         names = set(mount_names(self.system, self.dp.body))
         cases = set(durability_cases(self.dp.problem))
-        return [v for (case, el), v in sym["deflections"].items() if el in names and case in cases]
+        return [(case, el) for case in self.load_vectors for el in
+                (e.name for e in self.system.elements) if el in names and case in cases]
+
+    def _durability_deflections(self, sym) -> list:
+        """Mount deflection vectors (m) of the durability load cases."""
+        return [sym["deflections"][key] for key in self._durability_keys()]
 
     def _objective(self, sym, k):
         ca = self.ca
-        exprs = {}
+        exprs, squares = {}, {}
         for term in self.terms:
             if term == "dsr_idle":
-                exprs[term] = ca.sqrt(self._dsr_squared(sym))
+                squares[term] = self._dsr_squared(sym)
+                exprs[term] = ca.sqrt(squares[term])
             elif term in ("mount_force_peak", "mount_force_sum"):
                 f2 = self._mount_force_squared(sym)
                 if term == "mount_force_sum":
@@ -702,8 +709,8 @@ class IpoptFormulation:
                               ca.vertcat(*[v / ref**2 - t for v in f2.values()]), -np.inf, 0.0)
                     exprs[term] = ref * ca.sqrt(t + 1e-16)
             elif term == "deflection_total":
-                exprs[term] = 1e3 * ca.sqrt(sum(ca.sumsqr(v)
-                                                for v in self._durability_deflections(sym)))
+                squares[term] = 1e6 * sum(ca.sumsqr(v) for v in self._durability_deflections(sym))
+                exprs[term] = ca.sqrt(squares[term])
             elif term == "deflection_max":
                 mounts = self._durability_deflections(sym)
                 d = ca.vertcat(*mounts) * 1e3
@@ -724,6 +731,13 @@ class IpoptFormulation:
                 exprs[term] = sum(vals) / max(len(vals), 1)
         refs = objective_refs(self.dp)
         total = sum(self.terms[t] * exprs[t] / refs[t] for t in exprs)
+        active = [t for t, w in self.terms.items() if w > 0]
+        if len(active) == 1 and active[0] in squares:
+            # One Euclidean-norm term: minimise its square instead, the same minimiser. The
+            # norm's curvature grows without bound as it nears zero (the DSR objective heads
+            # for an antiresonance); the square is a smooth quadratic form of the states.
+            t = active[0]
+            total = self.terms[t] * squares[t] / refs[t] ** 2
         return total, exprs
 
     def _start_values(self, exprs: dict) -> dict:
@@ -831,8 +845,9 @@ class IpoptFormulation:
             for j, (lo, hi) in case.mu_bounds.items():
                 lbx[self._mu_index(j)], ubx[self._mu_index(j)] = lo, hi
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
-        for name, (lo, hi) in case.g_bounds.items():
-            lbg[self._g_index[name]], ubg[self._g_index[name]] = lo, hi
+        for name, (lo, hi) in case.g_bounds.items():  # tighten, never relax, declared bounds
+            sl = self._g_index[name]
+            lbg[sl], ubg[sl] = np.maximum(lbg[sl], lo), np.minimum(ubg[sl], hi)
         return lbx, ubx, lbg, ubg
 
     def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None,
@@ -885,7 +900,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           formulation: IpoptFormulation | None = None, progress=None, backend=None,
           name: str = "ipopt", g_bounds: dict | None = None,
           extra_constraints: list[Constraint] | None = None,
-          only_cases: list[str] | None = None, warm: dict | None = None) -> Result:
+          only_cases: list[str] | None = None, warm: dict | None = None,
+          case_starts: dict[str, np.ndarray] | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
@@ -895,6 +911,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     on the side the full enumeration chose.
     warm: Result.extra["warm"] of a previous solve with this formulation: its case starts from
     that primal-dual point with IPOPT's warm start (first attempt only).
+    case_starts: rates (N/m) to start given cases from, by description, e.g. the designs
+    another objective found on the same sides (see case_start_rates).
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -914,19 +932,20 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if reason:
             screened.append({"case": case.description, "reason": reason})
     cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
-    for case in cases:
+    constraints = form.constraints + list(extra_constraints or ())
+
+    def run_case(case):
+        use = warm if (warm and warm.get("case") == case.description
+                       and len(warm["x"]) == form.X.shape[0]) else None
         start_x = x0
-        for attempt in range(1 + MAX_RESTARTS):
-            use = warm if (attempt == 0 and warm and warm.get("case") == case.description
-                           and len(warm["x"]) == form.X.shape[0]) else None
-            run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
-                                    form.constraints + list(extra_constraints or ()), use)
-            run["restarts"] = attempt
-            if run["verification"].satisfied or run["status"] not in _SOLVED:
-                break
-            # Solved but a constraint fails on the numpy model: the tracked pairs drifted
-            # away from the modes the constraints name. Re-identify there and solve again.
-            start_x = form.start_point(run["k"])
+        if case_starts and case.description in case_starts:
+            start_x = form.start_point(np.clip(case_starts[case.description], dp.lower,
+                                               dp.upper))
+        return _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
+                                    constraints, use)
+
+    workers = 1 if backend is not None else _workers(dp, len(cases))
+    for run in parallel.ordered_map(run_case, cases, workers):
         runs.append(run)
         if progress:
             progress(run)
@@ -958,14 +977,16 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen["raw"]["return_status"],
-        extra={"cases_run": len(runs), "cases_screened_out": screened,
+        extra={"cases_run": len(runs), "cases_screened_out": screened, "workers": workers,
                "chosen_case": chosen["case"],
                "case_results": [{"case": r["case"], "status": str(r["status"]),
                                  "return_status": r["raw"]["return_status"],
                                  "iterations": r["raw"]["iterations"],
                                  "objective": r["objective"],
                                  "verified": r["verification"].satisfied,
-                                 "wall_time_s": r["raw"]["wall"]} for r in runs]},
+                                 "wall_time_s": r["raw"]["wall"],
+                                 "variables": dp.variables_n_per_mm(r["k"])}
+                                for r in runs]},
     )
     message = "" if best else "no case gave a design that passed verification"
     variables = dp.variables_n_per_mm(chosen["k"])
@@ -982,8 +1003,36 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                                   if chosen["raw"].get("lam_x") is not None else None})
 
 
+def case_start_rates(result: Result) -> dict[str, np.ndarray]:
+    """The verified design of each side case of a solve (N/m), by case description."""
+    from model import units
+
+    return {c["case"]: units.rate(np.array(list(c["variables"].values())))
+            for c in (result.stats.extra.get("case_results") or []) if c["verified"]}
+
+
 _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
 MAX_RESTARTS = 2
+
+
+def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,
+                         warm=None) -> dict:
+    start_x = x0
+    for attempt in range(1 + MAX_RESTARTS):
+        run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
+                                constraints, warm if attempt == 0 else None)
+        run["restarts"] = attempt
+        if run["verification"].satisfied or run["status"] not in _SOLVED:
+            break
+        # Solved but a constraint fails on the numpy model: the tracked pairs drifted away
+        # from the modes the constraints name. Re-identify there and solve again.
+        start_x = form.start_point(run["k"])
+    return run
+
+
+def _workers(dp, n_cases: int) -> int:
+    """Processes for the side cases: solver.workers, else one per available core."""
+    return parallel.workers(n_cases, dp.spec.solver.workers)
 
 
 def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,

@@ -136,8 +136,10 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     term = nvh_term(dp)
     dp_nvh, dp_dur = with_objective(dp, {term: 1.0}), with_objective(dp, {"deflection_max": 1.0})
     form = ipopt.IpoptFormulation(dp_nvh, envelope=True)
-    stiff = ipopt.solve(dp_dur)
     soft = ipopt.solve(dp_nvh, formulation=form)
+    # The stiff end point solves each side case from the NVH optimum of the same case: a
+    # verified feasible start, which took IPOPT 566 instead of 1555 iterations on the paper case.
+    stiff = ipopt.solve(dp_dur, case_starts=ipopt.case_start_rates(soft))
     eps_lo = stiff.extra["terms"]["deflection_max"] if stiff.verified else None
     eps_hi = _max_deflection(dp, soft.extra["k"]) if soft.verified else None
     if eps_lo is None or eps_hi is None:
@@ -148,15 +150,16 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     grid = np.linspace(lo, max(eps_hi, lo), points) if eps_hi > lo else np.array([lo])
     names = mount_names(dp.system, dp.body)
     cases = durability_cases(dp.problem)
-    out = []
     # Two continuations, one solve per ε each: down from the NVH optimum (tightening ε, on the
     # band side its enumeration chose) and up from the stiffest design (on its side). Each
     # point starts from the previous design of its pass; the envelope below keeps the best.
-    passes = [(grid[::-1], soft, True), (grid, stiff, False)]
-    for eps_seq, origin, tightening in passes:
+    # The passes are independent, so they run side by side on forked workers.
+    def run_pass(spec):
+        eps_seq, origin, tightening = spec
         side = [origin.stats.extra["chosen_case"]] if origin.stats.extra.get("chosen_case") \
             else None
         start, warm = origin.extra["k"], origin.extra.get("warm")
+        points = []
         for eps in eps_seq:
             extra = [Deflection(c, m, a, eps * 1e-3)
                      for c in cases for m in names for a in range(3)]
@@ -164,18 +167,27 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
                               g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,
                               warm=warm)
             k = res.extra["k"]
-            point = {"epsilon_mm": float(eps), "status": str(res.status),
-                     "verified": res.verified, "nvh": res.extra["terms"].get(term),
-                     "max_deflection_mm": _max_deflection(dp, k), "variables": res.variables,
-                     "iterations": res.stats.iterations, "wall_time_s": res.stats.wall_time_s,
-                     "solved_at_epsilon_mm": float(eps)}
-            out.append(point)
-            if progress:
-                progress(point)
+            points.append({"epsilon_mm": float(eps), "status": str(res.status),
+                           "verified": res.verified, "nvh": res.extra["terms"].get(term),
+                           "max_deflection_mm": _max_deflection(dp, k),
+                           "variables": res.variables, "iterations": res.stats.iterations,
+                           "wall_time_s": res.stats.wall_time_s,
+                           "solved_at_epsilon_mm": float(eps)})
             if res.verified:
                 start, warm = k, res.extra.get("warm")
             elif tightening:
                 break  # a tighter ε on this side will not be easier; the other pass covers it
+        return points
+
+    from optim import parallel
+
+    passes = [(grid[::-1], soft, True), (grid, stiff, False)]
+    out = []
+    for points in parallel.ordered_map(run_pass, passes, parallel.workers(len(passes))):
+        out += points
+        for point in points:
+            if progress:
+                progress(point)
     out = lower_envelope(grid, out, [soft, stiff], term, dp)
     base = objective_terms(dp_nvh, dp.baseline)
     return {"term": term, "points": out,
