@@ -79,14 +79,22 @@ def run_scipy(dp, method: str, side: list[str] | None = None) -> dict:
                         time.perf_counter() - t, note)
 
 
-def run_differential_evolution(dp, *, seed: int = 0, maxiter: int = 50, popsize: int = 10
+def run_differential_evolution(dp, *, seed: int = 0, maxiter: int = 50, popsize: int = 10,
+                               target: float | None = None, time_limit_s: float | None = None
                                ) -> dict:
     """The open tools' way: a penalty of constraint violations, one model evaluation per
-    candidate, log-scaled rates in the declared box."""
+    candidate, log-scaled rates in the declared box.
+
+    target / time_limit_s (benchmarks): stop once a candidate passes verification with an
+    objective ≤ target, or after time_limit_s. The row then also holds `time_to_target_s`
+    (None if never reached) and `best_verified_objective` over every candidate evaluated.
+    """
     from scipy.optimize import differential_evolution
 
     refs = objective_refs(dp)
     count = 0
+    best = {"objective": None, "time_to_target_s": None}
+    t = time.perf_counter()
 
     def penalised(z):
         nonlocal count
@@ -97,21 +105,31 @@ def run_differential_evolution(dp, *, seed: int = 0, maxiter: int = 50, popsize:
             value = weighted_objective(dp, objective_terms(dp, k), refs)
         except (ValueError, np.linalg.LinAlgError):
             return 1e6
+        if ver.satisfied and (best["objective"] is None or value < best["objective"]):
+            best["objective"] = value
+            if target is not None and value <= target and best["time_to_target_s"] is None:
+                best["time_to_target_s"] = time.perf_counter() - t
         return value + DE_PENALTY * sum(max(0.0, -c.margin) / max(abs(c.limit), 1.0)
                                         for c in ver.checks)
 
-    t = time.perf_counter()
+    def stop(intermediate_result):  # scipy passes the state under this name
+        over = time_limit_s is not None and time.perf_counter() - t > time_limit_s
+        return over or best["time_to_target_s"] is not None
+
     de = differential_evolution(penalised, list(zip(np.log(dp.lower), np.log(dp.upper),
                                                     strict=True)),
                                 seed=seed, maxiter=maxiter, popsize=popsize, tol=1e-8,
-                                polish=False)
+                                polish=False, callback=stop)
     wall = time.perf_counter() - t
     k = np.exp(de.x)
     ver = verify(dp, k)
     status = final_status(Status.OPTIMAL if de.success else Status.LIMIT, ver.satisfied)
     value = weighted_objective(dp, objective_terms(dp, k), refs)
-    return _row(f"scipy differential_evolution (seed {seed})", status, value, ver, count,
-                de.nit, wall, k, "penalty on the numpy model")
+    row = _row(f"scipy differential_evolution (seed {seed})", status, value, ver, count,
+               de.nit, wall, k, "penalty on the numpy model")
+    row.update(best_verified_objective=best["objective"],
+               time_to_target_s=best["time_to_target_s"])
+    return row
 
 
 def run_convex_bound(dp, relaxation) -> dict | None:

@@ -242,8 +242,13 @@ class IpoptFormulation:
     @cached_property
     def warm_solver(self):
         """The same NLP with IPOPT's warm start (primal and dual start, small barrier): for a
-        continuation whose previous solution is close (Pareto ε steps). Built on first use."""
-        options = dict(self._options, **{
+        continuation whose previous solution is close (Pareto ε steps, new bounds). Built on
+        first use, from the cold solver's derivative functions (~0.05 s instead of ~0.5 s)."""
+        # the derivative functions of the cold solver, not built (differentiated) again
+        derivatives = {opt: self.solver.get_function(fn) for opt, fn in
+                       (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"),
+                        ("grad_f", "nlp_grad_f"))}
+        options = dict(self._options, **derivatives, **{
             "ipopt.warm_start_init_point": "yes",
             "ipopt.warm_start_bound_push": 1e-8,
             "ipopt.warm_start_mult_bound_push": 1e-8,
@@ -484,6 +489,14 @@ class IpoptFormulation:
             orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
         return {"orders": orders, "dsr_row": row}
 
+    def _used_load_cases(self) -> set[str]:
+        """Load cases some constraint or objective term reads: only they get static states
+        (a case declared for `respond` alone would add n variables and n equations)."""
+        used = {c.load_case for c in self.constraints if isinstance(c, (Deflection, Compliance))}
+        if self.envelope or any(t in self.terms for t in ("deflection_total", "deflection_max")):
+            used |= set(durability_cases(self.dp.problem))
+        return used
+
     def _static_block(self, rates, geometry, ops):
         from model.loads import load_vectors, static_ratios
 
@@ -493,7 +506,9 @@ class IpoptFormulation:
         Kst = assemble(self.system, {name: ratio[name] * rates[name] for name in rates},
                        ops=ops, **geometry)
         Kst_s = self.D @ Kst @ self.D / self.w_ref2
-        static, self.load_vectors = {}, load_vectors(problem)
+        used = self._used_load_cases()
+        static = {}
+        self.load_vectors = {c: F for c, F in load_vectors(problem).items() if c in used}
         for j, (case, F) in enumerate(self.load_vectors.items()):
             DF = self.D @ F / self.w_ref2
             scale = float(np.linalg.norm(DF)) or 1.0
@@ -824,11 +839,11 @@ class IpoptFormulation:
     def _static_start(self, system, j):
         import dataclasses
 
-        from model.loads import load_vectors, static_solve
+        from model.loads import static_solve
 
         problem = dataclasses.replace(self.dp.problem, system=system)
-        F = list(load_vectors(problem).values())[j]
-        u = list(static_solve(problem).values())[j]
+        case = list(self.load_vectors)[j]
+        F, u = self.load_vectors[case], static_solve(problem)[case]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
         return np.linalg.solve(self.D, u) / scale
@@ -901,6 +916,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           name: str = "ipopt", g_bounds: dict | None = None,
           extra_constraints: list[Constraint] | None = None,
           only_cases: list[str] | None = None, warm: dict | None = None,
+          warm_fallback: bool = True,
           case_starts: dict[str, np.ndarray] | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
@@ -909,8 +925,10 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     matching constraints the numpy verification must check as well.
     only_cases: solve just these side cases (by description), e.g. a continuation that stays
     on the side the full enumeration chose.
-    warm: Result.extra["warm"] of a previous solve with this formulation: its case starts from
-    that primal-dual point with IPOPT's warm start (first attempt only).
+    warm: Result.extra["warm"] of a previous solve with this formulation: each case it holds
+    starts from that primal-dual point with IPOPT's warm start; if that does not give a
+    verified optimum, the case is solved again from the cold start unless warm_fallback is
+    False (a continuation that would rather stop there).
     case_starts: rates (N/m) to start given cases from, by description, e.g. the designs
     another objective found on the same sides (see case_start_rates).
     """
@@ -935,21 +953,31 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     constraints = form.constraints + list(extra_constraints or ())
 
     def run_case(case):
-        use = warm if (warm and warm.get("case") == case.description
-                       and len(warm["x"]) == form.X.shape[0]) else None
+        use = (warm or {}).get(case.description)
+        if use is not None and len(use["x"]) != form.X.shape[0]:
+            use = None  # from another formulation
         start_x = x0
         if case_starts and case.description in case_starts:
             start_x = form.start_point(np.clip(case_starts[case.description], dp.lower,
                                                dp.upper))
-        return _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
-                                    constraints, use)
+        run = _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
+                                   constraints, use)
+        if use is not None and warm_fallback and not _verified_optimum(run):
+            cold = _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
+                                        constraints)
+            cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
+                run["raw"]["iterations"] or 0)
+            run = cold
+        return run
 
     workers = 1 if backend is not None else _workers(dp, len(cases))
+    if warm and backend is None:
+        _ = form.warm_solver  # build it here, once, not in every forked worker
     for run in parallel.ordered_map(run_case, cases, workers):
         runs.append(run)
         if progress:
             progress(run)
-        ok = run["status"] in _SOLVED and run["verification"].satisfied
+        ok = _verified_optimum(run)
         if ok and (best is None or _better(run, best)):
             best = run
     wall = time.perf_counter() - t0
@@ -997,10 +1025,15 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
                                   "k": chosen["k"], "geometry": chosen["geometry"],
-                                  "warm": {"case": chosen["case"], "x": chosen["raw"]["x"],
-                                           "lam_x": chosen["raw"].get("lam_x"),
-                                           "lam_g": chosen["raw"].get("lam_g")}
-                                  if chosen["raw"].get("lam_x") is not None else None})
+                                  "warm": _warm_points(runs)})
+
+
+def _warm_points(runs) -> dict[str, dict]:
+    """Primal-dual solution of every solved and verified case, by case: the `warm` argument
+    of a later solve of the same formulation (new bounds, a continuation step)."""
+    return {r["case"]: {k: r["raw"][k] for k in ("x", "lam_x", "lam_g")} for r in runs
+            if r["status"] in _SOLVED and r["verification"].satisfied
+            and r["raw"].get("lam_x") is not None}
 
 
 def case_start_rates(result: Result) -> dict[str, np.ndarray]:
@@ -1013,6 +1046,10 @@ def case_start_rates(result: Result) -> dict[str, np.ndarray]:
 
 _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
 MAX_RESTARTS = 2
+
+
+def _verified_optimum(run) -> bool:
+    return run["status"] in _SOLVED and run["verification"].satisfied
 
 
 def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,

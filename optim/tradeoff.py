@@ -165,7 +165,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
                      for c in cases for m in names for a in range(3)]
             res = ipopt.solve(dp_nvh, formulation=form, start=start, only_cases=side,
                               g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,
-                              warm=warm)
+                              warm=warm, warm_fallback=False)
             k = res.extra["k"]
             points.append({"epsilon_mm": float(eps), "status": str(res.status),
                            "verified": res.verified, "nvh": res.extra["terms"].get(term),

@@ -1,6 +1,6 @@
 """Benchmark: `mountopt solve` (CasADi + IPOPT) against scipy differential_evolution.
 
-    python tests/bench/bench_solve.py [problems/paper_16dof.yaml] [--de-maxiter 60]
+    python tests/bench/bench_solve.py [problems/paper_16dof.yaml] [--ratio-target 100]
 
 Both optimise the same declared objective and constraints; the peer does it the way the open
 tools do: a penalty on the constraint violations of the numpy model, one full evaluation per
@@ -21,7 +21,9 @@ import numpy as np
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("file", nargs="?", default="problems/paper_16dof.yaml")
-    ap.add_argument("--de-maxiter", type=int, default=60)
+    ap.add_argument("--de-maxiter", type=int, default=100000, help="DE generations (the "
+                    "time budget normally stops it first)")
+    ap.add_argument("--ratio-target", type=float, default=100.0)
     ap.add_argument("--de-popsize", type=int, default=10)
     args = ap.parse_args()
 
@@ -47,33 +49,60 @@ def main() -> None:
           f"cases {res.stats.extra['cases_run']}, iterations {res.stats.iterations}, "
           f"evaluations {res.stats.evaluations}")
     print(f"IPOPT: build {build:.3f} s + solve {solve_time:.3f} s = {total:.3f} s "
-          f"(target < 1 s)")
+          f"(target < 1 s: {'MET' if total < 1 else 'NOT MET'}); {res.stats.extra['workers']} "
+          "worker process(es)")
+    # Repeated solves of the same structure, 5 random tighter lower bounds each: cold (a new
+    # start too, every case from scratch) and warm (each case from the first solve's
+    # primal-dual solution of that case: an engineer editing the bounds of a solved problem).
+    t = time.perf_counter()
+    _ = form.warm_solver  # built once per structure, on first use
+    print(f"IPOPT warm-start solver build (once per structure): {time.perf_counter() - t:.3f} s")
     rng = np.random.default_rng(0)
-    repeat = []
+    cold, warm = [], []
     for _ in range(5):
         lower = dp.lower * (1 + 0.2 * rng.random(nv))
         lower = np.minimum(lower, dp.upper * 0.9)
         start = np.clip(dp.start * np.exp(0.1 * rng.standard_normal(nv)), lower, dp.upper)
         t = time.perf_counter()
-        ipopt.solve(dp, formulation=form, lower=lower, start=start)
-        repeat.append(time.perf_counter() - t)
-    print(f"IPOPT repeated solves (new bounds and start, same structure): "
-          f"mean {np.mean(repeat):.3f} s, max {np.max(repeat):.3f} s (target < 0.3 s each)")
+        a = ipopt.solve(dp, formulation=form, lower=lower, start=start)
+        cold.append((time.perf_counter() - t, a.verified, a.stats.iterations))
+        t = time.perf_counter()
+        b = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
+    for label, runs in (("cold: new bounds and start", cold),
+                        ("warm: new bounds, from the first solve", warm)):
+        times = np.array([r[0] for r in runs])
+        print(f"IPOPT repeated solves, {label}: mean {times.mean():.3f} s, max "
+              f"{times.max():.3f} s, {sum(r[1] for r in runs)}/5 verified, iterations "
+              f"{[r[2] for r in runs]} (target < 0.3 s each: "
+              f"{'MET' if times.max() < 0.3 else 'NOT MET'})")
 
-    # --- the peer: differential evolution on a penalty of the numpy model (optim.compare)
+    # --- the peer: differential evolution on a penalty of the numpy model (optim.compare).
+    # "≥ 100× faster at an equal or better verified objective" is measured as DE's time to
+    # reach IPOPT's verified objective, with a budget of 100× IPOPT's build + solve time: if
+    # DE has not reached it by then, the ratio is above 100× whatever DE would need after.
     from optim.compare import run_differential_evolution
 
+    budget = args.ratio_target * total
     de = run_differential_evolution(dp, seed=1, maxiter=args.de_maxiter,
-                                    popsize=args.de_popsize)
-    print(f"differential_evolution: verified {de['verified']} (max violation "
-          f"{de['max_violation']:.3g}), objective {de['objective']:.6g}, evaluations "
-          f"{de['evaluations']}, wall {de['wall_time_s']:.2f} s")
-    ratio = de["wall_time_s"] / total
-    better = res.verified and (not de["verified"] or res.objective <= de["objective"] + 1e-9)
-    print(f"ratio DE / IPOPT wall time (IPOPT build + solve): {ratio:.0f}x (target >= 100x); "
-          f"IPOPT objective {'equal or better' if better else 'WORSE'} "
-          f"({res.objective:.6g} vs {de['objective']:.6g})")
-
+                                    popsize=args.de_popsize, target=res.objective,
+                                    time_limit_s=budget)
+    best = de["best_verified_objective"]
+    print(f"differential_evolution: {de['evaluations']} evaluations in {de['wall_time_s']:.1f} s "
+          f"(budget {budget:.1f} s = {args.ratio_target:.0f}x IPOPT); best verified objective "
+          f"{'none' if best is None else f'{best:.6g}'} vs IPOPT {res.objective:.6g}")
+    if de["time_to_target_s"] is not None:
+        ratio = de["time_to_target_s"] / total
+        verdict = "MET" if ratio >= args.ratio_target else "NOT MET"
+        print(f"DE reached IPOPT's objective after {de['time_to_target_s']:.2f} s: ratio "
+              f"{ratio:.0f}x (target >= {args.ratio_target:.0f}x): {verdict}")
+    elif de["wall_time_s"] >= budget:
+        print(f"DE did not reach IPOPT's objective within {de['wall_time_s']:.1f} s: ratio > "
+              f"{de['wall_time_s'] / total:.0f}x (target >= {args.ratio_target:.0f}x): MET")
+    else:
+        print(f"DE stopped after {de['wall_time_s']:.1f} s (maxiter {args.de_maxiter}) without "
+              f"reaching IPOPT's objective: ratio > {de['wall_time_s'] / total:.0f}x only; "
+              "raise --de-maxiter to use the whole budget")
 
 if __name__ == "__main__":
     main()

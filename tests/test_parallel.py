@@ -1,0 +1,76 @@
+"""Side cases on forked workers (optim.parallel): same outcome as one process, in case order."""
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from model.problem import from_dict
+from optim import ipopt, parallel
+from optim.design import design_problem
+from tests.test_tradeoff import small_problem
+
+
+def _square(v):
+    return v * v, os.getpid()
+
+
+def test_ordered_map_keeps_input_order_and_uses_other_processes():
+    items = list(range(7))
+    out = list(parallel.ordered_map(_square, items, 2))
+    assert [v for v, _ in out] == [i * i for i in items]
+    if parallel.workers(len(items)) > 1:  # a 1-core machine falls back to this process
+        assert {pid for _, pid in out} - {os.getpid()}
+
+
+def test_workers_respect_the_request_and_the_task_count():
+    assert parallel.workers(1) == 1
+    assert parallel.workers(5, wanted=1) == 1
+    assert parallel.workers(3, wanted=8) <= 3
+
+
+def _with_workers(dp, n):
+    solver = dp.spec.solver.model_copy(update={"workers": n})
+    design = dp.spec.model_copy(update={"solver": solver})
+    spec = dp.problem.spec.model_copy(update={"design": design})
+    return dataclasses.replace(dp, problem=dataclasses.replace(dp.problem, spec=spec))
+
+
+@pytest.fixture(scope="module")
+def dp():
+    """The small engine with rate bounds wide enough that no side case is screened out."""
+    data = small_problem()
+    for v in data["design"]["variables"]:
+        v.update(lower_n_per_mm=5, upper_n_per_mm=4000)
+    return design_problem(from_dict(data, "wide.yaml"))
+
+
+def test_parallel_and_sequential_solves_agree(dp):
+    """Every case is an independent solve from the same start: the worker count must not
+    change any case's result, nor the chosen design."""
+    one = ipopt.solve(_with_workers(dp, 1))
+    two = ipopt.solve(_with_workers(dp, 2))
+    assert one.stats.extra["cases_run"] >= 2  # the band gives several side cases
+    assert one.stats.extra["workers"] == 1
+    cases_one, cases_two = one.stats.extra["case_results"], two.stats.extra["case_results"]
+    assert [c["case"] for c in cases_one] == [c["case"] for c in cases_two]
+    for a, b in zip(cases_one, cases_two, strict=True):
+        assert a["iterations"] == b["iterations"]
+        assert a["objective"] == pytest.approx(b["objective"], rel=1e-9)
+    assert one.status == two.status
+    assert one.objective == pytest.approx(two.objective, rel=1e-9)
+
+
+def test_case_starts_start_each_case_from_the_given_design(dp):
+    """Starting a case at its own optimum ends there in few iterations."""
+    first = ipopt.solve(dp)
+    starts = ipopt.case_start_rates(first)
+    assert set(starts) == {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
+    again = ipopt.solve(dp, case_starts=starts)
+    by_case = {c["case"]: c for c in first.stats.extra["case_results"]}
+    for c in again.stats.extra["case_results"]:
+        if c["case"] in starts:
+            assert c["objective"] == pytest.approx(by_case[c["case"]]["objective"], rel=1e-5)
+            assert c["iterations"] <= by_case[c["case"]]["iterations"]
+    np.testing.assert_allclose(again.extra["k"], first.extra["k"], rtol=1e-4)
