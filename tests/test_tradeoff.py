@@ -142,3 +142,26 @@ def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys):
                                                      "scipy slsqp (exact CasADi derivatives)"}
     for name in ("compare.md", "compare.csv", "compare.png", "design.yaml"):
         assert (out / "small" / "compare" / name).exists()
+
+
+def test_differential_evolution_stops_at_a_target_and_at_its_time_budget(dp):
+    """The benchmark's time-to-target measure: DE stops once a verified candidate reaches the
+    target (any verified one, for an infinite target) or once its time budget is spent."""
+    from optim.compare import run_differential_evolution
+    from optim.objective import objective_refs, objective_terms, weighted_objective
+    from optim.verify import verify
+
+    reached = run_differential_evolution(dp, seed=0, maxiter=200, popsize=8,
+                                         target=math.inf, time_limit_s=60.0)
+    assert reached["time_to_target_s"] is not None
+    assert reached["time_to_target_s"] <= reached["wall_time_s"]
+    assert reached["iterations"] < 200  # stopped by the target, not by maxiter
+    best = reached["best_verified_objective"]
+    # the best verified candidate is at least as good as the returned (verified) design
+    if verify(dp, reached["k"]).satisfied:
+        assert best <= weighted_objective(dp, objective_terms(dp, reached["k"]),
+                                          objective_refs(dp)) + 1e-12
+    budget = run_differential_evolution(dp, seed=0, maxiter=10_000, popsize=8,
+                                        target=-1.0, time_limit_s=0.5)
+    assert budget["time_to_target_s"] is None  # a negative objective is never reached
+    assert budget["iterations"] < 10_000 and budget["wall_time_s"] < 30.0

@@ -1,4 +1,4 @@
-# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (baseline start).
+# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (convex start, relaxed bounds).
 name: paper_16dof_design
 description: "The paper's 3-cylinder small car, 16 DOF (engine 6, chassis 6, wheels\
   \ 4 \xD7 z), six engine mounts; assumed inputs tuned to reproduce Table II. Idle\
@@ -91,9 +91,9 @@ elements:
     - -430
     - 630
     rates_n_per_mm:
-    - 20.0
+    - 20.000128
+    - 20.001306
     - 20.000015
-    - 19.999999
   trans_mount_LH:
     body: engine
     to: chassis
@@ -102,9 +102,9 @@ elements:
     - 330
     - 620
     rates_n_per_mm:
-    - 20.000002
-    - 36.742203
-    - 19.999999
+    - 20.000177
+    - 36.740633
+    - 20.000025
   gearbox_mount:
     body: engine
     to: chassis
@@ -113,9 +113,9 @@ elements:
     - 190
     - 420
     rates_n_per_mm:
-    - 20.000002
-    - 20.000003
-    - 73.783507
+    - 20.000194
+    - 20.000319
+    - 73.783639
   torque_rod_front:
     body: engine
     to: chassis
@@ -124,9 +124,9 @@ elements:
     - -70
     - 410
     rates_n_per_mm:
-    - 20.000001
-    - 20.000002
-    - 96.58188
+    - 20.000104
+    - 20.000206
+    - 96.581864
     angles_deg:
     - 0
     - 10
@@ -139,9 +139,9 @@ elements:
     - -10
     - 400
     rates_n_per_mm:
-    - 200.433721
-    - 20.000002
-    - 69.302832
+    - 200.433199
+    - 20.00019
+    - 69.302732
     angles_deg:
     - 0
     - -10
@@ -154,9 +154,9 @@ elements:
     - -290
     - 400
     rates_n_per_mm:
-    - 20.000001
-    - 20.000001
-    - 20.0
+    - 20.000111
+    - 20.000169
+    - 20.000051
   suspension_FL:
     kind: suspension
     body: chassis
@@ -467,92 +467,92 @@ design:
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000128
   - element: engine_mount_RH
     axis: v
+    lower_n_per_mm: 20
+    upper_n_per_mm: 480
+    start_n_per_mm: 20.001306
+  - element: engine_mount_RH
+    axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
     start_n_per_mm: 20.000015
-  - element: engine_mount_RH
-    axis: w
-    lower_n_per_mm: 20
-    upper_n_per_mm: 480
-    start_n_per_mm: 20
   - element: trans_mount_LH
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000177
   - element: trans_mount_LH
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.742203
+    start_n_per_mm: 36.740633
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000025
   - element: gearbox_mount
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000194
   - element: gearbox_mount
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000003
+    start_n_per_mm: 20.000319
   - element: gearbox_mount
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 73.783507
+    start_n_per_mm: 73.783639
   - element: torque_rod_front
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.000104
   - element: torque_rod_front
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000206
   - element: torque_rod_front
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 96.58188
+    start_n_per_mm: 96.581864
   - element: torque_rod_rear
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 200.433721
+    start_n_per_mm: 200.433199
   - element: torque_rod_rear
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.00019
   - element: torque_rod_rear
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 69.302832
+    start_n_per_mm: 69.302732
   - element: engine_mount_lower
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.000111
   - element: engine_mount_lower
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.000169
   - element: engine_mount_lower
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000051
   constraints:
     isolation:
       ratio: 1.4142135623730951

@@ -92,9 +92,9 @@ elements:
     - -430
     - 630
     rates_n_per_mm:
-    - 20.0
+    - 20.000128
+    - 20.001304
     - 20.000015
-    - 19.999999
   trans_mount_LH:
     body: engine
     to: chassis
@@ -103,9 +103,9 @@ elements:
     - 330
     - 620
     rates_n_per_mm:
-    - 20.000002
-    - 36.742203
-    - 19.999999
+    - 20.000177
+    - 36.740634
+    - 20.000025
   gearbox_mount:
     body: engine
     to: chassis
@@ -114,9 +114,9 @@ elements:
     - 190
     - 420
     rates_n_per_mm:
-    - 20.000002
-    - 20.000003
-    - 73.783507
+    - 20.000194
+    - 20.00032
+    - 73.783639
   torque_rod_front:
     body: engine
     to: chassis
@@ -125,9 +125,9 @@ elements:
     - -70
     - 410
     rates_n_per_mm:
-    - 20.000001
-    - 20.000002
-    - 96.58188
+    - 20.000104
+    - 20.000206
+    - 96.581864
     angles_deg:
     - 0
     - 10
@@ -140,9 +140,9 @@ elements:
     - -10
     - 400
     rates_n_per_mm:
-    - 200.433721
-    - 20.000002
-    - 69.302832
+    - 200.433198
+    - 20.00019
+    - 69.302732
     angles_deg:
     - 0
     - -10
@@ -155,9 +155,9 @@ elements:
     - -290
     - 400
     rates_n_per_mm:
-    - 20.000001
-    - 20.000001
-    - 20.0
+    - 20.000111
+    - 20.00017
+    - 20.000051
   suspension_FL:
     kind: suspension
     body: chassis
@@ -468,92 +468,92 @@ design:
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000128
   - element: engine_mount_RH
     axis: v
+    lower_n_per_mm: 20
+    upper_n_per_mm: 480
+    start_n_per_mm: 20.001304
+  - element: engine_mount_RH
+    axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
     start_n_per_mm: 20.000015
-  - element: engine_mount_RH
-    axis: w
-    lower_n_per_mm: 20
-    upper_n_per_mm: 480
-    start_n_per_mm: 20
   - element: trans_mount_LH
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000177
   - element: trans_mount_LH
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.742203
+    start_n_per_mm: 36.740634
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000025
   - element: gearbox_mount
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000194
   - element: gearbox_mount
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000003
+    start_n_per_mm: 20.00032
   - element: gearbox_mount
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 73.783507
+    start_n_per_mm: 73.783639
   - element: torque_rod_front
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.000104
   - element: torque_rod_front
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.000206
   - element: torque_rod_front
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 96.58188
+    start_n_per_mm: 96.581864
   - element: torque_rod_rear
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 200.433721
+    start_n_per_mm: 200.433198
   - element: torque_rod_rear
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000002
+    start_n_per_mm: 20.00019
   - element: torque_rod_rear
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 69.302832
+    start_n_per_mm: 69.302732
   - element: engine_mount_lower
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.000111
   - element: engine_mount_lower
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000001
+    start_n_per_mm: 20.00017
   - element: engine_mount_lower
     axis: w
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20
+    start_n_per_mm: 20.000051
   constraints:
     isolation:
       ratio: 1.4142135623730951
