@@ -1032,8 +1032,7 @@ def _warm_points(runs) -> dict[str, dict]:
     """Primal-dual solution of every solved and verified case, by case: the `warm` argument
     of a later solve of the same formulation (new bounds, a continuation step)."""
     return {r["case"]: {k: r["raw"][k] for k in ("x", "lam_x", "lam_g")} for r in runs
-            if r["status"] in _SOLVED and r["verification"].satisfied
-            and r["raw"].get("lam_x") is not None}
+            if _verified_optimum(r) and r["raw"].get("lam_x") is not None}
 
 
 def case_start_rates(result: Result) -> dict[str, np.ndarray]:

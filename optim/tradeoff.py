@@ -25,6 +25,8 @@ from optim.objective import (
 )
 from optim.verify import design_problem_at, verify
 
+SWEEP_PARALLEL_MIN = 16  # scales below which forking costs more than it saves
+
 
 def with_objective(dp: DesignProblem, objective: dict[str, float]) -> DesignProblem:
     """The same design problem with another objective (the file is not touched)."""
@@ -74,8 +76,9 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
     refs = objective_refs(dp)
     has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
     has_loads = bool(dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases)
-    rows = []
-    for i, (s, k) in enumerate(zip(scales, designs, strict=True)):
+
+    def row_of(i):
+        s, k = scales[i], designs[i]
         kef = batch.kef[i]
         modes = Modes(system.dof_labels, body_names, (2 * np.pi * batch.frequencies_hz[i]) ** 2,
                       batch.shapes[i], kef,
@@ -98,9 +101,21 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
                 else max_mount_deflection_mm(problem, dp.body)
         row["objective"] = weighted_objective(dp, terms, refs)
         row["terms"] = terms
-        rows.append(row)
-        if progress:
-            progress(row)
+        return row
+
+    # The numpy checks of each scale dominate (a few ms each): chunks of scales go to forked
+    # workers, the batched modes above are shared with them.
+    from optim import parallel
+
+    chunks = [c for c in np.array_split(np.arange(len(scales)), 8) if len(c)]
+    n_workers = parallel.workers(len(chunks)) if len(scales) >= SWEEP_PARALLEL_MIN else 1
+    rows = []
+    for chunk_rows in parallel.ordered_map(lambda idx: [row_of(i) for i in idx], chunks,
+                                           n_workers):
+        rows += chunk_rows
+        for row in chunk_rows:
+            if progress:
+                progress(row)
     feasible = [r for r in rows if r["feasible"]]
     best = min(feasible, key=lambda r: r["objective"]) if feasible else None
     return {"scales": scales.tolist(), "selection": [v.name for v, m in

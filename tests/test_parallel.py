@@ -74,3 +74,22 @@ def test_case_starts_start_each_case_from_the_given_design(dp):
             assert c["objective"] == pytest.approx(by_case[c["case"]]["objective"], rel=1e-5)
             assert c["iterations"] <= by_case[c["case"]]["iterations"]
     np.testing.assert_allclose(again.extra["k"], first.extra["k"], rtol=1e-4)
+
+
+def test_warm_start_of_every_case_after_new_bounds(dp):
+    """Result.extra["warm"] holds each verified case's primal-dual point; a re-solve with the
+    same bounds ends at once at the same optimum, and one with tighter bounds is verified."""
+    first = ipopt.solve(dp)
+    warm = first.extra["warm"]
+    verified = {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
+    assert set(warm) == verified
+    same = ipopt.solve(dp, warm=warm)
+    assert same.objective == pytest.approx(first.objective, rel=1e-6)
+    assert same.stats.iterations < first.stats.iterations
+    lower = dp.lower * 1.5
+    tighter = ipopt.solve(dp, lower=lower, warm=warm)
+    assert tighter.verified
+    assert np.all(tighter.extra["k"] >= lower * (1 - 1e-6))
+    cold = ipopt.solve(dp, lower=lower)
+    # the same problem from two starts: on this two-variable problem both reach one design
+    assert tighter.objective == pytest.approx(cold.objective, rel=1e-5)
