@@ -10,14 +10,16 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import sys
+from contextlib import contextmanager
 
 _TASK = None  # the callable the forked workers inherit (closures do not pickle)
+_IN_WORKER = False
 
 
 def workers(n_tasks: int, wanted: int | None = None) -> int:
     """Processes for n_tasks: `wanted`, else one per available core; 1 where fork is unsafe."""
-    if n_tasks < 2 or sys.platform != "linux" or mp.current_process().daemon:
-        return 1  # fork is Linux-safe only; a pool worker cannot have children
+    if n_tasks < 2 or sys.platform != "linux" or _IN_WORKER:
+        return 1  # fork is Linux-safe only; a worker does not fork again
     return max(1, min(wanted or len(os.sched_getaffinity(0)), n_tasks))
 
 
@@ -25,33 +27,98 @@ def ordered_map(task, items, n_workers: int):
     """Yield task(item) for every item, in item order, on n_workers forked processes.
 
     BLAS is held to one thread meanwhile: these are small factorisations, where extra threads
-    only spin, and two workers on two cores must not oversubscribe them.
+    only spin, and two workers on two cores must not oversubscribe them. If a worker dies
+    (a crash in native code), the items it left are done here, in this process.
     """
     from threadpoolctl import threadpool_limits
 
     items = list(items)
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), _casadi_blas_threads(1):
         if n_workers <= 1:
             yield from (task(item) for item in items)
             return
         yield from _forked(task, items, n_workers)
 
 
-def _call(index_item):
-    index, item = index_item
-    return index, _TASK(item)
+@contextmanager
+def _casadi_blas_threads(n: int):
+    """Hold the OpenBLAS that CasADi ships for MUMPS (libcasadi-tp-openblas, which
+    threadpoolctl does not recognise) to n threads, restoring its count afterwards."""
+    lib = _casadi_openblas()
+    if lib is None:
+        yield
+        return
+    before = lib.openblas_get_num_threads()
+    lib.openblas_set_num_threads(n)
+    try:
+        yield
+    finally:
+        lib.openblas_set_num_threads(before)
+
+
+def _casadi_openblas():
+    import ctypes
+    import glob
+
+    try:
+        import casadi
+    except ImportError:
+        return None
+    # the copy the IPOPT plugin loaded (by its soname, .so.0): another path to the same file
+    # would be loaded as a second, unrelated library
+    loaded = _mapped("libcasadi-tp-openblas")
+    paths = loaded or sorted(glob.glob(os.path.join(os.path.dirname(casadi.__file__),
+                                                    "libcasadi-tp-openblas.so.*")))
+    if not paths:
+        return None
+    try:
+        lib = ctypes.CDLL(paths[0])
+        lib.openblas_get_num_threads.restype = ctypes.c_int
+        return lib
+    except (OSError, AttributeError):
+        return None
+
+
+def _mark_worker():
+    global _IN_WORKER
+    _IN_WORKER = True
+
+
+def _call(index):
+    return _TASK(_ITEMS[index])
+
+
+_ITEMS: list = []
 
 
 def _forked(task, items, n_workers: int):
-    global _TASK
-    _TASK = task
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    global _TASK, _ITEMS
+    _TASK, _ITEMS = task, items
+    done: dict[int, object] = {}
     try:
-        with mp.get_context("fork").Pool(n_workers) as pool:
-            done, next_index = {}, 0
-            for index, result in pool.imap_unordered(_call, list(enumerate(items))):
-                done[index] = result
-                while next_index in done:
-                    yield done.pop(next_index)
-                    next_index += 1
+        with ProcessPoolExecutor(n_workers, mp_context=mp.get_context("fork"),
+                                 initializer=_mark_worker) as pool:
+            futures = [pool.submit(_call, i) for i in range(len(items))]
+            for i, future in enumerate(futures):
+                try:
+                    done[i] = future.result()
+                except BrokenProcessPool:
+                    break
+                yield done[i]
     finally:
-        _TASK = None
+        _TASK, _ITEMS = None, []
+    for i in range(len(done), len(items)):  # a worker died: finish here
+        yield task(items[i])
+
+
+def _mapped(name: str) -> list[str]:
+    """Paths of loaded shared objects whose file name starts with `name` (Linux)."""
+    try:
+        with open("/proc/self/maps") as f:
+            paths = {line.split()[-1] for line in f if name in line}
+    except OSError:
+        return []
+    return sorted(p for p in paths if os.path.basename(p).startswith(name))

@@ -20,8 +20,17 @@ def test_ordered_map_keeps_input_order_and_uses_other_processes():
     items = list(range(7))
     out = list(parallel.ordered_map(_square, items, 2))
     assert [v for v, _ in out] == [i * i for i in items]
-    if parallel.workers(len(items)) > 1:  # a 1-core machine falls back to this process
-        assert {pid for _, pid in out} - {os.getpid()}
+    assert {pid for _, pid in out} - {os.getpid()}  # two workers were asked for: forked
+
+
+def _dies_in_a_worker(v):
+    if parallel._IN_WORKER and v == 3:
+        os._exit(1)  # a native crash, as far as the parent can tell
+    return v + 1
+
+
+def test_a_dead_worker_does_not_hang_and_its_items_are_done_here():
+    assert list(parallel.ordered_map(_dies_in_a_worker, range(6), 2)) == [1, 2, 3, 4, 5, 6]
 
 
 def test_workers_respect_the_request_and_the_task_count():
