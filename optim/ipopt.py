@@ -769,11 +769,21 @@ class IpoptFormulation:
     # ------------------------------------------------------------------------- solving
 
     def start_point(self, k0: np.ndarray | None = None) -> np.ndarray:
-        """Numeric values of every block at rates k0 (default the declared start)."""
+        """Numeric values of every block at rates k0 (default the declared start); kept per
+        k0, since repeated solves and every side case start from the same point."""
         dp = self.dp
-        k0 = dp.start if k0 is None else k0
+        k0 = np.asarray(dp.start if k0 is None else k0, dtype=float)
+        cache = self.__dict__.setdefault("_start_points", {})
+        key = k0.tobytes()
+        if key not in cache:
+            cache[key] = self._compute_start_point(k0)
+        return cache[key].copy()
+
+    def _compute_start_point(self, k0: np.ndarray) -> np.ndarray:
+        dp = self.dp
         parts = []
         system = dp.system_at(k0)
+        shared: dict = {}  # one response and one static solve serve every order / load basis
         for name in self._blocks:
             if name == "rates":
                 parts.append(k0 / self.nominal)
@@ -790,9 +800,9 @@ class IpoptFormulation:
             elif name == "mu":
                 parts.append(self._x0_modes.eigenvalues[self._x0_perm] / self.w_ref2)
             elif name.startswith("harmonic_"):
-                parts.append(self._harmonic_start(system, int(name.split("_")[1])))
+                parts.append(self._harmonic_start(system, int(name.split("_")[1]), shared))
             elif name.startswith("static_"):
-                parts.append(self._static_start(system, int(name.split("_")[1])))
+                parts.append(self._static_start(system, int(name.split("_")[1]), shared))
             elif name in ("force_peak", "deflection_peak"):
                 parts.append(np.ones(1))
         return np.concatenate(parts) if parts else np.zeros(0)
@@ -820,30 +830,34 @@ class IpoptFormulation:
         rest = iter(j for j in range(n) if j not in set(perm))
         return [p if p is not None else next(rest) for p in perm]
 
-    def _harmonic_start(self, system, j):
+    def _harmonic_start(self, system, j, shared):
         import dataclasses
 
         from model.excitation import excitation_vectors
         from model.response import dynamics
 
-        problem = dataclasses.replace(self.dp.problem, system=system)
-        rpm = problem.spec.excitation.idle_rpm
-        order, F = excitation_vectors(problem, rpm)[j]
-        omega = 2 * math.pi * order * rpm / 60.0
-        X = dynamics(problem).solve(np.array([omega]), F, "direct")[0]
+        if "dynamics" not in shared:
+            problem = dataclasses.replace(self.dp.problem, system=system)
+            rpm = problem.spec.excitation.idle_rpm
+            shared.update(dynamics=dynamics(problem), rpm=rpm,
+                          harmonics=excitation_vectors(problem, rpm))
+        order, F = shared["harmonics"][j]
+        omega = 2 * math.pi * order * shared["rpm"] / 60.0
+        X = shared["dynamics"].solve(np.array([omega]), F, "direct")[0]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
         Y = np.linalg.solve(self.D, X) / scale
         return np.concatenate([Y.real, Y.imag])
 
-    def _static_start(self, system, j):
+    def _static_start(self, system, j, shared):
         import dataclasses
 
         from model.loads import static_solve
 
-        problem = dataclasses.replace(self.dp.problem, system=system)
+        if "static" not in shared:
+            shared["static"] = static_solve(dataclasses.replace(self.dp.problem, system=system))
         case = list(self.load_vectors)[j]
-        F, u = self.load_vectors[case], static_solve(problem)[case]
+        F, u = self.load_vectors[case], shared["static"][case]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
         return np.linalg.solve(self.D, u) / scale
@@ -877,7 +891,7 @@ class IpoptFormulation:
             return backend(self, x0, bounds)
         solver, extra = self.solver, {}
         if warm is not None:
-            solver, x0 = self.warm_solver, np.clip(warm["x"], lbx, ubx)
+            solver, x0 = self.warm_solver, self._warm_primal(warm["x"], lbx, ubx)
             extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
         t0 = time.perf_counter()
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
@@ -891,6 +905,16 @@ class IpoptFormulation:
                 "iterations": stats.get("iter_count"),
                 "status": ipopt_status(stats.get("return_status", "")),
                 "evaluations": stats.get("n_call_nlp_f")}
+
+    def _warm_primal(self, x: np.ndarray, lbx, ubx) -> np.ndarray:
+        """A previous solution as the start for new bounds. If the new box moves its rates,
+        the states (eigenpairs, responses, deflections) are recomputed at the moved rates:
+        clipping the rates alone leaves every model equation violated at the start."""
+        rates = self._blocks["rates"].slice
+        moved = np.clip(x[rates], lbx[rates], ubx[rates])
+        if self.dp.geometry or np.array_equal(moved, x[rates]):
+            return np.clip(x, lbx, ubx)
+        return np.clip(self.start_point(moved * self.nominal), lbx, ubx)
 
     def design_of(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         k = x[self._blocks["rates"].slice] * self.nominal
