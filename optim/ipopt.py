@@ -774,7 +774,7 @@ class IpoptFormulation:
         dp = self.dp
         k0 = np.asarray(dp.start if k0 is None else k0, dtype=float)
         cache = self.__dict__.setdefault("_start_points", {})
-        key = k0.tobytes()
+        key = (k0.tobytes(), len(self._blocks))  # during the build, blocks are still added
         if key not in cache:
             cache[key] = self._compute_start_point(k0)
         return cache[key].copy()
