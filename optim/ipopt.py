@@ -53,6 +53,8 @@ from optim.verify import verify
 MAX_CASES = 128
 WARM_MAX_ITER = 150  # a warm-started continuation step that needs more is not a small step
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
+PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
+PHASE_ONE_MAX_EVALUATIONS = 100
 SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
 SUBSET_ORTHOGONALITY = 0.1  # |φ_aᵀMφ_b| bound between tracked pairs of the subset form
@@ -663,6 +665,62 @@ class IpoptFormulation:
                         f"{self.f_ref * np.sqrt(t):.2f} Hz; the case needs {i + 1}")
         return None
 
+    def phase_one(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
+        """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0.
+
+        Least squares on the log-violations log(lo/μ)₊ + log(μ/hi)₊ of the bounded pairs in
+        log-rates, on the numpy model: μ from eigh, ∂μ/∂kᵢ = Σₑ Tₑᵢ (bₑᵀφ)² / ω_ref² in closed
+        form, each pair tracked by MAC against the previous evaluation (methods.md). IPOPT then
+        starts on the case's side with consistent eigenpairs, responses and deflections instead
+        of eigenvalues clipped into the bounds; on the paper case its six cases took 276
+        instead of 659 iterations, to the same best design. Returns the least-violating point
+        found (k0 itself if it already meets the bounds).
+        """
+        import scipy.linalg
+        from scipy.optimize import least_squares, linear_sum_assignment
+
+        dp = self.dp
+        lo_k = dp.lower if lower is None else np.maximum(dp.lower, lower)
+        hi_k = dp.upper if upper is None else np.minimum(dp.upper, upper)
+        cols = sorted(case.mu_bounds)
+        if not cols or dp.geometry:
+            return k0
+        bounds = np.array([case.mu_bounds[j] for j in cols])
+        B, T = dp.basis, dp.rate_map
+        system0 = dp.system_at(k0)
+        from model.modal import solve_modes
+
+        modes0 = solve_modes(system0)
+        order = self._column_order(system0, modes0)
+        state = {"ref": modes0.shapes[:, [order[j] for j in cols]]}
+
+        def evaluate(z):
+            lam, phi = scipy.linalg.eigh(dp.stiffness(np.exp(z)), self.mass)
+            mac = np.abs(state["ref"].T @ self.mass @ phi)
+            _, idx = linear_sum_assignment(-mac)
+            state.update(ref=phi[:, idx], mu=lam[idx] / self.w_ref2)
+            return state["mu"], phi[:, idx]
+
+        def residual(z):
+            mu, _ = evaluate(z)
+            return (np.log(np.maximum(bounds[:, 0] / mu, 1.0))
+                    + np.log(np.maximum(mu / bounds[:, 1], 1.0)))
+
+        def jacobian(z):
+            mu, phi = state["mu"], state["ref"]
+            dmu = ((B.T @ phi) ** 2).T @ T * np.exp(z) / self.w_ref2  # (pairs, nv)
+            sign = np.where(mu < bounds[:, 0], -1.0, np.where(mu > bounds[:, 1], 1.0, 0.0))
+            return sign[:, None] * dmu / mu[:, None]
+
+        z_lo, z_hi = np.log(lo_k), np.log(hi_k)
+        z0 = np.clip(np.log(k0), z_lo, z_hi)
+        if not np.any(residual(z0)):
+            return k0
+        inside = np.clip(z0, z_lo + 1e-9 * (z_hi - z_lo), z_hi - 1e-9 * (z_hi - z_lo))
+        fit = least_squares(residual, inside, jac=jacobian, bounds=(z_lo, z_hi), method="trf",
+                            max_nfev=PHASE_ONE_MAX_EVALUATIONS)
+        return np.exp(fit.x)
+
     # ----------------------------------------------------------------------- objective
 
     def _dsr_squared(self, sym):
@@ -984,6 +1042,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if case_starts and case.description in case_starts:
             start_x = form.start_point(np.clip(case_starts[case.description], dp.lower,
                                                dp.upper))
+        elif use is None and PHASE_ONE and backend is None:
+            start_x = form.start_point(form.phase_one(case, k0, lower, upper))
         run = _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
                                    constraints, use)
         if use is not None and warm_fallback and not _verified_optimum(run):

@@ -102,3 +102,36 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
     cold = ipopt.solve(dp, lower=lower)
     # the same problem from two starts: on this two-variable problem both reach one design
     assert tighter.objective == pytest.approx(cold.objective, rel=1e-5)
+
+
+@pytest.fixture(scope="module")
+def paper_form():
+    from model.problem import load_problem
+
+    dp = design_problem(load_problem("problems/paper_16dof.yaml"))
+    return dp, ipopt.IpoptFormulation(dp)
+
+
+def test_phase_one_puts_each_band_case_on_its_side(paper_form):
+    """The phase-1 start of each side case of the paper problem meets that case's eigenvalue
+    bounds on the numpy model: its m lowest engine modes (by KEF, model.modal) below the band,
+    the others above, within the rate box."""
+    from model.modal import solve_modes
+    from optim.design import body_modes
+
+    dp, form = paper_form
+    checked = 0
+    for case in form.cases():
+        if form.screen(case):
+            continue
+        k = form.phase_one(case, dp.start)
+        assert np.all(k >= dp.lower * (1 - 1e-9)) and np.all(k <= dp.upper * (1 + 1e-9))
+        modes = solve_modes(dp.system_at(k))
+        f = np.sort(modes.frequencies_hz[body_modes(modes, dp.body)])
+        below = int(case.description.split()[0])
+        f_exc = 850 / 60  # 1st order of 850 rpm idle (the paper file excites order 1)
+        lo_hz, hi_hz = f_exc / np.sqrt(2), f_exc * np.sqrt(2)  # isolation ratio √2
+        assert np.all(f[:below] <= lo_hz * (1 + 1e-3)), (case.description, f)
+        assert np.all(f[below:] >= hi_hz * (1 - 1e-3)), (case.description, f)
+        checked += 1
+    assert checked == 6  # 7 cases, "0 below" ruled out by the Weyl bounds
