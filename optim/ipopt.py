@@ -55,6 +55,7 @@ WARM_MAX_ITER = 150  # a warm-started continuation step that needs more is not a
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
 PHASE_ONE_MAX_EVALUATIONS = 100
+BILINEAR_DERIVATIVES = True  # closed-form derivatives of the bilinear blocks (build time)
 SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
 SUBSET_ORTHOGONALITY = 0.1  # |φ_aᵀMφ_b| bound between tracked pairs of the subset form
@@ -71,6 +72,29 @@ def _zeros(*shape):
     import casadi as ca
 
     return getattr(ca, SYMBOLS).zeros(*shape)
+
+
+def _sparse_dm(a: np.ndarray):
+    """CasADi DM holding only the nonzeros of a dense numpy matrix (exact zeros dropped)."""
+    import casadi as ca
+
+    rows, cols = np.nonzero(a.T)  # column-major (CCS) order
+    sp = ca.Sparsity.triplet(a.shape[0], a.shape[1], cols.tolist(), rows.tolist())
+    return ca.DM(sp, a.T[rows, cols].tolist())
+
+
+def _sx_from_triplets(ca, shape, entries):
+    """Sparse SX matrix from (row, col, scalar SX) entries; repeated positions are summed."""
+    if not entries:
+        return ca.SX(*shape)
+    merged: dict[tuple[int, int], object] = {}
+    for r, c, v in entries:
+        merged[(r, c)] = merged[(r, c)] + v if (r, c) in merged else v
+    rc = np.array(list(merged), dtype=np.int64).reshape(-1, 2)
+    order = np.lexsort((rc[:, 0], rc[:, 1]))  # column-major (CCS) order
+    values = list(merged.values())
+    sp = ca.Sparsity.triplet(shape[0], shape[1], rc[order, 0].tolist(), rc[order, 1].tolist())
+    return ca.SX(sp, ca.vertcat(*[values[i] for i in order]))
 
 
 @dataclass
@@ -116,6 +140,7 @@ class IpoptFormulation:
         self.tracked = identify(self._start_system, self._start_modes, dp.body)
         self.body_pairs = body_modes(self._start_modes, dp.body)
         self._x_parts, self._blocks = [], {}
+        self._bilinear: list[dict] = []  # blocks M(x)·y − b with M affine in the rates
         self._g_parts, self._g_lb, self._g_ub, self._g_index = [], [], [], {}
         self._build()
         self.build_time_s = time.perf_counter() - t0
@@ -235,11 +260,108 @@ class IpoptFormulation:
         }
         if self.eigen_form == "subset":
             options["expand"] = SUBSET_EXPAND
+        if self._bilinear and BILINEAR_DERIVATIVES and self.eigen_form != "square" \
+                and not dp.geometry and zeta == 0:
+            options.update(self._bilinear_derivatives(X, objective, G))
         if self.eigen_form == "square" and ANALYTIC_HESSIAN:
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
         self._nlp, self._options = {"x": X, "f": objective, "g": G}, options
         self.solver = ca.nlpsol("mounts", "ipopt", self._nlp, options)
+
+    # --------------------------------------------- derivatives of the bilinear blocks
+
+    def _bilinear_derivatives(self, X, objective, G) -> dict:
+        """Constraint Jacobian and Lagrangian Hessian with the bilinear blocks in closed form.
+
+        Eigen residual Ks(x)P − MsP·diag(μ), harmonic [[A, −B], [B, A]]y − b and static
+        Kst(x)w − b have matrices affine in the rates x: Mᵢ = ∂M/∂xᵢ are numbers (evaluated
+        once), so ∂(M y)/∂y = M(x), ∂(M y)/∂xᵢ = Mᵢy and the only Hessian terms are the cross
+        terms ∂²(λᵀMy)/∂xᵢ∂y = Mᵢᵀλ (and −Msλ_c between μ_c and φ_c). Differentiating these
+        blocks through the assembly was 90 % of the build (0.47 of 0.5 s on the paper case);
+        the other rows and the objective are differentiated by CasADi.
+        """
+        ca, n = self.ca, self.n
+        N, m_g = X.shape[0], G.shape[0]
+        nv = self._blocks["rates"].size  # rates come first in X
+        x_mx = self._x_parts[0]
+        full = ca.Function("nlp_all", [X], [objective, G]).expand()
+        xs, lf, lg = ca.SX.sym("x", N), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", m_g)
+        f_sx, g_sx = full(xs)
+        affine_cache: dict[int, tuple] = {}
+
+        def affine(M):
+            """(M(x) as SX, [∂M/∂xᵢ as sparse DM]) for an MX matrix affine in the rates."""
+            key = id(M)
+            if key not in affine_cache:
+                fn = ca.Function("m", [x_mx], [ca.densify(M)])
+                M0 = np.array(fn(np.zeros(nv)).full())
+                parts = [_sparse_dm(np.array(fn(np.eye(nv)[:, i]).full()) - M0)
+                         for i in range(nv)]
+                affine_cache[key] = (ca.sparsify(fn.expand()(xs[:nv])), parts)
+            return affine_cache[key]
+
+        jac: list = []  # (row, col, SX) of the closed-form rows
+        cross: list = []  # (row, col, SX), row < col: Hessian cross terms
+
+        def add(target, r0, c0, M):
+            rows, cols = M.sparsity().get_triplet()
+            for r, c, v in zip(rows, cols, M.nonzeros(), strict=True):
+                target.append((r0 + r, c0 + c, v))
+
+        deep = np.zeros(m_g, dtype=bool)
+        Ms = _sparse_dm(self.Ms)
+        for blk in self._bilinear:
+            r0 = self._g_index[blk["rows"]].start
+            if blk["kind"] == "eig":
+                ph, mu_b = self._blocks["phi"], self._blocks["mu"]
+                m = mu_b.size
+                P = ca.reshape(xs[ph.slice], n, m)
+                mu = xs[mu_b.slice]
+                Lam = ca.reshape(lg[r0: r0 + n * m], n, m)
+                K, Ki = affine(blk["K"])
+                for c in range(m):
+                    add(jac, r0 + n * c, ph.start + n * c, K - mu[c] * Ms)
+                    add(jac, r0 + n * c, mu_b.start + c, -ca.mtimes(Ms, P[:, c]))
+                    add(cross, mu_b.start + c, ph.start + n * c, -ca.mtimes(Ms, Lam[:, c]).T)
+                for i, Kd in enumerate(Ki):
+                    add(jac, r0, i, ca.vec(ca.mtimes(Kd, P)))
+                    add(cross, i, ph.start, ca.vec(ca.mtimes(Kd, Lam)).T)
+                deep[r0: r0 + n * m] = True
+            else:
+                yb = self._blocks[blk["y"]]
+                if blk["kind"] == "harmonic":  # rows [re; im] = [[A, −B], [B, A]] [yr; yi]
+                    K, Ki = affine(blk["K"])  # A = Ks − Ω²Ms, B = Hs + ΩCs (Cs numeric)
+                    Hm, Hi = affine(blk["H"])
+                    Om = blk["Om"]
+                    A = ca.sparsify(K - Om**2 * Ms)
+                    Cs = blk["C"]  # constant: fixed geometry, no modal damping on this path
+                    Cs = np.array(ca.evalf(Cs).full()) if isinstance(Cs, ca.MX) else Cs
+                    Bm = ca.sparsify(Hm + Om * _sparse_dm(np.asarray(Cs, dtype=float)))
+                    M = ca.blockcat([[A, -Bm], [Bm, A]])
+                    Mi = [ca.blockcat([[a, -b], [b, a]]) for a, b in zip(Ki, Hi, strict=True)]
+                else:
+                    M, Mi = affine(blk["K"])
+                size = yb.size
+                y, lam = xs[yb.slice], lg[r0: r0 + size]
+                add(jac, r0, yb.start, M)
+                for i, Md in enumerate(Mi):
+                    if Md.nnz():
+                        add(jac, r0, i, ca.mtimes(Md, y))
+                        add(cross, i, yb.start, ca.mtimes(Md.T, lam).T)
+                deep[r0: r0 + size] = True
+        rest = ca.vertcat(*[0 if deep[r] else g_sx[r] for r in range(m_g)])
+        J = _sx_from_triplets(ca, (m_g, N), jac) + ca.jacobian(rest, xs)
+        lag_rest = lf * f_sx + ca.dot(ca.vertcat(*[0 if deep[r] else lg[r]
+                                                   for r in range(m_g)]), g_sx)
+        C = _sx_from_triplets(ca, (N, N), cross)
+        H = ca.hessian(lag_rest, xs)[0] + C + C.T
+        p = ca.SX.sym("p", 0)
+        return {"jac_g": ca.Function("nlp_jac_g", [xs, p], [g_sx, J], ["x", "p"],
+                                     ["g", "jac_g_x"]),
+                "hess_lag": ca.Function("nlp_hess_l", [xs, p, lf, lg], [ca.triu(H)],
+                                        ["x", "p", "lam_f", "lam_g"],
+                                        ["triu_hess_gamma_x_x"])}
 
     @cached_property
     def warm_solver(self):
@@ -410,6 +532,7 @@ class IpoptFormulation:
         mu = self._var("mu", m, 0.0, np.inf)
         P = ca.reshape(phi, n, m)
         self._con("eig_r", ca.vec(Ks @ P - self.Ms @ P @ ca.diag(mu)), 0.0, 0.0)
+        self._bilinear.append({"kind": "eig", "rows": "eig_r", "K": Ks})
         gram = P.T @ self.Ms @ P
         self._con("eig_n", ca.diag(gram), 1.0, 1.0)
         if m > 1:
@@ -486,6 +609,8 @@ class IpoptFormulation:
             B = Hs + Om * Cs
             self._con(f"harmonic_{j}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
             self._con(f"harmonic_{j}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
+            self._bilinear.append({"kind": "harmonic", "rows": f"harmonic_{j}_re",
+                                   "y": f"harmonic_{j}", "K": Ks, "H": Hs, "Om": Om, "C": Cs})
             # physical response X = scale · D · Y
             xr, xi = scale * (self.D @ yr), scale * (self.D @ yi)
             orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
@@ -516,6 +641,8 @@ class IpoptFormulation:
             scale = float(np.linalg.norm(DF)) or 1.0
             w = self._var(f"static_{j}", n, -np.inf, np.inf)
             self._con(f"static_{j}", Kst_s @ w - DF / scale, 0.0, 0.0)
+            self._bilinear.append({"kind": "static", "rows": f"static_{j}", "y": f"static_{j}",
+                                   "K": Kst_s})
             static[case] = scale * (self.D @ w)  # physical u (m)
         defl = {}
         for e in self.system.elements:

@@ -300,3 +300,31 @@ def test_subset_and_square_eigen_forms_agree(form_name):
     ref = design_problem(from_dict(crossing_problem()))
     assert res.variables["mount.w"] == pytest.approx(ipopt.solve(ref).variables["mount.w"],
                                                       rel=1e-6)
+
+
+def test_closed_form_bilinear_derivatives_equal_automatic_differentiation():
+    """The subset form's eigen residual, harmonic and static blocks have their Jacobian and
+    Hessian written in closed form (_bilinear_derivatives); they must equal CasADi's own AD of
+    the same NLP. The paper case has dampers, a loss factor and load cases, and the objective
+    here mixes terms so that epigraph and rest rows are present too."""
+    import casadi as ca
+
+    from model.problem import load_problem
+    from optim.tradeoff import with_objective
+
+    dp = design_problem(load_problem("problems/paper_16dof.yaml"))
+    dp = with_objective(dp, {"dsr_idle": 1.0, "deflection_max": 0.5, "mount_force_sum": 0.2})
+    form = ipopt.IpoptFormulation(dp, envelope=True)
+    assert form.eigen_form == "subset" and form._bilinear
+    rng = np.random.default_rng(5)
+    x = form.start_point() * (1 + 0.05 * rng.standard_normal(form.X.shape[0]))
+    lam = rng.standard_normal(form.lbg.size)
+    G = form.g_function(form.X)
+    lam_sym = ca.MX.sym("l", form.lbg.size)
+    ad = ca.Function("ad", [form.X, lam_sym], [ca.jacobian(G, form.X), ca.triu(ca.hessian(
+        0.7 * form.objective_expr + ca.dot(lam_sym, G), form.X)[0])])
+    J_ad, H_ad = (np.array(ca.densify(M).full()) for M in ad(x, lam))
+    J = np.array(ca.densify(form.solver.get_function("nlp_jac_g")(x, [])[1]).full())
+    H = np.array(ca.densify(form.solver.get_function("nlp_hess_l")(x, [], 0.7, lam)).full())
+    assert np.max(np.abs(J - J_ad)) <= 1e-10 * np.max(np.abs(J_ad))
+    assert np.max(np.abs(H - H_ad)) <= 1e-10 * np.max(np.abs(H_ad))
