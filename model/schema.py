@@ -263,7 +263,8 @@ OBJECTIVE_TERMS = (
 
 
 class SolverSpec(Strict):
-    tol: Positive = 1e-8
+    tol: Positive = Field(1e-7, description="IPOPT tol on the scaled NLP (1e-8, its own "
+                          "default, failed in the line search at degenerate optima)")
     max_iter: Annotated[int, Field(ge=1)] = 500
     print_level: Annotated[int, Field(ge=0, le=12)] = 0
     relaxed_bounds: bool = Field(True, description="use the convex relaxation's bounds as box")

@@ -93,7 +93,8 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
     verified = {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
     assert set(warm) == verified
     same = ipopt.solve(dp, warm=warm)
-    assert same.objective == pytest.approx(first.objective, rel=1e-6)
+    # both stop within IPOPT's tol (1e-7 on the scaled NLP) of the same optimum
+    assert same.objective == pytest.approx(first.objective, rel=1e-5)
     assert same.stats.iterations < first.stats.iterations
     lower = dp.lower * 1.5
     tighter = ipopt.solve(dp, lower=lower, warm=warm)
