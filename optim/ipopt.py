@@ -74,6 +74,10 @@ def _zeros(*shape):
     return getattr(ca, SYMBOLS).zeros(*shape)
 
 
+class _NotAffine(Exception):
+    """A block matrix is not affine in the rate variables (closed-form derivatives invalid)."""
+
+
 def _sparse_dm(a: np.ndarray):
     """CasADi DM holding only the nonzeros of a dense numpy matrix (exact zeros dropped)."""
     import casadi as ca
@@ -262,7 +266,10 @@ class IpoptFormulation:
             options["expand"] = SUBSET_EXPAND
         if self._bilinear and BILINEAR_DERIVATIVES and self.eigen_form != "square" \
                 and not dp.geometry and zeta == 0:
-            options.update(self._bilinear_derivatives(X, objective, G))
+            try:
+                options.update(self._bilinear_derivatives(X, objective, G))
+            except _NotAffine:  # a matrix not affine in the rates: CasADi differentiates
+                pass
         if self.eigen_form == "square" and ANALYTIC_HESSIAN:
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
@@ -296,9 +303,14 @@ class IpoptFormulation:
             if key not in affine_cache:
                 fn = ca.Function("m", [x_mx], [ca.densify(M)])
                 M0 = np.array(fn(np.zeros(nv)).full())
-                parts = [_sparse_dm(np.array(fn(np.eye(nv)[:, i]).full()) - M0)
-                         for i in range(nv)]
-                affine_cache[key] = (ca.sparsify(fn.expand()(xs[:nv])), parts)
+                dense = [np.array(fn(np.eye(nv)[:, i]).full()) - M0 for i in range(nv)]
+                probe = np.linspace(0.5, 1.5, nv)  # affinity check at one more point
+                if not np.allclose(np.array(fn(probe).full()),
+                                   M0 + sum(p * d for p, d in zip(probe, dense, strict=True)),
+                                   rtol=1e-12, atol=1e-12 * max(1.0, np.abs(M0).max())):
+                    raise _NotAffine
+                affine_cache[key] = (ca.sparsify(fn.expand()(xs[:nv])),
+                                     [_sparse_dm(d) for d in dense])
             return affine_cache[key]
 
         jac: list = []  # (row, col, SX) of the closed-form rows
