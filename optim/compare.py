@@ -22,6 +22,7 @@ from optim.result import Status, final_status
 from optim.verify import verify
 
 DE_PENALTY = 1e3
+EQUAL_RTOL = 1e-6  # objectives this close (relative) count as equal in the table
 
 
 def _row(method, status, objective, ver, evaluations, iterations, wall, k=None, note=""):
@@ -173,7 +174,10 @@ def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, se
         if progress:
             progress(row)
     verified = [r for r in rows if r["verified"] and r["objective"] is not None]
-    best = min(verified, key=lambda r: r["objective"]) if verified else None
+    best = None
+    if verified:  # the first row (table order) equal to the lowest: ties are not round-off
+        low = min(r["objective"] for r in verified)
+        best = next(r for r in verified if r["objective"] <= low + EQUAL_RTOL * max(1.0, abs(low)))
     for r in rows:
         r["best"] = r is best
     reference = rows[0]["objective"] if rows[0]["verified"] else None
@@ -181,7 +185,7 @@ def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, se
         if reference is None or r["objective"] is None or not r["verified"]:
             r["vs_ipopt"] = None
         else:
-            r["vs_ipopt"] = ("equal" if abs(r["objective"] - reference) <= 1e-6 * max(
+            r["vs_ipopt"] = ("equal" if abs(r["objective"] - reference) <= EQUAL_RTOL * max(
                 1.0, abs(reference)) else "better" if r["objective"] < reference else "worse")
     return {"runs": rows, "best": None if best is None else best["method"],
             "best_k": None if best is None else best["k"], "relaxation": relaxation}

@@ -1,4 +1,4 @@
-# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (convex start, relaxed bounds).
+# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (baseline start).
 name: paper_16dof_design
 description: "The paper's 3-cylinder small car, 16 DOF (engine 6, chassis 6, wheels\
   \ 4 \xD7 z), six engine mounts; assumed inputs tuned to reproduce Table II. Idle\
@@ -92,7 +92,7 @@ elements:
     - 630
     rates_n_per_mm:
     - 20.000128
-    - 20.001306
+    - 20.001315
     - 20.000015
   trans_mount_LH:
     body: engine
@@ -103,7 +103,7 @@ elements:
     - 620
     rates_n_per_mm:
     - 20.000177
-    - 36.740633
+    - 36.740627
     - 20.000025
   gearbox_mount:
     body: engine
@@ -114,7 +114,7 @@ elements:
     - 420
     rates_n_per_mm:
     - 20.000194
-    - 20.000319
+    - 20.000318
     - 73.783639
   torque_rod_front:
     body: engine
@@ -472,7 +472,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.001306
+    start_n_per_mm: 20.001315
   - element: engine_mount_RH
     axis: w
     lower_n_per_mm: 20
@@ -487,7 +487,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.740633
+    start_n_per_mm: 36.740627
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
@@ -502,7 +502,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000319
+    start_n_per_mm: 20.000318
   - element: gearbox_mount
     axis: w
     lower_n_per_mm: 20

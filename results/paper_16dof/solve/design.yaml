@@ -93,7 +93,7 @@ elements:
     - 630
     rates_n_per_mm:
     - 20.000128
-    - 20.001304
+    - 20.001315
     - 20.000015
   trans_mount_LH:
     body: engine
@@ -104,7 +104,7 @@ elements:
     - 620
     rates_n_per_mm:
     - 20.000177
-    - 36.740634
+    - 36.740627
     - 20.000025
   gearbox_mount:
     body: engine
@@ -115,7 +115,7 @@ elements:
     - 420
     rates_n_per_mm:
     - 20.000194
-    - 20.00032
+    - 20.000318
     - 73.783639
   torque_rod_front:
     body: engine
@@ -140,7 +140,7 @@ elements:
     - -10
     - 400
     rates_n_per_mm:
-    - 200.433198
+    - 200.433199
     - 20.00019
     - 69.302732
     angles_deg:
@@ -156,7 +156,7 @@ elements:
     - 400
     rates_n_per_mm:
     - 20.000111
-    - 20.00017
+    - 20.000169
     - 20.000051
   suspension_FL:
     kind: suspension
@@ -473,7 +473,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.001304
+    start_n_per_mm: 20.001315
   - element: engine_mount_RH
     axis: w
     lower_n_per_mm: 20
@@ -488,7 +488,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.740634
+    start_n_per_mm: 36.740627
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
@@ -503,7 +503,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.00032
+    start_n_per_mm: 20.000318
   - element: gearbox_mount
     axis: w
     lower_n_per_mm: 20
@@ -528,7 +528,7 @@ design:
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 200.433198
+    start_n_per_mm: 200.433199
   - element: torque_rod_rear
     axis: v
     lower_n_per_mm: 20
@@ -548,7 +548,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.00017
+    start_n_per_mm: 20.000169
   - element: engine_mount_lower
     axis: w
     lower_n_per_mm: 20
