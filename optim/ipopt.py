@@ -259,6 +259,11 @@ class IpoptFormulation:
             "ipopt.print_level": opts.print_level,
             "ipopt.sb": "yes",
             "ipopt.mu_strategy": "adaptive",
+            # The NLP is scaled already (Jacobi and ω_ref², rates / nominal). MUMPS's own
+            # permuting scaling and row/column scaling at each factorisation only cost time:
+            # 4.0–4.8 → 3.6 ms per iteration on the paper case, at the same optima.
+            "ipopt.mumps_permuting_scaling": 0,
+            "ipopt.mumps_scaling": 0,
             "print_time": False,
             "expand": EXPAND,
         }
