@@ -374,7 +374,9 @@ class IpoptFormulation:
         C = _sx_from_triplets(ca, (N, N), cross)
         H = ca.hessian(lag_rest, xs)[0] + C + C.T
         p = ca.SX.sym("p", 0)
-        return {"jac_g": ca.Function("nlp_jac_g", [xs, p], [g_sx, J], ["x", "p"],
+        return {"grad_f": ca.Function("nlp_grad_f", [xs, p], [f_sx, ca.gradient(f_sx, xs)],
+                                      ["x", "p"], ["f", "grad_f_x"]),
+                "jac_g": ca.Function("nlp_jac_g", [xs, p], [g_sx, J], ["x", "p"],
                                      ["g", "jac_g_x"]),
                 "hess_lag": ca.Function("nlp_hess_l", [xs, p, lf, lg], [ca.triu(H)],
                                         ["x", "p", "lam_f", "lam_g"],
@@ -795,8 +797,12 @@ class IpoptFormulation:
 
         lo = self.dp.lower if lower is None else np.maximum(self.dp.lower, lower)
         hi = self.dp.upper if upper is None else np.minimum(self.dp.upper, upper)
-        lam_lo = scipy.linalg.eigvalsh(self.dp.stiffness(lo), self.mass) / self.w_ref2
-        lam_hi = scipy.linalg.eigvalsh(self.dp.stiffness(hi), self.mass) / self.w_ref2
+        cache = self.__dict__.setdefault("_box_eigenvalues", {})  # one pair per box, all cases
+        key = (lo.tobytes(), hi.tobytes())
+        if key not in cache:
+            cache[key] = tuple(scipy.linalg.eigvalsh(self.dp.stiffness(k), self.mass)
+                               / self.w_ref2 for k in (lo, hi))
+        lam_lo, lam_hi = cache[key]
         need_above = sorted((b[0] for b in case.mu_bounds.values() if b[0] > 0), reverse=True)
         need_below = sorted(b[1] for b in case.mu_bounds.values() if np.isfinite(b[1]))
         for i, t in enumerate(need_above):
