@@ -987,6 +987,21 @@ class IpoptFormulation:
             cache[key] = self._compute_start_point(k0)
         return cache[key].copy()
 
+    def objective_refs(self) -> dict:
+        """The objective's normalising values (baseline terms), computed once."""
+        if "_refs" not in self.__dict__:
+            self._refs = objective_refs(self.dp)
+        return dict(self._refs)
+
+    def start_terms(self, k0: np.ndarray) -> dict:
+        """Objective terms of the numpy model at the start k0, kept per k0 (every repeated
+        solve and continuation step reports them)."""
+        cache = self.__dict__.setdefault("_start_terms", {})
+        key = np.asarray(k0, dtype=float).tobytes()
+        if key not in cache:
+            cache[key] = objective_terms(self.dp, k0)
+        return dict(cache[key])
+
     def _compute_start_point(self, k0: np.ndarray) -> np.ndarray:
         dp = self.dp
         parts = []
@@ -1094,7 +1109,7 @@ class IpoptFormulation:
         warm: {"x", "lam_x", "lam_g"} of a previous solution of this case: IPOPT warm start.
         """
         lbx, ubx, lbg, ubg = bounds = self.case_bounds(case, lower, upper)
-        x0 = np.clip(x0, lbx, ubx)
+        x0 = None if x0 is None else np.clip(x0, lbx, ubx)  # None: warm start only
         if backend is not None:
             return backend(self, x0, bounds)
         solver, extra = self.solver, {}
@@ -1168,14 +1183,13 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     form = formulation or IpoptFormulation(dp)
     build = form.build_time_s if formulation is None else 0.0
     k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
-    x0 = form.start_point(k0)
     cases = form.cases()
     if only_cases is not None:
         cases = [c for c in cases if c.description in only_cases]
     for case in cases:
         case.g_bounds.update(g_bounds or {})
     runs, best = [], None
-    refs = objective_refs(dp)
+    refs = form.objective_refs() if dp is form.dp else objective_refs(dp)
     screened = []
     for case in cases:
         reason = form.screen(case, lower, upper)
@@ -1184,25 +1198,29 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
     constraints = form.constraints + list(extra_constraints or ())
 
+    def cold_start(case):
+        if case_starts and case.description in case_starts:
+            return form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
+        if PHASE_ONE and backend is None:
+            return form.start_point(form.phase_one(case, k0, lower, upper))
+        return form.start_point(k0)
+
     def run_case(case):
-        use = (warm or {}).get(case.description)
+        use = None if backend is not None else (warm or {}).get(case.description)
         if use is not None and len(use["x"]) != form.X.shape[0]:
             use = None  # from another formulation
-        start_x = x0
-        if case_starts and case.description in case_starts:
-            start_x = form.start_point(np.clip(case_starts[case.description], dp.lower,
-                                               dp.upper))
-        elif use is None and PHASE_ONE and backend is None:
-            start_x = form.start_point(form.phase_one(case, k0, lower, upper))
-        run = _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
+        if use is None:
+            return _solve_with_restarts(dp, form, case, cold_start(case), lower, upper, refs,
+                                        backend, constraints)
+        run = _solve_with_restarts(dp, form, case, None, lower, upper, refs, backend,
                                    constraints, use)
-        if use is not None and warm_fallback and not _verified_optimum(run):
-            cold = _solve_with_restarts(dp, form, case, start_x, lower, upper, refs, backend,
-                                        constraints)
-            cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
-                run["raw"]["iterations"] or 0)
-            run = cold
-        return run
+        if not warm_fallback or _verified_optimum(run):
+            return run
+        cold = _solve_with_restarts(dp, form, case, cold_start(case), lower, upper, refs,
+                                    backend, constraints)
+        cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
+            run["raw"]["iterations"] or 0)
+        return cold
 
     workers = 1 if backend is not None else _workers(dp, len(cases))
     if warm and backend is None:
@@ -1215,7 +1233,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if ok and (best is None or _better(run, best)):
             best = run
     wall = time.perf_counter() - t0
-    start_terms = objective_terms(dp, k0)
+    start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
     if not runs:  # every case ruled out by the eigenvalue bounds of the rate box
         ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
         stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
