@@ -92,7 +92,7 @@ elements:
     - 630
     rates_n_per_mm:
     - 20.000128
-    - 20.001315
+    - 20.001312
     - 20.000015
   trans_mount_LH:
     body: engine
@@ -103,7 +103,7 @@ elements:
     - 620
     rates_n_per_mm:
     - 20.000177
-    - 36.740627
+    - 36.740629
     - 20.000025
   gearbox_mount:
     body: engine
@@ -114,7 +114,7 @@ elements:
     - 420
     rates_n_per_mm:
     - 20.000194
-    - 20.000318
+    - 20.000319
     - 73.783639
   torque_rod_front:
     body: engine
@@ -472,7 +472,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.001315
+    start_n_per_mm: 20.001312
   - element: engine_mount_RH
     axis: w
     lower_n_per_mm: 20
@@ -487,7 +487,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.740627
+    start_n_per_mm: 36.740629
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
@@ -502,7 +502,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000318
+    start_n_per_mm: 20.000319
   - element: gearbox_mount
     axis: w
     lower_n_per_mm: 20
