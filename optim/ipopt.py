@@ -51,7 +51,8 @@ from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
-WARM_MAX_ITER = 150  # a warm-started continuation step that needs more is not a small step
+WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Pareto) or is
+# solved cold (new bounds). The paper front is the same with 80 as with 150, 0.6 s sooner.
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
 PHASE_ONE_MAX_EVALUATIONS = 100

@@ -25,6 +25,7 @@ from optim.objective import (
 )
 from optim.verify import design_problem_at, verify
 
+INACTIVE_RTOL = 1e-3  # relative slack below ε at which the ε-constraint counts as inactive
 SWEEP_PARALLEL_MIN = 16  # scales below which forking costs more than it saves
 
 
@@ -190,6 +191,11 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
                            "solved_at_epsilon_mm": float(eps)})
             if res.verified:
                 start, warm = k, res.extra.get("warm")
+                if not tightening and points[-1]["max_deflection_mm"] < eps * (1 - INACTIVE_RTOL):
+                    # ε no longer binds: a KKT point with the ε-constraint inactive stays one for
+                    # every larger ε (the re-solves returned it in one iteration), so the larger
+                    # ε take it from the envelope below instead of a solve each
+                    break
             elif tightening:
                 break  # a tighter ε on this side will not be easier; the other pass covers it
         return points
