@@ -852,25 +852,37 @@ class IpoptFormulation:
             state.update(ref=phi[:, idx], mu=lam[idx] / self.w_ref2)
             return state["mu"], phi[:, idx]
 
-        def residual(z):
-            mu, _ = evaluate(z)
+        z_lo, z_hi = np.log(lo_k), np.log(np.maximum(hi_k, lo_k))
+        z0 = np.clip(np.log(k0), z_lo, z_hi)
+        free = z_hi - z_lo > 1e-12  # a variable fixed by its box (lower = upper) stays put
+
+        def full(zf):
+            z = z0.copy()
+            z[free] = zf
+            return z
+
+        def residual(zf):
+            mu, _ = evaluate(full(zf))
+            mu = np.maximum(mu, 1e-300)
             return (np.log(np.maximum(bounds[:, 0] / mu, 1.0))
                     + np.log(np.maximum(mu / bounds[:, 1], 1.0)))
 
-        def jacobian(z):
-            mu, phi = state["mu"], state["ref"]
-            dmu = ((B.T @ phi) ** 2).T @ T * np.exp(z) / self.w_ref2  # (pairs, nv)
+        def jacobian(zf):
+            mu, phi = np.maximum(state["mu"], 1e-300), state["ref"]
+            dmu = ((B.T @ phi) ** 2).T @ T * np.exp(full(zf)) / self.w_ref2  # (pairs, nv)
             sign = np.where(mu < bounds[:, 0], -1.0, np.where(mu > bounds[:, 1], 1.0, 0.0))
-            return sign[:, None] * dmu / mu[:, None]
+            return (sign[:, None] * dmu / mu[:, None])[:, free]
 
-        z_lo, z_hi = np.log(lo_k), np.log(hi_k)
-        z0 = np.clip(np.log(k0), z_lo, z_hi)
-        if not np.any(residual(z0)):
-            return k0
-        inside = np.clip(z0, z_lo + 1e-9 * (z_hi - z_lo), z_hi - 1e-9 * (z_hi - z_lo))
-        fit = least_squares(residual, inside, jac=jacobian, bounds=(z_lo, z_hi), method="trf",
-                            max_nfev=PHASE_ONE_MAX_EVALUATIONS)
-        return np.exp(fit.x)
+        if not free.any() or not np.any(residual(z0[free])):
+            return np.exp(z0)
+        span = z_hi[free] - z_lo[free]
+        inside = np.clip(z0[free], z_lo[free] + 1e-9 * span, z_hi[free] - 1e-9 * span)
+        try:
+            fit = least_squares(residual, inside, jac=jacobian, bounds=(z_lo[free], z_hi[free]),
+                                method="trf", max_nfev=PHASE_ONE_MAX_EVALUATIONS)
+        except (ValueError, np.linalg.LinAlgError):  # only a start: never fail a solve on it
+            return np.exp(z0)
+        return np.exp(full(fit.x))
 
     # ----------------------------------------------------------------------- objective
 
