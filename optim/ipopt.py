@@ -1235,8 +1235,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
             run["raw"]["iterations"] or 0)
         return cold
 
-    workers = 1 if backend is not None else _workers(dp, len(cases))
-    if warm and backend is None:
+    workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
+    if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
         _ = form.warm_solver  # build it here, once, not in every forked worker
     for run in parallel.ordered_map(run_case, cases, workers):
         runs.append(run)
@@ -1329,11 +1329,6 @@ def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constr
         # from the modes the constraints name. Re-identify there and solve again.
         start_x = form.start_point(run["k"])
     return run
-
-
-def _workers(dp, n_cases: int) -> int:
-    """Processes for the side cases: solver.workers, else one per available core."""
-    return parallel.workers(n_cases, dp.spec.solver.workers)
 
 
 def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,

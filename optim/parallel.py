@@ -57,6 +57,17 @@ def _casadi_blas_threads(n: int):
 
 
 def _casadi_openblas():
+    """The loaded copy, looked up once it is found (ordered_map runs per solve)."""
+    global _CASADI_BLAS
+    if _CASADI_BLAS is None:
+        _CASADI_BLAS = _find_casadi_openblas()
+    return _CASADI_BLAS
+
+
+_CASADI_BLAS = None
+
+
+def _find_casadi_openblas():
     import ctypes
     import glob
 
