@@ -161,7 +161,26 @@ def solve_modes(system: System, stiffness: np.ndarray | None = None) -> Modes:
     not declared free.
     """
     mass = system.mass_matrix()
-    k = stiffness_matrix(system) if stiffness is None else stiffness
+    k = stiffness_matrix(system) if stiffness is None else np.asarray(stiffness, dtype=float)
+    key = (k.tobytes(), mass.tobytes(), system.dof_labels,
+           tuple((b.name, b.free) for b in system.bodies))
+    if key in _RECENT:
+        return _RECENT[key]
+    modes = _solve_modes(system, mass, k)
+    _RECENT[key] = modes
+    while len(_RECENT) > RECENT_MODES:
+        _RECENT.pop(next(iter(_RECENT)))
+    return modes
+
+
+# The last few modal analyses, by (K, M, DOFs, bodies): one design is analysed for its start
+# point, its verification and its objective terms in turn, and every side case of a solve
+# starts from the same design. Modes are frozen and their arrays read-only, so sharing is safe.
+RECENT_MODES = 16
+_RECENT: dict = {}
+
+
+def _solve_modes(system: System, mass: np.ndarray, k: np.ndarray) -> Modes:
     lam, phi = scipy.linalg.eigh(k, mass)
     rigid = lam < RIGID_RTOL * max(lam.max(), 1e-30)
     if rigid.any():
@@ -172,14 +191,10 @@ def solve_modes(system: System, stiffness: np.ndarray | None = None) -> Modes:
         lam = np.where(rigid, 0.0, lam)
     phi = _canonical_basis(mass, lam, phi)
     kef = kinetic_energy_fractions(mass, phi)
-    return Modes(
-        system.dof_labels,
-        tuple(b.name for b in system.bodies),
-        lam,
-        phi,
-        kef,
-        body_energy_shares(system, kef),
-    )
+    arrays = [lam, phi, kef, body_energy_shares(system, kef)]
+    for a in arrays:
+        a.flags.writeable = False
+    return Modes(system.dof_labels, tuple(b.name for b in system.bodies), *arrays)
 
 
 def _unheld_dofs(system: System, mass, null_vectors, free_bodies: set[str]) -> list[str]:

@@ -43,6 +43,10 @@ class Body:
 
     def mass_block(self) -> np.ndarray:
         """6×6 mass matrix of the body in CG coordinates, restricted to its DOF subset."""
+        return self._mass_block.copy()
+
+    @cached_property
+    def _mass_block(self) -> np.ndarray:
         m6 = np.zeros((6, 6))
         m6[:3, :3] = self.mass * np.eye(3)
         m6[3:, 3:] = self.inertia_matrix
@@ -123,10 +127,16 @@ class System:
         return out
 
     def mass_matrix(self) -> np.ndarray:
+        return self._mass_matrix.copy()
+
+    @cached_property
+    def _mass_matrix(self) -> np.ndarray:
+        # a design changes rates, never bodies: every System of one design problem (one per
+        # evaluated design) shares its Body objects, whose blocks are computed once
         m = np.zeros((self.n, self.n))
         for b in self.bodies:
             s = self.body_slices[b.name]
-            m[s, s] = b.mass_block()
+            m[s, s] = b._mass_block
         return m
 
     def replace_elements(self, elements: Sequence[Element]) -> System:

@@ -56,6 +56,7 @@ WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Par
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
 PHASE_ONE_MAX_EVALUATIONS = 100
+WARM_PHASE_ONE = True
 BILINEAR_DERIVATIVES = True  # closed-form derivatives of the bilinear blocks (build time)
 SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
@@ -1127,7 +1128,8 @@ class IpoptFormulation:
             return backend(self, x0, bounds)
         solver, extra = self.solver, {}
         if warm is not None:
-            solver, x0 = self.warm_solver, self._warm_primal(warm["x"], lbx, ubx)
+            solver, x0 = self.warm_solver, self._warm_primal(warm["x"], lbx, ubx, case, lower,
+                                                             upper)
             extra = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
         t0 = time.perf_counter()
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
@@ -1142,7 +1144,8 @@ class IpoptFormulation:
                 "status": ipopt_status(stats.get("return_status", "")),
                 "evaluations": stats.get("n_call_nlp_f")}
 
-    def _warm_primal(self, x: np.ndarray, lbx, ubx) -> np.ndarray:
+    def _warm_primal(self, x: np.ndarray, lbx, ubx, case=None, lower=None,
+                     upper=None) -> np.ndarray:
         """A previous solution as the start for new bounds. If the new box moves its rates,
         the states (eigenpairs, responses, deflections) are recomputed at the moved rates:
         clipping the rates alone leaves every model equation violated at the start."""
@@ -1150,7 +1153,10 @@ class IpoptFormulation:
         moved = np.clip(x[rates], lbx[rates], ubx[rates])
         if self.dp.geometry or np.array_equal(moved, x[rates]):
             return np.clip(x, lbx, ubx)
-        return np.clip(self.start_point(moved * self.nominal), lbx, ubx)
+        k = moved * self.nominal
+        if WARM_PHASE_ONE and case is not None:
+            k = self.phase_one(case, k, lower, upper)
+        return np.clip(self.start_point(k), lbx, ubx)
 
     def design_of(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         k = x[self._blocks["rates"].slice] * self.nominal
