@@ -55,8 +55,13 @@ WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Par
 # solved cold (new bounds). The paper front is the same with 80 as with 150, 0.6 s sooner.
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
 PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
-PHASE_ONE_MAX_EVALUATIONS = 100
-WARM_PHASE_ONE = True
+PHASE_ONE_MAX_EVALUATIONS = (100, 400)  # first run, then one more if still unsettled
+WARM_PHASE_ONE = True  # a warm start whose rates the new box moves gets phase 1 as well
+# A case whose phase 1 stops at a stationary point of the violation (first-order optimality
+# ≤ PHASE_ONE_STATIONARY × cost) with a log-violation above PHASE_ONE_INFEASIBLE left is
+# locally infeasible: IPOPT is not run on it (see PhaseOne).
+PHASE_ONE_INFEASIBLE = 0.01
+PHASE_ONE_STATIONARY = 1e-2
 BILINEAR_DERIVATIVES = True  # closed-form derivatives of the bilinear blocks (build time)
 SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
@@ -113,6 +118,29 @@ class Block:
     @property
     def slice(self) -> slice:
         return slice(self.start, self.start + self.size)
+
+
+@dataclass
+class PhaseOne:
+    """Outcome of phase 1 for one case: rates k, the largest log-violation of the case's
+    eigenvalue bounds left there (0: all met) and whether the least squares stopped at a
+    stationary point of the violation.
+
+    A stationary point with violation left means no nearby rates in the box meet even the
+    eigenvalue bounds, a relaxation of the case. That is a local verdict, as IPOPT's own
+    "Infeasible_Problem_Detected" is (its restoration phase also ends at a stationary point
+    of the infeasibility). On the paper case's repeated solves with raised lower bounds the two
+    agreed on every case (4 of 4), and IPOPT had spent 73–410 iterations to reach it.
+    """
+
+    k: np.ndarray
+    violation: float = 0.0
+    stationary: bool = False
+    start: np.ndarray | None = None  # where the least squares started
+
+    @property
+    def infeasible(self) -> bool:
+        return self.violation > PHASE_ONE_INFEASIBLE and self.stationary
 
 
 @dataclass
@@ -818,6 +846,31 @@ class IpoptFormulation:
         return None
 
     def phase_one(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
+        """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0
+        (see phase_one_fit)."""
+        return self.phase_one_fit(case, k0, lower, upper).k
+
+    def phase_one_fit(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
+        """Phase 1 from k0; if that stops infeasible, from the declared start and from the
+        box's log-centre too: the first that meets the bounds, else the least violating. A
+        start far from the declared one (a repeated solve) may not reach a side that is
+        reachable: on the paper case, "1 below" with raised lower bounds from a perturbed
+        start."""
+        lo = self.dp.lower if lower is None else np.maximum(self.dp.lower, lower)
+        hi = self.dp.upper if upper is None else np.minimum(self.dp.upper, upper)
+        tried: list[PhaseOne] = []
+        for k in (k0, self.dp.start, np.sqrt(lo * np.maximum(hi, lo))):
+            k = np.clip(k, lo, np.maximum(hi, lo))
+            if any(np.allclose(k, t.start, rtol=1e-9, atol=0) for t in tried):
+                continue
+            fit = self.phase_one_from(case, k, lower, upper)
+            fit.start = k
+            if not fit.infeasible:
+                return fit
+            tried.append(fit)
+        return min(tried, key=lambda t: t.violation)
+
+    def phase_one_from(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
         """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0.
 
         Least squares on the log-violations log(lo/μ)₊ + log(μ/hi)₊ of the bounded pairs in
@@ -825,8 +878,8 @@ class IpoptFormulation:
         form, each pair tracked by MAC against the previous evaluation (methods.md). IPOPT then
         starts on the case's side with consistent eigenpairs, responses and deflections instead
         of eigenvalues clipped into the bounds; on the paper case its six cases took 276
-        instead of 659 iterations, to the same best design. Returns the least-violating point
-        found (k0 itself if it already meets the bounds).
+        instead of 659 iterations, to the same best design. Gives the least-violating point
+        found (k0 itself if it already meets the bounds) and the violation left there.
         """
         import scipy.linalg
         from scipy.optimize import least_squares, linear_sum_assignment
@@ -836,7 +889,7 @@ class IpoptFormulation:
         hi_k = dp.upper if upper is None else np.minimum(dp.upper, upper)
         cols = sorted(case.mu_bounds)
         if not cols or dp.geometry:
-            return k0
+            return PhaseOne(k0)
         bounds = np.array([case.mu_bounds[j] for j in cols])
         B, T = dp.basis, dp.rate_map
         system0 = dp.system_at(k0)
@@ -874,16 +927,26 @@ class IpoptFormulation:
             sign = np.where(mu < bounds[:, 0], -1.0, np.where(mu > bounds[:, 1], 1.0, 0.0))
             return (sign[:, None] * dmu / mu[:, None])[:, free]
 
-        if not free.any() or not np.any(residual(z0[free])):
-            return np.exp(z0)
+        if not free.any():
+            return PhaseOne(np.exp(z0), float(np.max(residual(z0[free]))))
+        if not np.any(residual(z0[free])):
+            return PhaseOne(np.exp(z0))
         span = z_hi[free] - z_lo[free]
         inside = np.clip(z0[free], z_lo[free] + 1e-9 * span, z_hi[free] - 1e-9 * span)
-        try:
-            fit = least_squares(residual, inside, jac=jacobian, bounds=(z_lo[free], z_hi[free]),
-                                method="trf", max_nfev=PHASE_ONE_MAX_EVALUATIONS)
-        except (ValueError, np.linalg.LinAlgError):  # only a start: never fail a solve on it
-            return np.exp(z0)
-        return np.exp(full(fit.x))
+        result = PhaseOne(np.exp(z0))
+        for budget in PHASE_ONE_MAX_EVALUATIONS:  # more only while a verdict is unsettled
+            try:
+                fit = least_squares(residual, inside, jac=jacobian,
+                                    bounds=(z_lo[free], z_hi[free]), method="trf",
+                                    max_nfev=budget)
+            except (ValueError, np.linalg.LinAlgError):  # only a start: never fail a solve
+                return result
+            result = PhaseOne(np.exp(full(fit.x)), float(np.max(fit.fun, initial=0.0)),
+                              bool(fit.optimality <= PHASE_ONE_STATIONARY * fit.cost))
+            if result.violation <= PHASE_ONE_INFEASIBLE or result.stationary:
+                break
+            inside = fit.x
+        return result
 
     # ----------------------------------------------------------------------- objective
 
@@ -1217,26 +1280,30 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
     constraints = form.constraints + list(extra_constraints or ())
 
-    def cold_start(case):
+    def cold_run(case):
         if case_starts and case.description in case_starts:
-            return form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
-        if PHASE_ONE and backend is None:
-            return form.start_point(form.phase_one(case, k0, lower, upper))
-        return form.start_point(k0)
+            x0 = form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
+        elif PHASE_ONE and backend is None:
+            p1 = form.phase_one_fit(case, k0, lower, upper)
+            if p1.infeasible:
+                return _phase_one_infeasible(dp, form, case, p1, refs, constraints)
+            x0 = form.start_point(p1.k)
+        else:
+            x0 = form.start_point(k0)
+        return _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend,
+                                    constraints)
 
     def run_case(case):
         use = None if backend is not None else (warm or {}).get(case.description)
         if use is not None and len(use["x"]) != form.X.shape[0]:
             use = None  # from another formulation
         if use is None:
-            return _solve_with_restarts(dp, form, case, cold_start(case), lower, upper, refs,
-                                        backend, constraints)
+            return cold_run(case)
         run = _solve_with_restarts(dp, form, case, None, lower, upper, refs, backend,
                                    constraints, use)
         if not warm_fallback or _verified_optimum(run):
             return run
-        cold = _solve_with_restarts(dp, form, case, cold_start(case), lower, upper, refs,
-                                    backend, constraints)
+        cold = cold_run(case)
         cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
             run["raw"]["iterations"] or 0)
         return cold
@@ -1337,9 +1404,25 @@ def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constr
     return run
 
 
+def _phase_one_infeasible(dp, form, case, p1: PhaseOne, refs, constraints) -> dict:
+    """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
+    raw = {"x": form.start_point(p1.k), "f": float("nan"), "wall": 0.0, "lam_x": None,
+           "lam_g": None, "iterations": 0, "evaluations": 0, "status": Status.INFEASIBLE,
+           "return_status": f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
+                            f"{100 * math.expm1(p1.violation):.1f} % at a stationary point "
+                            "of the violation; IPOPT not run)"}
+    run = _verified_run(dp, form, case, raw, refs, constraints)
+    run["restarts"] = 0
+    return run
+
+
 def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,
                       warm=None) -> dict:
     raw = form.solve_case(case, x0, lower, upper, backend, warm)
+    return _verified_run(dp, form, case, raw, refs, constraints)
+
+
+def _verified_run(dp, form, case, raw, refs, constraints) -> dict:
     k, geometry = form.design_of(raw["x"])
     ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
                  constraints=constraints)

@@ -136,3 +136,44 @@ def test_phase_one_puts_each_band_case_on_its_side(paper_form):
         assert np.all(f[below:] >= hi_hz * (1 - 1e-3)), (case.description, f)
         checked += 1
     assert checked == 6  # 7 cases, "0 below" ruled out by the Weyl bounds
+
+
+def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_form):
+    """With the lower rate bounds raised and another start (the bench's first repeated
+    solve), phase 1 from that start cannot reach the paper case "1 engine modes below the
+    band": it stops at a stationary point with the eigenvalue bounds still missed, and IPOPT
+    run on the case from there reaches the same (local) verdict. The solve then starts phase 1
+    again from the declared start, which does reach that side."""
+    from optim.result import Status
+
+    dp, form = paper_form
+    nv = len(dp.variables)
+    rng = np.random.default_rng(0)  # the bench's first repeated solve: new bounds and start
+    lower = np.minimum(dp.lower * (1 + 0.2 * rng.random(nv)), dp.upper * 0.9)
+    start = np.clip(dp.start * np.exp(0.1 * rng.standard_normal(nv)), lower, dp.upper)
+    case = next(c for c in form.cases() if c.description.startswith("1 "))
+    assert form.screen(case, lower) is None  # the Weyl bounds do not rule it out
+    p1 = form.phase_one_from(case, start, lower)
+    assert p1.infeasible and p1.violation > 0.1
+    raw = form.solve_case(case, form.start_point(p1.k), lower)
+    assert raw["status"] == Status.INFEASIBLE, raw["return_status"]
+    again = form.phase_one_fit(case, start, lower)
+    assert not again.infeasible and again.violation <= ipopt.PHASE_ONE_INFEASIBLE
+    assert np.allclose(again.start, np.clip(dp.start, lower, dp.upper))
+
+
+def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
+    """The shipped infeasible window (out of reach of the rate box): every phase-1 start stops
+    short, so the case is reported infeasible with the reason and IPOPT is not run on it."""
+    from optim.result import Status
+
+    from model.problem import load_problem
+
+    dp = design_problem(load_problem("problems/infeasible_window.yaml"))
+    form = ipopt.IpoptFormulation(dp)
+    assert len(form.cases()) == 1
+    form.screen = lambda *a, **k: None  # let it past the Weyl screen, which would catch it
+    res = ipopt.solve(dp, formulation=form)
+    assert res.status == Status.INFEASIBLE and res.stats.iterations == 0
+    (row,) = res.stats.extra["case_results"]
+    assert row["return_status"].startswith("Phase_One_Infeasible") and not row["verified"]
