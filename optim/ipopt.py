@@ -51,6 +51,12 @@ from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
+# MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) was a third of each iteration on
+# the paper case (2.8 → 1.9 ms). With 0, IPOPT raises the tolerance by itself, up to
+# mumps_pivtolmax, whenever a solve comes back inaccurate.
+MUMPS_PIVTOL = 0.0
+WARM_MUMPS_PIVTOL = 1e-6  # small μ: ill-conditioned KKT; with 0 warm steps took up to 153 iterations
+WARM_MU_INIT = 1e-5
 WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Pareto) or is
 # solved cold (new bounds). The paper front is the same with 80 as with 150, 0.6 s sooner.
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
@@ -294,6 +300,7 @@ class IpoptFormulation:
             # 4.0–4.8 → 3.6 ms per iteration on the paper case, at the same optima.
             "ipopt.mumps_permuting_scaling": 0,
             "ipopt.mumps_scaling": 0,
+            "ipopt.mumps_pivtol": MUMPS_PIVTOL,
             "print_time": False,
             "expand": EXPAND,
         }
@@ -425,7 +432,8 @@ class IpoptFormulation:
             "ipopt.warm_start_init_point": "yes",
             "ipopt.warm_start_bound_push": 1e-8,
             "ipopt.warm_start_mult_bound_push": 1e-8,
-            "ipopt.mu_init": 1e-5,
+            "ipopt.mu_init": WARM_MU_INIT,
+            "ipopt.mumps_pivtol": WARM_MUMPS_PIVTOL,
             "ipopt.max_iter": min(self.dp.spec.solver.max_iter, WARM_MAX_ITER),
         })
         return self.ca.nlpsol("mounts_warm", "ipopt", self._nlp, options)
