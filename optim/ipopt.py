@@ -378,9 +378,11 @@ class IpoptFormulation:
                     add(jac, r0 + n * c, ph.start + n * c, K - mu[c] * Ms)
                     add(jac, r0 + n * c, mu_b.start + c, -ca.mtimes(Ms, P[:, c]))
                     add(cross, mu_b.start + c, ph.start + n * c, -ca.mtimes(Ms, Lam[:, c]).T)
-                for i, Kd in enumerate(Ki):
-                    add(jac, r0, i, ca.vec(ca.mtimes(Kd, P)))
-                    add(cross, i, ph.start, ca.vec(ca.mtimes(Kd, Lam)).T)
+                KPL = ca.mtimes(ca.vertcat(*Ki), ca.horzcat(P, Lam))  # [KᵢP, KᵢΛ], all i
+                add(jac, r0, 0, ca.horzcat(*[ca.vec(KPL[i * n:(i + 1) * n, :m])
+                                             for i in range(nv)]))
+                add(cross, 0, ph.start, ca.horzcat(*[ca.vec(KPL[i * n:(i + 1) * n, m:])
+                                                     for i in range(nv)]).T)
                 deep[r0: r0 + n * m] = True
             else:
                 yb = self._blocks[blk["y"]]
@@ -399,10 +401,10 @@ class IpoptFormulation:
                 size = yb.size
                 y, lam = xs[yb.slice], lg[r0: r0 + size]
                 add(jac, r0, yb.start, M)
-                for i, Md in enumerate(Mi):
-                    if Md.nnz():
-                        add(jac, r0, i, ca.mtimes(Md, y))
-                        add(cross, i, yb.start, ca.mtimes(Md.T, lam).T)
+                # column i of each: Mᵢy and Mᵢᵀλ, every i in one product
+                add(jac, r0, 0, ca.reshape(ca.mtimes(ca.vertcat(*Mi), y), size, nv))
+                add(cross, 0, yb.start,
+                    ca.reshape(ca.mtimes(ca.vertcat(*[Md.T for Md in Mi]), lam), size, nv).T)
                 deep[r0: r0 + size] = True
         rest = ca.vertcat(*[0 if deep[r] else g_sx[r] for r in range(m_g)])
         J = _sx_from_triplets(ca, (m_g, N), jac) + ca.jacobian(rest, xs)
