@@ -55,8 +55,15 @@ MAX_CASES = 128
 # the paper case (2.8 → 1.9 ms). With 0, IPOPT raises the tolerance by itself, up to
 # mumps_pivtolmax, whenever a solve comes back inaccurate.
 MUMPS_PIVTOL = 0.0
-WARM_MUMPS_PIVTOL = 1e-6  # small μ: ill-conditioned KKT; with 0 warm steps took up to 153 iterations
-WARM_MU_INIT = 1e-5
+WARM_OPTIONS = {  # IPOPT's warm start from a previous primal-dual solution
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": 1e-8,
+    "ipopt.warm_start_mult_bound_push": 1e-8,
+    "ipopt.mu_init": 1e-5,
+    # near a solution (small μ) the KKT system is ill-conditioned: without threshold pivoting
+    # the warm steps of the paper case took up to 153 iterations instead of 78
+    "ipopt.mumps_pivtol": 1e-6,
+}
 WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Pareto) or is
 # solved cold (new bounds). The paper front is the same with 80 as with 150, 0.6 s sooner.
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
@@ -430,12 +437,7 @@ class IpoptFormulation:
         derivatives = {opt: self.solver.get_function(fn) for opt, fn in
                        (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"),
                         ("grad_f", "nlp_grad_f"))}
-        options = dict(self._options, **derivatives, **{
-            "ipopt.warm_start_init_point": "yes",
-            "ipopt.warm_start_bound_push": 1e-8,
-            "ipopt.warm_start_mult_bound_push": 1e-8,
-            "ipopt.mu_init": WARM_MU_INIT,
-            "ipopt.mumps_pivtol": WARM_MUMPS_PIVTOL,
+        options = dict(self._options, **derivatives, **WARM_OPTIONS, **{
             "ipopt.max_iter": min(self.dp.spec.solver.max_iter, WARM_MAX_ITER),
         })
         return self.ca.nlpsol("mounts_warm", "ipopt", self._nlp, options)
@@ -1321,13 +1323,34 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
     if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
         _ = form.warm_solver  # build it here, once, not in every forked worker
-    for run in parallel.ordered_map(run_case, cases, workers):
-        runs.append(run)
-        if progress:
-            progress(run)
-        ok = _verified_optimum(run)
-        if ok and (best is None or _better(run, best)):
-            best = run
+    box = _box(dp, lower, upper)
+    bounds = {} if backend is not None or g_bounds or extra_constraints \
+        else _relaxation_bounds(warm, box)
+    # With bounds from a previous solve over a box holding this one, the cases that were best
+    # there go first; a case whose optimum there is already worse than the best found here is
+    # not solved: shrinking the box cannot lower a case's optimum.
+    waves = [cases]
+    if bounds:
+        ranked = sorted(cases, key=lambda c: bounds.get(c.description, -np.inf))
+        waves = [ranked[:workers], ranked[workers:]]
+    pruned = []
+    for i, wave in enumerate(waves):
+        if i and best is not None:
+            pruned = [{"case": c.description, "reason": (
+                f"optimum {bounds[c.description]:.6g} in the previous box, which holds this one, "
+                f"is above this solve's best {best['objective']:.6g}: not solved")}
+                for c in wave if bounds.get(c.description, -np.inf) > best["objective"]]
+            wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
+        for run in parallel.ordered_map(run_case, wave,
+                                        min(workers, parallel.workers(len(wave), workers))):
+            runs.append(run)
+            if progress:
+                progress(run)
+            ok = _verified_optimum(run)
+            if ok and (best is None or _better(run, best)):
+                best = run
+    order = {c.description: i for i, c in enumerate(cases)}
+    runs.sort(key=lambda r: order[r["case"]])
     wall = time.perf_counter() - t0
     start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
     if not runs:  # every case ruled out by the eigenvalue bounds of the rate box
@@ -1353,7 +1376,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen["raw"]["return_status"],
-        extra={"cases_run": len(runs), "cases_screened_out": screened, "workers": workers,
+        extra={"cases_run": len(runs), "cases_screened_out": screened,
+               "cases_pruned": pruned, "workers": workers,
                "chosen_case": chosen["case"],
                "case_results": [{"case": r["case"], "status": str(r["status"]),
                                  "return_status": r["raw"]["return_status"],
@@ -1373,14 +1397,45 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
                                   "k": chosen["k"], "geometry": chosen["geometry"],
-                                  "warm": _warm_points(runs)})
+                                  "warm": _warm_points(runs, box, warm, pruned)})
 
 
-def _warm_points(runs) -> dict[str, dict]:
-    """Primal-dual solution of every solved and verified case, by case: the `warm` argument
-    of a later solve of the same formulation (new bounds, a continuation step)."""
-    return {r["case"]: {k: r["raw"][k] for k in ("x", "lam_x", "lam_g")} for r in runs
-            if _verified_optimum(r) and r["raw"].get("lam_x") is not None}
+def _box(dp, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """The rate box (N/m) a solve works in."""
+    lo = dp.lower if lower is None else np.maximum(dp.lower, lower)
+    hi = dp.upper if upper is None else np.minimum(dp.upper, upper)
+    return lo, hi
+
+
+def _warm_points(runs, box, previous=None, pruned=()) -> dict[str, dict]:
+    """Primal-dual solution of every solved and verified case, by case, with its objective and
+    rate box: the `warm` argument of a later solve of the same formulation (new bounds, a
+    continuation step). A case pruned here keeps its previous point, bound and box."""
+    out = {r["case"]: {**{k: r["raw"][k] for k in ("x", "lam_x", "lam_g")},
+                       "objective": r["objective"], "box": box} for r in runs
+           if _verified_optimum(r) and r["raw"].get("lam_x") is not None}
+    for p in pruned:
+        out[p["case"]] = previous[p["case"]]
+    return out
+
+
+def _relaxation_bounds(warm, box) -> dict[str, float]:
+    """Each warm case's optimum in its previous box, where that box holds `box`.
+
+    That solve was a relaxation of this one (same objective and constraints, a larger box), so
+    its case optimum bounds this case's from below. IPOPT's case optima are local; the warm
+    start continues from the same one, and near it a smaller feasible set cannot give a lower
+    minimum, so the bound holds for the optimum this solve would reach.
+    """
+    lo, hi = box
+    out = {}
+    for case, point in (warm or {}).items():
+        if "box" not in point:
+            continue
+        plo, phi = point["box"]
+        if np.all(lo >= plo * (1 - 1e-12)) and np.all(hi <= phi * (1 + 1e-12)):
+            out[case] = point["objective"]
+    return out
 
 
 def case_start_rates(result: Result) -> dict[str, np.ndarray]:

@@ -177,3 +177,28 @@ def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     assert res.status == Status.INFEASIBLE and res.stats.iterations == 0
     (row,) = res.stats.extra["case_results"]
     assert row["return_status"].startswith("Phase_One_Infeasible") and not row["verified"]
+
+
+def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
+    """A warm re-solve in a box inside the previous one solves the previous best cases first
+    and skips a case whose previous optimum (a relaxation: same problem, larger box) is above
+    the best found. Each skipped case, solved anyway in the new box, is indeed worse."""
+    dp, form = paper_form
+    first = ipopt.solve(dp, formulation=form)
+    nv = len(dp.variables)
+    lower = np.minimum(dp.lower * (1 + 0.2 * np.random.default_rng(0).random(nv)),
+                       dp.upper * 0.9)
+    again = ipopt.solve(dp, formulation=form, lower=lower, warm=first.extra["warm"])
+    assert again.verified and np.all(again.extra["k"] >= lower * (1 - 1e-9))
+    pruned = again.stats.extra["cases_pruned"]
+    assert pruned and again.stats.extra["cases_run"] + len(pruned) == 6
+    skipped = [p["case"] for p in pruned]
+    full = ipopt.solve(dp, formulation=form, lower=lower, only_cases=skipped)
+    for row in full.stats.extra["case_results"]:
+        if row["verified"]:
+            assert row["objective"] > again.objective, row["case"]
+    # the declared box is not inside the smaller one: the points solved there give no bound
+    solved = {r["case"] for r in again.stats.extra["case_results"]}
+    warm = {c: p for c, p in again.extra["warm"].items() if c in solved}
+    wider = ipopt.solve(dp, formulation=form, warm=warm)
+    assert wider.verified and not wider.stats.extra["cases_pruned"]
