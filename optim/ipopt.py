@@ -51,6 +51,7 @@ from optim.result import Result, SolverStats, Status, final_status, ipopt_status
 from optim.verify import verify
 
 MAX_CASES = 128
+PRUNE = True  # warm re-solves skip cases a previous solve in a larger box shows beaten
 # MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) was a third of each iteration on
 # the paper case (2.8 → 1.9 ms). With 0, IPOPT raises the tolerance by itself, up to
 # mumps_pivtolmax, whenever a solve comes back inaccurate.
@@ -1324,7 +1325,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
         _ = form.warm_solver  # build it here, once, not in every forked worker
     box = _box(dp, lower, upper)
-    bounds = {} if backend is not None or g_bounds or extra_constraints \
+    bounds = {} if backend is not None or g_bounds or extra_constraints or not PRUNE \
         else _relaxation_bounds(warm, box)
     # With bounds from a previous solve over a box holding this one, the cases that were best
     # there go first; a case whose optimum there is already worse than the best found here is

@@ -58,7 +58,7 @@ def main() -> None:
     _ = form.warm_solver  # built once per structure, on first use
     print(f"IPOPT warm-start solver build (once per structure): {time.perf_counter() - t:.3f} s")
     rng = np.random.default_rng(0)
-    cold, warm = [], []
+    cold, warm, every = [], [], []
     for _ in range(5):
         lower = dp.lower * (1 + 0.2 * rng.random(nv))
         lower = np.minimum(lower, dp.upper * 0.9)
@@ -69,8 +69,17 @@ def main() -> None:
         t = time.perf_counter()
         b = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
         warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
+        ipopt.PRUNE = False  # the same, every side case re-solved
+        t = time.perf_counter()
+        c = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        every.append((time.perf_counter() - t, c.verified, c.stats.iterations))
+        ipopt.PRUNE = True
+        assert abs(c.objective - b.objective) <= 1e-6 * abs(c.objective), (b.objective,
+                                                                             c.objective)
     for label, runs in (("cold: new bounds and start", cold),
-                        ("warm: new bounds, from the first solve", warm)):
+                        ("warm: new bounds inside the first solve's, cases it shows beaten "
+                         "skipped", warm),
+                        ("warm: the same, every case re-solved", every)):
         times = np.array([r[0] for r in runs])
         print(f"IPOPT repeated solves, {label}: mean {times.mean():.3f} s, max "
               f"{times.max():.3f} s, {sum(r[1] for r in runs)}/5 verified, iterations "
