@@ -308,7 +308,9 @@ class IpoptFormulation:
             # 4.0–4.8 → 3.6 ms per iteration on the paper case, at the same optima.
             "ipopt.mumps_permuting_scaling": 0,
             "ipopt.mumps_scaling": 0,
-            "ipopt.mumps_pivtol": MUMPS_PIVTOL,
+            # free rows (the envelope's, bounds ±∞ until ε is set) need 2×2 pivots: there the
+            # paper case took 930 iterations without threshold pivoting instead of 332
+            "ipopt.mumps_pivtol": 1e-6 if self.envelope else MUMPS_PIVTOL,
             "print_time": False,
             "expand": EXPAND,
         }
