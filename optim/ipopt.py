@@ -316,16 +316,19 @@ class IpoptFormulation:
         }
         if self.eigen_form == "subset":
             options["expand"] = SUBSET_EXPAND
+        nlp = {"x": X, "f": objective, "g": G}
         if self._bilinear and BILINEAR_DERIVATIVES and self.eigen_form != "square" \
                 and not dp.geometry and zeta == 0:
             try:
-                options.update(self._bilinear_derivatives(X, objective, G))
+                derivatives = self._bilinear_derivatives(X, objective, G)
+                nlp = derivatives.pop("nlp")  # g with the same affine matrices, on SX
+                options.update(derivatives)
             except _NotAffine:  # a matrix not affine in the rates: CasADi differentiates
                 pass
         if self.eigen_form == "square" and ANALYTIC_HESSIAN:
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
-        self._nlp, self._options = {"x": X, "f": objective, "g": G}, options
+        self._nlp, self._options = nlp, options
         self.solver = ca.nlpsol("mounts", "ipopt", self._nlp, options)
 
     # --------------------------------------------- derivatives of the bilinear blocks
@@ -361,8 +364,12 @@ class IpoptFormulation:
                                    M0 + sum(p * d for p, d in zip(probe, dense, strict=True)),
                                    rtol=1e-12, atol=1e-12 * max(1.0, np.abs(M0).max())):
                     raise _NotAffine
-                affine_cache[key] = (ca.sparsify(fn.expand()(xs[:nv])),
-                                     [_sparse_dm(d) for d in dense])
+                # M(x) = M₀ + Σ xᵢMᵢ as one sparse product: a third of the operations of the
+                # assembly it replaces, in every evaluation of g and of its Jacobian
+                stack = _sparse_dm(np.column_stack([M0.reshape(-1, order="F")]
+                                                   + [d.reshape(-1, order="F") for d in dense]))
+                m_sx = ca.reshape(ca.mtimes(stack, ca.vertcat(1, xs[:nv])), *M0.shape)
+                affine_cache[key] = (ca.sparsify(m_sx), [_sparse_dm(d) for d in dense])
             return affine_cache[key]
 
         jac: list = []  # (row, col, SX) of the closed-form rows
@@ -384,6 +391,7 @@ class IpoptFormulation:
                 mu = xs[mu_b.slice]
                 Lam = ca.reshape(lg[r0: r0 + n * m], n, m)
                 K, Ki = affine(blk["K"])
+                g_sx[r0: r0 + n * m] = ca.vec(ca.mtimes(K, P) - ca.mtimes(Ms, P) @ ca.diag(mu))
                 for c in range(m):
                     add(jac, r0 + n * c, ph.start + n * c, K - mu[c] * Ms)
                     add(jac, r0 + n * c, mu_b.start + c, -ca.mtimes(Ms, P[:, c]))
@@ -410,6 +418,7 @@ class IpoptFormulation:
                     M, Mi = affine(blk["K"])
                 size = yb.size
                 y, lam = xs[yb.slice], lg[r0: r0 + size]
+                g_sx[r0: r0 + size] = ca.mtimes(M, y) - ca.DM(blk["b"])
                 add(jac, r0, yb.start, M)
                 # column i of each: Mᵢy and Mᵢᵀλ, every i in one product
                 add(jac, r0, 0, ca.reshape(ca.mtimes(ca.vertcat(*Mi), y), size, nv))
@@ -423,7 +432,8 @@ class IpoptFormulation:
         C = _sx_from_triplets(ca, (N, N), cross)
         H = ca.hessian(lag_rest, xs)[0] + C + C.T
         p = ca.SX.sym("p", 0)
-        return {"grad_f": ca.Function("nlp_grad_f", [xs, p], [f_sx, ca.gradient(f_sx, xs)],
+        return {"nlp": ca.Function("nlp", [xs, p], [f_sx, g_sx], ["x", "p"], ["f", "g"]),
+                "grad_f": ca.Function("nlp_grad_f", [xs, p], [f_sx, ca.gradient(f_sx, xs)],
                                       ["x", "p"], ["f", "grad_f_x"]),
                 "jac_g": ca.Function("nlp_jac_g", [xs, p], [g_sx, J], ["x", "p"],
                                      ["g", "jac_g_x"]),
@@ -674,7 +684,8 @@ class IpoptFormulation:
             self._con(f"harmonic_{j}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
             self._con(f"harmonic_{j}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
             self._bilinear.append({"kind": "harmonic", "rows": f"harmonic_{j}_re",
-                                   "y": f"harmonic_{j}", "K": Ks, "H": Hs, "Om": Om, "C": Cs})
+                                   "y": f"harmonic_{j}", "K": Ks, "H": Hs, "Om": Om, "C": Cs,
+                                   "b": np.concatenate([DF.real, DF.imag]) / scale})
             # physical response X = scale · D · Y
             xr, xi = scale * (self.D @ yr), scale * (self.D @ yi)
             orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
@@ -706,7 +717,7 @@ class IpoptFormulation:
             w = self._var(f"static_{j}", n, -np.inf, np.inf)
             self._con(f"static_{j}", Kst_s @ w - DF / scale, 0.0, 0.0)
             self._bilinear.append({"kind": "static", "rows": f"static_{j}", "y": f"static_{j}",
-                                   "K": Kst_s})
+                                   "K": Kst_s, "b": DF / scale})
             static[case] = scale * (self.D @ w)  # physical u (m)
         defl = {}
         for e in self.system.elements:
