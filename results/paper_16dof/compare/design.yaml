@@ -92,7 +92,7 @@ elements:
     - 630
     rates_n_per_mm:
     - 20.000128
-    - 20.001312
+    - 20.001303
     - 20.000015
   trans_mount_LH:
     body: engine
@@ -103,7 +103,7 @@ elements:
     - 620
     rates_n_per_mm:
     - 20.000177
-    - 36.740629
+    - 36.740636
     - 20.000025
   gearbox_mount:
     body: engine
@@ -139,7 +139,7 @@ elements:
     - -10
     - 400
     rates_n_per_mm:
-    - 200.433199
+    - 200.433198
     - 20.00019
     - 69.302732
     angles_deg:
@@ -155,7 +155,7 @@ elements:
     - 400
     rates_n_per_mm:
     - 20.000111
-    - 20.000169
+    - 20.00017
     - 20.000051
   suspension_FL:
     kind: suspension
@@ -472,7 +472,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.001312
+    start_n_per_mm: 20.001303
   - element: engine_mount_RH
     axis: w
     lower_n_per_mm: 20
@@ -487,7 +487,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.740629
+    start_n_per_mm: 36.740636
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
@@ -527,7 +527,7 @@ design:
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 200.433199
+    start_n_per_mm: 200.433198
   - element: torque_rod_rear
     axis: v
     lower_n_per_mm: 20
@@ -547,7 +547,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000169
+    start_n_per_mm: 20.00017
   - element: engine_mount_lower
     axis: w
     lower_n_per_mm: 20

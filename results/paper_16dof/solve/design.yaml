@@ -93,7 +93,7 @@ elements:
     - 630
     rates_n_per_mm:
     - 20.000128
-    - 20.001312
+    - 20.001303
     - 20.000015
   trans_mount_LH:
     body: engine
@@ -104,7 +104,7 @@ elements:
     - 620
     rates_n_per_mm:
     - 20.000177
-    - 36.740629
+    - 36.740636
     - 20.000025
   gearbox_mount:
     body: engine
@@ -140,7 +140,7 @@ elements:
     - -10
     - 400
     rates_n_per_mm:
-    - 200.433199
+    - 200.433198
     - 20.00019
     - 69.302732
     angles_deg:
@@ -156,7 +156,7 @@ elements:
     - 400
     rates_n_per_mm:
     - 20.000111
-    - 20.000169
+    - 20.00017
     - 20.000051
   suspension_FL:
     kind: suspension
@@ -473,7 +473,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.001312
+    start_n_per_mm: 20.001303
   - element: engine_mount_RH
     axis: w
     lower_n_per_mm: 20
@@ -488,7 +488,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 36.740629
+    start_n_per_mm: 36.740636
   - element: trans_mount_LH
     axis: w
     lower_n_per_mm: 20
@@ -528,7 +528,7 @@ design:
     axis: u
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 200.433199
+    start_n_per_mm: 200.433198
   - element: torque_rod_rear
     axis: v
     lower_n_per_mm: 20
@@ -548,7 +548,7 @@ design:
     axis: v
     lower_n_per_mm: 20
     upper_n_per_mm: 480
-    start_n_per_mm: 20.000169
+    start_n_per_mm: 20.00017
   - element: engine_mount_lower
     axis: w
     lower_n_per_mm: 20
