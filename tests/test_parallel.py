@@ -165,9 +165,8 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
 def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     """The shipped infeasible window (out of reach of the rate box): every phase-1 start stops
     short, so the case is reported infeasible with the reason and IPOPT is not run on it."""
-    from optim.result import Status
-
     from model.problem import load_problem
+    from optim.result import Status
 
     dp = design_problem(load_problem("problems/infeasible_window.yaml"))
     form = ipopt.IpoptFormulation(dp)
