@@ -1403,6 +1403,11 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                                 for r in runs]},
     )
     message = "" if best else "no case gave a design that passed verification"
+    p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
+    if not best and p1:
+        message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
+                    "eigenvalue bounds alone missed from the start, the declared start and the "
+                    "box centre), IPOPT not run on them")
     variables = dp.variables_n_per_mm(chosen["k"])
     for name, value in chosen["geometry"].items():
         factor = 1e3 if name.endswith(".position") else 180 / math.pi
