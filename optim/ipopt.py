@@ -143,8 +143,8 @@ class PhaseOne:
     A stationary point with violation left means no nearby rates in the box meet even the
     eigenvalue bounds, a relaxation of the case. That is a local verdict, as IPOPT's own
     "Infeasible_Problem_Detected" is (its restoration phase also ends at a stationary point
-    of the infeasibility). On the paper case's repeated solves with raised lower bounds the two
-    agreed on every case (4 of 4), and IPOPT had spent 73–410 iterations to reach it.
+    of the infeasibility). On the paper case's repeated solves with raised lower bounds the two,
+    from the same start, agreed on every case (4 of 4); IPOPT had spent 73–410 iterations.
     """
 
     k: np.ndarray
@@ -851,8 +851,7 @@ class IpoptFormulation:
             return None
         import scipy.linalg
 
-        lo = self.dp.lower if lower is None else np.maximum(self.dp.lower, lower)
-        hi = self.dp.upper if upper is None else np.minimum(self.dp.upper, upper)
+        lo, hi = _box(self.dp, lower, upper)
         cache = self.__dict__.setdefault("_box_eigenvalues", {})  # one pair per box, all cases
         key = (lo.tobytes(), hi.tobytes())
         if key not in cache:
@@ -882,8 +881,7 @@ class IpoptFormulation:
         start far from the declared one (a repeated solve) may not reach a side that is
         reachable: on the paper case, "1 below" with raised lower bounds from a perturbed
         start."""
-        lo = self.dp.lower if lower is None else np.maximum(self.dp.lower, lower)
-        hi = self.dp.upper if upper is None else np.minimum(self.dp.upper, upper)
+        lo, hi = _box(self.dp, lower, upper)
         tried: list[PhaseOne] = []
         for k in (k0, self.dp.start, np.sqrt(lo * np.maximum(hi, lo))):
             k = np.clip(k, lo, np.maximum(hi, lo))
@@ -911,8 +909,7 @@ class IpoptFormulation:
         from scipy.optimize import least_squares, linear_sum_assignment
 
         dp = self.dp
-        lo_k = dp.lower if lower is None else np.maximum(dp.lower, lower)
-        hi_k = dp.upper if upper is None else np.minimum(dp.upper, upper)
+        lo_k, hi_k = _box(dp, lower, upper)
         cols = sorted(case.mu_bounds)
         if not cols or dp.geometry:
             return PhaseOne(k0)
