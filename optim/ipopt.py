@@ -1230,8 +1230,7 @@ class IpoptFormulation:
                 "status": ipopt_status(stats.get("return_status", "")),
                 "evaluations": stats.get("n_call_nlp_f")}
 
-    def _warm_primal(self, x: np.ndarray, lbx, ubx, case=None, lower=None,
-                     upper=None) -> np.ndarray:
+    def _warm_primal(self, x: np.ndarray, lbx, ubx, case: Case, lower, upper) -> np.ndarray:
         """A previous solution as the start for new bounds. If the new box moves its rates,
         the states (eigenpairs, responses, deflections) are recomputed at the moved rates:
         clipping the rates alone leaves every model equation violated at the start."""
@@ -1240,7 +1239,7 @@ class IpoptFormulation:
         if self.dp.geometry or np.array_equal(moved, x[rates]):
             return np.clip(x, lbx, ubx)
         k = moved * self.nominal
-        if WARM_PHASE_ONE and case is not None:
+        if WARM_PHASE_ONE:
             k = self.phase_one(case, k, lower, upper)
         return np.clip(self.start_point(k), lbx, ubx)
 
@@ -1352,8 +1351,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                 f"is above this solve's best {best['objective']:.6g}: not solved")}
                 for c in wave if bounds.get(c.description, -np.inf) > best["objective"]]
             wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
-        for run in parallel.ordered_map(run_case, wave,
-                                        min(workers, parallel.workers(len(wave), workers))):
+        for run in parallel.ordered_map(run_case, wave, parallel.workers(len(wave), workers)):
             runs.append(run)
             if progress:
                 progress(run)
