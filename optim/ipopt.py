@@ -190,6 +190,7 @@ class IpoptFormulation:
         self._x_parts, self._blocks = [], {}
         self._bilinear: list[dict] = []  # blocks M(x)·y − b with M affine in the rates
         self._g_parts, self._g_lb, self._g_ub, self._g_index = [], [], [], {}
+        self.case_wall_s: dict[str, float] = {}  # last IPOPT time of each case (scheduling)
         self._build()
         self.build_time_s = time.perf_counter() - t0
 
@@ -1339,7 +1340,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     # With bounds from a previous solve over a box holding this one, the cases that were best
     # there go first; a case whose optimum there is already worse than the best found here is
     # not solved: shrinking the box cannot lower a case's optimum.
-    waves = [cases]
+    waves = [_longest_first(cases, form.case_wall_s)]
     if bounds:
         ranked = sorted(cases, key=lambda c: bounds.get(c.description, -np.inf))
         waves = [ranked[:workers], ranked[workers:]]
@@ -1353,13 +1354,13 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
             wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
         for run in parallel.ordered_map(run_case, wave, parallel.workers(len(wave), workers)):
             runs.append(run)
+            form.case_wall_s[run["case"]] = run["raw"]["wall"]
             if progress:
                 progress(run)
-            ok = _verified_optimum(run)
-            if ok and (best is None or _better(run, best)):
-                best = run
+            best = _best_of([best, run])
     order = {c.description: i for i, c in enumerate(cases)}
     runs.sort(key=lambda r: order[r["case"]])
+    best = _best_of(runs)  # ties go to the first case, whatever order they ran in
     wall = time.perf_counter() - t0
     start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
     if not runs:  # every case ruled out by the eigenvalue bounds of the rate box
@@ -1511,8 +1512,28 @@ def _verified_run(dp, form, case, raw, refs, constraints) -> dict:
             "objective": weighted_objective(dp, terms, refs)}
 
 
+def _longest_first(cases, walls: dict[str, float]) -> list:
+    """The order to dispatch cases in: with one case left per worker at the end, the slowest
+    would otherwise start last and run alone. By each case's last IPOPT time with this
+    formulation; cases not solved yet first, later cases of the enumeration first among them
+    (more engine modes below the band: on the paper problem those took the most iterations,
+    and dispatching them first cut its first solve from 0.54–0.58 to 0.48–0.49 s)."""
+    index = {c.description: i for i, c in enumerate(cases)}
+    return sorted(cases, key=lambda c: (c.description in walls, -walls.get(c.description, 0.0),
+                                        -index[c.description]))
+
+
 def _better(a, b) -> bool:
     return a["objective"] < b["objective"] - 1e-12
+
+
+def _best_of(runs):
+    """The first verified optimum of lowest objective among runs (None entries allowed)."""
+    best = None
+    for run in runs:
+        if run is not None and _verified_optimum(run) and (best is None or _better(run, best)):
+            best = run
+    return best
 
 
 def _least_violating(runs):

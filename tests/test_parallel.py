@@ -71,6 +71,37 @@ def test_parallel_and_sequential_solves_agree(dp):
     assert one.objective == pytest.approx(two.objective, rel=1e-9)
 
 
+def test_dispatch_order_changes_neither_the_cases_nor_the_choice(dp):
+    """Cases are dispatched longest first (by their last time with the formulation): the same
+    cases, iterations and chosen design as in enumeration order."""
+    form = ipopt.IpoptFormulation(dp)
+    first = ipopt.solve(dp, formulation=form)  # nothing recorded: last cases first
+    cases = [c.description for c in form.cases()]
+    assert set(form.case_wall_s) == set(cases) and len(cases) >= 2
+    form.case_wall_s = {c: float(len(cases) - i) for i, c in enumerate(cases)}
+    assert [c.description for c in ipopt._longest_first(form.cases(), form.case_wall_s)] \
+        == cases  # this time in enumeration order
+    again = ipopt.solve(dp, formulation=form)
+    for a, b in zip(first.stats.extra["case_results"], again.stats.extra["case_results"],
+                    strict=True):
+        assert (a["case"], a["iterations"]) == (b["case"], b["iterations"])
+    assert again.stats.extra["chosen_case"] == first.stats.extra["chosen_case"]
+
+
+def test_longest_first_and_ties_to_the_first_case():
+    from types import SimpleNamespace as NS
+
+    cases = [NS(description=d) for d in "abcd"]
+    walls = {"a": 0.1, "b": 0.3}
+    assert [c.description for c in ipopt._longest_first(cases, walls)] == ["d", "c", "b", "a"]
+    ok, bad = NS(satisfied=True), NS(satisfied=False)
+    runs = [{"case": "x", "status": ipopt.Status.OPTIMAL, "verification": bad, "objective": 0.5},
+            {"case": "y", "status": ipopt.Status.OPTIMAL, "verification": ok, "objective": 1.0},
+            {"case": "z", "status": ipopt.Status.OPTIMAL, "verification": ok, "objective": 1.0}]
+    assert ipopt._best_of(runs)["case"] == "y"  # the unverified 0.5 never wins; tie: first
+    assert ipopt._best_of([None, runs[0]]) is None
+
+
 def test_case_starts_start_each_case_from_the_given_design(dp):
     """Starting a case at its own optimum ends there in few iterations."""
     first = ipopt.solve(dp)
