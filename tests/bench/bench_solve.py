@@ -58,7 +58,7 @@ def main() -> None:
     _ = form.warm_solver  # built once per structure, on first use
     print(f"IPOPT warm-start solver build (once per structure): {time.perf_counter() - t:.3f} s")
     rng = np.random.default_rng(0)
-    cold, warm, every = [], [], []
+    cold, warm, every, floor = [], [], [], []
     for _ in range(5):
         lower = dp.lower * (1 + 0.2 * rng.random(nv))
         lower = np.minimum(lower, dp.upper * 0.9)
@@ -66,6 +66,9 @@ def main() -> None:
         t = time.perf_counter()
         a = ipopt.solve(dp, formulation=form, lower=lower, start=start)
         cold.append((time.perf_counter() - t, a.verified, a.stats.iterations))
+        # IPOPT's own time split as well as 2 workers can (longest case, or half the sum)
+        ipopt_s = [c["wall_time_s"] for c in a.stats.extra["case_results"]]
+        floor.append(max(sum(ipopt_s) / a.stats.extra["workers"], max(ipopt_s)))
         t = time.perf_counter()
         b = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
         warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
@@ -85,6 +88,9 @@ def main() -> None:
               f"{times.max():.3f} s, {sum(r[1] for r in runs)}/5 verified, iterations "
               f"{[r[2] for r in runs]} (target < 0.3 s each: "
               f"{'MET' if times.max() < 0.3 else 'NOT MET'})")
+
+    print(f"  cold: IPOPT's time alone, best split over the workers, zero overhead: mean "
+          f"{np.mean(floor):.3f} s, max {np.max(floor):.3f} s (the floor of the row above)")
 
     # --- the peer: differential evolution on a penalty of the numpy model (optim.compare).
     # "≥ 100× faster at an equal or better verified objective" is measured as DE's time to
