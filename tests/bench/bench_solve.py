@@ -66,7 +66,8 @@ def main() -> None:
         t = time.perf_counter()
         a = ipopt.solve(dp, formulation=form, lower=lower, start=start)
         cold.append((time.perf_counter() - t, a.verified, a.stats.iterations))
-        # IPOPT's own time split as well as 2 workers can (longest case, or half the sum)
+        # a lower bound on any split of IPOPT's own time over the workers: the longest case,
+        # or the sum shared evenly
         ipopt_s = [c["wall_time_s"] for c in a.stats.extra["case_results"]]
         floor.append(max(sum(ipopt_s) / a.stats.extra["workers"], max(ipopt_s)))
         t = time.perf_counter()
