@@ -77,9 +77,12 @@ _UniqueKeyLoader.add_constructor(
 def read_yaml(path: Path) -> dict:
     file = str(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemError(file, "(file)", file, f"cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemError(file, "(file)", f"byte {exc.start}",
+                           "expected a UTF-8 text (YAML) file") from None
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
@@ -141,9 +144,30 @@ def _step(tp: Any, part: Any) -> Any:
     return None
 
 
+def _closest_branch(errors: list[dict]) -> list[dict]:
+    """Of a union's branches (a 3×3 tensor or a 3-vector), keep the errors of the one the input
+    came closest to (fewest errors): [5, .nan, 4] is a 3-vector with one bad entry, not a
+    tensor whose three rows are not lists."""
+    def branch(err):
+        loc = err["loc"]
+        for i, p in enumerate(loc):
+            if isinstance(p, str) and "[" in p:
+                return loc[:i], p
+        return None, None
+
+    count: dict = {}
+    for err in errors:
+        owner, tag = branch(err)
+        if tag is not None:
+            count.setdefault(owner, {}).setdefault(tag, 0)
+            count[owner][tag] += 1
+    best = {owner: min(tags, key=tags.get) for owner, tags in count.items()}
+    return [e for e in errors if (lambda o, t: t is None or best[o] == t)(*branch(e))]
+
+
 def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
     out = []
-    for err in exc.errors():
+    for err in _closest_branch(exc.errors()):
         loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
         # drop union-branch tags pydantic inserts (e.g. 'tuple[float, float, float]')
         loc = tuple(p for p in loc if not (isinstance(p, str) and "[" in p))
@@ -225,10 +249,13 @@ def _inertia_errors(file, path, b) -> list[ProblemError]:
 
 def _element_errors(file, path, e: ElementSpec, spec: ProblemSpec) -> list[ProblemError]:
     errs = []
-    for end, key in ((e.body, "body"), (e.to, "to")):
-        if end != "ground" and end not in spec.bodies:
-            errs.append(ProblemError(file, f"{path}.{key}", end,
-                                     f"expected a body name ({', '.join(spec.bodies)}) or ground"))
+    if e.body not in spec.bodies:  # `to` may be ground, `body` may not
+        errs.append(ProblemError(file, f"{path}.body", e.body,
+                                 f"expected a body name ({', '.join(spec.bodies)}); the fixed "
+                                 "base is written as `to: ground`"))
+    if e.to != "ground" and e.to not in spec.bodies:
+        errs.append(ProblemError(file, f"{path}.to", e.to,
+                                 f"expected a body name ({', '.join(spec.bodies)}) or ground"))
     if e.body == e.to:
         errs.append(ProblemError(file, f"{path}.to", e.to, "expected a different body than `body`"))
     for j, k in enumerate(e.rates_n_per_mm):

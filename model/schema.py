@@ -16,15 +16,42 @@ Element orientation: local axes u, v, w are the columns of A = Rz(ψ)·Ry(θ)·R
 from __future__ import annotations
 
 import math
+import re
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
+
+def _number(v):
+    """A finite YAML number. pydantic would turn `true` into 1 and '91' into 91, and take
+    .nan / .inf, none of which a problem file means as a rate or a length."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError(f"expected a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise ValueError(f"expected a finite number, got {v}")
+    return v
+
+
+def _integer(v):
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ValueError(f"expected a whole number, got {type(v).__name__} {v!r}")
+    return v
+
+
+Number = Annotated[float, BeforeValidator(_number)]
+Integer = Annotated[int, BeforeValidator(_integer)]
 AxisName = Literal["x", "y", "z", "rx", "ry", "rz"]
 LocalAxis = Literal["u", "v", "w"]
-Vec3 = tuple[float, float, float]
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
+Vec3 = tuple[Number, Number, Number]
+Positive = Annotated[Number, Field(gt=0)]
+NonNegative = Annotated[Number, Field(ge=0)]
 PositiveVec3 = tuple[Positive, Positive, Positive]
 NonNegativeVec3 = tuple[NonNegative, NonNegative, NonNegative]
 ALL_AXES: tuple[AxisName, ...] = ("x", "y", "z", "rx", "ry", "rz")
@@ -90,7 +117,7 @@ class EngineSpec(Strict):
     crank_radius_mm: Positive
     conrod_length_mm: Positive
     cylinder_spacing_mm: Positive
-    mean_torque_n_m: float = 0.0
+    mean_torque_n_m: Number = 0.0
     torque_fluctuation_n_m: NonNegative = Field(
         0.0, description="amplitude of the gas-torque fluctuation at the firing order"
     )
@@ -103,7 +130,7 @@ class HarmonicSpec(Strict):
     order: Positive
     force_n: Vec3 = (0.0, 0.0, 0.0)
     moment_n_m: Vec3 = (0.0, 0.0, 0.0)
-    phase_deg: float = 0.0
+    phase_deg: Number = 0.0
 
 
 class ExcitationSpec(Strict):
@@ -113,7 +140,7 @@ class ExcitationSpec(Strict):
     engine: EngineSpec | None = None
     harmonics: tuple[HarmonicSpec, ...] = ()
     sweep_rpm: tuple[Positive, Positive] = (600.0, 6000.0)
-    sweep_points: Annotated[int, Field(ge=2, le=100_000)] = 541
+    sweep_points: Annotated[Integer, Field(ge=2, le=100_000)] = 541
 
     @model_validator(mode="after")
     def _sweep_increasing(self):
@@ -140,9 +167,9 @@ class PointSpec(Strict):
 class LoadCaseSpec(Strict):
     accel_g: Vec3 = Field((0.0, 0.0, 0.0), description="load factor in g, F = m·g·accel_g: "
                           "[0, 0, -1] is the weight; braking (x forward) pushes the body +x")
-    torque_n_m: float = Field(0.0, description="engine torque; reaction about the crank axis")
+    torque_n_m: Number = Field(0.0, description="engine torque; reaction about the crank axis")
     gear_ratio: Positive = 1.0
-    efficiency: Annotated[float, Field(gt=0, le=1)] = 1.0
+    efficiency: Annotated[Number, Field(gt=0, le=1)] = 1.0
     force_n: Vec3 = (0.0, 0.0, 0.0)
     moment_n_m: Vec3 = (0.0, 0.0, 0.0)
     combine: tuple[str, ...] = Field((), description="sum these other load cases as well")
@@ -214,7 +241,7 @@ class WindowSpec(Strict):
 
 class IsolationSpec(Strict):
     body: str = "engine"
-    ratio: Annotated[float, Field(gt=1)] = math.sqrt(2.0)
+    ratio: Annotated[Number, Field(gt=1)] = math.sqrt(2.0)
 
 
 class ExclusionSpec(Strict):
@@ -224,7 +251,7 @@ class ExclusionSpec(Strict):
 
 class DecouplingSpec(Strict):
     mode: str = Field(description="dominant DOF label, or a body name for all its modes")
-    min_percent: Annotated[float, Field(gt=0, le=100)]
+    min_percent: Annotated[Number, Field(gt=0, le=100)]
 
 
 class SeparationSpec(Strict):
@@ -265,15 +292,17 @@ OBJECTIVE_TERMS = (
 class SolverSpec(Strict):
     tol: Positive = Field(1e-7, description="IPOPT tol on the scaled NLP (1e-8, its own "
                           "default, failed in the line search at degenerate optima)")
-    max_iter: Annotated[int, Field(ge=1)] = 500
-    print_level: Annotated[int, Field(ge=0, le=12)] = 0
+    max_iter: Annotated[Integer, Field(ge=1)] = 500
+    print_level: Annotated[Integer, Field(ge=0, le=12)] = 0
     relaxed_bounds: bool = Field(True, description="use the convex relaxation's bounds as box")
     convex_start: bool = Field(False, description="start from the convex max-margin design")
-    verify_tol: Positive = Field(1e-4, description="relative tolerance of the verification")
+    verify_tol: Annotated[Positive, Field(le=0.01)] = Field(
+        1e-4, description="relative tolerance of the verification (at most 1 %: a looser one "
+        "would pass designs that violate their constraints)")
     eigen_form: Literal["auto", "square", "subset"] = Field(
         "auto", description="eigenpairs as variables: all (square ΦᵀKΦ = Λ, ΦᵀMΦ = I) or only "
         "the constrained ones (subset); auto: square up to 8 DOF or with modal damping")
-    workers: Annotated[int, Field(ge=1)] | None = Field(
+    workers: Annotated[Integer, Field(ge=1)] | None = Field(
         None, description="processes solving the side cases in parallel; default one per core")
 
 
@@ -285,6 +314,13 @@ class DesignSpec(Strict):
     constraints: ConstraintsSpec = ConstraintsSpec()
     objective: dict[str, NonNegative] = Field(description="term → weight")
     solver: SolverSpec = SolverSpec()
+
+    @field_validator("variables")
+    @classmethod
+    def _some_variables(cls, v):
+        if not v:
+            raise ValueError("expected at least one rate variable (element, axis, bounds)")
+        return v
 
     @field_validator("objective")
     @classmethod
@@ -301,7 +337,8 @@ class DesignSpec(Strict):
 
 
 class ProblemSpec(Strict):
-    name: str | None = Field(None, description="results go to results/<name>/; default file stem")
+    name: str | None = Field(None, description="results go to results/<name>/; default file "
+                             "stem; letters, digits, '_', '-', '.', not starting with '.'")
     description: str = ""
     bodies: dict[str, BodySpec]
     elements: dict[str, ElementSpec]
@@ -310,3 +347,19 @@ class ProblemSpec(Strict):
     dsr: PointSpec | None = Field(None, description="driver's seat rail point (on the chassis)")
     load_cases: LoadCasesSpec | None = None
     design: DesignSpec | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _plain_name(cls, v):
+        # the name is a folder under --out: a path in it would write elsewhere
+        if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", v):
+            raise ValueError("expected a plain name of letters, digits, '_', '-', '.' (not "
+                             "starting with '.', no '/'): it becomes the results folder")
+        return v
+
+    @field_validator("bodies")
+    @classmethod
+    def _not_ground(cls, v):
+        if "ground" in v:
+            raise ValueError("body name 'ground' is reserved for the fixed base (`to: ground`)")
+        return v

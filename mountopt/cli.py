@@ -55,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
 
     mods = _available()
     args = build_parser(mods).parse_args(argv)
+    stdout = sys.stdout
+    sys.stdout = _PipeSafe(stdout)
     try:
         return int(mods[args.command].run(args))
     except (ProblemError, ProblemErrors) as exc:
@@ -63,9 +65,42 @@ def main(argv: list[str] | None = None) -> int:
     except UnrestrainedDofError as exc:
         print(f"error: {getattr(args, 'file', '')}: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    except BrokenPipeError:  # output piped into `head`: stop quietly
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
+    finally:
+        sys.stdout = stdout
+
+
+class _PipeSafe:
+    """stdout that, once its reader has gone (output piped into `head`), drops the rest of
+    the output instead of raising: the command still finishes, writes its files and returns
+    its own exit code (a `| head` must not turn "infeasible" into 0)."""
+
+    def __init__(self, stream):
+        self._stream, self._closed = stream, False
+
+    def write(self, text: str) -> int:
+        if not self._closed:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._closed:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def _drop(self) -> None:
+        self._closed = True
+        try:  # the interpreter flushes stdout at exit: point it at /dev/null
+            os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 if __name__ == "__main__":

@@ -6,9 +6,16 @@ import yaml
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
-from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
+from mountopt.common import (
+    add_file_arguments,
+    clear_stale,
+    load,
+    print_json,
+    progress_bar,
+    results_dir,
+)
 
-HEADERS = ["method", "status", "verified objective", "max violation", "evaluations",
+HEADERS = ["method", "status", "objective", "verified", "max violation", "evaluations",
            "iterations", "wall time s", "vs IPOPT", "best"]
 
 
@@ -25,7 +32,10 @@ def _cells(r) -> list:
     def num(v, fmt):
         return "–" if v is None else format(v, fmt)
 
-    return [r["method"], r["status"], num(r["objective"], ".6g"), num(r["max_violation"], ".3g"),
+    # a bound is not a design: nothing to verify ("–"), never "no"
+    verified = "–" if r["max_violation"] is None else ("yes" if r["verified"] else "no")
+    return [r["method"], r["status"], num(r["objective"], ".6g"), verified,
+            num(r["max_violation"], ".3g"),
             num(r["evaluations"], "d"), num(r["iterations"], "d"), num(r["wall_time_s"], ".3f"),
             r["vs_ipopt"] or "–", "*" if r["best"] else ""]
 
@@ -55,6 +65,8 @@ def run(args) -> int:
                   f"{best['method']}.\n")
         (folder / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
                                                                     sort_keys=False))
+    else:  # no verified design this time: an older best design must not stay beside it
+        clear_stale(folder, ("design.yaml",), set())
     report.write_json(folder / "compare.json", payload)
     table = [_cells(r) for r in rows]
     report.write_csv(folder / "compare.csv", HEADERS, table)
@@ -63,7 +75,7 @@ def run(args) -> int:
     if args.json:
         print_json(payload)
     else:
-        print(report.format_table(HEADERS, table, "llrrrrrll"))
+        print(report.format_table(HEADERS, table, "llrlrrrrll"))
         print(f"\nbest verified: {out['best'] or 'none'}")
         print(f"wrote {folder}/compare.json, compare.csv, compare.md, compare.png"
               + (", design.yaml" if out["best_k"] is not None else ""))

@@ -6,7 +6,14 @@ import numpy as np
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
-from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
+from mountopt.common import (
+    add_file_arguments,
+    clear_stale,
+    load,
+    print_json,
+    progress_bar,
+    results_dir,
+)
 
 
 def add_arguments(parser):
@@ -42,10 +49,13 @@ def run(args) -> int:
     report.write_csv(folder / "pareto.csv", headers, rows)
     designs = folder / "designs"
     designs.mkdir(exist_ok=True)
+    written = set()
     for i, p in enumerate(out["points"]):
         data = {"epsilon_mm": p["epsilon_mm"], "verified": p["verified"],
                 "variables_n_per_mm": p["variables"]}
         (designs / f"point_{i:02d}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+        written.add(f"point_{i:02d}.yaml")
+    clear_stale(designs, tuple(sorted(q.name for q in designs.glob("point_*.yaml"))), written)
     sw = None if args.no_sweep else sweep(dp, np.geomspace(0.3, 3.0, 40))
     plot(folder / "pareto.png", problem, out, sw)
     if args.json:

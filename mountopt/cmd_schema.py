@@ -5,15 +5,23 @@ import json
 
 def add_arguments(parser):
     parser.add_argument("--out", help="write the schema to this file instead of stdout")
+    parser.add_argument("--json", action="store_true",
+                        help="accepted as by every command (the schema is JSON already)")
 
 
 def run(args) -> int:
+    from model.problem import ProblemError
     from model.schema import ProblemSpec
 
     text = json.dumps(ProblemSpec.model_json_schema(), indent=2)
     if args.out:
-        with open(args.out, "w") as fh:
-            fh.write(text + "\n")
+        try:
+            with open(args.out, "w") as fh:
+                fh.write(text + "\n")
+        except OSError as exc:
+            raise ProblemError("--out", args.out, args.out,
+                               f"cannot be written ({exc.strerror}); expected a file path") \
+                from None
     else:
         print(text)
     return 0

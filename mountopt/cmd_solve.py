@@ -16,7 +16,14 @@ import yaml
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
-from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
+from mountopt.common import (
+    add_file_arguments,
+    clear_stale,
+    load,
+    print_json,
+    progress_bar,
+    results_dir,
+)
 
 
 def add_arguments(parser):
@@ -45,9 +52,28 @@ def solver_overrides(problem, args):
         updates["relaxed_bounds"] = False
     if not updates:
         return problem
-    solver = design.solver.model_copy(update=updates)
+    solver = _validated_solver(design.solver, updates)
     spec = problem.spec.model_copy(update={"design": design.model_copy(update={"solver": solver})})
     return dataclasses.replace(problem, spec=spec)
+
+
+def _validated_solver(solver, updates: dict):
+    """The solver options with the command-line overrides, checked by the same schema as the
+    file's `design.solver` (model_copy alone would pass --tol -1 on to IPOPT)."""
+    from pydantic import ValidationError
+
+    from model.problem import ProblemError
+
+    try:
+        return type(solver).model_validate({**solver.model_dump(), **updates})
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        key = str(err["loc"][0])
+        msg = err["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
+        msg = ("a value " + msg) if msg.startswith(("greater", "less")) else msg
+        raise ProblemError("(command line)", f"--{key.replace('_', '-')}", err.get("input"),
+                           f"expected {msg} (as design.solver.{key} in a problem file)") \
+            from None
 
 
 def relaxation_for(dp, use: bool):
@@ -71,6 +97,8 @@ def run(args) -> int:
     if relaxation is not None and relaxation.certified_infeasible:
         payload = infeasible_payload(dp, relaxation)
         report.write_json(out / "result.json", payload)
+        (out / "report.md").write_text(infeasible_md(dp, relaxation))
+        clear_stale(out, OUTPUTS, {"result.json", "report.md"})
         if args.json:
             print_json(payload)
         else:
@@ -97,11 +125,12 @@ def run(args) -> int:
     result = solve(dp, lower=lower, upper=upper, start=start, progress=progress.update)
     progress.close()
     payload = result_payload(dp, result, relaxation, notes)
-    write_outputs(out, dp, result, payload)
+    written = write_outputs(out, dp, result, payload)
+    clear_stale(out, OUTPUTS, written)
     if args.json:
         print_json(payload)
     else:
-        print_summary(dp, result, payload, out)
+        print_summary(dp, result, payload, out, written)
     return EXIT_OK if result.status.value == "optimal" and result.verified else EXIT_NOT_MET
 
 
@@ -160,6 +189,15 @@ def infeasible_payload(dp, relaxation) -> dict:
     }
 
 
+def infeasible_md(dp, relaxation) -> str:
+    cert = relaxation.certificate or {}
+    return "\n".join([
+        f"# {dp.problem.name}: mount-rate optimisation", "",
+        "- status: **infeasible**, certified by the convex relaxation "
+        f"({relaxation.model}); IPOPT was not run and no design is written", "",
+        cert.get("summary", ""), ""])
+
+
 def _modes(dp, k):
     from model.modal import solve_modes
 
@@ -193,7 +231,11 @@ def design_yaml(dp, result) -> dict:
     return data
 
 
-def write_outputs(out, dp, result, payload) -> None:
+OUTPUTS = ("result.json", "design.yaml", "report.md", "mode_map.png", "dsr_vs_rpm.png")
+
+
+def write_outputs(out, dp, result, payload) -> set[str]:
+    """Write the solve's files into `out`; returns the names written."""
     report.write_json(out / "result.json", payload)
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
               f"verified {result.verified}.\n# The original problem file is unchanged; this "
@@ -206,8 +248,11 @@ def write_outputs(out, dp, result, payload) -> None:
     after = dict(before, modes=payload["modes_optimum"])
     report.plot_mode_map(out / "mode_map.png", {"start": before, "optimum": after},
                          f"{dp.problem.name}: modes before / after")
+    written = {"result.json", "design.yaml", "report.md", "mode_map.png"}
     if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
         _plot_dsr(out / "dsr_vs_rpm.png", dp, result)
+        written.add("dsr_vs_rpm.png")
+    return written
 
 
 def _band(f):
@@ -275,7 +320,7 @@ def _fmt(v) -> str:
     return "–" if v is None else f"{v:.4g}"
 
 
-def print_summary(dp, result, payload, out) -> None:
+def print_summary(dp, result, payload, out, written) -> None:
     print(f"{dp.problem.name}: status {result.status} (IPOPT {result.solver_status}, "
           f"verified {result.verified})")
     if result.message:
@@ -302,4 +347,4 @@ def print_summary(dp, result, payload, out) -> None:
     s = payload["solver"]
     print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
           f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
-    print(f"wrote {out}/result.json, design.yaml, report.md, mode_map.png")
+    print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from model.problem import Problem, load_problem
+from model.problem import Problem, ProblemError, load_problem
 
 
 def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"):
@@ -16,13 +16,35 @@ def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"
 
 
 def load(args) -> Problem:
-    return load_problem(args.file)
+    """The problem file, validated whole: a `design:` section with a defect (an unknown mount,
+    a window with lo ≥ hi) is an input error for every command, not only for the design ones."""
+    problem = load_problem(args.file)
+    if problem.spec.design is not None:
+        from optim.constraints import declared_constraints
+        from optim.design import design_problem
+
+        declared_constraints(design_problem(problem))
+    return problem
 
 
 def results_dir(args, problem: Problem, *sub: str) -> Path:
     path = Path(args.out, problem.name, *sub)
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # --out names a file, or a folder that cannot be written
+        raise ProblemError("--out", str(path), args.out,
+                           f"cannot create the results folder ({exc.strerror}); expected a "
+                           "folder that can be written (it is created when missing)") from None
     return path
+
+
+def clear_stale(folder: Path, outputs: tuple[str, ...], written: set[str]) -> None:
+    """Remove this command's own output files that the current run did not write, so that a
+    folder never mixes a new result with an old report or design (e.g. an optimal design.yaml
+    left beside a result certified infeasible). Only the listed output names are touched."""
+    for name in outputs:
+        if name not in written:
+            (folder / name).unlink(missing_ok=True)
 
 
 def print_json(payload: dict) -> None:

@@ -141,7 +141,7 @@ def run_convex_bound(dp, relaxation) -> dict | None:
         return None
     t = time.perf_counter()
     value = relaxation.minimise_rate_deviation()
-    return _row("convex relaxation (lower bound)", "optimal" if value is not None else "error",
+    return _row("convex relaxation (lower bound)", "bound" if value is not None else "error",
                 value, None, None, None, time.perf_counter() - t,
                 note="a bound, not a design: no verification applies")
 

@@ -180,6 +180,7 @@ def design_problem(problem: Problem) -> DesignProblem:
             pmap[row] = 0.0
 
     geometry = _geometry_variables(problem, elements)
+    solve_modes(system)  # a DOF no spring holds is an input error here too (names the DOF)
     body = problem.spec.excitation.body if problem.spec.excitation else "engine"
     if body not in {b.name for b in system.bodies}:
         body = system.bodies[0].name

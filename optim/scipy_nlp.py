@@ -92,8 +92,10 @@ def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
                    bounds=Bounds(lbx, ubx), constraints=[con], method="trust-constr",
                    options={"maxiter": max_iter, "gtol": 1e-8, "xtol": 1e-10})
     wall = time.perf_counter() - t0
-    if res.status in (1, 2) and res.constr_violation < 1e-6:
+    if res.status == 1 and res.constr_violation < 1e-6:  # gtol: first-order optimal
         status = Status.OPTIMAL
+    elif res.status == 2 and res.constr_violation < 1e-6:  # xtol: the step stalled
+        status = Status.OPTIMAL_INACCURATE
     elif res.status == 0:
         status = Status.LIMIT
     else:
