@@ -92,17 +92,23 @@ def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
                    bounds=Bounds(lbx, ubx), constraints=[con], method="trust-constr",
                    options={"maxiter": max_iter, "gtol": 1e-8, "xtol": 1e-10})
     wall = time.perf_counter() - t0
-    if res.status == 1 and res.constr_violation < 1e-6:  # gtol: first-order optimal
-        status = Status.OPTIMAL
-    elif res.status == 2 and res.constr_violation < 1e-6:  # xtol: the step stalled
-        status = Status.OPTIMAL_INACCURATE
-    elif res.status == 0:
-        status = Status.LIMIT
-    else:
-        status = Status.ERROR
+    status = trust_constr_status(res.status, res.constr_violation)
     return {"x": res.x, "f": float(res.fun), "wall": wall,
             "return_status": f"trust-constr {res.status}: {res.message}",
             "iterations": res.nit, "status": status, "evaluations": res.nfev}
+
+
+def trust_constr_status(code: int, violation: float) -> Status:
+    """scipy's trust-constr exit code in the one status vocabulary: 1 (gtol) is first-order
+    optimal; 2 (xtol) means the step stalled, which is not a proof of optimality."""
+    feasible = violation < 1e-6
+    if code == 1 and feasible:
+        return Status.OPTIMAL
+    if code == 2 and feasible:
+        return Status.OPTIMAL_INACCURATE
+    if code == 0:
+        return Status.LIMIT
+    return Status.ERROR
 
 
 BACKENDS = {"slsqp": slsqp, "trust-constr": trust_constr}

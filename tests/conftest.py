@@ -1,4 +1,5 @@
-"""Shared fixtures: random multi-body models and the shipped problem files."""
+"""Shared fixtures: random multi-body models, a small design problem and the shipped problem
+files."""
 
 from __future__ import annotations
 
@@ -69,3 +70,39 @@ def random_system():
 @pytest.fixture
 def problems_dir() -> Path:
     return PROBLEMS
+
+
+def make_small_problem() -> dict:
+    """An engine (z, ry) on a front and a rear mount to ground, a 1st-order force and pitch
+    moment at idle, two load cases with limits, an isolation band around 14.17 Hz."""
+    return {
+        "bodies": {"engine": {"mass_kg": 120.0, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [4.0, 5.0, 4.0], "dofs": ["z", "ry"]}},
+        "elements": {
+            "front": {"body": "engine", "point_mm": [300, 0, 0], "rates_n_per_mm": [100] * 3},
+            "rear": {"body": "engine", "point_mm": [-200, 0, 0], "rates_n_per_mm": [100] * 3},
+        },
+        "damping": {"loss_factor": 0.1},
+        "excitation": {"idle_rpm": 850, "order": 1, "harmonics": [
+            {"order": 1, "force_n": [0, 0, 50], "moment_n_m": [0, 20, 0]}]},
+        "dsr": {"body": "engine", "point_mm": [500, 0, 0]},
+        "load_cases": {"cases": {"down": {"accel_g": [0, 0, -1]},
+                                 "bump": {"accel_g": [0, 0, 2.5]}},
+                       "limits": [{"element": "front", "axis": "w", "limit_mm": 12},
+                                  {"element": "rear", "axis": "w", "limit_mm": 12}]},
+        "design": {
+            "variables": [
+                {"element": "front", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
+                {"element": "rear", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
+            ],
+            "constraints": {"isolation": {"ratio": 1.4142135623730951}},
+            "objective": {"dsr_idle": 1.0},
+        },
+    }
+
+
+@pytest.fixture(scope="session")
+def small_problem():
+    """Factory: small_problem() -> a fresh problem dict (make_small_problem), shared by
+    test_tradeoff and test_parallel without one test module importing another."""
+    return make_small_problem

@@ -51,6 +51,71 @@ def problem_dict(**drop_or_replace):
     return d
 
 
+def _rot(axis: str, angle_deg: float) -> np.ndarray:
+    """Right-handed rotation matrix about the global x, y or z axis."""
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    return {"x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+            "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+
+
+def _skew(v) -> np.ndarray:
+    x, y, z = v
+    return np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+
+
+def independent_dsr_idle(data: dict) -> dict[float, float]:
+    """DSR acceleration at idle (mm/s²) per order, computed here from the problem dict alone
+    (no model.* function), for the single engine body on mounts to ground.
+
+    - M = diag(m, m, m, J) about the CG, J the tensor as written (datasets.md, Dataset A);
+    - a point at offset r from the CG moves d = t + θ × r = [I, −skew(r)]·q; a mount adds
+      Lᵀ A diag(k) Aᵀ L, A = Rz(ψ)·Ry(θ)·Rx(φ) (datasets.md's orientation convention);
+      the loss factor makes it K(1 + iη);
+    - excitation of the inline 3 in the time domain over one crank revolution: cylinder k at
+      z_k = (k − 1)·s along the crank axis â, throw φ_k = 0°, 240°, 120°, shaking force along
+      the bore ĉ m·r·ω²·(cos θ_k + λ·cos 2θ_k), θ_k = θ − φ_k (slider crank, two terms), its
+      moment about the CG z_k·(â × ĉ)·F_k; plus the block's reaction to the gas torque
+      T_g·sin(1.5θ) about â. The order-n phasor of each signal is its Fourier coefficient
+      (2/N)·Σ f(θ_j)·e^{−inθ_j} over two revolutions (1.5 has whole periods in 4π);
+    - per order (K(1 + iη) − ω_n²M)·X = W_n, ω_n = n·2π·rpm/60, DSR ω_n²·|row·X| with row
+      the z displacement of the DSR point.
+    """
+    body, ex, eng = data["bodies"]["engine"], data["excitation"], data["excitation"]["engine"]
+    cg = np.array(body["cg_mm"]) * 1e-3
+    M = np.zeros((6, 6))
+    M[:3, :3] = body["mass_kg"] * np.eye(3)
+    M[3:, 3:] = body["inertia_kg_m2"]
+    K = np.zeros((6, 6))
+    for e in data["elements"].values():
+        L = np.hstack([np.eye(3), -_skew(np.array(e["point_mm"]) * 1e-3 - cg)])
+        phi, theta, psi = e["angles_deg"]
+        A = _rot("z", psi) @ _rot("y", theta) @ _rot("x", phi)
+        K += L.T @ A @ np.diag(np.array(e["rates_n_per_mm"]) * 1e3) @ A.T @ L
+    K = K * (1 + 1j * data["damping"]["loss_factor"])
+    a_hat = np.array(body["crank_axis"], float) / np.linalg.norm(body["crank_axis"])
+    c_hat = np.array([0.0, 0.0, 1.0])  # EngineSpec's default bore direction (up)
+    w_crank = 2 * np.pi * ex["idle_rpm"] / 60
+    m, r = eng["reciprocating_mass_kg"], eng["crank_radius_mm"] * 1e-3
+    lam, s = eng["crank_radius_mm"] / eng["conrod_length_mm"], eng["cylinder_spacing_mm"] * 1e-3
+    th = np.linspace(0, 4 * np.pi, 4096, endpoint=False)
+    wrench = np.zeros((6, th.size))
+    for k, phi_k in enumerate(np.radians([0.0, 240.0, 120.0])):
+        f = m * r * w_crank**2 * (np.cos(th - phi_k) + lam * np.cos(2 * (th - phi_k)))
+        wrench[:3] += np.outer(c_hat, f)
+        wrench[3:] += np.outer((k - 1) * s * np.cross(a_hat, c_hat), f)
+    wrench[3:] -= np.outer(a_hat, eng["torque_fluctuation_n_m"] * np.sin(1.5 * th))
+    p = np.array(data["dsr"]["point_mm"]) * 1e-3 - cg
+    row = np.array([0, 0, 1, p[1], -p[0], 0])  # z of t + θ × p
+    out = {}
+    for n in (1.0, 1.5, 2.0):
+        W = (2 / th.size) * wrench @ np.exp(-1j * n * th)
+        w = n * w_crank
+        X = np.linalg.solve(K - w**2 * M, W)
+        out[n] = w**2 * abs(row @ X) * 1e3
+    return out
+
+
 def write(tmp_path, data, name="case.yaml"):
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data))
@@ -71,6 +136,12 @@ def test_json_payload_and_files(tmp_path, capsys):
                                                            rel=1e-12)
     assert idle["method"] == "direct"
     assert [e["order"] for e in idle["per_order"]] == [1.0, 1.5, 2.0]  # I3 orders
+    # independent reference: the hand-written 6-DOF model and time-domain I3 excitation
+    ref_orders = independent_dsr_idle(problem_dict())
+    for e in idle["per_order"]:
+        assert e["dsr_acceleration_mm_s2"] == pytest.approx(ref_orders[e["order"]], rel=1e-9)
+    assert idle["dsr_acceleration_mm_s2"] == pytest.approx(
+        np.sqrt(sum(v**2 for v in ref_orders.values())), rel=1e-9)  # root-sum-square
     assert len(payload["sweep"]["rpm"]) == 101 == len(payload["sweep"]["dsr_acceleration_mm_s2"])
     assert payload["sweep"]["rpm"][0] == 600 and payload["sweep"]["rpm"][-1] == 6000
     cases = {c["name"]: c for c in payload["load_cases"]}

@@ -318,20 +318,30 @@ def shipped_design_problems():
     out = []
     for path in sorted(PROBLEMS.glob("*.yaml")):
         if "design" in read_yaml(path):
-            out.append(design_problem(load_problem(path)))
+            out.append((path.name, design_problem(load_problem(path))))
     return out
 
 
+# Problems on which SCS (cvxpy's defaults) is allowed not to converge: none. It converges on
+# every shipped design problem and on Dataset A's 8–26 Hz window case (optimal, or a
+# certificate of infeasibility for infeasible_window.yaml); a new problem it fails on must be
+# named here with the reason, not skipped silently.
+SCS_NOT_CONVERGING: set[str] = set()
+
+
 def test_clarabel_and_scs_agree():
-    problems = shipped_design_problems() + [dataset_a(8.0, 26.0)]
-    compared = 0
-    for dp in problems:
+    problems = shipped_design_problems() + [("dataset_a 8-26 Hz", dataset_a(8.0, 26.0))]
+    assert len(problems) >= 2
+    not_converged = set()
+    for name, dp in problems:
         a, b = relax(dp, solver="CLARABEL"), relax(dp, solver="SCS")
+        assert a.status == Status.OPTIMAL or a.feasible is False, (name, a.status)
         if b.status != Status.OPTIMAL and b.feasible is not False:
-            continue  # SCS did not converge: nothing to compare
-        compared += 1
+            not_converged.add(name)  # SCS did not converge: nothing to compare
+            continue
+        assert a.status == b.status, name
         assert a.feasible == b.feasible and a.certified_infeasible == b.certified_infeasible
         width = dp.upper - dp.lower
-        assert np.all(np.abs(a.lower - b.lower) <= 1e-3 * width)
-        assert np.all(np.abs(a.upper - b.upper) <= 1e-3 * width)
-    assert compared >= 2
+        assert np.all(np.abs(a.lower - b.lower) <= 1e-3 * width), name
+        assert np.all(np.abs(a.upper - b.upper) <= 1e-3 * width), name
+    assert not_converged == SCS_NOT_CONVERGING

@@ -3,6 +3,7 @@
 import copy
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from optim.result import Status
 from optim.verify import verify
 
 G = 9.80665
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 
 def one_dof(lo_hz=10.0, start=50.0):
@@ -291,15 +293,27 @@ def test_closed_form_eigen_derivatives_equal_automatic_differentiation():
 
 @pytest.mark.parametrize("form_name", ["square", "subset"])
 def test_subset_and_square_eigen_forms_agree(form_name):
-    # the same coupled crossing problem with every pair as variables, or the tracked ones only
+    # the same coupled crossing problem with every pair as variables, or the tracked ones
+    # only; each form against the closed-form optimum. Only z DOFs: the points do not matter,
+    # K = [[k + c, −c], [−c, c + t]], M = diag(m_e, m_w) with link c = 5 N/mm, tyre t = 200
+    # N/mm. rate_deviation pulls k down to the baseline 300 N/mm (8 Hz), so the window is
+    # active: λ = (2π·16 Hz)² is an eigenvalue, det(K − λM) = 0 ⇔
+    # k = m_e λ − c + c²/(c + t − m_w λ). It is the upper one (λ > (c + t)/m_w, wheel hop
+    # 13.2 Hz), the engine mode after the crossing (test above).
     data = crossing_problem()
     data["design"]["solver"] = {"eigen_form": form_name}
     dp = design_problem(from_dict(data))
-    res = ipopt.solve(dp)
+    form = ipopt.IpoptFormulation(dp)
+    assert form.eigen_form == form_name  # the parametrised form is the one solved
+    res = ipopt.solve(dp, formulation=form)
     assert res.status == Status.OPTIMAL and res.verified
-    ref = design_problem(from_dict(crossing_problem()))
-    assert res.variables["mount.w"] == pytest.approx(ipopt.solve(ref).variables["mount.w"],
-                                                      rel=1e-6)
+    b, e = data["bodies"], data["elements"]
+    m_e, m_w = b["engine"]["mass_kg"], b["wheel_FL"]["mass_kg"]
+    c, t = e["link"]["rates_n_per_mm"][2] * 1e3, e["tyre"]["rates_n_per_mm"][2] * 1e3
+    lam = (2 * math.pi * data["design"]["constraints"]["windows"][0]["lo_hz"]) ** 2
+    assert lam > (c + t) / m_w
+    k = m_e * lam - c + c**2 / (c + t - m_w * lam)
+    assert res.variables["mount.w"] == pytest.approx(k / 1e3, rel=1e-6)
 
 
 def test_closed_form_bilinear_derivatives_equal_automatic_differentiation():
@@ -312,7 +326,7 @@ def test_closed_form_bilinear_derivatives_equal_automatic_differentiation():
     from model.problem import load_problem
     from optim.tradeoff import with_objective
 
-    dp = design_problem(load_problem("problems/paper_16dof.yaml"))
+    dp = design_problem(load_problem(PROBLEMS / "paper_16dof.yaml"))
     dp = with_objective(dp, {"dsr_idle": 1.0, "deflection_max": 0.5, "mount_force_sum": 0.2})
     form = ipopt.IpoptFormulation(dp, envelope=True)
     assert form.eigen_form == "subset" and form._bilinear

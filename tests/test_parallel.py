@@ -2,14 +2,18 @@
 
 import dataclasses
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from model.problem import from_dict
+from model.system import stiffness_matrix
 from optim import ipopt, parallel
 from optim.design import design_problem
-from tests.test_tradeoff import small_problem
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 
 def _square(v):
@@ -47,8 +51,9 @@ def _with_workers(dp, n):
 
 
 @pytest.fixture(scope="module")
-def dp():
-    """The small engine with rate bounds wide enough that no side case is screened out."""
+def dp(small_problem):
+    """The small engine (conftest.make_small_problem) with rate bounds wide enough that no
+    side case is screened out."""
     data = small_problem()
     for v in data["design"]["variables"]:
         v.update(lower_n_per_mm=5, upper_n_per_mm=4000)
@@ -140,8 +145,36 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
 def paper_form():
     from model.problem import load_problem
 
-    dp = design_problem(load_problem("problems/paper_16dof.yaml"))
+    dp = design_problem(load_problem(PROBLEMS / "paper_16dof.yaml"))
     return dp, ipopt.IpoptFormulation(dp)
+
+
+# The paper file's isolation band: 850 rpm × order 1 = 14.17 Hz and the √2 isolation ratio
+# (datasets.md, "Typical targets"): engine modes below 10.02 Hz or above 20.04 Hz.
+PAPER_F_EXC = 850 / 60
+PAPER_BAND_HZ = (PAPER_F_EXC / np.sqrt(2), PAPER_F_EXC * np.sqrt(2))
+
+
+def admissible_band_sides(dp, lower, upper):
+    """Independent count of the paper problem's side cases, m = how many engine modes lie
+    below the band (the rest above), that the rate box [lower, upper] does not rule out.
+
+    The isolation band leaves each of the engine's modes on one side; sorted by frequency,
+    the m lowest below and the others above: one case per m = 0..n, n the engine's mode
+    count (its six rigid-body modes; Table II of the paper lists six engine modes). K grows
+    with every rate, so by Weyl's monotonicity the sorted eigenvalues of any design in the
+    box lie between those of K(lower) and K(upper): a case is possible only if K(upper) has
+    at least n − m eigenvalues above the band and K(lower) at least m below it. K here is
+    assembled element by element (model.system.stiffness_matrix) and solved with scipy."""
+    n = len(dp.system.body(dp.body).dofs)
+    M = dp.system.mass_matrix()
+    hz = {}
+    for name, k in (("lo", lower), ("hi", upper)):
+        lam = scipy.linalg.eigh(stiffness_matrix(dp.system, dp.rates(k)), M, eigvals_only=True)
+        hz[name] = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    below = int(np.sum(hz["lo"] <= PAPER_BAND_HZ[0]))
+    above = int(np.sum(hz["hi"] >= PAPER_BAND_HZ[1]))
+    return n, {m for m in range(n + 1) if below >= m and above >= n - m}
 
 
 def test_phase_one_puts_each_band_case_on_its_side(paper_form):
@@ -152,6 +185,11 @@ def test_phase_one_puts_each_band_case_on_its_side(paper_form):
     from optim.design import body_modes
 
     dp, form = paper_form
+    n, admissible = admissible_band_sides(dp, dp.lower, dp.upper)
+    assert n == 6  # the engine's six rigid-body DOF; paper.md Table II: six engine modes
+    assert len(form.cases()) == n + 1  # m = 0..n below the band, no windows to exclude any
+    assert {c.description for c in form.cases() if not form.screen(c)} == {
+        f"{m} {dp.body} modes below the band" for m in admissible}
     checked = 0
     for case in form.cases():
         if form.screen(case):
@@ -161,12 +199,11 @@ def test_phase_one_puts_each_band_case_on_its_side(paper_form):
         modes = solve_modes(dp.system_at(k))
         f = np.sort(modes.frequencies_hz[body_modes(modes, dp.body)])
         below = int(case.description.split()[0])
-        f_exc = 850 / 60  # 1st order of 850 rpm idle (the paper file excites order 1)
-        lo_hz, hi_hz = f_exc / np.sqrt(2), f_exc * np.sqrt(2)  # isolation ratio √2
+        lo_hz, hi_hz = PAPER_BAND_HZ
         assert np.all(f[:below] <= lo_hz * (1 + 1e-3)), (case.description, f)
         assert np.all(f[below:] >= hi_hz * (1 - 1e-3)), (case.description, f)
         checked += 1
-    assert checked == 6  # 7 cases, "0 below" ruled out by the Weyl bounds
+    assert checked == len(admissible)  # the cases the Weyl bounds leave (here all but "0")
 
 
 def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_form):
@@ -199,7 +236,7 @@ def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     from model.problem import load_problem
     from optim.result import Status
 
-    dp = design_problem(load_problem("problems/infeasible_window.yaml"))
+    dp = design_problem(load_problem(PROBLEMS / "infeasible_window.yaml"))
     form = ipopt.IpoptFormulation(dp)
     assert len(form.cases()) == 1
     form.screen = lambda *a, **k: None  # let it past the Weyl screen, which would catch it
@@ -221,7 +258,9 @@ def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
     again = ipopt.solve(dp, formulation=form, lower=lower, warm=first.extra["warm"])
     assert again.verified and np.all(again.extra["k"] >= lower * (1 - 1e-9))
     pruned = again.stats.extra["cases_pruned"]
-    assert pruned and again.stats.extra["cases_run"] + len(pruned) == 6
+    # every case the smaller box's Weyl bounds leave is either solved or pruned
+    _, admissible = admissible_band_sides(dp, lower, dp.upper)
+    assert pruned and again.stats.extra["cases_run"] + len(pruned) == len(admissible)
     skipped = [p["case"] for p in pruned]
     full = ipopt.solve(dp, formulation=form, lower=lower, only_cases=skipped)
     for row in full.stats.extra["case_results"]:

@@ -13,38 +13,62 @@ from optim.compare import compare
 from optim.design import design_problem
 from optim.tradeoff import pareto, sweep
 
+G = 9.80665  # standard gravity, m/s² per g (the unit of load_cases accel_g)
 
-def small_problem():
-    """An engine (z, ry) on a front and a rear mount to ground, a 1st-order force and pitch
-    moment at idle, two load cases with limits, an isolation band around 14.17 Hz."""
-    return {
-        "bodies": {"engine": {"mass_kg": 120.0, "cg_mm": [0, 0, 0],
-                              "inertia_kg_m2": [4.0, 5.0, 4.0], "dofs": ["z", "ry"]}},
-        "elements": {
-            "front": {"body": "engine", "point_mm": [300, 0, 0], "rates_n_per_mm": [100] * 3},
-            "rear": {"body": "engine", "point_mm": [-200, 0, 0], "rates_n_per_mm": [100] * 3},
-        },
-        "damping": {"loss_factor": 0.1},
-        "excitation": {"idle_rpm": 850, "order": 1, "harmonics": [
-            {"order": 1, "force_n": [0, 0, 50], "moment_n_m": [0, 20, 0]}]},
-        "dsr": {"body": "engine", "point_mm": [500, 0, 0]},
-        "load_cases": {"cases": {"down": {"accel_g": [0, 0, -1]},
-                                 "bump": {"accel_g": [0, 0, 2.5]}},
-                       "limits": [{"element": "front", "axis": "w", "limit_mm": 12},
-                                  {"element": "rear", "axis": "w", "limit_mm": 12}]},
-        "design": {
-            "variables": [
-                {"element": "front", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
-                {"element": "rear", "axis": "w", "lower_n_per_mm": 20, "upper_n_per_mm": 400},
-            ],
-            "constraints": {"isolation": {"ratio": 1.4142135623730951}},
-            "objective": {"dsr_idle": 1.0},
-        },
-    }
+
+def closed_form(data: dict, scale: float) -> dict:
+    """Independent 2-DOF (z, ry) model of the small problem with both mount rates × scale,
+    written out by hand (not model.system / model.response / model.loads).
+
+    A point at (x, 0, 0) on the body moves d_z = z − x·ry (d = t + θ × r), so a vertical
+    spring k there adds k·[1, −x]ᵀ[1, −x] to K; M = diag(m, I_yy). The x and y rates do no
+    work: with the points on the x axis and only z, ry free, d_x = d_y = 0.
+    - frequencies: generalised eigenvalues of (K, M);
+    - DSR at idle: (K(1 + iη) − ω²M)·X = F, F = (F_z, M_y), ω = order · 2π·rpm/60, DSR
+      acceleration ω²·|X_z − x_dsr·X_ry| (one order: the root-sum-square is that amplitude);
+    - static deflections: K·u = (m·a_z·g, 0) (the CG at the origin: no moment), static rates
+      = dynamic (no static_ratio declared: model.loads' documented default 1), each mount's
+      vertical deflection u_z − x·u_ry.
+    """
+    import scipy.linalg
+
+    body = data["bodies"]["engine"]
+    M = np.diag([body["mass_kg"], body["inertia_kg_m2"][1]])
+    x = {n: e["point_mm"][0] * 1e-3 for n, e in data["elements"].items()}
+    K = np.zeros((2, 2))
+    for n, e in data["elements"].items():
+        row = np.array([1.0, -x[n]])
+        K += scale * e["rates_n_per_mm"][2] * 1e3 * np.outer(row, row)
+    freqs = np.sqrt(scipy.linalg.eigh(K, M, eigvals_only=True)) / (2 * np.pi)
+    ex = data["excitation"]
+    (h,) = ex["harmonics"]
+    w = h["order"] * 2 * np.pi * ex["idle_rpm"] / 60
+    eta = data["damping"]["loss_factor"]
+    X = np.linalg.solve(K * (1 + 1j * eta) - w**2 * M, [h["force_n"][2], h["moment_n_m"][1]])
+    dsr = w**2 * abs(X[0] - data["dsr"]["point_mm"][0] * 1e-3 * X[1]) * 1e3  # mm/s²
+    deflection = {}
+    for case, c in data["load_cases"]["cases"].items():
+        u = np.linalg.solve(K, [body["mass_kg"] * c["accel_g"][2] * G, 0.0])
+        deflection[case] = {n: (u[0] - x[n] * u[1]) * 1e3 for n in x}  # mm
+    return {"frequencies_hz": freqs, "dsr_mm_s2": dsr, "deflection_mm": deflection}
+
+
+def closed_form_feasible(data: dict, scale: float) -> bool:
+    """The declared constraints on the closed form: every mode outside the isolation band
+    (f_exc/ratio, f_exc·ratio), f_exc = order·rpm/60, and every limited |deflection| ≤ limit."""
+    cf = closed_form(data, scale)
+    ex = data["excitation"]
+    f_exc = ex["order"] * ex["idle_rpm"] / 60
+    ratio = data["design"]["constraints"]["isolation"]["ratio"]
+    isolated = all(f <= f_exc / ratio or f >= f_exc * ratio for f in cf["frequencies_hz"])
+    limits = data["load_cases"]["limits"]
+    within = all(abs(d[lim["element"]]) <= lim["limit_mm"]
+                 for d in cf["deflection_mm"].values() for lim in limits)
+    return isolated and within
 
 
 @pytest.fixture(scope="module")
-def dp():
+def dp(small_problem):
     return design_problem(from_dict(small_problem(), "small.yaml"))
 
 
@@ -73,16 +97,19 @@ def test_compare_rows_are_verified_by_numpy_and_judged_against_ipopt(dp):
     assert sum(r["best"] for r in out["runs"]) == 1
 
 
-def test_sweep_scale_one_matches_modes_and_respond(dp):
-    from model.response import dsr_idle
-
-    out = sweep(dp, [0.5, 1.0, 2.0])
+def test_sweep_scale_one_matches_modes_and_respond(dp, small_problem):
+    scales = [0.5, 1.0, 2.0]
+    out = sweep(dp, scales)
     row = out["rows"][1]
     modes = solve_modes(dp.system)  # the baseline, as `mountopt modes` computes it
     f = sorted(m["frequency_hz"] for m in row["engine_modes"])
     assert f == pytest.approx(sorted(modes.frequencies_hz), rel=1e-10)
-    assert row["dsr_idle_mm_s2"] == pytest.approx(
-        dsr_idle(dp.problem)["dsr_acceleration_mm_s2"], rel=1e-10)
+    # the DSR of every row against the hand-written 2-DOF harmonic solve (closed_form)
+    for s, r in zip(scales, out["rows"], strict=True):
+        cf = closed_form(small_problem(), s)
+        assert sorted(m["frequency_hz"] for m in r["engine_modes"]) == pytest.approx(
+            cf["frequencies_hz"], rel=1e-10)
+        assert r["dsr_idle_mm_s2"] == pytest.approx(cf["dsr_mm_s2"], rel=1e-10)
 
 
 def test_sweep_frequencies_grow_with_root_of_scale_on_rigid_base(dp):
@@ -95,17 +122,54 @@ def test_sweep_frequencies_grow_with_root_of_scale_on_rigid_base(dp):
         assert f == pytest.approx(math.sqrt(s) * base, rel=1e-10)
 
 
-def test_sweep_reports_where_constraints_change(dp):
-    out = sweep(dp, np.geomspace(0.2, 5.0, 25))
+def test_sweep_reports_where_constraints_change(dp, small_problem):
+    data = small_problem()
+    scales = np.geomspace(0.2, 5.0, 25)
+    out = sweep(dp, scales)
     for t in out["transitions"]:
         a, b = t["between"]
         ra = next(r for r in out["rows"] if r["scale"] == a)
         rb = next(r for r in out["rows"] if r["scale"] == b)
         assert ra["checks"][t["constraint"]] != rb["checks"][t["constraint"]]
-    if out["recommended"] is not None:
-        rec = next(r for r in out["rows"] if r["scale"] == out["recommended"])
-        assert rec["feasible"]
-        assert rec["objective"] == min(r["objective"] for r in out["rows"] if r["feasible"])
+    # every row's verdict against the closed form (closed_form_feasible)
+    expected = [closed_form_feasible(data, s) for s in scales]
+    assert [r["feasible"] for r in out["rows"]] == expected
+    # No scale of this problem is feasible, so nothing is recommended. Closed form at scale 1:
+    # the 2.5 g bump deflects the rear mount 17.65 mm > 12 mm, so s ≥ 17.65/12 = 1.47 is
+    # needed, while pitch (8.35 Hz·√s) enters the band at (10.017/8.35)² = 1.44; both modes
+    # above 20.04 Hz needs s ≥ (20.04/6.19)² ≈ 10.5, outside the sweep, and one on each side
+    # needs f_pitch/f_bounce ≥ ratio² = 2 (it is 1.35 at every s).
+    cf = closed_form(data, 1.0)
+    f_lo, f_hi = (850 / 60) / math.sqrt(2), (850 / 60) * math.sqrt(2)
+    s_deflection = abs(cf["deflection_mm"]["bump"]["rear"]) / 12.0
+    s_pitch_in_band = (f_lo / cf["frequencies_hz"][1]) ** 2
+    assert s_deflection > s_pitch_in_band
+    assert (f_hi / cf["frequencies_hz"][0]) ** 2 > scales[-1]
+    assert cf["frequencies_hz"][1] / cf["frequencies_hz"][0] < 2
+    assert not any(expected) and out["recommended"] is None
+
+
+def test_sweep_recommends_the_best_feasible_scale(small_problem):
+    """The small problem with the deflection limits raised to 20 mm: by the closed form the
+    rear bump deflection (17.65 mm × 1/s) is then within limit from s = 0.88 and pitch stays
+    below the band up to s = 1.44, so some scales are feasible. The recommended scale is the
+    feasible one of least objective; the objective is the DSR alone (weight 1, divided by
+    its baseline value), so it is the feasible scale of least closed-form DSR."""
+    data = small_problem()
+    for lim in data["load_cases"]["limits"]:
+        lim["limit_mm"] = 20
+    dp20 = design_problem(from_dict(data, "small_20mm.yaml"))
+    scales = np.geomspace(0.2, 5.0, 25)
+    out = sweep(dp20, scales)
+    expected = [closed_form_feasible(data, s) for s in scales]
+    assert [r["feasible"] for r in out["rows"]] == expected
+    feasible = [s for s, ok in zip(scales, expected, strict=True) if ok]
+    assert len(feasible) >= 2  # a real choice between scales
+    best = min(feasible, key=lambda s: closed_form(data, s)["dsr_mm_s2"])
+    assert out["recommended"] == pytest.approx(best, rel=1e-12)
+    rec = next(r for r in out["rows"] if r["scale"] == out["recommended"])
+    assert rec["feasible"]
+    assert rec["objective"] == min(r["objective"] for r in out["rows"] if r["feasible"])
 
 
 def test_pareto_points_are_monotone_non_dominated_and_within_epsilon(dp):
@@ -123,7 +187,7 @@ def test_pareto_points_are_monotone_non_dominated_and_within_epsilon(dp):
             assert not dominated
 
 
-def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys):
+def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem):
     import yaml
 
     path = tmp_path / "small.yaml"

@@ -1,0 +1,203 @@
+"""Bad input at the edge: every defect is one clear message (file, key, value, expectation),
+exit code 2, no traceback; outputs of a run never mix with an older run's; exit codes survive
+a reader that goes away (`| head`)."""
+
+import copy
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from model.problem import read_yaml
+from mountopt.cli import EXIT_INFEASIBLE, EXIT_INPUT, main
+from optim.result import Status
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+def _nvh() -> dict:
+    return copy.deepcopy(read_yaml(PROBLEMS / "nvhteam_6dof.yaml"))
+
+
+def _write(tmp_path, data, name="bad.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _set(path: str, value):
+    def mutate(d):
+        keys = path.split(".")
+        node = d
+        for k in keys[:-1]:
+            node = node[int(k)] if isinstance(node, list) else node[k]
+        last = keys[-1]
+        if isinstance(node, list):
+            node[int(last)] = value
+        else:
+            node[last] = value
+    return mutate
+
+
+def _flat_nan_inertia(d):
+    d["bodies"]["engine"]["inertia_kg_m2"] = [5.0, float("nan"), 4.0]
+
+
+def _unheld(d):
+    """Dataset A on mount_1 alone: one three-rate spring at a point holds the three
+    translations and no rotation about that point, so rigid-body modes remain."""
+    for name in ("mount_2", "mount_3"):
+        d["elements"].pop(name)
+    design = d["design"]
+    design["variables"] = [v for v in design["variables"] if v["element"] == "mount_1"]
+    # rates only: the convex relaxation is rigorous then, and it ran (and "certified" the
+    # problem infeasible) before the unheld DOF was named
+    design["positions"], design["angles"] = [], []
+    design["links"] = []
+    d["load_cases"]["limits"] = [lim for lim in d["load_cases"].get("limits", [])
+                                 if lim["element"] == "mount_1"]
+
+
+# (id, mutation, command, pieces the message must hold)
+CASES = [
+    ("bool-rate", _set("elements.mount_1.rates_n_per_mm", [True, 200, 155]), "modes",
+     ["elements.mount_1.rates_n_per_mm[0]", "expected a number, got bool True"]),
+    ("string-rate", _set("elements.mount_1.rates_n_per_mm", ["91", 200, 155]), "modes",
+     ["elements.mount_1.rates_n_per_mm[0]", "expected a number, got str '91'"]),
+    ("nan-cg", _set("bodies.engine.cg_mm", [float("nan"), 0, 0]), "modes",
+     ["bodies.engine.cg_mm[0]", "expected a finite number"]),
+    ("inf-loss-factor", _set("damping.loss_factor", float("inf")), "modes",
+     ["damping.loss_factor", "expected a finite number"]),
+    ("nan-in-flat-inertia", _flat_nan_inertia, "modes",
+     ["bodies.engine.inertia_kg_m2[1]", "expected a finite number"]),
+    ("inf-upper-bound", _set("design.variables.0.upper_n_per_mm", float("inf")), "check",
+     ["design.variables[0].upper_n_per_mm", "expected a finite number"]),
+    ("ground-as-body", _set("elements.mount_1.body", "ground"), "modes",
+     ["elements.mount_1.body", "'ground'", "the fixed base is written as `to: ground`"]),
+    ("body-named-ground", lambda d: d["bodies"].update(ground=d["bodies"]["engine"]), "modes",
+     ["bodies", "'ground' is reserved"]),
+    ("name-with-path", _set("name", "../escaped"), "modes",
+     ["name", "'../escaped'", "expected a plain name"]),
+    ("no-variables", _set("design.variables", []), "solve",
+     ["design.variables", "expected at least one rate variable"]),
+    ("design-unknown-mount", _set("design.variables.0.element", "mount_9"), "modes",
+     ["design.variables[0].element", "'mount_9'", "expected an element name"]),
+    ("window-lo-above-hi", lambda d: d["design"]["constraints"].update(
+        windows=[{"mode": "engine.z", "lo_hz": 12, "hi_hz": 5}]), "modes",
+     ["design.constraints.windows[0]", "expected lo_hz < hi_hz"]),
+    ("loose-verification", lambda d: d["design"].update(solver={"verify_tol": 1.0}), "solve",
+     ["design.solver.verify_tol", "less than or equal to 0.01"]),
+    ("dof-held-by-no-spring", _unheld, "solve", ["held by no spring", "engine."]),
+]
+
+
+@pytest.mark.parametrize(("mutate", "command", "pieces"), [c[1:] for c in CASES],
+                         ids=[c[0] for c in CASES])
+def test_defect_is_one_clear_message(tmp_path, capsys, mutate, command, pieces):
+    data = _nvh()
+    mutate(data)
+    path = _write(tmp_path, data)
+    code = main([command, str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT, err
+    assert err.startswith(f"error: {path}: ") and "Traceback" not in err
+    for piece in pieces:
+        assert piece in err, err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
+
+
+def test_name_cannot_write_outside_out(tmp_path, capsys):
+    data = _nvh()
+    data["name"] = "../escaped"
+    path = _write(tmp_path, data)
+    assert main(["modes", str(path), "--out", str(tmp_path / "out")]) == EXIT_INPUT
+    assert not (tmp_path / "escaped").exists()
+
+
+def test_non_utf8_file(tmp_path, capsys):
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"name: x\n\xff\xfe\x00bodies: {}\n")
+    assert main(["modes", str(path)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert f"error: {path}: (file)" in err and "expected a UTF-8 text (YAML) file" in err
+
+
+def test_out_that_is_a_file(tmp_path, capsys):
+    blocker = tmp_path / "afile.txt"
+    blocker.write_text("the user's file\n")
+    code = main(["modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--out", str(blocker)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT and "error: --out:" in err and "cannot create the results" in err
+    assert blocker.read_text() == "the user's file\n"  # nothing the user wrote is touched
+
+
+@pytest.mark.parametrize(("option", "value", "piece"), [
+    ("--tol", "-1", "expected a value greater than 0"),
+    ("--max-iter", "0", "expected a value greater than or equal to 1"),
+    ("--print-level", "99", "expected a value less than or equal to 12"),
+])
+def test_command_line_solver_options_are_validated(tmp_path, capsys, option, value, piece):
+    code = main(["solve", str(PROBLEMS / "nvhteam_6dof.yaml"), option, value,
+                 "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT and f"{option}: " in err and piece in err, err
+    assert "Traceback" not in err and "RuntimeError" not in err
+
+
+def test_certified_infeasible_resolve_leaves_no_older_design(tmp_path, capsys):
+    """An earlier optimal solve under the same name left design.yaml, report.md and plots; a
+    re-solve certified infeasible must not leave them beside its result.json."""
+    folder = tmp_path / "infeasible_window" / "solve"
+    folder.mkdir(parents=True)
+    stale = {n: f"older run: {n}\n" for n in ("design.yaml", "report.md", "mode_map.png",
+                                              "dsr_vs_rpm.png")}
+    for n, text in stale.items():
+        (folder / n).write_text(text)
+    (folder / "notes_of_the_user.txt").write_text("mine\n")
+    code = main(["solve", str(PROBLEMS / "infeasible_window.yaml"), "--out", str(tmp_path)])
+    capsys.readouterr()
+    assert code == 1
+    assert json.loads((folder / "result.json").read_text())["status"] == "infeasible"
+    assert "**infeasible**" in (folder / "report.md").read_text()
+    for n in ("design.yaml", "mode_map.png", "dsr_vs_rpm.png"):
+        assert not (folder / n).exists(), n
+    assert (folder / "notes_of_the_user.txt").read_text() == "mine\n"
+
+
+def test_exit_code_survives_a_closed_pipe(tmp_path):
+    """`mountopt check infeasible | head -1` must still exit 3 (certified infeasible)."""
+    proc = subprocess.Popen([sys.executable, "-m", "mountopt.cli", "check",
+                             str(PROBLEMS / "infeasible_window.yaml"), "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader goes away before any output
+    code = proc.wait(timeout=300)
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    assert code == EXIT_INFEASIBLE, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err
+
+
+@pytest.mark.parametrize(("code", "violation", "status"), [
+    (1, 0.0, Status.OPTIMAL),  # gtol met: first-order optimal
+    (2, 0.0, Status.OPTIMAL_INACCURATE),  # xtol: the step stalled, not a proof
+    (1, 1e-3, Status.ERROR),  # "converged" while infeasible
+    (0, 0.0, Status.LIMIT),  # iteration limit
+    (3, 0.0, Status.ERROR),  # callback stop
+])
+def test_trust_constr_exit_codes(code, violation, status):
+    from optim.scipy_nlp import trust_constr_status
+
+    assert trust_constr_status(code, violation) is status
+
+
+def test_a_bound_row_is_not_called_verified():
+    from mountopt.cmd_compare import HEADERS, _cells
+
+    row = {"method": "convex relaxation (lower bound)", "status": "bound", "objective": 0.5,
+           "max_violation": None, "verified": False, "evaluations": None, "iterations": None,
+           "wall_time_s": 0.1, "vs_ipopt": None, "best": False}
+    cells = dict(zip(HEADERS, _cells(row), strict=True))
+    assert cells["status"] == "bound" and cells["verified"] == "–"
