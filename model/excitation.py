@@ -36,7 +36,6 @@ X = (force_n, moment_n_m)·e^{i·phase}.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,7 +75,7 @@ class _Term:
 
 def crank_speed(rpm) -> np.ndarray | float:
     """Crank angular speed (rad/s) at `rpm`."""
-    return 2.0 * math.pi * np.asarray(rpm, dtype=float) / 60.0
+    return units.rpm_to_rad_s(np.asarray(rpm, dtype=float))
 
 
 def _unit(v) -> np.ndarray:
@@ -89,11 +88,11 @@ def engine_terms(engine, crank_axis) -> list[_Term]:
     a = _unit(crank_axis)
     c = _unit(engine.cylinder_axis)
     m = engine.reciprocating_mass_kg
-    r = engine.crank_radius_mm * units.MM
+    r = units.mm(engine.crank_radius_mm)
     lam = engine.crank_radius_mm / engine.conrod_length_mm
-    s = engine.cylinder_spacing_mm * units.MM
+    s = units.mm(engine.cylinder_spacing_mm)
     n_cyl = engine.cylinders
-    throws = np.radians(I3_THROWS_DEG if n_cyl == 3 else I4_THROWS_DEG)
+    throws = units.rad(np.asarray(I3_THROWS_DEG if n_cyl == 3 else I4_THROWS_DEG))
     z = (np.arange(n_cyl) - (n_cyl - 1) / 2.0) * s
     couple_axis = np.cross(a, c)
     name = f"I{n_cyl}"
@@ -138,7 +137,7 @@ def _terms(problem) -> list[_Term]:
                                 "(needed to derive the engine orders)")
         terms += engine_terms(ex.engine, body.crank_axis)
     for j, h in enumerate(ex.harmonics):
-        ph = np.exp(1j * math.radians(h.phase_deg))
+        ph = np.exp(1j * units.rad(h.phase_deg))
         w0 = np.concatenate([np.asarray(h.force_n, float), np.asarray(h.moment_n_m, float)]) * ph
         terms.append(_Term(float(h.order), w0, np.zeros(6, complex),
                            f"excitation.harmonics[{j}]"))

@@ -46,7 +46,7 @@ def _own_wrench(problem, name: str) -> np.ndarray:
     lc = _spec(problem)
     case = lc.cases[name]
     body = problem.system.body(lc.body)
-    force = body.mass * units.G * np.asarray(case.accel_g, dtype=float)
+    force = units.g_force(body.mass, np.asarray(case.accel_g, dtype=float))
     force = force + np.asarray(case.force_n, dtype=float)
     moment = np.asarray(case.moment_n_m, dtype=float).copy()
     if case.torque_n_m:
@@ -190,7 +190,7 @@ def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
             "force_n": wrenches[case][:3].tolist(),
             "moment_n_m": wrenches[case][3:].tolist(),
             "cg_displacement_mm": units.to_mm(cg[:3]).tolist(),
-            "cg_rotation_mrad": (cg[3:] * 1e3).tolist(),
+            "cg_rotation_mrad": units.to_mrad(cg[3:]).tolist(),
             "mount_deflection_mm": {m: units.to_mm(defl[m]).tolist() for m in mounts},
             "mount_force_n": {m: (k_static[m] * defl[m]).tolist() for m in mounts},
             "limits": rows,

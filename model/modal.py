@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 
+from model import units
 from model.system import System, stiffness_matrix
 
 DIRECTION_NAMES = {
@@ -235,5 +236,5 @@ def tra_angles_deg(system: System, modes: Modes, body: str = "engine") -> np.nda
     norm = np.linalg.norm(rot, axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
         cosang = np.abs(tra @ rot) / norm
-    ang = np.degrees(np.arccos(np.clip(cosang, 0.0, 1.0)))
+    ang = units.to_deg(np.arccos(np.clip(cosang, 0.0, 1.0)))
     return np.where(norm > 1e-12 * np.abs(modes.shapes).max(), ang, np.nan)

@@ -265,7 +265,7 @@ def _element_errors(file, path, e: ElementSpec, spec: ProblemSpec) -> list[Probl
     if errs:
         return errs
     ends = [spec.bodies[n] for n in (e.body, e.to) if n != "ground"]
-    dist = min(math.dist(e.point_mm, b.cg_mm) for b in ends) * units.MM
+    dist = units.mm(min(math.dist(e.point_mm, b.cg_mm) for b in ends))
     if dist > MAX_POINT_DISTANCE_M:
         errs.append(ProblemError(file, f"{path}.point_mm", list(e.point_mm),
                                  f"is {dist:.2f} m from the CG of every body it joins; expected "
@@ -283,7 +283,7 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
         errs.append(ProblemError(file, "dsr.body", spec.dsr.body,
                                  f"expected a body name ({', '.join(bodies)})"))
     if spec.dsr and spec.dsr.body in bodies:
-        dist = math.dist(spec.dsr.point_mm, bodies[spec.dsr.body].cg_mm) * units.MM
+        dist = units.mm(math.dist(spec.dsr.point_mm, bodies[spec.dsr.body].cg_mm))
         if dist > MAX_POINT_DISTANCE_M:
             errs.append(ProblemError(file, "dsr.point_mm", list(spec.dsr.point_mm),
                                      f"is {dist:.2f} m from the CG of body {spec.dsr.body!r}; "
@@ -380,8 +380,8 @@ def to_system(spec: ProblemSpec, name: str) -> System:
             body_b=None if e.to == "ground" else e.to,
             point=tuple(units.mm(c) for c in e.point_mm),
             rates=tuple(units.rate(k) for k in e.rates_n_per_mm),
-            angles=tuple(a * units.DEG for a in e.angles_deg),
-            damping=tuple(c * units.NS_PER_MM for c in e.damping_n_s_per_mm),
+            angles=tuple(units.rad(a) for a in e.angles_deg),
+            damping=tuple(units.damping(c) for c in e.damping_n_s_per_mm),
             loss_factor=e.loss_factor if e.loss_factor is not None else eta_global,
             kind=e.kind,
         )

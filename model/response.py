@@ -407,7 +407,7 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
             "frequency_hz": units.rpm_to_hz(rpm, order),
             "sources": sources,
             "dsr_acceleration_mm_s2": float(_mm_s2(a)),
-            "phase_deg": float(np.degrees(np.angle(a))),
+            "phase_deg": float(units.to_deg(np.angle(a))),
             "method": dyn.method,
         }
         total_sq += entry["dsr_acceleration_mm_s2"] ** 2
@@ -498,7 +498,7 @@ def resonances(problem, modes: Modes | None = None) -> list[dict]:
         if body != ex.body:
             continue
         for order in orders(problem):
-            r = 60.0 * f / order
+            r = units.hz_to_rpm(f, order)
             if lo <= r <= hi:
                 out.append({"mode": j + 1, "name": modes.names[j], "frequency_hz": float(f),
                             "order": order, "rpm": float(r)})

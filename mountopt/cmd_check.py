@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from model import units
 from mountopt import report
 from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
 from mountopt.common import add_file_arguments, load, print_json, results_dir
@@ -56,10 +57,10 @@ def design_from_file(dp, path):
         for j in range(3):
             if not np.isclose(given[j], implied[e.name][j], rtol=1e-6, atol=0.0):
                 raise ProblemError(
-                    file, f"elements.{e.name}.rates_n_per_mm[{j}]", given[j] / 1e3,
-                    f"differs from {implied[e.name][j] / 1e3:g} N/mm implied by the design "
-                    f"variables and links of {dp.problem.path} ({e.name}.{LOCAL_AXES[j]} is not "
-                    "a design variable, or is linked to one)")
+                    file, f"elements.{e.name}.rates_n_per_mm[{j}]", units.to_n_per_mm(given[j]),
+                    f"differs from {units.to_n_per_mm(implied[e.name][j]):g} N/mm implied by the "
+                    f"design variables and links of {dp.problem.path} ({e.name}.{LOCAL_AXES[j]} "
+                    "is not a design variable, or is linked to one)")
     geometry = {}
     kinds = {"position": "point", "angles": "angles"}
     for gv in dp.geometry:
@@ -83,7 +84,8 @@ def bound_checks(dp, k) -> list:
 
     out = []
     for v, x in zip(dp.variables, k, strict=True):
-        lo, hi, val = v.lower / 1e3, v.upper / 1e3, float(x) / 1e3
+        lo, hi, val = (units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper),
+                       units.to_n_per_mm(float(x)))
         margin = min(val - lo, hi - val)
         out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
                          lo if val - lo < hi - val else hi, margin,
@@ -175,8 +177,8 @@ def print_text(dp, payload, rel, out) -> None:
     print(f"  relaxed bounds ({rel.bounds_source}):")
     rows = [[nm, f"[{lo:g}, {hi:g}]", f"[{rlo:.2f}, {rhi:.2f}]"]
             for nm, (lo, hi), (rlo, rhi) in zip(
-                rel.names, ((a / 1e3, b / 1e3) for a, b in zip(rel.declared_lower,
-                                                             rel.declared_upper, strict=True)),
+                rel.names, ((units.to_n_per_mm(a), units.to_n_per_mm(b))
+                            for a, b in zip(rel.declared_lower, rel.declared_upper, strict=True)),
                 rel.bounds.values(), strict=True)]
     print(_indent(report.format_table(["variable", "declared N/mm", "relaxed N/mm"], rows,
                                       "lrr")))
@@ -184,8 +186,8 @@ def print_text(dp, payload, rel, out) -> None:
         print(f"  max-margin design (margin {rel.margin:.4g} in (f/f_ref)^2, f_ref "
               f"{rel.f_ref_hz:.3f} Hz; meets every declared constraint: "
               f"{'yes' if rel.max_margin_verified else 'no'}):")
-        rows = [[nm, f"{v / 1e3:.2f}"] for nm, v in zip(rel.names, rel.max_margin_design,
-                                                        strict=True)]
+        rows = [[nm, f"{units.to_n_per_mm(v):.2f}"]
+                for nm, v in zip(rel.names, rel.max_margin_design, strict=True)]
         print(_indent(report.format_table(["variable", "N/mm"], rows, "lr")))
         rows = [[g["mode"], _hz(g["rigid_base_hz"]), _hz(g["declared_hz"])] for g in rel.gap]
         print(_indent(report.format_table(["mode", "rigid base Hz", "declared model Hz"],

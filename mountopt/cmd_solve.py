@@ -9,11 +9,11 @@ Every IPOPT design is re-verified with the numpy model; exit 0 only if optimal a
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import yaml
 
+from model import units
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -163,7 +163,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
                             for t, w in dp.spec.objective.items()},
         "variables": result.variables,
         "variables_start": dp.variables_n_per_mm(dp.start),
-        "bounds": {v.name: [v.lower / 1e3, v.upper / 1e3] for v in dp.variables},
+        "bounds": {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)]
+                   for v in dp.variables},
         "constraints": ver.to_dict(),
         "max_violation": ver.max_violation,
         "solver": stats,
@@ -212,15 +213,17 @@ def design_yaml(dp, result) -> dict:
     data = copy.deepcopy(dp.problem.raw)
     rates = dp.rates(result.extra["k"])
     for name, el in data["elements"].items():
-        new = [round(float(x) / 1e3, 6) for x in rates[name]]
+        new = [round(units.to_n_per_mm(float(x)), 6) for x in rates[name]]
         if not np.allclose(new, el["rates_n_per_mm"], rtol=1e-9):
             el["rates_n_per_mm"] = new
     for gname, value in result.extra.get("geometry", {}).items():
         element, kind = gname.split(".")
         if kind == "position":
-            data["elements"][element]["point_mm"] = [round(float(v) * 1e3, 6) for v in value]
+            data["elements"][element]["point_mm"] = [round(units.to_mm(float(v)), 6)
+                                                      for v in value]
         else:
-            data["elements"][element]["angles_deg"] = [round(math.degrees(v), 6) for v in value]
+            data["elements"][element]["angles_deg"] = [round(units.to_deg(float(v)), 6)
+                                                        for v in value]
     for var in data.get("design", {}).get("variables", []):
         name = f"{var['element']}.{var['axis']}"
         if name in result.variables:

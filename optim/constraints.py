@@ -85,7 +85,7 @@ class Compliance:
 
     @property
     def name(self) -> str:
-        return f"compliance {self.load_case} <= {self.limit_j * 1e3:g} N.mm"
+        return f"compliance {self.load_case} <= {units.to_n_mm(self.limit_j):g} N.mm"
 
 
 @dataclass(frozen=True)
@@ -149,13 +149,13 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
         for lim in lc.limits:
             for case in lim.load_cases or tuple(lc.cases):
                 out.append(Deflection(case, lim.element, "uvw".index(lim.axis),
-                                      lim.limit_mm * units.MM))
+                                      units.mm(lim.limit_mm)))
     for j, c in enumerate(spec.compliance):
         cases = problem.spec.load_cases.cases if problem.spec.load_cases else {}
         if c.load_case not in cases:
             raise problem.error(f"design.constraints.compliance[{j}].load_case", c.load_case,
                                 f"expected a load case ({', '.join(cases) or 'none declared'})")
-        out.append(Compliance(c.load_case, c.max_n_mm * 1e-3))
+        out.append(Compliance(c.load_case, units.work_j(c.max_n_mm)))
     if spec.dsr_max_mm_s2 is not None:
         if problem.spec.dsr is None or problem.spec.excitation is None:
             raise problem.error("design.constraints.dsr_max_mm_s2", spec.dsr_max_mm_s2,

@@ -64,6 +64,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
+from model import units
 from model.presets import rigid_base
 from model.system import System, rate_basis, stiffness_matrix
 from optim.constraints import (
@@ -126,7 +127,8 @@ class ComplianceLMI:
 
     @property
     def statement(self) -> str:
-        return f"compliance {self.load_case} <= {self.t * 1e3:g} N.mm (Schur complement LMI)"
+        return (f"compliance {self.load_case} <= {units.to_n_mm(self.t):g} N.mm "
+                "(Schur complement LMI)")
 
 
 Statement = Spectral | ComplianceLMI
@@ -624,7 +626,7 @@ class Case:
         if self.margin is not None:
             out["margin"] = self.margin
         if self.k is not None:
-            out["max_margin_design_n_per_mm"] = {n: float(v) / 1e3
+            out["max_margin_design_n_per_mm"] = {n: units.to_n_per_mm(float(v))
                                                  for n, v in zip(names, self.k, strict=True)}
         if self.design_check is not None:
             out["design_check"] = self.design_check
@@ -733,7 +735,7 @@ class Relaxation:
 
     def to_dict(self) -> dict:
         def mm(a):
-            return None if a is None else {n: float(v) / 1e3
+            return None if a is None else {n: units.to_n_per_mm(float(v))
                                            for n, v in zip(self.names, a, strict=True)}
 
         return {
@@ -746,13 +748,15 @@ class Relaxation:
             "f_ref_hz": self.f_ref_hz,
             "certificate": self.certificate,
             "bounds": {k: [float(a), float(b)] for k, (a, b) in self.bounds.items()},
-            "declared_bounds": {n: [float(a) / 1e3, float(b) / 1e3] for n, a, b in
-                                zip(self.names, self.declared_lower, self.declared_upper,
-                                    strict=True)} if self.declared_lower is not None else None,
+            "declared_bounds": {n: [units.to_n_per_mm(float(a)), units.to_n_per_mm(float(b))]
+                                for n, a, b in zip(self.names, self.declared_lower,
+                                                   self.declared_upper, strict=True)}
+            if self.declared_lower is not None else None,
             "bounds_source": self.bounds_source,
-            "primal_bounds": {n: [float(a) / 1e3, float(b) / 1e3] for n, a, b in
-                              zip(self.names, self.primal_lower, self.primal_upper,
-                                  strict=True)} if self.primal_lower is not None else None,
+            "primal_bounds": {n: [units.to_n_per_mm(float(a)), units.to_n_per_mm(float(b))]
+                              for n, a, b in zip(self.names, self.primal_lower, self.primal_upper,
+                                                 strict=True)}
+            if self.primal_lower is not None else None,
             "max_margin_design": mm(self.max_margin_design),
             "margin": self.margin,
             "max_margin_verified": self.max_margin_verified,
@@ -847,7 +851,7 @@ def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
         status=status, feasible=feasible, certified_infeasible=feasible is False and rigorous,
         certificate=_certificate(cases, model, rigorous) if feasible is False else None,
         lower=lower, upper=upper,
-        bounds={nm: (float(a) / 1e3, float(b) / 1e3)
+        bounds={nm: (units.to_n_per_mm(float(a)), units.to_n_per_mm(float(b)))
                 for nm, a, b in zip(dp.names, lower, upper, strict=True)},
         max_margin_design=None if best is None else best.k,
         margin=None if best is None else best.margin,

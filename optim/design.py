@@ -240,7 +240,7 @@ def _geometry_variables(problem, elements) -> list[GeometryVariable]:
         if pv.element not in elements:
             raise problem.error(f"{path}.element", pv.element, "expected an element name")
         start = np.array(system.element(pv.element).point)
-        lo, hi = np.array(pv.lower_mm) * units.MM, np.array(pv.upper_mm) * units.MM
+        lo, hi = units.mm(np.array(pv.lower_mm)), units.mm(np.array(pv.upper_mm))
         if np.any(lo > start + 1e-12) or np.any(hi < start - 1e-12):
             raise problem.error(path, [list(pv.lower_mm), list(pv.upper_mm)],
                                 "expected a box [lower_mm, upper_mm] containing the element point")
@@ -251,7 +251,7 @@ def _geometry_variables(problem, elements) -> list[GeometryVariable]:
         if av.element not in elements:
             raise problem.error(f"{path}.element", av.element, "expected an element name")
         start = np.array(system.element(av.element).angles)
-        lo, hi = np.array(av.lower_deg) * units.DEG, np.array(av.upper_deg) * units.DEG
+        lo, hi = units.rad(np.array(av.lower_deg)), units.rad(np.array(av.upper_deg))
         if np.any(lo > start + 1e-12) or np.any(hi < start - 1e-12):
             raise problem.error(path, [list(av.lower_deg), list(av.upper_deg)],
                                 "expected bounds containing the element's angles_deg")

@@ -26,6 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
+from model import units
 from model.system import assemble, casadi_ops, element_deflection_map
 from optim import parallel
 from optim.constraints import (
@@ -283,7 +284,7 @@ class IpoptFormulation:
             sym.update(self._static_block(rates, geometry, ops))
             if self.envelope:
                 d = ca.vertcat(*self._durability_deflections(sym))
-                self._con(ENVELOPE, d * 1e3, -np.inf, np.inf)
+                self._con(ENVELOPE, units.to_mm(d), -np.inf, np.inf)
         self._mode_constraints(sym)
         objective, self.term_exprs = self._objective(sym, k)
         X = ca.vertcat(*self._x_parts)
@@ -674,7 +675,7 @@ class IpoptFormulation:
         row = dsr_row(problem) if problem.spec.dsr is not None else None
         orders = []
         for j, (order, F) in enumerate(excitation_vectors(problem, rpm)):
-            omega = 2 * math.pi * order * rpm / 60.0
+            omega = units.rpm_to_rad_s(rpm, order)
             Om = omega / math.sqrt(self.w_ref2)
             DF = self.D @ F / self.w_ref2
             scale = float(np.linalg.norm(DF)) or 1.0
@@ -979,7 +980,7 @@ class IpoptFormulation:
         row = sym["dsr_row"][None, :]
         total = 0
         for o in sym["orders"]:
-            w2 = o["omega"] ** 2 * 1e3
+            w2 = units.to_mm(o["omega"] ** 2)  # ω² × displacement in mm = mm/s²
             total = total + (w2 * (row @ o["xr"])) ** 2 + (w2 * (row @ o["xi"])) ** 2
         return total
 
@@ -1033,11 +1034,12 @@ class IpoptFormulation:
                               ca.vertcat(*[v / ref**2 - t for v in f2.values()]), -np.inf, 0.0)
                     exprs[term] = ref * ca.sqrt(t + 1e-16)
             elif term == "deflection_total":
-                squares[term] = 1e6 * sum(ca.sumsqr(v) for v in self._durability_deflections(sym))
+                squares[term] = sum(ca.sumsqr(units.to_mm(v))
+                                    for v in self._durability_deflections(sym))
                 exprs[term] = ca.sqrt(squares[term])
             elif term == "deflection_max":
                 mounts = self._durability_deflections(sym)
-                d = ca.vertcat(*mounts) * 1e3
+                d = units.to_mm(ca.vertcat(*mounts))
                 ref = float(np.max(np.abs(self._start_values({"d": d})["d"]))) or 1.0
                 t = self._var("deflection_peak", 1, 0.0, np.inf)
                 self._con("deflection_peak_epigraph",
@@ -1166,7 +1168,7 @@ class IpoptFormulation:
             shared.update(dynamics=dynamics(problem), rpm=rpm,
                           harmonics=excitation_vectors(problem, rpm))
         order, F = shared["harmonics"][j]
-        omega = 2 * math.pi * order * shared["rpm"] / 60.0
+        omega = units.rpm_to_rad_s(shared["rpm"], order)
         X = shared["dynamics"].solve(np.array([omega]), F, "direct")[0]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0
@@ -1406,8 +1408,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                     "box centre), IPOPT not run on them")
     variables = dp.variables_n_per_mm(chosen["k"])
     for name, value in chosen["geometry"].items():
-        factor = 1e3 if name.endswith(".position") else 180 / math.pi
-        variables.update({f"{name}[{i}]": float(v * factor) for i, v in enumerate(value)})
+        to_eng = units.to_mm if name.endswith(".position") else units.to_deg
+        variables.update({f"{name}[{i}]": float(to_eng(v)) for i, v in enumerate(value)})
     return Result(status, solver_status, variables, chosen["objective"],
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
@@ -1455,8 +1457,6 @@ def _relaxation_bounds(warm, box) -> dict[str, float]:
 
 def case_start_rates(result: Result) -> dict[str, np.ndarray]:
     """The verified design of each side case of a solve (N/m), by case description."""
-    from model import units
-
     return {c["case"]: units.rate(np.array(list(c["variables"].values())))
             for c in (result.stats.extra.get("case_results") or []) if c["verified"]}
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from model import units
 from model.response import mount_names
 
 # term → (unit, normalised by its baseline value)
@@ -59,9 +60,9 @@ def mount_deflections_mm(problem, body: str) -> np.ndarray:
 
     mounts = set(mount_names(problem.system, body))
     cases = set(durability_cases(problem))
-    return np.array([v for case, u in static_solve(problem).items() if case in cases
-                     for name, v in element_deflections(problem.system, u).items()
-                     if name in mounts]) * 1e3
+    return units.to_mm(np.array([v for case, u in static_solve(problem).items() if case in cases
+                                 for name, v in element_deflections(problem.system, u).items()
+                                 if name in mounts]))
 
 
 def objective_terms(dp, k, geometry=None) -> dict[str, float]:

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from model import units
 from optim.constraints import Deflection
 from optim.design import DesignProblem, body_modes
 from optim.objective import (
@@ -177,7 +178,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
         start, warm = origin.extra["k"], origin.extra.get("warm")
         points = []
         for eps in eps_seq:
-            extra = [Deflection(c, m, a, eps * 1e-3)
+            extra = [Deflection(c, m, a, units.mm(eps))
                      for c in cases for m in names for a in range(3)]
             res = ipopt.solve(dp_nvh, formulation=form, start=start, only_cases=side,
                               g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,

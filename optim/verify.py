@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from model import units
 from model.modal import Modes, solve_modes
 from optim.constraints import (
     Band,
@@ -67,6 +68,8 @@ class Verification:
 
 
 def _check(name, value, limit, margin, tol, unit) -> Check:
+    # the scale of the tolerance: |limit|, floored at 1 (in the check's unit), or at 1e-3 mm
+    # (1 µm) for mm checks; a tolerance floor, not a unit conversion
     scale = max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
     return Check(name, float(value), float(limit), float(margin),
                  bool(margin >= -tol * scale), unit)
@@ -131,12 +134,12 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
             if deflections is None:
                 deflections = _deflections(problem)
             d = deflections[c.load_case][c.element][c.axis]
-            checks.append(_check(c.name, abs(d) * 1e3, c.limit_m * 1e3,
-                                 (c.limit_m - abs(d)) * 1e3, tol, "mm"))
+            checks.append(_check(c.name, units.to_mm(abs(d)), units.to_mm(c.limit_m),
+                                 units.to_mm(c.limit_m - abs(d)), tol, "mm"))
         elif isinstance(c, Compliance):
             work = _compliance(problem, c.load_case)
-            checks.append(_check(c.name, work * 1e3, c.limit_j * 1e3, (c.limit_j - work) * 1e3,
-                                 tol, "N.mm"))
+            checks.append(_check(c.name, units.to_n_mm(work), units.to_n_mm(c.limit_j),
+                                 units.to_n_mm(c.limit_j - work), tol, "N.mm"))
         elif isinstance(c, DsrMax):
             dsr = dsr or _dsr(problem)
             a = dsr["dsr_acceleration_mm_s2"]
