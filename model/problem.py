@@ -162,7 +162,12 @@ def _closest_branch(errors: list[dict]) -> list[dict]:
             count.setdefault(owner, {}).setdefault(tag, 0)
             count[owner][tag] += 1
     best = {owner: min(tags, key=tags.get) for owner, tags in count.items()}
-    return [e for e in errors if (lambda o, t: t is None or best[o] == t)(*branch(e))]
+    keep = []
+    for err in errors:
+        owner, tag = branch(err)
+        if tag is None or best[owner] == tag:
+            keep.append(err)
+    return keep
 
 
 def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
