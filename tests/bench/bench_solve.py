@@ -14,13 +14,16 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from pathlib import Path
 
 import numpy as np
+
+PAPER = str(Path(__file__).resolve().parents[2] / "problems" / "paper_16dof.yaml")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("file", nargs="?", default="problems/paper_16dof.yaml")
+    ap.add_argument("file", nargs="?", default=PAPER)
     ap.add_argument("--de-maxiter", type=int, default=100000, help="DE generations (the "
                     "time budget normally stops it first)")
     ap.add_argument("--ratio-target", type=float, default=100.0)

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
-PROBLEMS = ("problems/paper_16dof.yaml", "problems/nvhteam_6dof.yaml")
+_PROBLEMS_DIR = Path(__file__).resolve().parents[2] / "problems"  # runs from any folder
+PROBLEMS = tuple(str(_PROBLEMS_DIR / f) for f in ("paper_16dof.yaml", "nvhteam_6dof.yaml"))
 
 
 def run_suite(path: str, instances: int) -> dict:
@@ -58,7 +60,7 @@ def main() -> None:
         ipopt.MUMPS_PIVTOL = 1e-6  # the peer: IPOPT's default pivoting
         peer = run_suite(path, args.instances)
         ipopt.MUMPS_PIVTOL = ours_pivtol
-        print(f"{path}: {args.instances} cold solves")
+        print(f"{Path(path).name}: {args.instances} cold solves")
         for label, r in (("ours (pivtol 0)", ours), ("peer (pivtol 1e-6)", peer)):
             objs = " ".join(f"{o:.4g}" for o in r["objectives"])
             print(f"  {label:20s} {r['iterations']:5d} iterations {r['wall']:6.2f} s   "

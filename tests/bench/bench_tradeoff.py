@@ -13,12 +13,15 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+PAPER = str(Path(__file__).resolve().parents[2] / "problems" / "paper_16dof.yaml")
+
 
 def main() -> None:
-    path = sys.argv[1] if len(sys.argv) > 1 else "problems/paper_16dof.yaml"
+    path = sys.argv[1] if len(sys.argv) > 1 else PAPER
     import scipy.linalg
 
     from model.problem import load_problem
