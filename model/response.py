@@ -444,6 +444,12 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     return out
 
 
+def reference_dsr_mm_s2(idle: dict) -> float:
+    """The DSR value at idle that objectives and limits use: the direct solve's when a modal
+    method on non-proportional damping also gave its approximation, else the headline value."""
+    return idle.get("direct_dsr_acceleration_mm_s2", idle["dsr_acceleration_mm_s2"])
+
+
 def sweep(problem, rpm=None, stiffness=None, rates: Mapping | None = None, hysteretic=None,
           method: str | None = None) -> dict:
     """DSR acceleration and element forces against rpm, every declared order, vectorised.

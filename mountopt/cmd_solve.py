@@ -154,6 +154,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "status": str(result.status),
         "solver_status": str(result.solver_status),
         "verified": result.verified,
+        "design_returned": design_returned(result),
         "message": result.message,
         "objective": result.objective,
         "objective_start": result.objective_start,
@@ -199,6 +200,24 @@ def infeasible_md(dp, relaxation) -> str:
         cert.get("summary", ""), ""])
 
 
+def design_returned(result) -> bool:
+    """A design is returned (design.yaml, plots, "optimum" columns) only when it passed the
+    numpy verification: an infeasible or unverified point is reported, never offered as one."""
+    return result.verified and str(result.status) != "infeasible"
+
+
+def _label(result) -> str:
+    """The column heading of the returned design: an optimum only when it is one."""
+    return "optimum" if str(result.status) == "optimal" else "returned"
+
+
+def _solver_phrase(result) -> str:
+    """IPOPT's status, or that it never ran (every case ruled out before it)."""
+    if result.stats is not None and not result.stats.iterations:
+        return "IPOPT not run"
+    return f"IPOPT {result.solver_status}"
+
+
 def _modes(dp, k):
     from model.modal import solve_modes
 
@@ -238,18 +257,23 @@ OUTPUTS = ("result.json", "design.yaml", "report.md", "mode_map.png", "dsr_vs_rp
 
 
 def write_outputs(out, dp, result, payload) -> set[str]:
-    """Write the solve's files into `out`; returns the names written."""
+    """Write the solve's files into `out`; returns the names written. Without a verified
+    design only result.json and report.md (which says why)."""
     report.write_json(out / "result.json", payload)
+    (out / "report.md").write_text(report_md(dp, result, payload))
+    if not design_returned(result):
+        return {"result.json", "report.md"}
+    what = ("the optimal rates" if _label(result) == "optimum" else
+            "the rates of a design that meets every constraint but is NOT a converged optimum")
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
               f"verified {result.verified}.\n# The original problem file is unchanged; this "
-              "copy has the optimal rates filled in.\n")
+              f"copy has {what} filled in.\n")
     (out / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
                                                              sort_keys=False))
-    (out / "report.md").write_text(report_md(dp, result, payload))
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
               "isolation_band_hz": _band(dp.f_exc)}
     after = dict(before, modes=payload["modes_optimum"])
-    report.plot_mode_map(out / "mode_map.png", {"start": before, "optimum": after},
+    report.plot_mode_map(out / "mode_map.png", {"start": before, _label(result): after},
                          f"{dp.problem.name}: modes before / after")
     written = {"result.json", "design.yaml", "report.md", "mode_map.png"}
     if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
@@ -267,8 +291,8 @@ def _plot_dsr(path, dp, result) -> None:
     from optim.verify import design_problem_at
 
     curves = {"start": sweep(design_problem_at(dp, dp.start)),
-              "optimum": sweep(design_problem_at(dp, result.extra["k"],
-                                                 result.extra.get("geometry")))}
+              _label(result): sweep(design_problem_at(dp, result.extra["k"],
+                                                      result.extra.get("geometry")))}
     plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, sw in curves.items():
@@ -286,32 +310,36 @@ def _plot_dsr(path, dp, result) -> None:
 
 def report_md(dp, result, payload) -> str:
     lines = [f"# {dp.problem.name}: mount-rate optimisation", "",
-             f"- status: **{result.status}** (IPOPT: {result.solver_status}, verified by the "
-             f"numpy model: {result.verified})",
-             f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g} → "
-             f"{payload['objective']:.6g}"]
+             f"- status: **{result.status}** ({_solver_phrase(result)}, verified by the "
+             f"numpy model: {result.verified})"]
+    if result.message:
+        lines.append(f"- {result.message}")
     s = payload["solver"]
     lines.append(f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
                  f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     lines += [f"- {n}" for n in payload["notes"]]
-    lines += ["", "## Objective terms", "", "| term | start | optimum | unit | weight |",
+    if not design_returned(result):
+        lines += ["- **no design returned** (no design.yaml, no plots). The constraints below are "
+                  "those of the least-violating point the cases reached, for diagnosis.", ""]
+        lines += _constraint_lines(payload)
+        return "\n".join(lines + [""])
+    label = _label(result)
+    lines.append(f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g}"
+                 f" → {payload['objective']:.6g}")
+    lines += ["", "## Objective terms", "", f"| term | start | {label} | unit | weight |",
               "|---|---|---|---|---|"]
     for t, v in payload["objective_terms"].items():
         lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {v['unit']} | "
                      f"{v['weight']:g} |")
-    lines += ["", "## Variables (N/mm)", "", "| variable | start | optimum | bounds |",
+    lines += ["", "## Variables (N/mm)", "", f"| variable | start | {label} | bounds |",
               "|---|---|---|---|"]
     for name, value in payload["variables"].items():
         b = payload["bounds"].get(name)
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
                      f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} |")
-    lines += ["", "## Constraints (numpy verification)", "",
-              "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
-    for c in payload["constraints"]:
-        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
-                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
-    lines += ["", "## Modes before → after", "", "| # | start Hz | start mode | optimum Hz | "
-              "optimum mode | KEF % |", "|---|---|---|---|---|---|"]
+    lines += ["", *_constraint_lines(payload)]
+    lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | {label} Hz | "
+              f"{label} mode | KEF % |", "|---|---|---|---|---|---|"]
     for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True):
         lines.append(f"| {a['number']} | {a['frequency_hz']:.3f} | {a['name']} | "
                      f"{b['frequency_hz']:.3f} | {b['name']} | {b['decoupling_percent']:.1f} |")
@@ -319,35 +347,56 @@ def report_md(dp, result, payload) -> str:
     return "\n".join(lines)
 
 
+def _constraint_lines(payload) -> list[str]:
+    lines = ["## Constraints (numpy verification)", "",
+             "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
+    for c in payload["constraints"]:
+        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
+                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
+    return lines
+
+
 def _fmt(v) -> str:
     return "–" if v is None else f"{v:.4g}"
 
 
 def print_summary(dp, result, payload, out, written) -> None:
-    print(f"{dp.problem.name}: status {result.status} (IPOPT {result.solver_status}, "
+    print(f"{dp.problem.name}: status {result.status} ({_solver_phrase(result)}, "
           f"verified {result.verified})")
     if result.message:
         print(f"  {result.message}")
     for n in payload["notes"]:
         print(f"  note: {n}")
+    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
+             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
+            for c in payload["constraints"]]
+    constraints = report.format_table(["constraint", "value", "limit", "margin", ""], rows,
+                                      "lrrrl")
+    if not design_returned(result):
+        print("no design returned; constraints at the least-violating point reached:")
+        print(constraints)
+    else:
+        _print_design(result, payload, constraints)
+    s = payload["solver"]
+    print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
+          f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
+    print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
+
+
+def _print_design(result, payload, constraints: str) -> None:
+    label = _label(result)
     print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
     for t, v in payload["objective_terms"].items():
         print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
     rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}"]
             for name, value in payload["variables"].items()]
-    print(report.format_table(["variable", "start N/mm", "optimum N/mm"], rows, "lrr"))
+    print(report.format_table(["variable", "start N/mm", f"{label} N/mm"], rows, "lrr"))
     print()
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
-            for c in payload["constraints"]]
-    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    print(constraints)
     print()
     rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], f"{b['frequency_hz']:.2f}",
              b["name"], f"{b['decoupling_percent']:.1f}"]
             for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True)]
-    print(report.format_table(["#", "start Hz", "start mode", "opt Hz", "opt mode", "KEF %"],
-                              rows, "rrlrlr"))
-    s = payload["solver"]
-    print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
-          f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
-    print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
+    short = "opt" if label == "optimum" else "ret"
+    print(report.format_table(["#", "start Hz", "start mode", f"{short} Hz", f"{short} mode",
+                               "KEF %"], rows, "rrlrlr"))

@@ -1214,7 +1214,7 @@ class IpoptFormulation:
         lbx, ubx, lbg, ubg = bounds = self.case_bounds(case, lower, upper)
         x0 = None if x0 is None else np.clip(x0, lbx, ubx)  # None: warm start only
         if backend is not None:
-            return backend(self, x0, bounds)
+            return _inside_box(backend(self, x0, bounds), lbx, ubx)
         solver, extra = self.solver, {}
         if warm is not None:
             solver, x0 = self.warm_solver, self._warm_primal(warm["x"], lbx, ubx, case, lower,
@@ -1225,13 +1225,13 @@ class IpoptFormulation:
         wall = time.perf_counter() - t0
         stats = solver.stats()
         x = np.array(sol["x"].full()).reshape(-1)
-        return {"x": x, "f": float(sol["f"]), "wall": wall,
+        return _inside_box({"x": x, "f": float(sol["f"]), "wall": wall,
                 "lam_x": np.array(sol["lam_x"].full()).reshape(-1),
                 "lam_g": np.array(sol["lam_g"].full()).reshape(-1),
                 "return_status": stats.get("return_status", "unknown"),
                 "iterations": stats.get("iter_count"),
                 "status": ipopt_status(stats.get("return_status", "")),
-                "evaluations": stats.get("n_call_nlp_f")}
+                "evaluations": stats.get("n_call_nlp_f")}, lbx, ubx)
 
     def _warm_primal(self, x: np.ndarray, lbx, ubx, case: Case, lower, upper) -> np.ndarray:
         """A previous solution as the start for new bounds. If the new box moves its rates,
@@ -1377,10 +1377,10 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                       "returned", extra={"terms": start_terms, "terms_start": start_terms,
                                          "k": k0, "geometry": {}})
     chosen = best or _least_violating(runs)
-    solver_status = chosen["status"] if best else _overall_failure(runs)
+    # IPOPT's own status for the design reported: a made-up overall one contradicted it (every
+    # case Solve_Succeeded, headline "optimal_inaccurate")
+    solver_status = chosen["status"]
     status = final_status(solver_status, chosen["verification"].satisfied)
-    if best is None and solver_status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE):
-        status = Status.ERROR
     stats = SolverStats(
         name,
         iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
@@ -1400,7 +1400,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                                  "variables": dp.variables_n_per_mm(r["k"])}
                                 for r in runs]},
     )
-    message = "" if best else "no case gave a design that passed verification"
+    message = "" if best else _no_optimum_message(chosen, solver_status)
     p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
     if not best and p1:
         message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
@@ -1467,6 +1467,17 @@ MAX_RESTARTS = 2
 
 def _verified_optimum(run) -> bool:
     return run["status"] in _SOLVED and run["verification"].satisfied
+
+
+def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
+    """The solver's point with the design variables put back inside their box.
+
+    IPOPT relaxes every bound by bound_relax_factor (1e-8 relative) and may return a rate
+    1e-6 N/mm past its declared limit; `check` of the written design then rejected a design
+    that solve had verified. The model states are recomputed from the rates by the
+    verification, so moving a rate by that much changes nothing else."""
+    raw["x"] = np.clip(raw["x"], lbx, ubx)
+    return raw
 
 
 def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,
@@ -1540,12 +1551,9 @@ def _least_violating(runs):
     return min(runs, key=lambda r: (r["verification"].max_violation, r["objective"]))
 
 
-def _overall_failure(runs) -> Status:
-    statuses = {r["status"] for r in runs}
-    if statuses == {Status.INFEASIBLE}:
-        return Status.INFEASIBLE
-    if Status.LIMIT in statuses:
-        return Status.LIMIT
-    if statuses & {Status.OPTIMAL, Status.OPTIMAL_INACCURATE}:
-        return Status.OPTIMAL_INACCURATE
-    return Status.ERROR
+def _no_optimum_message(chosen, solver_status: Status) -> str:
+    """Why no case gave a verified optimum, true to the design that is reported instead."""
+    if chosen["verification"].satisfied:
+        return (f"no case reached a verified optimum: the design shown meets every constraint, "
+                f"but IPOPT's status for it is {solver_status}, so it is not an optimum")
+    return "no case gave a design that passed verification"

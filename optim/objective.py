@@ -74,10 +74,10 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
     out = {}
     terms = dp.spec.objective
     if {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(terms):
-        from model.response import dsr_idle
+        from model.response import dsr_idle, reference_dsr_mm_s2
 
         idle = dsr_idle(problem)
-        dsr = idle.get("direct_dsr_acceleration_mm_s2", idle["dsr_acceleration_mm_s2"])
+        dsr = reference_dsr_mm_s2(idle)
         forces = {m: float(np.linalg.norm(f)) for m, f in idle["mount_force_n"].items()}
         if "dsr_idle" in terms:
             out["dsr_idle"] = dsr

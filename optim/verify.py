@@ -14,6 +14,7 @@ import numpy as np
 
 from model import units
 from model.modal import Modes, solve_modes
+from model.response import reference_dsr_mm_s2
 from optim.constraints import (
     Band,
     Compliance,
@@ -142,7 +143,7 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
                                  units.to_n_mm(c.limit_j - work), tol, "N.mm"))
         elif isinstance(c, DsrMax):
             dsr = dsr or _dsr(problem)
-            a = dsr["dsr_acceleration_mm_s2"]
+            a = reference_dsr_mm_s2(dsr)  # the value IPOPT constrains (direct, not modal)
             checks.append(_check(c.name, a, c.limit_mm_s2, c.limit_mm_s2 - a, tol, "mm/s^2"))
     if tracked_shapes:
         checks += _identity_checks(system, modes, dp.body, tracked_shapes)
