@@ -1,0 +1,150 @@
+"""Warnings for inputs that validate but look like a unit mix-up or a typo.
+
+The schema cannot reject these: each value alone is possible (a 0.3 Hz mode, η = 1.2, 25 g). But
+together with the rest of the file they are far outside what an engine-mount model holds, and
+the usual cause is a unit slip (metres for mm, kN/mm for N/mm, percent for a fraction, radians
+for degrees). Every command prints them on stderr; they never change a result.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from model import units
+
+MIN_POINT_SPREAD_MM = 20.0  # attachment points of one body closer than this: metres?
+MIN_FREQUENCY_HZ = 0.5  # below any vehicle or engine mode (body bounce is about 1 Hz)
+MAX_LOSS_FACTOR = 1.0  # elastomers: 0.05–0.3; above 1 is a percentage written as a number
+MAX_LOAD_G = 8.0  # durability load cases reach 3–5 g; 9.81 is m/s² written as g
+IDLE_RPM = (300.0, 3000.0)
+CRANK_RADIUS_MM = (5.0, 200.0)
+RADIAN_TOL = 5e-4  # |angle − kπ/4| below this: a radian value written as degrees
+
+
+def unit_warnings(problem) -> list[str]:
+    """Every warning for the problem, each "file: key: value: what looks wrong"."""
+    spec, where = problem.spec, str(problem.path)
+    found = (_point_spread(spec) + _dsr_point(spec) + _loss_factors(spec) + _load_factors(spec)
+             + _excitation(spec) + _radian_angles(spec) + _inertias(spec)
+             + _lowest_frequency(problem))
+    return [f"{where}: {key}: {value}: {why}" for key, value, why in found]
+
+
+def _point_spread(spec) -> list[tuple]:
+    out = []
+    for body in spec.bodies:
+        attached = [(name, el.point_mm) for name, el in spec.elements.items()
+                    if body in (el.body, el.to)]
+        if len(attached) < 3:  # a wheel's tyre and suspension may share its centre
+            continue
+        spread = max(math.dist(a[1], b[1]) for a, b in itertools.combinations(attached, 2))
+        if spread < MIN_POINT_SPREAD_MM:
+            name, point = attached[0]
+            out.append((f"elements.{name}.point_mm", list(point),
+                        f"the {len(attached)} attachment points of body '{body}' lie within "
+                        f"{spread:.3g} mm of each other; point_mm is in mm (metres, e.g. 0.45 "
+                        "for 450 mm, give near-0 Hz modes)"))
+    return out
+
+
+def _dsr_point(spec) -> list[tuple]:
+    """The seat-rail point within a few mm of its body's CG while the body's attachments are
+    a metre away: a point written in metres."""
+    dsr = spec.dsr
+    if dsr is None or dsr.body not in spec.bodies:
+        return []
+    cg = spec.bodies[dsr.body].cg_mm
+    reach = [math.dist(el.point_mm, cg) for el in spec.elements.values()
+             if dsr.body in (el.body, el.to)]
+    near = math.dist(dsr.point_mm, cg)
+    if reach and near < MIN_POINT_SPREAD_MM and max(reach) > 10 * MIN_POINT_SPREAD_MM:
+        return [("dsr.point_mm", list(dsr.point_mm),
+                 f"{near:.3g} mm from the CG of '{dsr.body}', whose attachments reach "
+                 f"{max(reach):.0f} mm: point_mm is in mm, not metres")]
+    return []
+
+
+def _loss_factors(spec) -> list[tuple]:
+    values = [(f"elements.{n}.loss_factor", el.loss_factor) for n, el in spec.elements.items()]
+    values.append(("damping.loss_factor", spec.damping.loss_factor))
+    return [(key, v, f"above {MAX_LOSS_FACTOR:g}: η is a fraction (0.08 for 8 %)")
+            for key, v in values if v is not None and v > MAX_LOSS_FACTOR]
+
+
+def _load_factors(spec) -> list[tuple]:
+    if spec.load_cases is None:
+        return []
+    return [(f"load_cases.cases.{n}.accel_g", list(c.accel_g),
+             f"|a| = {np.linalg.norm(c.accel_g):.3g} g: accel_g is in g (1 = 9.81 m/s²)")
+            for n, c in spec.load_cases.cases.items()
+            if np.linalg.norm(c.accel_g) > MAX_LOAD_G]
+
+
+def _excitation(spec) -> list[tuple]:
+    ex, out = spec.excitation, []
+    if ex is None:
+        return out
+    if not IDLE_RPM[0] <= ex.idle_rpm <= IDLE_RPM[1]:
+        out.append(("excitation.idle_rpm", ex.idle_rpm,
+                    f"outside {IDLE_RPM[0]:g}–{IDLE_RPM[1]:g} rpm, the range of engine idle "
+                    f"speeds (it gives {units.rpm_to_hz(ex.idle_rpm, ex.order):.3g} Hz)"))
+    if ex.engine is not None and not CRANK_RADIUS_MM[0] <= ex.engine.crank_radius_mm \
+            <= CRANK_RADIUS_MM[1]:
+        out.append(("excitation.engine.crank_radius_mm", ex.engine.crank_radius_mm,
+                    "the crank radius (half the stroke) is in mm, typically 30–60"))
+    return out
+
+
+def _radian_angles(spec) -> list[tuple]:
+    out = []
+    for name, el in spec.elements.items():
+        for i, a in enumerate(el.angles_deg):
+            k = round(a / (math.pi / 4))
+            if k and abs(a) <= 2 * math.pi + RADIAN_TOL and abs(a - k * math.pi / 4) < RADIAN_TOL:
+                out.append((f"elements.{name}.angles_deg[{i}]", a,
+                            f"looks like radians ({k}π/4 = {k * 45:g}°); angles_deg is in "
+                            "degrees"))
+    return out
+
+
+def _inertias(spec) -> list[tuple]:
+    from model.problem import inertia_tensor
+
+    out = []
+    for name, body in spec.bodies.items():
+        try:
+            p = np.sort(np.linalg.eigvalsh(inertia_tensor(body)))
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if p[0] > 0 and p[2] > (p[0] + p[1]) * (1 + 1e-9):
+            out.append((f"bodies.{name}.inertia_kg_m2", [round(float(v), 6) for v in p],
+                        "principal moments break I₃ ≤ I₁ + I₂, impossible for a rigid body: "
+                        "check the values (kg·m²) and inertia_convention"))
+    return out
+
+
+def _lowest_frequency(problem) -> list[tuple]:
+    """A first mode far below any vehicle mode: rates in kN/mm, or lengths in metres."""
+    import scipy.linalg
+
+    from model.system import stiffness_matrix
+
+    if any(b.free for b in problem.spec.bodies.values()):
+        return []
+    system = problem.system
+    try:
+        lam = scipy.linalg.eigh(stiffness_matrix(system), system.mass_matrix(),
+                                eigvals_only=True)
+    except (np.linalg.LinAlgError, ValueError):
+        return []
+    if lam[0] <= 1e-10 * lam[-1]:
+        return []  # a DOF held by no spring: that check names it
+    f = math.sqrt(float(lam[0])) / (2 * math.pi)
+    if f >= MIN_FREQUENCY_HZ:
+        return []
+    return [("elements", f"first mode {f:.3g} Hz",
+             f"below {MIN_FREQUENCY_HZ:g} Hz: rates are in N/mm (not kN/mm), lengths in mm, "
+             "masses in kg")]

@@ -1,0 +1,84 @@
+"""Unit-slip warnings: each fires on the slip it names, none on the shipped problems."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from model.plausibility import unit_warnings
+from model.problem import from_dict, load_problem, read_yaml
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+
+
+@pytest.mark.parametrize("name", ["paper_16dof", "nvhteam_6dof", "nvhteam_13dof",
+                                  "infeasible_window"])
+def test_no_warning_on_the_shipped_problems(name):
+    assert unit_warnings(load_problem(PROBLEMS / f"{name}.yaml")) == []
+
+
+def test_dataset_b_inertia_is_flagged_as_published():
+    # datasets.md, dataset B: the tensor's principal moments (1.161, 4.204, 5.728 kg·m², from
+    # numpy below) break I3 ≤ I1 + I2, which every rigid body satisfies
+    p = np.sort(np.linalg.eigvalsh(np.array([[3.932, 1.371, -0.848], [1.371, 1.924, 0.149],
+                                             [-0.848, 0.149, 5.237]])))
+    assert p[2] > p[0] + p[1]
+    (w,) = unit_warnings(load_problem(PROBLEMS / "nvhcalc_6dof.yaml"))
+    assert "bodies.engine.inertia_kg_m2" in w and "I₃ ≤ I₁ + I₂" in w
+
+
+def _nvhteam() -> dict:
+    return copy.deepcopy(read_yaml(PROBLEMS / "nvhteam_6dof.yaml"))
+
+
+def _warnings(data) -> list[str]:
+    data.pop("design", None)
+    return unit_warnings(from_dict(data, "slip.yaml"))
+
+
+def _metres(d):
+    for el in d["elements"].values():
+        el["point_mm"] = [v / 1000 for v in el["point_mm"]]
+
+
+def _kn_per_mm(d):
+    for el in d["elements"].values():
+        el["rates_n_per_mm"] = [v / 1000 for v in el["rates_n_per_mm"]]
+
+
+def _radians(d):
+    next(iter(d["elements"].values()))["angles_deg"] = [0, 0, math.pi / 2]
+
+
+def _m_s2(d):
+    next(iter(d["load_cases"]["cases"].values()))["accel_g"] = [0, 0, -9.81]
+
+
+@pytest.mark.parametrize("slip, key, words", [
+    (_metres, "point_mm", "in mm"),
+    (_kn_per_mm, "elements", "not kN/mm"),
+    (_radians, "angles_deg[2]", "radians"),
+    (_m_s2, "accel_g", "in g"),
+    (lambda d: d.update(damping={"loss_factor": 8}), "damping.loss_factor", "fraction"),
+    (lambda d: d["excitation"].update(idle_rpm=85000), "idle_rpm", "idle speeds"),
+])
+def test_each_slip_is_named(slip, key, words):
+    data = _nvhteam()
+    assert _warnings(copy.deepcopy(data)) == []
+    slip(data)
+    found = _warnings(data)
+    assert any(key in w and words in w for w in found), found
+    assert all(w.startswith("slip.yaml: ") for w in found)
+
+
+def test_metres_give_the_low_mode_that_the_warning_explains():
+    # the frequency check reads the model: positions in metres make the rotations nearly free
+    data = _nvhteam()
+    _metres(data)
+    found = _warnings(data)
+    low = [w for w in found if "first mode" in w]
+    assert low and float(low[0].split("first mode ")[1].split(" Hz")[0]) < 0.5
