@@ -3,6 +3,9 @@
 # as transcribed in shared/reference/datasets.md. Mount axes along the vehicle axes; the source's
 # static rates (N/mm) are multiplied by its dynamic factor 1.30 here (e.g. LH kx 77 × 1.3 = 100.1).
 # Reference (datasets.md, computed): 5.923, 7.720, 8.981, 15.344, 17.223, 27.545 Hz.
+# The published inertia tensor's principal moments (1.161, 4.204, 5.728 kg·m²) break
+# I₃ ≤ I₁ + I₂, which every rigid body meets; kept as published (the references use it),
+# so every command warns about it.
 name: nvhcalc_6dof
 description: Dataset B (nvh-calculation) powertrain on three mounts, rigid base.
 

@@ -324,7 +324,7 @@ load_cases:
 
 # Design problem (issue 4): the paper's goal, "all engine frequencies away from 14 Hz", as the
 # √2 isolation rule of datasets.md: against 850 rpm × order 1 = 14.17 Hz every engine mode
-# must lie below 10.02 Hz or above 20.04 Hz. The baseline (Table II) has engine roll at 10.43
+# must lie below 10.02 Hz or above 20.03 Hz. The baseline (Table II) has engine roll at 10.43
 # Hz and yaw at 13.0 Hz inside that band. All 18 mount rates may move within the small-car
 # range of datasets.md (26-480 N/mm; ASSUMED floor 20 N/mm to leave the softest mounts room),
 # the load-case limits above hold, and the objective is the DSR acceleration at idle.
