@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import yaml
 
+from model.problem import ProblemError
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -15,6 +16,7 @@ from mountopt.common import (
     results_dir,
 )
 
+SEED_MAX = 2**32 - 1  # numpy's legacy seeding, which differential_evolution uses
 HEADERS = ["method", "status", "objective", "verified", "max violation", "evaluations",
            "iterations", "wall time s", "vs IPOPT", "best"]
 
@@ -22,10 +24,23 @@ HEADERS = ["method", "status", "objective", "verified", "max violation", "evalua
 def add_arguments(parser):
     add_file_arguments(parser)
     parser.add_argument("--de-maxiter", type=int, default=50,
-                        help="differential_evolution generations (default 50)")
+                        help="differential_evolution generations, >= 1 (default 50)")
     parser.add_argument("--de-popsize", type=int, default=10,
-                        help="differential_evolution population factor (default 10)")
-    parser.add_argument("--seed", type=int, default=0, help="differential_evolution seed")
+                        help="differential_evolution population factor, >= 1 (default 10)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help=f"differential_evolution seed, 0 to {SEED_MAX} (default 0)")
+
+
+def check_arguments(args) -> None:
+    """The differential_evolution options, checked before any solve (scipy would reject a
+    seed outside numpy's range with a traceback, and run with maxiter 0 or popsize 0)."""
+    for flag, value, lo, hi in (("--de-maxiter", args.de_maxiter, 1, None),
+                                ("--de-popsize", args.de_popsize, 1, None),
+                                ("--seed", args.seed, 0, SEED_MAX)):
+        if value < lo or (hi is not None and value > hi):
+            expected = (f"expected an integer from {lo} to {hi}" if hi is not None
+                        else f"expected an integer >= {lo}")
+            raise ProblemError("(command line)", flag, value, expected)
 
 
 def _cells(r) -> list:
@@ -45,6 +60,7 @@ def run(args) -> int:
     from optim.compare import compare
     from optim.design import design_problem
 
+    check_arguments(args)
     problem = load(args)
     dp = design_problem(problem)
     bar = progress_bar("compare", 6)
@@ -53,16 +69,21 @@ def run(args) -> int:
     bar.close()
     rows = out["runs"]
     folder = results_dir(args, problem, "compare")
+    best = next((r for r in rows if r["best"]), None)
+    notes = ["objective and max_violation are re-evaluated by the numpy model for every "
+             "method; max_violation is relative to each constraint's limit", *out["notes"]]
     payload = {"problem": problem.name,
-               "runs": [{k: v for k, v in r.items() if k != "k"} for r in rows],
+               "runs": [{k: v for k, v in r.items() if k not in ("k", "geometry")}
+                        for r in rows],
                "best": out["best"],
-               "notes": ["objective and max_violation are re-evaluated by the numpy model for "
-                         "every method; max_violation is relative to each constraint's limit"]}
+               # rates in N/mm and, when they are variables, positions (mm) / angles (deg)
+               "best_variables": None if best is None else best["variables"],
+               "notes": notes}
     if out["best_k"] is not None:
-        best = next(r for r in rows if r["best"])
         result = _Shim(dp, best)
         header = (f"# Best verified design of `mountopt compare {problem.path}`: "
-                  f"{best['method']}.\n")
+                  f"{best['method']} (rates{' and geometry' if best['geometry'] else ''} "
+                  "filled in; the original problem file is unchanged).\n")
         (folder / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
                                                                     sort_keys=False))
     else:  # no verified design this time: an older best design must not stay beside it
@@ -70,12 +91,13 @@ def run(args) -> int:
     report.write_json(folder / "compare.json", payload)
     table = [_cells(r) for r in rows]
     report.write_csv(folder / "compare.csv", HEADERS, table)
-    (folder / "compare.md").write_text(_markdown(problem.name, table))
+    (folder / "compare.md").write_text(_markdown(problem.name, table, _notes(rows, out)))
     _bar_chart(folder / "compare.png", problem.name, rows)
     if args.json:
         print_json(payload)
     else:
         print(report.format_table(HEADERS, table, "llrlrrrrll"))
+        print("\nnotes:\n" + "\n".join(f"  {n}" for n in _notes(rows, out)))
         print(f"\nbest verified: {out['best'] or 'none'}")
         print(f"wrote {folder}/compare.json, compare.csv, compare.md, compare.png"
               + (", design.yaml" if out["best_k"] is not None else ""))
@@ -83,17 +105,24 @@ def run(args) -> int:
 
 
 class _Shim:
-    """The parts of a Result that design_yaml reads."""
+    """The parts of a Result that design_yaml reads: the rates and the geometry (mount
+    positions/angles, when they are variables) of the row's design."""
 
     def __init__(self, dp, row):
-        self.extra = {"k": row["k"]}
+        self.extra = {"k": row["k"], "geometry": row["geometry"]}
         self.variables = dp.variables_n_per_mm(row["k"])
 
 
-def _markdown(name, table) -> str:
+def _notes(rows, out) -> list[str]:
+    """Each row's note (what the method solved, where it started) and the table's notes."""
+    return [f"{r['method']}: {r['note']}" for r in rows if r["note"]] + out["notes"]
+
+
+def _markdown(name, table, notes) -> str:
     lines = [f"# {name}: solver comparison", "", "| " + " | ".join(HEADERS) + " |",
              "|" + "---|" * len(HEADERS)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in table]
+    lines += ["", "Notes:", ""] + [f"- {n}" for n in notes]
     return "\n".join(lines) + "\n"
 
 
@@ -101,9 +130,10 @@ def _bar_chart(path, name, rows) -> None:
     plt = report.pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     labels = [r["method"].replace(" (", "\n(") for r in rows]
-    colors = ["tab:green" if r["verified"] else "tab:red" for r in rows]
+    colors = ["tab:gray" if r["status"] == "bound" else "tab:green" if r["verified"]
+              else "tab:red" for r in rows]
     a1.bar(range(len(rows)), [r["objective"] or 0 for r in rows], color=colors)
-    a1.set_title("verified objective (green: verified)")
+    a1.set_title("verified objective (green: verified, grey: lower bound)")
     a2.bar(range(len(rows)), [r["wall_time_s"] or 0 for r in rows], color="tab:blue")
     a2.set_yscale("log")
     a2.set_title("wall time (s)")

@@ -3,8 +3,9 @@
 Methods: IPOPT from the baseline start (declared box); IPOPT from the convex max-margin start
 inside the relaxed bounds; scipy SLSQP and trust-constr on the same NLP with exact CasADi
 derivatives; scipy differential_evolution on a penalty of the numpy model (the stochastic
-approach of the open tools; fixed seed); and the convex relaxation's lower bound on the
-objective where the objective is convex in the rates (rate_deviation only).
+approach of the open tools; fixed seed; rates only, any mount positions/angles frozen at the
+declared geometry); and the convex relaxation's certified lower bound on the objective where
+the objective is convex in the rates (rate_deviation only) and the relaxation is rigorous.
 
 Status, objective and max violation of every row come from the independent numpy verification,
 never from the solver's own report.
@@ -25,17 +26,21 @@ DE_PENALTY = 1e3
 EQUAL_RTOL = 1e-6  # objectives this close (relative) count as equal in the table
 
 
-def _row(method, status, objective, ver, evaluations, iterations, wall, k=None, note=""):
+def _row(method, status, objective, ver, evaluations, iterations, wall, k=None, note="",
+         geometry=None, variables=None):
+    """One table row. k (N/m) and geometry (m, rad) are the design itself, for design.yaml;
+    variables is the same design in engineering units (N/mm, mm, deg) as solve reports it."""
     return {"method": method, "status": str(status), "objective": objective,
             "max_violation": None if ver is None else ver.max_violation,
             "verified": bool(ver is not None and ver.satisfied),
             "evaluations": evaluations, "iterations": iterations, "wall_time_s": wall,
-            "k": k, "note": note}
+            "k": k, "geometry": geometry or {}, "variables": variables, "note": note}
 
 
 def _from_result(method, res, wall, note="") -> dict:
     return _row(method, res.status, res.objective, res.verification, res.stats.evaluations,
-                res.stats.iterations, wall, res.extra.get("k"), note)
+                res.stats.iterations, wall, res.extra.get("k"), note,
+                res.extra.get("geometry"), res.variables)
 
 
 def run_ipopt(dp, **kw) -> dict:
@@ -52,20 +57,33 @@ def run_ipopt(dp, **kw) -> dict:
 def run_convex_start(dp, relaxation) -> dict:
     from optim import ipopt
 
-    if relaxation is None or not relaxation.feasible or relaxation.max_margin_design is None:
-        status = "infeasible" if relaxation is not None and relaxation.certified_infeasible \
-            else "error"
-        return _row("ipopt (convex start, relaxed bounds)", status, None, None, None, None, 0.0,
-                    note="no strictly feasible convex design")
+    method = "ipopt (convex start, relaxed bounds)"
+    if relaxation is None:
+        return _row(method, Status.ERROR, None, None, None, None, 0.0,
+                    note="the convex relaxation did not run")
+    if relaxation.certified_infeasible:
+        return _row(method, Status.INFEASIBLE, None, None, None, None, 0.0,
+                    note="certified infeasible by the convex relaxation: IPOPT not run")
     t = time.perf_counter()
     box = (relaxation.lower, relaxation.upper) if relaxation.rigorous else (None, None)
-    res = ipopt.solve(dp, lower=box[0], upper=box[1], start=relaxation.max_margin_design)
+    start = relaxation.max_margin_design
+    res = ipopt.solve(dp, lower=box[0], upper=box[1], start=start)
     note = [] if relaxation.rigorous else ["declared box: the relaxation is not rigorous here "
                                            "(coupled model or geometry variables)"]
+    if start is None:
+        note.append(f"no max-margin design ({_no_design_reason(relaxation)}): IPOPT started "
+                    "from the declared start")
     if relaxation.stats and relaxation.stats.wall_time_s:
         note.append(f"relaxation {relaxation.stats.wall_time_s:.3f} s not included")
-    return _from_result("ipopt (convex start, relaxed bounds)", res, time.perf_counter() - t,
-                        "; ".join(note))
+    return _from_result(method, res, time.perf_counter() - t, "; ".join(note))
+
+
+def _no_design_reason(relaxation) -> str:
+    if relaxation.feasible is True:  # only a case without statements is feasible
+        return "every statement of the relaxation is implied by the rate box"
+    if relaxation.feasible is False:
+        return "the rigid-base statements are infeasible, which certifies nothing here"
+    return f"relaxation verdict {relaxation.verdict}"
 
 
 def run_scipy(dp, method: str, side: list[str] | None = None) -> dict:
@@ -126,24 +144,54 @@ def run_differential_evolution(dp, *, seed: int = 0, maxiter: int = 50, popsize:
     ver = verify(dp, k)
     status = final_status(Status.OPTIMAL if de.success else Status.LIMIT, ver.satisfied)
     value = weighted_objective(dp, objective_terms(dp, k), refs)
+    note = "penalty on the numpy model"
+    if dp.geometry:  # the search space is the rate box: not the declared problem's
+        note += ("; rates only: mount positions/angles frozen at the declared geometry "
+                 "(a smaller problem than the other rows solve)")
     row = _row(f"scipy differential_evolution (seed {seed})", status, value, ver, count,
-               de.nit, wall, k, "penalty on the numpy model")
+               de.nit, wall, k, note, variables=dp.variables_n_per_mm(k))
     row.update(best_verified_objective=best["objective"],
                time_to_target_s=best["time_to_target_s"])
     return row
 
 
+BOUND_METHOD = "convex relaxation (lower bound)"
+
+
+def convex_bound_skipped(dp, relaxation) -> str | None:
+    """Why no lower-bound row is sound for this problem (None: the row applies)."""
+    if set(dp.spec.objective) != {"rate_deviation"}:
+        return ("no convex lower bound: the objective is not rate_deviation alone, and only "
+                "that term is convex in the rates")
+    if relaxation is None:
+        return "no convex lower bound: the convex relaxation did not run"
+    if not relaxation.rigorous:
+        why = ("mount positions/angles are design variables" if dp.geometry
+               else "the relaxation is on the rigid base of a coupled model")
+        return (f"no convex lower bound: the relaxation does not contain the declared "
+                f"feasible set ({why}), so its minimum bounds nothing")
+    return None
+
+
 def run_convex_bound(dp, relaxation) -> dict | None:
-    """Lower bound of a convex objective over the relaxed feasible set."""
-    if relaxation is None or set(dp.spec.objective) != {"rate_deviation"}:
-        return None
-    if not hasattr(relaxation, "minimise_rate_deviation"):
+    """Certified lower bound of the rate_deviation objective over the relaxed feasible set
+    (`optim.convex.rate_deviation_bound`); None when no sound bound exists (see
+    `convex_bound_skipped`). Every design meeting the declared constraints exactly has an
+    objective ≥ this (a verified one may sit below by the verification tolerance)."""
+    from optim.convex import rate_deviation_bound
+
+    if convex_bound_skipped(dp, relaxation) is not None:
         return None
     t = time.perf_counter()
-    value = relaxation.minimise_rate_deviation()
-    return _row("convex relaxation (lower bound)", "bound" if value is not None else "error",
-                value, None, None, None, time.perf_counter() - t,
-                note="a bound, not a design: no verification applies")
+    value = rate_deviation_bound(dp, relaxation)
+    wall = time.perf_counter() - t
+    if value is None:  # the relaxation excludes every design in the box
+        return _row(BOUND_METHOD, Status.INFEASIBLE, None, None, None, None, wall,
+                    note="the relaxed set is empty: no design in the box")
+    weight = dp.spec.objective["rate_deviation"]  # the term is not normalised (objective.py)
+    return _row(BOUND_METHOD, "bound", weight * value, None, None, None, wall,
+                note="a certified bound (numpy Lagrangian of the solver's duals), not a "
+                "design: no verification applies")
 
 
 def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, seed: int = 0,
@@ -187,5 +235,7 @@ def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, se
         else:
             r["vs_ipopt"] = ("equal" if abs(r["objective"] - reference) <= EQUAL_RTOL * max(
                 1.0, abs(reference)) else "better" if r["objective"] < reference else "worse")
+    skipped = convex_bound_skipped(dp, relaxation)
     return {"runs": rows, "best": None if best is None else best["method"],
-            "best_k": None if best is None else best["k"], "relaxation": relaxation}
+            "best_k": None if best is None else best["k"], "relaxation": relaxation,
+            "notes": [] if skipped is None else [skipped]}

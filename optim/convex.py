@@ -543,6 +543,29 @@ class CaseProblem:
                        certificate=lmis.certificate())
         return out
 
+    def min_rate_deviation(self, checker: Checker) -> float:
+        """Certified lower bound of mean((k / k_nominal − 1)²) over the case's set (k_nominal is
+        the baseline: the `rate_deviation` term). Weak duality, checked in numpy: φ(k) ≥ 0 on
+        the set (the repaired duals of the minimisation, as in `bounds`), so f(k) ≥ f(k) − φ(k)
+        ≥ the minimum of that separable quadratic over the box. The box minimum of f (φ = 0)
+        is a bound too: the larger of the two is returned (the box alone without duals)."""
+        import cvxpy as cp
+
+        model = self.model
+        x = cp.Variable(model.nv)
+        lmis = _Lmis(model, self.statements, x, 0.0, self.a0, self.ai)
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(x - 1) / model.nv),
+                          [*lmis.constraints, x >= self.lower_x, x <= self.upper_x])
+        status, _, wall, iters = _solve(prob, self.solver)
+        self._record(wall, iters)
+        solved = status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
+        cert = lmis.certificate() if solved else None
+        box = deviation_box_min(model.nominal, model.dp.lower, model.dp.upper)
+        if cert is None:
+            return box
+        c0, g, _ = checker.lagrangian(cert)
+        return max(box, deviation_box_min(model.nominal, model.dp.lower, model.dp.upper, c0, g))
+
     def bounds(self, checker: Checker, skip: np.ndarray) -> dict:
         """min/max of every active variable over the case's set: 2n solves of one DPP problem."""
         import cvxpy as cp
@@ -723,6 +746,7 @@ class Relaxation:
     f_ref_hz: float | None = None
     notes: list[str] = field(default_factory=list)
     gap: list[dict] = field(default_factory=list)  # body modes: rigid base vs declared, Hz
+    candidates: list = field(default_factory=list, repr=False)  # `_candidates`: Case objects
 
     @property
     def verdict(self) -> str:
@@ -866,7 +890,37 @@ def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
         bound_designs_lower=bounds["designs_lower"], bound_designs_upper=bounds["designs_upper"],
         bounds_source=bounds["source"], rigid_base_frequencies_hz=design["rigid_base"],
         max_margin_verified=design["verified"], max_margin_violations=design["violations"],
-        f_ref_hz=model.f_ref, notes=scope.notes, gap=design["gap"])
+        f_ref_hz=model.f_ref, notes=scope.notes, gap=design["gap"],
+        candidates=[] if feasible is False else _candidates(pure, every))
+
+
+def deviation_box_min(base, lower, upper, c0: float = 0.0, g=None) -> float:
+    """min over lower ≤ k ≤ upper of mean((k/base − 1)²) − (c0 + g·k): separable and convex,
+    so each k_i is its stationary point b_i (1 + n g_i b_i / 2) clipped to the box."""
+    base = np.asarray(base, dtype=float)
+    n = base.size
+    g = np.zeros(n) if g is None else np.asarray(g, dtype=float)
+    k = np.clip(base * (1 + n * g * base / 2), lower, upper)
+    return float(np.mean((k / base - 1) ** 2) - c0 - g @ k)
+
+
+def rate_deviation_bound(dp: DesignProblem, relaxation: Relaxation) -> float | None:
+    """Certified lower bound of the `rate_deviation` term over the relaxed set: the least
+    bound over the convex sets that may hold a feasible design (a set without statements is
+    the box itself). None when the relaxation excludes every set (no design at all). A bound
+    on the declared problem only when `relaxation.rigorous`."""
+    if relaxation.feasible is False or not relaxation.candidates:
+        return None
+    checkers: dict[int, Checker] = {}
+    values = []
+    for case in relaxation.candidates:
+        if case.problem is None:
+            values.append(deviation_box_min(dp.baseline, dp.lower, dp.upper))
+            continue
+        model = case.problem.model
+        checker = checkers.setdefault(id(model), Checker(model))
+        values.append(case.problem.min_rate_deviation(checker))
+    return min(values)
 
 
 FEASIBLE, CERTIFIED, UNKNOWN = "feasible", "infeasible (certified)", "unknown"
@@ -1049,14 +1103,18 @@ def _verdict(cases: list[Case]) -> tuple[bool | None, list[Case], Case | None]:
     return feasible, pure, every
 
 
+def _candidates(pure, every) -> list[Case]:
+    """The convex sets that may hold a feasible design (their union is the relaxed set)."""
+    if every is not None:  # spreads survive: the windows-only set contains every case
+        return [every] if every.verdict != CERTIFIED else []
+    return [c for c in pure if c.verdict != CERTIFIED]
+
+
 def _bounds(dp, model, checker, feasible, pure, every, scope) -> dict:
     """Envelope of the certified bounds over the sets that may hold a feasible design."""
     out = {"lower": dp.lower.copy(), "upper": dp.upper.copy(), "primal_lower": None,
            "primal_upper": None, "designs_lower": None, "designs_upper": None}
-    if every is not None:  # spreads survive: the windows-only set contains every case
-        cases = [every] if every.verdict != CERTIFIED else []
-    else:
-        cases = [c for c in pure if c.verdict != CERTIFIED]
+    cases = _candidates(pure, every)
     if feasible is False or not cases:
         out["source"] = "declared (no feasible case: the relaxation gives no bounds)"
         return out
