@@ -335,6 +335,9 @@ class DesignSpec(Strict):
 
 # ---------------------------------------------------------------------------------- problem
 
+# a problem name (from `name:` or the file stem) is a folder under --out: no path in it
+PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
 
 class ProblemSpec(Strict):
     name: str | None = Field(None, description="results go to results/<name>/; default file "
@@ -352,7 +355,7 @@ class ProblemSpec(Strict):
     @classmethod
     def _plain_name(cls, v):
         # the name is a folder under --out: a path in it would write elsewhere
-        if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", v):
+        if v is not None and not PLAIN_NAME.fullmatch(v):
             raise ValueError("expected a plain name of letters, digits, '_', '-', '.' (not "
                              "starting with '.', no '/'): it becomes the results folder")
         return v

@@ -8,6 +8,7 @@ judge a design add 1 (not optimal / violates a constraint) and 3 (certified infe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -52,13 +53,17 @@ def build_parser(mods) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from model.modal import UnrestrainedDofError
     from model.problem import ProblemError, ProblemErrors
+    from mountopt.common import json_stdout
 
     mods = _available()
     args = build_parser(mods).parse_args(argv)
     stdout = sys.stdout
     sys.stdout = _PipeSafe(stdout)
+    # under --json, stdout carries the JSON alone: solver logs go to stderr
+    quiet = json_stdout(_PipeSafe) if getattr(args, "json", False) else contextlib.nullcontext()
     try:
-        return int(mods[args.command].run(args))
+        with quiet:
+            return int(mods[args.command].run(args))
     except (ProblemError, ProblemErrors) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT

@@ -105,6 +105,7 @@ def run(args) -> int:
         source = str(args.design)
     else:
         k, geometry, source = dp.baseline, None, "baseline"
+    out = results_dir(args, problem, "check", outputs=("check.json",))
     ver = verify(dp, k, geometry)
     checks = ver.checks + bound_checks(dp, k)
     design_ok = all(c.satisfied for c in checks)
@@ -134,7 +135,6 @@ def run(args) -> int:
         "exit_code": code,
         "notes": notes,
     }
-    out = results_dir(args, problem, "check")
     report.write_json(out / "check.json", payload)
     if args.json:
         print_json(payload)

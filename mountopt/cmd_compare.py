@@ -15,6 +15,7 @@ from mountopt.common import (
     results_dir,
 )
 
+OUTPUTS = ("compare.json", "compare.csv", "compare.md", "compare.png", "design.yaml")
 HEADERS = ["method", "status", "objective", "verified", "max violation", "evaluations",
            "iterations", "wall time s", "vs IPOPT", "best"]
 
@@ -52,7 +53,7 @@ def run(args) -> int:
                   progress=bar.update)
     bar.close()
     rows = out["runs"]
-    folder = results_dir(args, problem, "compare")
+    folder = results_dir(args, problem, "compare", outputs=OUTPUTS)
     payload = {"problem": problem.name,
                "runs": [{k: v for k, v in r.items() if k != "k"} for r in rows],
                "best": out["best"],

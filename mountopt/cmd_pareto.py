@@ -36,7 +36,8 @@ def run(args) -> int:
     bar = progress_bar("pareto solves", 2 * args.points)
     out = pareto(dp, args.points, progress=bar.update)
     bar.close()
-    folder = results_dir(args, problem, "pareto")
+    folder = results_dir(args, problem, "pareto", outputs=(
+        "pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"))
     report.write_json(folder / "pareto.json", out)
     term = out["term"]
     rows = [[f"{p['epsilon_mm']:.3f}", p["status"], "yes" if p["verified"] else "no",

@@ -10,9 +10,10 @@ load_cases.png. Exit 0 (the limit verdicts are reported, not judged), 2 on inval
 from __future__ import annotations
 
 from mountopt import report
-from mountopt.common import add_file_arguments, load, print_json, results_dir
+from mountopt.common import add_file_arguments, clear_stale, load, print_json, results_dir
 
 TOP_MODES = 5
+OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.csv", "load_cases.png")
 
 
 def add_arguments(parser):
@@ -91,13 +92,13 @@ def run(args) -> int:
         raise problem.error("dsr", "(missing)",
                             "respond needs a `dsr` section (body, point_mm, direction) naming "
                             "the driver's seat rail point")
+    out = results_dir(args, problem, outputs=OUTPUTS)
     idle = dsr_idle(problem, method=args.method)
     sw = sweep(problem, method=args.method)
     res = resonances(problem, solve_modes(problem.system))
     cases = load_case_report(problem) if spec.load_cases else []
     limits = evaluate_limits(problem) if spec.load_cases else []
 
-    out = results_dir(args, problem)
     payload = _payload(problem, idle, sw, res, cases, limits)
     report.write_json(out / "response.json", payload)
     _sweep_csv(out / "sweep.csv", sw)
@@ -115,6 +116,7 @@ def run(args) -> int:
         report.plot_load_cases(out / "load_cases.png", cases, limits,
                                f"{problem.name}: mount deflections per load case (static)")
         written += ["load_cases.csv", "load_cases.png"]
+    clear_stale(out, OUTPUTS, set(written))  # e.g. an older run's load cases, none declared now
     if args.json:
         print_json(payload)
         return 0

@@ -1,10 +1,14 @@
 """`mountopt schema`: the JSON schema of problem files (units are in the field names)."""
 
 import json
+from pathlib import Path
 
 
 def add_arguments(parser):
-    parser.add_argument("--out", help="write the schema to this file instead of stdout")
+    parser.add_argument("--out", help="write the schema to this file instead of stdout (an "
+                        "existing file is kept unless --force)")
+    parser.add_argument("--force", action="store_true",
+                        help="with --out: replace the file if it exists")
     parser.add_argument("--json", action="store_true",
                         help="accepted as by every command (the schema is JSON already)")
 
@@ -15,6 +19,11 @@ def run(args) -> int:
 
     text = json.dumps(ProblemSpec.model_json_schema(), indent=2)
     if args.out:
+        # a file the user wrote (perhaps a problem file) is never replaced unasked
+        if Path(args.out).exists() and not Path(args.out).is_dir() and not args.force:
+            raise ProblemError("--out", args.out, args.out,
+                               "the file exists and is kept; expected a new file name, or "
+                               "--force to replace it")
         try:
             with open(args.out, "w") as fh:
                 fh.write(text + "\n")

@@ -92,7 +92,7 @@ def run(args) -> int:
 
     problem = solver_overrides(load(args), args)
     dp = design_problem(problem)
-    out = results_dir(args, problem, "solve")
+    out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     relaxation = relaxation_for(dp, not args.no_relaxation)
     if relaxation is not None and relaxation.certified_infeasible:
         payload = infeasible_payload(dp, relaxation)
@@ -144,8 +144,9 @@ def result_payload(dp, result, relaxation, notes) -> dict:
     stats = result.stats.to_dict() if result.stats else {}
     k = result.extra["k"]
     geometry = result.extra.get("geometry", {})
-    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc)
-    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc)
+    ratio = report.isolation_ratio(dp.problem.spec)[0]
+    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc, ratio)
+    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc, ratio)
     if dp.geometry:
         notes.append("mount positions/angles are design variables: the convex relaxation does "
                      "not cover them (its bounds assume the declared geometry)")
@@ -247,7 +248,7 @@ def write_outputs(out, dp, result, payload) -> set[str]:
                                                              sort_keys=False))
     (out / "report.md").write_text(report_md(dp, result, payload))
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
-              "isolation_band_hz": _band(dp.f_exc)}
+              "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])
     report.plot_mode_map(out / "mode_map.png", {"start": before, "optimum": after},
                          f"{dp.problem.name}: modes before / after")
@@ -258,8 +259,9 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     return written
 
 
-def _band(f):
-    return None if f is None else [f / report.ISOLATION_RATIO, f * report.ISOLATION_RATIO]
+def _band(dp):
+    """The isolation band the problem declares (√2 when it declares none), as in `modes`."""
+    return report.isolation_band(dp.f_exc, report.isolation_ratio(dp.problem.spec)[0])
 
 
 def _plot_dsr(path, dp, result) -> None:

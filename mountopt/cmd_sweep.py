@@ -31,7 +31,7 @@ def run(args) -> int:
     bar = progress_bar("sweep", len(scales))
     out = sweep(dp, scales, args.rates, progress=bar.update)
     bar.close()
-    folder = results_dir(args, problem, "sweep")
+    folder = results_dir(args, problem, "sweep", outputs=("sweep.json", "sweep.csv", "sweep.png"))
     report.write_json(folder / "sweep.json", out)
     rows = out["rows"]
     n_eng = max(len(r["engine_modes"]) for r in rows)
@@ -78,8 +78,9 @@ def plot(path, problem, dp, out) -> None:
         a1.plot(s, f, lw=1.3)
     f_exc = dp.f_exc
     if f_exc:
-        a1.axhspan(f_exc / report.ISOLATION_RATIO, f_exc * report.ISOLATION_RATIO,
-                   color="tab:red", alpha=0.12, label="√2 isolation band")
+        ratio = report.isolation_ratio(problem.spec)[0]
+        a1.axhspan(f_exc / ratio, f_exc * ratio, color="tab:red", alpha=0.12,
+                   label=f"isolation band, ratio {report.ratio_label(ratio)}")
         a1.axhline(f_exc, color="tab:red", lw=1, label=f"excitation {f_exc:.2f} Hz")
     feas = np.array([r["feasible"] for r in rows])
     for x, ok in zip(s, feas, strict=True):

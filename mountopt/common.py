@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import glob
 import json
+import os
+import sys
 from pathlib import Path
 
 from model.problem import Problem, ProblemError, load_problem
+from model.schema import PLAIN_NAME
 
 
 def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"):
@@ -19,6 +24,8 @@ def load(args) -> Problem:
     """The problem file, validated whole: a `design:` section with a defect (an unknown mount,
     a window with lo ≥ hi) is an input error for every command, not only for the design ones."""
     problem = load_problem(args.file)
+    if problem.spec.name is None:
+        _check_stem(problem)
     if problem.spec.design is not None:
         from optim.constraints import declared_constraints
         from optim.design import design_problem
@@ -27,7 +34,21 @@ def load(args) -> Problem:
     return problem
 
 
-def results_dir(args, problem: Problem, *sub: str) -> Path:
+def _check_stem(problem: Problem) -> None:
+    """Without `name:`, the file stem names the results folder: the same rule as `name:` (a
+    stem '.dotfile' would write into a hidden folder, '.' of '..yaml' into --out itself)."""
+    if not PLAIN_NAME.fullmatch(problem.name):
+        raise problem.error("name (the file stem)", problem.name,
+                            "the file name gives the results folder when no `name:` is set: "
+                            "expected letters, digits, '_', '-', '.' (not starting with '.'); "
+                            "rename the file or set `name:`")
+
+
+def results_dir(args, problem: Problem, *sub: str, outputs: tuple[str, ...] | None = None
+                ) -> Path:
+    """OUT/<name>/<sub...>, created. `outputs` names every file the command may write or clear
+    there (glob patterns allowed, relative to the folder); none of them may be an input file.
+    Without `outputs`, no input file may lie inside the folder at all."""
     path = Path(args.out, problem.name, *sub)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -35,7 +56,38 @@ def results_dir(args, problem: Problem, *sub: str) -> Path:
         raise ProblemError("--out", str(path), args.out,
                            f"cannot create the results folder ({exc.strerror}); expected a "
                            "folder that can be written (it is created when missing)") from None
+    refuse_input_overwrite(args, path, outputs)
     return path
+
+
+def _inputs(args) -> list[Path]:
+    """The files the command reads: the problem file and check's --design."""
+    return [Path(p) for p in (getattr(args, "file", None), getattr(args, "design", None))
+            if p and Path(p).is_file()]
+
+
+def _targets(folder: Path, outputs: tuple[str, ...]):
+    for name in outputs:
+        yield from folder.glob(name) if glob.has_magic(name) else (folder / name,)
+
+
+def refuse_input_overwrite(args, folder: Path, outputs: tuple[str, ...] | None) -> None:
+    """Refuse (exit 2) before anything is written when an output would replace or remove an
+    input file, e.g. `solve OUT/p/solve/design.yaml --out OUT`: results go beside the inputs
+    but never onto them (samefile also catches symlinks and hard links)."""
+    for src in _inputs(args):
+        if outputs is None:
+            hit = src.resolve().is_relative_to(folder.resolve())
+            target = src
+        else:
+            target = next((t for t in _targets(folder, outputs)
+                           if t.exists() and os.path.samefile(t, src)), None)
+            hit = target is not None
+        if hit:
+            raise ProblemError("--out", str(target), args.out,
+                               f"an output of this command there would replace the input "
+                               f"file {src}, and inputs are never overwritten: choose another "
+                               "--out (or move the input file out of the results folder)")
 
 
 def clear_stale(folder: Path, outputs: tuple[str, ...], written: set[str]) -> None:
@@ -47,19 +99,75 @@ def clear_stale(folder: Path, outputs: tuple[str, ...], written: set[str]) -> No
             (folder / name).unlink(missing_ok=True)
 
 
+# -------------------------------------------------------------------------------- stdout
+
+_json_stream = None  # where print_json writes while json_stdout() is active
+
+
 def print_json(payload: dict) -> None:
     from mountopt.report import _json_default
 
-    print(json.dumps(payload, indent=2, default=_json_default))
+    print(json.dumps(payload, indent=2, default=_json_default),
+          file=_json_stream or sys.stdout)
+
+
+@contextlib.contextmanager
+def json_stdout(wrap=lambda stream: stream):
+    """Keep stdout for the JSON payload alone (`--json`). Solver logs (IPOPT with
+    --print-level > 0) reach stdout two ways: CasADi prints through Python's sys.stdout, and C
+    code writes to file descriptor 1 (also in forked workers). While active, both point at
+    stderr, and print_json writes to the original stdout (through `wrap`)."""
+    global _json_stream
+    original = sys.stdout
+    original.flush()
+    _flush_c_stdio()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no file descriptor 1: nothing C could corrupt
+        saved = None
+    stream = original
+    if saved is not None and _fileno(original) == 1:  # fd 1 is about to move: keep its target
+        stream = open(os.dup(saved), "w", encoding=original.encoding,
+                      errors=original.errors)
+    if saved is not None:
+        err = _fileno(sys.stderr)
+        os.dup2(2 if err is None else err, 1)
+    _json_stream, sys.stdout = wrap(stream), sys.stderr
+    try:
+        yield
+    finally:
+        out, sys.stdout, _json_stream = _json_stream, original, None
+        with contextlib.suppress(OSError, ValueError):  # a reader gone (`| head`): see cli
+            out.flush()
+        _flush_c_stdio()
+        if saved is not None:
+            os.dup2(saved, 1)
+            os.close(saved)
+        if stream is not original:
+            with contextlib.suppress(OSError, ValueError):
+                stream.close()
+
+
+def _fileno(stream) -> int | None:
+    try:
+        return stream.fileno()
+    except (AttributeError, OSError, ValueError):  # pytest's capsys, StringIO
+        return None
+
+
+def _flush_c_stdio() -> None:
+    """Flush C's stdout buffer, so C output written before a redirection goes where it was
+    meant to (no libc on some platforms: then nothing to flush from here)."""
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError, TypeError):
+        ctypes.CDLL(None).fflush(None)
 
 
 class _Progress:
     """A tqdm bar on stderr (never stdout, so --json output stays clean)."""
 
     def __init__(self, desc: str, total: int | None):
-        import os
-        import sys
-
         from tqdm import tqdm
 
         enabled = sys.stderr.isatty() or os.environ.get("MOUNTOPT_PROGRESS") == "1"

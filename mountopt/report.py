@@ -13,7 +13,7 @@ import numpy as np
 from model.modal import Modes, tra_angles_deg
 from model.system import System
 
-ISOLATION_RATIO = math.sqrt(2.0)
+ISOLATION_RATIO = math.sqrt(2.0)  # the band drawn when the problem declares no isolation
 KEF_NOTE = (
     "KEF in percent per DOF with the full mass matrix; each mode's entries sum to 100. With "
     "products of inertia a small negative entry can appear: it is that DOF's share of a cross "
@@ -21,13 +21,32 @@ KEF_NOTE = (
 )
 
 
+def isolation_ratio(spec) -> tuple[float, str]:
+    """(r, where it comes from): the ratio of design.constraints.isolation when the problem
+    declares one (the band the optimiser keeps modes out of), else √2, the usual rule."""
+    iso = spec.design.constraints.isolation if spec.design is not None else None
+    if iso is not None:
+        return float(iso.ratio), "declared in design.constraints.isolation"
+    return ISOLATION_RATIO, "the default: no isolation declared"
+
+
+def isolation_band(f_exc: float | None, ratio: float) -> list[float] | None:
+    return None if f_exc is None else [f_exc / ratio, f_exc * ratio]
+
+
+def ratio_label(ratio: float) -> str:
+    return "√2" if math.isclose(ratio, ISOLATION_RATIO) else f"{ratio:g}"
+
+
 def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATION_RATIO) -> bool:
     """Inside the isolation band (f_exc/r, f_exc·r): the mode is not isolated from f_exc."""
     return f_exc is not None and f_exc / ratio < freq_hz < f_exc * ratio
 
 
-def modes_dict(system: System, modes: Modes, f_exc: float | None) -> dict:
-    """Machine-readable modal results (the `mountopt modes --json` payload)."""
+def modes_dict(system: System, modes: Modes, f_exc: float | None,
+               ratio: float = ISOLATION_RATIO) -> dict:
+    """Machine-readable modal results (the `mountopt modes --json` payload); `ratio` is the
+    isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks."""
     tra = tra_angles_deg(system, modes)
     out_modes = []
     names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
@@ -41,7 +60,7 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None) -> dict:
             "kef": {lab: float(modes.kef[i, j]) for i, lab in enumerate(modes.dof_labels)},
             "body_energy": {b: float(modes.body_energy[i, j])
                             for i, b in enumerate(modes.body_names)},
-            "near_excitation": near_excitation(f, f_exc),
+            "near_excitation": near_excitation(f, f_exc, ratio),
         }
         if tra is not None:
             entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])
@@ -49,8 +68,8 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None) -> dict:
     return {
         "problem": system.name,
         "excitation_hz": f_exc,
-        "isolation_band_hz": None if f_exc is None else
-        [f_exc / ISOLATION_RATIO, f_exc * ISOLATION_RATIO],
+        "isolation_ratio": ratio,
+        "isolation_band_hz": isolation_band(f_exc, ratio),
         "dofs": list(modes.dof_labels),
         "modes": out_modes,
         "notes": KEF_NOTE,
@@ -82,6 +101,7 @@ def modes_table(report: dict) -> str:
     if has_tra:
         headers.append("TRA angle")
     headers.append("")
+    near = f"<- within {ratio_label(report.get('isolation_ratio', ISOLATION_RATIO))} of excitation"
     rows = []
     for m in report["modes"]:
         row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
@@ -90,7 +110,7 @@ def modes_table(report: dict) -> str:
         if has_tra:
             a = m["tra_angle_deg"]
             row.append("-" if a is None else f"{a:.1f}°")
-        row.append("<- within √2 of excitation" if m["near_excitation"] else "")
+        row.append(near if m["near_excitation"] else "")
         rows.append(row)
     aligns = "rrllr" + "r" * len(bodies) + ("r" if has_tra else "") + "l"
     return format_table(headers, rows, aligns)
@@ -166,7 +186,8 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
 
 
 def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
-    """Frequencies by dominant body against the excitation and its √2 isolation band.
+    """Frequencies by dominant body against the excitation and its isolation band
+    (f_exc/r, f_exc·r); r is read off the band, so it is the one the reports were built with.
 
     `reports` maps a label (e.g. 'baseline', 'optimum') to a modes report; several labels are
     drawn side by side within each body's column.
@@ -180,7 +201,8 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
     f_exc = first["excitation_hz"]
     if f_exc:
         lo, hi = first["isolation_band_hz"]
-        ax.axhspan(lo, hi, color="tab:red", alpha=0.12, label="√2 isolation band")
+        ax.axhspan(lo, hi, color="tab:red", alpha=0.12,
+                   label=f"isolation band, ratio {ratio_label(math.sqrt(hi / lo))}")
         ax.axhline(f_exc, color="tab:red", lw=1.2, label=f"excitation {f_exc:.2f} Hz")
     colors = ["tab:blue", "tab:green", "tab:orange", "tab:purple"]
     width = 0.7 / max(len(reports), 1)

@@ -75,5 +75,64 @@ def test_text_output_lists_the_modes(problems_dir, tmp_path, capsys):
         assert f in out
     # the problem's excitation: 800 rpm, 2nd order = 26.67 Hz; only 27.545 Hz lies within √2
     assert "800 rpm, order 2 -> 26.67 Hz" in out
+    assert "(ratio √2, the default: no isolation declared)" in out
     assert out.count("<- within √2 of excitation") == 1
     assert (tmp_path / "nvhcalc_6dof" / "modes.json").is_file()
+
+
+def _ratio_2_problem(tmp_path) -> Path:
+    import yaml
+
+    from model.problem import read_yaml
+
+    data = read_yaml(Path(__file__).resolve().parents[1] / "problems" / "paper_16dof.yaml")
+    data["name"] = "ratio2"
+    data["design"]["constraints"]["isolation"] = {"ratio": 2.0}
+    path = tmp_path / "ratio2.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monkeypatch):
+    """paper_16dof with `isolation: {ratio: 2}`: the band is (f/2, 2f) around f = 850 rpm ×
+    order 1 / 60 s = 14.17 Hz, not the √2 band, and the mode map draws that band."""
+    from matplotlib.axes import Axes
+
+    spans = []
+    real_axhspan = Axes.axhspan
+    monkeypatch.setattr(Axes, "axhspan", lambda self, lo, hi, **kw: (
+        spans.append((lo, hi, kw.get("label"))), real_axhspan(self, lo, hi, **kw))[1])
+    path, out = _ratio_2_problem(tmp_path), tmp_path / "out"
+    assert main(["modes", str(path), "--json", "--out", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    f = 850 / 60
+    assert report["excitation_hz"] == pytest.approx(f)
+    assert report["isolation_ratio"] == 2.0
+    assert report["isolation_band_hz"] == pytest.approx([f / 2, 2 * f])
+    assert report["isolation_ratio_source"] == "declared in design.constraints.isolation"
+    near = [f / 2 < m["frequency_hz"] < 2 * f for m in report["modes"]]
+    assert [m["near_excitation"] for m in report["modes"]] == near
+    # the √2 band marks fewer modes here: the test tells the two ratios apart
+    assert sum(near) > sum(f / 2**0.5 < m["frequency_hz"] < f * 2**0.5
+                           for m in report["modes"])
+    assert spans == [(pytest.approx(f / 2), pytest.approx(2 * f), "isolation band, ratio 2")]
+
+    assert main(["modes", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert (f"isolation band {f / 2:.2f}-{2 * f:.2f} Hz (ratio 2, declared in "
+            "design.constraints.isolation)") in text
+    assert text.count("<- within 2 of excitation") == sum(near) and "√2" not in text
+
+
+def test_solve_mode_map_band_uses_the_declared_ratio(tmp_path):
+    from model.problem import load_problem
+    from mountopt.cmd_solve import _band
+    from optim.design import design_problem
+
+    f = 850 / 60  # paper_16dof: 850 rpm, order 1
+    assert _band(design_problem(load_problem(_ratio_2_problem(tmp_path)))) == pytest.approx(
+        [f / 2, 2 * f])
+    default = Path(__file__).resolve().parents[1] / "problems" / "nvhteam_6dof.yaml"
+    dp = design_problem(load_problem(default))  # declares no isolation: the √2 band
+    assert dp.problem.spec.design.constraints.isolation is None
+    assert _band(dp) == pytest.approx([dp.f_exc / 2**0.5, dp.f_exc * 2**0.5])

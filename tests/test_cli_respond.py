@@ -214,3 +214,18 @@ def test_without_load_cases(tmp_path, capsys):
     assert main(["respond", str(path), "--json", "--out", str(tmp_path / "out")]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["load_cases"] == [] and payload["limits"] == []
+
+
+def test_rerun_without_load_cases_removes_the_older_load_case_files(tmp_path, capsys):
+    """A folder never mixes two runs: the second run (same name, no load cases) removes the
+    load_cases.csv/png of the first and leaves the user's own files alone."""
+    out, folder = tmp_path / "out", tmp_path / "out" / "respond_case"
+    assert main(["respond", str(write(tmp_path, problem_dict())), "--out", str(out)]) == 0
+    assert (folder / "load_cases.csv").is_file() and (folder / "load_cases.png").is_file()
+    (folder / "notes.txt").write_text("mine\n")
+    path = write(tmp_path, problem_dict(load_cases=None), "nolc.yaml")
+    assert main(["respond", str(path), "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "dsr_sweep.png", "notes.txt", "response.json", "sweep.csv"]
+    assert (folder / "notes.txt").read_text() == "mine\n"

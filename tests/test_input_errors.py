@@ -4,6 +4,7 @@ a reader that goes away (`| head`)."""
 
 import copy
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -201,3 +202,119 @@ def test_a_bound_row_is_not_called_verified():
            "wall_time_s": 0.1, "vs_ipopt": None, "best": False}
     cells = dict(zip(HEADERS, _cells(row), strict=True))
     assert cells["status"] == "bound" and cells["verified"] == "–"
+
+
+# ------------------------------------------------------------ inputs are never overwritten
+
+
+def test_solve_refuses_to_write_over_its_input_file(tmp_path, capsys):
+    """The problem file sits where solve writes design.yaml (a results folder edited in
+    place): the run stops with exit 2 before writing anything, the file keeps every byte."""
+    folder = tmp_path / "nvhteam_6dof" / "solve"
+    folder.mkdir(parents=True)
+    problem = folder / "design.yaml"
+    original = (PROBLEMS / "nvhteam_6dof.yaml").read_bytes()
+    problem.write_bytes(original)
+    code = main(["solve", str(problem), "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT, err
+    assert err.startswith("error: --out: ") and f"replace the input file {problem}" in err
+    assert "choose another --out" in err and "Traceback" not in err
+    assert problem.read_bytes() == original
+    assert sorted(p.name for p in folder.iterdir()) == ["design.yaml"]  # nothing else written
+
+
+def _args(tmp_path, file, design=None):
+    import argparse
+
+    return argparse.Namespace(file=str(file), design=design, out=str(tmp_path / "out"))
+
+
+def _problem(name="p"):
+    from model.problem import from_dict
+
+    data = _nvh()
+    data["name"] = name
+    return from_dict(data, "p.yaml")
+
+
+@pytest.mark.parametrize(("sub", "outputs", "relpath"), [
+    ("compare", "compare", "design.yaml"),  # the best design compare writes or clears
+    ("pareto", ("pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"),
+     "designs/point_03.yaml"),  # a point file pareto would clear as stale
+    ("check", ("check.json",), "check.json"),
+    ("solve", None, "my_edit.yaml"),  # a command listing no outputs: its whole folder
+])
+def test_no_output_or_stale_file_may_be_an_input(tmp_path, sub, outputs, relpath):
+    from model.problem import ProblemError
+    from mountopt.cmd_compare import OUTPUTS as COMPARE_OUTPUTS
+    from mountopt.common import results_dir
+
+    outputs = COMPARE_OUTPUTS if outputs == "compare" else outputs
+    src = tmp_path / "out" / "p" / sub / relpath
+    src.parent.mkdir(parents=True)
+    src.write_text("the user's problem\n")
+    with pytest.raises(ProblemError, match="replace the input file"):
+        results_dir(_args(tmp_path, src), _problem(), sub, outputs=outputs)
+    # the same file passed as check's --design is protected too
+    with pytest.raises(ProblemError, match="replace the input file"):
+        results_dir(_args(tmp_path, PROBLEMS / "nvhteam_6dof.yaml", design=str(src)),
+                    _problem(), sub, outputs=outputs)
+    assert src.read_text() == "the user's problem\n"
+
+
+def test_an_output_linked_to_the_input_is_refused_and_other_files_are_fine(tmp_path):
+    from model.problem import ProblemError
+    from mountopt.common import results_dir
+
+    src = tmp_path / "mine.yaml"
+    src.write_text("the user's problem\n")
+    folder = tmp_path / "out" / "p" / "solve"
+    folder.mkdir(parents=True)
+    (folder / "design.yaml").symlink_to(src)
+    with pytest.raises(ProblemError, match="replace the input file"):
+        results_dir(_args(tmp_path, src), _problem(), "solve", outputs=("design.yaml",))
+    (folder / "design.yaml").unlink()
+    os.link(src, folder / "design.yaml")  # a hard link: the same file under another path
+    with pytest.raises(ProblemError, match="replace the input file"):
+        results_dir(_args(tmp_path, src), _problem(), "solve", outputs=("design.yaml",))
+    # an input beside the outputs, but not one of them, is allowed
+    (folder / "design.yaml").unlink()
+    beside = folder / "my_edit.yaml"
+    beside.write_text("x\n")
+    assert results_dir(_args(tmp_path, beside), _problem(), "solve",
+                       outputs=("design.yaml",)) == folder
+
+
+def test_schema_out_keeps_an_existing_file_unless_force(tmp_path, capsys):
+    mine = tmp_path / "mine.yaml"
+    mine.write_text("name: mine\n")
+    assert main(["schema", "--out", str(mine)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --out: {mine}: {str(mine)!r}: ")
+    assert "the file exists and is kept" in err and "--force" in err
+    assert mine.read_text() == "name: mine\n"
+    assert main(["schema", "--out", str(mine), "--force"]) == 0
+    assert "properties" in json.loads(mine.read_text())
+    fresh = tmp_path / "schema.json"
+    assert main(["schema", "--out", str(fresh)]) == 0 and fresh.is_file()
+
+
+@pytest.mark.parametrize("filename", [".dotfile.yaml", "..yaml"])
+def test_file_stem_used_as_name_is_a_plain_folder_name(tmp_path, capsys, filename):
+    """Without `name:`, the stem names the results folder: '.dotfile' would be a hidden
+    folder and '.' (of '..yaml') the --out folder itself."""
+    data = _nvh()
+    data.pop("name", None)
+    path = _write(tmp_path, data, filename)
+    out = tmp_path / "out"
+    assert main(["modes", str(path), "--out", str(out)]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    stem = Path(filename).stem
+    assert err.startswith(f"error: {path}: name (the file stem): {stem!r}: "), err
+    assert "rename the file or set `name:`" in err
+    assert not out.exists()
+    data["name"] = "named"  # a `name:` makes the file name irrelevant
+    path = _write(tmp_path, data, filename)
+    assert main(["modes", str(path), "--out", str(out)]) == 0
+    assert (out / "named" / "modes.json").is_file()
