@@ -17,6 +17,7 @@ from mountopt.common import (
 )
 
 SEED_MAX = 2**32 - 1  # numpy's legacy seeding, which differential_evolution uses
+OUTPUTS = ("compare.json", "compare.csv", "compare.md", "compare.png", "design.yaml")
 HEADERS = ["method", "status", "objective", "verified", "max violation", "evaluations",
            "iterations", "wall time s", "vs IPOPT", "best"]
 
@@ -63,12 +64,12 @@ def run(args) -> int:
     check_arguments(args)
     problem = load(args)
     dp = design_problem(problem)
+    folder = results_dir(args, problem, "compare", outputs=OUTPUTS)  # refused before any work
     bar = progress_bar("compare", 6)
     out = compare(dp, de_maxiter=args.de_maxiter, de_popsize=args.de_popsize, seed=args.seed,
                   progress=bar.update)
     bar.close()
     rows = out["runs"]
-    folder = results_dir(args, problem, "compare")
     best = next((r for r in rows if r["best"]), None)
     notes = ["objective and max_violation are re-evaluated by the numpy model for every "
              "method; max_violation is relative to each constraint's limit", *out["notes"]]
