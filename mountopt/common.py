@@ -31,7 +31,17 @@ def load(args) -> Problem:
         from optim.design import design_problem
 
         declared_constraints(design_problem(problem))
+    warn_unit_slips(problem)
     return problem
+
+
+def warn_unit_slips(problem: Problem) -> None:
+    """Values that validate but look like a unit slip (metres for mm, kN/mm, radians), on
+    stderr: the schema cannot reject them, each is possible alone."""
+    from model.plausibility import unit_warnings
+
+    for warning in unit_warnings(problem):
+        print(f"warning: {warning}", file=sys.stderr)
 
 
 def _check_stem(problem: Problem) -> None:

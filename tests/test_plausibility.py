@@ -82,3 +82,19 @@ def test_metres_give_the_low_mode_that_the_warning_explains():
     found = _warnings(data)
     low = [w for w in found if "first mode" in w]
     assert low and float(low[0].split("first mode ")[1].split(" Hz")[0]) < 0.5
+
+
+def test_every_command_prints_the_warnings_on_stderr(tmp_path, capsys):
+    import yaml
+
+    from mountopt.cli import main
+
+    data = _nvhteam()
+    data.pop("design")
+    _kn_per_mm(data)
+    path = tmp_path / "kn.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["modes", str(path), "--json", "--out", str(tmp_path)]) == 0
+    cap = capsys.readouterr()
+    __import__("json").loads(cap.out)  # stdout stays the JSON payload alone
+    assert "warning: " in cap.err and "not kN/mm" in cap.err
