@@ -164,7 +164,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
                                 "weight": w, "unit": TERM_UNITS[t][0]}
                             for t, w in dp.spec.objective.items()},
         "variables": result.variables,
-        "variables_start": dp.variables_n_per_mm(dp.start),
+        "variables_start": _start_variables(dp),
         "bounds": {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)]
                    for v in dp.variables},
         "constraints": ver.to_dict(),
@@ -199,6 +199,15 @@ def infeasible_md(dp, relaxation) -> str:
         "- status: **infeasible**, certified by the convex relaxation "
         f"({relaxation.model}); IPOPT was not run and no design is written", "",
         cert.get("summary", ""), ""])
+
+
+def _start_variables(dp) -> dict[str, float]:
+    """The start of every variable in the units `variables` uses (N/mm, mm, deg)."""
+    out = dp.variables_n_per_mm(dp.start)
+    for gv in dp.geometry:
+        to_eng = units.to_mm if gv.kind == "position" else units.to_deg
+        out.update({f"{gv.name}[{i}]": float(to_eng(v)) for i, v in enumerate(gv.start)})
+    return out
 
 
 def design_returned(result) -> bool:
@@ -333,12 +342,12 @@ def report_md(dp, result, payload) -> str:
     for t, v in payload["objective_terms"].items():
         lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {v['unit']} | "
                      f"{v['weight']:g} |")
-    lines += ["", "## Variables (N/mm)", "", f"| variable | start | {label} | bounds |",
-              "|---|---|---|---|"]
+    lines += ["", "## Variables", "", f"| variable | start | {label} | bounds | unit |",
+              "|---|---|---|---|---|"]
     for name, value in payload["variables"].items():
         b = payload["bounds"].get(name)
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
-                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} |")
+                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {_unit(name)} |")
     lines += ["", *_constraint_lines(payload)]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | {label} Hz | "
               f"{label} mode | KEF % |", "|---|---|---|---|---|---|"]
@@ -356,6 +365,13 @@ def _constraint_lines(payload) -> list[str]:
         lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
                      f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
     return lines
+
+
+def _unit(variable: str) -> str:
+    """Rates are `mount.axis`; geometry entries `mount.position[i]` (mm), `mount.angles[i]`."""
+    if "[" not in variable:
+        return "N/mm"
+    return "mm" if ".position[" in variable else "deg"
 
 
 def _fmt(v) -> str:
@@ -390,9 +406,9 @@ def _print_design(result, payload, constraints: str) -> None:
     print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
     for t, v in payload["objective_terms"].items():
         print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
-    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}"]
+    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", _unit(name)]
             for name, value in payload["variables"].items()]
-    print(report.format_table(["variable", "start N/mm", f"{label} N/mm"], rows, "lrr"))
+    print(report.format_table(["variable", "start", label, "unit"], rows, "lrrl"))
     print()
     print(constraints)
     print()

@@ -89,7 +89,9 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str |
         return "  ".join(v.rjust(w) if a == "r" else v.ljust(w)
                          for v, w, a in zip(vals, widths, aligns, strict=True)).rstrip()
 
-    sep = "  ".join("-" * w for w in widths)
+    # an unlabelled column (marks such as "<- within √2") gets no rule under its empty header
+    rules = ("-" * w if h else " " * w for w, h in zip(widths, headers, strict=True))
+    sep = "  ".join(rules).rstrip()
     return "\n".join([line(headers), sep, *(line(r) for r in cells)])
 
 
