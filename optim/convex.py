@@ -58,6 +58,7 @@ import dataclasses
 import itertools
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -495,7 +496,12 @@ def _solve(prob, solver: str) -> tuple[Status, str, float, int | None]:
     opts = SCS_OPTIONS if solver == "SCS" else {}
     t0 = time.perf_counter()
     try:
-        prob.solve(solver=solver, **opts)
+        # cvxpy warns "Solution may be inaccurate" on stderr; the status says it already
+        # (optimal_inaccurate), and every certificate is re-checked in numpy
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate",
+                                    category=UserWarning)
+            prob.solve(solver=solver, **opts)
         text = prob.status
     except cp.error.SolverError as exc:
         text = f"solver_error: {exc}"
