@@ -8,6 +8,7 @@ was expected; callers never see a pydantic or YAML traceback.
 from __future__ import annotations
 
 import math
+import re
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +54,25 @@ def _show(value: Any) -> str:
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one)."""
+    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one) and reads
+    engineering notation (1e2, 1.2e2, 1e-2) as numbers."""
+
+
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+# PyYAML's YAML 1.1 float needs a dot and a signed exponent (1.2e+2), so 1e2 or 1.2e2 would be
+# strings; YAML 1.2 reads them as numbers, as the user meant. Sexagesimal, .inf and .nan are
+# kept as PyYAML has them; anything else (e2, 1e) stays a string.
+_FLOAT = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN))$""", re.X)
+# the float resolver replaced in place: the other implicit types, and their order, unchanged
+_UniqueKeyLoader.yaml_implicit_resolvers = {
+    first: [(tag, _FLOAT if tag == _FLOAT_TAG else rx) for tag, rx in resolvers]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
 
 
 def _construct_mapping(loader, node, deep=False):

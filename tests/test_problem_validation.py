@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from model.modal import UnrestrainedDofError, solve_modes
-from model.problem import ProblemError, ProblemErrors, from_dict, load_problem
+from model.problem import ProblemError, ProblemErrors, from_dict, load_problem, read_yaml
 from mountopt.cli import main
 
 
@@ -170,6 +170,50 @@ def test_yaml_defects(tmp_path, capsys, text, pieces):
     assert "Traceback" not in err
     for piece in pieces:
         assert piece in err
+
+
+# engineering notation (YAML 1.2 floats) that PyYAML's YAML 1.1 resolver leaves as strings;
+# the expected values are the decimal readings of the notation
+SCIENTIFIC = [("1e2", 100.0), ("1.2e2", 120.0), ("1e-2", 0.01), ("-3E+4", -30000.0),
+              (".5e1", 5.0), ("1.2e+2", 120.0), ("-.5", -0.5)]
+
+
+@pytest.mark.parametrize(("text", "value"), SCIENTIFIC, ids=[c[0] for c in SCIENTIFIC])
+def test_scientific_notation_is_a_number(tmp_path, text, value):
+    path = tmp_path / "sci.yaml"
+    path.write_text(f"x: {text}\nquoted: '{text}'\n")
+    data = read_yaml(path)
+    assert data["x"] == value and type(data["x"]) is float
+    assert data["quoted"] == text  # a quoted scalar stays what was written
+
+
+@pytest.mark.parametrize("text", ["e2", "1e", "1e2x", "1.2.3", "0x1e"])
+def test_not_quite_numbers_are_unchanged(tmp_path, text):
+    # the widened float resolver leaves everything else as PyYAML reads it
+    path = tmp_path / "not_sci.yaml"
+    path.write_text(f"x: {text}\n")
+    assert read_yaml(path)["x"] == yaml.safe_load(f"x: {text}")["x"]
+
+
+def test_other_implicit_types_are_unchanged(tmp_path):
+    text = "a: 12\nb: 0x1A\nc: 1:30\nd: .inf\ne: true\nf: ~\ng: 2001-12-14\nh: 1.5\n"
+    path = tmp_path / "types.yaml"
+    path.write_text(text)
+    assert read_yaml(path) == yaml.safe_load(text)
+
+
+def test_mass_in_scientific_notation_loads(base, tmp_path, capsys):
+    data = copy.deepcopy(base)
+    path = tmp_path / "sci_mass.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False).replace(
+        f"mass_kg: {data['bodies']['engine']['mass_kg']}", "mass_kg: 1.2e2"))
+    assert load_problem(path).spec.bodies["engine"].mass_kg == 120.0
+    code, out, err = _run_cli(path, tmp_path, capsys)
+    assert code == 0 and err == ""
+    bad = tmp_path / "typo_mass.yaml"
+    bad.write_text(path.read_text().replace("mass_kg: 1.2e2", "mass_kg: 1.2e"))
+    code, out, err = _run_cli(bad, tmp_path, capsys)
+    assert code == 2 and "bodies.engine.mass_kg" in err and "got str '1.2e'" in err
 
 
 def test_missing_file(tmp_path, capsys):
