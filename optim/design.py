@@ -154,11 +154,10 @@ def design_problem(problem: Problem) -> DesignProblem:
             raise problem.error(f"{path}", name, "expected each element axis declared once")
         axis = LOCAL_AXES.index(v.axis)
         baseline = own[3 * elements[v.element] + axis]
-        start = units.rate(v.start_n_per_mm) if v.start_n_per_mm else baseline
+        start = units.rate(v.start_n_per_mm) if v.start_n_per_mm is not None else baseline
         lo, hi = units.rate(v.lower_n_per_mm), units.rate(v.upper_n_per_mm)
         if not lo <= start <= hi:
-            raise problem.error(f"{path}.start_n_per_mm", units.to_n_per_mm(start),
-                                f"expected within [{v.lower_n_per_mm}, {v.upper_n_per_mm}] N/mm")
+            raise _start_outside_box(problem, v, j, axis)
         var_col[name] = len(variables)
         variables.append(RateVariable(name, v.element, axis, lo, hi, start, baseline))
 
@@ -185,6 +184,21 @@ def design_problem(problem: Problem) -> DesignProblem:
     if body not in {b.name for b in system.bodies}:
         body = system.bodies[0].name
     return DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+
+
+def _start_outside_box(problem, v, j: int, axis: int):
+    """The error for a variable whose start lies outside its bounds, naming the key the start
+    came from: start_n_per_mm when written, else the element's own rate (the baseline)."""
+    box = f"[{v.lower_n_per_mm:g}, {v.upper_n_per_mm:g}] N/mm"
+    if v.start_n_per_mm is not None:
+        return problem.error(f"design.variables[{j}].start_n_per_mm", v.start_n_per_mm,
+                             f"expected within {box}")
+    rate = problem.spec.elements[v.element].rates_n_per_mm[axis]
+    return problem.error(f"elements.{v.element}.rates_n_per_mm[{axis}]", rate,
+                         f"the baseline rate of design variable {v.element}.{v.axis} "
+                         f"(design.variables[{j}]) is outside its bounds {box}; set "
+                         "`start_n_per_mm` on the variable (a start within the bounds) or widen "
+                         "the bounds")
 
 
 def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str]]:

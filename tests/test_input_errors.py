@@ -91,6 +91,14 @@ CASES = [
     ("loose-verification", lambda d: d["design"].update(solver={"verify_tol": 1.0}), "solve",
      ["design.solver.verify_tol", "less than or equal to 0.01"]),
     ("dof-held-by-no-spring", _unheld, "solve", ["held by no spring", "engine."]),
+    # mount_2.v is 61 N/mm in the file: the baseline start lies below a 100 N/mm floor; the
+    # message names the rate the user wrote, not a start_n_per_mm they did not
+    ("baseline-below-bounds", _set("design.variables.4.lower_n_per_mm", 100), "solve",
+     ["elements.mount_2.rates_n_per_mm[1]: 61.0:", "baseline rate of design variable mount_2.v",
+      "(design.variables[4])", "outside its bounds [100, 400] N/mm", "set `start_n_per_mm`",
+      "widen the bounds"]),
+    ("start-outside-bounds", lambda d: d["design"]["variables"][4].update(start_n_per_mm=500),
+     "solve", ["design.variables[4].start_n_per_mm: 500.0:", "expected within [30, 400] N/mm"]),
 ]
 
 
