@@ -42,6 +42,7 @@ def design_from_file(dp, path):
     """
     from model.problem import ProblemError, load_problem
     from model.system import LOCAL_AXES
+    from optim.design import rates_off_design
 
     other = load_problem(path)
     file = str(path)
@@ -51,16 +52,13 @@ def design_from_file(dp, path):
             raise ProblemError(file, f"elements.{e.name}", "(missing)",
                                f"expected the element {e.name} of {dp.problem.path}")
     k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])
-    implied = dp.rates(k)
-    for e in dp.system.elements:
-        given = np.asarray(other.system.element(e.name).rates)
-        for j in range(3):
-            if not np.isclose(given[j], implied[e.name][j], rtol=1e-6, atol=0.0):
-                raise ProblemError(
-                    file, f"elements.{e.name}.rates_n_per_mm[{j}]", units.to_n_per_mm(given[j]),
-                    f"differs from {units.to_n_per_mm(implied[e.name][j]):g} N/mm implied by the "
-                    f"design variables and links of {dp.problem.path} ({e.name}.{LOCAL_AXES[j]} "
-                    "is not a design variable, or is linked to one)")
+    given = {e.name: np.asarray(other.system.element(e.name).rates) for e in dp.system.elements}
+    for name, j, rate, implied in rates_off_design(dp, given, k)[:1]:
+        raise ProblemError(
+            file, f"elements.{name}.rates_n_per_mm[{j}]", units.to_n_per_mm(rate),
+            f"differs from {units.to_n_per_mm(implied):g} N/mm implied by the design "
+            f"variables and links of {dp.problem.path} ({name}.{LOCAL_AXES[j]} is not a design "
+            "variable, or is linked to one)")
     geometry = {}
     kinds = {"position": "point", "angles": "angles"}
     for gv in dp.geometry:

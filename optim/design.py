@@ -20,10 +20,11 @@ from scipy.optimize import linear_sum_assignment
 
 from model import units
 from model.modal import DIRECTION_NAMES, Modes, solve_modes
-from model.problem import Problem
+from model.problem import Problem, ProblemErrors
 from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
+LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
 
 
 @dataclass(frozen=True)
@@ -183,7 +184,39 @@ def design_problem(problem: Problem) -> DesignProblem:
     body = problem.spec.excitation.body if problem.spec.excitation else "engine"
     if body not in {b.name for b in system.bodies}:
         body = system.bodies[0].name
-    return DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+    dp = DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+    _check_baseline_links(dp, links)
+    return dp
+
+
+def rates_off_design(dp: DesignProblem, given: dict[str, np.ndarray], k) -> list[tuple]:
+    """(element, axis index, given, implied) of every rate (N/m) in `given` that differs from
+    the rates the variables k and the links imply: the rule that makes a file's rates one
+    design of this problem (its own baseline, or a design file checked against it)."""
+    implied = dp.rates(k)
+    return [(e.name, j, float(given[e.name][j]), float(implied[e.name][j]))
+            for e in dp.system.elements for j in range(3)
+            if not np.isclose(given[e.name][j], implied[e.name][j], rtol=LINK_RTOL, atol=0.0)]
+
+
+def _check_baseline_links(dp: DesignProblem, links) -> None:
+    """The declared rates must obey the file's own links: otherwise `modes` (declared rates)
+    and check/solve (linked rates) would start from two different baselines."""
+    problem = dp.problem
+    own = {e.name: np.asarray(e.rates) for e in dp.system.elements}
+    direct = {target: (source, ratio, path) for target, source, ratio, path in links}
+    errs = []
+    for el, j, _, implied in rates_off_design(dp, own, dp.baseline):
+        target = f"{el}.{LOCAL_AXES[j]}"
+        source, ratio, path = direct[target]
+        rule = f"{target} = {source}" if ratio == 1.0 else f"{target} = {ratio:g} × {source}"
+        errs.append(problem.error(
+            f"elements.{el}.rates_n_per_mm[{j}]", problem.spec.elements[el].rates_n_per_mm[j],
+            f"differs from {units.to_n_per_mm(implied):g} N/mm implied by {path} ({rule}); "
+            "expected the declared rates to obey the links (write the implied rate, or change "
+            "the link)"))
+    if errs:
+        raise errs[0] if len(errs) == 1 else ProblemErrors(errs)
 
 
 def _start_outside_box(problem, v, j: int, axis: int):

@@ -125,3 +125,45 @@ def test_text_report_and_scs_backend(tmp_path, capsys):
     for name, (lo, hi) in clarabel["relaxation"]["bounds"].items():
         scs_lo, scs_hi = written["relaxation"]["bounds"][name]
         assert np.isclose(lo, scs_lo, atol=0.26) and np.isclose(hi, scs_hi, atol=0.26)
+
+
+def links_problem(tmp_path, mount_1_u: float) -> Path:
+    """Dataset A with the links mount_1.u = 0.5 × mount_1.w and mount_3 equal mount_2."""
+    d = copy.deepcopy(read_yaml(PROBLEMS / "nvhteam_6dof.yaml"))
+    d["name"] = "links"
+    d["elements"]["mount_1"]["rates_n_per_mm"][0] = mount_1_u
+    d["elements"]["mount_3"]["rates_n_per_mm"] = list(d["elements"]["mount_2"]["rates_n_per_mm"])
+    # linked rates are not variables: mount_1.u and mount_3 leave the variables
+    d["design"]["variables"] = [v for v in d["design"]["variables"] if v["element"] != "mount_3"
+                                and (v["element"], v["axis"]) != ("mount_1", "u")]
+    d["design"]["positions"] = []
+    d["design"]["links"] = [{"kind": "ratio", "a": "mount_1.u", "b": "mount_1.w", "ratio": 0.5},
+                            {"kind": "equal", "a": "mount_3", "b": "mount_2"}]
+    path = tmp_path / "links.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("command", ["modes", "check", "solve", "sweep", "respond"])
+def test_declared_rates_contradicting_the_links_are_invalid_input(tmp_path, capsys, command):
+    # the file declares mount_1.u = 91 N/mm; the link implies 0.5 × 155 = 77.5 N/mm
+    path = links_problem(tmp_path, 91.0)
+    code = main([command, str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith(f"error: {path}: elements.mount_1.rates_n_per_mm[0]: 91.0: ")
+    assert "differs from 77.5 N/mm implied by design.links[0] (mount_1.u = 0.5 × mount_1.w)" \
+        in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_rates_obeying_the_links_give_one_baseline(tmp_path, capsys):
+    path = links_problem(tmp_path, 77.5)
+    assert main(["modes", str(path), "--out", str(tmp_path), "--json"]) == 0
+    modes = json.loads(capsys.readouterr().out)
+    code, out = run_json(capsys, path, "--out", tmp_path)
+    assert code in (0, 1)
+    window = next(c for c in out["constraints"] if c["name"].startswith("window engine.z"))
+    # the same rates in both commands: the engine.z window value is modes' vertical mode
+    vertical = [m["frequency_hz"] for m in modes["modes"] if m["name"] == "engine vertical"]
+    assert window["value"] == pytest.approx(vertical[0], rel=1e-12)
