@@ -22,8 +22,6 @@ from mountopt import report
 from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
 from mountopt.common import add_file_arguments, load, print_json, results_dir
 
-BOUND_RTOL = 1e-9
-
 
 def add_arguments(parser):
     add_file_arguments(parser)
@@ -76,24 +74,9 @@ def design_from_file(dp, path):
     return k, (geometry or None)
 
 
-def bound_checks(dp, k) -> list:
-    """The declared rate bounds as checks (a design outside them does not meet the problem)."""
-    from optim.verify import Check
-
-    out = []
-    for v, x in zip(dp.variables, k, strict=True):
-        lo, hi, val = (units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper),
-                       units.to_n_per_mm(float(x)))
-        margin = min(val - lo, hi - val)
-        out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
-                         lo if val - lo < hi - val else hi, margin,
-                         bool(margin >= -BOUND_RTOL * hi), "N/mm"))
-    return out
-
-
 def run(args) -> int:
     from optim.convex import relax
-    from optim.design import design_problem
+    from optim.design import bound_checks, design_problem
     from optim.verify import verify
 
     problem = load(args)

@@ -35,13 +35,15 @@ def run(args) -> int:
     report.write_json(folder / "sweep.json", out)
     rows = out["rows"]
     n_eng = max(len(r["engine_modes"]) for r in rows)
-    headers = ["scale", "feasible", "objective"] + [f"engine mode {i + 1} Hz"
-                                                    for i in range(n_eng)]
+    headers = ["scale", "feasible", "rate bounds", "objective"] + [f"engine mode {i + 1} Hz"
+                                                                   for i in range(n_eng)]
     has_dsr, has_defl = "dsr_idle_mm_s2" in rows[0], "max_deflection_mm" in rows[0]
     headers += (["DSR mm/s2"] if has_dsr else []) + (["max defl mm"] if has_defl else [])
     table = []
     for r in rows:
-        cells = [f"{r['scale']:.3f}", "yes" if r["feasible"] else "no", f"{r['objective']:.4g}"]
+        outside = r["outside_bounds"]
+        cells = [f"{r['scale']:.3f}", "yes" if r["feasible"] else "no",
+                 f"{len(outside)} outside" if outside else "ok", f"{r['objective']:.4g}"]
         f = [f"{m['frequency_hz']:.2f} {m['name'].split(' ', 1)[1]} "
              f"({m['decoupling_percent']:.0f}%)" for m in r["engine_modes"]]
         cells += f + [""] * (n_eng - len(f))
@@ -60,7 +62,8 @@ def run(args) -> int:
               f"{t['between'][1]:.3f}")
     rec = out["recommended"]
     print(f"\nrecommended scale: {'none feasible' if rec is None else f'{rec:.3f}'} "
-          f"(feasible scale with the best objective); {len(rows)} scales in "
+          f"(the scale with the best objective among those meeting every constraint with "
+          f"every rate within its bounds); {len(rows)} scales in "
           f"{out['wall_time_s']:.2f} s")
     print(f"wrote {folder}/sweep.json, sweep.csv, sweep.png")
     return EXIT_OK

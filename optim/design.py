@@ -25,6 +25,7 @@ from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
+BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,22 @@ class DesignProblem:
 
     def variables_n_per_mm(self, k) -> dict[str, float]:
         return {v.name: float(units.to_n_per_mm(x)) for v, x in zip(self.variables, k, strict=True)}
+
+
+def bound_checks(dp: DesignProblem, k) -> list:
+    """The declared rate bounds as checks (a design outside them does not meet the problem):
+    check and sweep judge a design by these and the declared constraints together."""
+    from optim.verify import Check  # verify builds on this module
+
+    out = []
+    for v, x in zip(dp.variables, k, strict=True):
+        lo, hi, val = (units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper),
+                       units.to_n_per_mm(float(x)))
+        margin = min(val - lo, hi - val)
+        out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
+                         lo if val - lo < hi - val else hi, margin,
+                         bool(margin >= -BOUND_RTOL * hi), "N/mm"))
+    return out
 
 
 # ------------------------------------------------------------------------------ building

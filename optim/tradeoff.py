@@ -1,7 +1,8 @@
 """Trade-off studies: the paper's soft-to-hard sweep and the NVH–durability Pareto front.
 
 sweep: every selected rate × s for s from soft to hard (the paper's "optimisation programme"),
-modes by the batched modal evaluation, constraints and objective by the numpy model.
+modes by the batched modal evaluation, constraints and objective by the numpy model; a scale is
+feasible when it meets the declared constraints with every rate inside its declared bounds.
 pareto: ε-constraint front, minimise the NVH term subject to max static mount deflection ≤ ε,
 one IPOPT structure re-solved per ε (warm-started from the previous point), each verified.
 """
@@ -15,7 +16,7 @@ import numpy as np
 
 from model import units
 from optim.constraints import Deflection
-from optim.design import DesignProblem, body_modes
+from optim.design import DesignProblem, body_modes, bound_checks
 from optim.objective import (
     durability_cases,
     max_mount_deflection_mm,
@@ -86,10 +87,14 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
                       batch.shapes[i], kef,
                       np.array([kef[sl].sum(axis=0) for sl in system.body_slices.values()]))
         ver = verify(dp, k, modes=modes)
+        # a scaled rate can leave its declared box: that design is not one of the problem's
+        bounds = bound_checks(dp, k)
         problem = design_problem_at(dp, k)
         row = {"scale": float(s), "variables": dp.variables_n_per_mm(k),
-               "feasible": ver.satisfied,
-               "checks": {c.name: c.satisfied for c in ver.checks},
+               "feasible": ver.satisfied and all(c.satisfied for c in bounds),
+               "outside_bounds": [v.name for v, c in zip(dp.variables, bounds, strict=True)
+                                  if not c.satisfied],
+               "checks": {c.name: c.satisfied for c in ver.checks + bounds},
                "engine_modes": [{"frequency_hz": float(modes.frequencies_hz[j]),
                                  "name": modes.names[j],
                                  "decoupling_percent": float(modes.decoupling[j])}

@@ -172,6 +172,45 @@ def test_sweep_recommends_the_best_feasible_scale(small_problem):
     assert rec["objective"] == min(r["objective"] for r in out["rows"] if r["feasible"])
 
 
+def test_sweep_never_recommends_a_scale_outside_the_rate_bounds(small_problem, tmp_path, capsys):
+    """The 20 mm problem above with both rate variables bounded to [105, 400] N/mm (start 110):
+    at scale s both rates are 100·s N/mm, so scales below 1.05 leave the box. Scale 1.0, the
+    best scale by the closed-form constraints alone, is then no design of the problem."""
+    import yaml
+
+    data = small_problem()
+    for lim in data["load_cases"]["limits"]:
+        lim["limit_mm"] = 20
+    for v in data["design"]["variables"]:
+        v.update(lower_n_per_mm=105, start_n_per_mm=110)
+    dp_box = design_problem(from_dict(data, "small_box.yaml"))
+    scales = np.geomspace(0.2, 5.0, 25)
+    out = sweep(dp_box, scales)
+    in_box = [105 <= 100 * s <= 400 for s in scales]
+    expected = [closed_form_feasible(data, s) and ok for s, ok in zip(scales, in_box, strict=True)]
+    assert [r["feasible"] for r in out["rows"]] == expected
+
+    def dsr(s):
+        return closed_form(data, s)["dsr_mm_s2"]
+
+    unboxed = min((s for s in scales if closed_form_feasible(data, s)), key=dsr)
+    assert unboxed == pytest.approx(1.0, rel=1e-12)  # the best without the box is outside it
+    best = min((s for s, ok in zip(scales, expected, strict=True) if ok), key=dsr)
+    assert out["recommended"] == pytest.approx(best, rel=1e-12) and best > 1.05
+    at_one = next(r for r in out["rows"] if r["scale"] == pytest.approx(1.0, rel=1e-12))
+    assert at_one["outside_bounds"] == ["front.w", "rear.w"]
+    assert at_one["checks"]["bounds front.w [105, 400] N/mm"] is False
+    # the CLI shows why the scale is infeasible and recommends the in-box scale
+    path = tmp_path / "small_box.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert main(["sweep", str(path), "--from", "0.2", "--to", "5", "--steps", "25",
+                 "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    row = next(line for line in text.splitlines() if line.startswith("1.000 "))
+    assert row.split()[1:4] == ["no", "2", "outside"]
+    assert f"recommended scale: {best:.3f}" in text
+
+
 def test_pareto_points_are_monotone_non_dominated_and_within_epsilon(dp):
     out = pareto(dp, points=6)
     pts = [p for p in out["points"] if p["verified"]]
