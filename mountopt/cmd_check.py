@@ -4,12 +4,16 @@
    design read from DESIGN.yaml (a problem file whose element rates are the design, e.g. the
    design.yaml written by `mountopt solve`), re-evaluated with the numpy model
    (`optim.verify.verify`): value, limit, margin, pass/fail.
-2. The convex relaxation (`optim.convex.relax`): feasible / infeasible (certified) / unknown,
+2. The eigenvalue screen solve runs first (`optim.cases`): each side case of the bands and
+   separations, and whether the Weyl bounds of the declared model at the softest and stiffest
+   rates rule it out; every case ruled out certifies the problem infeasible.
+3. The convex relaxation (`optim.convex.relax`): feasible / infeasible (certified) / unknown,
    the tightest rate bounds (declared → relaxed, N/mm), the max-margin design, and what the
    relaxation covers and does not cover.
 
 Exit codes: 0 the design meets every constraint; 1 it violates one; 3 the problem is
-certified infeasible within the declared bounds; 2 invalid input.
+certified infeasible within the declared bounds (by the screen or the relaxation); 2 invalid
+input.
 Writes OUT/<problem-name>/check/check.json.
 """
 
@@ -75,6 +79,8 @@ def design_from_file(dp, path):
 
 
 def run(args) -> int:
+    from optim.cases import screen_declared_box
+    from optim.constraints import declared_constraints
     from optim.convex import relax
     from optim.design import bound_checks, design_problem
     from optim.verify import verify
@@ -89,17 +95,27 @@ def run(args) -> int:
     ver = verify(dp, k, geometry)
     checks = ver.checks + bound_checks(dp, k)
     design_ok = all(c.satisfied for c in checks)
+    # solve's first step: the Weyl eigenvalue bounds of the declared model at the box corners
+    # can prove the box infeasible where the rigid-base relaxation only says "feasible"
+    screen = screen_declared_box(dp, declared_constraints(dp))
     rel = relax(dp, solver=args.solver.upper())
-    if rel.certified_infeasible:
+    proofs = [name for name, proved in (("the eigenvalue screen", screen["infeasible"]),
+                                        ("the relaxation", rel.certified_infeasible)) if proved]
+    if proofs:
         code = EXIT_INFEASIBLE
     else:
         code = EXIT_OK if design_ok else EXIT_NOT_MET
     notes = []
-    if rel.certified_infeasible and design_ok:
+    if proofs and design_ok:
         notes.append("the design passes the numpy verification (tolerance "
-                     f"{dp.spec.solver.verify_tol:g}) although the relaxation certifies the "
-                     "problem infeasible: the design meets the constraints only within the "
+                     f"{dp.spec.solver.verify_tol:g}) although {' and '.join(proofs)} "
+                     f"{'certifies' if len(proofs) == 1 else 'certify'} the problem "
+                     "infeasible: the design meets the constraints only within the "
                      "verification tolerance")
+    if screen["infeasible"] and rel.feasible:
+        notes.append("the relaxation's 'feasible' is a necessary condition on its rigid-base "
+                     "statements only; the eigenvalue screen of the declared model rules out "
+                     "every case, so no design in the box meets the targets")
     if geometry:
         notes.append("the design changes mount positions/angles; the relaxation uses the "
                      "declared geometry")
@@ -111,6 +127,7 @@ def run(args) -> int:
         "design_feasible": design_ok,
         "constraints": [c.to_dict() for c in checks],
         "max_violation": ver.max_violation,
+        "screen": screen,
         "relaxation": rel.to_dict(),
         "exit_code": code,
         "notes": notes,
@@ -122,6 +139,23 @@ def run(args) -> int:
     else:
         print_text(dp, payload, rel, out)
     return code
+
+
+def print_screen(dp, screen) -> None:
+    model = f"declared {dp.system.n}-DOF model"
+    head = f"eigenvalue screen ({model}, Weyl bounds at the softest and stiffest rates)"
+    if not screen["applies"]:
+        print(f"{head}: not run ({screen['reason']})")
+        return
+    ruled_out = [c for c in screen["cases"] if c["reason"]]
+    if screen["infeasible"]:
+        print(f"{head}: infeasible (certified)")
+        print("  no design within the declared rate bounds can meet the targets: every case is "
+              "ruled out")
+    else:
+        print(f"{head}: {len(ruled_out)} of {len(screen['cases'])} case(s) ruled out")
+    for c in ruled_out:
+        print(f"  case {c['case']}: {c['reason']}")
 
 
 def _hz(v) -> str:
@@ -139,6 +173,7 @@ def print_text(dp, payload, rel, out) -> None:
     print(f"design meets every declared constraint: "
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")
     print()
+    print_screen(dp, payload["screen"])
     print(f"convex relaxation ({rel.model}; {rel.stats.name}): {rel.verdict}")
     if rel.feasible is True:
         print("  the covered statements can be met within the rate bounds (a necessary "

@@ -3,6 +3,7 @@
 - `optim.design`: the declared design problem as typed objects (variables, links, tracked modes,
   constraints) shared by every formulation;
 - `optim.verify`: independent re-evaluation of any design with the plain numpy model;
+- `optim.cases`: the side cases of bands and separations and their Weyl screen (solve, check);
 - `optim.ipopt`: CasADi + IPOPT (eigenpairs as variables, exact derivatives);
 - `optim.convex`: cvxpy + Clarabel LMI relaxation (certified feasibility, tightest bounds).
 

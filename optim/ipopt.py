@@ -21,7 +21,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -29,6 +29,7 @@ import numpy as np
 from model import units
 from model.system import assemble, casadi_ops, element_deflection_map
 from optim import parallel
+from optim.cases import Case, separation_block, side_cases, weyl_screen
 from optim.constraints import (
     Band,
     Compliance,
@@ -156,15 +157,6 @@ class PhaseOne:
     @property
     def infeasible(self) -> bool:
         return self.violation > PHASE_ONE_INFEASIBLE and self.stationary
-
-
-@dataclass
-class Case:
-    """Bounds of one side-enumeration case."""
-
-    description: str
-    mu_bounds: dict[int, tuple[float, float]] = field(default_factory=dict)
-    g_bounds: dict[int, tuple[float, float]] = field(default_factory=dict)
 
 
 class IpoptFormulation:
@@ -756,17 +748,9 @@ class IpoptFormulation:
         ca = self.ca
         if any(isinstance(c, (Window, Decoupling, Separation)) for c in self.constraints):
             self._label_constraints(sym["Phi"])
-        self.window_bounds: dict[int, tuple[float, float]] = {}
-        self.band_constraints: list[Band] = []
-        self.separations: list[tuple[Separation, str]] = []
         for c in self.constraints:
-            if isinstance(c, Window):
-                j = self._pair(c.label)
-                lo, hi = self.window_bounds.get(j, (0.0, np.inf))
-                self.window_bounds[j] = (max(lo, (c.lo_hz / self.f_ref) ** 2),
-                                         min(hi, (c.hi_hz / self.f_ref) ** 2))
-            elif isinstance(c, Band):
-                self.band_constraints.append(c)
+            if isinstance(c, Window):  # its bounds go into every case (optim.cases)
+                self._pair(c.label)
             elif isinstance(c, Decoupling):
                 j = self._pair(c.label)
                 i = self.system.dof_index(c.label)
@@ -781,9 +765,7 @@ class IpoptFormulation:
                                                 "has no modes at the start design")
                 mu = sym["mu"]
                 gap = ca.vertcat(*[ca.sqrt(mu[j]) - ca.sqrt(mu[m]) for m in others])
-                name = f"separation {c.label}-{c.other}"
-                self._con(name, gap, -np.inf, np.inf)  # side set per case
-                self.separations.append((c, name))
+                self._con(separation_block(c), gap, -np.inf, np.inf)  # side set per case
             elif isinstance(c, Deflection):
                 d = sym["deflections"][(c.load_case, c.element)][c.axis]
                 self._con(c.name, d / c.limit_m, -1.0, 1.0)
@@ -809,68 +791,14 @@ class IpoptFormulation:
 
     def cases(self) -> list[Case]:
         """Every side choice of the non-convex constraints (bands, separations)."""
-        band_choices = [[None]]
-        for band in self.band_constraints:
-            pairs = sorted(self.body_pairs, key=lambda j: self._start_modes.eigenvalues[j])
-            lo2, hi2 = (band.lo_hz / self.f_ref) ** 2, (band.hi_hz / self.f_ref) ** 2
-            band_choices.append([(pairs, m, lo2, hi2) for m in range(len(pairs) + 1)])
-        band_choices = band_choices[1:] or [[None]]
-        sep_choices = [[(name, side) for side in (+1, -1)] for _, name in self.separations]
-        out = []
-        for combo in itertools.product(*band_choices, *sep_choices):
-            case = Case("", dict(self.window_bounds), {})
-            words = []
-            for item in combo:
-                if item is None:
-                    continue
-                if len(item) == 4:
-                    pairs, m, lo2, hi2 = item
-                    for rank, j in enumerate(pairs):
-                        lo, hi = case.mu_bounds.get(j, (0.0, np.inf))
-                        case.mu_bounds[j] = (lo, min(hi, lo2)) if rank < m else (max(lo, hi2), hi)
-                    words.append(f"{m} {self.dp.body} modes below the band")
-                else:
-                    name, side = item
-                    c = next(c for c, nm in self.separations if nm == name)
-                    d = c.delta_hz / self.f_ref
-                    case.g_bounds[name] = (d, np.inf) if side > 0 else (-np.inf, -d)
-                    words.append(f"{c.label} {'above' if side > 0 else 'below'} {c.other}")
-            if any(lo > hi for lo, hi in case.mu_bounds.values()):
-                continue  # a window and a band side that cannot both hold
-            case.description = ", ".join(words) or "single case"
-            out.append(case)
-        return out[:MAX_CASES]
+        return side_cases(self.dp, self.constraints, self._start_modes, self.tracked,
+                          self.f_ref)[:MAX_CASES]
 
     def screen(self, case: Case, lower=None, upper=None) -> str | None:
-        """Why a case cannot be feasible in the rate box (None if it may be).
-
-        K = Σ kᵢ bᵢbᵢᵀ grows in every rate, so with the geometry fixed the sorted eigenvalues
-        obey λⱼ(K(k_lo)) ≤ λⱼ(K(k)) ≤ λⱼ(K(k_hi)) (Weyl's monotonicity). A case asking r
-        distinct pairs to lie above t needs r eigenvalues of K(k_hi) above t; one asking r pairs
-        below t needs r eigenvalues of K(k_lo) below t. A rigorous, cheap necessary test.
-        """
-        if self.dp.geometry or not case.mu_bounds:
-            return None
-        import scipy.linalg
-
-        lo, hi = _box(self.dp, lower, upper)
+        """Why a case cannot be feasible in the rate box (None if it may be): the Weyl
+        eigenvalue bounds at the softest and stiffest rates (optim.cases.weyl_screen)."""
         cache = self.__dict__.setdefault("_box_eigenvalues", {})  # one pair per box, all cases
-        key = (lo.tobytes(), hi.tobytes())
-        if key not in cache:
-            cache[key] = tuple(scipy.linalg.eigvalsh(self.dp.stiffness(k), self.mass)
-                               / self.w_ref2 for k in (lo, hi))
-        lam_lo, lam_hi = cache[key]
-        need_above = sorted((b[0] for b in case.mu_bounds.values() if b[0] > 0), reverse=True)
-        need_below = sorted(b[1] for b in case.mu_bounds.values() if np.isfinite(b[1]))
-        for i, t in enumerate(need_above):
-            if lam_hi[-1 - i] < t:
-                return (f"at the stiffest rates only {int(np.sum(lam_hi >= t))} modes reach "
-                        f"{self.f_ref * np.sqrt(t):.2f} Hz; the case needs {i + 1}")
-        for i, t in enumerate(need_below):
-            if lam_lo[i] > t:
-                return (f"at the softest rates only {int(np.sum(lam_lo <= t))} modes lie below "
-                        f"{self.f_ref * np.sqrt(t):.2f} Hz; the case needs {i + 1}")
-        return None
+        return weyl_screen(self.dp, case, self.f_ref, *_box(self.dp, lower, upper), cache)
 
     def phase_one(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
         """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0

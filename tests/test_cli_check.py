@@ -167,3 +167,48 @@ def test_rates_obeying_the_links_give_one_baseline(tmp_path, capsys):
     # the same rates in both commands: the engine.z window value is modes' vertical mode
     vertical = [m["frequency_hz"] for m in modes["modes"] if m["name"] == "engine vertical"]
     assert window["value"] == pytest.approx(vertical[0], rel=1e-12)
+
+
+def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):
+    """engine.rz in [40, 45] Hz with every rate in 40–300 N/mm. Independent check below: at
+    the stiffest rates the numpy model's highest mode is 34.1 Hz, and every eigenvalue grows
+    with every rate, so no design in the box reaches 40 Hz. The rigid-base relaxation imposes
+    only a trace statement here and calls it feasible; check must say infeasible, as solve."""
+    from model.modal import solve_modes
+    from model.problem import load_problem
+    from optim import ipopt
+    from optim.design import design_problem
+    from optim.result import Status
+
+    path = window_problem(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["design"]["constraints"]["windows"] = [{"mode": "engine.rz", "lo_hz": 40.0,
+                                                 "hi_hz": 45.0}]
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    dp = design_problem(load_problem(path))
+    stiffest = solve_modes(dp.system_at(dp.upper)).frequencies_hz
+    assert stiffest.max() < 40.0
+
+    code, out = run_json(capsys, path, "--out", tmp_path)
+    reason = "at the stiffest rates only 0 modes reach 40.00 Hz; the case needs 1"
+    assert code == 3 and out["exit_code"] == 3
+    assert out["screen"]["infeasible"] is True
+    assert out["screen"]["cases"] == [{"case": "single case", "reason": reason}]
+    assert out["relaxation"]["feasible"] is True  # the relaxation's own verdict is kept
+    res = ipopt.solve(dp)  # solve rules out the same case for the same reason
+    assert res.status == Status.INFEASIBLE
+    assert res.stats.extra["cases_screened_out"] == [{"case": "single case", "reason": reason}]
+
+    assert main(["check", str(path), "--out", str(tmp_path)]) == 3
+    text = capsys.readouterr().out
+    assert "Weyl bounds at the softest and stiffest rates): infeasible (certified)" in text
+    assert f"case single case: {reason}" in text
+    assert "the eigenvalue screen of the declared model rules out every case" in text
+
+
+def test_screen_leaves_the_cases_it_cannot_rule_out(tmp_path, capsys):
+    # the window problem of the tests above: the baseline misses it but the box reaches it
+    code, out = run_json(capsys, window_problem(tmp_path), "--out", tmp_path)
+    assert code == 1
+    assert out["screen"] == {"applies": True, "infeasible": False, "reason": None,
+                             "cases": [{"case": "single case", "reason": None}]}
