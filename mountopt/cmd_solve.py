@@ -92,7 +92,7 @@ def run(args) -> int:
 
     problem = solver_overrides(load(args), args)
     dp = design_problem(problem)
-    out = results_dir(args, problem, "solve")
+    out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     relaxation = relaxation_for(dp, not args.no_relaxation)
     if relaxation is not None and relaxation.certified_infeasible:
         payload = infeasible_payload(dp, relaxation)
@@ -144,8 +144,9 @@ def result_payload(dp, result, relaxation, notes) -> dict:
     stats = result.stats.to_dict() if result.stats else {}
     k = result.extra["k"]
     geometry = result.extra.get("geometry", {})
-    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc)
-    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc)
+    ratio = report.isolation_ratio(dp.problem.spec)[0]
+    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc, ratio)
+    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc, ratio)
     if dp.geometry:
         notes.append("mount positions/angles are design variables: the convex relaxation does "
                      "not cover them (its bounds assume the declared geometry)")
@@ -154,6 +155,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "status": str(result.status),
         "solver_status": str(result.solver_status),
         "verified": result.verified,
+        "design_returned": design_returned(result),
         "message": result.message,
         "objective": result.objective,
         "objective_start": result.objective_start,
@@ -162,7 +164,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
                                 "weight": w, "unit": TERM_UNITS[t][0]}
                             for t, w in dp.spec.objective.items()},
         "variables": result.variables,
-        "variables_start": dp.variables_n_per_mm(dp.start),
+        "variables_start": _start_variables(dp),
         "bounds": {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)]
                    for v in dp.variables},
         "constraints": ver.to_dict(),
@@ -197,6 +199,33 @@ def infeasible_md(dp, relaxation) -> str:
         "- status: **infeasible**, certified by the convex relaxation "
         f"({relaxation.model}); IPOPT was not run and no design is written", "",
         cert.get("summary", ""), ""])
+
+
+def _start_variables(dp) -> dict[str, float]:
+    """The start of every variable in the units `variables` uses (N/mm, mm, deg)."""
+    out = dp.variables_n_per_mm(dp.start)
+    for gv in dp.geometry:
+        to_eng = units.to_mm if gv.kind == "position" else units.to_deg
+        out.update({f"{gv.name}[{i}]": float(to_eng(v)) for i, v in enumerate(gv.start)})
+    return out
+
+
+def design_returned(result) -> bool:
+    """A design is returned (design.yaml, plots, "optimum" columns) only when it passed the
+    numpy verification: an infeasible or unverified point is reported, never offered as one."""
+    return result.verified and str(result.status) != "infeasible"
+
+
+def _label(result) -> str:
+    """The column heading of the returned design: an optimum only when it is one."""
+    return "optimum" if str(result.status) == "optimal" else "returned"
+
+
+def _solver_phrase(result) -> str:
+    """IPOPT's status, or that it never ran (every case ruled out before it)."""
+    if result.stats is not None and not result.stats.iterations:
+        return "IPOPT not run"
+    return f"IPOPT {result.solver_status}"
 
 
 def _modes(dp, k):
@@ -238,18 +267,23 @@ OUTPUTS = ("result.json", "design.yaml", "report.md", "mode_map.png", "dsr_vs_rp
 
 
 def write_outputs(out, dp, result, payload) -> set[str]:
-    """Write the solve's files into `out`; returns the names written."""
+    """Write the solve's files into `out`; returns the names written. Without a verified
+    design only result.json and report.md (which says why)."""
     report.write_json(out / "result.json", payload)
+    (out / "report.md").write_text(report_md(dp, result, payload))
+    if not design_returned(result):
+        return {"result.json", "report.md"}
+    what = ("the optimal rates" if _label(result) == "optimum" else
+            "the rates of a design that meets every constraint but is NOT a converged optimum")
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
               f"verified {result.verified}.\n# The original problem file is unchanged; this "
-              "copy has the optimal rates filled in.\n")
+              f"copy has {what} filled in.\n")
     (out / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
                                                              sort_keys=False))
-    (out / "report.md").write_text(report_md(dp, result, payload))
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
-              "isolation_band_hz": _band(dp.f_exc)}
+              "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])
-    report.plot_mode_map(out / "mode_map.png", {"start": before, "optimum": after},
+    report.plot_mode_map(out / "mode_map.png", {"start": before, _label(result): after},
                          f"{dp.problem.name}: modes before / after")
     written = {"result.json", "design.yaml", "report.md", "mode_map.png"}
     if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
@@ -258,8 +292,9 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     return written
 
 
-def _band(f):
-    return None if f is None else [f / report.ISOLATION_RATIO, f * report.ISOLATION_RATIO]
+def _band(dp):
+    """The isolation band the problem declares (√2 when it declares none), as in `modes`."""
+    return report.isolation_band(dp.f_exc, report.isolation_ratio(dp.problem.spec)[0])
 
 
 def _plot_dsr(path, dp, result) -> None:
@@ -267,8 +302,8 @@ def _plot_dsr(path, dp, result) -> None:
     from optim.verify import design_problem_at
 
     curves = {"start": sweep(design_problem_at(dp, dp.start)),
-              "optimum": sweep(design_problem_at(dp, result.extra["k"],
-                                                 result.extra.get("geometry")))}
+              _label(result): sweep(design_problem_at(dp, result.extra["k"],
+                                                      result.extra.get("geometry")))}
     plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, sw in curves.items():
@@ -286,32 +321,36 @@ def _plot_dsr(path, dp, result) -> None:
 
 def report_md(dp, result, payload) -> str:
     lines = [f"# {dp.problem.name}: mount-rate optimisation", "",
-             f"- status: **{result.status}** (IPOPT: {result.solver_status}, verified by the "
-             f"numpy model: {result.verified})",
-             f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g} → "
-             f"{payload['objective']:.6g}"]
+             f"- status: **{result.status}** ({_solver_phrase(result)}, verified by the "
+             f"numpy model: {result.verified})"]
+    if result.message:
+        lines.append(f"- {result.message}")
     s = payload["solver"]
     lines.append(f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
                  f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     lines += [f"- {n}" for n in payload["notes"]]
-    lines += ["", "## Objective terms", "", "| term | start | optimum | unit | weight |",
+    if not design_returned(result):
+        lines += ["- **no design returned** (no design.yaml, no plots). The constraints below are "
+                  "those of the least-violating point the cases reached, for diagnosis.", ""]
+        lines += _constraint_lines(payload)
+        return "\n".join(lines + [""])
+    label = _label(result)
+    lines.append(f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g}"
+                 f" → {payload['objective']:.6g}")
+    lines += ["", "## Objective terms", "", f"| term | start | {label} | unit | weight |",
               "|---|---|---|---|---|"]
     for t, v in payload["objective_terms"].items():
         lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {v['unit']} | "
                      f"{v['weight']:g} |")
-    lines += ["", "## Variables (N/mm)", "", "| variable | start | optimum | bounds |",
-              "|---|---|---|---|"]
+    lines += ["", "## Variables", "", f"| variable | start | {label} | bounds | unit |",
+              "|---|---|---|---|---|"]
     for name, value in payload["variables"].items():
         b = payload["bounds"].get(name)
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
-                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} |")
-    lines += ["", "## Constraints (numpy verification)", "",
-              "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
-    for c in payload["constraints"]:
-        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
-                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
-    lines += ["", "## Modes before → after", "", "| # | start Hz | start mode | optimum Hz | "
-              "optimum mode | KEF % |", "|---|---|---|---|---|---|"]
+                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {_unit(name)} |")
+    lines += ["", *_constraint_lines(payload)]
+    lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | {label} Hz | "
+              f"{label} mode | KEF % |", "|---|---|---|---|---|---|"]
     for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True):
         lines.append(f"| {a['number']} | {a['frequency_hz']:.3f} | {a['name']} | "
                      f"{b['frequency_hz']:.3f} | {b['name']} | {b['decoupling_percent']:.1f} |")
@@ -319,35 +358,63 @@ def report_md(dp, result, payload) -> str:
     return "\n".join(lines)
 
 
+def _constraint_lines(payload) -> list[str]:
+    lines = ["## Constraints (numpy verification)", "",
+             "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
+    for c in payload["constraints"]:
+        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
+                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
+    return lines
+
+
+def _unit(variable: str) -> str:
+    """Rates are `mount.axis`; geometry entries `mount.position[i]` (mm), `mount.angles[i]`."""
+    if "[" not in variable:
+        return "N/mm"
+    return "mm" if ".position[" in variable else "deg"
+
+
 def _fmt(v) -> str:
     return "–" if v is None else f"{v:.4g}"
 
 
 def print_summary(dp, result, payload, out, written) -> None:
-    print(f"{dp.problem.name}: status {result.status} (IPOPT {result.solver_status}, "
+    print(f"{dp.problem.name}: status {result.status} ({_solver_phrase(result)}, "
           f"verified {result.verified})")
     if result.message:
         print(f"  {result.message}")
     for n in payload["notes"]:
         print(f"  note: {n}")
-    print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
-    for t, v in payload["objective_terms"].items():
-        print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
-    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}"]
-            for name, value in payload["variables"].items()]
-    print(report.format_table(["variable", "start N/mm", "optimum N/mm"], rows, "lrr"))
-    print()
     rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
              f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
             for c in payload["constraints"]]
-    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
-    print()
-    rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], f"{b['frequency_hz']:.2f}",
-             b["name"], f"{b['decoupling_percent']:.1f}"]
-            for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True)]
-    print(report.format_table(["#", "start Hz", "start mode", "opt Hz", "opt mode", "KEF %"],
-                              rows, "rrlrlr"))
+    constraints = report.format_table(["constraint", "value", "limit", "margin", ""], rows,
+                                      "lrrrl")
+    if not design_returned(result):
+        print("no design returned; constraints at the least-violating point reached:")
+        print(constraints)
+    else:
+        _print_design(result, payload, constraints)
     s = payload["solver"]
     print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
           f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
+
+
+def _print_design(result, payload, constraints: str) -> None:
+    label = _label(result)
+    print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
+    for t, v in payload["objective_terms"].items():
+        print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
+    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", _unit(name)]
+            for name, value in payload["variables"].items()]
+    print(report.format_table(["variable", "start", label, "unit"], rows, "lrrl"))
+    print()
+    print(constraints)
+    print()
+    rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], f"{b['frequency_hz']:.2f}",
+             b["name"], f"{b['decoupling_percent']:.1f}"]
+            for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True)]
+    short = "opt" if label == "optimum" else "ret"
+    print(report.format_table(["#", "start Hz", "start mode", f"{short} Hz", f"{short} mode",
+                               "KEF %"], rows, "rrlrlr"))
