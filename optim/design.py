@@ -20,10 +20,12 @@ from scipy.optimize import linear_sum_assignment
 
 from model import units
 from model.modal import DIRECTION_NAMES, Modes, solve_modes
-from model.problem import Problem
+from model.problem import Problem, ProblemErrors
 from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
+LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
+BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
 
 
 @dataclass(frozen=True)
@@ -130,6 +132,22 @@ class DesignProblem:
         return {v.name: float(units.to_n_per_mm(x)) for v, x in zip(self.variables, k, strict=True)}
 
 
+def bound_checks(dp: DesignProblem, k) -> list:
+    """The declared rate bounds as checks (a design outside them does not meet the problem):
+    check and sweep judge a design by these and the declared constraints together."""
+    from optim.verify import Check  # verify builds on this module
+
+    out = []
+    for v, x in zip(dp.variables, k, strict=True):
+        lo, hi, val = (units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper),
+                       units.to_n_per_mm(float(x)))
+        margin = min(val - lo, hi - val)
+        out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
+                         lo if val - lo < hi - val else hi, margin,
+                         bool(margin >= -BOUND_RTOL * hi), "N/mm"))
+    return out
+
+
 # ------------------------------------------------------------------------------ building
 
 
@@ -154,11 +172,10 @@ def design_problem(problem: Problem) -> DesignProblem:
             raise problem.error(f"{path}", name, "expected each element axis declared once")
         axis = LOCAL_AXES.index(v.axis)
         baseline = own[3 * elements[v.element] + axis]
-        start = units.rate(v.start_n_per_mm) if v.start_n_per_mm else baseline
+        start = units.rate(v.start_n_per_mm) if v.start_n_per_mm is not None else baseline
         lo, hi = units.rate(v.lower_n_per_mm), units.rate(v.upper_n_per_mm)
         if not lo <= start <= hi:
-            raise problem.error(f"{path}.start_n_per_mm", units.to_n_per_mm(start),
-                                f"expected within [{v.lower_n_per_mm}, {v.upper_n_per_mm}] N/mm")
+            raise _start_outside_box(problem, v, j, axis)
         var_col[name] = len(variables)
         variables.append(RateVariable(name, v.element, axis, lo, hi, start, baseline))
 
@@ -184,7 +201,54 @@ def design_problem(problem: Problem) -> DesignProblem:
     body = problem.spec.excitation.body if problem.spec.excitation else "engine"
     if body not in {b.name for b in system.bodies}:
         body = system.bodies[0].name
-    return DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+    dp = DesignProblem(problem, tuple(variables), tuple(geometry), base, pmap, body)
+    _check_baseline_links(dp, links)
+    return dp
+
+
+def rates_off_design(dp: DesignProblem, given: dict[str, np.ndarray], k) -> list[tuple]:
+    """(element, axis index, given, implied) of every rate (N/m) in `given` that differs from
+    the rates the variables k and the links imply: the rule that makes a file's rates one
+    design of this problem (its own baseline, or a design file checked against it)."""
+    implied = dp.rates(k)
+    return [(e.name, j, float(given[e.name][j]), float(implied[e.name][j]))
+            for e in dp.system.elements for j in range(3)
+            if not np.isclose(given[e.name][j], implied[e.name][j], rtol=LINK_RTOL, atol=0.0)]
+
+
+def _check_baseline_links(dp: DesignProblem, links) -> None:
+    """The declared rates must obey the file's own links: otherwise `modes` (declared rates)
+    and check/solve (linked rates) would start from two different baselines."""
+    problem = dp.problem
+    own = {e.name: np.asarray(e.rates) for e in dp.system.elements}
+    direct = {target: (source, ratio, path) for target, source, ratio, path in links}
+    errs = []
+    for el, j, _, implied in rates_off_design(dp, own, dp.baseline):
+        target = f"{el}.{LOCAL_AXES[j]}"
+        source, ratio, path = direct[target]
+        rule = f"{target} = {source}" if ratio == 1.0 else f"{target} = {ratio:g} × {source}"
+        errs.append(problem.error(
+            f"elements.{el}.rates_n_per_mm[{j}]", problem.spec.elements[el].rates_n_per_mm[j],
+            f"differs from {units.to_n_per_mm(implied):g} N/mm implied by {path} ({rule}); "
+            "expected the declared rates to obey the links (write the implied rate, or change "
+            "the link)"))
+    if errs:
+        raise errs[0] if len(errs) == 1 else ProblemErrors(errs)
+
+
+def _start_outside_box(problem, v, j: int, axis: int):
+    """The error for a variable whose start lies outside its bounds, naming the key the start
+    came from: start_n_per_mm when written, else the element's own rate (the baseline)."""
+    box = f"[{v.lower_n_per_mm:g}, {v.upper_n_per_mm:g}] N/mm"
+    if v.start_n_per_mm is not None:
+        return problem.error(f"design.variables[{j}].start_n_per_mm", v.start_n_per_mm,
+                             f"expected within {box}")
+    rate = problem.spec.elements[v.element].rates_n_per_mm[axis]
+    return problem.error(f"elements.{v.element}.rates_n_per_mm[{axis}]", rate,
+                         f"the baseline rate of design variable {v.element}.{v.axis} "
+                         f"(design.variables[{j}]) is outside its bounds {box}; set "
+                         "`start_n_per_mm` on the variable (a start within the bounds) or widen "
+                         "the bounds")
 
 
 def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str]]:
