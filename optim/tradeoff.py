@@ -66,7 +66,7 @@ def nvh_term(dp: DesignProblem) -> str:
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
     from model.batch import BatchModal
     from model.modal import Modes
-    from model.response import dsr_idle
+    from model.response import dsr_idle, reference_dsr_mm_s2
 
     scales = np.asarray(scales, dtype=float)
     mask = selected_mask(dp, selection)
@@ -102,7 +102,7 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
         terms = objective_terms(dp, k)
         if has_dsr:
             row["dsr_idle_mm_s2"] = terms["dsr_idle"] if "dsr_idle" in terms else \
-                dsr_idle(problem)["dsr_acceleration_mm_s2"]
+                reference_dsr_mm_s2(dsr_idle(problem))
         if has_loads:
             row["max_deflection_mm"] = terms["deflection_max"] if "deflection_max" in terms \
                 else max_mount_deflection_mm(problem, dp.body)
