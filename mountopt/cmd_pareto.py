@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from model import units
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -24,8 +25,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    import yaml
-
     from optim.design import design_problem
     from optim.tradeoff import pareto, sweep
 
@@ -52,10 +51,11 @@ def run(args) -> int:
     designs.mkdir(exist_ok=True)
     written = set()
     for i, p in enumerate(out["points"]):
-        data = {"epsilon_mm": p["epsilon_mm"], "verified": p["verified"],
-                "variables_n_per_mm": p["variables"]}
-        (designs / f"point_{i:02d}.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
-        written.add(f"point_{i:02d}.yaml")
+        if not p["verified"]:
+            continue  # as solve: only a verified design is offered as a problem file
+        name = f"point_{i:02d}.yaml"
+        (designs / name).write_text(point_yaml(dp, p, i, term))
+        written.add(name)
     clear_stale(designs, tuple(sorted(q.name for q in designs.glob("point_*.yaml"))), written)
     sw = None if args.no_sweep else sweep(dp, np.geomspace(0.3, 3.0, 40))
     plot(folder / "pareto.png", problem, out, sw)
@@ -68,6 +68,12 @@ def run(args) -> int:
         bad = out.get("infeasible_epsilon_mm", [])
         if bad:
             print(f"\nnot verified at epsilon = {', '.join(f'{e:.3f}' for e in bad)} mm")
+        unconverged = [p["epsilon_mm"] for p in out["points"]
+                       if p["verified"] and p["status"] != "optimal"]
+        if unconverged:
+            print(f"\nverified but not converged (IPOPT stopped first) at epsilon = "
+                  f"{', '.join(f'{e:.3f}' for e in unconverged)} mm: feasible designs that may "
+                  "lie above the true front there")
         print(f"\n{len(out['points'])} points in {out['wall_time_s']:.2f} s; wrote "
               f"{folder}/pareto.json, pareto.csv, pareto.png, designs/")
     return EXIT_OK if out["points"] and all(p["verified"] for p in out["points"]) \
@@ -103,3 +109,34 @@ def plot(path, problem, out, sw) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+class _Point:
+    """The parts of a solve Result that `design_yaml` reads, for one front point."""
+
+    def __init__(self, dp, variables: dict[str, float]):
+        k = np.array([units.rate(variables[v.name]) for v in dp.variables])
+        geometry = {}
+        for gv in dp.geometry:
+            to_si = units.mm if gv.kind == "position" else units.rad
+            geometry[gv.name] = np.array([to_si(variables[f"{gv.name}[{i}]"])
+                                          for i in range(len(gv.start))])
+        self.extra = {"k": k, "geometry": geometry}
+        self.variables = variables
+
+
+def point_yaml(dp, point: dict, index: int, term: str) -> str:
+    """A problem file with the point's design filled in: `mountopt modes`, `respond` and
+    `check` run on it as on solve's design.yaml."""
+    import yaml
+
+    from mountopt.cmd_solve import design_yaml
+
+    data = design_yaml(dp, _Point(dp, point["variables"]))
+    data["name"] = f"{dp.problem.name}_pareto_{index:02d}"
+    nvh = "–" if point["nvh"] is None else f"{point['nvh']:.4g}"
+    header = (f"# Pareto point {index} written by `mountopt pareto {dp.problem.path}`: max static "
+              f"deflection <= {point['epsilon_mm']:.4g} mm, {term} {nvh}, status "
+              f"{point['status']}, verified {point['verified']}.\n# The original problem file "
+              "is unchanged; this copy has the point's design filled in.\n")
+    return header + yaml.safe_dump(data, sort_keys=False)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mountopt import report
-from mountopt.cli import EXIT_OK
+from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import add_file_arguments, load, print_json, progress_bar, results_dir
 
 
@@ -52,9 +52,11 @@ def run(args) -> int:
         table.append(cells)
     report.write_csv(folder / "sweep.csv", headers, table)
     plot(folder / "sweep.png", problem, dp, out)
+    # no scale meets every constraint within the bounds: a target not met, as for check
+    code = EXIT_OK if out["recommended"] is not None else EXIT_NOT_MET
     if args.json:
         print_json(out)
-        return EXIT_OK
+        return code
     print(report.format_table(headers, table))
     print()
     for t in out["transitions"]:
@@ -66,7 +68,7 @@ def run(args) -> int:
           f"every rate within its bounds); {len(rows)} scales in "
           f"{out['wall_time_s']:.2f} s")
     print(f"wrote {folder}/sweep.json, sweep.csv, sweep.png")
-    return EXIT_OK
+    return code
 
 
 def plot(path, problem, dp, out) -> None:

@@ -2,12 +2,13 @@
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from model.modal import solve_modes
-from model.problem import from_dict
+from model.problem import from_dict, load_problem
 from mountopt.cli import main
 from optim.compare import compare
 from optim.design import design_problem
@@ -232,13 +233,25 @@ def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem)
     path = tmp_path / "small.yaml"
     path.write_text(yaml.safe_dump(small_problem()))
     out = tmp_path / "res"
-    assert main(["sweep", str(path), "--steps", "8", "--json", "--out", str(out)]) == 0
+    code = main(["sweep", str(path), "--steps", "8", "--json", "--out", str(out)])
     payload = json.loads(capsys.readouterr().out)
+    assert code == (0 if payload["recommended"] is not None else 1)
     assert len(payload["rows"]) == 8
     assert (out / "small" / "sweep" / "sweep.png").exists()
-    assert main(["pareto", str(path), "--points", "4", "--out", str(out)]) in (0, 1)
-    capsys.readouterr()
+    code = main(["pareto", str(path), "--points", "4", "--json", "--out", str(out)])
+    front = json.loads(capsys.readouterr().out)
+    assert code == (0 if all(p["verified"] for p in front["points"]) else 1)
     assert (out / "small" / "pareto" / "pareto.csv").exists()
+    # every verified point is a problem file that reproduces its design
+    designs = out / "small" / "pareto" / "designs"
+    verified = [i for i, p in enumerate(front["points"]) if p["verified"]]
+    assert sorted(f.name for f in designs.iterdir()) == [f"point_{i:02d}.yaml" for i in verified]
+    i = verified[0]
+    point = load_problem(designs / f"point_{i:02d}.yaml")
+    for name, value in front["points"][i]["variables"].items():
+        element, axis = name.split(".")
+        got = point.spec.elements[element].rates_n_per_mm["uvw".index(axis)]
+        assert got == pytest.approx(value, rel=1e-6), name
     assert main(["compare", str(path), "--de-maxiter", "5", "--json", "--out", str(out)]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert {r["method"] for r in payload["runs"]} >= {"ipopt (baseline start)",
@@ -268,3 +281,13 @@ def test_differential_evolution_stops_at_a_target_and_at_its_time_budget(dp):
                                         target=-1.0, time_limit_s=0.5)
     assert budget["time_to_target_s"] is None  # a negative objective is never reached
     assert budget["iterations"] < 10_000 and budget["wall_time_s"] < 30.0
+
+
+def test_sweep_exits_1_when_no_scale_is_feasible(tmp_path, capsys):
+    # infeasible_window.yaml: the relaxation certifies no rate in the box meets the window, so
+    # no common scale inside the box can (its design-problem comment and test_convex)
+    root = Path(__file__).resolve().parents[1]
+    code = main(["sweep", str(root / "problems" / "infeasible_window.yaml"), "--steps", "8",
+                 "--json", "--out", str(tmp_path)])
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["recommended"] is None and code == 1
