@@ -1,9 +1,10 @@
 """`mountopt check FILE [--design DESIGN.yaml]`: evaluate a design, certify feasibility.
 
 1. Every declared constraint (and the declared rate bounds) at the baseline design, or at the
-   design read from DESIGN.yaml (a problem file whose element rates are the design, e.g. the
-   design.yaml written by `mountopt solve`), re-evaluated with the numpy model
-   (`optim.verify.verify`): value, limit, margin, pass/fail.
+   design read from DESIGN.yaml (the problem with only its design variables changed, e.g. the
+   design.yaml written by `mountopt solve`: any other difference, a body, an element, the
+   damping, excitation, DSR point or load cases, is refused with exit 2), re-evaluated with
+   the numpy model (`optim.verify.verify`): value, limit, margin, pass/fail.
 2. The eigenvalue screen solve runs first (`optim.cases`): each side case of the bands and
    separations, and whether the Weyl bounds of the declared model at the softest and stiffest
    rates rule it out; every case ruled out certifies the problem infeasible.
@@ -30,8 +31,9 @@ from mountopt.common import add_file_arguments, load, print_json, results_dir
 def add_arguments(parser):
     add_file_arguments(parser)
     parser.add_argument("--design", metavar="DESIGN.yaml",
-                        help="problem file whose element rates are the design to check (e.g. "
-                        "the design.yaml of `mountopt solve`); default: the baseline rates")
+                        help="the problem with only its design variables changed (rates, "
+                        "declared positions/angles), e.g. the design.yaml of `mountopt solve`; "
+                        "default: the baseline rates")
     parser.add_argument("--solver", choices=["clarabel", "scs"], default="clarabel",
                         help="conic solver of the relaxation (default clarabel)")
 
@@ -39,8 +41,11 @@ def add_arguments(parser):
 def design_from_file(dp, path):
     """(k (N/m), geometry or None) of the design variables, read from a problem file.
 
-    Every rate the problem fixes (constants, linked rates) must agree with the file: the
-    checked design is then exactly the file's design.
+    The file must be the problem's model with only the design changed: the same bodies,
+    elements, damping, excitation, DSR point and load cases (`same_model`), and every rate the
+    problem fixes (constants, linked rates) as the problem fixes it. The checked design is then
+    exactly the file's design. Its `name`, `description` and `design` section are not read
+    (the problem's variables, bounds and constraints apply).
     """
     from model.problem import ProblemError, load_problem
     from model.system import LOCAL_AXES
@@ -48,11 +53,7 @@ def design_from_file(dp, path):
 
     other = load_problem(path)
     file = str(path)
-    names = {e.name for e in other.system.elements}
-    for e in dp.system.elements:
-        if e.name not in names:
-            raise ProblemError(file, f"elements.{e.name}", "(missing)",
-                               f"expected the element {e.name} of {dp.problem.path}")
+    same_model(dp, other)
     k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])
     given = {e.name: np.asarray(other.system.element(e.name).rates) for e in dp.system.elements}
     for name, j, rate, implied in rates_off_design(dp, given, k)[:1]:
@@ -66,16 +67,119 @@ def design_from_file(dp, path):
     for gv in dp.geometry:
         geometry[gv.name] = np.asarray(getattr(other.system.element(gv.element),
                                                kinds[gv.kind]), dtype=float)
-    for e in dp.system.elements:
-        o = other.system.element(e.name)
-        for kind, attr, key in (("position", "point", "point_mm"),
-                                ("angles", "angles", "angles_deg")):
-            if f"{e.name}.{kind}" not in geometry and not np.allclose(
-                    getattr(o, attr), getattr(e, attr), rtol=0, atol=1e-9):
-                raise ProblemError(file, f"elements.{e.name}.{key}", "(changed)",
-                                   f"expected the geometry of {dp.problem.path}: {e.name} "
-                                   f"{kind} is not a design variable")
     return k, (geometry or None)
+
+
+GEOMETRY_KEYS = {"position": "point_mm", "angles": "angles_deg"}
+# element values a global key supplies when the element declares none
+DEFAULTED = {"loss_factor": "damping.loss_factor", "static_ratio": "load_cases.static_ratio"}
+MODEL_RTOL = 1e-9  # a value of the design file within this of the problem's is the same value
+
+
+def same_model(dp, other) -> None:
+    """Refuse a design file whose model differs from the problem's anywhere but in the design
+    variables, naming the first differing key with both values (check would otherwise evaluate
+    the problem's bodies and loads with the file's rates and report them as the file's)."""
+    from model.problem import ProblemError
+
+    free: dict[str, set[str]] = {}
+    for gv in dp.geometry:
+        free.setdefault(gv.element, set()).add(GEOMETRY_KEYS[gv.kind])
+    diff = _first_difference(_model_view(dp.problem.spec, free),
+                             _model_view(other.spec, free), "")
+    if diff is None:
+        return
+    key, mine, theirs = diff
+    # an optional section one file omits (None) and the other declares: missing / extra
+    mine = _MISSING if mine is None and isinstance(theirs, dict) else mine
+    theirs = _MISSING if theirs is None and isinstance(mine, dict) else theirs
+    if theirs is _MISSING:
+        raise ProblemError(str(other.path), key, "(missing)",
+                           f"expected {_show(mine)} as in {dp.problem.path}"
+                           if not isinstance(mine, dict) else
+                           f"expected it as declared in {dp.problem.path}")
+    where = (f"is not in {dp.problem.path}" if mine is _MISSING else
+             f"differs from {_show(mine)} in {dp.problem.path}")
+    field = key.rsplit(".", 1)[-1]
+    if key.startswith("elements.") and field in DEFAULTED:
+        where += f" (the value that applies: the element's own, else {DEFAULTED[field]})"
+    raise ProblemError(str(other.path), key,
+                       "(declared)" if isinstance(theirs, dict) else _plain(theirs),
+                       f"{where}; expected the problem's model with only its design variables "
+                       "changed (the rates of design.variables and the rates linked to them, "
+                       "the points/angles of design.positions/angles)")
+
+
+def _model_view(spec, free: dict[str, set[str]]) -> dict:
+    """The parts of a problem that are not design variables, as the comparable values the
+    model uses: inertia as the tensor (whatever the convention written), each element's loss
+    factor and static ratio as they apply (its own, else damping.loss_factor and
+    load_cases.static_ratio). Rates are compared separately, against what the variables and
+    links imply."""
+    from model.problem import inertia_tensor
+
+    view = spec.model_dump(exclude={"name", "description", "design"})
+    for name, body in spec.bodies.items():
+        entry = view["bodies"][name]
+        entry.pop("inertia_convention")
+        entry["inertia_kg_m2"] = inertia_tensor(body).tolist()
+    eta = view["damping"].pop("loss_factor") or 0.0
+    static = view["load_cases"].pop("static_ratio") if view["load_cases"] else 1.0
+    for name, entry in view["elements"].items():
+        entry.pop("rates_n_per_mm")
+        entry["loss_factor"] = eta if entry["loss_factor"] is None else entry["loss_factor"]
+        entry["static_ratio"] = static if entry["static_ratio"] is None else entry["static_ratio"]
+        for key in free.get(name, ()):
+            entry.pop(key)
+    return view
+
+
+_MISSING = object()
+
+
+def _first_difference(mine, theirs, path: str):
+    """(key path, problem value, design-file value) of the first difference, or None."""
+    if isinstance(mine, dict) and isinstance(theirs, dict):
+        for key in [*mine, *(k for k in theirs if k not in mine)]:
+            sub = f"{path}.{key}" if path else str(key)
+            diff = _first_difference(mine.get(key, _MISSING), theirs.get(key, _MISSING), sub)
+            if diff is not None:
+                return diff
+        return None
+    if _is_list(mine) and _is_list(theirs) and len(mine) == len(theirs) and \
+            any(isinstance(x, dict) for x in (*mine, *theirs)):
+        for j, (a, b) in enumerate(zip(mine, theirs, strict=True)):
+            diff = _first_difference(a, b, f"{path}[{j}]")
+            if diff is not None:
+                return diff
+        return None
+    return None if _same(mine, theirs) else (path, mine, theirs)
+
+
+def _is_list(v) -> bool:
+    return isinstance(v, (list, tuple))
+
+
+def _same(a, b) -> bool:
+    if _numeric(a) and _numeric(b):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        return a.shape == b.shape and bool(np.allclose(a, b, rtol=MODEL_RTOL, atol=1e-12))
+    return a == b
+
+
+def _numeric(v) -> bool:
+    if _is_list(v):
+        return bool(v) and all(_numeric(x) for x in v)
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _plain(v):
+    """Lists for tuples, as the values read in the file."""
+    return [_plain(x) for x in v] if _is_list(v) else v
+
+
+def _show(v) -> str:
+    return repr(_plain(v))
 
 
 def run(args) -> int:
@@ -94,7 +198,7 @@ def run(args) -> int:
         k, geometry, source = dp.baseline, None, "baseline"
     out = results_dir(args, problem, "check", outputs=("check.json",))
     ver = verify(dp, k, geometry)
-    checks = ver.checks + bound_checks(dp, k)
+    checks = ver.checks + bound_checks(dp, k, geometry)
     design_ok = all(c.satisfied for c in checks)
     # solve's first step: the Weyl eigenvalue bounds of the declared model at the box corners
     # can prove the box infeasible where the rigid-base relaxation only says "feasible"

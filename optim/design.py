@@ -26,6 +26,7 @@ from model.system import LOCAL_AXES, System, rate_basis
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
 BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
+GEOMETRY_ATOL = 1e-6  # mm or deg: design.yaml rounds positions and angles to 6 decimals
 
 
 @dataclass(frozen=True)
@@ -132,9 +133,10 @@ class DesignProblem:
         return {v.name: float(units.to_n_per_mm(x)) for v, x in zip(self.variables, k, strict=True)}
 
 
-def bound_checks(dp: DesignProblem, k) -> list:
-    """The declared rate bounds as checks (a design outside them does not meet the problem):
-    check and sweep judge a design by these and the declared constraints together."""
+def bound_checks(dp: DesignProblem, k, geometry: dict[str, np.ndarray] | None = None) -> list:
+    """The declared rate bounds (and position/angle boxes, for a design's geometry) as checks:
+    a design outside them does not meet the problem. check and sweep judge a design by these
+    and the declared constraints together."""
     from optim.verify import Check  # verify builds on this module
 
     out = []
@@ -145,6 +147,15 @@ def bound_checks(dp: DesignProblem, k) -> list:
         out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
                          lo if val - lo < hi - val else hi, margin,
                          bool(margin >= -BOUND_RTOL * hi), "N/mm"))
+    for gv in dp.geometry if geometry else ():
+        to_eng, unit = (units.to_mm, "mm") if gv.kind == "position" else (units.to_deg, "deg")
+        for i, x in enumerate(geometry[gv.name]):
+            lo, hi, val = (float(to_eng(gv.lower[i])), float(to_eng(gv.upper[i])),
+                           float(to_eng(x)))
+            margin = min(val - lo, hi - val)
+            out.append(Check(f"bounds {gv.name}[{i}] [{lo:g}, {hi:g}] {unit}", val,
+                             lo if val - lo < hi - val else hi, margin,
+                             bool(margin >= -GEOMETRY_ATOL), unit))
     return out
 
 

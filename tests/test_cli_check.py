@@ -212,3 +212,100 @@ def test_screen_leaves_the_cases_it_cannot_rule_out(tmp_path, capsys):
     assert code == 1
     assert out["screen"] == {"applies": True, "infeasible": False, "reason": None,
                              "cases": [{"case": "single case", "reason": None}]}
+
+
+def _design_file(tmp_path, edit, name="design.yaml") -> Path:
+    """problems/nvhteam_6dof.yaml (rates and mount positions are variables) edited by `edit`."""
+    data = copy.deepcopy(read_yaml(PROBLEMS / "nvhteam_6dof.yaml"))
+    edit(data)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _heavier_engine(d):
+    d["bodies"]["engine"].update(mass_kg=500.0, inertia_kg_m2=[50.0, 40.0, 45.0])
+
+
+def _global_loss_factor(d):
+    d["damping"]["loss_factor"] = 0.3  # every mount takes it: none declares its own
+
+
+def _extra_element(d):
+    d["elements"]["mount_4"] = copy.deepcopy(d["elements"]["mount_1"])
+
+
+@pytest.mark.parametrize("edit, key, theirs, mine", [
+    (_heavier_engine, "bodies.engine.mass_kg", "500.0", "differs from 122.922"),
+    (_global_loss_factor, "elements.mount_1.loss_factor", "0.3",
+     "(the value that applies: the element's own, else damping.loss_factor)"),
+    (lambda d: d["excitation"].update(idle_rpm=900), "excitation.idle_rpm", "900", "1000.0"),
+    (lambda d: d["load_cases"]["limits"][0].update(limit_mm=99), "load_cases.limits[0].limit_mm",
+     "99", "differs from 8.0"),
+    (lambda d: d["elements"]["mount_3"].update(angles_deg=[0, -5, 0]),  # not a variable
+     "elements.mount_3.angles_deg", "[0.0, -5.0, 0.0]", "differs from [0.0, -10.0, 0.0]"),
+    (_extra_element, "elements.mount_4", "(declared)", "is not in"),
+])
+def test_design_file_with_another_model_is_invalid_input(tmp_path, capsys, edit, key, theirs,
+                                                         mine):
+    """Only the design variables may differ: with a 500 kg engine the check used to report the
+    122.9 kg engine's frequencies as the file's (review M6)."""
+    design = _design_file(tmp_path, edit)
+    out = tmp_path / "out"
+    code = main(["check", str(PROBLEMS / "nvhteam_6dof.yaml"), "--design", str(design),
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith(f"error: {design}: {key}: ") and theirs in err and mine in err
+    assert "nvhteam_6dof.yaml" in err.split(key, 1)[1]  # names the problem the value is from
+    assert not out.exists()
+
+
+def test_design_file_of_another_topology_is_invalid_input(tmp_path, capsys):
+    # the 13-DOF vehicle (mounts to the chassis) against the 6-DOF rigid-base problem
+    code = main(["check", str(PROBLEMS / "nvhteam_6dof.yaml"), "--design",
+                 str(PROBLEMS / "nvhteam_13dof.yaml"), "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"{PROBLEMS / 'nvhteam_13dof.yaml'}: bodies.chassis: '(declared)': is not in " in err
+
+
+def test_design_file_of_the_same_model_written_otherwise_is_accepted(tmp_path, capsys):
+    """The model is compared, not the text: the inertia written with the products convention
+    (negated off-diagonal entries), each mount's loss factor written out as the global one,
+    another name and design section. The check is then the baseline check, value for value."""
+    def rewrite(d):
+        body = d["bodies"]["engine"]
+        t = body["inertia_kg_m2"]
+        body["inertia_kg_m2"] = [[v if i == j else -v for j, v in enumerate(row)]
+                                 for i, row in enumerate(t)]
+        body["inertia_convention"] = "products"
+        for e in d["elements"].values():
+            e["loss_factor"] = d["damping"]["loss_factor"]
+        d["name"] = "someone_elses_name"
+        d["design"]["variables"] = d["design"]["variables"][:1]  # not read: the problem's apply
+
+    problem = PROBLEMS / "nvhteam_6dof.yaml"
+    code0, base = run_json(capsys, problem, "--out", tmp_path)
+    code, out = run_json(capsys, problem, "--design", _design_file(tmp_path, rewrite),
+                         "--out", tmp_path)
+    assert code == code0 == 1  # the baseline misses the engine.z window (datasets.md)
+    # the design file adds the position boxes (the baseline is inside them by construction)
+    checked = [c for c in out["constraints"] if ".position[" not in c["name"]]
+    assert [c["name"] for c in checked] == [c["name"] for c in base["constraints"]]
+    assert [c["value"] for c in checked] == pytest.approx(
+        [c["value"] for c in base["constraints"]], rel=1e-12)
+
+
+def test_design_file_moving_a_mount_outside_its_box_violates_a_bound(tmp_path, capsys):
+    # design.positions allows mount_1 ± 50 mm around its declared point: 100 mm is outside
+    def move(d):
+        d["elements"]["mount_1"]["point_mm"][0] += 100.0
+
+    code, out = run_json(capsys, PROBLEMS / "nvhteam_6dof.yaml", "--design",
+                         _design_file(tmp_path, move), "--out", tmp_path)
+    bound = next(c for c in out["constraints"] if c["name"].startswith(
+        "bounds mount_1.position[0] [-764.684, -664.684] mm"))
+    assert code == 1 and not bound["satisfied"]
+    assert bound["value"] == pytest.approx(-714.684 + 100.0) and bound["margin"] == \
+        pytest.approx(-50.0)

@@ -75,6 +75,9 @@ def test_compare_design_yaml_holds_the_optimised_geometry(tmp_path, capsys, monk
     assert moved > 1e-3  # IPOPT did move a mount: the check below could fail
     # the file reproduces the verified design: every declared constraint holds on it
     assert main(["check", str(folder / "design.yaml"), "--out", str(tmp_path / "c")]) == 0
+    # and it is a design of the problem itself (only rates and positions differ)
+    assert main(["check", str(src), "--design", str(folder / "design.yaml"),
+                 "--out", str(tmp_path / "c")]) == 0
     capsys.readouterr()
     de = next(r for r in payload["runs"] if "differential_evolution" in r["method"])
     assert "positions/angles frozen" in de["note"]

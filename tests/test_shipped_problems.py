@@ -50,6 +50,10 @@ def test_solve_is_optimal_verified_and_design_yaml_reproduces_it(name, tmp_path,
     f_design = [m["frequency_hz"] for m in again["modes"]]
     f_opt = [m["frequency_hz"] for m in payload["modes_optimum"]]
     assert f_design == pytest.approx(f_opt, rel=1e-6)
+    # and it is a design of the problem: check --design accepts it (only the design variables
+    # differ; nvhteam_6dof moves mount positions) and finds every constraint met
+    assert main(["check", str(PROBLEMS / f"{name}.yaml"), "--design", str(folder / "design.yaml"),
+                 "--out", str(tmp_path / "c")]) == 0
 
 
 def test_infeasible_window_is_infeasible_for_solve(tmp_path, capsys):
