@@ -72,7 +72,8 @@ def design_from_file(dp, path):
 
 GEOMETRY_KEYS = {"position": "point_mm", "angles": "angles_deg"}
 # element values a global key supplies when the element declares none
-DEFAULTED = {"loss_factor": "damping.loss_factor", "static_ratio": "load_cases.static_ratio"}
+DEFAULTED = {"loss_factor": "damping.loss_factor",
+             "static_ratio": "load_cases.static_ratio (mounts, bushings) or 1"}
 MODEL_RTOL = 1e-9  # a value of the design file within this of the problem's is the same value
 
 
@@ -85,8 +86,7 @@ def same_model(dp, other) -> None:
     free: dict[str, set[str]] = {}
     for gv in dp.geometry:
         free.setdefault(gv.element, set()).add(GEOMETRY_KEYS[gv.kind])
-    diff = _first_difference(_model_view(dp.problem.spec, free),
-                             _model_view(other.spec, free), "")
+    diff = _first_difference(_model_view(dp.problem, free), _model_view(other, free), "")
     if diff is None:
         return
     key, mine, theirs = diff
@@ -110,25 +110,29 @@ def same_model(dp, other) -> None:
                        "the points/angles of design.positions/angles)")
 
 
-def _model_view(spec, free: dict[str, set[str]]) -> dict:
+def _model_view(problem, free: dict[str, set[str]]) -> dict:
     """The parts of a problem that are not design variables, as the comparable values the
     model uses: inertia as the tensor (whatever the convention written), each element's loss
     factor and static ratio as they apply (its own, else damping.loss_factor and
-    load_cases.static_ratio). Rates are compared separately, against what the variables and
-    links imply."""
+    load_cases.static_ratio or 1, `model.loads.static_ratios`). Rates are compared separately,
+    against what the variables and links imply."""
+    from model.loads import static_ratios
     from model.problem import inertia_tensor
 
+    spec = problem.spec
     view = spec.model_dump(exclude={"name", "description", "design"})
     for name, body in spec.bodies.items():
         entry = view["bodies"][name]
         entry.pop("inertia_convention")
         entry["inertia_kg_m2"] = inertia_tensor(body).tolist()
     eta = view["damping"].pop("loss_factor") or 0.0
-    static = view["load_cases"].pop("static_ratio") if view["load_cases"] else 1.0
+    if view["load_cases"]:
+        view["load_cases"].pop("static_ratio")
+    static = static_ratios(problem)
     for name, entry in view["elements"].items():
         entry.pop("rates_n_per_mm")
         entry["loss_factor"] = eta if entry["loss_factor"] is None else entry["loss_factor"]
-        entry["static_ratio"] = static if entry["static_ratio"] is None else entry["static_ratio"]
+        entry["static_ratio"] = static[name]
         for key in free.get(name, ()):
             entry.pop(key)
     return view
