@@ -1,10 +1,13 @@
 """`mountopt respond FILE`: harmonic response at idle, DSR acceleration over rpm, load cases.
 
-Prints the excitation frequency at idle, the DSR acceleration at idle (mm/s², root-sum-square
-over the declared orders, each order listed), the modes contributing most at idle, the mount
-forces, and the static load-case table with pass/fail per declared limit. Writes
-OUT/<problem>/response.json, sweep.csv, dsr_sweep.png, and (with load cases) load_cases.csv and
-load_cases.png. Exit 0 (the limit verdicts are reported, not judged), 2 on invalid input.
+Runs the parts the file supports. The harmonic part (needs `excitation` and `dsr`): the
+excitation frequency at idle, the DSR acceleration at idle (mm/s², root-sum-square over the
+declared orders, each order listed), the modes contributing most at idle, the mount forces and
+the rpm sweep; it writes sweep.csv and dsr_sweep.png. The load-case part (needs `load_cases`):
+the static load-case table with pass/fail per declared limit; it writes load_cases.csv and
+load_cases.png. response.json says which parts ran (`parts`) and why one did not (`notes`).
+Exit 0 (the limit verdicts are reported, not judged); 2 on invalid input, or when the file
+supports neither part.
 """
 
 from __future__ import annotations
@@ -26,19 +29,8 @@ def _key(order: float) -> str:
     return f"{order:g}"
 
 
-def _payload(problem, idle, sw, res, cases, limits) -> dict:
-    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}.",
-             "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
-             "transmits to its `to` body; root-sum-square over orders."]
-    if idle["damping"]["undamped"]:
-        notes.append("No damping declared (no dampers, loss factors or modal ratio): the "
-                     "response is undamped and unbounded at resonance.")
-    if idle["reference_method"] != idle["method"]:
-        notes.append("Damping is not proportional: the modal values are an approximation; the "
-                     "direct solve (direct_*) is the reference.")
+def _harmonic_payload(idle, sw, res) -> dict:
     return {
-        "problem": problem.name,
-        "dofs": problem.system.n,
         "idle": idle,
         "sweep": {
             "rpm": sw["rpm"],
@@ -53,10 +45,32 @@ def _payload(problem, idle, sw, res, cases, limits) -> dict:
             "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
         },
         "resonances": res,
-        "load_cases": cases,
-        "limits": limits,
-        "notes": notes,
     }
+
+
+def _harmonic_notes(idle) -> list[str]:
+    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}.",
+             "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
+             "transmits to its `to` body; root-sum-square over orders."]
+    if idle["damping"]["undamped"]:
+        notes.append("No damping declared (no dampers, loss factors or modal ratio): the "
+                     "response is undamped and unbounded at resonance.")
+    if idle["reference_method"] != idle["method"]:
+        notes.append("Damping is not proportional: the modal values are an approximation; the "
+                     "direct solve (direct_*) is the reference.")
+    return notes
+
+
+def missing_parts(spec) -> dict[str, str]:
+    """part → why the file does not support it (the sections it lacks)."""
+    out = {}
+    lacking = [f"`{key}`" for key in ("excitation", "dsr") if getattr(spec, key) is None]
+    if lacking:
+        out["harmonic"] = (f"no {' or '.join(lacking)} section (the harmonic response needs "
+                           "`excitation` and `dsr`)")
+    if spec.load_cases is None or not spec.load_cases.cases:
+        out["load_cases"] = "no `load_cases` declared"
+    return out
 
 
 def _sweep_csv(path, sw) -> None:
@@ -78,54 +92,97 @@ def _sweep_csv(path, sw) -> None:
 
 
 def run(args) -> int:
-    from model.loads import evaluate_limits, load_case_report
-    from model.modal import solve_modes
-    from model.response import dsr_idle, resonances, sweep
-
     problem = load(args)
-    spec = problem.spec
-    if spec.excitation is None:
-        raise problem.error("excitation", "(missing)",
-                            "respond needs an `excitation` section (idle_rpm and engine or "
-                            "harmonics)")
-    if spec.dsr is None:
-        raise problem.error("dsr", "(missing)",
-                            "respond needs a `dsr` section (body, point_mm, direction) naming "
-                            "the driver's seat rail point")
+    missing = missing_parts(problem.spec)
+    if len(missing) == len(PARTS):
+        raise _nothing_to_run(problem)
     out = results_dir(args, problem, outputs=OUTPUTS)
-    idle = dsr_idle(problem, method=args.method)
-    sw = sweep(problem, method=args.method)
-    res = resonances(problem, solve_modes(problem.system))
-    cases = load_case_report(problem) if spec.load_cases else []
-    limits = evaluate_limits(problem) if spec.load_cases else []
-
-    payload = _payload(problem, idle, sw, res, cases, limits)
-    report.write_json(out / "response.json", payload)
-    _sweep_csv(out / "sweep.csv", sw)
-    report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
-                          f"{problem.name}: DSR {spec.dsr.direction} acceleration "
-                          f"({idle['method']})")
-    written = ["response.json", "sweep.csv", "dsr_sweep.png"]
-    if cases:
-        report.write_csv(out / "load_cases.csv",
-                         ["load_case", "element", "axis", "deflection_mm", "limit_mm",
-                          "margin_mm", "satisfied"],
-                         [[r[k] for k in ("load_case", "element", "axis", "deflection_mm",
-                                          "limit_mm", "margin_mm", "satisfied")]
-                          for r in limits])
-        report.plot_load_cases(out / "load_cases.png", cases, limits,
-                               f"{problem.name}: mount deflections per load case (static)")
+    # every key present whichever parts run: a part not run has null (harmonic) or [] (load
+    # cases, as for a file without them before)
+    payload = {"problem": problem.name, "dofs": problem.system.n,
+               "parts": {part: part not in missing for part in PARTS},
+               "idle": None, "sweep": None, "resonances": None, "load_cases": [], "limits": []}
+    written = ["response.json"]
+    harmonic = cases = limits = None
+    if "harmonic" not in missing:
+        harmonic = _run_harmonic(problem, args.method)
+        payload.update(_harmonic_payload(*harmonic))
+        _write_harmonic(out, problem, *harmonic)
+        written += ["sweep.csv", "dsr_sweep.png"]
+    if "load_cases" not in missing:
+        cases, limits = _run_load_cases(problem)
+        payload.update(load_cases=cases, limits=limits)
+        _write_load_cases(out, problem, cases, limits)
         written += ["load_cases.csv", "load_cases.png"]
+    payload["notes"] = ((_harmonic_notes(harmonic[0]) if harmonic else [])
+                        + [f"{part} part not run: {why}" for part, why in missing.items()])
+    report.write_json(out / "response.json", payload)
     clear_stale(out, OUTPUTS, set(written))  # e.g. an older run's load cases, none declared now
     if args.json:
         print_json(payload)
         return 0
-    _print_text(problem, idle, sw, res, cases, limits)
+    if harmonic:
+        _print_harmonic(problem, *harmonic)
+    else:
+        print(f"{problem.name}: {problem.system.n} DOF; harmonic response not run: "
+              f"{missing['harmonic']}")
+    if cases is not None:
+        _print_load_cases(problem, cases, limits)
+    else:
+        print(f"\nload cases not run: {missing['load_cases']}")
     print(f"\nwrote {out}/{', '.join(written)}")
     return 0
 
 
-def _print_text(problem, idle, sw, res, cases, limits) -> None:
+PARTS = ("harmonic", "load_cases")
+
+
+def _nothing_to_run(problem):
+    """The error for a file that supports neither part, naming the first section it lacks."""
+    spec = problem.spec
+    key = next((k for k in ("excitation", "dsr") if getattr(spec, k) is None), "load_cases")
+    declared = [f"`{k}`" for k in ("excitation", "dsr") if getattr(spec, k) is not None]
+    return problem.error(key, "(missing)",
+                         "respond needs an `excitation` and a `dsr` section (the harmonic "
+                         "response: idle_rpm and engine or harmonics; the driver's seat rail "
+                         "point) or a `load_cases` section (the static load cases); this file "
+                         f"declares {' and '.join(declared) + ' only' if declared else 'none'}")
+
+
+def _run_harmonic(problem, method):
+    from model.modal import solve_modes
+    from model.response import dsr_idle, resonances, sweep
+
+    idle = dsr_idle(problem, method=method)
+    sw = sweep(problem, method=method)
+    return idle, sw, resonances(problem, solve_modes(problem.system))
+
+
+def _write_harmonic(out, problem, idle, sw, res) -> None:
+    _sweep_csv(out / "sweep.csv", sw)
+    report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
+                          f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
+                          f"({idle['method']})")
+
+
+def _run_load_cases(problem):
+    from model.loads import evaluate_limits, load_case_report
+
+    return load_case_report(problem), evaluate_limits(problem)
+
+
+def _write_load_cases(out, problem, cases, limits) -> None:
+    report.write_csv(out / "load_cases.csv",
+                     ["load_case", "element", "axis", "deflection_mm", "limit_mm",
+                      "margin_mm", "satisfied"],
+                     [[r[k] for k in ("load_case", "element", "axis", "deflection_mm",
+                                      "limit_mm", "margin_mm", "satisfied")]
+                      for r in limits])
+    report.plot_load_cases(out / "load_cases.png", cases, limits,
+                           f"{problem.name}: mount deflections per load case (static)")
+
+
+def _print_harmonic(problem, idle, sw, res) -> None:
     spec = problem.spec
     ex, d = spec.excitation, spec.dsr
     print(f"{problem.name}: {problem.system.n} DOF, excitation on {ex.body}, method "
@@ -173,10 +230,9 @@ def _print_text(problem, idle, sw, res, cases, limits) -> None:
             f"{r['name']} {r['frequency_hz']:.2f} Hz x order {r['order']:g} at {r['rpm']:.0f} rpm"
             for r in res))
 
-    if not cases:
-        print("\nno load_cases declared")
-        return
-    lc = spec.load_cases
+
+def _print_load_cases(problem, cases, limits) -> None:
+    lc = problem.spec.load_cases
     print(f"\nstatic load cases on {lc.body} (static/dynamic rate {lc.static_ratio:g} unless an "
           "element sets its own):")
     print(report.format_table(

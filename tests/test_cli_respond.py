@@ -2,6 +2,7 @@
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ import yaml
 from model.problem import load_problem
 from model.response import dsr_idle
 from mountopt.cli import main
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 # datasets.md, Dataset A (NVHteam / SAIPA): engine on three mounts, rigid base
 ENGINE_CG = np.array([-807.342, -153.998, 312.416])
@@ -196,11 +199,50 @@ def test_forced_modal_method_reports_direct_reference(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("missing", ["excitation", "dsr"])
-def test_missing_section_exits_2_naming_the_key(tmp_path, capsys, missing):
-    path = write(tmp_path, problem_dict(**{missing: None}))
+def test_file_supporting_neither_part_exits_2_naming_the_key(tmp_path, capsys, missing):
+    # no harmonic response without excitation and dsr, no load cases without load_cases
+    path = write(tmp_path, problem_dict(**{missing: None, "load_cases": None}))
     assert main(["respond", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert f"{path}: {missing}: " in err and f"`{missing}` section" in err
+    assert f"{path}: {missing}: '(missing)': respond needs an `excitation` and a `dsr`" in err
+    assert "or a `load_cases` section" in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("missing", ["excitation", "dsr"])
+def test_without_the_harmonic_sections_the_load_cases_still_run(tmp_path, capsys, missing):
+    """The static load-case report needs no DSR (review L11): respond runs it alone, says so,
+    and removes the harmonic files an earlier full run of the same name left."""
+    out, folder = tmp_path / "out", tmp_path / "out" / "respond_case"
+    assert main(["respond", str(write(tmp_path, problem_dict())), "--json",
+                 "--out", str(out)]) == 0
+    full = json.loads(capsys.readouterr().out)
+    assert full["parts"] == {"harmonic": True, "load_cases": True}
+    path = write(tmp_path, problem_dict(**{missing: None}), "static_only.yaml")
+    assert main(["respond", str(path), "--json", "--out", str(out)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["parts"] == {"harmonic": False, "load_cases": True}
+    assert payload["idle"] is None and payload["sweep"] is None
+    assert any(n.startswith(f"harmonic part not run: no `{missing}` section")
+               for n in payload["notes"])
+    # the same static results as with the harmonic sections: they do not enter the statics
+    assert payload["load_cases"] == full["load_cases"] and payload["limits"] == full["limits"]
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "load_cases.csv", "load_cases.png", "response.json"]
+    assert main(["respond", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"harmonic response not run: no `{missing}` section" in text
+    assert "deflection limits:" in text and "DSR acceleration" not in text
+
+
+def test_shipped_problem_without_dsr_reports_its_load_cases(tmp_path, capsys):
+    # problems/nvhteam_6dof.yaml declares 6 load cases and 54 limits (3 mounts × 3 axes × 6)
+    # but no dsr
+    assert main(["respond", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
+                 "--out", str(tmp_path)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["parts"] == {"harmonic": False, "load_cases": True}
+    assert len(payload["load_cases"]) == 6 and len(payload["limits"]) == 54
 
 
 def test_invalid_reference_exits_2(tmp_path, capsys):
@@ -214,6 +256,7 @@ def test_without_load_cases(tmp_path, capsys):
     assert main(["respond", str(path), "--json", "--out", str(tmp_path / "out")]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["load_cases"] == [] and payload["limits"] == []
+    assert payload["parts"] == {"harmonic": True, "load_cases": False}
 
 
 def test_rerun_without_load_cases_removes_the_older_load_case_files(tmp_path, capsys):
