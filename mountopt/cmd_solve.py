@@ -9,6 +9,7 @@ Every IPOPT design is re-verified with the numpy model; exit 0 only if optimal a
 from __future__ import annotations
 
 import copy
+import textwrap
 
 import numpy as np
 import yaml
@@ -147,6 +148,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
     ratio = report.isolation_ratio(dp.problem.spec)[0]
     before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc, ratio)
     after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc, ratio)
+    tracking = _label_modes(dp, ver, before["modes"], after["modes"])
     if dp.geometry:
         notes.append("mount positions/angles are design variables: the convex relaxation does "
                      "not cover them (its bounds assume the declared geometry)")
@@ -173,8 +175,39 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "relaxation": relaxation.to_dict() if relaxation is not None else None,
         "modes_start": before["modes"],
         "modes_optimum": after["modes"],
+        "mode_tracking": tracking,
         "notes": notes,
     }
+
+
+def _label_modes(dp, ver, start: list[dict], returned: list[dict]) -> str:
+    """Give each start mode of the excited body its declared label (`label`: the DOF the
+    maximum-KEF assignment gives it at the start, the label windows and decouplings name) and
+    each returned mode the label it carries (`tracked_as`): the start mode the solver followed
+    to it (MAC of its eigenpair), else the assignment at the returned design. Returns which."""
+    from optim.design import identify, start_modes
+
+    for lab, j in identify(*start_modes(dp), dp.body).items():
+        start[j]["label"] = lab
+    labelled = {lab: j for lab, j in ver.tracked.items() if "." in lab}  # not "pair 3"
+    how = "solver" if labelled else "kinetic energy"
+    for lab, j in sorted((labelled or ver.identity).items()):
+        m = returned[j]
+        m["tracked_as"] = f"{m['tracked_as']}, {lab}" if "tracked_as" in m else lab
+    return how
+
+
+TRACKING_NOTE = {
+    "solver": "label: the DOF label each {body} mode has at the start (one per mode, by "
+              "maximum total KEF: usually its dominant DOF), the labels windows and "
+              "decouplings name; tracked as: the label of the start mode the solver followed "
+              "to this mode. A mode's name is its dominant DOF.",
+    "kinetic energy": "label: the DOF label each {body} mode has at the start (one per mode, "
+                      "by maximum total KEF: usually its dominant DOF); tracked as: the label "
+                      "the same assignment gives it at the {design} design (no mode "
+                      "constraint: the solver tracked no modes). A mode's name is its "
+                      "dominant DOF.",
+}
 
 
 def infeasible_payload(dp, relaxation) -> dict:
@@ -349,13 +382,21 @@ def report_md(dp, result, payload) -> str:
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
                      f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {_unit(name)} |")
     lines += ["", *_constraint_lines(payload)]
-    lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | {label} Hz | "
-              f"{label} mode | KEF % |", "|---|---|---|---|---|---|"]
+    lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
+              f"{label} Hz | {label} mode | tracked as | KEF % |",
+              "|---|---|---|---|---|---|---|---|"]
     for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True):
         lines.append(f"| {a['number']} | {a['frequency_hz']:.3f} | {a['name']} | "
-                     f"{b['frequency_hz']:.3f} | {b['name']} | {b['decoupling_percent']:.1f} |")
+                     f"{a.get('label', '')} | {b['frequency_hz']:.3f} | {b['name']} | "
+                     f"{b.get('tracked_as', '')} | {b['decoupling_percent']:.1f} |")
+    lines += ["", _tracking_note(dp, payload, label)]
     lines += ["", "Plots: `mode_map.png`, `dsr_vs_rpm.png` (when the problem declares a DSR).", ""]
     return "\n".join(lines)
+
+
+def _tracking_note(dp, payload, label: str, width: int | None = None) -> str:
+    text = TRACKING_NOTE[payload["mode_tracking"]].format(body=dp.body, design=label)
+    return textwrap.fill(text, width) if width else text
 
 
 def _constraint_lines(payload) -> list[str]:
@@ -394,14 +435,14 @@ def print_summary(dp, result, payload, out, written) -> None:
         print("no design returned; constraints at the least-violating point reached:")
         print(constraints)
     else:
-        _print_design(result, payload, constraints)
+        _print_design(dp, result, payload, constraints)
     s = payload["solver"]
     print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
           f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
 
 
-def _print_design(result, payload, constraints: str) -> None:
+def _print_design(dp, result, payload, constraints: str) -> None:
     label = _label(result)
     print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
     for t, v in payload["objective_terms"].items():
@@ -412,9 +453,11 @@ def _print_design(result, payload, constraints: str) -> None:
     print()
     print(constraints)
     print()
-    rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], f"{b['frequency_hz']:.2f}",
-             b["name"], f"{b['decoupling_percent']:.1f}"]
+    rows = [[a["number"], f"{a['frequency_hz']:.2f}", a["name"], a.get("label", ""),
+             f"{b['frequency_hz']:.2f}", b["name"], b.get("tracked_as", ""),
+             f"{b['decoupling_percent']:.1f}"]
             for a, b in zip(payload["modes_start"], payload["modes_optimum"], strict=True)]
     short = "opt" if label == "optimum" else "ret"
-    print(report.format_table(["#", "start Hz", "start mode", f"{short} Hz", f"{short} mode",
-                               "KEF %"], rows, "rrlrlr"))
+    print(report.format_table(["#", "start Hz", "start mode", "label", f"{short} Hz",
+                               f"{short} mode", "tracked as", "KEF %"], rows, "rrllrllr"))
+    print(_tracking_note(dp, payload, label, width=100))

@@ -26,7 +26,7 @@ from optim.constraints import (
     Window,
     declared_constraints,
 )
-from optim.design import DesignProblem, body_modes, identify
+from optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,10 @@ class Check:
 class Verification:
     checks: list[Check]
     modes: Modes
-    identity: dict[str, int]
+    identity: dict[str, int]  # label → mode, by maximum-KEF assignment (what the checks use)
     dsr: dict | None = None
     notes: list[str] = field(default_factory=list)
+    tracked: dict[str, int] = field(default_factory=dict)  # solver pair label → mode, by MAC
 
     @property
     def satisfied(self) -> bool:
@@ -145,9 +146,14 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
             dsr = dsr or _dsr(problem)
             a = reference_dsr_mm_s2(dsr)  # the value IPOPT constrains (direct, not modal)
             checks.append(_check(c.name, a, c.limit_mm_s2, c.limit_mm_s2 - a, tol, "mm/s^2"))
+    tracked: dict[str, int] = {}
     if tracked_shapes:
-        checks += _identity_checks(system, modes, dp.body, tracked_shapes)
-    return Verification(checks, modes, ident, dsr)
+        checked = {c.label for c in constraints if isinstance(c, (Window, Decoupling, Separation))}
+        identity_checks, tracked = _identity_checks(system, modes, dp.body, tracked_shapes,
+                                                    {lab: ident.get(lab) for lab in checked},
+                                                    _start_labels(dp))
+        checks += identity_checks
+    return Verification(checks, modes, ident, dsr, tracked=tracked)
 
 
 def _other_modes(system, modes: Modes, other: str) -> list[int]:
@@ -176,21 +182,54 @@ def _dsr(problem) -> dict:
     return dsr_idle(problem)
 
 
-def _identity_checks(system, modes: Modes, body: str, tracked_shapes) -> list[Check]:
+def _start_labels(dp: DesignProblem) -> dict[str, tuple[int, str]]:
+    """label → (start mode, its name): the solver's pairs are labelled at the declared start."""
+    system, modes = start_modes(dp)
+    out = {lab: (j, modes.names[j]) for lab, j in identify(system, modes, dp.body).items()}
+    return out | {f"pair {j + 1}": (j, modes.names[j]) for j in body_modes(modes, dp.body)}
+
+
+def _identity_checks(system, modes: Modes, body: str, tracked_shapes,
+                     checked: dict[str, int | None], start: dict[str, tuple[int, str]]
+                     ) -> tuple[list[Check], dict[str, int]]:
     """Did a tracked mode of `body` swap with another body's mode (engine bounce with wheel
     hop)? Each solver eigenvector is matched to the numpy mode of largest MAC, which must be
     a mode of `body`. (Label changes among the body's own modes are judged by the KEF-based
-    checks above, which identify modes afresh.)"""
+    checks above, which identify modes afresh.) Returns the checks and label → matched mode.
+
+    checked: label → the mode the KEF-based checks evaluate it on, for the labels a window,
+    decoupling or separation names; the wording says so when that is another mode.
+    start: label → (mode, name) at the start, where the solver's pairs got their labels."""
     mass = system.mass_matrix()
     shapes = modes.shapes
     norms = np.einsum("ij,ij->j", shapes, mass @ shapes)
     bodies = modes.dominant_bodies
-    out = []
+    out, matched = [], {}
     for label, phi in tracked_shapes.items():
         macs = (phi @ mass @ shapes) ** 2 / ((phi @ mass @ phi) * norms)
         j = int(np.argmax(macs))
+        matched[label] = j
         ok = bodies[j] == body and macs[j] >= 0.5
-        out.append(Check(f"mode identity: solver's {label} pair is {modes.names[j]} "
-                         f"(mode {j + 1}, MAC {macs[j]:.3f})", float(macs[j]), 0.5,
+        text = f"mode identity: {_tracked_mode(label, start.get(label))} is now " \
+               f"{_mode_now(modes, body, j)}"
+        if label in checked and checked[label] != j:
+            other = "no mode" if checked[label] is None else f"mode {checked[label] + 1}"
+            text += f"; the checks take {label} as {other} (by kinetic energy)"
+        out.append(Check(text, float(macs[j]), 0.5,  # the value is the MAC
                          float(macs[j] - 0.5) if bodies[j] == body else -1.0, bool(ok), "MAC"))
-    return out
+    return out, matched
+
+
+def _tracked_mode(label: str, start: tuple[int, str] | None) -> str:
+    """'the mode tracked as engine.z (mode 10 at the start, engine vertical)'."""
+    what = f"the mode tracked as {label}" if "." in label else f"the solver's {label}"
+    return what if start is None else f"{what} (mode {start[0] + 1} at the start, {start[1]})"
+
+
+def _mode_now(modes: Modes, body: str, j: int) -> str:
+    """'mode 10, dominated by engine.x (fore-aft)': the body's DOF of largest KEF, the one its
+    name ('engine fore-aft') comes from; a mode of another body is said to be one."""
+    if modes.dominant_bodies[j] != body:
+        return f"mode {j + 1}, {modes.names[j]}: not a {body} mode"
+    direction = modes.names[j].removeprefix(body.replace("_", " ") + " ")
+    return f"mode {j + 1}, dominated by {body}.{NAME_TO_AXIS[direction]} ({direction})"

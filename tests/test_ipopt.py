@@ -219,8 +219,41 @@ def test_tracked_mode_crosses_wheel_hop_and_identity_is_verified():
     j = res.verification.identity["engine.z"]
     assert modes.frequencies_hz[j] >= 16.0 * (1 - 1e-6)
     assert j == 1 and modes.dominant_bodies[0] == "wheel_FL"  # the two modes swapped order
-    assert any(c.name.startswith("mode identity") and c.satisfied
-               for c in res.verification.checks)
+    assert res.verification.tracked == {"engine.z": 1}  # the solver's pair is the same mode
+    # the identity line says which label, where it started and what it is now
+    identity = [c for c in res.verification.checks if c.name.startswith("mode identity")]
+    assert [c.name for c in identity] == [
+        "mode identity: the mode tracked as engine.z (mode 1 at the start, engine vertical) is "
+        "now mode 2, dominated by engine.z (vertical)"]
+    assert identity[0].satisfied
+
+
+def test_identity_line_names_the_label_the_start_and_the_mode_now():
+    """A solver pair labelled engine.x that ends on another mode than the one the KEF-based
+    checks take as engine.x: the line gives the label, its start mode, the mode it matches now
+    with that mode's dominant DOF, and the mode the checks use (review L12). Dataset A
+    (problems/nvhteam_6dof.yaml) at its baseline; the facts the wording states are computed
+    here from the KEF matrix."""
+    from model.problem import load_problem
+
+    dp = design_problem(load_problem(Path(__file__).parents[1] / "problems/nvhteam_6dof.yaml"))
+    ver0 = verify(dp, dp.baseline)
+    modes = ver0.modes
+    engine = [i for i, lab in enumerate(modes.dof_labels) if lab.startswith("engine.")]
+    dominant = [modes.dof_labels[engine[int(np.argmax(modes.kef[engine, j]))]]
+                for j in range(len(modes))]
+    x = ver0.identity["engine.x"]  # the start mode labelled engine.x
+    other = next(j for j in range(len(modes)) if j != x)
+    assert dominant[x] == "engine.x" and dominant[other] != "engine.x"
+    # the solver's engine.x eigenvector as if it had ended on mode `other`
+    ver = verify(dp, dp.baseline, tracked_shapes={"engine.x": modes.shapes[:, other]})
+    direction = {"engine.y": "lateral", "engine.z": "vertical"}[dominant[other]]
+    assert ver.tracked == {"engine.x": other}
+    assert ver.checks[-1].name == (
+        f"mode identity: the mode tracked as engine.x (mode {x + 1} at the start, engine "
+        f"fore-aft) is now mode {other + 1}, dominated by {dominant[other]} ({direction}); the "
+        f"checks take engine.x as mode {x + 1} (by kinetic energy)")
+    assert ver.checks[-1].value == pytest.approx(1.0)  # its own shape: MAC 1
 
 
 def test_verification_rejects_a_design_that_violates_a_constraint():

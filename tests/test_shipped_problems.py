@@ -44,6 +44,19 @@ def test_solve_is_optimal_verified_and_design_yaml_reproduces_it(name, tmp_path,
     folder = tmp_path / name / "solve"
     for f in ("result.json", "design.yaml", "report.md", "mode_map.png"):
         assert (folder / f).exists()
+    # every engine mode shows its label at the start and the label it is tracked as at the
+    # optimum (review L12); a window's value is the frequency of the mode tracked as its label
+    engine = sorted(f"engine.{a}" for a in ("x", "y", "z", "rx", "ry", "rz"))
+    assert sorted(m["label"] for m in payload["modes_start"] if "label" in m) == engine
+    assert sorted(m["tracked_as"] for m in payload["modes_optimum"] if "tracked_as" in m) \
+        == engine
+    assert payload["mode_tracking"] == "solver"
+    for c in payload["constraints"]:
+        if c["name"].startswith("window "):
+            label = c["name"].split()[1]
+            mode = next(m for m in payload["modes_optimum"] if m.get("tracked_as") == label)
+            assert mode["frequency_hz"] == pytest.approx(c["value"], rel=1e-12)
+    assert "| label |" in (folder / "report.md").read_text()
     # the written design, analysed afresh, has the optimum's frequencies (mountopt modes)
     assert main(["modes", str(folder / "design.yaml"), "--json", "--out", str(tmp_path)]) == 0
     again = json.loads(capsys.readouterr().out)
