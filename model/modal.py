@@ -36,8 +36,9 @@ class UnrestrainedDofError(ValueError):
     def __init__(self, dofs: list[str]):
         self.dofs = dofs
         super().__init__(
-            f"DOF {', '.join(dofs)} is held by no spring (rigid-body mode at 0 Hz); add an "
-            "element that restrains it, or declare the body `free: true`"
+            f"DOF {', '.join(dofs)} {'is' if len(dofs) == 1 else 'are'} held by no spring "
+            "(rigid-body mode at 0 Hz); add an element that restrains it, or declare the body "
+            "`free: true`"
         )
 
 

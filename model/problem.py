@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from model import units
-from model.schema import ElementSpec, ProblemSpec
+from model.schema import ElementSpec, ProblemSpec, closest_name
 from model.system import Body, Element, System
 
 MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
@@ -130,37 +131,54 @@ def _loc_path(loc: tuple) -> str:
 
 
 def _model_at(cls: type[BaseModel], loc: tuple) -> type[BaseModel] | None:
-    """Walk the schema along a pydantic error location to the model holding its last key."""
+    """Walk the schema along a pydantic error location to the model holding its last key
+    (through optional sections, lists and mappings: `excitation` is `ExcitationSpec | None`)."""
     current: Any = cls
     for part in loc:
         current = _step(current, part)
         if current is None:
             return None
+    current = _unwrap(current)
     return current if isinstance(current, type) and issubclass(current, BaseModel) else None
 
 
-def _step(tp: Any, part: Any) -> Any:
-    while True:  # unwrap Optional / unions of one model
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
+def _unwrap(tp: Any) -> Any:
+    """The type inside Optional / a union holding one model / Annotated."""
+    while True:
         origin = typing.get_origin(tp)
-        if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if origin in (typing.Union, types.UnionType):
             models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
             tp = models[0] if models else (args[0] if args else None)
-            continue
-        if origin is typing.Annotated:
+        elif origin is typing.Annotated:
             tp = args[0]
-            continue
-        break
+        else:
+            return tp
+
+
+def _step(tp: Any, part: Any) -> Any:
+    """The type at key or index `part` of a value of type `tp` (None if there is none)."""
+    tp = _unwrap(tp)
     if isinstance(tp, type) and issubclass(tp, BaseModel):
-        field = tp.model_fields.get(part)
+        field = tp.model_fields.get(part) if isinstance(part, str) else None
         return field.annotation if field else None
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin is dict:
         return args[1]
-    if origin is tuple and args:
+    if origin is tuple and args and isinstance(part, int):
         return args[0] if len(args) == 2 and args[1] is Ellipsis else args[min(part, len(args) - 1)]
     return None
+
+
+def _unknown_key_message(key: Any, owner: type[BaseModel] | None) -> str:
+    """'unknown key; did you mean …? allowed keys: …' for a key the model `owner` lacks."""
+    if owner is None:  # not reached for any key path of ProblemSpec (tests walk them all)
+        return "unknown key; allowed keys: see `mountopt schema`"
+    allowed = list(owner.model_fields)
+    close = closest_name(key, allowed)
+    hint = f"did you mean {close!r}? " if close else ""
+    return f"unknown key; {hint}allowed keys: {', '.join(allowed)}"
 
 
 def _closest_branch(errors: list[dict]) -> list[dict]:
@@ -199,8 +217,7 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
         value = err.get("input")
         if err["type"] == "extra_forbidden":
             owner = _model_at(ProblemSpec, loc[:-1])
-            allowed = ", ".join(owner.model_fields) if owner else "see `mountopt schema`"
-            out.append(ProblemError(file, path, loc[-1], f"unknown key; allowed keys: {allowed}"))
+            out.append(ProblemError(file, path, loc[-1], _unknown_key_message(loc[-1], owner)))
         elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
             # a list shorter than its tuple ([1, 2] for a 3-vector): not a missing key
             out.append(ProblemError(file, _loc_path(loc[:-1]), value,
@@ -225,13 +242,15 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
 
 
 def _expected(msg: str) -> str:
-    """pydantic's 'Input should be greater than 0' → 'expected a value greater than 0'."""
-    if msg.startswith(("expected", "unknown", "upper")):
-        return msg
+    """pydantic's 'Input should be greater than 0' → 'expected a value greater than 0'; the
+    schema's validators give the expectation alone ('a finite number, got nan')."""
     if msg.startswith("Input should be "):
         rest = msg.removeprefix("Input should be ")
         rest = rest.replace("a valid tuple", "a list").replace("a valid dictionary", "a mapping")
+        rest = re.sub(r" or instance of \w+$", "", rest)  # a model's name means nothing in YAML
         return "expected " + ("a value " + rest if rest.startswith(("greater", "less")) else rest)
+    if msg.startswith("expected "):  # already phrased as an expectation: never say it twice
+        return msg
     return f"expected {msg[0].lower()}{msg[1:]}"
 
 
@@ -275,11 +294,11 @@ def _element_errors(file, path, e: ElementSpec, spec: ProblemSpec) -> list[Probl
     errs = []
     if e.body not in spec.bodies:  # `to` may be ground, `body` may not
         errs.append(ProblemError(file, f"{path}.body", e.body,
-                                 f"expected a body name ({', '.join(spec.bodies)}); the fixed "
+                                 f"expected a body name {_names(spec.bodies)}; the fixed "
                                  "base is written as `to: ground`"))
     if e.to != "ground" and e.to not in spec.bodies:
         errs.append(ProblemError(file, f"{path}.to", e.to,
-                                 f"expected a body name ({', '.join(spec.bodies)}) or ground"))
+                                 f"expected a body name {_names(spec.bodies)} or ground"))
     if e.body == e.to:
         errs.append(ProblemError(file, f"{path}.to", e.to, "expected a different body than `body`"))
     for j, k in enumerate(e.rates_n_per_mm):
@@ -302,10 +321,10 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     bodies = spec.bodies
     if spec.excitation and spec.excitation.body not in bodies:
         errs.append(ProblemError(file, "excitation.body", spec.excitation.body,
-                                 f"expected a body name ({', '.join(bodies)})"))
+                                 f"expected a body name {_names(bodies)}"))
     if spec.dsr and spec.dsr.body not in bodies:
         errs.append(ProblemError(file, "dsr.body", spec.dsr.body,
-                                 f"expected a body name ({', '.join(bodies)})"))
+                                 f"expected a body name {_names(bodies)}"))
     if spec.dsr and spec.dsr.body in bodies:
         dist = units.mm(math.dist(spec.dsr.point_mm, bodies[spec.dsr.body].cg_mm))
         if dist > MAX_POINT_DISTANCE_M:
@@ -339,21 +358,26 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
         errs += _combine_cycles(file, lc)
         if lc.body not in bodies:
             errs.append(ProblemError(file, "load_cases.body", lc.body,
-                                     f"expected a body name ({', '.join(bodies)})"))
+                                     f"expected a body name {_names(bodies)}"))
         for name, case in lc.cases.items():
             for j, other in enumerate(case.combine):
                 if other not in lc.cases or other == name:
                     errs.append(ProblemError(file, f"load_cases.cases.{name}.combine[{j}]", other,
-                                             f"expected another load case ({', '.join(lc.cases)})"))
+                                             f"expected another load case {_names(lc.cases)}"))
         for j, lim in enumerate(lc.limits):
             if lim.element not in spec.elements:
                 errs.append(ProblemError(file, f"load_cases.limits[{j}].element", lim.element,
-                                         f"expected an element name ({', '.join(spec.elements)})"))
+                                         f"expected an element name {_names(spec.elements)}"))
             for c in lim.load_cases or ():
                 if c not in lc.cases:
                     errs.append(ProblemError(file, f"load_cases.limits[{j}].load_cases", c,
-                                             f"expected a load case ({', '.join(lc.cases)})"))
+                                             f"expected a load case {_names(lc.cases)}"))
     return errs
+
+
+def _names(names) -> str:
+    """'(a, b, c)', the names an entry may take; '(none is declared)' for an empty section."""
+    return f"({', '.join(names)})" if names else "(none is declared)"
 
 
 def _unit(v) -> np.ndarray:

@@ -15,6 +15,7 @@ Element orientation: local axes u, v, w are the columns of A = Rz(ψ)·Ry(θ)·R
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from typing import Annotated, Literal
@@ -28,33 +29,72 @@ from pydantic import (
     model_validator,
 )
 
+# Validator messages say what is expected, as a phrase ("a finite number, got nan"): whoever
+# reports the error (model.problem for a file, solve for a command-line option) puts
+# "expected " in front, as it does for pydantic's own "Input should be …".
+
 
 def _number(v):
     """A finite YAML number. pydantic would turn `true` into 1 and '91' into 91, and take
     .nan / .inf, none of which a problem file means as a rate or a length."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ValueError(f"expected a number, got {type(v).__name__} {v!r}")
+        raise ValueError(f"a number, got {type(v).__name__} {v!r}")
     if not math.isfinite(v):
-        raise ValueError(f"expected a finite number, got {v}")
+        raise ValueError(f"a finite number, got {v}")
     return v
 
 
 def _integer(v):
     if isinstance(v, bool) or not isinstance(v, int):
-        raise ValueError(f"expected a whole number, got {type(v).__name__} {v!r}")
+        raise ValueError(f"a whole number, got {type(v).__name__} {v!r}")
     return v
 
 
-Number = Annotated[float, BeforeValidator(_number)]
-Integer = Annotated[int, BeforeValidator(_integer)]
+def closest_name(word, names) -> str | None:
+    """The name `word` was probably meant as: a near spelling (difflib), else the one name it
+    begins (`lower` for lower_n_per_mm, `dsr` for dsr_idle: the unit or qualifier dropped)."""
+    close = difflib.get_close_matches(str(word), list(names), n=1)
+    starts = [n for n in names if n.startswith(f"{word}_")]
+    return close[0] if close else (starts[0] if len(starts) == 1 else None)
+
+
+def number(**limits):
+    """A finite number within `limits` (gt, ge, lt, le). The limits sit on the float, inside
+    the BeforeValidator, so the JSON schema states them as exclusiveMinimum, minimum, …; put
+    outside it (Annotated[Number, Field(gt=0)]) pydantic emits a bare "gt" no tool knows."""
+    return Annotated[float, Field(**limits), BeforeValidator(_number)]
+
+
+def integer(**limits):
+    """A whole number within `limits`, as `number`."""
+    return Annotated[int, Field(**limits), BeforeValidator(_integer)]
+
+
+Number = number()
+Integer = integer()
+Positive = number(gt=0)
+NonNegative = number(ge=0)
+Fraction = number(gt=0, le=1)
+Percent = number(gt=0, le=100)
+AboveOne = number(gt=1)
+VerifyTol = number(gt=0, le=0.01)
+Count = integer(ge=1)
+SweepPoints = integer(ge=2, le=100_000)
+PrintLevel = integer(ge=0, le=12)
 AxisName = Literal["x", "y", "z", "rx", "ry", "rz"]
 LocalAxis = Literal["u", "v", "w"]
 Vec3 = tuple[Number, Number, Number]
-Positive = Annotated[Number, Field(gt=0)]
-NonNegative = Annotated[Number, Field(ge=0)]
 PositiveVec3 = tuple[Positive, Positive, Positive]
 NonNegativeVec3 = tuple[NonNegative, NonNegative, NonNegative]
 ALL_AXES: tuple[AxisName, ...] = ("x", "y", "z", "rx", "ry", "rz")
+
+# shared descriptions (global axes: those of cg_mm and point_mm)
+GEOMETRY_VARIABLE = ("moved by the gradient-based solvers; the convex relaxation, sweep and "
+                     "differential evolution keep the declared geometry")
+VEC_GLOBAL = "[x, y, z] in the global axes"
+ANGLES = ("[φ, θ, ψ] (degrees): the local axes u, v, w are the columns of "
+          "A = Rz(ψ)·Ry(θ)·Rx(φ), i.e. the global axes turned by φ about x, then by θ about "
+          "the global y, then by ψ about the global z; [0, 0, 0] gives u, v, w = x, y, z")
 
 
 class Strict(BaseModel):
@@ -67,43 +107,59 @@ class Strict(BaseModel):
 class BodySpec(Strict):
     """A rigid body. `dofs` is the subset it moves in (a wheel: [z])."""
 
-    mass_kg: Positive
-    cg_mm: Vec3
+    mass_kg: Positive = Field(description="mass (kg)")
+    cg_mm: Vec3 = Field(description=f"centre of gravity {VEC_GLOBAL} (mm)")
     inertia_kg_m2: tuple[Vec3, Vec3, Vec3] | Vec3 = Field(
-        description="3×3 tensor about the CG (tensor entries, Ixy = −∫xy dm), or [Ixx, Iyy, Izz]"
-    )
-    inertia_convention: Literal["tensor", "products"] = "tensor"
-    dofs: tuple[AxisName, ...] = ALL_AXES
+        description="inertia about the CG in the global axes (kg·m²): the 3×3 tensor (entries "
+        "as inertia_convention says), or its diagonal [Ixx, Iyy, Izz]")
+    inertia_convention: Literal["tensor", "products"] = Field(
+        "tensor", description="off-diagonal entries of inertia_kg_m2: 'tensor', the tensor's "
+        "own (Ixy = −∫xy dm); 'products', CAD products of inertia (Pxy = +∫xy dm), which "
+        "enter the tensor with a minus sign")
+    dofs: tuple[AxisName, ...] = Field(
+        ALL_AXES, description="the DOFs the body moves in: translations x, y, z of the CG and "
+        "small rotations rx, ry, rz about the global axes (a wheel: [z])")
     free: bool = Field(False, description="allow rigid-body (0 Hz) modes of this body")
-    crank_axis: Vec3 | None = Field(None, description="crankshaft direction (engine only)")
+    crank_axis: Vec3 | None = Field(
+        None, description=f"crankshaft direction {VEC_GLOBAL} (engine only; the crank turns "
+        "right-handedly about it): for the torque-roll axis, torque load cases and "
+        "excitation.engine")
 
     @field_validator("dofs")
     @classmethod
     def _unique_dofs(cls, v):
         if not v or len(set(v)) != len(v):
-            raise ValueError("expected a non-empty list of distinct axes from x, y, z, rx, ry, rz")
+            raise ValueError("a non-empty list of distinct axes from x, y, z, rx, ry, rz")
         return tuple(a for a in ALL_AXES if a in v)
 
     @field_validator("crank_axis")
     @classmethod
     def _nonzero_axis(cls, v):
         if v is not None and math.hypot(*v) == 0:
-            raise ValueError("expected a non-zero direction vector")
+            raise ValueError("a non-zero direction vector")
         return v
 
 
 class ElementSpec(Strict):
     """A three-rate elastic element between `body` and `to` (another body or ground)."""
 
-    kind: Literal["mount", "suspension", "tyre", "bushing"] = "mount"
-    body: str
-    to: str = "ground"
-    point_mm: Vec3
+    kind: Literal["mount", "suspension", "tyre", "bushing"] = Field(
+        "mount", description="mount or bushing (elastomer: its static rate is the dynamic "
+        "rate × static_ratio), suspension or tyre (static rate = dynamic rate by default)")
+    body: str = Field(description="the body it is attached to (a name under bodies)")
+    to: str = Field("ground", description="the other end: another body, or ground (the "
+                    "fixed base)")
+    point_mm: Vec3 = Field(description=f"attachment point {VEC_GLOBAL} (mm)")
     rates_n_per_mm: PositiveVec3 = Field(description="dynamic rates along local u, v, w (N/mm)")
-    angles_deg: Vec3 = (0.0, 0.0, 0.0)
-    damping_n_s_per_mm: NonNegativeVec3 = (0.0, 0.0, 0.0)
-    loss_factor: NonNegative | None = Field(None, description="hysteretic η; default global")
-    static_ratio: Positive | None = Field(None, description="static/dynamic rate; default global")
+    angles_deg: Vec3 = Field((0.0, 0.0, 0.0), description=f"orientation {ANGLES}")
+    damping_n_s_per_mm: NonNegativeVec3 = Field(
+        (0.0, 0.0, 0.0), description="viscous damping along local u, v, w (N·s/mm)")
+    loss_factor: NonNegative | None = Field(
+        None, description="hysteretic loss factor η, a fraction (0.08 for 8 %); default "
+        "damping.loss_factor")
+    static_ratio: Positive | None = Field(
+        None, description="static / dynamic rate for the load cases; default "
+        "load_cases.static_ratio for a mount or bushing, 1 otherwise")
 
 
 # ------------------------------------------------------------------------------- excitation
@@ -112,53 +168,81 @@ class ElementSpec(Strict):
 class EngineSpec(Strict):
     """Inline engine data; the unbalanced orders are derived from it (see model.excitation)."""
 
-    cylinders: Literal[3, 4]
-    reciprocating_mass_kg: Positive
-    crank_radius_mm: Positive
-    conrod_length_mm: Positive
-    cylinder_spacing_mm: Positive
-    mean_torque_n_m: Number = 0.0
+    cylinders: Literal[3, 4] = Field(description="number of cylinders of the inline "
+                                     "four-stroke engine")
+    reciprocating_mass_kg: Positive = Field(
+        description="reciprocating mass per cylinder: piston, rings, pin and the conrod's "
+        "small-end share (kg)")
+    crank_radius_mm: Positive = Field(description="crank radius, half the stroke (mm)")
+    conrod_length_mm: Positive = Field(description="conrod length, centre to centre (mm)")
+    cylinder_spacing_mm: Positive = Field(
+        description="bore pitch: distance between neighbouring cylinders along the crank "
+        "axis, the bank centred on the CG (mm)")
+    mean_torque_n_m: Number = Field(
+        0.0, description="mean torque at idle (N·m): static, so not part of the harmonic "
+        "excitation (a torque reaction is a load case)")
     torque_fluctuation_n_m: NonNegative = Field(
-        0.0, description="amplitude of the gas-torque fluctuation at the firing order"
-    )
-    cylinder_axis: Vec3 = Field((0.0, 0.0, 1.0), description="bore direction (default up)")
+        0.0, description="amplitude of the gas-torque fluctuation at the firing order (1.5 "
+        "for 3 cylinders, 2 for 4), the same at every rpm (N·m)")
+    cylinder_axis: Vec3 = Field((0.0, 0.0, 1.0), description=f"bore direction {VEC_GLOBAL}, "
+                                "not parallel to the crank axis (default up)")
 
 
 class HarmonicSpec(Strict):
     """An explicit harmonic force and moment at the excited body's CG, at `order` × rpm/60."""
 
-    order: Positive
-    force_n: Vec3 = (0.0, 0.0, 0.0)
-    moment_n_m: Vec3 = (0.0, 0.0, 0.0)
-    phase_deg: Number = 0.0
+    order: Positive = Field(description="engine order: the frequency is order × rpm / 60 Hz")
+    force_n: Vec3 = Field((0.0, 0.0, 0.0), description=f"force amplitude {VEC_GLOBAL} at the "
+                          "excited body's CG, the same at every rpm (N)")
+    moment_n_m: Vec3 = Field((0.0, 0.0, 0.0), description=f"moment amplitude {VEC_GLOBAL} "
+                             "about the CG, the same at every rpm (N·m)")
+    phase_deg: Number = Field(
+        0.0, description="phase (degrees): the harmonic is Re(X·e^{i(order·θ + phase)}), θ "
+        "the crank angle, 0 at top dead centre of cylinder 1")
 
 
 class ExcitationSpec(Strict):
-    body: str = "engine"
-    idle_rpm: Positive
-    order: Positive = Field(1.0, description="order whose frequency is kept clear at idle")
-    engine: EngineSpec | None = None
-    harmonics: tuple[HarmonicSpec, ...] = ()
-    sweep_rpm: tuple[Positive, Positive] = (600.0, 6000.0)
-    sweep_points: Annotated[Integer, Field(ge=2, le=100_000)] = 541
+    body: str = Field("engine", description="the excited body: the harmonics act at its CG, "
+                      "and the design constraints are on its modes")
+    idle_rpm: Positive = Field(description="idle speed (rpm)")
+    order: Positive = Field(
+        1.0, description="engine order whose frequency at idle, order × idle_rpm / 60 Hz, "
+        "isolation and exclusion keep clear")
+    engine: EngineSpec | None = Field(None, description="inline engine data: the unbalanced "
+                                      "orders are derived from it")
+    harmonics: tuple[HarmonicSpec, ...] = Field(
+        (), description="explicit harmonic forces and moments (added to the engine's)")
+    sweep_rpm: tuple[Positive, Positive] = Field(
+        (600.0, 6000.0), description="[low, high] speed range of the response sweep (rpm)")
+    sweep_points: SweepPoints = Field(
+        541, description="number of evenly spaced speeds in the sweep")
 
-    @model_validator(mode="after")
-    def _sweep_increasing(self):
-        if self.sweep_rpm[1] <= self.sweep_rpm[0]:
-            raise ValueError(f"sweep_rpm {list(self.sweep_rpm)}: expected [low, high], low < high")
-        return self
+    @field_validator("sweep_rpm")
+    @classmethod
+    def _sweep_increasing(cls, v):
+        if v[1] <= v[0]:
+            raise ValueError("[low, high] with low < high")
+        return v
 
 
 class DampingSpec(Strict):
-    modal_ratio: NonNegative | None = Field(None, description="ζ for every mode")
-    loss_factor: NonNegative | None = Field(None, description="η for elements without their own")
-    method: Literal["auto", "modal", "direct"] = "auto"
+    modal_ratio: NonNegative | None = Field(None, description="damping ratio ζ of every mode, "
+                                            "a fraction of critical")
+    loss_factor: NonNegative | None = Field(
+        None, description="hysteretic loss factor η (a fraction) of every element without "
+        "its own")
+    method: Literal["auto", "modal", "direct"] = Field(
+        "auto", description="harmonic response: direct (exact complex solve), modal (mode "
+        "superposition, exact for proportional damping; otherwise the direct solve is also "
+        "reported as the reference), auto (modal when only modal_ratio is declared, else "
+        "direct)")
 
 
 class PointSpec(Strict):
-    body: str
-    point_mm: Vec3
-    direction: Literal["x", "y", "z"] = "z"
+    body: str = Field(description="the body the point is on")
+    point_mm: Vec3 = Field(description=f"the point {VEC_GLOBAL} (mm)")
+    direction: Literal["x", "y", "z"] = Field(
+        "z", description="the global axis of the acceleration reported")
 
 
 # ------------------------------------------------------------------------------- load cases
@@ -167,46 +251,54 @@ class PointSpec(Strict):
 class LoadCaseSpec(Strict):
     accel_g: Vec3 = Field((0.0, 0.0, 0.0), description="load factor in g, F = m·g·accel_g: "
                           "[0, 0, -1] is the weight; braking (x forward) pushes the body +x")
-    torque_n_m: Number = Field(0.0, description="engine torque; reaction about the crank axis")
-    gear_ratio: Positive = 1.0
-    efficiency: Annotated[Number, Field(gt=0, le=1)] = 1.0
-    force_n: Vec3 = (0.0, 0.0, 0.0)
-    moment_n_m: Vec3 = (0.0, 0.0, 0.0)
-    combine: tuple[str, ...] = Field((), description="sum these other load cases as well")
+    torque_n_m: Number = Field(
+        0.0, description="engine torque (N·m): a moment torque_n_m × gear_ratio × efficiency "
+        "about the unit crank axis, signed as the block feels the reaction")
+    gear_ratio: Positive = Field(1.0, description="factor on torque_n_m (a gear ratio)")
+    efficiency: Fraction = Field(1.0, description="factor on torque_n_m (driveline "
+                                 "efficiency, at most 1)")
+    force_n: Vec3 = Field((0.0, 0.0, 0.0), description=f"further force {VEC_GLOBAL} at the "
+                          "CG (N)")
+    moment_n_m: Vec3 = Field((0.0, 0.0, 0.0), description=f"further moment {VEC_GLOBAL} "
+                             "about the CG (N·m)")
+    combine: tuple[str, ...] = Field((), description="other load cases whose loads are added "
+                                     "to this one's")
 
 
 class LimitSpec(Strict):
-    element: str
-    axis: LocalAxis
-    limit_mm: Positive
-    load_cases: tuple[str, ...] | None = Field(None, description="default: every load case")
+    element: str = Field(description="the element whose static deflection is limited")
+    axis: LocalAxis = Field(description="its local axis")
+    limit_mm: Positive = Field(description="largest |static deflection| along that axis (mm)")
+    load_cases: tuple[str, ...] | None = Field(None, description="the load cases it applies "
+                                               "to; default: every load case")
 
 
 class LoadCasesSpec(Strict):
-    body: str = "engine"
+    body: str = Field("engine", description="the loaded body: every case's loads act at its CG")
     static_ratio: Positive = Field(
         1.0, description="static / dynamic rate of mounts and bushings (e.g. 0.667); "
         "suspension springs and tyres keep 1 unless they declare their own")
-    cases: dict[str, LoadCaseSpec]
-    limits: tuple[LimitSpec, ...] = ()
+    cases: dict[str, LoadCaseSpec] = Field(description="load case name → its loads")
+    limits: tuple[LimitSpec, ...] = Field((), description="static deflection limits")
 
 
 # ----------------------------------------------------------------------------------- design
 
 
 class VariableSpec(Strict):
-    element: str
-    axis: LocalAxis
-    lower_n_per_mm: Positive
-    upper_n_per_mm: Positive
-    start_n_per_mm: Positive | None = None
+    element: str = Field(description="the element whose rate is a variable")
+    axis: LocalAxis = Field(description="its local axis")
+    lower_n_per_mm: Positive = Field(description="lowest rate allowed (N/mm)")
+    upper_n_per_mm: Positive = Field(description="highest rate allowed (N/mm)")
+    start_n_per_mm: Positive | None = Field(
+        None, description="starting rate (N/mm); default the element's declared rate")
 
     @model_validator(mode="after")
     def _ordered(self):
         if self.upper_n_per_mm < self.lower_n_per_mm:
             raise ValueError(
-                f"upper_n_per_mm {self.upper_n_per_mm} is below lower_n_per_mm "
-                f"{self.lower_n_per_mm}"
+                f"upper_n_per_mm ≥ lower_n_per_mm, got {self.upper_n_per_mm:g} < "
+                f"{self.lower_n_per_mm:g}"
             )
         return self
 
@@ -215,67 +307,86 @@ class LinkSpec(Strict):
     """rate(a) = ratio × rate(b). `a`, `b` are '<element>.<axis>', or element names for
     'equal' (all three axes kept equal)."""
 
-    kind: Literal["ratio", "equal"]
-    a: str
-    b: str
-    ratio: Positive = 1.0
+    kind: Literal["ratio", "equal"] = Field(
+        description="ratio: rate(a) = ratio × rate(b); equal: the three rates of element a "
+        "equal those of element b")
+    a: str = Field(description="the rate the link sets: '<element>.<axis>' (ratio) or an "
+                   "element name (equal); not a variable itself")
+    b: str = Field(description="the rate it follows, written as a")
+    ratio: Positive = Field(1.0, description="rate(a) / rate(b) of a ratio link")
 
 
 class PositionVarSpec(Strict):
-    element: str
-    lower_mm: Vec3
-    upper_mm: Vec3
+    element: str = Field(description="the element whose attachment point is a variable "
+                         f"({GEOMETRY_VARIABLE})")
+    lower_mm: Vec3 = Field(description=f"lower corner {VEC_GLOBAL} of the box the point may "
+                           "move in (mm); the box contains point_mm")
+    upper_mm: Vec3 = Field(description=f"upper corner {VEC_GLOBAL} of that box (mm)")
 
 
 class AngleVarSpec(Strict):
-    element: str
-    lower_deg: Vec3
-    upper_deg: Vec3
+    element: str = Field(description=f"the element whose angles_deg are variables "
+                         f"({GEOMETRY_VARIABLE})")
+    lower_deg: Vec3 = Field(description="lower bounds of angles_deg [φ, θ, ψ] (degrees); "
+                            "they contain the element's angles_deg")
+    upper_deg: Vec3 = Field(description="upper bounds of angles_deg [φ, θ, ψ] (degrees)")
 
 
 class WindowSpec(Strict):
     mode: str = Field(description="dominant DOF of the mode at the start, e.g. engine.rz")
-    lo_hz: NonNegative = 0.0
-    hi_hz: Positive = 1e6
+    lo_hz: NonNegative = Field(0.0, description="lowest frequency allowed (Hz)")
+    hi_hz: Positive = Field(1e6, description="highest frequency allowed (Hz)")
 
 
 class IsolationSpec(Strict):
-    body: str = "engine"
-    ratio: Annotated[Number, Field(gt=1)] = math.sqrt(2.0)
+    body: str = Field("engine", description="the excited body (excitation.body)")
+    ratio: AboveOne = Field(
+        math.sqrt(2.0), description="r > 1: no mode of the body in (f/r, f·r), f the "
+        "excitation frequency at idle (order × idle_rpm / 60 Hz)")
 
 
 class ExclusionSpec(Strict):
-    body: str = "engine"
-    delta_hz: Positive
+    body: str = Field("engine", description="the excited body (excitation.body)")
+    delta_hz: Positive = Field(description="Δ: no mode of the body in (f − Δ, f + Δ) Hz, f the "
+                               "excitation frequency at idle")
 
 
 class DecouplingSpec(Strict):
     mode: str = Field(description="dominant DOF label, or a body name for all its modes")
-    min_percent: Annotated[Number, Field(gt=0, le=100)]
+    min_percent: Percent = Field(description="least kinetic energy fraction (KEF, %) of the "
+                                 "mode in its own DOF")
 
 
 class SeparationSpec(Strict):
     mode: str = Field(description="dominant DOF label of the tracked mode, e.g. engine.z")
     other: str = Field(description="a body name (all its modes) or a DOF label")
-    delta_hz: Positive
+    delta_hz: Positive = Field(description="least frequency gap between the mode and every "
+                               "mode of `other` (Hz)")
 
 
 class ComplianceSpec(Strict):
     """Static work fᵀu = fᵀK⁻¹f of a load case ≤ max (N·mm = mJ): convex in the rates."""
 
-    load_case: str
-    max_n_mm: Positive
+    load_case: str = Field(description="the load case (a name under load_cases.cases)")
+    max_n_mm: Positive = Field(description="largest static work fᵀu of that case (N·mm = mJ)")
 
 
 class ConstraintsSpec(Strict):
-    windows: tuple[WindowSpec, ...] = ()
-    isolation: IsolationSpec | None = None
-    exclusion: ExclusionSpec | None = None
-    decoupling: tuple[DecouplingSpec, ...] = ()
-    separation: tuple[SeparationSpec, ...] = ()
+    windows: tuple[WindowSpec, ...] = Field((), description="a frequency range per mode")
+    isolation: IsolationSpec | None = Field(
+        None, description="keep the excited body's modes out of a band around the idle "
+        "excitation frequency, by a ratio")
+    exclusion: ExclusionSpec | None = Field(
+        None, description="keep them out of ±delta_hz around it")
+    decoupling: tuple[DecouplingSpec, ...] = Field((), description="least KEF of modes")
+    separation: tuple[SeparationSpec, ...] = Field(
+        (), description="least frequency gap between a mode and the modes of a body or DOF")
     deflection_limits: bool = Field(True, description="enforce load_cases.limits")
-    compliance: tuple[ComplianceSpec, ...] = ()
-    dsr_max_mm_s2: Positive | None = None
+    compliance: tuple[ComplianceSpec, ...] = Field(
+        (), description="largest static work per load case")
+    dsr_max_mm_s2: Positive | None = Field(
+        None, description="largest DSR acceleration at idle, root-sum-square over the orders "
+        "(mm/s²); needs dsr: and excitation:")
 
 
 OBJECTIVE_TERMS = (
@@ -292,34 +403,44 @@ OBJECTIVE_TERMS = (
 class SolverSpec(Strict):
     tol: Positive = Field(1e-7, description="IPOPT tol on the scaled NLP (1e-8, its own "
                           "default, failed in the line search at degenerate optima)")
-    max_iter: Annotated[Integer, Field(ge=1)] = 500
-    print_level: Annotated[Integer, Field(ge=0, le=12)] = 0
+    max_iter: Count = Field(500, description="IPOPT iteration limit per case")
+    print_level: PrintLevel = Field(0, description="IPOPT log detail, 0 (none) to 12")
     relaxed_bounds: bool = Field(True, description="use the convex relaxation's bounds as box")
     convex_start: bool = Field(False, description="start from the convex max-margin design")
-    verify_tol: Annotated[Positive, Field(le=0.01)] = Field(
+    verify_tol: VerifyTol = Field(
         1e-4, description="relative tolerance of the verification (at most 1 %: a looser one "
         "would pass designs that violate their constraints)")
     eigen_form: Literal["auto", "square", "subset"] = Field(
         "auto", description="eigenpairs as variables: all (square ΦᵀKΦ = Λ, ΦᵀMΦ = I) or only "
         "the constrained ones (subset); auto: square up to 8 DOF or with modal damping")
-    workers: Annotated[Integer, Field(ge=1)] | None = Field(
+    workers: Count | None = Field(
         None, description="processes solving the side cases in parallel; default one per core")
 
 
 class DesignSpec(Strict):
-    variables: tuple[VariableSpec, ...]
-    links: tuple[LinkSpec, ...] = ()
-    positions: tuple[PositionVarSpec, ...] = ()
-    angles: tuple[AngleVarSpec, ...] = ()
-    constraints: ConstraintsSpec = ConstraintsSpec()
-    objective: dict[str, NonNegative] = Field(description="term → weight")
-    solver: SolverSpec = SolverSpec()
+    variables: tuple[VariableSpec, ...] = Field(description="the rates the optimiser tunes, "
+                                                "each within its bounds")
+    links: tuple[LinkSpec, ...] = Field((), description="rates tied to other rates")
+    positions: tuple[PositionVarSpec, ...] = Field(
+        (), description=f"attachment points that may move within a box ({GEOMETRY_VARIABLE})")
+    angles: tuple[AngleVarSpec, ...] = Field(
+        (), description=f"element orientations that may turn within bounds "
+        f"({GEOMETRY_VARIABLE})")
+    constraints: ConstraintsSpec = Field(ConstraintsSpec(), description="what every design "
+                                         "must meet")
+    objective: dict[str, NonNegative] = Field(
+        description="term → weight (≥ 0) of a weighted sum, each dimensional term divided by "
+        "its baseline value: dsr_idle (DSR at idle), mount_force_peak / mount_force_sum "
+        "(dynamic mount forces at idle), deflection_total / deflection_max (static mount "
+        "deflections), rate_deviation (from the baseline rates), decoupling (1 − KEF)",
+        json_schema_extra={"propertyNames": {"enum": list(OBJECTIVE_TERMS)}})
+    solver: SolverSpec = Field(SolverSpec(), description="solver options")
 
     @field_validator("variables")
     @classmethod
     def _some_variables(cls, v):
         if not v:
-            raise ValueError("expected at least one rate variable (element, axis, bounds)")
+            raise ValueError("at least one rate variable (element, axis, bounds)")
         return v
 
     @field_validator("objective")
@@ -327,9 +448,12 @@ class DesignSpec(Strict):
     def _known_terms(cls, v):
         bad = [k for k in v if k not in OBJECTIVE_TERMS]
         if bad:
-            raise ValueError(f"unknown objective term {bad[0]!r}; expected {OBJECTIVE_TERMS}")
+            close = closest_name(bad[0], OBJECTIVE_TERMS)
+            hint = f" (did you mean {close!r}?)" if close else ""
+            raise ValueError(f"objective terms from {', '.join(OBJECTIVE_TERMS)}; got unknown "
+                             f"term {bad[0]!r}{hint}")
         if not v or not any(w > 0 for w in v.values()):
-            raise ValueError("expected at least one objective term with a positive weight")
+            raise ValueError("at least one objective term with a positive weight")
         return v
 
 
@@ -342,21 +466,29 @@ PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 class ProblemSpec(Strict):
     name: str | None = Field(None, description="results go to results/<name>/; default file "
                              "stem; letters, digits, '_', '-', '.', not starting with '.'")
-    description: str = ""
-    bodies: dict[str, BodySpec]
-    elements: dict[str, ElementSpec]
-    excitation: ExcitationSpec | None = None
-    damping: DampingSpec = DampingSpec()
-    dsr: PointSpec | None = Field(None, description="driver's seat rail point (on the chassis)")
-    load_cases: LoadCasesSpec | None = None
-    design: DesignSpec | None = None
+    description: str = Field("", description="free text about the problem")
+    bodies: dict[str, BodySpec] = Field(description="rigid bodies by name ('ground' is "
+                                        "reserved for the fixed base)")
+    elements: dict[str, ElementSpec] = Field(description="elastic elements (mounts, "
+                                             "suspension springs, tyres, bushings) by name")
+    excitation: ExcitationSpec | None = Field(
+        None, description="the idle excitation: needed by respond, isolation, exclusion and "
+        "the DSR and mount-force terms")
+    damping: DampingSpec = Field(DampingSpec(), description="damping of the harmonic response")
+    dsr: PointSpec | None = Field(None, description="driver's seat rail point (on the chassis) "
+                                  "whose acceleration the response reports")
+    load_cases: LoadCasesSpec | None = Field(None, description="static load cases and "
+                                             "deflection limits")
+    design: DesignSpec | None = Field(None, description="the design problem: variables, "
+                                      "constraints, objective (check, solve, compare, sweep, "
+                                      "pareto)")
 
     @field_validator("name")
     @classmethod
     def _plain_name(cls, v):
         # the name is a folder under --out: a path in it would write elsewhere
         if v is not None and not PLAIN_NAME.fullmatch(v):
-            raise ValueError("expected a plain name of letters, digits, '_', '-', '.' (not "
+            raise ValueError("a plain name of letters, digits, '_', '-', '.' (not "
                              "starting with '.', no '/'): it becomes the results folder")
         return v
 
@@ -364,5 +496,6 @@ class ProblemSpec(Strict):
     @classmethod
     def _not_ground(cls, v):
         if "ground" in v:
-            raise ValueError("body name 'ground' is reserved for the fixed base (`to: ground`)")
+            raise ValueError("body names other than 'ground', which is reserved for the fixed "
+                             "base (`to: ground`)")
         return v

@@ -1,4 +1,4 @@
-"""`mountopt schema`: the JSON schema of problem files (units are in the field names)."""
+"""`mountopt schema`: the JSON schema of problem files, every key with its unit and meaning."""
 
 import json
 from pathlib import Path
@@ -13,11 +13,20 @@ def add_arguments(parser):
                         help="accepted as by every command (the schema is JSON already)")
 
 
-def run(args) -> int:
-    from model.problem import ProblemError
+# pydantic writes draft 2020-12 (prefixItems for 3-vectors): say so, or a tool may assume 07
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+
+
+def problem_schema() -> dict:
     from model.schema import ProblemSpec
 
-    text = json.dumps(ProblemSpec.model_json_schema(), indent=2)
+    return {"$schema": JSON_SCHEMA_DIALECT, **ProblemSpec.model_json_schema()}
+
+
+def run(args) -> int:
+    from model.problem import ProblemError
+
+    text = json.dumps(problem_schema(), indent=2)
     if args.out:
         # a file the user wrote (perhaps a problem file) is never replaced unasked
         if Path(args.out).exists() and not Path(args.out).is_dir() and not args.force:

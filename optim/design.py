@@ -166,7 +166,8 @@ def design_problem(problem: Problem) -> DesignProblem:
     """Validate the `design:` section against the model and build the affine rate map."""
     spec = problem.spec.design
     if spec is None:
-        raise problem.error("design", "(missing)", "a `design:` section is needed to optimise")
+        raise problem.error("design", "(missing)", "expected a `design:` section (variables, "
+                            "constraints, objective), which this command needs")
     system = problem.system
     elements = {e.name: i for i, e in enumerate(system.elements)}
     n_rates = 3 * len(system.elements)

@@ -78,8 +78,6 @@ CASES = [
      ["design.variables[0].upper_n_per_mm", "expected a finite number"]),
     ("ground-as-body", _set("elements.mount_1.body", "ground"), "modes",
      ["elements.mount_1.body", "'ground'", "the fixed base is written as `to: ground`"]),
-    ("body-named-ground", lambda d: d["bodies"].update(ground=d["bodies"]["engine"]), "modes",
-     ["bodies", "'ground' is reserved"]),
     ("name-with-path", _set("name", "../escaped"), "modes",
      ["name", "'../escaped'", "expected a plain name"]),
     ("no-variables", _set("design.variables", []), "solve",
@@ -91,7 +89,6 @@ CASES = [
      ["design.constraints.windows[0]", "expected lo_hz < hi_hz"]),
     ("loose-verification", lambda d: d["design"].update(solver={"verify_tol": 1.0}), "solve",
      ["design.solver.verify_tol", "less than or equal to 0.01"]),
-    ("dof-held-by-no-spring", _unheld, "solve", ["held by no spring", "engine."]),
     # mount_2.v is 61 N/mm in the file: the baseline start lies below a 100 N/mm floor; the
     # message names the rate the user wrote, not a start_n_per_mm they did not
     ("baseline-below-bounds", _set("design.variables.4.lower_n_per_mm", 100), "solve",
@@ -115,7 +112,62 @@ def test_defect_is_one_clear_message(tmp_path, capsys, mutate, command, pieces):
     assert err.startswith(f"error: {path}: ") and "Traceback" not in err
     for piece in pieces:
         assert piece in err, err
+    assert "expected expected" not in err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
+
+
+def _reversed_sweep(d):
+    d["excitation"]["sweep_rpm"] = [6000, 600]
+
+
+# (id, mutation, command, the whole message after "error: <file>: ")
+EXACT = [
+    ("body-named-ground", lambda d: d["bodies"].update(ground=d["bodies"]["engine"]), "modes",
+     "bodies: {engine, ground}: expected body names other than 'ground', which is reserved "
+     "for the fixed base (`to: ground`)"),
+    ("reversed-sweep-rpm", _reversed_sweep, "modes",
+     "excitation.sweep_rpm: [6000, 600]: expected [low, high] with low < high"),
+    ("upper-below-lower", _set("design.variables.0.upper_n_per_mm", 20), "modes",
+     "design.variables[0]: {element, axis, lower_n_per_mm, upper_n_per_mm}: expected "
+     "upper_n_per_mm ≥ lower_n_per_mm, got 20 < 30"),
+    ("design-not-a-mapping", _set("design", []), "modes", "design: []: expected a mapping"),
+    # one mount at a point: three rigid-body modes, so "are", not "is"
+    ("dofs-held-by-no-spring", _unheld, "solve",
+     "DOF engine.x, engine.z, engine.ry are held by no spring (rigid-body mode at 0 Hz); add "
+     "an element that restrains it, or declare the body `free: true`"),
+    # check optimises nothing: the message names what is missing, for any command
+    ("check-without-design", lambda d: d.pop("design"), "check",
+     "design: '(missing)': expected a `design:` section (variables, constraints, objective), "
+     "which this command needs"),
+    ("limit-naming-no-declared-case",
+     lambda d: d["load_cases"].update(cases={}, limits=[{"element": "mount_1", "axis": "w",
+                                                         "limit_mm": 5, "load_cases": ["a"]}]),
+     "modes", "load_cases.limits[0].load_cases: 'a': expected a load case (none is declared)"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "command", "message"), [c[1:] for c in EXACT],
+                         ids=[c[0] for c in EXACT])
+def test_message_wording(tmp_path, capsys, mutate, command, message):
+    data = _nvh()
+    mutate(data)
+    path = _write(tmp_path, data)
+    code = main([command, str(path), "--out", str(tmp_path / "out")])
+    assert (code, capsys.readouterr().err) == (EXIT_INPUT, f"error: {path}: {message}\n")
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    ("nan", "expected a finite number, got nan"),
+    ("inf", "expected a finite number, got inf"),
+    ("0", "expected a value greater than 0"),
+])
+def test_command_line_tol_wording(tmp_path, capsys, value, message):
+    code = main(["solve", str(PROBLEMS / "nvhteam_6dof.yaml"), "--tol", value,
+                 "--out", str(tmp_path)])
+    shown = {"0": "0.0"}.get(value, value)
+    assert (code, capsys.readouterr().err) == (
+        EXIT_INPUT, f"error: (command line): --tol: {shown}: {message} (as design.solver.tol "
+        "in a problem file)\n")
 
 
 def test_name_cannot_write_outside_out(tmp_path, capsys):

@@ -42,9 +42,11 @@ def _two_bodies_far_point(d):
 # (id, mutation, expected pieces of the message besides the file name)
 CASES = [
     ("unknown-key", _set("bodies.engine.mass", 122.9),
-     ["bodies.engine.mass", "'mass'", "unknown key; allowed keys: mass_kg, cg_mm, inertia_kg_m2"]),
+     ["bodies.engine.mass", "'mass'",
+      "unknown key; did you mean 'mass_kg'? allowed keys: mass_kg, cg_mm, inertia_kg_m2"]),
     ("unknown-top-level-key", _set("element", {}),
-     ["element", "unknown key; allowed keys: name, description, bodies, elements"]),
+     ["element", "unknown key; did you mean 'elements'? allowed keys: name, description, "
+      "bodies, elements"]),
     ("wrong-type", _set("bodies.engine.mass_kg", "heavy"),
      ["bodies.engine.mass_kg", "'heavy'", "expected a number"]),
     ("too-few-values", _set("elements.mount_2.point_mm", [1.0, 2.0]),
@@ -258,3 +260,249 @@ def test_free_body_is_accepted(base, tmp_path, capsys):
     assert code == 0 and err == ""
     modes = solve_modes(load_problem(path).system)
     assert modes.frequencies_hz[0] == 0.0 and modes.dominant_dofs[0] == "engine.rz"
+
+
+# ------------------------------------------------------------------------------ unknown keys
+
+
+def _model_paths(schema: dict):
+    """(key path, data path, model schema) of every model a problem file can hold, found by
+    walking the emitted JSON schema (not the pydantic types model.problem walks): a data path
+    is a list of keys and list indices, a mapping's entry named 'x'."""
+    defs = schema["$defs"]
+
+    def models_in(node):
+        """(steps, model name) of the models a value of schema `node` holds at its top."""
+        if "$ref" in node:
+            return [((), node["$ref"].rsplit("/", 1)[1])]
+        out = []
+        for branch in node.get("anyOf", []):
+            out += models_in(branch)
+        if node.get("type") == "array" and isinstance(node.get("items"), dict):
+            out += [((0, *st), m) for st, m in models_in(node["items"])]
+        if node.get("type") == "object" and isinstance(node.get("additionalProperties"), dict):
+            out += [(("x", *st), m) for st, m in models_in(node["additionalProperties"])]
+        return out
+
+    todo, seen = [((), schema)], set()
+    while todo:
+        steps, model = todo.pop()
+        yield steps, model
+        for key, prop in model["properties"].items():
+            for st, name in models_in(prop):
+                path = (*steps, key, *st)
+                if (name, len(path)) not in seen:
+                    seen.add((name, len(path)))
+                    todo.append((path, defs[name]))
+
+
+def _nest(steps: tuple, leaf: dict):
+    """The smallest data holding `leaf` at `steps` (keys and list indices 0)."""
+    node = leaf
+    for step in reversed(steps):
+        node = [node] if step == 0 else {step: node}
+    return node
+
+
+def _all_errors(data) -> list[ProblemError]:
+    with pytest.raises((ProblemError, ProblemErrors)) as exc:
+        from_dict(data, "p.yaml")
+    return exc.value.errors if isinstance(exc.value, ProblemErrors) else [exc.value]
+
+
+def test_an_unknown_key_at_any_depth_lists_the_allowed_keys():
+    """Optional sections (excitation, dsr, design.constraints.isolation, ...), list items and
+    mapping entries included: every model of the schema, a misspelt first key in it."""
+    from mountopt.cmd_schema import problem_schema
+
+    checked = []
+    for steps, model in _model_paths(problem_schema()):
+        allowed = list(model["properties"])
+        typo = allowed[0] + "x"  # one letter too many: difflib's nearest is the key itself
+        path = ".".join(str(s) for s in (*steps, typo)).replace(".0.", "[0].")
+        errs = [e for e in _all_errors(_nest(steps, {typo: 1})) if e.path == path]
+        assert len(errs) == 1, (path, [str(e) for e in _all_errors(_nest(steps, {typo: 1}))])
+        assert errs[0].expected == (f"unknown key; did you mean {allowed[0]!r}? allowed keys: "
+                                    f"{', '.join(allowed)}"), path
+        checked.append(model["title"])
+    # every model of the schema was reached (the walk itself is not empty or partial)
+    assert set(checked) == {"ProblemSpec", *problem_schema()["$defs"]}
+
+
+@pytest.mark.parametrize(("section", "key", "message"), [
+    # the reviewer's examples: each inside an optional section
+    ("excitation", "idle", "did you mean 'idle_rpm'? allowed keys: body, idle_rpm, order, "
+     "engine, harmonics, sweep_rpm, sweep_points"),
+    ("dsr", "point", "did you mean 'point_mm'? allowed keys: body, point_mm, direction"),
+    ("load_cases", "static", "did you mean 'static_ratio'? allowed keys: body, static_ratio, "
+     "cases, limits"),
+    ("design", "objectve", "did you mean 'objective'? allowed keys: variables, links, "
+     "positions, angles, constraints, objective, solver"),
+    ("design.constraints.isolation", "ration", "did you mean 'ratio'? allowed keys: body, ratio"),
+    ("excitation.engine", "cylinder", "did you mean 'cylinders'? allowed keys: cylinders, "
+     "reciprocating_mass_kg, crank_radius_mm, conrod_length_mm, cylinder_spacing_mm, "
+     "mean_torque_n_m, torque_fluctuation_n_m, cylinder_axis"),
+    # the unit dropped: the one key that begins with it
+    ("design.variables.0", "lower", "did you mean 'lower_n_per_mm'? allowed keys: element, "
+     "axis, lower_n_per_mm, upper_n_per_mm, start_n_per_mm"),
+    # nothing close: the allowed keys alone
+    ("dsr", "seat", "allowed keys: body, point_mm, direction"),
+])
+def test_unknown_key_in_a_shipped_problem_names_the_closest_key(tmp_path, capsys, problems_dir,
+                                                                 section, key, message):
+    data = read_yaml(problems_dir / "paper_16dof.yaml")
+    node = data
+    for part in section.split("."):
+        node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
+    node[key] = 1
+    path = _write(tmp_path, data)
+    code, out, err = _run_cli(path, tmp_path, capsys)
+    where = section.replace(".0", "[0]") + "." + key
+    assert (code, out) == (2, "")
+    assert f"error: {path}: {where}: {key!r}: unknown key; {message}\n" in err, err
+
+
+def test_unknown_objective_term_names_the_closest_term(base):
+    data = copy.deepcopy(base)
+    data["design"] = {"variables": [{"element": "mount_1", "axis": "w", "lower_n_per_mm": 50,
+                                     "upper_n_per_mm": 300}], "objective": {"dsr": 1.0}}
+    (err,) = _all_errors(data)
+    assert str(err) == ("p.yaml: design.objective: {dsr}: expected objective terms from "
+                        "dsr_idle, mount_force_peak, mount_force_sum, deflection_total, "
+                        "deflection_max, rate_deviation, decoupling; got unknown term 'dsr' "
+                        "(did you mean 'dsr_idle'?)")
+
+
+# ---------------------------------------------------------------------------- JSON schema
+
+# the keywords of JSON Schema draft 2020-12 (core, applicator, validation, annotation) that a
+# schema of this kind may use; pydantic's own "gt"/"ge" (emitted when a limit sat outside a
+# BeforeValidator) are not among them, and JSON-Schema tools ignore unknown keywords
+KEYWORDS = {
+    "$schema", "$id", "$ref", "$defs", "$comment", "anyOf", "allOf", "oneOf", "not", "items",
+    "prefixItems", "properties", "additionalProperties", "propertyNames", "patternProperties",
+    "type", "enum", "const", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum",
+    "minItems", "maxItems", "uniqueItems", "required", "minLength", "maxLength", "pattern",
+    "minProperties", "maxProperties", "multipleOf", "title", "description", "default",
+    "examples", "format", "deprecated", "readOnly", "writeOnly",
+}
+SCHEMA_MAPS = ("properties", "$defs", "patternProperties")  # name → subschema
+SCHEMA_LISTS = ("prefixItems", "anyOf", "allOf", "oneOf")
+SCHEMA_ONE = ("items", "additionalProperties", "propertyNames", "not")
+TYPES = {"null", "boolean", "object", "array", "number", "integer", "string"}
+LIMITS = ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "minItems", "maxItems")
+# a key's unit suffix → what its description must name
+UNITS = {"_kg_m2": "kg·m²", "_n_s_per_mm": "N·s/mm", "_n_per_mm": "N/mm", "_mm_s2": "mm/s²",
+         "_n_mm": "N·mm", "_n_m": "N·m", "_mm": "mm", "_kg": "kg", "_deg": "degrees",
+         "_hz": "Hz", "_rpm": "rpm", "_g": " g", "_n": "(N)", "_percent": "%"}
+
+
+def _schema_nodes(node, where="#"):
+    """Every subschema of `node` with its JSON pointer (data such as defaults not entered)."""
+    yield where, node
+    for key in SCHEMA_MAPS:
+        for name, sub in node.get(key, {}).items():
+            yield from _schema_nodes(sub, f"{where}/{key}/{name}")
+    for key in SCHEMA_LISTS:
+        for i, sub in enumerate(node.get(key, [])):
+            yield from _schema_nodes(sub, f"{where}/{key}/{i}")
+    for key in SCHEMA_ONE:
+        if isinstance(node.get(key), dict):
+            yield from _schema_nodes(node[key], f"{where}/{key}")
+
+
+def test_schema_uses_standard_keywords_only():
+    """A structural check of the emitted schema as draft 2020-12 (the `jsonschema` package is
+    not a dependency): known keywords, valid types, numeric limits, resolvable $refs."""
+    from mountopt.cmd_schema import JSON_SCHEMA_DIALECT, problem_schema
+
+    schema = problem_schema()
+    assert schema["$schema"] == JSON_SCHEMA_DIALECT
+    nodes = list(_schema_nodes(schema))
+    # the walk went through every model
+    assert {w.split("/")[2] for w, _ in nodes if w.startswith("#/$defs/")} == set(
+        schema["$defs"])
+    for where, node in nodes:
+        assert set(node) <= KEYWORDS, (where, set(node) - KEYWORDS)
+        types = node.get("type", "null")
+        assert set(types if isinstance(types, list) else [types]) <= TYPES, where
+        for key in LIMITS:
+            if key in node:
+                assert isinstance(node[key], (int, float)) and not isinstance(node[key], bool)
+        if "$ref" in node:
+            assert node["$ref"].removeprefix("#/$defs/") in schema["$defs"], where
+        assert set(node.get("required", ())) <= set(node.get("properties", {})), where
+
+
+def test_schema_states_the_limits_validation_enforces():
+    from mountopt.cmd_schema import problem_schema
+
+    defs = problem_schema()["$defs"]
+
+    def prop(model, key):
+        return defs[model]["properties"][key]
+
+    assert prop("BodySpec", "mass_kg")["exclusiveMinimum"] == 0
+    assert [p["exclusiveMinimum"] for p in prop("ElementSpec", "rates_n_per_mm")["prefixItems"]
+            ] == [0, 0, 0]
+    assert [p["minimum"] for p in prop("ElementSpec", "damping_n_s_per_mm")["prefixItems"]
+            ] == [0, 0, 0]
+    eff = prop("LoadCaseSpec", "efficiency")
+    assert (eff["exclusiveMinimum"], eff["maximum"]) == (0, 1)
+    assert prop("IsolationSpec", "ratio")["exclusiveMinimum"] == 1
+    points = prop("ExcitationSpec", "sweep_points")
+    assert (points["type"], points["minimum"], points["maximum"]) == ("integer", 2, 100_000)
+    assert prop("SolverSpec", "verify_tol")["maximum"] == 0.01
+    workers = prop("SolverSpec", "workers")["anyOf"][0]
+    assert (workers["type"], workers["minimum"]) == ("integer", 1)
+    objective = prop("DesignSpec", "objective")
+    assert objective["additionalProperties"]["minimum"] == 0
+    assert "dsr_idle" in objective["propertyNames"]["enum"]
+
+
+def test_every_schema_key_has_a_description_with_its_unit():
+    from mountopt.cmd_schema import problem_schema
+
+    schema = problem_schema()
+    models = {"ProblemSpec": schema, **schema["$defs"]}
+    count = 0
+    for model, node in models.items():
+        for key, prop in node["properties"].items():
+            text = prop.get("description", "")
+            assert len(text) > 8, f"{model}.{key}"
+            suffix = next((s for s in UNITS if key.endswith(s)), None)
+            if suffix:
+                assert UNITS[suffix] in text, (f"{model}.{key}", text)
+            count += 1
+    assert count >= 117  # every key (117 when this test was written)
+
+
+def test_angles_description_is_the_rotation_the_model_uses():
+    """The schema's statement A = Rz(ψ)·Ry(θ)·Rx(φ) for angles_deg [φ, θ, ψ], built here from
+    the elementary rotations, is model.system.rotation_matrix."""
+    import numpy as np
+
+    from model.system import rotation_matrix
+    from mountopt.cmd_schema import problem_schema
+
+    text = problem_schema()["$defs"]["ElementSpec"]["properties"]["angles_deg"]["description"]
+    assert "[φ, θ, ψ] (degrees)" in text and "A = Rz(ψ)·Ry(θ)·Rx(φ)" in text
+
+    def rx(a):
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    def ry(a):
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def rz(a):
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+    phi, theta, psi = np.radians([20.0, -35.0, 70.0])
+    np.testing.assert_allclose(rotation_matrix((phi, theta, psi)),
+                               rz(psi) @ ry(theta) @ rx(phi), atol=1e-15)
+    # [0, 0, 90]: u along y (the first column), as the README's example mount says
+    np.testing.assert_allclose(rotation_matrix(np.radians([0, 0, 90]))[:, 0], [0, 1, 0],
+                               atol=1e-15)
