@@ -1,4 +1,4 @@
-# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (baseline start).
+# Best verified design of `mountopt compare problems/paper_16dof.yaml`: ipopt (baseline start) (rates filled in; the original problem file is unchanged).
 name: paper_16dof_design
 description: "The paper's 3-cylinder small car, 16 DOF (engine 6, chassis 6, wheels\
   \ 4 \xD7 z), six engine mounts; assumed inputs tuned to reproduce Table II. Idle\
