@@ -103,11 +103,7 @@ CASES = [
 @pytest.mark.parametrize(("mutate", "command", "pieces"), [c[1:] for c in CASES],
                          ids=[c[0] for c in CASES])
 def test_defect_is_one_clear_message(tmp_path, capsys, mutate, command, pieces):
-    data = _nvh()
-    mutate(data)
-    path = _write(tmp_path, data)
-    code = main([command, str(path), "--out", str(tmp_path / "out")])
-    err = capsys.readouterr().err
+    path, code, err = _run_mutated(tmp_path, capsys, mutate, command)
     assert code == EXIT_INPUT, err
     assert err.startswith(f"error: {path}: ") and "Traceback" not in err
     for piece in pieces:
@@ -149,11 +145,17 @@ EXACT = [
 @pytest.mark.parametrize(("mutate", "command", "message"), [c[1:] for c in EXACT],
                          ids=[c[0] for c in EXACT])
 def test_message_wording(tmp_path, capsys, mutate, command, message):
+    path, code, err = _run_mutated(tmp_path, capsys, mutate, command)
+    assert (code, err) == (EXIT_INPUT, f"error: {path}: {message}\n")
+
+
+def _run_mutated(tmp_path, capsys, mutate, command):
+    """Dataset A's problem with one defect written in, run by one command: (path, code, err)."""
     data = _nvh()
     mutate(data)
     path = _write(tmp_path, data)
     code = main([command, str(path), "--out", str(tmp_path / "out")])
-    assert (code, capsys.readouterr().err) == (EXIT_INPUT, f"error: {path}: {message}\n")
+    return path, code, capsys.readouterr().err
 
 
 @pytest.mark.parametrize(("value", "message"), [
