@@ -261,6 +261,23 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     for name, e in spec.elements.items():
         errs += _element_errors(file, f"elements.{name}", e, spec)
     errs += _reference_errors(file, spec)
+    errs += _variable_rate_errors(file, spec)
+    return errs
+
+
+def _variable_rate_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    """Variable bounds and starts get the element rates' N/m check: a bound of 1e5 "N/mm" lets
+    the optimiser reach a rate the element itself could not be declared with."""
+    if spec.design is None:
+        return []
+    errs = []
+    for i, v in enumerate(spec.design.variables):
+        for key in ("lower_n_per_mm", "upper_n_per_mm", "start_n_per_mm"):
+            value = getattr(v, key)
+            if value is not None and value > MAX_PLAUSIBLE_RATE_N_PER_MM:
+                errs.append(ProblemError(file, f"design.variables[{i}].{key}", value,
+                                         "implausibly stiff: expected N/mm (was it written in "
+                                         "N/m?)"))
     return errs
 
 

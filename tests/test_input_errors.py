@@ -95,6 +95,9 @@ CASES = [
      ["elements.mount_2.rates_n_per_mm[1]: 61.0:", "baseline rate of design variable mount_2.v",
       "(design.variables[4])", "outside its bounds [100, 400] N/mm", "set `start_n_per_mm`",
       "widen the bounds"]),
+    ("variable-bound-in-n-per-m", lambda d: d["design"]["variables"][0].update(
+        upper_n_per_mm=1e5), "modes", ["design.variables[0].upper_n_per_mm: 100000.0:",
+                                       "implausibly stiff", "N/m?"]),
     ("start-outside-bounds", lambda d: d["design"]["variables"][4].update(start_n_per_mm=500),
      "solve", ["design.variables[4].start_n_per_mm: 500.0:", "expected within [30, 400] N/mm"]),
 ]
