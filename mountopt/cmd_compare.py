@@ -56,6 +56,18 @@ def _cells(r) -> list:
             r["vs_ipopt"] or "–", "*" if r["best"] else ""]
 
 
+def _csv_cells(r) -> list:
+    """The table's columns as full-precision numbers for a spreadsheet (empty: not applicable;
+    verified empty for the bound row, which is not a design)."""
+    def num(v):
+        return "" if v is None else v
+
+    verified = "" if r["max_violation"] is None else r["verified"]
+    return [r["method"], r["status"], num(r["objective"]), verified, num(r["max_violation"]),
+            num(r["evaluations"]), num(r["iterations"]), num(r["wall_time_s"]),
+            r["vs_ipopt"] or "", r["best"]]
+
+
 def run(args) -> int:
     from mountopt.cmd_solve import design_yaml
     from optim.compare import compare
@@ -91,7 +103,7 @@ def run(args) -> int:
         clear_stale(folder, ("design.yaml",), set())
     report.write_json(folder / "compare.json", payload)
     table = [_cells(r) for r in rows]
-    report.write_csv(folder / "compare.csv", HEADERS, table)
+    report.write_csv(folder / "compare.csv", HEADERS, [_csv_cells(r) for r in rows])
     (folder / "compare.md").write_text(_markdown(problem.name, table, _notes(rows, out)))
     _bar_chart(folder / "compare.png", problem.name, rows)
     if args.json:

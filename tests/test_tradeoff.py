@@ -256,6 +256,12 @@ def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem)
     payload = json.loads(capsys.readouterr().out)
     assert {r["method"] for r in payload["runs"]} >= {"ipopt (baseline start)",
                                                      "scipy slsqp (exact CasADi derivatives)"}
+    import csv
+
+    with open(out / "small" / "compare" / "compare.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    for row, run in zip(table, payload["runs"], strict=True):  # numbers, at full precision
+        assert float(row["objective"]) == run["objective"], row
     for name in ("compare.md", "compare.csv", "compare.png", "design.yaml"):
         assert (out / "small" / "compare" / name).exists()
 
