@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+from mountopt.common import print_json
+
 
 def add_arguments(parser):
     parser.add_argument("--out", help="write the schema to this file instead of stdout (an "
@@ -26,7 +28,8 @@ def problem_schema() -> dict:
 def run(args) -> int:
     from model.problem import ProblemError
 
-    text = json.dumps(problem_schema(), indent=2)
+    schema = problem_schema()
+    text = json.dumps(schema, indent=2)
     if args.out:
         # a file the user wrote (perhaps a problem file) is never replaced unasked
         if Path(args.out).exists() and not Path(args.out).is_dir() and not args.force:
@@ -41,5 +44,5 @@ def run(args) -> int:
                                f"cannot be written ({exc.strerror}); expected a file path") \
                 from None
     else:
-        print(text)
+        print_json(schema)  # the JSON channel: under --json plain prints go to stderr
     return 0

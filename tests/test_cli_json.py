@@ -44,3 +44,13 @@ def test_json_stdout_sends_python_and_c_output_to_stderr(tmp_path):
     assert proc.stdout == '{\n  "a": 1\n}\nafter\n'
     for line in ("fd1 log", "C stdio log", "python log"):
         assert line in proc.stderr
+
+
+def test_every_command_json_is_on_stdout(tmp_path):
+    # schema prints its JSON itself: it must use the JSON channel too, not a plain print
+    # (under --json, plain prints go to stderr)
+    for argv in (("schema", "--json"), ("modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
+                                        "--out", str(tmp_path))):
+        proc = _run("-m", "mountopt.cli", *argv, cwd=ROOT)
+        assert proc.returncode == 0, proc.stderr
+        assert isinstance(json.loads(proc.stdout), dict), argv
