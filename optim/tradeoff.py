@@ -163,7 +163,8 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     # verified feasible start, which took IPOPT 566 instead of 1555 iterations on the paper case.
     stiff = ipopt.solve(dp_dur, case_starts=ipopt.case_start_rates(soft))
     eps_lo = stiff.extra["terms"]["deflection_max"] if stiff.verified else None
-    eps_hi = _max_deflection(dp, soft.extra["k"]) if soft.verified else None
+    eps_hi = _max_deflection(dp, soft.extra["k"], soft.extra.get("geometry")) \
+        if soft.verified else None
     if eps_lo is None or eps_hi is None:
         return {"term": term, "points": [], "message": "the end points did not verify: "
                 f"min deflection {stiff.status}, min {term} {soft.status}",
@@ -191,7 +192,8 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
             k = res.extra["k"]
             points.append({"epsilon_mm": float(eps), "status": str(res.status),
                            "verified": res.verified, "nvh": res.extra["terms"].get(term),
-                           "max_deflection_mm": _max_deflection(dp, k),
+                           "max_deflection_mm": _max_deflection(dp, k,
+                                                                res.extra.get("geometry")),
                            "variables": res.variables, "iterations": res.stats.iterations,
                            "wall_time_s": res.stats.wall_time_s,
                            "solved_at_epsilon_mm": float(eps)})
@@ -237,9 +239,11 @@ def lower_envelope(grid, points, extra_results, term, dp) -> list[dict]:
     pool = [p for p in points if p["verified"]]
     for res in extra_results:
         if res.verified:
-            k = res.extra["k"]
-            pool.append({"nvh": objective_terms(with_objective(dp, {term: 1.0}), k)[term],
-                         "max_deflection_mm": _max_deflection(dp, k), "variables": res.variables,
+            k, geometry = res.extra["k"], res.extra.get("geometry")
+            pool.append({"nvh": objective_terms(with_objective(dp, {term: 1.0}), k,
+                                                geometry)[term],
+                         "max_deflection_mm": _max_deflection(dp, k, geometry),
+                         "variables": res.variables,
                          "status": str(res.status), "verified": True,
                          "solved_at_epsilon_mm": None, "iterations": res.stats.iterations,
                          "wall_time_s": res.stats.wall_time_s})
@@ -255,5 +259,7 @@ def lower_envelope(grid, points, extra_results, term, dp) -> list[dict]:
     return out
 
 
-def _max_deflection(dp: DesignProblem, k) -> float:
-    return max_mount_deflection_mm(design_problem_at(dp, k), dp.body)
+def _max_deflection(dp: DesignProblem, k, geometry=None) -> float:
+    """At the design's own mount positions/angles: the declared ones understated it by 0.5 %
+    and moved points across ε when positions were variables."""
+    return max_mount_deflection_mm(design_problem_at(dp, k, geometry), dp.body)

@@ -1,5 +1,6 @@
 """compare, sweep and pareto (issue 6) on small problems with independent checks."""
 
+import copy
 import json
 import math
 from pathlib import Path
@@ -297,3 +298,27 @@ def test_sweep_exits_1_when_no_scale_is_feasible(tmp_path, capsys):
                  "--json", "--out", str(tmp_path)])
     payload = json.loads(capsys.readouterr().out)
     assert payload["recommended"] is None and code == 1
+
+
+def test_pareto_deflections_are_those_of_the_moved_mounts(small_problem):
+    # with a mount position as a variable, each point's max deflection must be that of its
+    # own geometry (the declared one understated it and moved points across ε); reference: the
+    # point's rates and position written into the problem dict and loaded afresh
+    from optim.objective import max_mount_deflection_mm
+
+    data = small_problem()
+    data["design"]["positions"] = [{"element": "front", "lower_mm": [250, 0, 0],
+                                    "upper_mm": [350, 0, 0]}]
+    out = pareto(design_problem(from_dict(data)), points=4)
+    moved = 0
+    for p in (q for q in out["points"] if q["verified"]):
+        d = copy.deepcopy(data)
+        for name in ("front", "rear"):
+            d["elements"][name]["rates_n_per_mm"][2] = p["variables"][f"{name}.w"]
+        d["elements"]["front"]["point_mm"] = [p["variables"][f"front.position[{i}]"]
+                                              for i in range(3)]
+        moved += abs(d["elements"]["front"]["point_mm"][0] - 300) > 1e-3
+        d.pop("design")
+        expected = max_mount_deflection_mm(from_dict(d), "engine")
+        assert p["max_deflection_mm"] == pytest.approx(expected, rel=1e-9)
+    assert moved  # the check above is about geometry only if some point moved the mount
