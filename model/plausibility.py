@@ -51,19 +51,20 @@ def _point_spread(spec) -> list[tuple]:
 
 
 def _dsr_point(spec) -> list[tuple]:
-    """The seat-rail point within a few mm of its body's CG while the body's attachments are
-    a metre away: a point written in metres."""
+    """The seat-rail point within a few mm of the origin while its body's CG and attachments
+    lie far from it: a point written in metres (0.85 for 850 mm)."""
     dsr = spec.dsr
     if dsr is None or dsr.body not in spec.bodies:
         return []
-    cg = spec.bodies[dsr.body].cg_mm
-    reach = [math.dist(el.point_mm, cg) for el in spec.elements.values()
+    reach = [math.dist(el.point_mm, (0, 0, 0)) for el in spec.elements.values()
              if dsr.body in (el.body, el.to)]
-    near = math.dist(dsr.point_mm, cg)
-    if reach and near < MIN_POINT_SPREAD_MM and max(reach) > 10 * MIN_POINT_SPREAD_MM:
+    reach.append(math.dist(spec.bodies[dsr.body].cg_mm, (0, 0, 0)))
+    near = max(abs(v) for v in dsr.point_mm)
+    if near < MIN_POINT_SPREAD_MM and max(reach) > 10 * MIN_POINT_SPREAD_MM:
         return [("dsr.point_mm", list(dsr.point_mm),
-                 f"{near:.3g} mm from the CG of '{dsr.body}', whose attachments reach "
-                 f"{max(reach):.0f} mm: point_mm is in mm, not metres")]
+                 f"every coordinate within {MIN_POINT_SPREAD_MM:g} mm of the origin, while the "
+                 f"attachments of '{dsr.body}' reach {max(reach):.0f} mm: point_mm is in mm, not "
+                 "metres")]
     return []
 
 

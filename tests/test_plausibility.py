@@ -58,6 +58,22 @@ def _m_s2(d):
     next(iter(d["load_cases"]["cases"].values()))["accel_g"] = [0, 0, -9.81]
 
 
+def _dsr_metres(d):
+    d["dsr"]["point_mm"] = [v / 1000 for v in d["dsr"]["point_mm"]]
+
+
+def test_a_seat_rail_point_in_metres_is_named():
+    # the paper's DSR point (on the chassis, far from the origin) written in metres; the same
+    # point near the chassis CG but in mm is fine
+    data = copy.deepcopy(read_yaml(PROBLEMS / "paper_16dof.yaml"))
+    good = copy.deepcopy(data)
+    good["dsr"]["point_mm"] = [c + 5 for c in good["bodies"]["chassis"]["cg_mm"]]
+    assert _warnings(good) == []
+    _dsr_metres(data)
+    (w,) = _warnings(data)
+    assert "dsr.point_mm" in w and "not metres" in w
+
+
 @pytest.mark.parametrize("slip, key, words", [
     (_metres, "point_mm", "in mm"),
     (_kn_per_mm, "elements", "not kN/mm"),
