@@ -33,14 +33,14 @@ def run(args) -> int:
     if args.out:
         # a file the user wrote (perhaps a problem file) is never replaced unasked
         if Path(args.out).exists() and not Path(args.out).is_dir() and not args.force:
-            raise ProblemError("--out", args.out, args.out,
+            raise ProblemError("(command line)", "--out", args.out,
                                "the file exists and is kept; expected a new file name, or "
                                "--force to replace it")
         try:
             with open(args.out, "w") as fh:
                 fh.write(text + "\n")
         except OSError as exc:
-            raise ProblemError("--out", args.out, args.out,
+            raise ProblemError("(command line)", "--out", args.out,
                                f"cannot be written ({exc.strerror}); expected a file path") \
                 from None
     else:

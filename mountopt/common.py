@@ -63,9 +63,9 @@ def results_dir(args, problem: Problem, *sub: str, outputs: tuple[str, ...] | No
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # --out names a file, or a folder that cannot be written
-        raise ProblemError("--out", str(path), args.out,
-                           f"cannot create the results folder ({exc.strerror}); expected a "
-                           "folder that can be written (it is created when missing)") from None
+        raise ProblemError("(command line)", "--out", args.out,
+                           f"cannot create the results folder {path} ({exc.strerror}); expected "
+                           "a folder that can be written (it is created when missing)") from None
     refuse_input_overwrite(args, path, outputs)
     return path
 
@@ -94,10 +94,11 @@ def refuse_input_overwrite(args, folder: Path, outputs: tuple[str, ...] | None) 
                            if t.exists() and os.path.samefile(t, src)), None)
             hit = target is not None
         if hit:
-            raise ProblemError("--out", str(target), args.out,
-                               f"an output of this command there would replace the input "
-                               f"file {src}, and inputs are never overwritten: choose another "
-                               "--out (or move the input file out of the results folder)")
+            raise ProblemError("(command line)", "--out", args.out,
+                               f"a folder where this command's output {target} would replace "
+                               f"the input file {src}; inputs are never overwritten: choose "
+                               "another --out (or move the input file out of the results "
+                               "folder)")
 
 
 def clear_stale(folder: Path, outputs: tuple[str, ...], written: set[str]) -> None:

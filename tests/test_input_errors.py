@@ -196,7 +196,8 @@ def test_out_that_is_a_file(tmp_path, capsys):
     blocker.write_text("the user's file\n")
     code = main(["modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--out", str(blocker)])
     err = capsys.readouterr().err
-    assert code == EXIT_INPUT and "error: --out:" in err and "cannot create the results" in err
+    assert code == EXIT_INPUT and "error: (command line): --out:" in err
+    assert "cannot create the results" in err
     assert blocker.read_text() == "the user's file\n"  # nothing the user wrote is touched
 
 
@@ -283,7 +284,8 @@ def test_solve_refuses_to_write_over_its_input_file(tmp_path, capsys):
     code = main(["solve", str(problem), "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == EXIT_INPUT, err
-    assert err.startswith("error: --out: ") and f"replace the input file {problem}" in err
+    assert err.startswith("error: (command line): --out: ")
+    assert f"replace the input file {problem}" in err
     assert "choose another --out" in err and "Traceback" not in err
     assert problem.read_bytes() == original
     assert sorted(p.name for p in folder.iterdir()) == ["design.yaml"]  # nothing else written
@@ -356,7 +358,7 @@ def test_schema_out_keeps_an_existing_file_unless_force(tmp_path, capsys):
     mine.write_text("name: mine\n")
     assert main(["schema", "--out", str(mine)]) == EXIT_INPUT
     err = capsys.readouterr().err
-    assert err.startswith(f"error: --out: {mine}: {str(mine)!r}: ")
+    assert err.startswith(f"error: (command line): --out: {str(mine)!r}: ")
     assert "the file exists and is kept" in err and "--force" in err
     assert mine.read_text() == "name: mine\n"
     assert main(["schema", "--out", str(mine), "--force"]) == 0
