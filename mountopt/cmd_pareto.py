@@ -32,11 +32,11 @@ def run(args) -> int:
     if args.points < 2:
         raise problem.error("--points", args.points, "expected at least 2 points")
     dp = design_problem(problem)
+    folder = results_dir(args, problem, "pareto", outputs=(  # refused before any solve
+        "pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"))
     bar = progress_bar("pareto solves", 2 * args.points)
     out = pareto(dp, args.points, progress=bar.update)
     bar.close()
-    folder = results_dir(args, problem, "pareto", outputs=(
-        "pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"))
     report.write_json(folder / "pareto.json", out)
     term = out["term"]
     rows = [[f"{p['epsilon_mm']:.3f}", p["status"], "yes" if p["verified"] else "no",

@@ -27,11 +27,12 @@ def run(args) -> int:
         raise problem.error("--from/--to/--steps", [args.lo, args.hi, args.steps],
                             "expected 0 < from < to and at least 2 steps")
     dp = design_problem(problem)
+    # refused before any work when an output would replace an input
+    folder = results_dir(args, problem, "sweep", outputs=("sweep.json", "sweep.csv", "sweep.png"))
     scales = np.geomspace(args.lo, args.hi, args.steps)
     bar = progress_bar("sweep", len(scales))
     out = sweep(dp, scales, args.rates, progress=bar.update)
     bar.close()
-    folder = results_dir(args, problem, "sweep", outputs=("sweep.json", "sweep.csv", "sweep.png"))
     report.write_json(folder / "sweep.json", out)
     rows = out["rows"]
     n_eng = max(len(r["engine_modes"]) for r in rows)
