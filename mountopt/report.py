@@ -103,7 +103,8 @@ def modes_table(report: dict) -> str:
     if has_tra:
         headers.append("TRA angle")
     headers.append("")
-    near = f"<- within {ratio_label(report.get('isolation_ratio', ISOLATION_RATIO))} of excitation"
+    # a factor, not Hz: "×1.5" (f/1.5 … 1.5 f), which "within 1.5" misread as ±1.5 Hz
+    near = f"<- within ×{ratio_label(report.get('isolation_ratio', ISOLATION_RATIO))} of excitation"
     rows = []
     for m in report["modes"]:
         row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
