@@ -152,7 +152,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
     if dp.geometry:
         notes.append("mount positions/angles are design variables: the convex relaxation does "
                      "not cover them (its bounds assume the declared geometry)")
-    return {
+    payload = {
         "problem": dp.problem.name,
         "status": str(result.status),
         "solver_status": str(result.solver_status),
@@ -167,8 +167,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
                             for t, w in dp.spec.objective.items()},
         "variables": result.variables,
         "variables_start": _start_variables(dp),
-        "bounds": {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)]
-                   for v in dp.variables},
+        "bounds": _bounds(dp),
         "constraints": ver.to_dict(),
         "max_violation": ver.max_violation,
         "solver": stats,
@@ -178,6 +177,26 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "mode_tracking": tracking,
         "notes": notes,
     }
+    return payload if payload["design_returned"] else _without_design(payload)
+
+
+def _without_design(payload: dict) -> dict:
+    """No design is returned: the design fields are empty, not filled with the start or an
+    unverified point; that point's rates and constraints stay for diagnosis, named as such."""
+    return dict(payload, objective=None, variables={}, modes_optimum=None,
+                objective_terms={t: dict(v, optimum=None)
+                                 for t, v in payload["objective_terms"].items()},
+                least_violating_point=payload["variables"])
+
+
+def _bounds(dp) -> dict[str, list[float]]:
+    """Every variable's box in the units `variables` uses (N/mm, mm, deg)."""
+    out = {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)] for v in dp.variables}
+    for gv in dp.geometry:
+        to_eng = units.to_mm if gv.kind == "position" else units.to_deg
+        for i, (lo, hi) in enumerate(zip(gv.lower, gv.upper, strict=True)):
+            out[f"{gv.name}[{i}]"] = [float(to_eng(lo)), float(to_eng(hi))]
+    return out
 
 
 def _label_modes(dp, ver, start: list[dict], returned: list[dict]) -> str:

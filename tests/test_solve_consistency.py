@@ -104,6 +104,11 @@ def test_no_design_is_written_when_no_case_gives_one(tmp_path, capsys):
     main(["solve", str(path), "--json", "--out", str(out)])
     payload = __import__("json").loads(capsys.readouterr().out)
     assert payload["status"] == "infeasible" and payload["design_returned"] is False
+    # nothing poses as the design: the point reached is there for diagnosis, named as such
+    assert payload["variables"] == {} and payload["objective"] is None
+    assert payload["modes_optimum"] is None
+    assert all(t["optimum"] is None for t in payload["objective_terms"].values())
+    assert set(payload["least_violating_point"]) == {"engine_mount_RH.w"}
 
 
 def test_an_unconverged_verified_design_is_labelled_as_such(tmp_path, capsys):
