@@ -8,6 +8,7 @@ Lagrangian) are CasADi functions of the IPOPT formulation: no finite differences
 from __future__ import annotations
 
 import time
+import warnings
 
 import numpy as np
 
@@ -87,10 +88,14 @@ def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
                               hess=lambda x, v: np.array(fn.hess(x, v).full())
                               - np.array(fn.hess(x, np.zeros_like(v)).full()))
     t0 = time.perf_counter()
-    res = minimize(lambda x: float(fn.f(x)), x0, jac=lambda x: _vec(fn.grad(x)),
-                   hess=lambda x: np.array(fn.hess(x, np.zeros(len(lbg))).full()),
-                   bounds=Bounds(lbx, ubx), constraints=[con], method="trust-constr",
-                   options={"maxiter": max_iter, "gtol": 1e-8, "xtol": 1e-10})
+    with warnings.catch_warnings():
+        # "Singular Jacobian matrix. Using SVD decomposition...": scipy's own fallback, on
+        # stderr; the result's status and the numpy verification say what came of it
+        warnings.filterwarnings("ignore", message="Singular Jacobian matrix")
+        res = minimize(lambda x: float(fn.f(x)), x0, jac=lambda x: _vec(fn.grad(x)),
+                       hess=lambda x: np.array(fn.hess(x, np.zeros(len(lbg))).full()),
+                       bounds=Bounds(lbx, ubx), constraints=[con], method="trust-constr",
+                       options={"maxiter": max_iter, "gtol": 1e-8, "xtol": 1e-10})
     wall = time.perf_counter() - t0
     status = trust_constr_status(res.status, res.constr_violation)
     return {"x": res.x, "f": float(res.fun), "wall": wall,
