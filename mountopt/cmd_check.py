@@ -89,6 +89,8 @@ def same_model(dp, other) -> None:
     diff = _first_difference(_model_view(dp.problem, free), _model_view(other, free), "")
     if diff is None:
         return
+    if not diff[0].startswith("bodies"):
+        _same_sections(dp, other)
     key, mine, theirs = diff
     # an optional section one file omits (None) and the other declares: missing / extra
     mine = _MISSING if mine is None and isinstance(theirs, dict) else mine
@@ -108,6 +110,20 @@ def same_model(dp, other) -> None:
                        f"{where}; expected the problem's model with only its design variables "
                        "changed (the rates of design.variables and the rates linked to them, "
                        "the points/angles of design.positions/angles)")
+
+
+def _same_sections(dp, other) -> None:
+    """A whole optional section one file leaves out is named, not a value derived from it
+    (without load_cases every element's static ratio differs, and that came first)."""
+    from model.problem import ProblemError
+
+    for section in ("excitation", "dsr", "load_cases"):
+        mine, theirs = (getattr(p.spec, section) is not None for p in (dp.problem, other))
+        if mine != theirs:
+            raise ProblemError(str(other.path), section, "(missing)" if mine else "(declared)",
+                               f"expected the section as in {dp.problem.path}" if mine else
+                               f"is not in {dp.problem.path}; expected the problem's model "
+                               "with only its design variables changed")
 
 
 def _model_view(problem, free: dict[str, set[str]]) -> dict:

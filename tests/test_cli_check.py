@@ -245,6 +245,8 @@ def _extra_element(d):
     (lambda d: d["elements"]["mount_3"].update(angles_deg=[0, -5, 0]),  # not a variable
      "elements.mount_3.angles_deg", "[0.0, -5.0, 0.0]", "differs from [0.0, -10.0, 0.0]"),
     (_extra_element, "elements.mount_4", "(declared)", "is not in"),
+    # a whole section left out is named, not a value derived from it (each static ratio)
+    (lambda d: d.pop("load_cases"), "load_cases", "(missing)", "expected the section as in"),
 ])
 def test_design_file_with_another_model_is_invalid_input(tmp_path, capsys, edit, key, theirs,
                                                          mine):
