@@ -106,8 +106,8 @@ def _radian_angles(spec) -> list[tuple]:
             k = round(a / (math.pi / 4))
             if k and abs(a) <= 2 * math.pi + RADIAN_TOL and abs(a - k * math.pi / 4) < RADIAN_TOL:
                 out.append((f"elements.{name}.angles_deg[{i}]", a,
-                            f"looks like radians ({k}π/4 = {k * 45:g}°); angles_deg is in "
-                            "degrees"))
+                            f"looks like radians ({k}π/4 = {units.to_deg(k * math.pi / 4):g}°"
+                            "); angles_deg is in degrees"))
     return out
 
 

@@ -275,10 +275,14 @@ def _variable_rate_errors(file, spec: ProblemSpec) -> list[ProblemError]:
         for key in ("lower_n_per_mm", "upper_n_per_mm", "start_n_per_mm"):
             value = getattr(v, key)
             if value is not None and value > MAX_PLAUSIBLE_RATE_N_PER_MM:
-                errs.append(ProblemError(file, f"design.variables[{i}].{key}", value,
-                                         "implausibly stiff: expected N/mm (was it written in "
-                                         "N/m?)"))
+                errs.append(_too_stiff(file, f"design.variables[{i}].{key}", value))
     return errs
+
+
+def _too_stiff(file, key: str, value) -> ProblemError:
+    return ProblemError(file, key, value,
+                        f"implausibly stiff (above {MAX_PLAUSIBLE_RATE_N_PER_MM:g} N/mm, stiffer "
+                        "than a steel bush): expected N/mm (was it written in N/m?)")
 
 
 def inertia_tensor(b) -> np.ndarray:
@@ -320,8 +324,7 @@ def _element_errors(file, path, e: ElementSpec, spec: ProblemSpec) -> list[Probl
         errs.append(ProblemError(file, f"{path}.to", e.to, "expected a different body than `body`"))
     for j, k in enumerate(e.rates_n_per_mm):
         if k > MAX_PLAUSIBLE_RATE_N_PER_MM:
-            errs.append(ProblemError(file, f"{path}.rates_n_per_mm[{j}]", k,
-                                     "implausibly stiff: expected N/mm (was it written in N/m?)"))
+            errs.append(_too_stiff(file, f"{path}.rates_n_per_mm[{j}]", k))
     if errs:
         return errs
     ends = [spec.bodies[n] for n in (e.body, e.to) if n != "ground"]

@@ -275,8 +275,11 @@ def _label(result) -> str:
 
 def _solver_phrase(result) -> str:
     """IPOPT's status, or that it never ran (every case ruled out before it)."""
-    if result.stats is not None and not result.stats.iterations:
-        return "IPOPT not run"
+    stats = result.stats
+    if stats is not None and (stats.return_status == "not run" or all(
+            str(c["return_status"]).startswith("Phase_One_Infeasible")
+            for c in stats.extra.get("case_results", [{"return_status": ""}]))):
+        return "IPOPT not run"  # every case ruled out (Weyl bounds) or left by phase 1
     return f"IPOPT {result.solver_status}"
 
 

@@ -1398,7 +1398,8 @@ def _verified_optimum(run) -> bool:
 
 
 def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
-    """The solver's point with the design variables put back inside their box.
+    """The solver's point put back inside its box (all of x: the design variables are what
+    matters, most states are unbounded and the eigenvalues' bounds are the case's sides).
 
     IPOPT relaxes every bound by bound_relax_factor (1e-8 relative) and may return a rate
     1e-6 N/mm past its declared limit; `check` of the written design then rejected a design
@@ -1481,6 +1482,10 @@ def _least_violating(runs):
 
 def _no_optimum_message(chosen, solver_status: Status) -> str:
     """Why no case gave a verified optimum, true to the design that is reported instead."""
+    if chosen["verification"].satisfied and not chosen["raw"]["iterations"]:
+        return (f"no case reached a verified optimum: phase 1 of case '{chosen['case']}' ended "
+                "at a point that meets every constraint, but IPOPT was not run from it, so it "
+                "is no design")
     if chosen["verification"].satisfied:
         return (f"no case reached a verified optimum: the design shown meets every constraint, "
                 f"but IPOPT's status for it is {solver_status}, so it is not an optimum")

@@ -162,11 +162,16 @@ def test_rates_obeying_the_links_give_one_baseline(tmp_path, capsys):
     assert main(["modes", str(path), "--out", str(tmp_path), "--json"]) == 0
     modes = json.loads(capsys.readouterr().out)
     code, out = run_json(capsys, path, "--out", tmp_path)
-    assert code in (0, 1)
     window = next(c for c in out["constraints"] if c["name"].startswith("window engine.z"))
     # the same rates in both commands: the engine.z window value is modes' vertical mode
     vertical = [m["frequency_hz"] for m in modes["modes"] if m["name"] == "engine vertical"]
     assert window["value"] == pytest.approx(vertical[0], rel=1e-12)
+    # dataset A's engine.z window is [9.45, 10.45] Hz (nvhteam_6dof.yaml): modes' vertical
+    # frequency (about 8 Hz) misses it, so check must say not met
+    (declared,) = [w for w in read_yaml(path)["design"]["constraints"]["windows"]
+                   if w["mode"] == "engine.z"]
+    assert not declared["lo_hz"] <= vertical[0] <= declared["hi_hz"]
+    assert code == 1 and not window["satisfied"]
 
 
 def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):

@@ -67,9 +67,8 @@ def test_compare_design_yaml_holds_the_optimised_geometry(tmp_path, capsys, monk
     moved = 0.0
     for name in ("mount_1", "mount_2", "mount_3"):
         point = design.raw["elements"][name]["point_mm"]
-        want = [best["variables"][f"{name}.position[{i}]"] for i in range(3)]
+        want = [payload["best_variables"][f"{name}.position[{i}]"] for i in range(3)]
         assert point == pytest.approx(want, abs=1e-6)  # design.yaml rounds to 6 decimals
-        assert payload["best_variables"][f"{name}.position[0]"] == want[0]
         moved = max(moved, float(np.max(np.abs(np.subtract(
             point, declared.raw["elements"][name]["point_mm"])))))
     assert moved > 1e-3  # IPOPT did move a mount: the check below could fail

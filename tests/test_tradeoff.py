@@ -236,12 +236,19 @@ def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem)
     out = tmp_path / "res"
     code = main(["sweep", str(path), "--steps", "8", "--json", "--out", str(out)])
     payload = json.loads(capsys.readouterr().out)
-    assert code == (0 if payload["recommended"] is not None else 1)
+    # by the closed form no scale of the small problem is feasible (the 12 mm bump limit needs
+    # s ≥ 1.47 where pitch is in the band: test_sweep_reports_where_constraints_change), so the
+    # sweep has nothing to recommend and exits 1
+    scales = [r["scale"] for r in payload["rows"]]
+    assert not any(closed_form_feasible(small_problem(), s) for s in scales)
+    assert payload["recommended"] is None and code == 1
     assert len(payload["rows"]) == 8
     assert (out / "small" / "sweep" / "sweep.png").exists()
     code = main(["pareto", str(path), "--points", "4", "--json", "--out", str(out)])
     front = json.loads(capsys.readouterr().out)
-    assert code == (0 if all(p["verified"] for p in front["points"]) else 1)
+    assert code == 0 and len(front["points"]) == 4
+    for p in front["points"]:  # each a verified design within its ε
+        assert p["verified"] and p["max_deflection_mm"] <= p["epsilon_mm"] * (1 + 1e-4)
     assert (out / "small" / "pareto" / "pareto.csv").exists()
     # every verified point is a problem file that reproduces its design
     designs = out / "small" / "pareto" / "designs"
