@@ -116,11 +116,7 @@ class _Point:
 
     def __init__(self, dp, variables: dict[str, float]):
         k = np.array([units.rate(variables[v.name]) for v in dp.variables])
-        geometry = {}
-        for gv in dp.geometry:
-            to_si = units.mm if gv.kind == "position" else units.rad
-            geometry[gv.name] = np.array([to_si(variables[f"{gv.name}[{i}]"])
-                                          for i in range(len(gv.start))])
+        geometry = {gv.name: gv.from_entries(variables) for gv in dp.geometry}
         self.extra = {"k": k, "geometry": geometry}
         self.variables = variables
 

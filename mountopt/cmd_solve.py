@@ -193,9 +193,8 @@ def _bounds(dp) -> dict[str, list[float]]:
     """Every variable's box in the units `variables` uses (N/mm, mm, deg)."""
     out = {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)] for v in dp.variables}
     for gv in dp.geometry:
-        to_eng = units.to_mm if gv.kind == "position" else units.to_deg
-        for i, (lo, hi) in enumerate(zip(gv.lower, gv.upper, strict=True)):
-            out[f"{gv.name}[{i}]"] = [float(to_eng(lo)), float(to_eng(hi))]
+        for i, box in enumerate(zip(gv.to_eng(gv.lower), gv.to_eng(gv.upper), strict=True)):
+            out[gv.entry(i)] = list(box)
     return out
 
 
@@ -255,11 +254,7 @@ def infeasible_md(dp, relaxation) -> str:
 
 def _start_variables(dp) -> dict[str, float]:
     """The start of every variable in the units `variables` uses (N/mm, mm, deg)."""
-    out = dp.variables_n_per_mm(dp.start)
-    for gv in dp.geometry:
-        to_eng = units.to_mm if gv.kind == "position" else units.to_deg
-        out.update({f"{gv.name}[{i}]": float(to_eng(v)) for i, v in enumerate(gv.start)})
-    return out
+    return dp.variables_eng(dp.start, {gv.name: gv.start for gv in dp.geometry})
 
 
 def design_returned(result) -> bool:
@@ -399,10 +394,11 @@ def report_md(dp, result, payload) -> str:
                      f"{v['weight']:g} |")
     lines += ["", "## Variables", "", f"| variable | start | {label} | bounds | unit |",
               "|---|---|---|---|---|"]
+    unit = dp.variable_units()
     for name, value in payload["variables"].items():
         b = payload["bounds"].get(name)
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
-                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {_unit(name)} |")
+                     f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {unit[name]} |")
     lines += ["", *_constraint_lines(payload)]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
               f"{label} Hz | {label} mode | tracked as | KEF % |",
@@ -428,13 +424,6 @@ def _constraint_lines(payload) -> list[str]:
         lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
                      f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
     return lines
-
-
-def _unit(variable: str) -> str:
-    """Rates are `mount.axis`; geometry entries `mount.position[i]` (mm), `mount.angles[i]`."""
-    if "[" not in variable:
-        return "N/mm"
-    return "mm" if ".position[" in variable else "deg"
 
 
 def _fmt(v) -> str:
@@ -469,7 +458,8 @@ def _print_design(dp, result, payload, constraints: str) -> None:
     print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
     for t, v in payload["objective_terms"].items():
         print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
-    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", _unit(name)]
+    unit = dp.variable_units()
+    rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", unit[name]]
             for name, value in payload["variables"].items()]
     print(report.format_table(["variable", "start", label, "unit"], rows, "lrrl"))
     print()

@@ -56,6 +56,24 @@ class GeometryVariable:
     upper: np.ndarray
     start: np.ndarray
 
+    # Results list each component as "<name>[i]" in engineering units (mm, deg): the one
+    # place that names and converts them.
+    @property
+    def unit(self) -> str:
+        return "mm" if self.kind == "position" else "deg"
+
+    def entry(self, i: int) -> str:
+        return f"{self.name}[{i}]"
+
+    def to_eng(self, values_si) -> list[float]:
+        to_eng = units.to_mm if self.kind == "position" else units.to_deg
+        return [float(to_eng(v)) for v in values_si]
+
+    def from_entries(self, entries: dict[str, float]) -> np.ndarray:
+        """The SI vector back from a result's "<name>[i]" entries."""
+        to_si = units.mm if self.kind == "position" else units.rad
+        return np.array([to_si(entries[self.entry(i)]) for i in range(len(self.start))])
+
 
 @dataclass(frozen=True)
 class DesignProblem:
@@ -132,6 +150,20 @@ class DesignProblem:
     def variables_n_per_mm(self, k) -> dict[str, float]:
         return {v.name: float(units.to_n_per_mm(x)) for v, x in zip(self.variables, k, strict=True)}
 
+    def variables_eng(self, k, geometry: dict | None = None) -> dict[str, float]:
+        """Rates (N/mm) and, when given, each geometry component (mm, deg) by result name."""
+        out = self.variables_n_per_mm(k)
+        for gv in self.geometry:
+            if geometry and gv.name in geometry:
+                values = gv.to_eng(geometry[gv.name])
+                out.update({gv.entry(i): v for i, v in enumerate(values)})
+        return out
+
+    def variable_units(self) -> dict[str, str]:
+        out = {v.name: "N/mm" for v in self.variables}
+        out.update({gv.entry(i): gv.unit for gv in self.geometry for i in range(len(gv.start))})
+        return out
+
 
 def bound_checks(dp: DesignProblem, k, geometry: dict[str, np.ndarray] | None = None) -> list:
     """The declared rate bounds (and position/angle boxes, for a design's geometry) as checks:
@@ -148,14 +180,12 @@ def bound_checks(dp: DesignProblem, k, geometry: dict[str, np.ndarray] | None = 
                          lo if val - lo < hi - val else hi, margin,
                          bool(margin >= -BOUND_RTOL * hi), "N/mm"))
     for gv in dp.geometry if geometry else ():
-        to_eng, unit = (units.to_mm, "mm") if gv.kind == "position" else (units.to_deg, "deg")
-        for i, x in enumerate(geometry[gv.name]):
-            lo, hi, val = (float(to_eng(gv.lower[i])), float(to_eng(gv.upper[i])),
-                           float(to_eng(x)))
+        for i, (lo, hi, val) in enumerate(zip(gv.to_eng(gv.lower), gv.to_eng(gv.upper),
+                                              gv.to_eng(geometry[gv.name]), strict=True)):
             margin = min(val - lo, hi - val)
-            out.append(Check(f"bounds {gv.name}[{i}] [{lo:g}, {hi:g}] {unit}", val,
+            out.append(Check(f"bounds {gv.entry(i)} [{lo:g}, {hi:g}] {gv.unit}", val,
                              lo if val - lo < hi - val else hi, margin,
-                             bool(margin >= -GEOMETRY_ATOL), unit))
+                             bool(margin >= -GEOMETRY_ATOL), gv.unit))
     return out
 
 

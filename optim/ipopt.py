@@ -1334,10 +1334,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
                     "eigenvalue bounds alone missed from the start, the declared start and the "
                     "box centre), IPOPT not run on them")
-    variables = dp.variables_n_per_mm(chosen["k"])
-    for name, value in chosen["geometry"].items():
-        to_eng = units.to_mm if name.endswith(".position") else units.to_deg
-        variables.update({f"{name}[{i}]": float(to_eng(v)) for i, v in enumerate(value)})
+    variables = dp.variables_eng(chosen["k"], chosen["geometry"])
     return Result(status, solver_status, variables, chosen["objective"],
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
