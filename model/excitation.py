@@ -73,6 +73,13 @@ class _Term:
         return self.wrench0 + self.wrench2 * omega[..., None] ** 2
 
 
+def isolation_band_hz(f_exc: float, ratio: float) -> tuple[float, float]:
+    """(f/r, f·r): a mode inside it is not isolated from the excitation f (r = √2: the
+    transmissibility of a single-DOF mount is above 1 there). The one definition every check,
+    constraint, table and plot uses."""
+    return f_exc / ratio, f_exc * ratio
+
+
 def crank_speed(rpm) -> np.ndarray | float:
     """Crank angular speed (rad/s) at `rpm`."""
     return units.rpm_to_rad_s(np.asarray(rpm, dtype=float))

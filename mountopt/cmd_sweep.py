@@ -85,7 +85,7 @@ def plot(path, problem, dp, out) -> None:
     f_exc = dp.f_exc
     if f_exc:
         ratio = report.isolation_ratio(problem.spec)[0]
-        a1.axhspan(f_exc / ratio, f_exc * ratio, color="tab:red", alpha=0.12,
+        a1.axhspan(*report.isolation_band(f_exc, ratio), color="tab:red", alpha=0.12,
                    label=f"isolation band, ratio {report.ratio_label(ratio)}")
         a1.axhline(f_exc, color="tab:red", lw=1, label=f"excitation {f_exc:.2f} Hz")
     feas = np.array([r["feasible"] for r in rows])

@@ -31,7 +31,9 @@ def isolation_ratio(spec) -> tuple[float, str]:
 
 
 def isolation_band(f_exc: float | None, ratio: float) -> list[float] | None:
-    return None if f_exc is None else [f_exc / ratio, f_exc * ratio]
+    from model.excitation import isolation_band_hz
+
+    return None if f_exc is None else list(isolation_band_hz(f_exc, ratio))
 
 
 def ratio_label(ratio: float) -> str:
@@ -40,7 +42,8 @@ def ratio_label(ratio: float) -> str:
 
 def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATION_RATIO) -> bool:
     """Inside the isolation band (f_exc/r, f_exc·r): the mode is not isolated from f_exc."""
-    return f_exc is not None and f_exc / ratio < freq_hz < f_exc * ratio
+    band = isolation_band(f_exc, ratio)
+    return band is not None and band[0] < freq_hz < band[1]
 
 
 def modes_dict(system: System, modes: Modes, f_exc: float | None,

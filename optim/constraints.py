@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from model import units
+from model.excitation import isolation_band_hz
 from optim.design import DesignProblem, mode_label
 
 
@@ -130,7 +131,7 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
         if c.body != body:
             raise problem.error(f"design.constraints.{key}.body", c.body,
                                 f"expected the excited body {body!r}")
-        lo, hi = ((f_exc / c.ratio, f_exc * c.ratio) if key == "isolation"
+        lo, hi = (isolation_band_hz(f_exc, c.ratio) if key == "isolation"
                   else (f_exc - c.delta_hz, f_exc + c.delta_hz))
         out.append(Band(body, max(lo, 0.0), hi, key))
     for j, d in enumerate(spec.decoupling):
