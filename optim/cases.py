@@ -6,9 +6,9 @@ case with plain bounds on the tracked eigenvalues. The screen rules a case out w
 eigenvalues at the softest and stiffest rates of the box already show it cannot hold. IPOPT
 (`optim.ipopt`) solves the cases it leaves and `mountopt check` reports the verdict on the same
 rule. They can differ in two ways: solve screens the box it runs in (the relaxation's tighter
-bounds, when applied) and enumerates at most MAX_CASES cases, while check screens every case in
-the declared box, so it never claims an infeasibility it has not shown. No solver is imported
-here.
+bounds, when applied) and enumerates at most optim.ipopt.MAX_CASES cases, while check screens
+every case in the declared box, so it never claims an infeasibility it has not shown. No solver
+is imported here.
 
 Case bounds are on μ = (f / f_ref)², f_ref the formulation's reference frequency (Hz).
 """
