@@ -206,8 +206,8 @@ def run(args) -> int:
     from optim.cases import screen_declared_box
     from optim.constraints import declared_constraints
     from optim.convex import relax
-    from optim.design import bound_checks, design_problem
-    from optim.verify import verify
+    from optim.design import design_problem
+    from optim.verify import bound_checks, verify
 
     problem = load(args)
     dp = design_problem(problem)

@@ -25,8 +25,6 @@ from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
-BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
-GEOMETRY_ATOL = 1e-6  # mm or deg: design.yaml rounds positions and angles to 6 decimals
 
 
 @dataclass(frozen=True)
@@ -163,30 +161,6 @@ class DesignProblem:
         out = {v.name: "N/mm" for v in self.variables}
         out.update({gv.entry(i): gv.unit for gv in self.geometry for i in range(len(gv.start))})
         return out
-
-
-def bound_checks(dp: DesignProblem, k, geometry: dict[str, np.ndarray] | None = None) -> list:
-    """The declared rate bounds (and position/angle boxes, for a design's geometry) as checks:
-    a design outside them does not meet the problem. check and sweep judge a design by these
-    and the declared constraints together."""
-    from optim.verify import Check  # verify builds on this module
-
-    out = []
-    for v, x in zip(dp.variables, k, strict=True):
-        lo, hi, val = (units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper),
-                       units.to_n_per_mm(float(x)))
-        margin = min(val - lo, hi - val)
-        out.append(Check(f"bounds {v.name} [{lo:g}, {hi:g}] N/mm", val,
-                         lo if val - lo < hi - val else hi, margin,
-                         bool(margin >= -BOUND_RTOL * hi), "N/mm"))
-    for gv in dp.geometry if geometry else ():
-        for i, (lo, hi, val) in enumerate(zip(gv.to_eng(gv.lower), gv.to_eng(gv.upper),
-                                              gv.to_eng(geometry[gv.name]), strict=True)):
-            margin = min(val - lo, hi - val)
-            out.append(Check(f"bounds {gv.entry(i)} [{lo:g}, {hi:g}] {gv.unit}", val,
-                             lo if val - lo < hi - val else hi, margin,
-                             bool(margin >= -GEOMETRY_ATOL), gv.unit))
-    return out
 
 
 # ------------------------------------------------------------------------------ building

@@ -16,7 +16,7 @@ import numpy as np
 
 from model import units
 from optim.constraints import Deflection
-from optim.design import DesignProblem, body_modes, bound_checks
+from optim.design import DesignProblem, body_modes
 from optim.objective import (
     durability_cases,
     max_mount_deflection_mm,
@@ -25,7 +25,7 @@ from optim.objective import (
     objective_terms,
     weighted_objective,
 )
-from optim.verify import design_problem_at, verify
+from optim.verify import bound_checks, design_problem_at, verify
 
 INACTIVE_RTOL = 1e-3  # relative slack below ε at which the ε-constraint counts as inactive
 SWEEP_PARALLEL_MIN = 16  # scales below which forking costs more than it saves
