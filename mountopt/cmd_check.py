@@ -129,9 +129,8 @@ def _same_sections(dp, other) -> None:
 def _model_view(problem, free: dict[str, set[str]]) -> dict:
     """The parts of a problem that are not design variables, as the comparable values the
     model uses: inertia as the tensor (whatever the convention written), each element's loss
-    factor and static ratio as they apply (its own, else damping.loss_factor and
-    load_cases.static_ratio or 1, `model.loads.static_ratios`). Rates are compared separately,
-    against what the variables and links imply."""
+    factor and static ratio as they apply (the built system's, `model.loads.static_ratios`).
+    Rates are compared separately, against what the variables and links imply."""
     from model.loads import static_ratios
     from model.problem import inertia_tensor
 
@@ -141,13 +140,13 @@ def _model_view(problem, free: dict[str, set[str]]) -> dict:
         entry = view["bodies"][name]
         entry.pop("inertia_convention")
         entry["inertia_kg_m2"] = inertia_tensor(body).tolist()
-    eta = view["damping"].pop("loss_factor") or 0.0
+    view["damping"].pop("loss_factor")  # compared as it applies, per element (below)
     if view["load_cases"]:
         view["load_cases"].pop("static_ratio")
     static = static_ratios(problem)
     for name, entry in view["elements"].items():
         entry.pop("rates_n_per_mm")
-        entry["loss_factor"] = eta if entry["loss_factor"] is None else entry["loss_factor"]
+        entry["loss_factor"] = problem.system.element(name).loss_factor  # the built model's
         entry["static_ratio"] = static[name]
         for key in free.get(name, ()):
             entry.pop(key)
