@@ -1,5 +1,5 @@
 """Lumped rigid-body models of engine-mount systems (SI units inside; no solver imports)."""
 
-from model.system import AXES, Body, Element, System
+from mountopt.model.system import AXES, Body, Element, System
 
 __all__ = ["AXES", "Body", "Element", "System"]

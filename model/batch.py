@@ -34,8 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
-
-from model.system import System, rate_basis
+from mountopt.model.system import System, rate_basis
 
 DEFAULT_CHUNK = 2048
 GEMM_ROWS = 16  # designs per small GEMM in _Kernel.standard (see there)

@@ -39,9 +39,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from model import units
-from model.system import System
+from mountopt.model import units
+from mountopt.model.system import System
 
 I3_THROWS_DEG = (0.0, 240.0, 120.0)
 I4_THROWS_DEG = (0.0, 180.0, 180.0, 0.0)

@@ -24,11 +24,10 @@ from collections.abc import Mapping
 
 import numpy as np
 import scipy.linalg
-
-from model import units
-from model.excitation import generalized_force
-from model.modal import RIGID_RTOL
-from model.system import LOCAL_AXES, System, assemble, element_deflection_map
+from mountopt.model import units
+from mountopt.model.excitation import generalized_force
+from mountopt.model.modal import RIGID_RTOL
+from mountopt.model.system import LOCAL_AXES, System, assemble, element_deflection_map
 
 RESIDUAL_RTOL = 1e-9  # ‖K u − F‖ / ‖F‖ above this: the solve is not trusted
 

@@ -12,9 +12,8 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg
-
-from model import units
-from model.system import System, stiffness_matrix
+from mountopt.model import units
+from mountopt.model.system import System, stiffness_matrix
 
 DIRECTION_NAMES = {
     "x": "fore-aft",

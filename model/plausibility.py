@@ -12,8 +12,7 @@ import itertools
 import math
 
 import numpy as np
-
-from model import units
+from mountopt.model import units
 
 MIN_POINT_SPREAD_MM = 20.0  # attachment points of one body closer than this: metres?
 MIN_FREQUENCY_HZ = 0.5  # below any vehicle or engine mode (body bounce is about 1 Hz)
@@ -112,7 +111,7 @@ def _radian_angles(spec) -> list[tuple]:
 
 
 def _inertias(spec) -> list[tuple]:
-    from model.problem import inertia_tensor
+    from mountopt.model.problem import inertia_tensor
 
     out = []
     for name, body in spec.bodies.items():
@@ -130,8 +129,7 @@ def _inertias(spec) -> list[tuple]:
 def _lowest_frequency(problem) -> list[tuple]:
     """A first mode far below any vehicle mode: rates in kN/mm, or lengths in metres."""
     import scipy.linalg
-
-    from model.system import stiffness_matrix
+    from mountopt.model.system import stiffness_matrix
 
     if any(b.free for b in problem.spec.bodies.values()):
         return []

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from model.system import AXES, Body, Element, System
+from mountopt.model.system import AXES, Body, Element, System
 
 WHEELS = ("FL", "RL", "RR", "FR")  # the paper's order (Table I)
 

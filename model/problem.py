@@ -17,11 +17,10 @@ from typing import Any
 
 import numpy as np
 import yaml
+from mountopt.model import units
+from mountopt.model.schema import ElementSpec, ProblemSpec, closest_name
+from mountopt.model.system import Body, Element, System
 from pydantic import BaseModel, ValidationError
-
-from model import units
-from model.schema import ElementSpec, ProblemSpec, closest_name
-from model.system import Body, Element, System
 
 MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
 MAX_PLAUSIBLE_RATE_N_PER_MM = 2e4  # stiffer than a steel bush: the rate was written in N/m

@@ -25,11 +25,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-
-from model import units
-from model.excitation import crank_speed, excitation_sweep, orders
-from model.modal import Modes, solve_modes
-from model.system import (
+from mountopt.model import units
+from mountopt.model.excitation import crank_speed, excitation_sweep, orders
+from mountopt.model.modal import Modes, solve_modes
+from mountopt.model.system import (
     AXES,
     System,
     damping_matrix,

@@ -37,12 +37,22 @@ def _available() -> dict[str, object]:
     return mods
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mountopt")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def build_parser(mods) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mountopt",
         description="Design engine-mount systems: modal analysis, forced response, certified "
         "feasibility and optimisation of mount rates.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, mod in mods.items():
         p = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])
@@ -51,9 +61,9 @@ def build_parser(mods) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from model.modal import UnrestrainedDofError
-    from model.problem import ProblemError, ProblemErrors
     from mountopt.common import json_stdout
+    from mountopt.model.modal import UnrestrainedDofError
+    from mountopt.model.problem import ProblemError, ProblemErrors
 
     mods = _available()
     args = build_parser(mods).parse_args(argv)

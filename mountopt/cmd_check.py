@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from model import units
 from mountopt import report
 from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
 from mountopt.common import add_file_arguments, load, print_json, results_dir
+from mountopt.model import units
 
 
 def add_arguments(parser):
@@ -47,9 +47,9 @@ def design_from_file(dp, path):
     exactly the file's design. Its `name`, `description` and `design` section are not read
     (the problem's variables, bounds and constraints apply).
     """
-    from model.problem import ProblemError, load_problem
-    from model.system import LOCAL_AXES
-    from optim.design import rates_off_design
+    from mountopt.model.problem import ProblemError, load_problem
+    from mountopt.model.system import LOCAL_AXES
+    from mountopt.optim.design import rates_off_design
 
     other = load_problem(path)
     file = str(path)
@@ -81,7 +81,7 @@ def same_model(dp, other) -> None:
     """Refuse a design file whose model differs from the problem's anywhere but in the design
     variables, naming the first differing key with both values (check would otherwise evaluate
     the problem's bodies and loads with the file's rates and report them as the file's)."""
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
 
     free: dict[str, set[str]] = {}
     for gv in dp.geometry:
@@ -115,7 +115,7 @@ def same_model(dp, other) -> None:
 def _same_sections(dp, other) -> None:
     """A whole optional section one file leaves out is named, not a value derived from it
     (without load_cases every element's static ratio differs, and that came first)."""
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
 
     for section in ("excitation", "dsr", "load_cases"):
         mine, theirs = (getattr(p.spec, section) is not None for p in (dp.problem, other))
@@ -131,8 +131,8 @@ def _model_view(problem, free: dict[str, set[str]]) -> dict:
     model uses: inertia as the tensor (whatever the convention written), each element's loss
     factor and static ratio as they apply (the built system's, `model.loads.static_ratios`).
     Rates are compared separately, against what the variables and links imply."""
-    from model.loads import static_ratios
-    from model.problem import inertia_tensor
+    from mountopt.model.loads import static_ratios
+    from mountopt.model.problem import inertia_tensor
 
     spec = problem.spec
     view = spec.model_dump(exclude={"name", "description", "design"})
@@ -202,11 +202,11 @@ def _show(v) -> str:
 
 
 def run(args) -> int:
-    from optim.cases import screen_declared_box
-    from optim.constraints import declared_constraints
-    from optim.convex import relax
-    from optim.design import design_problem
-    from optim.verify import bound_checks, verify
+    from mountopt.optim.cases import screen_declared_box
+    from mountopt.optim.constraints import declared_constraints
+    from mountopt.optim.convex import relax
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.verify import bound_checks, verify
 
     problem = load(args)
     dp = design_problem(problem)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import yaml
 
-from model.problem import ProblemError
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -15,6 +14,7 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
+from mountopt.model.problem import ProblemError
 
 SEED_MAX = 2**32 - 1  # numpy's legacy seeding, which differential_evolution uses
 OUTPUTS = ("compare.json", "compare.csv", "compare.md", "compare.png", "design.yaml")
@@ -70,8 +70,8 @@ def _csv_cells(r) -> list:
 
 def run(args) -> int:
     from mountopt.cmd_solve import design_yaml
-    from optim.compare import compare
-    from optim.design import design_problem
+    from mountopt.optim.compare import compare
+    from mountopt.optim.design import design_problem
 
     check_arguments(args)
     problem = load(args)

@@ -13,7 +13,7 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from model.modal import solve_modes
+    from mountopt.model.modal import solve_modes
 
     problem = load(args)
     out = results_dir(args, problem, outputs=OUTPUTS)

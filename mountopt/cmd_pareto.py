@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from model import units
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -15,6 +14,7 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
+from mountopt.model import units
 
 
 def add_arguments(parser):
@@ -25,8 +25,8 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from optim.design import design_problem
-    from optim.tradeoff import pareto, sweep
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.tradeoff import pareto, sweep
 
     problem = load(args)
     if args.points < 2:

@@ -150,8 +150,8 @@ def _nothing_to_run(problem):
 
 
 def _run_harmonic(problem, method):
-    from model.modal import solve_modes
-    from model.response import dsr_idle, resonances, sweep
+    from mountopt.model.modal import solve_modes
+    from mountopt.model.response import dsr_idle, resonances, sweep
 
     idle = dsr_idle(problem, method=method)
     sw = sweep(problem, method=method)
@@ -166,7 +166,7 @@ def _write_harmonic(out, problem, idle, sw, res) -> None:
 
 
 def _run_load_cases(problem):
-    from model.loads import evaluate_limits, load_case_report
+    from mountopt.model.loads import evaluate_limits, load_case_report
 
     return load_case_report(problem), evaluate_limits(problem)
 

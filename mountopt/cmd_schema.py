@@ -20,13 +20,13 @@ JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
 
 def problem_schema() -> dict:
-    from model.schema import ProblemSpec
+    from mountopt.model.schema import ProblemSpec
 
     return {"$schema": JSON_SCHEMA_DIALECT, **ProblemSpec.model_json_schema()}
 
 
 def run(args) -> int:
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
 
     schema = problem_schema()
     text = json.dumps(schema, indent=2)

@@ -14,7 +14,6 @@ import textwrap
 import numpy as np
 import yaml
 
-from model import units
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
 from mountopt.common import (
@@ -25,6 +24,7 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
+from mountopt.model import units
 
 
 def add_arguments(parser):
@@ -63,7 +63,7 @@ def _validated_solver(solver, updates: dict):
     file's `design.solver` (model_copy alone would pass --tol -1 on to IPOPT)."""
     from pydantic import ValidationError
 
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
 
     try:
         return type(solver).model_validate({**solver.model_dump(), **updates})
@@ -82,14 +82,14 @@ def relaxation_for(dp, use: bool):
     opts = dp.spec.solver
     if not use or not (opts.relaxed_bounds or opts.convex_start):
         return None
-    from optim.convex import relax
+    from mountopt.optim.convex import relax
 
     return relax(dp)
 
 
 def run(args) -> int:
-    from optim.design import design_problem
-    from optim.ipopt import solve
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.ipopt import solve
 
     problem = solver_overrides(load(args), args)
     dp = design_problem(problem)
@@ -139,7 +139,7 @@ def run(args) -> int:
 
 
 def result_payload(dp, result, relaxation, notes) -> dict:
-    from optim.objective import TERM_UNITS
+    from mountopt.optim.objective import TERM_UNITS
 
     ver = result.verification
     stats = result.stats.to_dict() if result.stats else {}
@@ -203,7 +203,7 @@ def _label_modes(dp, ver, start: list[dict], returned: list[dict]) -> str:
     maximum-KEF assignment gives it at the start, the label windows and decouplings name) and
     each returned mode the label it carries (`tracked_as`): the start mode the solver followed
     to it (MAC of its eigenpair), else the assignment at the returned design. Returns which."""
-    from optim.design import identify, start_modes
+    from mountopt.optim.design import identify, start_modes
 
     for lab, j in identify(*start_modes(dp), dp.body).items():
         start[j]["label"] = lab
@@ -279,7 +279,7 @@ def _solver_phrase(result) -> str:
 
 
 def _modes(dp, k):
-    from model.modal import solve_modes
+    from mountopt.model.modal import solve_modes
 
     return solve_modes(dp.system_at(k))
 
@@ -348,8 +348,8 @@ def _band(dp):
 
 
 def _plot_dsr(path, dp, result) -> None:
-    from model.response import sweep
-    from optim.verify import design_problem_at
+    from mountopt.model.response import sweep
+    from mountopt.optim.verify import design_problem_at
 
     curves = {"start": sweep(design_problem_at(dp, dp.start)),
               _label(result): sweep(design_problem_at(dp, result.extra["k"],

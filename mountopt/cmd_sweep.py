@@ -19,8 +19,8 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from optim.design import design_problem
-    from optim.tradeoff import sweep
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.tradeoff import sweep
 
     problem = load(args)
     if not (0 < args.lo < args.hi) or args.steps < 2:

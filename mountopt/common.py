@@ -9,8 +9,8 @@ import os
 import sys
 from pathlib import Path
 
-from model.problem import Problem, ProblemError, load_problem
-from model.schema import PLAIN_NAME
+from mountopt.model.problem import Problem, ProblemError, load_problem
+from mountopt.model.schema import PLAIN_NAME
 
 
 def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"):
@@ -27,8 +27,8 @@ def load(args) -> Problem:
     if problem.spec.name is None:
         _check_stem(problem)
     if problem.spec.design is not None:
-        from optim.constraints import declared_constraints
-        from optim.design import design_problem
+        from mountopt.optim.constraints import declared_constraints
+        from mountopt.optim.design import design_problem
 
         declared_constraints(design_problem(problem))
     warn_unit_slips(problem)
@@ -38,7 +38,7 @@ def load(args) -> Problem:
 def warn_unit_slips(problem: Problem) -> None:
     """Values that validate but look like a unit slip (metres for mm, kN/mm, radians), on
     stderr: the schema cannot reject them, each is possible alone."""
-    from model.plausibility import unit_warnings
+    from mountopt.model.plausibility import unit_warnings
 
     for warning in unit_warnings(problem):
         print(f"warning: {warning}", file=sys.stderr)

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from model.modal import Modes, tra_angles_deg
-from model.system import System
+from mountopt.model.modal import Modes, tra_angles_deg
+from mountopt.model.system import System
 
 ISOLATION_RATIO = math.sqrt(2.0)  # the band drawn when the problem declares no isolation
 KEF_NOTE = (
@@ -31,7 +31,7 @@ def isolation_ratio(spec) -> tuple[float, str]:
 
 
 def isolation_band(f_exc: float | None, ratio: float) -> list[float] | None:
-    from model.excitation import isolation_band_hz
+    from mountopt.model.excitation import isolation_band_hz
 
     return None if f_exc is None else list(isolation_band_hz(f_exc, ratio))
 

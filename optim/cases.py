@@ -19,10 +19,9 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from model.modal import Modes
-from optim.constraints import Band, Constraint, Separation, Window
-from optim.design import DesignProblem, body_modes
+from mountopt.model.modal import Modes
+from mountopt.optim.constraints import Band, Constraint, Separation, Window
+from mountopt.optim.design import DesignProblem, body_modes
 
 
 @dataclass
@@ -123,7 +122,7 @@ def screen_declared_box(dp: DesignProblem, constraints: list[Constraint]) -> dic
     """The screen solve runs first, at the declared rate box: every side case and why the
     eigenvalue bounds rule it out (None: they do not). `infeasible` when every case is ruled
     out: no design in the box meets the declared constraints (a proof, as in solve)."""
-    from optim.design import identify, start_modes
+    from mountopt.optim.design import identify, start_modes
 
     if dp.geometry:
         return {"applies": False, "infeasible": False, "cases": [],

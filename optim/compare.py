@@ -16,11 +16,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
-from optim.design import DesignProblem
-from optim.objective import objective_refs, objective_terms, weighted_objective
-from optim.result import Status, final_status
-from optim.verify import verify
+from mountopt.optim.design import DesignProblem
+from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
+from mountopt.optim.result import Status, final_status
+from mountopt.optim.verify import verify
 
 DE_PENALTY = 1e3
 EQUAL_RTOL = 1e-6  # objectives this close (relative) count as equal in the table
@@ -44,7 +43,7 @@ def _from_result(method, res, wall, note="") -> dict:
 
 
 def run_ipopt(dp, **kw) -> dict:
-    from optim import ipopt
+    from mountopt.optim import ipopt
 
     t = time.perf_counter()
     res = ipopt.solve(dp, **kw)
@@ -55,7 +54,7 @@ def run_ipopt(dp, **kw) -> dict:
 
 
 def run_convex_start(dp, relaxation) -> dict:
-    from optim import ipopt
+    from mountopt.optim import ipopt
 
     method = "ipopt (convex start, relaxed bounds)"
     if relaxation is None:
@@ -89,7 +88,7 @@ def _no_design_reason(relaxation) -> str:
 def run_scipy(dp, method: str, side: list[str] | None = None) -> dict:
     """scipy on the same NLP. With `side`, only the band side IPOPT's enumeration chose is
     solved (the comparison is of NLP solvers on one NLP; the enumeration is IPOPT's)."""
-    from optim import ipopt, scipy_nlp
+    from mountopt.optim import ipopt, scipy_nlp
 
     t = time.perf_counter()
     res = ipopt.solve(dp, backend=scipy_nlp.BACKENDS[method], name=method, only_cases=side)
@@ -178,7 +177,7 @@ def run_convex_bound(dp, relaxation) -> dict | None:
     (`optim.convex.rate_deviation_bound`); None when no sound bound exists (see
     `convex_bound_skipped`). Every design meeting the declared constraints exactly has an
     objective ≥ this (a verified one may sit below by the verification tolerance)."""
-    from optim.convex import rate_deviation_bound
+    from mountopt.optim.convex import rate_deviation_bound
 
     if convex_bound_skipped(dp, relaxation) is not None:
         return None
@@ -198,7 +197,7 @@ def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, se
             progress=None) -> dict:
     relaxation = None
     try:
-        from optim.convex import relax
+        from mountopt.optim.convex import relax
 
         relaxation = relax(dp)
     except ImportError:  # pragma: no cover - the convex module ships with the package

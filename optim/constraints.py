@@ -18,9 +18,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from model import units
-from model.excitation import isolation_band_hz
-from optim.design import DesignProblem, mode_label
+from mountopt.model import units
+from mountopt.model.excitation import isolation_band_hz
+from mountopt.optim.design import DesignProblem, mode_label
 
 
 @dataclass(frozen=True)

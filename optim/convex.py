@@ -63,12 +63,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-from scipy.optimize import linear_sum_assignment
-
-from model import units
-from model.presets import rigid_base
-from model.system import System, rate_basis, stiffness_matrix
-from optim.constraints import (
+from mountopt.model import units
+from mountopt.model.presets import rigid_base
+from mountopt.model.system import System, rate_basis, stiffness_matrix
+from mountopt.optim.constraints import (
     Band,
     Compliance,
     Constraint,
@@ -76,8 +74,9 @@ from optim.constraints import (
     Window,
     declared_constraints,
 )
-from optim.design import DesignProblem
-from optim.result import SolverStats, Status
+from mountopt.optim.design import DesignProblem
+from mountopt.optim.result import SolverStats, Status
+from scipy.optimize import linear_sum_assignment
 
 SOLVERS = ("CLARABEL", "SCS")
 SCS_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000}
@@ -176,7 +175,7 @@ class RigidBaseModel:
     def __init__(self, dp: DesignProblem, system: System | None = None):
         """system: the model the statements are made on; default the rigid base derived from
         the declared model (a benchmark may pass the declared coupled model itself)."""
-        from model.loads import static_ratios
+        from mountopt.model.loads import static_ratios
 
         self.dp = dp
         declared = dp.system
@@ -262,7 +261,7 @@ class RigidBaseModel:
         return k0, np.array(parts).reshape(self.nv, self.n, self.n)
 
     def load_vectors(self) -> dict[str, np.ndarray]:
-        from model.loads import load_vectors
+        from mountopt.model.loads import load_vectors
 
         problem = dataclasses.replace(self.dp.problem, system=self.system)
         return load_vectors(problem)
@@ -1156,9 +1155,9 @@ def _design_report(dp, model: RigidBaseModel, best: Case | None, constraints) ->
     out = {"coupled": None, "rigid_base": None, "gap": [], "verified": None, "violations": []}
     if best is None:
         return out
-    from model.modal import solve_modes
-    from optim.design import identify
-    from optim.verify import verify
+    from mountopt.model.modal import solve_modes
+    from mountopt.optim.design import identify
+    from mountopt.optim.verify import verify
 
     k = best.k
     declared = dp.system_at(k)

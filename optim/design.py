@@ -16,12 +16,11 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
+from mountopt.model import units
+from mountopt.model.modal import DIRECTION_NAMES, Modes, solve_modes
+from mountopt.model.problem import Problem, ProblemErrors
+from mountopt.model.system import LOCAL_AXES, System, rate_basis
 from scipy.optimize import linear_sum_assignment
-
-from model import units
-from model.modal import DIRECTION_NAMES, Modes, solve_modes
-from model.problem import Problem, ProblemErrors
-from model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them

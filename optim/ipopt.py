@@ -25,12 +25,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-
-from model import units
-from model.system import assemble, casadi_ops, element_deflection_map
-from optim import parallel
-from optim.cases import Case, separation_block, side_cases, weyl_screen
-from optim.constraints import (
+from mountopt.model import units
+from mountopt.model.system import assemble, casadi_ops, element_deflection_map
+from mountopt.optim import parallel
+from mountopt.optim.cases import Case, separation_block, side_cases, weyl_screen
+from mountopt.optim.constraints import (
     Band,
     Compliance,
     Constraint,
@@ -41,16 +40,16 @@ from optim.constraints import (
     Window,
     declared_constraints,
 )
-from optim.design import DesignProblem, body_modes, identify, start_modes
-from optim.objective import (
+from mountopt.optim.design import DesignProblem, body_modes, identify, start_modes
+from mountopt.optim.objective import (
     durability_cases,
     mount_names,
     objective_refs,
     objective_terms,
     weighted_objective,
 )
-from optim.result import Result, SolverStats, Status, final_status, ipopt_status
-from optim.verify import verify
+from mountopt.optim.result import Result, SolverStats, Status, final_status, ipopt_status
+from mountopt.optim.verify import verify
 
 MAX_CASES = 128
 PRUNE = True  # warm re-solves skip cases a previous solve in a larger box shows beaten
@@ -648,8 +647,8 @@ class IpoptFormulation:
 
     def _harmonic_block(self, rates, geometry, Ks, sym, zeta, ops):
         """Real 2n form of the forced response at idle, one block per engine order."""
-        from model.excitation import excitation_vectors
-        from model.response import dsr_row
+        from mountopt.model.excitation import excitation_vectors
+        from mountopt.model.response import dsr_row
 
         ca, n, dp = self.ca, self.n, self.dp
         problem = dp.problem
@@ -694,7 +693,7 @@ class IpoptFormulation:
         return used
 
     def _static_block(self, rates, geometry, ops):
-        from model.loads import load_vectors, static_ratios
+        from mountopt.model.loads import load_vectors, static_ratios
 
         n, dp = self.n, self.dp
         problem = dp.problem
@@ -846,7 +845,7 @@ class IpoptFormulation:
         bounds = np.array([case.mu_bounds[j] for j in cols])
         B, T = dp.basis, dp.rate_map
         system0 = dp.system_at(k0)
-        from model.modal import solve_modes
+        from mountopt.model.modal import solve_modes
 
         modes0 = solve_modes(system0)
         order = self._column_order(system0, modes0)
@@ -1044,7 +1043,7 @@ class IpoptFormulation:
             elif name in {gv.name for gv in dp.geometry}:
                 parts.append(np.zeros(3))
             elif name == "phi":
-                from model.modal import solve_modes
+                from mountopt.model.modal import solve_modes
 
                 modes = solve_modes(system)
                 self._x0_modes = modes
@@ -1087,8 +1086,8 @@ class IpoptFormulation:
     def _harmonic_start(self, system, j, shared):
         import dataclasses
 
-        from model.excitation import excitation_vectors
-        from model.response import dynamics
+        from mountopt.model.excitation import excitation_vectors
+        from mountopt.model.response import dynamics
 
         if "dynamics" not in shared:
             problem = dataclasses.replace(self.dp.problem, system=system)
@@ -1106,7 +1105,7 @@ class IpoptFormulation:
     def _static_start(self, system, j, shared):
         import dataclasses
 
-        from model.loads import static_solve
+        from mountopt.model.loads import static_solve
 
         if "static" not in shared:
             shared["static"] = static_solve(dataclasses.replace(self.dp.problem, system=system))

@@ -17,9 +17,8 @@ design for dimensional terms (so weights are dimensionless) and 1 for the others
 from __future__ import annotations
 
 import numpy as np
-
-from model import units
-from model.response import mount_names
+from mountopt.model import units
+from mountopt.model.response import mount_names
 
 # term → (unit, normalised by its baseline value)
 TERM_UNITS = {
@@ -56,7 +55,7 @@ def max_mount_deflection_mm(problem, body: str) -> float:
 
 def mount_deflections_mm(problem, body: str) -> np.ndarray:
     """(cases × mounts, 3) local deflections in mm over the durability cases."""
-    from model.loads import element_deflections, static_solve
+    from mountopt.model.loads import element_deflections, static_solve
 
     mounts = set(mount_names(problem.system, body))
     cases = set(durability_cases(problem))
@@ -67,14 +66,14 @@ def mount_deflections_mm(problem, body: str) -> np.ndarray:
 
 def objective_terms(dp, k, geometry=None) -> dict[str, float]:
     """Raw value of every declared objective term at design k (N/m), numpy model."""
-    from optim.verify import design_problem_at
+    from mountopt.optim.verify import design_problem_at
 
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
     out = {}
     terms = dp.spec.objective
     if {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(terms):
-        from model.response import dsr_idle, reference_dsr_mm_s2
+        from mountopt.model.response import dsr_idle, reference_dsr_mm_s2
 
         idle = dsr_idle(problem)
         dsr = reference_dsr_mm_s2(idle)
@@ -95,8 +94,8 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
         base = dp.baseline
         out["rate_deviation"] = float(np.mean(((np.asarray(k) - base) / base) ** 2))
     if "decoupling" in terms:
-        from model.modal import solve_modes
-        from optim.design import identify
+        from mountopt.model.modal import solve_modes
+        from mountopt.optim.design import identify
 
         modes = solve_modes(system)
         ident = identify(system, modes, dp.body)

@@ -11,8 +11,7 @@ import time
 import warnings
 
 import numpy as np
-
-from optim.result import Status
+from mountopt.optim.result import Status
 
 SCIPY_STATUS_SLSQP = {0: Status.OPTIMAL, 9: Status.LIMIT, 4: Status.INFEASIBLE}
 

@@ -13,11 +13,10 @@ import dataclasses
 import time
 
 import numpy as np
-
-from model import units
-from optim.constraints import Deflection
-from optim.design import DesignProblem, body_modes
-from optim.objective import (
+from mountopt.model import units
+from mountopt.optim.constraints import Deflection
+from mountopt.optim.design import DesignProblem, body_modes
+from mountopt.optim.objective import (
     durability_cases,
     max_mount_deflection_mm,
     mount_names,
@@ -25,7 +24,7 @@ from optim.objective import (
     objective_terms,
     weighted_objective,
 )
-from optim.verify import bound_checks, design_problem_at, verify
+from mountopt.optim.verify import bound_checks, design_problem_at, verify
 
 INACTIVE_RTOL = 1e-3  # relative slack below ε at which the ε-constraint counts as inactive
 SWEEP_PARALLEL_MIN = 16  # scales below which forking costs more than it saves
@@ -64,9 +63,9 @@ def nvh_term(dp: DesignProblem) -> str:
 
 
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
-    from model.batch import BatchModal
-    from model.modal import Modes
-    from model.response import dsr_idle, reference_dsr_mm_s2
+    from mountopt.model.batch import BatchModal
+    from mountopt.model.modal import Modes
+    from mountopt.model.response import dsr_idle, reference_dsr_mm_s2
 
     scales = np.asarray(scales, dtype=float)
     mask = selected_mask(dp, selection)
@@ -112,7 +111,7 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
 
     # The numpy checks of each scale dominate (a few ms each): chunks of scales go to forked
     # workers, the batched modes above are shared with them.
-    from optim import parallel
+    from mountopt.optim import parallel
 
     chunks = [c for c in np.array_split(np.arange(len(scales)), 8) if len(c)]
     n_workers = parallel.workers(len(chunks)) if len(scales) >= SWEEP_PARALLEL_MIN else 1
@@ -149,7 +148,7 @@ def transitions(rows) -> list[dict]:
 
 def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     """ε-constraint front NVH vs max static mount deflection, every point verified."""
-    from optim import ipopt
+    from mountopt.optim import ipopt
 
     if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
         raise dp.problem.error("load_cases", "(missing)",
@@ -208,7 +207,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
                 break  # a tighter ε on this side will not be easier; the other pass covers it
         return points
 
-    from optim import parallel
+    from mountopt.optim import parallel
 
     passes = [(grid[::-1], soft, True), (grid, stiff, False)]
     out = []

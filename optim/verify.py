@@ -11,11 +11,10 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from model import units
-from model.modal import Modes, solve_modes
-from model.response import reference_dsr_mm_s2
-from optim.constraints import (
+from mountopt.model import units
+from mountopt.model.modal import Modes, solve_modes
+from mountopt.model.response import reference_dsr_mm_s2
+from mountopt.optim.constraints import (
     Band,
     Compliance,
     Constraint,
@@ -26,7 +25,7 @@ from optim.constraints import (
     Window,
     declared_constraints,
 )
-from optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
+from mountopt.optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
 
 BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
 GEOMETRY_ATOL = 1e-6  # mm or deg: design.yaml rounds positions and angles to 6 decimals
@@ -165,7 +164,7 @@ def _other_modes(system, modes: Modes, other: str) -> list[int]:
 
 
 def _deflections(problem) -> dict[str, dict[str, np.ndarray]]:
-    from model.loads import element_deflections, static_solve
+    from mountopt.model.loads import element_deflections, static_solve
 
     return {case: element_deflections(problem.system, u)
             for case, u in static_solve(problem).items()}
@@ -173,13 +172,13 @@ def _deflections(problem) -> dict[str, dict[str, np.ndarray]]:
 
 def _compliance(problem, case: str) -> float:
     """fᵀu (J) of a load case on the static stiffness."""
-    from model.loads import load_vectors, static_solve
+    from mountopt.model.loads import load_vectors, static_solve
 
     return float(load_vectors(problem)[case] @ static_solve(problem)[case])
 
 
 def _dsr(problem) -> dict:
-    from model.response import dsr_idle
+    from mountopt.model.response import dsr_idle
 
     return dsr_idle(problem)
 

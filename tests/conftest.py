@@ -3,14 +3,20 @@ files."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
+# The tests run against the installed package. `python -m pytest` puts the repository root on
+# sys.path, where the source folder mountopt/ (without model/ and optim/ inside it) would
+# shadow it: take the root off before anything imports mountopt.
+_ROOT = Path(__file__).resolve().parents[1]
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _ROOT]
 
-from model.system import AXES, Body, Element, System
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from mountopt.model.system import AXES, Body, Element, System  # noqa: E402
 
-PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+PROBLEMS = _ROOT / "problems"
 
 
 def _random_spd(rng: np.random.Generator, lo: float, hi: float) -> np.ndarray:

@@ -10,8 +10,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-
-from model.system import Element, casadi_ops, stiffness_matrix
+from mountopt.model.system import Element, casadi_ops, stiffness_matrix
 
 
 def _symbolic_stiffness(system):

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from model.batch import BatchModal
-from model.modal import DEGENERATE_RTOL, kinetic_energy_fractions, solve_modes
-from model.problem import load_problem
-from model.system import rate_basis, stiffness_matrix
+from mountopt.model.batch import BatchModal
+from mountopt.model.modal import DEGENERATE_RTOL, kinetic_energy_fractions, solve_modes
+from mountopt.model.problem import load_problem
+from mountopt.model.system import rate_basis, stiffness_matrix
 
 
 def _rates_dict(system, row):
@@ -100,14 +99,15 @@ def test_scaled_rates_broadcasts_per_design_element_and_rate(random_system):
 
 
 def test_chunks_and_worker_processes_do_not_change_results(random_system, monkeypatch):
-    import model.batch
+    import mountopt.model.batch
 
     system = random_system(6)
     rates = BatchModal(system).scaled_rates(
         np.random.default_rng(6).uniform(0.5, 2.0, (101, 3 * len(system.elements))))
     serial = BatchModal(system, chunk_size=4096).modes(rates)
     chunked = BatchModal(system, chunk_size=10).modes(rates)
-    monkeypatch.setattr(model.batch, "MIN_ROWS_PER_PROCESS", 1)  # parallel even for 101 rows
+    # parallel even for 101 rows
+    monkeypatch.setattr(mountopt.model.batch, "MIN_ROWS_PER_PROCESS", 1)
     with BatchModal(system, chunk_size=8, processes=2) as parallel:
         in_workers = parallel.modes(rates)
         eigenvalues = parallel.eigenvalues(rates)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from mountopt.model.problem import read_yaml
 
-from model.problem import read_yaml
 from mountopt.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -179,11 +179,11 @@ def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):
     the stiffest rates the numpy model's highest mode is 34.1 Hz, and every eigenvalue grows
     with every rate, so no design in the box reaches 40 Hz. The rigid-base relaxation imposes
     only a trace statement here and calls it feasible; check must say infeasible, as solve."""
-    from model.modal import solve_modes
-    from model.problem import load_problem
-    from optim import ipopt
-    from optim.design import design_problem
-    from optim.result import Status
+    from mountopt.model.modal import solve_modes
+    from mountopt.model.problem import load_problem
+    from mountopt.optim import ipopt
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.result import Status
 
     path = window_problem(tmp_path)
     data = yaml.safe_load(path.read_text())

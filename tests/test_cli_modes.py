@@ -82,8 +82,7 @@ def test_text_output_lists_the_modes(problems_dir, tmp_path, capsys):
 
 def _ratio_2_problem(tmp_path) -> Path:
     import yaml
-
-    from model.problem import read_yaml
+    from mountopt.model.problem import read_yaml
 
     data = read_yaml(Path(__file__).resolve().parents[1] / "problems" / "paper_16dof.yaml")
     data["name"] = "ratio2"
@@ -125,9 +124,10 @@ def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monke
 
 
 def test_solve_mode_map_band_uses_the_declared_ratio(tmp_path):
-    from model.problem import load_problem
+    from mountopt.model.problem import load_problem
+    from mountopt.optim.design import design_problem
+
     from mountopt.cmd_solve import _band
-    from optim.design import design_problem
 
     f = 850 / 60  # paper_16dof: 850 rpm, order 1
     assert _band(design_problem(load_problem(_ratio_2_problem(tmp_path)))) == pytest.approx(

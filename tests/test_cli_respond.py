@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from mountopt.model.problem import load_problem
+from mountopt.model.response import dsr_idle
 
-from model.problem import load_problem
-from model.response import dsr_idle
 from mountopt.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import from_dict, load_problem, read_yaml
+from mountopt.optim import compare as cmp
+from mountopt.optim.convex import relax
+from mountopt.optim.design import design_problem
+from mountopt.optim.objective import objective_terms
 
-from model.modal import solve_modes
-from model.problem import from_dict, load_problem, read_yaml
 from mountopt.cli import main
-from optim import compare as cmp
-from optim.convex import relax
-from optim.design import design_problem
-from optim.objective import objective_terms
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 DOFS = ["x", "y", "z", "rx", "ry", "rz"]
@@ -92,7 +92,7 @@ def test_bound_row_matches_the_global_optimum_of_a_convex_problem():
     0 (identity-free, one window for all): with the convex rate_deviation objective the
     problem is convex, so IPOPT's verified local optimum is the global one and the certified
     bound must meet it (from below, up to the verification tolerance IPOPT's design uses)."""
-    from optim import ipopt
+    from mountopt.optim import ipopt
 
     dp = dataset_a([{"mode": f"engine.{a}", "lo_hz": 9.0, "hi_hz": 95.0} for a in DOFS])
     row = cmp.run_convex_bound(dp, relax(dp))

@@ -10,14 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mountopt.model.problem import from_dict, load_problem, read_yaml
+from mountopt.model.system import stiffness_matrix
+from mountopt.optim import convex
+from mountopt.optim.convex import relax
+from mountopt.optim.design import design_problem
+from mountopt.optim.result import Status
 from scipy.optimize import linear_sum_assignment
-
-from model.problem import from_dict, load_problem, read_yaml
-from model.system import stiffness_matrix
-from optim import convex
-from optim.convex import relax
-from optim.design import design_problem
-from optim.result import Status
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 DOFS = ["x", "y", "z", "rx", "ry", "rz"]

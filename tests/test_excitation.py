@@ -4,16 +4,15 @@ import math
 
 import numpy as np
 import pytest
-
-from model import units
-from model.excitation import (
+from mountopt.model import units
+from mountopt.model.excitation import (
     excitation_sweep,
     excitation_vectors,
     generalized_force,
     harmonics_at,
     orders,
 )
-from model.problem import ProblemError, from_dict
+from mountopt.model.problem import ProblemError, from_dict
 
 M_REC, R_MM, L_MM, S_MM = 0.42, 38.0, 135.0, 82.0  # plausible small-engine data (test input)
 

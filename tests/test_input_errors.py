@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 import yaml
+from mountopt.model.problem import read_yaml
+from mountopt.optim.result import Status
 
-from model.problem import read_yaml
 from mountopt.cli import EXIT_INFEASIBLE, EXIT_INPUT, main
-from optim.result import Status
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -255,7 +255,7 @@ def test_exit_code_survives_a_closed_pipe(tmp_path):
     (3, 0.0, Status.ERROR),  # callback stop
 ])
 def test_trust_constr_exit_codes(code, violation, status):
-    from optim.scipy_nlp import trust_constr_status
+    from mountopt.optim.scipy_nlp import trust_constr_status
 
     assert trust_constr_status(code, violation) is status
 
@@ -298,7 +298,7 @@ def _args(tmp_path, file, design=None):
 
 
 def _problem(name="p"):
-    from model.problem import from_dict
+    from mountopt.model.problem import from_dict
 
     data = _nvh()
     data["name"] = name
@@ -313,7 +313,8 @@ def _problem(name="p"):
     ("solve", None, "my_edit.yaml"),  # a command listing no outputs: its whole folder
 ])
 def test_no_output_or_stale_file_may_be_an_input(tmp_path, sub, outputs, relpath):
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
+
     from mountopt.cmd_compare import OUTPUTS as COMPARE_OUTPUTS
     from mountopt.common import results_dir
 
@@ -331,7 +332,8 @@ def test_no_output_or_stale_file_may_be_an_input(tmp_path, sub, outputs, relpath
 
 
 def test_an_output_linked_to_the_input_is_refused_and_other_files_are_fine(tmp_path):
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
+
     from mountopt.common import results_dir
 
     src = tmp_path / "mine.yaml"

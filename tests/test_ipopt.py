@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from model.problem import from_dict
-from optim import ipopt
-from optim.design import design_problem
-from optim.result import Status
-from optim.verify import verify
+from mountopt.model.problem import from_dict
+from mountopt.optim import ipopt
+from mountopt.optim.design import design_problem
+from mountopt.optim.result import Status
+from mountopt.optim.verify import verify
 
 G = 9.80665
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -78,7 +77,7 @@ def test_two_variables_against_dense_grid():
     for kf, kr in itertools.product(grid, grid):
         k = np.array([kf, kr])
         if verify(dp, k).satisfied:
-            from optim.objective import objective_terms
+            from mountopt.optim.objective import objective_terms
 
             best = min(best, objective_terms(dp, k)["deflection_max"])
     got = res.extra["terms"]["deflection_max"]
@@ -130,7 +129,7 @@ def test_start_point_satisfies_the_model_equations():
 
 def test_symbolic_dsr_equals_numpy_response():
     # the NLP's DSR term at the start equals model.response.dsr_idle (independent numpy path)
-    from model.response import dsr_idle
+    from mountopt.model.response import dsr_idle
 
     data = two_mass_problem()
     data["excitation"] = {"idle_rpm": 850, "harmonics": [
@@ -209,7 +208,7 @@ def crossing_problem():
 def test_tracked_mode_crosses_wheel_hop_and_identity_is_verified():
     problem = from_dict(crossing_problem())
     dp = design_problem(problem)
-    from model.modal import solve_modes
+    from mountopt.model.modal import solve_modes
 
     start = solve_modes(problem.system)
     assert start.dominant_bodies[0] == "engine"  # engine bounce below wheel hop at the start
@@ -234,7 +233,7 @@ def test_identity_line_names_the_label_the_start_and_the_mode_now():
     with that mode's dominant DOF, and the mode the checks use (review L12). Dataset A
     (problems/nvhteam_6dof.yaml) at its baseline; the facts the wording states are computed
     here from the KEF matrix."""
-    from model.problem import load_problem
+    from mountopt.model.problem import load_problem
 
     dp = design_problem(load_problem(Path(__file__).parents[1] / "problems/nvhteam_6dof.yaml"))
     ver0 = verify(dp, dp.baseline)
@@ -283,7 +282,7 @@ def test_problem_structure_is_reused_for_new_bounds():
 
 
 def test_invalid_design_references_give_clear_errors():
-    from model.problem import ProblemError
+    from mountopt.model.problem import ProblemError
 
     data = copy.deepcopy(one_dof())
     data["design"]["variables"][0]["element"] = "nope"
@@ -355,9 +354,8 @@ def test_closed_form_bilinear_derivatives_equal_automatic_differentiation():
     the same NLP. The paper case has dampers, a loss factor and load cases, and the objective
     here mixes terms so that epigraph and rest rows are present too."""
     import casadi as ca
-
-    from model.problem import load_problem
-    from optim.tradeoff import with_objective
+    from mountopt.model.problem import load_problem
+    from mountopt.optim.tradeoff import with_objective
 
     dp = design_problem(load_problem(PROBLEMS / "paper_16dof.yaml"))
     dp = with_objective(dp, {"dsr_idle": 1.0, "deflection_max": 0.5, "mount_force_sum": 0.2})

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-
-from model import units
-from model.loads import (
+from mountopt.model import units
+from mountopt.model.loads import (
     element_deflections,
     evaluate_limits,
     load_case_report,
@@ -12,8 +11,8 @@ from model.loads import (
     static_solve,
     static_stiffness,
 )
-from model.problem import ProblemError, from_dict
-from model.system import rotation_matrix, stiffness_matrix
+from mountopt.model.problem import ProblemError, from_dict
+from mountopt.model.system import rotation_matrix, stiffness_matrix
 
 # datasets.md, Dataset A (NVHteam / SAIPA, InputParameters.m): engine on three mounts
 ENGINE_CG = np.array([-807.342, -153.998, 312.416])

@@ -6,16 +6,15 @@ import math
 
 import numpy as np
 import pytest
-
-from model.modal import (
+from mountopt.model.modal import (
     DEGENERATE_RTOL,
     UnrestrainedDofError,
     kinetic_energy_fractions,
     solve_modes,
     torque_roll_axis,
 )
-from model.problem import load_problem
-from model.system import AXES, Body, Element, System, rotation_matrix, stiffness_matrix
+from mountopt.model.problem import load_problem
+from mountopt.model.system import AXES, Body, Element, System, rotation_matrix, stiffness_matrix
 
 TWO_PI = 2 * math.pi
 DIAG = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))

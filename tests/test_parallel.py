@@ -7,11 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-
-from model.problem import from_dict
-from model.system import stiffness_matrix
-from optim import ipopt, parallel
-from optim.design import design_problem
+from mountopt.model.problem import from_dict
+from mountopt.model.system import stiffness_matrix
+from mountopt.optim import ipopt, parallel
+from mountopt.optim.design import design_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -143,7 +142,7 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
 
 @pytest.fixture(scope="module")
 def paper_form():
-    from model.problem import load_problem
+    from mountopt.model.problem import load_problem
 
     dp = design_problem(load_problem(PROBLEMS / "paper_16dof.yaml"))
     return dp, ipopt.IpoptFormulation(dp)
@@ -181,8 +180,8 @@ def test_phase_one_puts_each_band_case_on_its_side(paper_form):
     """The phase-1 start of each side case of the paper problem meets that case's eigenvalue
     bounds on the numpy model: its m lowest engine modes (by KEF, model.modal) below the band,
     the others above, within the rate box."""
-    from model.modal import solve_modes
-    from optim.design import body_modes
+    from mountopt.model.modal import solve_modes
+    from mountopt.optim.design import body_modes
 
     dp, form = paper_form
     n, admissible = admissible_band_sides(dp, dp.lower, dp.upper)
@@ -212,7 +211,7 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
     band": it stops at a stationary point with the eigenvalue bounds still missed, and IPOPT
     run on the case from there reaches the same (local) verdict. The solve then starts phase 1
     again from the declared start, which does reach that side."""
-    from optim.result import Status
+    from mountopt.optim.result import Status
 
     dp, form = paper_form
     nv = len(dp.variables)
@@ -233,8 +232,8 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
 def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     """The shipped infeasible window (out of reach of the rate box): every phase-1 start stops
     short, so the case is reported infeasible with the reason and IPOPT is not run on it."""
-    from model.problem import load_problem
-    from optim.result import Status
+    from mountopt.model.problem import load_problem
+    from mountopt.optim.result import Status
 
     dp = design_problem(load_problem(PROBLEMS / "infeasible_window.yaml"))
     form = ipopt.IpoptFormulation(dp)

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from model.plausibility import unit_warnings
-from model.problem import from_dict, load_problem, read_yaml
+from mountopt.model.plausibility import unit_warnings
+from mountopt.model.problem import from_dict, load_problem, read_yaml
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

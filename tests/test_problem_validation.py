@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+from mountopt.model.modal import UnrestrainedDofError, solve_modes
+from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, load_problem, read_yaml
 
-from model.modal import UnrestrainedDofError, solve_modes
-from model.problem import ProblemError, ProblemErrors, from_dict, load_problem, read_yaml
 from mountopt.cli import main
 
 
@@ -481,8 +481,8 @@ def test_angles_description_is_the_rotation_the_model_uses():
     """The schema's statement A = Rz(ψ)·Ry(θ)·Rx(φ) for angles_deg [φ, θ, ψ], built here from
     the elementary rotations, is model.system.rotation_matrix."""
     import numpy as np
+    from mountopt.model.system import rotation_matrix
 
-    from model.system import rotation_matrix
     from mountopt.cmd_schema import problem_schema
 
     text = problem_schema()["$defs"]["ElementSpec"]["properties"]["angles_deg"]["description"]

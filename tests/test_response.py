@@ -5,11 +5,9 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from scipy.spatial.transform import Rotation
-
-from model.excitation import excitation_vectors
-from model.problem import ProblemError, ProblemErrors, from_dict
-from model.response import (
+from mountopt.model.excitation import excitation_vectors
+from mountopt.model.problem import ProblemError, ProblemErrors, from_dict
+from mountopt.model.response import (
     direct_solve,
     dsr_idle,
     dsr_row,
@@ -20,7 +18,8 @@ from model.response import (
     point_row,
     sweep,
 )
-from model.system import element_deflection_map, rotation_matrix
+from mountopt.model.system import element_deflection_map, rotation_matrix
+from scipy.spatial.transform import Rotation
 
 # ------------------------------------------------------------------------- dataset A (13 DOF)
 # datasets.md, Dataset A (NVHteam / SAIPA, InputParameters.m), SI; engine CG and mount offsets

@@ -4,12 +4,12 @@ import json
 from pathlib import Path
 
 import pytest
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import load_problem
+from mountopt.optim.design import design_problem
+from mountopt.optim.verify import verify
 
-from model.modal import solve_modes
-from model.problem import load_problem
 from mountopt.cli import main
-from optim.design import design_problem
-from optim.verify import verify
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 SHIPPED = ["nvhteam_6dof", "nvhteam_13dof", "nvhcalc_6dof", "paper_16dof", "infeasible_window"]

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from model.problem import from_dict, read_yaml
-from model.response import dsr_idle
-from optim import ipopt
-from optim.design import design_problem
-from optim.verify import verify
+from mountopt.model.problem import from_dict, read_yaml
+from mountopt.model.response import dsr_idle
+from mountopt.optim import ipopt
+from mountopt.optim.design import design_problem
+from mountopt.optim.verify import verify
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

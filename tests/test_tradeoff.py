@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import from_dict, load_problem
+from mountopt.optim.compare import compare
+from mountopt.optim.design import design_problem
+from mountopt.optim.tradeoff import pareto, sweep
 
-from model.modal import solve_modes
-from model.problem import from_dict, load_problem
 from mountopt.cli import main
-from optim.compare import compare
-from optim.design import design_problem
-from optim.tradeoff import pareto, sweep
 
 G = 9.80665  # standard gravity, m/s² per g (the unit of load_cases accel_g)
 
@@ -75,8 +75,8 @@ def dp(small_problem):
 
 
 def test_compare_rows_are_verified_by_numpy_and_judged_against_ipopt(dp):
-    from optim.objective import objective_refs, objective_terms, weighted_objective
-    from optim.verify import verify
+    from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
+    from mountopt.optim.verify import verify
 
     out = compare(dp, de_maxiter=15, de_popsize=8, seed=0)
     rows = {r["method"]: r for r in out["runs"]}
@@ -277,9 +277,9 @@ def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem)
 def test_differential_evolution_stops_at_a_target_and_at_its_time_budget(dp):
     """The benchmark's time-to-target measure: DE stops once a verified candidate reaches the
     target (any verified one, for an infinite target) or once its time budget is spent."""
-    from optim.compare import run_differential_evolution
-    from optim.objective import objective_refs, objective_terms, weighted_objective
-    from optim.verify import verify
+    from mountopt.optim.compare import run_differential_evolution
+    from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
+    from mountopt.optim.verify import verify
 
     reached = run_differential_evolution(dp, seed=0, maxiter=200, popsize=8,
                                          target=math.inf, time_limit_s=60.0)
@@ -311,7 +311,7 @@ def test_pareto_deflections_are_those_of_the_moved_mounts(small_problem):
     # with a mount position as a variable, each point's max deflection must be that of its
     # own geometry (the declared one understated it and moved points across ε); reference: the
     # point's rates and position written into the problem dict and loaded afresh
-    from optim.objective import max_mount_deflection_mm
+    from mountopt.optim.objective import max_mount_deflection_mm
 
     data = small_problem()
     data["design"]["positions"] = [{"element": "front", "lower_mm": [250, 0, 0],

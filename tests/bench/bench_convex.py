@@ -28,10 +28,9 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-from model.problem import from_dict, load_problem, read_yaml  # noqa: E402
-from optim import convex  # noqa: E402
-from optim.design import design_problem  # noqa: E402
+from mountopt.model.problem import from_dict, load_problem, read_yaml  # noqa: E402
+from mountopt.optim import convex  # noqa: E402
+from mountopt.optim.design import design_problem  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGET_S = 0.5

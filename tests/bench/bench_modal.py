@@ -22,12 +22,11 @@ from pathlib import Path
 import numpy as np
 import scipy
 import scipy.linalg
-
-from model.batch import BatchModal
-from model.modal import kinetic_energy_fractions
-from model.presets import vehicle_16dof
-from model.problem import load_problem
-from model.system import Body, Element, System, rate_basis
+from mountopt.model.batch import BatchModal
+from mountopt.model.modal import kinetic_energy_fractions
+from mountopt.model.presets import vehicle_16dof
+from mountopt.model.problem import load_problem
+from mountopt.model.system import Body, Element, System, rate_basis
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "problems" / "paper_16dof.yaml"

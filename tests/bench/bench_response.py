@@ -25,10 +25,9 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-
-from model.excitation import crank_speed, excitation_sweep  # noqa: E402
-from model.problem import from_dict, load_problem  # noqa: E402
-from model.response import direct_solve, dsr_row, dynamics, modal_solve, sweep  # noqa: E402
+from mountopt.model.excitation import crank_speed, excitation_sweep  # noqa: E402
+from mountopt.model.problem import from_dict, load_problem  # noqa: E402
+from mountopt.model.response import direct_solve, dsr_row, dynamics, modal_solve, sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 N_POINTS = 2000

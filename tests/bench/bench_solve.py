@@ -30,9 +30,9 @@ def main() -> None:
     ap.add_argument("--de-popsize", type=int, default=10)
     args = ap.parse_args()
 
-    from model.problem import load_problem
-    from optim import ipopt
-    from optim.design import design_problem
+    from mountopt.model.problem import load_problem
+    from mountopt.optim import ipopt
+    from mountopt.optim.design import design_problem
 
     print(f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '(unset)')}")
     problem = load_problem(args.file)
@@ -100,7 +100,7 @@ def main() -> None:
     # "≥ 100× faster at an equal or better verified objective" is measured as DE's time to
     # reach IPOPT's verified objective, with a budget of 100× IPOPT's build + solve time: if
     # DE has not reached it by then, the ratio is above 100× whatever DE would need after.
-    from optim.compare import run_differential_evolution
+    from mountopt.optim.compare import run_differential_evolution
 
     budget = args.ratio_target * total
     de = run_differential_evolution(dp, seed=1, maxiter=args.de_maxiter,

@@ -24,9 +24,9 @@ PROBLEMS = tuple(str(_PROBLEMS_DIR / f) for f in ("paper_16dof.yaml", "nvhteam_6
 
 
 def run_suite(path: str, instances: int) -> dict:
-    from model.problem import load_problem
-    from optim import ipopt
-    from optim.design import design_problem
+    from mountopt.model.problem import load_problem
+    from mountopt.optim import ipopt
+    from mountopt.optim.design import design_problem
 
     dp = design_problem(load_problem(path))
     form = ipopt.IpoptFormulation(dp)
@@ -51,7 +51,7 @@ def main() -> None:
     ap.add_argument("--instances", type=int, default=8)
     args = ap.parse_args()
 
-    from optim import ipopt, parallel
+    from mountopt.optim import ipopt, parallel
 
     parallel.workers = lambda n, wanted=None: 1  # serial: times add up, no scheduling noise
     ours_pivtol = ipopt.MUMPS_PIVTOL

@@ -23,13 +23,12 @@ PAPER = str(Path(__file__).resolve().parents[2] / "problems" / "paper_16dof.yaml
 def main() -> None:
     path = sys.argv[1] if len(sys.argv) > 1 else PAPER
     import scipy.linalg
-
-    from model.problem import load_problem
-    from optim import ipopt
-    from optim.constraints import Deflection
-    from optim.design import design_problem
-    from optim.objective import durability_cases, mount_names
-    from optim.tradeoff import nvh_term, pareto, sweep, with_objective
+    from mountopt.model.problem import load_problem
+    from mountopt.optim import ipopt
+    from mountopt.optim.constraints import Deflection
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.objective import durability_cases, mount_names
+    from mountopt.optim.tradeoff import nvh_term, pareto, sweep, with_objective
 
     dp = design_problem(load_problem(path))
     print(f"problem {dp.problem.name}: {dp.system.n} DOF, {len(dp.variables)} rate variables")
@@ -44,7 +43,7 @@ def main() -> None:
     for s in scales:
         scipy.linalg.eigh(dp.stiffness(dp.baseline * s), mass)
     t_loop = time.perf_counter() - t
-    from model.batch import BatchModal
+    from mountopt.model.batch import BatchModal
 
     rates = np.array([np.asarray(dp.rate_vector(dp.baseline * s)).reshape(-1) for s in scales])
     t = time.perf_counter()
