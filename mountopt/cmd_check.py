@@ -5,20 +5,25 @@
    design.yaml written by `mountopt solve`: any other difference, a body, an element, the
    damping, excitation, DSR point or load cases, is refused with exit 2), re-evaluated with
    the numpy model (`optim.verify.verify`): value, limit, margin, pass/fail.
-2. The eigenvalue screen solve runs first (`optim.cases`): each side case of the bands and
-   separations, and whether the Weyl bounds of the declared model at the softest and stiffest
-   rates rule it out; every case ruled out certifies the problem infeasible.
+2. The eigenvalue screen solve runs first (`optim.cases.screen_box`): the cases derived from
+   the declared bands and windows (each windowed mode on any side its window allows), each
+   ruled out only by Weyl's monotonicity theorem at the softest and stiffest rates, with its
+   assumptions printed; every case ruled out certifies the problem infeasible.
 3. The convex relaxation (`optim.convex.relax`): feasible / infeasible (certified) / unknown,
    the tightest rate bounds (declared → relaxed, N/mm), the max-margin design, and what the
    relaxation covers and does not cover.
 
 Exit codes: 0 the design meets every constraint; 1 it violates one; 3 the problem is
-certified infeasible within the declared bounds (by the screen or the relaxation); 2 invalid
-input.
+certified infeasible within the declared bounds (by the screen or the relaxation, both on the
+constraints widened by the verification tolerance); 2 invalid input. A proof together with a
+design that passes the verification is an internal error: the proof is withheld, the verdict
+is "unknown" (`optim.feasibility`).
 Writes OUT/<problem-name>/check/check.json.
 """
 
 from __future__ import annotations
+
+import textwrap
 
 import numpy as np
 
@@ -202,11 +207,10 @@ def _show(v) -> str:
 
 
 def run(args) -> int:
-    from mountopt.optim.cases import screen_declared_box
-    from mountopt.optim.constraints import declared_constraints
-    from mountopt.optim.convex import relax
+    import sys
+
     from mountopt.optim.design import design_problem
-    from mountopt.optim.verify import bound_checks, verify
+    from mountopt.optim.feasibility import assess
 
     problem = load(args)
     dp = design_problem(problem)
@@ -216,45 +220,30 @@ def run(args) -> int:
     else:
         k, geometry, source = dp.baseline, None, "baseline"
     out = results_dir(args, problem, "check", outputs=("check.json",))
-    ver = verify(dp, k, geometry)
-    checks = ver.checks + bound_checks(dp, k, geometry)
-    design_ok = all(c.satisfied for c in checks)
-    # solve's first step: the Weyl eigenvalue bounds of the declared model at the box corners
-    # can prove the box infeasible where the rigid-base relaxation only says "feasible"
-    screen = screen_declared_box(dp, declared_constraints(dp))
-    rel = relax(dp, solver=args.solver.upper())
-    proofs = [name for name, proved in (("the eigenvalue screen", screen["infeasible"]),
-                                        ("the relaxation", rel.certified_infeasible)) if proved]
-    if proofs:
+    result = assess(dp, k, geometry, solver=args.solver.upper())
+    rel = result.relaxation
+    if result.infeasible:
         code = EXIT_INFEASIBLE
     else:
-        code = EXIT_OK if design_ok else EXIT_NOT_MET
-    notes = []
-    if proofs and design_ok:
-        notes.append("the design passes the numpy verification (tolerance "
-                     f"{dp.spec.solver.verify_tol:g}) although {' and '.join(proofs)} "
-                     f"{'certifies' if len(proofs) == 1 else 'certify'} the problem "
-                     "infeasible: the design meets the constraints only within the "
-                     "verification tolerance")
-    if screen["infeasible"] and rel.feasible:
-        notes.append("the relaxation's 'feasible' is a necessary condition on its rigid-base "
-                     "statements only; the eigenvalue screen of the declared model rules out "
-                     "every case, so no design in the box meets the targets")
-    if geometry:
-        notes.append("the design changes mount positions/angles; the relaxation uses the "
-                     "declared geometry")
+        code = EXIT_OK if result.design_ok else EXIT_NOT_MET
+    if result.internal_error:
+        print(result.internal_error, file=sys.stderr)
     payload = {
         "problem": problem.name,
         "file": str(problem.path),
         "design_source": source,
         "design": dp.variables_n_per_mm(k),
-        "design_feasible": design_ok,
-        "constraints": [c.to_dict() for c in checks],
-        "max_violation": ver.max_violation,
-        "screen": screen,
+        "design_feasible": result.design_ok,
+        "constraints": [c.to_dict() for c in result.checks],
+        "max_violation": result.verification.max_violation,
+        "verify_tol": dp.spec.solver.verify_tol,
+        "verdict": result.verdict,
+        "proofs": list(result.proofs),
+        "internal_error": result.internal_error,
+        "screen": result.screen.to_dict(),
         "relaxation": rel.to_dict(),
         "exit_code": code,
-        "notes": notes,
+        "notes": list(result.notes),
     }
     report.write_json(out / "check.json", payload)
     if args.json:
@@ -271,14 +260,18 @@ def print_screen(dp, screen) -> None:
         print(f"{head}: not run ({screen['reason']})")
         return
     ruled_out = [c for c in screen["cases"] if c["reason"]]
+    print(f"{head}: {screen['verdict']}")
+    if screen["reason"]:
+        print(f"  {screen['reason']}")
     if screen["infeasible"]:
-        print(f"{head}: infeasible (certified)")
-        print("  no design within the declared rate bounds can meet the targets: every case is "
-              "ruled out")
-    else:
-        print(f"{head}: {len(ruled_out)} of {len(screen['cases'])} case(s) ruled out")
+        print("  no design within the declared rate bounds can meet the targets, even within "
+              "the verification tolerance: every case is ruled out")
     for c in ruled_out:
         print(f"  case {c['case']}: {c['reason']}")
+    if ruled_out:
+        print("  proof (assumptions):")
+        for a in screen["assumptions"]:
+            print(textwrap.fill(a, 100, initial_indent="    - ", subsequent_indent="      "))
 
 
 def _hz(v) -> str:
@@ -288,10 +281,7 @@ def _hz(v) -> str:
 def print_text(dp, payload, rel, out) -> None:
     name = payload["problem"]
     print(f"{name}: check of the {payload['design_source']} design")
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
-            for c in payload["constraints"]]
-    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    print(report.constraint_table(payload["constraints"], payload["verify_tol"]))
     bad = sum(not c["satisfied"] for c in payload["constraints"])
     print(f"design meets every declared constraint: "
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")

@@ -437,11 +437,7 @@ def print_summary(dp, result, payload, out, written) -> None:
         print(f"  {result.message}")
     for n in payload["notes"]:
         print(f"  note: {n}")
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
-            for c in payload["constraints"]]
-    constraints = report.format_table(["constraint", "value", "limit", "margin", ""], rows,
-                                      "lrrrl")
+    constraints = report.constraint_table(payload["constraints"], dp.spec.solver.verify_tol)
     if not design_returned(result):
         print("no design returned; constraints at the least-violating point reached:")
         print(constraints)

@@ -318,3 +318,24 @@ def limits_table(limits: Sequence[dict]) -> str:
               "pass" if r["satisfied"] else "FAIL"] for r in limits]
     return format_table(["case", "element", "axis", "deflection mm", "limit mm", "margin mm",
                          ""], table, "lllrrrl")
+
+
+WITHIN_TOL = "ok (within tol)"
+
+
+def constraint_table(constraints: list[dict], tol: float) -> str:
+    """The constraint rows of check and solve (Check.to_dict), a note under them when a row is
+    met only within the verification tolerance."""
+    def status(c):
+        if not c["satisfied"]:
+            return "VIOLATED"
+        return WITHIN_TOL if c.get("within_tolerance") else "ok"
+
+    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
+             f"{c['margin']:.4g}", status(c)] for c in constraints]
+    text = format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl")
+    if any(r[-1] == WITHIN_TOL for r in rows):
+        text += (f"\n{WITHIN_TOL}: the margin is negative but smaller than the verification "
+                 f"tolerance (solver.verify_tol = {tol:g} × the limit, at least {tol:g} in the "
+                 "check's unit; 1e-3 mm for deflections), which the verification accepts")
+    return text

@@ -16,7 +16,8 @@ meaning of each constraint is written down in one place: here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 from mountopt.model import units
 from mountopt.model.excitation import isolation_band_hz
@@ -99,6 +100,61 @@ class DsrMax:
 
 
 Constraint = Window | Band | Decoupling | Separation | Deflection | Compliance | DsrMax
+
+
+def tolerance_scale(limit: float, unit: str) -> float:
+    """What the verification tolerance is relative to: |limit| in the check's unit, floored at
+    1 (at 1e-3 for mm: 1 µm). A tolerance floor, not a unit conversion."""
+    return max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
+
+
+def _widened(c: Constraint, tol: float) -> Constraint | None:
+    """The constraint as the verification accepts it: every limit moved out by tol × its
+    scale (see tolerance_scale); None for a band that the tolerance closes."""
+    if isinstance(c, Window):
+        return replace(c, lo_hz=c.lo_hz - tol * tolerance_scale(c.lo_hz, "Hz"),
+                       hi_hz=c.hi_hz + tol * tolerance_scale(c.hi_hz, "Hz"))
+    if isinstance(c, Band):
+        lo = c.lo_hz + tol * tolerance_scale(c.lo_hz, "Hz")
+        hi = c.hi_hz - tol * tolerance_scale(c.hi_hz, "Hz")
+        return replace(c, lo_hz=lo, hi_hz=hi) if lo < hi else None
+    if isinstance(c, Compliance):
+        limit = units.to_n_mm(c.limit_j)
+        return replace(c, limit_j=units.work_j(limit + tol * tolerance_scale(limit, "N.mm")))
+    if isinstance(c, Deflection):
+        limit = units.to_mm(c.limit_m)
+        return replace(c, limit_m=units.mm(limit + tol * tolerance_scale(limit, "mm")))
+    if isinstance(c, (Decoupling, Separation)):
+        field_name = "min_percent" if isinstance(c, Decoupling) else "delta_hz"
+        limit = getattr(c, field_name)
+        return replace(c, **{field_name: limit - tol * tolerance_scale(limit, "%")})
+    limit = c.limit_mm_s2  # DsrMax
+    return replace(c, limit_mm_s2=limit + tol * tolerance_scale(limit, "mm/s^2"))
+
+
+def within_tolerance(constraints: list[Constraint], tol: float) -> list[Constraint]:
+    """The constraints widened to what the numpy verification accepts with tolerance tol: a
+    proof of infeasibility on these also rules out the designs that meet a constraint only
+    within the tolerance, so a proof and a verified design can never both stand."""
+    return [w for c in constraints if (w := _widened(c, tol)) is not None]
+
+
+def intersect(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float] | None:
+    """The common part of two closed intervals, None if they do not meet."""
+    lo, hi = max(a[0], b[0]), min(a[1], b[1])
+    return (lo, hi) if lo <= hi else None
+
+
+def allowed_intervals(bands: list[Band]) -> list[tuple[float, float]]:
+    """[0, ∞) minus the union of the open bands (lo, hi): sorted closed intervals (Hz);
+    [(0, ∞)] without bands."""
+    out, start = [], 0.0
+    for lo, hi in sorted((b.lo_hz, b.hi_hz) for b in bands):
+        if lo >= start:
+            out.append((start, lo))
+        start = max(start, hi)
+    out.append((start, math.inf))
+    return out
 
 
 def declared_constraints(dp: DesignProblem) -> list[Constraint]:

@@ -55,7 +55,6 @@ it is a certified outer bound of the convex set however inexact the solver was.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
 import time
 import warnings
@@ -66,13 +65,17 @@ import scipy.linalg
 from mountopt.model import units
 from mountopt.model.presets import rigid_base
 from mountopt.model.system import System, rate_basis, stiffness_matrix
+from mountopt.optim.cases import compositions
 from mountopt.optim.constraints import (
     Band,
     Compliance,
     Constraint,
     Deflection,
     Window,
+    allowed_intervals,
     declared_constraints,
+    intersect,
+    within_tolerance,
 )
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.result import SolverStats, Status
@@ -663,38 +666,11 @@ class Case:
         return out
 
 
-def _intersect(a, b):
-    lo, hi = max(a[0], b[0]), min(a[1], b[1])
-    return (lo, hi) if lo <= hi else None
-
-
-def allowed_intervals(bands: list[Band]) -> list[tuple[float, float]]:
-    """[0, ∞) minus the union of the open bands (lo, hi): sorted closed intervals (Hz);
-    [(0, ∞)] without bands."""
-    out, start = [], 0.0
-    for lo, hi in sorted((b.lo_hz, b.hi_hz) for b in bands):
-        if lo >= start:
-            out.append((start, lo))
-        start = max(start, hi)
-    out.append((start, math.inf))
-    return out
-
-
-def _compositions(n: int, r: int):
-    """Counts (c_1..c_r), Σ = n, c_s ≥ 0."""
-    for cuts in itertools.combinations(range(n + r - 1), r - 1):
-        parts, prev = [], -1
-        for cut in (*cuts, n + r - 1):
-            parts.append(cut - prev - 1)
-            prev = cut
-        yield tuple(parts)
-
-
 def _matchable(intervals, allowed, counts) -> bool:
     """Can the DOFs be assigned to count-many slots of each allowed interval, each DOF's
     window meeting its slot's interval? (exact feasibility in eigenvalue space)"""
     slots = [s for s, c in enumerate(counts) for _ in range(c)]
-    cost = np.array([[0.0 if _intersect(iv, allowed[s]) else 1.0 for s in slots]
+    cost = np.array([[0.0 if intersect(iv, allowed[s]) else 1.0 for s in slots]
                      for iv in intervals])
     r, c = linear_sum_assignment(cost)
     return float(cost[r, c].sum()) == 0.0
@@ -836,12 +812,30 @@ def _prune(model: RigidBaseModel, statements) -> tuple[list, list[str]]:
 
 def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
           constraints: list[Constraint] | None = None) -> Relaxation:
-    """The convex relaxation: feasibility (certified), tightest bounds, max-margin design."""
+    """The convex relaxation: feasibility (certified), tightest bounds, max-margin design.
+
+    An infeasibility certificate is kept only if the constraints widened by the verification
+    tolerance are infeasible too: a certificate must never contradict a design that the
+    verification (and so `check`) accepts."""
     solver = solver.upper()
     if solver not in SOLVERS:
         raise ValueError(f"solver {solver!r}: expected one of {SOLVERS}")
-    t_start = time.perf_counter()
     constraints = declared_constraints(dp) if constraints is None else constraints
+    exact = _relax(dp, solver, constraints)
+    if exact.feasible is not False:
+        return exact
+    tol = dp.spec.solver.verify_tol
+    widened = _relax(dp, solver, within_tolerance(constraints, tol))
+    if widened.feasible is False:
+        return exact
+    return dataclasses.replace(widened, notes=[
+        *widened.notes, f"the exact statements are infeasible, but not with the verification "
+        f"tolerance ({tol:g}) that check accepts designs by: no certificate is claimed, and "
+        "this relaxation is of the widened statements"])
+
+
+def _relax(dp: DesignProblem, solver: str, constraints: list[Constraint]) -> Relaxation:
+    t_start = time.perf_counter()
     model = RigidBaseModel(dp)
     checker = Checker(model)
     rigorous = model.declared_is_rigid_base and not dp.geometry
@@ -1003,7 +997,7 @@ def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
     if not allowed:
         return [Case("bands", "eliminated", reason=f"every design in the box has its modes in "
                      f"[{f_lo:.4g}, {f_hi:.4g}] Hz, inside the bands")]
-    pieces = [[p for p in (_intersect(w, a) for a in allowed) if p] for w in iv]
+    pieces = [[p for p in (intersect(w, a) for a in allowed) if p] for w in iv]
     lost = [labels[j] for j, p in enumerate(pieces) if not p]
     if lost:
         return [Case("windows and bands", "eliminated",
@@ -1014,14 +1008,14 @@ def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
         return [Case("windows" if windows else "all constraints", "convex", intervals_hz=hull)]
     cases = []
     for a in allowed:  # every mode in one allowed interval: convex
-        ivs = [_intersect(w, a) for w in iv]
+        ivs = [intersect(w, a) for w in iv]
         name = f"every {body} mode in [{a[0]:.3f}, {a[1]:.4g}] Hz"
         bad = [labels[j] for j, v in enumerate(ivs) if v is None]
         cases.append(Case(name, "eliminated", reason=f"the windows of {', '.join(bad)} do not "
                           "meet this interval") if bad else
                      Case(name, "convex", intervals_hz=ivs))
     alive, dead = [], 0
-    for j, counts in enumerate(_compositions(n, len(allowed))):
+    for j, counts in enumerate(compositions(n, len(allowed))):
         if j > MIXED_CASES_MAX:  # too many to enumerate: treat the rest as possible
             alive.append(counts)
             break

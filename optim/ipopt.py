@@ -28,7 +28,7 @@ import numpy as np
 from mountopt.model import units
 from mountopt.model.system import assemble, casadi_ops, element_deflection_map
 from mountopt.optim import parallel
-from mountopt.optim.cases import Case, separation_block, side_cases, weyl_screen
+from mountopt.optim.cases import SideCase, screen_box, separation_block, side_cases, weyl_screen
 from mountopt.optim.constraints import (
     Band,
     Compliance,
@@ -788,23 +788,24 @@ class IpoptFormulation:
             return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
         return body_modes(modes, other)
 
-    def cases(self) -> list[Case]:
-        """Every side choice of the non-convex constraints (bands, separations)."""
+    def cases(self, subsets: bool = False) -> list[SideCase]:
+        """Every side choice of the non-convex constraints (bands, separations); with subsets,
+        every choice of which labelled modes lie below a band (optim.cases.side_cases)."""
         return side_cases(self.dp, self.constraints, self._start_modes, self.tracked,
-                          self.f_ref)[:MAX_CASES]
+                          self.f_ref, subsets=subsets)[:MAX_CASES]
 
-    def screen(self, case: Case, lower=None, upper=None) -> str | None:
+    def screen(self, case: SideCase, lower=None, upper=None) -> str | None:
         """Why a case cannot be feasible in the rate box (None if it may be): the Weyl
         eigenvalue bounds at the softest and stiffest rates (optim.cases.weyl_screen)."""
         cache = self.__dict__.setdefault("_box_eigenvalues", {})  # one pair per box, all cases
         return weyl_screen(self.dp, case, self.f_ref, *_box(self.dp, lower, upper), cache)
 
-    def phase_one(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
+    def phase_one(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
         """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0
         (see phase_one_fit)."""
         return self.phase_one_fit(case, k0, lower, upper).k
 
-    def phase_one_fit(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
+    def phase_one_fit(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
         """Phase 1 from k0; if that stops infeasible, from the declared start and from the
         box's log-centre too: the first that meets the bounds, else the least violating. A
         start far from the declared one (a repeated solve) may not reach a side that is
@@ -823,7 +824,7 @@ class IpoptFormulation:
             tried.append(fit)
         return min(tried, key=lambda t: t.violation)
 
-    def phase_one_from(self, case: Case, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
+    def phase_one_from(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
         """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0.
 
         Least squares on the log-violations log(lo/μ)₊ + log(μ/hi)₊ of the bounded pairs in
@@ -1115,7 +1116,7 @@ class IpoptFormulation:
         scale = float(np.linalg.norm(DF)) or 1.0
         return np.linalg.solve(self.D, u) / scale
 
-    def case_bounds(self, case: Case, lower=None, upper=None):
+    def case_bounds(self, case: SideCase, lower=None, upper=None):
         """(lbx, ubx, lbg, ubg) of one case, the rate box optionally tightened."""
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         rates = self._blocks["rates"].slice
@@ -1132,7 +1133,7 @@ class IpoptFormulation:
             lbg[sl], ubg[sl] = np.maximum(lbg[sl], lo), np.minimum(ubg[sl], hi)
         return lbx, ubx, lbg, ubg
 
-    def solve_case(self, case: Case, x0: np.ndarray, lower=None, upper=None,
+    def solve_case(self, case: SideCase, x0: np.ndarray, lower=None, upper=None,
                    backend=None, warm: dict | None = None) -> dict:
         """Solve one case with IPOPT (or `backend(form, x0, bounds) -> raw dict`).
 
@@ -1160,7 +1161,7 @@ class IpoptFormulation:
                 "status": ipopt_status(stats.get("return_status", "")),
                 "evaluations": stats.get("n_call_nlp_f")}, lbx, ubx)
 
-    def _warm_primal(self, x: np.ndarray, lbx, ubx, case: Case, lower, upper) -> np.ndarray:
+    def _warm_primal(self, x: np.ndarray, lbx, ubx, case: SideCase, lower, upper) -> np.ndarray:
         """A previous solution as the start for new bounds. If the new box moves its rates,
         the states (eigenpairs, responses, deflections) are recomputed at the moved rates:
         clipping the rates alone leaves every model equation violated at the start."""
@@ -1224,6 +1225,9 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         case.g_bounds.update(g_bounds or {})
     runs, best = [], None
     refs = form.objective_refs() if dp is form.dp else objective_refs(dp)
+    proof = screen_box(dp, form.constraints, lower, upper)
+    if proof.infeasible:
+        return _proved_infeasible(dp, form, k0, proof, refs, name, build, t0)
     screened = []
     for case in cases:
         reason = form.screen(case, lower, upper)
@@ -1232,18 +1236,32 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
     constraints = form.constraints + list(extra_constraints or ())
 
+    def run_from(case, k):
+        if PHASE_ONE and backend is None:
+            p1 = form.phase_one_fit(case, k, lower, upper)
+            if p1.infeasible:
+                return _phase_one_infeasible(dp, form, case, p1, refs, constraints)
+            k = p1.k
+        return _solve_with_restarts(dp, form, case, form.start_point(k), lower, upper, refs,
+                                    backend, constraints)
+
     def cold_run(case):
         if case_starts and case.description in case_starts:
             x0 = form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
-        elif PHASE_ONE and backend is None:
-            p1 = form.phase_one_fit(case, k0, lower, upper)
-            if p1.infeasible:
-                return _phase_one_infeasible(dp, form, case, p1, refs, constraints)
-            x0 = form.start_point(p1.k)
-        else:
-            x0 = form.start_point(k0)
-        return _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend,
-                                    constraints)
+            return _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend,
+                                        constraints)
+        run = run_from(case, k0)
+        # locally infeasible is no proof: the case is retried from spread-out starts before
+        # it is given up (a side that needs the modes to reorder is often far from k0)
+        for i, k in enumerate(retry_starts(dp, lower, upper)):
+            if run["status"] != Status.LOCALLY_INFEASIBLE:
+                break
+            again = run_from(case, k)
+            again["raw"]["iterations"] = (again["raw"]["iterations"] or 0) + (
+                run["raw"]["iterations"] or 0)
+            again["retries"] = i + 1
+            run = again
+        return run
 
     def run_case(case):
         use = None if backend is not None else (warm or {}).get(case.description)
@@ -1287,27 +1305,47 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
             if progress:
                 progress(run)
             best = _best_of([best, run])
+    if best is None and backend is None and only_cases is None and not g_bounds:
+        # no verified design: before giving up, every choice of which labelled modes go below
+        # the band, each screened as above (the first pass tried only the lowest at the start)
+        tried = {c.description for c in cases} | {s["case"] for s in screened}
+        more = [c for c in form.cases(subsets=True) if c.description not in tried
+                and not form.screen(c, lower, upper)]
+        for case in more:
+            case.g_bounds.update(g_bounds or {})
+        for run in parallel.ordered_map(run_case, more, parallel.workers(len(more), workers)):
+            runs.append(run)
+            if progress:
+                progress(run)
+        cases = cases + more
+        best = _best_of(runs)
     order = {c.description: i for i, c in enumerate(cases)}
     runs.sort(key=lambda r: order[r["case"]])
     best = _best_of(runs)  # ties go to the first case, whatever order they ran in
     wall = time.perf_counter() - t0
     start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
-    if not runs:  # every case ruled out by the eigenvalue bounds of the rate box
+    if not runs:  # every case of the formulation ruled out, without a proof for the problem
         ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
         stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
                             build_time_s=build, return_status="not run",
-                            extra={"cases_run": 0, "cases_screened_out": screened})
+                            extra={"cases_run": 0, "cases_screened_out": screened,
+                                   "screen": proof.to_dict()})
         value = weighted_objective(dp, start_terms, refs)
-        return Result(Status.INFEASIBLE, Status.INFEASIBLE, dp.variables_n_per_mm(k0), value,
-                      value, ver, stats, "every case is infeasible within the rate bounds "
-                      "(Weyl eigenvalue bounds at the softest and stiffest rates); no design "
-                      "returned", extra={"terms": start_terms, "terms_start": start_terms,
-                                         "k": k0, "geometry": {}})
+        return Result(Status.NO_DESIGN, Status.NO_DESIGN, dp.variables_n_per_mm(k0), value,
+                      value, ver, stats, "no design found: every side case of the formulation "
+                      "is ruled out by the eigenvalue bounds of the rate box, but the eigenvalue "
+                      f"screen of the declared problem is {proof.verdict}, so this is no proof "
+                      "that no design exists", extra={"terms": start_terms,
+                                                      "terms_start": start_terms,
+                                                      "k": k0, "geometry": {}})
     chosen = best or _least_violating(runs)
     # IPOPT's own status for the design reported: a made-up overall one contradicted it (every
     # case Solve_Succeeded, headline "optimal_inaccurate")
     solver_status = chosen["status"]
     status = final_status(solver_status, chosen["verification"].satisfied)
+    if best is None and status == Status.LOCALLY_INFEASIBLE and \
+            not chosen["verification"].satisfied:
+        status = Status.NO_DESIGN  # only a proof makes the problem infeasible
     stats = SolverStats(
         name,
         iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
@@ -1316,7 +1354,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         build_time_s=build,
         return_status=chosen["raw"]["return_status"],
         extra={"cases_run": len(runs), "cases_screened_out": screened,
-               "cases_pruned": pruned, "workers": workers,
+               "cases_pruned": pruned, "workers": workers, "screen": proof.to_dict(),
                "chosen_case": chosen["case"],
                "case_results": [{"case": r["case"], "status": str(r["status"]),
                                  "return_status": r["raw"]["return_status"],
@@ -1331,14 +1369,47 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
     if not best and p1:
         message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
-                    "eigenvalue bounds alone missed from the start, the declared start and the "
-                    "box centre), IPOPT not run on them")
+                    "eigenvalue bounds alone missed from the start, the declared start, the "
+                    f"box centre and {RETRY_STARTS} spread-out starts), IPOPT not run on them; "
+                    "locally infeasible is not a proof: no design found")
     variables = dp.variables_eng(chosen["k"], chosen["geometry"])
     return Result(status, solver_status, variables, chosen["objective"],
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
                   message, extra={"terms": chosen["terms"], "terms_start": start_terms,
                                   "k": chosen["k"], "geometry": chosen["geometry"],
                                   "warm": _warm_points(runs, box, warm, pruned)})
+
+
+RETRY_STARTS = 4  # starts a locally infeasible case is retried from
+
+
+def retry_starts(dp, lower=None, upper=None, n: int = RETRY_STARTS) -> np.ndarray:
+    """n rate vectors (N/m) spread over the log rate box: the first points of a Halton
+    sequence (deterministic), so a retried case runs the same way every time."""
+    from scipy.stats import qmc
+
+    lo, hi = _box(dp, lower, upper)
+    u = qmc.Halton(d=len(lo), scramble=False).random(n + 1)[1:]  # the first point is 0
+    return np.exp(np.log(lo) + u * (np.log(np.maximum(hi, lo)) - np.log(lo)))
+
+
+def _proved_infeasible(dp, form, k0, proof, refs, name, build, t0) -> Result:
+    """The result of a solve whose eigenvalue screen proves the rate box infeasible: IPOPT is
+    not run, no design is returned."""
+    start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
+    value = weighted_objective(dp, start_terms, refs)
+    stats = SolverStats(name, iterations=0, evaluations=0,
+                        wall_time_s=time.perf_counter() - t0, build_time_s=build,
+                        return_status="not run",
+                        extra={"cases_run": 0, "cases_screened_out": [
+                            c.to_dict() for c in proof.cases], "screen": proof.to_dict()})
+    return Result(Status.INFEASIBLE, Status.INFEASIBLE, dp.variables_n_per_mm(k0), value, value,
+                  verify(dp, k0, constraints=form.constraints), stats,
+                  "certified infeasible by the eigenvalue screen: every case of the declared "
+                  "constraints is ruled out in the rate box (Weyl's monotonicity theorem; see "
+                  "the screen's assumptions); no design returned",
+                  extra={"terms": start_terms, "terms_start": start_terms, "k": k0,
+                         "geometry": {}})
 
 
 def _box(dp, lower, upper) -> tuple[np.ndarray, np.ndarray]:
@@ -1423,7 +1494,8 @@ def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constr
 def _phase_one_infeasible(dp, form, case, p1: PhaseOne, refs, constraints) -> dict:
     """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
     raw = {"x": form.start_point(p1.k), "f": float("nan"), "wall": 0.0, "lam_x": None,
-           "lam_g": None, "iterations": 0, "evaluations": 0, "status": Status.INFEASIBLE,
+           "lam_g": None, "iterations": 0, "evaluations": 0,
+           "status": Status.LOCALLY_INFEASIBLE,
            "return_status": f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
                             f"{100 * math.expm1(p1.violation):.1f} % at a stationary point "
                             "of the violation; IPOPT not run)"}

@@ -10,7 +10,9 @@ from typing import Any
 class Status(str, Enum):
     OPTIMAL = "optimal"
     OPTIMAL_INACCURATE = "optimal_inaccurate"  # e.g. IPOPT "Solved_To_Acceptable_Level"
-    INFEASIBLE = "infeasible"
+    INFEASIBLE = "infeasible"  # proved: a checked certificate or the eigenvalue screen
+    LOCALLY_INFEASIBLE = "locally_infeasible"  # a solver found no feasible point: no proof
+    NO_DESIGN = "no_design_found"  # no verified design, and no proof that none exists
     LIMIT = "limit"  # iteration or time limit
     ERROR = "error"  # solver failure, or a design that failed verification
 
@@ -22,7 +24,8 @@ IPOPT_STATUS = {
     "Solve_Succeeded": Status.OPTIMAL,
     "Solved_To_Acceptable_Level": Status.OPTIMAL_INACCURATE,
     "Feasible_Point_Found": Status.OPTIMAL_INACCURATE,
-    "Infeasible_Problem_Detected": Status.INFEASIBLE,
+    # IPOPT converged to a point of locally minimal infeasibility: other starts may succeed
+    "Infeasible_Problem_Detected": Status.LOCALLY_INFEASIBLE,
     "Maximum_Iterations_Exceeded": Status.LIMIT,
     "Maximum_CpuTime_Exceeded": Status.LIMIT,
     "Maximum_WallTime_Exceeded": Status.LIMIT,

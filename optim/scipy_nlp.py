@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 from mountopt.optim.result import Status
 
-SCIPY_STATUS_SLSQP = {0: Status.OPTIMAL, 9: Status.LIMIT, 4: Status.INFEASIBLE}
+SCIPY_STATUS_SLSQP = {0: Status.OPTIMAL, 9: Status.LIMIT, 4: Status.LOCALLY_INFEASIBLE}
 
 
 class _Functions:

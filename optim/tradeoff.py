@@ -252,7 +252,7 @@ def lower_envelope(grid, points, extra_results, term, dp) -> list[dict]:
         if fits:
             out.append(dict(min(fits, key=lambda q: q["nvh"]), epsilon_mm=float(eps)))
         else:
-            out.append({"epsilon_mm": float(eps), "status": "infeasible", "verified": False,
+            out.append({"epsilon_mm": float(eps), "status": "no_design_found", "verified": False,
                         "nvh": None, "max_deflection_mm": None, "variables": {},
                         "solved_at_epsilon_mm": float(eps)})
     return out

@@ -24,6 +24,7 @@ from mountopt.optim.constraints import (
     Separation,
     Window,
     declared_constraints,
+    tolerance_scale,
 )
 from mountopt.optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
 
@@ -39,9 +40,15 @@ class Check:
     satisfied: bool
     unit: str = ""
 
+    @property
+    def within_tolerance(self) -> bool:
+        """Met only by the verification tolerance: the margin itself is negative."""
+        return self.satisfied and self.margin < 0
+
     def to_dict(self) -> dict:
         return {"name": self.name, "value": self.value, "limit": self.limit,
-                "margin": self.margin, "satisfied": self.satisfied, "unit": self.unit}
+                "margin": self.margin, "satisfied": self.satisfied,
+                "within_tolerance": self.within_tolerance, "unit": self.unit}
 
 
 @dataclass
@@ -71,11 +78,8 @@ class Verification:
 
 
 def _check(name, value, limit, margin, tol, unit) -> Check:
-    # the scale of the tolerance: |limit|, floored at 1 (in the check's unit), or at 1e-3 mm
-    # (1 µm) for mm checks; a tolerance floor, not a unit conversion
-    scale = max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
     return Check(name, float(value), float(limit), float(margin),
-                 bool(margin >= -tol * scale), unit)
+                 bool(margin >= -tol * tolerance_scale(limit, unit)), unit)
 
 
 def design_problem_at(dp: DesignProblem, k, geometry=None):

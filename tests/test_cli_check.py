@@ -215,8 +215,10 @@ def test_screen_leaves_the_cases_it_cannot_rule_out(tmp_path, capsys):
     # the window problem of the tests above: the baseline misses it but the box reaches it
     code, out = run_json(capsys, window_problem(tmp_path), "--out", tmp_path)
     assert code == 1
-    assert out["screen"] == {"applies": True, "infeasible": False, "reason": None,
-                             "cases": [{"case": "single case", "reason": None}]}
+    screen = {k: out["screen"][k] for k in ("applies", "infeasible", "reason", "cases")}
+    assert screen == {"applies": True, "infeasible": False, "reason": None,
+                      "cases": [{"case": "single case", "reason": None}]}
+    assert out["screen"]["verdict"] == "0 of 1 case(s) ruled out"
 
 
 def _design_file(tmp_path, edit, name="design.yaml") -> Path:

@@ -223,7 +223,7 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
     p1 = form.phase_one_from(case, start, lower)
     assert p1.infeasible and p1.violation > 0.1
     raw = form.solve_case(case, form.start_point(p1.k), lower)
-    assert raw["status"] == Status.INFEASIBLE, raw["return_status"]
+    assert raw["status"] == Status.LOCALLY_INFEASIBLE, raw["return_status"]
     again = form.phase_one_fit(case, start, lower)
     assert not again.infeasible and again.violation <= ipopt.PHASE_ONE_INFEASIBLE
     assert np.allclose(again.start, np.clip(dp.start, lower, dp.upper))
@@ -231,16 +231,22 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
 
 def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     """The shipped infeasible window (out of reach of the rate box): every phase-1 start stops
-    short, so the case is reported infeasible with the reason and IPOPT is not run on it."""
+    short (the declared one and the retries), so the case is reported locally infeasible with
+    the reason and IPOPT is not run on it. Without the screen's proof that is no proof: the
+    problem is 'no design found', not 'infeasible'."""
     from mountopt.model.problem import load_problem
     from mountopt.optim.result import Status
 
     dp = design_problem(load_problem(PROBLEMS / "infeasible_window.yaml"))
     form = ipopt.IpoptFormulation(dp)
     assert len(form.cases()) == 1
-    form.screen = lambda *a, **k: None  # let it past the Weyl screen, which would catch it
+    # the relaxation's certificate proves it (cmd solve runs that first); the eigenvalue
+    # screen does not, and the case screen is let through
+    assert not ipopt.screen_box(dp, form.constraints).infeasible
+    form.screen = lambda *a, **k: None
     res = ipopt.solve(dp, formulation=form)
-    assert res.status == Status.INFEASIBLE and res.stats.iterations == 0
+    assert res.status == Status.NO_DESIGN and res.solver_status == Status.LOCALLY_INFEASIBLE
+    assert res.stats.iterations == 0
     (row,) = res.stats.extra["case_results"]
     assert row["return_status"].startswith("Phase_One_Infeasible") and not row["verified"]
 

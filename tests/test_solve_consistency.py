@@ -102,7 +102,8 @@ def test_no_design_is_written_when_no_case_gives_one(tmp_path, capsys):
     assert "no design returned" in md and "objective (weighted" not in md
     main(["solve", str(path), "--json", "--out", str(out)])
     payload = __import__("json").loads(capsys.readouterr().out)
-    assert payload["status"] == "infeasible" and payload["design_returned"] is False
+    # locally infeasible is no proof (the coupled model has no screen proof here)
+    assert payload["status"] == "no_design_found" and payload["design_returned"] is False
     # nothing poses as the design: the point reached is there for diagnosis, named as such
     assert payload["variables"] == {} and payload["objective"] is None
     assert payload["modes_optimum"] is None
