@@ -88,8 +88,8 @@ def relaxation_for(dp, use: bool):
 
 
 def run(args) -> int:
+    from mountopt.optim.case_driver import solve
     from mountopt.optim.design import design_problem
-    from mountopt.optim.ipopt import solve
 
     problem = solver_overrides(load(args), args)
     dp = design_problem(problem)

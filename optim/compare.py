@@ -43,10 +43,10 @@ def _from_result(method, res, wall, note="") -> dict:
 
 
 def run_ipopt(dp, **kw) -> dict:
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver
 
     t = time.perf_counter()
-    res = ipopt.solve(dp, **kw)
+    res = case_driver.solve(dp, **kw)
     row = _from_result("ipopt (baseline start)", res, time.perf_counter() - t,
                        f"{res.stats.extra.get('cases_run')} case(s)")
     row["chosen_case"] = res.stats.extra.get("chosen_case")
@@ -54,7 +54,7 @@ def run_ipopt(dp, **kw) -> dict:
 
 
 def run_convex_start(dp, relaxation) -> dict:
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver
 
     method = "ipopt (convex start, relaxed bounds)"
     if relaxation is None:
@@ -66,7 +66,7 @@ def run_convex_start(dp, relaxation) -> dict:
     t = time.perf_counter()
     box = (relaxation.lower, relaxation.upper) if relaxation.rigorous else (None, None)
     start = relaxation.max_margin_design
-    res = ipopt.solve(dp, lower=box[0], upper=box[1], start=start)
+    res = case_driver.solve(dp, lower=box[0], upper=box[1], start=start)
     note = [] if relaxation.rigorous else ["declared box: the relaxation is not rigorous here "
                                            "(coupled model or geometry variables)"]
     if start is None:
@@ -88,10 +88,10 @@ def _no_design_reason(relaxation) -> str:
 def run_scipy(dp, method: str, side: list[str] | None = None) -> dict:
     """scipy on the same NLP. With `side`, only the band side IPOPT's enumeration chose is
     solved (the comparison is of NLP solvers on one NLP; the enumeration is IPOPT's)."""
-    from mountopt.optim import ipopt, scipy_nlp
+    from mountopt.optim import case_driver, scipy_nlp
 
     t = time.perf_counter()
-    res = ipopt.solve(dp, backend=scipy_nlp.BACKENDS[method], name=method, only_cases=side)
+    res = case_driver.solve(dp, backend=scipy_nlp.BACKENDS[method], name=method, only_cases=side)
     note = f"case: {side[0]}" if side else ""
     return _from_result(f"scipy {method} (exact CasADi derivatives)", res,
                         time.perf_counter() - t, note)

@@ -27,8 +27,7 @@ from functools import cached_property
 import numpy as np
 from mountopt.model import units
 from mountopt.model.system import assemble, casadi_ops, element_deflection_map
-from mountopt.optim import parallel
-from mountopt.optim.cases import SideCase, screen_box, separation_block, side_cases, weyl_screen
+from mountopt.optim.cases import SideCase, separation_block, side_cases, weyl_screen
 from mountopt.optim.constraints import (
     Band,
     Compliance,
@@ -41,51 +40,42 @@ from mountopt.optim.constraints import (
     declared_constraints,
 )
 from mountopt.optim.design import DesignProblem, body_modes, identify, start_modes
+from mountopt.optim.ipopt_derivatives import ClosedFormDerivatives, _NotAffine
 from mountopt.optim.objective import (
     durability_cases,
     mount_names,
     objective_refs,
     objective_terms,
-    weighted_objective,
 )
-from mountopt.optim.result import Result, SolverStats, Status, final_status, ipopt_status
-from mountopt.optim.verify import verify
+from mountopt.optim.result import ipopt_status
 
 MAX_CASES = 128
-PRUNE = True  # warm re-solves skip cases a previous solve in a larger box shows beaten
-# MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) was a third of each iteration on
-# the paper case (2.8 → 1.9 ms). With 0, IPOPT raises the tolerance by itself, up to
-# mumps_pivtolmax, whenever a solve comes back inaccurate.
+# MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) is a large share of each cold
+# iteration; with 0, IPOPT raises the tolerance by itself, up to mumps_pivtolmax, whenever a
+# solve comes back inaccurate (tests/bench/bench_suite.py compares the two).
 MUMPS_PIVTOL = 0.0
 WARM_OPTIONS = {  # IPOPT's warm start from a previous primal-dual solution
     "ipopt.warm_start_init_point": "yes",
     "ipopt.warm_start_bound_push": 1e-8,
     "ipopt.warm_start_mult_bound_push": 1e-8,
     "ipopt.mu_init": 1e-5,
-    # near a solution (small μ) the KKT system is ill-conditioned: without threshold pivoting
-    # the warm steps of the paper case took up to 153 iterations instead of 78
+    # near a solution (small μ) the KKT system is ill-conditioned: warm steps need threshold
+    # pivoting
     "ipopt.mumps_pivtol": 1e-6,
 }
 WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Pareto) or is
-# solved cold (new bounds). The paper front is the same with 80 as with 150, 0.6 s sooner.
+# solved cold (new bounds)
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
-PHASE_ONE = True  # cold cases start from a design on their side (IpoptFormulation.phase_one)
 PHASE_ONE_MAX_EVALUATIONS = (100, 400)  # first run, then one more if still unsettled
-WARM_PHASE_ONE = True  # a warm start whose rates the new box moves gets phase 1 as well
 # A case whose phase 1 stops at a stationary point of the violation (first-order optimality
 # ≤ PHASE_ONE_STATIONARY × cost) with a log-violation above PHASE_ONE_INFEASIBLE left is
 # locally infeasible: IPOPT is not run on it (see PhaseOne).
 PHASE_ONE_INFEASIBLE = 0.01
 PHASE_ONE_STATIONARY = 1e-2
-BILINEAR_DERIVATIVES = True  # closed-form derivatives of the bilinear blocks (build time)
-SUBSET_EXPAND = True  # SX evaluation of the subset form (see measurements in the note)
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
 SUBSET_ORTHOGONALITY = 0.1  # |φ_aᵀMφ_b| bound between tracked pairs of the subset form
 LABEL_MARGIN = 1e-3  # KEF fraction by which a label assignment must beat its 2-swap
 IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
-SYMBOLS = "MX"  # matrix graph: with the analytic eigen-block Hessian it builds in ~0.1 s
-ANALYTIC_HESSIAN = True  # closed-form eigen-block Hessian (see _hessian_of_lagrangian)
-EXPAND = False  # the Hessian and Jacobian are SX already; expanding the rest costs more
 POSITION_SCALE_M = 0.01  # position variables in cm
 ANGLE_SCALE_RAD = 0.1
 
@@ -93,34 +83,7 @@ ANGLE_SCALE_RAD = 0.1
 def _zeros(*shape):
     import casadi as ca
 
-    return getattr(ca, SYMBOLS).zeros(*shape)
-
-
-class _NotAffine(Exception):
-    """A block matrix is not affine in the rate variables (closed-form derivatives invalid)."""
-
-
-def _sparse_dm(a: np.ndarray):
-    """CasADi DM holding only the nonzeros of a dense numpy matrix (exact zeros dropped)."""
-    import casadi as ca
-
-    rows, cols = np.nonzero(a.T)  # column-major (CCS) order
-    sp = ca.Sparsity.triplet(a.shape[0], a.shape[1], cols.tolist(), rows.tolist())
-    return ca.DM(sp, a.T[rows, cols].tolist())
-
-
-def _sx_from_triplets(ca, shape, entries):
-    """Sparse SX matrix from (row, col, scalar SX) entries; repeated positions are summed."""
-    if not entries:
-        return ca.SX(*shape)
-    merged: dict[tuple[int, int], object] = {}
-    for r, c, v in entries:
-        merged[(r, c)] = merged[(r, c)] + v if (r, c) in merged else v
-    rc = np.array(list(merged), dtype=np.int64).reshape(-1, 2)
-    order = np.lexsort((rc[:, 0], rc[:, 1]))  # column-major (CCS) order
-    values = list(merged.values())
-    sp = ca.Sparsity.triplet(shape[0], shape[1], rc[order, 0].tolist(), rc[order, 1].tolist())
-    return ca.SX(sp, ca.vertcat(*[values[i] for i in order]))
+    return ca.MX.zeros(*shape)  # a matrix graph: the eigen-block derivatives are closed-form
 
 
 @dataclass
@@ -158,7 +121,7 @@ class PhaseOne:
         return self.violation > PHASE_ONE_INFEASIBLE and self.stationary
 
 
-class IpoptFormulation:
+class IpoptFormulation(ClosedFormDerivatives):
     """The NLP of one design problem structure, built once, solved for any bounds and start."""
 
     def __init__(self, dp: DesignProblem, constraints: list[Constraint] | None = None, *,
@@ -203,7 +166,7 @@ class IpoptFormulation:
         self.nominal = dp.baseline
 
     def _var(self, name: str, size: int, lower, upper):
-        sym = getattr(self.ca, SYMBOLS).sym(name, size)
+        sym = self.ca.MX.sym(name, size)
         start = sum(b.size for b in self._blocks.values())
         self._blocks[name] = Block(start, size, np.broadcast_to(lower, size).astype(float).copy(),
                                    np.broadcast_to(upper, size).astype(float).copy())
@@ -296,149 +259,37 @@ class IpoptFormulation:
             "ipopt.print_level": opts.print_level,
             "ipopt.sb": "yes",
             "ipopt.mu_strategy": "adaptive",
-            # The NLP is scaled already (Jacobi and ω_ref², rates / nominal). MUMPS's own
-            # permuting scaling and row/column scaling at each factorisation only cost time:
-            # 4.0–4.8 → 3.6 ms per iteration on the paper case, at the same optima.
+            # The NLP is scaled already (Jacobi and ω_ref², rates / nominal): MUMPS's own
+            # permuting and row/column scaling at each factorisation would only cost time.
             "ipopt.mumps_permuting_scaling": 0,
             "ipopt.mumps_scaling": 0,
-            # free rows (the envelope's, bounds ±∞ until ε is set) need 2×2 pivots: there the
-            # paper case took 930 iterations without threshold pivoting instead of 332
+            # free rows (the envelope's, bounds ±∞ until ε is set) need 2×2 pivots, which only
+            # threshold pivoting finds
             "ipopt.mumps_pivtol": 1e-6 if self.envelope else MUMPS_PIVTOL,
             "print_time": False,
-            "expand": EXPAND,
+            # the square form's Hessian and Jacobian are SX already (expanding the rest costs
+            # more); the subset form evaluates fastest as SX
+            "expand": self.eigen_form == "subset",
         }
-        if self.eigen_form == "subset":
-            options["expand"] = SUBSET_EXPAND
         nlp = {"x": X, "f": objective, "g": G}
-        if self._bilinear and BILINEAR_DERIVATIVES and self.eigen_form != "square" \
-                and not dp.geometry and zeta == 0:
+        if self._bilinear and self.eigen_form != "square" and not dp.geometry and zeta == 0:
             try:
                 derivatives = self._bilinear_derivatives(X, objective, G)
                 nlp = derivatives.pop("nlp")  # g with the same affine matrices, on SX
                 options.update(derivatives)
             except _NotAffine:  # a matrix not affine in the rates: CasADi differentiates
                 pass
-        if self.eigen_form == "square" and ANALYTIC_HESSIAN:
+        if self.eigen_form == "square":
             options["hess_lag"] = self._hessian_of_lagrangian(X, objective)
             options["jac_g"] = self._scalar_jacobian(X, G)
         self._nlp, self._options = nlp, options
         self.solver = ca.nlpsol("mounts", "ipopt", self._nlp, options)
 
-    # --------------------------------------------- derivatives of the bilinear blocks
-
-    def _bilinear_derivatives(self, X, objective, G) -> dict:
-        """Constraint Jacobian and Lagrangian Hessian with the bilinear blocks in closed form.
-
-        Eigen residual Ks(x)P − MsP·diag(μ), harmonic [[A, −B], [B, A]]y − b and static
-        Kst(x)w − b have matrices affine in the rates x: Mᵢ = ∂M/∂xᵢ are numbers (evaluated
-        once), so ∂(M y)/∂y = M(x), ∂(M y)/∂xᵢ = Mᵢy and the only Hessian terms are the cross
-        terms ∂²(λᵀMy)/∂xᵢ∂y = Mᵢᵀλ (and −Msλ_c between μ_c and φ_c). Differentiating these
-        blocks through the assembly was 90 % of the build (0.47 of 0.5 s on the paper case);
-        the other rows and the objective are differentiated by CasADi.
-        """
-        ca, n = self.ca, self.n
-        N, m_g = X.shape[0], G.shape[0]
-        nv = self._blocks["rates"].size  # rates come first in X
-        x_mx = self._x_parts[0]
-        full = ca.Function("nlp_all", [X], [objective, G]).expand()
-        xs, lf, lg = ca.SX.sym("x", N), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", m_g)
-        f_sx, g_sx = full(xs)
-        affine_cache: dict[int, tuple] = {}
-
-        def affine(M):
-            """(M(x) as SX, [∂M/∂xᵢ as sparse DM]) for an MX matrix affine in the rates."""
-            key = id(M)
-            if key not in affine_cache:
-                fn = ca.Function("m", [x_mx], [ca.densify(M)])
-                M0 = np.array(fn(np.zeros(nv)).full())
-                dense = [np.array(fn(np.eye(nv)[:, i]).full()) - M0 for i in range(nv)]
-                probe = np.linspace(0.5, 1.5, nv)  # affinity check at one more point
-                if not np.allclose(np.array(fn(probe).full()),
-                                   M0 + sum(p * d for p, d in zip(probe, dense, strict=True)),
-                                   rtol=1e-12, atol=1e-12 * max(1.0, np.abs(M0).max())):
-                    raise _NotAffine
-                # M(x) = M₀ + Σ xᵢMᵢ as one sparse product: a third of the operations of the
-                # assembly it replaces, in every evaluation of g and of its Jacobian
-                stack = _sparse_dm(np.column_stack([M0.reshape(-1, order="F")]
-                                                   + [d.reshape(-1, order="F") for d in dense]))
-                m_sx = ca.reshape(ca.mtimes(stack, ca.vertcat(1, xs[:nv])), *M0.shape)
-                affine_cache[key] = (ca.sparsify(m_sx), [_sparse_dm(d) for d in dense])
-            return affine_cache[key]
-
-        jac: list = []  # (row, col, SX) of the closed-form rows
-        cross: list = []  # (row, col, SX), row < col: Hessian cross terms
-
-        def add(target, r0, c0, M):
-            rows, cols = M.sparsity().get_triplet()
-            for r, c, v in zip(rows, cols, M.nonzeros(), strict=True):
-                target.append((r0 + r, c0 + c, v))
-
-        deep = np.zeros(m_g, dtype=bool)
-        Ms = _sparse_dm(self.Ms)
-        for blk in self._bilinear:
-            r0 = self._g_index[blk["rows"]].start
-            if blk["kind"] == "eig":
-                ph, mu_b = self._blocks["phi"], self._blocks["mu"]
-                m = mu_b.size
-                P = ca.reshape(xs[ph.slice], n, m)
-                mu = xs[mu_b.slice]
-                Lam = ca.reshape(lg[r0: r0 + n * m], n, m)
-                K, Ki = affine(blk["K"])
-                g_sx[r0: r0 + n * m] = ca.vec(ca.mtimes(K, P) - ca.mtimes(Ms, P) @ ca.diag(mu))
-                for c in range(m):
-                    add(jac, r0 + n * c, ph.start + n * c, K - mu[c] * Ms)
-                    add(jac, r0 + n * c, mu_b.start + c, -ca.mtimes(Ms, P[:, c]))
-                    add(cross, mu_b.start + c, ph.start + n * c, -ca.mtimes(Ms, Lam[:, c]).T)
-                KPL = ca.mtimes(ca.vertcat(*Ki), ca.horzcat(P, Lam))  # [KᵢP, KᵢΛ], all i
-                add(jac, r0, 0, ca.horzcat(*[ca.vec(KPL[i * n:(i + 1) * n, :m])
-                                             for i in range(nv)]))
-                add(cross, 0, ph.start, ca.horzcat(*[ca.vec(KPL[i * n:(i + 1) * n, m:])
-                                                     for i in range(nv)]).T)
-                deep[r0: r0 + n * m] = True
-            else:
-                yb = self._blocks[blk["y"]]
-                if blk["kind"] == "harmonic":  # rows [re; im] = [[A, −B], [B, A]] [yr; yi]
-                    K, Ki = affine(blk["K"])  # A = Ks − Ω²Ms, B = Hs + ΩCs (Cs numeric)
-                    Hm, Hi = affine(blk["H"])
-                    Om = blk["Om"]
-                    A = ca.sparsify(K - Om**2 * Ms)
-                    Cs = blk["C"]  # constant: fixed geometry, no modal damping on this path
-                    Cs = np.array(ca.evalf(Cs).full()) if isinstance(Cs, ca.MX) else Cs
-                    Bm = ca.sparsify(Hm + Om * _sparse_dm(np.asarray(Cs, dtype=float)))
-                    M = ca.blockcat([[A, -Bm], [Bm, A]])
-                    Mi = [ca.blockcat([[a, -b], [b, a]]) for a, b in zip(Ki, Hi, strict=True)]
-                else:
-                    M, Mi = affine(blk["K"])
-                size = yb.size
-                y, lam = xs[yb.slice], lg[r0: r0 + size]
-                g_sx[r0: r0 + size] = ca.mtimes(M, y) - ca.DM(blk["b"])
-                add(jac, r0, yb.start, M)
-                # column i of each: Mᵢy and Mᵢᵀλ, every i in one product
-                add(jac, r0, 0, ca.reshape(ca.mtimes(ca.vertcat(*Mi), y), size, nv))
-                add(cross, 0, yb.start,
-                    ca.reshape(ca.mtimes(ca.vertcat(*[Md.T for Md in Mi]), lam), size, nv).T)
-                deep[r0: r0 + size] = True
-        rest = ca.vertcat(*[0 if deep[r] else g_sx[r] for r in range(m_g)])
-        J = _sx_from_triplets(ca, (m_g, N), jac) + ca.jacobian(rest, xs)
-        lag_rest = lf * f_sx + ca.dot(ca.vertcat(*[0 if deep[r] else lg[r]
-                                                   for r in range(m_g)]), g_sx)
-        C = _sx_from_triplets(ca, (N, N), cross)
-        H = ca.hessian(lag_rest, xs)[0] + C + C.T
-        p = ca.SX.sym("p", 0)
-        return {"nlp": ca.Function("nlp", [xs, p], [f_sx, g_sx], ["x", "p"], ["f", "g"]),
-                "grad_f": ca.Function("nlp_grad_f", [xs, p], [f_sx, ca.gradient(f_sx, xs)],
-                                      ["x", "p"], ["f", "grad_f_x"]),
-                "jac_g": ca.Function("nlp_jac_g", [xs, p], [g_sx, J], ["x", "p"],
-                                     ["g", "jac_g_x"]),
-                "hess_lag": ca.Function("nlp_hess_l", [xs, p, lf, lg], [ca.triu(H)],
-                                        ["x", "p", "lam_f", "lam_g"],
-                                        ["triu_hess_gamma_x_x"])}
-
     @cached_property
     def warm_solver(self):
         """The same NLP with IPOPT's warm start (primal and dual start, small barrier): for a
         continuation whose previous solution is close (Pareto ε steps, new bounds). Built on
-        first use, from the cold solver's derivative functions (~0.05 s instead of ~0.5 s)."""
+        first use, from the cold solver's derivative functions (not differentiated again)."""
         # the derivative functions of the cold solver, not built (differentiated) again
         derivatives = {opt: self.solver.get_function(fn) for opt, fn in
                        (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"),
@@ -448,125 +299,12 @@ class IpoptFormulation:
         })
         return self.ca.nlpsol("mounts_warm", "ipopt", self._nlp, options)
 
-    def _hessian_of_lagrangian(self, X, objective):
-        """Exact Hessian of the Lagrangian, the eigenpair block in closed form.
-
-        With W, Z the symmetric multiplier matrices of ΦᵀKsΦ = diag(μ) and ΦᵀMsΦ = I (upper
-        triangles), that block contributes tr(WΦᵀKsΦ) + tr(ZΦᵀMsΦ): its Hessian in vec(Φ) is
-        2(W ⊗ Ks + Z ⊗ Ms), its cross term with the design v is ∂vec(2KsΦW)/∂v, and the v–v
-        term exists only when geometry makes Ks nonlinear. Automatic differentiation of this
-        dense block was the 2–5 s build cost of methods.md; the rest (response and static
-        blocks, objective) is differentiated by CasADi, on scalar (SX) expressions so that its
-        sparsity is exact.
-        """
-        ca, n = self.ca, self.n
-        N, m = X.shape[0], int(self.lbg.size)
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", m)
-        ek, em = self._g_index["eig_k"], self._g_index["eig_m"]
-        rest = 0
-        for part, (name, sl) in zip(self._g_parts, self._g_index.items(), strict=True):
-            if name not in ("eig_k", "eig_m"):
-                rest = rest + ca.dot(lam_g[sl], part)
-        lagrangian_rest = ca.Function("l_rest", [X, lam_f, lam_g],
-                                      [lam_f * objective + rest]).expand()
-        ks_of = ca.Function("ks", [X], [self._Ks]).expand()
-        xs, lf, lg = ca.SX.sym("x", N), ca.SX.sym("lam_f"), ca.SX.sym("lam_g", m)
-        H = ca.hessian(lagrangian_rest(xs, lf, lg), xs)[0]
-        nv = self._blocks["phi"].start  # rates and geometry come first
-        v, Phi = xs[:nv], ca.reshape(xs[nv: nv + n * n], n, n)
-        Ks = ks_of(xs)
-        W, Z = self._sym_from_triu(lg[ek]), self._sym_from_triu(lg[em])
-        Ms = getattr(self, "_Ms_sparse", ca.DM(self.Ms))
-        hpp = 2 * (ca.kron(W, Ks) + ca.kron(Z, Ms))
-        hpv = ca.jacobian(ca.vec(2 * Ks @ Phi @ W), v)
-        hvv = (ca.hessian(ca.trace(W @ Phi.T @ Ks @ Phi), v)[0] if self.dp.geometry
-               else ca.SX(nv, nv))
-        tail = N - nv - n * n
-        H_eig = ca.blockcat([[hvv, hpv.T, ca.SX(nv, tail)],
-                             [hpv, hpp, ca.SX(n * n, tail)],
-                             [ca.SX(tail, nv), ca.SX(tail, n * n), ca.SX(tail, tail)]])
-        return ca.Function("nlp_hess_l", [xs, ca.SX.sym("p", 0), lf, lg], [ca.triu(H + H_eig)],
-                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-
-    def _scalar_jacobian(self, X, G):
-        """Constraint Jacobian on scalar (SX) expressions, the eigenpair rows in closed form.
-
-        Row (i, j) of ΦᵀAΦ (A = Ks or Ms, i ≤ j) has ∂/∂Φ[:, i] = (AΦ)[:, j] and
-        ∂/∂Φ[:, j] = (AΦ)[:, i] (twice that on the diagonal), −1 on μ_i for Ks when i = j, and
-        (for Ks) ∂/∂v by forward differentiation in the few design variables v. The other
-        rows are differentiated by CasADi.
-        """
-        ca, n = self.ca, self.n
-        N = X.shape[0]
-        g_of = ca.Function("g_all", [X], [G]).expand()
-        ks_of = ca.Function("ks", [X], [self._Ks]).expand()
-        xs = ca.SX.sym("x", N)
-        gs = g_of(xs)
-        phi0, mu0 = self._blocks["phi"].start, self._blocks["mu"].start
-        nv = phi0  # rates and geometry come first
-        Phi = ca.reshape(xs[phi0: phi0 + n * n], n, n)
-        Ks = ks_of(xs)
-        Ms = getattr(self, "_Ms_sparse", ca.DM(self.Ms))
-        ek, em = self._g_index["eig_k"], self._g_index["eig_m"]
-        assert ek.start == 0 and em.start == ek.stop  # the eigen rows come first
-        rest = ca.jacobian(gs[em.stop:], xs)
-        jk = self._eig_jacobian(Phi, Ks, N, phi0, mu0, xs[:nv])
-        jm = self._eig_jacobian(Phi, Ms, N, phi0, None, None)
-        return ca.Function("nlp_jac_g", [xs, ca.SX.sym("p", 0)],
-                           [gs, ca.vertcat(jk, jm, rest)], ["x", "p"], ["g", "jac_g_x"])
-
-    def _eig_jacobian(self, Phi, A, N, phi0, mu0, v):
-        """Rows of vec_triu(ΦᵀAΦ) (− diag μ when mu0 is given); see _scalar_jacobian."""
-        ca, n = self.ca, self.n
-        i_idx, j_idx = np.triu_indices(n)
-        m = len(i_idx)
-        a = np.arange(n)
-        r_all, c_all, v_all, f_all = [], [], [], []
-        for r, (i, j) in enumerate(zip(i_idx, j_idx, strict=True)):
-            if i == j:
-                r_all.append(np.full(n, r)), c_all.append(phi0 + a + n * i)
-                v_all.append(a + n * i), f_all.append(np.full(n, 2.0))
-            else:
-                r_all += [np.full(n, r), np.full(n, r)]
-                c_all += [phi0 + a + n * i, phi0 + a + n * j]
-                v_all += [a + n * j, a + n * i]
-                f_all += [np.ones(n), np.ones(n)]
-        rows, cols = np.concatenate(r_all), np.concatenate(c_all)
-        src, fac = np.concatenate(v_all), np.concatenate(f_all)
-        order = np.lexsort((rows, cols))  # column-major (CCS) order
-        sp = ca.Sparsity.triplet(m, N, rows[order].tolist(), cols[order].tolist())
-        AP = ca.vec(A @ Phi)  # (AΦ)[a, c] at a + n·c
-        J = ca.SX(sp, AP[src[order].tolist()] * ca.DM(fac[order]))
-        if mu0 is not None:
-            diag = [r for r, (i, j) in enumerate(zip(i_idx, j_idx, strict=True)) if i == j]
-            J = J - ca.SX(ca.Sparsity.triplet(m, N, diag, (mu0 + np.arange(n)).tolist()),
-                          ca.DM.ones(n))
-        if v is not None and v.shape[0]:
-            flat = (i_idx + n * j_idx).tolist()  # (i, j) of ΦᵀKsΦ in column-major order
-            Jv = ca.jacobian(ca.vec(Phi.T @ A @ Phi)[flat], v)
-            J = J + ca.horzcat(Jv, ca.SX(m, N - v.shape[0]))
-        return J
-
-    def _sym_from_triu(self, v):
-        """Symmetric W with Σ_{i≤j} v_ij E_ij = tr(W E) for symmetric E (off-diagonals halved)."""
-        ca, n = self.ca, self.n
-        iu = np.triu_indices(n)
-        entries = []
-        for idx, (i, j) in enumerate(zip(*iu, strict=True)):
-            if i == j:
-                entries.append((i * n + i, idx, 1.0))
-            else:
-                entries += [(j * n + i, idx, 0.5), (i * n + j, idx, 0.5)]
-        entries.sort(key=lambda t: (t[1], t[0]))  # column-major order of the sparse matrix
-        rows, cols, vals = zip(*entries, strict=True)
-        P = ca.DM(ca.Sparsity.triplet(n * n, len(iu[0]), list(rows), list(cols)), list(vals))
-        return ca.reshape(ca.mtimes(P, v), n, n)  # works on SX and MX alike
 
     def _eigen_form(self, eig, harmonic, zeta) -> str:
         """'square' (all n pairs, ΦᵀKΦ = Λ, ΦᵀMΦ = I) or 'subset' (tracked pairs only).
 
         The square form is the robust one of methods.md, but its KKT system is dense in the
-        n² eigenvector entries: ~14 ms per IPOPT iteration at n = 16 on this machine. On a
+        n² eigenvector entries, which makes each iteration slow at n = 16. On a
         coupled model only the excited body's pairs (and those a separation names) carry
         constraints, so they alone are variables there: K φ = λ M φ, φᵀMφ = 1 per pair, and
         |φ_aᵀ M φ_b| ≤ 0.1 between pairs, which rules out the collapse of two pairs onto one
@@ -831,8 +569,8 @@ class IpoptFormulation:
         log-rates, on the numpy model: μ from eigh, ∂μ/∂kᵢ = Σₑ Tₑᵢ (bₑᵀφ)² / ω_ref² in closed
         form, each pair tracked by MAC against the previous evaluation (methods.md). IPOPT then
         starts on the case's side with consistent eigenpairs, responses and deflections instead
-        of eigenvalues clipped into the bounds; on the paper case its six cases took 276
-        instead of 659 iterations, to the same best design. Gives the least-violating point
+        of eigenvalues clipped into the bounds, which takes it far fewer iterations to the same
+        designs. Gives the least-violating point
         found (k0 itself if it already meets the bounds) and the violation left there.
         """
         import scipy.linalg
@@ -1169,9 +907,8 @@ class IpoptFormulation:
         moved = np.clip(x[rates], lbx[rates], ubx[rates])
         if self.dp.geometry or np.array_equal(moved, x[rates]):
             return np.clip(x, lbx, ubx)
-        k = moved * self.nominal
-        if WARM_PHASE_ONE:
-            k = self.phase_one(case, k, lower, upper)
+        # the moved rates may have left the case's side: phase 1 brings them back
+        k = self.phase_one(case, moved * self.nominal, lower, upper)
         return np.clip(self.start_point(k), lbx, ubx)
 
     def design_of(self, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -1193,275 +930,11 @@ class IpoptFormulation:
         return {names.get(j, f"pair {j + 1}"): phys[:, cols.index(j)] for j in self.body_pairs}
 
 
-def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
-          formulation: IpoptFormulation | None = None, progress=None, backend=None,
-          name: str = "ipopt", g_bounds: dict | None = None,
-          extra_constraints: list[Constraint] | None = None,
-          only_cases: list[str] | None = None, warm: dict | None = None,
-          warm_fallback: bool = True,
-          case_starts: dict[str, np.ndarray] | None = None) -> Result:
-    """Solve every case, verify each design with numpy, return the best verified one.
-
-    backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
-    g_bounds / extra_constraints: bounds on named constraint blocks (e.g. the Pareto ε) and the
-    matching constraints the numpy verification must check as well.
-    only_cases: solve just these side cases (by description), e.g. a continuation that stays
-    on the side the full enumeration chose.
-    warm: Result.extra["warm"] of a previous solve with this formulation: each case it holds
-    starts from that primal-dual point with IPOPT's warm start; if that does not give a
-    verified optimum, the case is solved again from the cold start unless warm_fallback is
-    False (a continuation that would rather stop there).
-    case_starts: rates (N/m) to start given cases from, by description, e.g. the designs
-    another objective found on the same sides (see case_start_rates).
-    """
-    t0 = time.perf_counter()
-    form = formulation or IpoptFormulation(dp)
-    build = form.build_time_s if formulation is None else 0.0
-    k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
-    cases = form.cases()
-    if only_cases is not None:
-        cases = [c for c in cases if c.description in only_cases]
-    for case in cases:
-        case.g_bounds.update(g_bounds or {})
-    runs, best = [], None
-    refs = form.objective_refs() if dp is form.dp else objective_refs(dp)
-    proof = screen_box(dp, form.constraints, lower, upper)
-    if proof.infeasible:
-        return _proved_infeasible(dp, form, k0, proof, refs, name, build, t0)
-    screened = []
-    for case in cases:
-        reason = form.screen(case, lower, upper)
-        if reason:
-            screened.append({"case": case.description, "reason": reason})
-    cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
-    constraints = form.constraints + list(extra_constraints or ())
-
-    def run_from(case, k):
-        if PHASE_ONE and backend is None:
-            p1 = form.phase_one_fit(case, k, lower, upper)
-            if p1.infeasible:
-                return _phase_one_infeasible(dp, form, case, p1, refs, constraints)
-            k = p1.k
-        return _solve_with_restarts(dp, form, case, form.start_point(k), lower, upper, refs,
-                                    backend, constraints)
-
-    def cold_run(case):
-        if case_starts and case.description in case_starts:
-            x0 = form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
-            return _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend,
-                                        constraints)
-        run = run_from(case, k0)
-        # locally infeasible is no proof: the case is retried from spread-out starts before
-        # it is given up (a side that needs the modes to reorder is often far from k0)
-        for i, k in enumerate(retry_starts(dp, lower, upper)):
-            if run["status"] != Status.LOCALLY_INFEASIBLE:
-                break
-            again = run_from(case, k)
-            again["raw"]["iterations"] = (again["raw"]["iterations"] or 0) + (
-                run["raw"]["iterations"] or 0)
-            again["retries"] = i + 1
-            run = again
-        return run
-
-    def run_case(case):
-        use = None if backend is not None else (warm or {}).get(case.description)
-        if use is not None and len(use["x"]) != form.X.shape[0]:
-            use = None  # from another formulation
-        if use is None:
-            return cold_run(case)
-        run = _solve_with_restarts(dp, form, case, None, lower, upper, refs, backend,
-                                   constraints, use)
-        if not warm_fallback or _verified_optimum(run):
-            return run
-        cold = cold_run(case)
-        cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
-            run["raw"]["iterations"] or 0)
-        return cold
-
-    workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
-    if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
-        _ = form.warm_solver  # build it here, once, not in every forked worker
-    box = _box(dp, lower, upper)
-    bounds = {} if backend is not None or g_bounds or extra_constraints or not PRUNE \
-        else _relaxation_bounds(warm, box)
-    # With bounds from a previous solve over a box holding this one, the cases that were best
-    # there go first; a case whose optimum there is already worse than the best found here is
-    # not solved: shrinking the box cannot lower a case's optimum.
-    waves = [_longest_first(cases, form.case_wall_s)]
-    if bounds:
-        ranked = sorted(cases, key=lambda c: bounds.get(c.description, -np.inf))
-        waves = [ranked[:workers], ranked[workers:]]
-    pruned = []
-    for i, wave in enumerate(waves):
-        if i and best is not None:
-            pruned = [{"case": c.description, "reason": (
-                f"optimum {bounds[c.description]:.6g} in the previous box, which holds this one, "
-                f"is above this solve's best {best['objective']:.6g}: not solved")}
-                for c in wave if bounds.get(c.description, -np.inf) > best["objective"]]
-            wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
-        for run in parallel.ordered_map(run_case, wave, parallel.workers(len(wave), workers)):
-            runs.append(run)
-            form.case_wall_s[run["case"]] = run["raw"]["wall"]
-            if progress:
-                progress(run)
-            best = _best_of([best, run])
-    if best is None and backend is None and only_cases is None and not g_bounds:
-        # no verified design: before giving up, every choice of which labelled modes go below
-        # the band, each screened as above (the first pass tried only the lowest at the start)
-        tried = {c.description for c in cases} | {s["case"] for s in screened}
-        more = [c for c in form.cases(subsets=True) if c.description not in tried
-                and not form.screen(c, lower, upper)]
-        for case in more:
-            case.g_bounds.update(g_bounds or {})
-        for run in parallel.ordered_map(run_case, more, parallel.workers(len(more), workers)):
-            runs.append(run)
-            if progress:
-                progress(run)
-        cases = cases + more
-        best = _best_of(runs)
-    order = {c.description: i for i, c in enumerate(cases)}
-    runs.sort(key=lambda r: order[r["case"]])
-    best = _best_of(runs)  # ties go to the first case, whatever order they ran in
-    wall = time.perf_counter() - t0
-    start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
-    if not runs:  # every case of the formulation ruled out, without a proof for the problem
-        ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
-        stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
-                            build_time_s=build, return_status="not run",
-                            extra={"cases_run": 0, "cases_screened_out": screened,
-                                   "screen": proof.to_dict()})
-        value = weighted_objective(dp, start_terms, refs)
-        return Result(Status.NO_DESIGN, Status.NO_DESIGN, dp.variables_n_per_mm(k0), value,
-                      value, ver, stats, "no design found: every side case of the formulation "
-                      "is ruled out by the eigenvalue bounds of the rate box, but the eigenvalue "
-                      f"screen of the declared problem is {proof.verdict}, so this is no proof "
-                      "that no design exists", extra={"terms": start_terms,
-                                                      "terms_start": start_terms,
-                                                      "k": k0, "geometry": {}})
-    chosen = best or _least_violating(runs)
-    # IPOPT's own status for the design reported: a made-up overall one contradicted it (every
-    # case Solve_Succeeded, headline "optimal_inaccurate")
-    solver_status = chosen["status"]
-    status = final_status(solver_status, chosen["verification"].satisfied)
-    if best is None and status == Status.LOCALLY_INFEASIBLE and \
-            not chosen["verification"].satisfied:
-        status = Status.NO_DESIGN  # only a proof makes the problem infeasible
-    stats = SolverStats(
-        name,
-        iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
-        evaluations=sum(r["raw"]["evaluations"] or 0 for r in runs),
-        wall_time_s=wall,
-        build_time_s=build,
-        return_status=chosen["raw"]["return_status"],
-        extra={"cases_run": len(runs), "cases_screened_out": screened,
-               "cases_pruned": pruned, "workers": workers, "screen": proof.to_dict(),
-               "chosen_case": chosen["case"],
-               "case_results": [{"case": r["case"], "status": str(r["status"]),
-                                 "return_status": r["raw"]["return_status"],
-                                 "iterations": r["raw"]["iterations"],
-                                 "objective": r["objective"],
-                                 "verified": r["verification"].satisfied,
-                                 "wall_time_s": r["raw"]["wall"],
-                                 "variables": dp.variables_n_per_mm(r["k"])}
-                                for r in runs]},
-    )
-    message = "" if best else _no_optimum_message(chosen, solver_status)
-    p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
-    if not best and p1:
-        message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
-                    "eigenvalue bounds alone missed from the start, the declared start, the "
-                    f"box centre and {RETRY_STARTS} spread-out starts), IPOPT not run on them; "
-                    "locally infeasible is not a proof: no design found")
-    variables = dp.variables_eng(chosen["k"], chosen["geometry"])
-    return Result(status, solver_status, variables, chosen["objective"],
-                  weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
-                  message, extra={"terms": chosen["terms"], "terms_start": start_terms,
-                                  "k": chosen["k"], "geometry": chosen["geometry"],
-                                  "warm": _warm_points(runs, box, warm, pruned)})
-
-
-RETRY_STARTS = 4  # starts a locally infeasible case is retried from
-
-
-def retry_starts(dp, lower=None, upper=None, n: int = RETRY_STARTS) -> np.ndarray:
-    """n rate vectors (N/m) spread over the log rate box: the first points of a Halton
-    sequence (deterministic), so a retried case runs the same way every time."""
-    from scipy.stats import qmc
-
-    lo, hi = _box(dp, lower, upper)
-    u = qmc.Halton(d=len(lo), scramble=False).random(n + 1)[1:]  # the first point is 0
-    return np.exp(np.log(lo) + u * (np.log(np.maximum(hi, lo)) - np.log(lo)))
-
-
-def _proved_infeasible(dp, form, k0, proof, refs, name, build, t0) -> Result:
-    """The result of a solve whose eigenvalue screen proves the rate box infeasible: IPOPT is
-    not run, no design is returned."""
-    start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
-    value = weighted_objective(dp, start_terms, refs)
-    stats = SolverStats(name, iterations=0, evaluations=0,
-                        wall_time_s=time.perf_counter() - t0, build_time_s=build,
-                        return_status="not run",
-                        extra={"cases_run": 0, "cases_screened_out": [
-                            c.to_dict() for c in proof.cases], "screen": proof.to_dict()})
-    return Result(Status.INFEASIBLE, Status.INFEASIBLE, dp.variables_n_per_mm(k0), value, value,
-                  verify(dp, k0, constraints=form.constraints), stats,
-                  "certified infeasible by the eigenvalue screen: every case of the declared "
-                  "constraints is ruled out in the rate box (Weyl's monotonicity theorem; see "
-                  "the screen's assumptions); no design returned",
-                  extra={"terms": start_terms, "terms_start": start_terms, "k": k0,
-                         "geometry": {}})
-
-
 def _box(dp, lower, upper) -> tuple[np.ndarray, np.ndarray]:
     """The rate box (N/m) a solve works in."""
     lo = dp.lower if lower is None else np.maximum(dp.lower, lower)
     hi = dp.upper if upper is None else np.minimum(dp.upper, upper)
     return lo, hi
-
-
-def _warm_points(runs, box, previous=None, pruned=()) -> dict[str, dict]:
-    """Primal-dual solution of every solved and verified case, by case, with its objective and
-    rate box: the `warm` argument of a later solve of the same formulation (new bounds, a
-    continuation step). A case pruned here keeps its previous point, bound and box."""
-    out = {r["case"]: {**{k: r["raw"][k] for k in ("x", "lam_x", "lam_g")},
-                       "objective": r["objective"], "box": box} for r in runs
-           if _verified_optimum(r) and r["raw"].get("lam_x") is not None}
-    for p in pruned:
-        out[p["case"]] = previous[p["case"]]
-    return out
-
-
-def _relaxation_bounds(warm, box) -> dict[str, float]:
-    """Each warm case's optimum in its previous box, where that box holds `box`.
-
-    That solve was a relaxation of this one (same objective and constraints, a larger box), so
-    its case optimum bounds this case's from below. IPOPT's case optima are local; the warm
-    start continues from the same one, and near it a smaller feasible set cannot give a lower
-    minimum, so the bound holds for the optimum this solve would reach.
-    """
-    lo, hi = box
-    out = {}
-    for case, point in (warm or {}).items():
-        if "box" not in point:
-            continue
-        plo, phi = point["box"]
-        if np.all(lo >= plo * (1 - 1e-12)) and np.all(hi <= phi * (1 + 1e-12)):
-            out[case] = point["objective"]
-    return out
-
-
-def case_start_rates(result: Result) -> dict[str, np.ndarray]:
-    """The verified design of each side case of a solve (N/m), by case description."""
-    return {c["case"]: units.rate(np.array(list(c["variables"].values())))
-            for c in (result.stats.extra.get("case_results") or []) if c["verified"]}
-
-
-_SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
-MAX_RESTARTS = 2
-
-
-def _verified_optimum(run) -> bool:
-    return run["status"] in _SOLVED and run["verification"].satisfied
 
 
 def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
@@ -1474,87 +947,3 @@ def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
     verification, so moving a rate by that much changes nothing else."""
     raw["x"] = np.clip(raw["x"], lbx, ubx)
     return raw
-
-
-def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,
-                         warm=None) -> dict:
-    start_x = x0
-    for attempt in range(1 + MAX_RESTARTS):
-        run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
-                                constraints, warm if attempt == 0 else None)
-        run["restarts"] = attempt
-        if run["verification"].satisfied or run["status"] not in _SOLVED:
-            break
-        # Solved but a constraint fails on the numpy model: the tracked pairs drifted away
-        # from the modes the constraints name. Re-identify there and solve again.
-        start_x = form.start_point(run["k"])
-    return run
-
-
-def _phase_one_infeasible(dp, form, case, p1: PhaseOne, refs, constraints) -> dict:
-    """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
-    raw = {"x": form.start_point(p1.k), "f": float("nan"), "wall": 0.0, "lam_x": None,
-           "lam_g": None, "iterations": 0, "evaluations": 0,
-           "status": Status.LOCALLY_INFEASIBLE,
-           "return_status": f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
-                            f"{100 * math.expm1(p1.violation):.1f} % at a stationary point "
-                            "of the violation; IPOPT not run)"}
-    run = _verified_run(dp, form, case, raw, refs, constraints)
-    run["restarts"] = 0
-    return run
-
-
-def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,
-                      warm=None) -> dict:
-    raw = form.solve_case(case, x0, lower, upper, backend, warm)
-    return _verified_run(dp, form, case, raw, refs, constraints)
-
-
-def _verified_run(dp, form, case, raw, refs, constraints) -> dict:
-    k, geometry = form.design_of(raw["x"])
-    ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
-                 constraints=constraints)
-    terms = objective_terms(dp, k, geometry)
-    return {"case": case.description, "status": raw["status"], "raw": raw, "k": k,
-            "geometry": geometry, "verification": ver, "terms": terms,
-            "objective": weighted_objective(dp, terms, refs)}
-
-
-def _longest_first(cases, walls: dict[str, float]) -> list:
-    """The order to dispatch cases in: with one case left per worker at the end, the slowest
-    would otherwise start last and run alone. By each case's last IPOPT time with this
-    formulation; cases not solved yet first, later cases of the enumeration first among them
-    (more engine modes below the band: on the paper problem those took the most iterations,
-    and dispatching them first cut its first solve from 0.54–0.58 to 0.48–0.49 s)."""
-    index = {c.description: i for i, c in enumerate(cases)}
-    return sorted(cases, key=lambda c: (c.description in walls, -walls.get(c.description, 0.0),
-                                        -index[c.description]))
-
-
-def _better(a, b) -> bool:
-    return a["objective"] < b["objective"] - 1e-12
-
-
-def _best_of(runs):
-    """The first verified optimum of lowest objective among runs (None entries allowed)."""
-    best = None
-    for run in runs:
-        if run is not None and _verified_optimum(run) and (best is None or _better(run, best)):
-            best = run
-    return best
-
-
-def _least_violating(runs):
-    return min(runs, key=lambda r: (r["verification"].max_violation, r["objective"]))
-
-
-def _no_optimum_message(chosen, solver_status: Status) -> str:
-    """Why no case gave a verified optimum, true to the design that is reported instead."""
-    if chosen["verification"].satisfied and not chosen["raw"]["iterations"]:
-        return (f"no case reached a verified optimum: phase 1 of case '{chosen['case']}' ended "
-                "at a point that meets every constraint, but IPOPT was not run from it, so it "
-                "is no design")
-    if chosen["verification"].satisfied:
-        return (f"no case reached a verified optimum: the design shown meets every constraint, "
-                f"but IPOPT's status for it is {solver_status}, so it is not an optimum")
-    return "no case gave a design that passed verification"

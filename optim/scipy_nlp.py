@@ -2,7 +2,7 @@
 
 The objective, constraints, gradient, Jacobian (and, for trust-constr, the Hessian of the
 Lagrangian) are CasADi functions of the IPOPT formulation: no finite differences. Each is a
-`backend` for `optim.ipopt.solve`, so the same cases, restarts and numpy verification apply.
+`backend` for `optim.case_driver.solve`, so the same cases, restarts and numpy verification apply.
 """
 
 from __future__ import annotations

@@ -148,7 +148,7 @@ def transitions(rows) -> list[dict]:
 
 def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     """ε-constraint front NVH vs max static mount deflection, every point verified."""
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver, ipopt
 
     if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
         raise dp.problem.error("load_cases", "(missing)",
@@ -157,10 +157,10 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     term = nvh_term(dp)
     dp_nvh, dp_dur = with_objective(dp, {term: 1.0}), with_objective(dp, {"deflection_max": 1.0})
     form = ipopt.IpoptFormulation(dp_nvh, envelope=True)
-    soft = ipopt.solve(dp_nvh, formulation=form)
+    soft = case_driver.solve(dp_nvh, formulation=form)
     # The stiff end point solves each side case from the NVH optimum of the same case: a
     # verified feasible start, which took IPOPT 566 instead of 1555 iterations on the paper case.
-    stiff = ipopt.solve(dp_dur, case_starts=ipopt.case_start_rates(soft))
+    stiff = case_driver.solve(dp_dur, case_starts=case_driver.case_start_rates(soft))
     eps_lo = stiff.extra["terms"]["deflection_max"] if stiff.verified else None
     eps_hi = _max_deflection(dp, soft.extra["k"], soft.extra.get("geometry")) \
         if soft.verified else None
@@ -185,7 +185,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
         for eps in eps_seq:
             extra = [Deflection(c, m, a, units.mm(eps))
                      for c in cases for m in names for a in range(3)]
-            res = ipopt.solve(dp_nvh, formulation=form, start=start, only_cases=side,
+            res = case_driver.solve(dp_nvh, formulation=form, start=start, only_cases=side,
                               g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,
                               warm=warm, warm_fallback=False)
             k = res.extra["k"]

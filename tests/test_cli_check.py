@@ -181,7 +181,7 @@ def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):
     only a trace statement here and calls it feasible; check must say infeasible, as solve."""
     from mountopt.model.modal import solve_modes
     from mountopt.model.problem import load_problem
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver
     from mountopt.optim.design import design_problem
     from mountopt.optim.result import Status
 
@@ -200,7 +200,7 @@ def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):
     assert out["screen"]["infeasible"] is True
     assert out["screen"]["cases"] == [{"case": "single case", "reason": reason}]
     assert out["relaxation"]["feasible"] is True  # the relaxation's own verdict is kept
-    res = ipopt.solve(dp)  # solve rules out the same case for the same reason
+    res = case_driver.solve(dp)  # solve rules out the same case for the same reason
     assert res.status == Status.INFEASIBLE
     assert res.stats.extra["cases_screened_out"] == [{"case": "single case", "reason": reason}]
 

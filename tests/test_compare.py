@@ -92,12 +92,12 @@ def test_bound_row_matches_the_global_optimum_of_a_convex_problem():
     0 (identity-free, one window for all): with the convex rate_deviation objective the
     problem is convex, so IPOPT's verified local optimum is the global one and the certified
     bound must meet it (from below, up to the verification tolerance IPOPT's design uses)."""
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver
 
     dp = dataset_a([{"mode": f"engine.{a}", "lo_hz": 9.0, "hi_hz": 95.0} for a in DOFS])
     row = cmp.run_convex_bound(dp, relax(dp))
     assert row is not None and row["status"] == "bound" and row["max_violation"] is None
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.verified
     assert row["objective"] == pytest.approx(res.objective, rel=1e-5)
     # soundness against a strictly feasible design: every rate is a variable (K(αk) = αK(k)),

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mountopt.model.problem import from_dict
-from mountopt.optim import ipopt
+from mountopt.optim import case_driver, ipopt
 from mountopt.optim.design import design_problem
 from mountopt.optim.result import Status
 from mountopt.optim.verify import verify
@@ -36,7 +36,7 @@ def one_dof(lo_hz=10.0, start=50.0):
 def test_one_dof_optimum_lands_on_frequency_limit():
     # closed form: f = √(k/m)/2π ≥ f_lo with k pulled towards 50 N/mm ⇒ k* = m (2π f_lo)²
     dp = design_problem(from_dict(one_dof(lo_hz=10.0)))
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     k_star = 100.0 * (2 * math.pi * 10.0) ** 2 / 1e3  # N/mm
     assert res.status == Status.OPTIMAL and res.verified
     assert res.variables["m.w"] == pytest.approx(k_star, rel=1e-6)
@@ -70,7 +70,7 @@ def test_two_variables_against_dense_grid():
     # independent computation: every point of a 121 × 121 log grid evaluated by the numpy
     # verification; the best feasible grid value bounds IPOPT's verified optimum from above
     dp = design_problem(from_dict(two_mass_problem()))
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.status == Status.OPTIMAL and res.verified
     best = math.inf
     grid = np.geomspace(20e3, 400e3, 121)
@@ -168,7 +168,7 @@ def symmetric_four_mounts():
 
 def test_repeated_eigenvalue_at_optimum_converges_and_verifies():
     dp = design_problem(from_dict(symmetric_four_mounts()))
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.status == Status.OPTIMAL and res.verified
     # closed form: 4 k a² = I ω² at ω = 2π·14 Hz, a = 0.25 m, I = 5 kg·m²
     k = 5.0 * (2 * math.pi * 14.0) ** 2 / (4 * 0.25**2) / 1e3
@@ -212,7 +212,7 @@ def test_tracked_mode_crosses_wheel_hop_and_identity_is_verified():
 
     start = solve_modes(problem.system)
     assert start.dominant_bodies[0] == "engine"  # engine bounce below wheel hop at the start
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.status == Status.OPTIMAL and res.verified
     modes = res.verification.modes
     j = res.verification.identity["engine.z"]
@@ -267,15 +267,15 @@ def test_verification_rejects_a_design_that_violates_a_constraint():
 def test_infeasible_window_is_not_reported_optimal():
     # closed form: the stiffest rate (1000 N/mm) gives f = √(1e6/100)/2π = 15.9 Hz < 20 Hz
     dp = design_problem(from_dict(one_dof(lo_hz=20.0)))
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.status != Status.OPTIMAL and not res.verified
 
 
 def test_problem_structure_is_reused_for_new_bounds():
     dp = design_problem(from_dict(one_dof(lo_hz=10.0)))
     form = ipopt.IpoptFormulation(dp)
-    first = ipopt.solve(dp, formulation=form)
-    second = ipopt.solve(dp, formulation=form, lower=np.array([500e3]))
+    first = case_driver.solve(dp, formulation=form)
+    second = case_driver.solve(dp, formulation=form, lower=np.array([500e3]))
     assert first.variables["m.w"] < 500
     assert second.variables["m.w"] == pytest.approx(500.0, rel=1e-8)  # the new bound is active
     assert second.stats.build_time_s == 0.0
@@ -337,7 +337,7 @@ def test_subset_and_square_eigen_forms_agree(form_name):
     dp = design_problem(from_dict(data))
     form = ipopt.IpoptFormulation(dp)
     assert form.eigen_form == form_name  # the parametrised form is the one solved
-    res = ipopt.solve(dp, formulation=form)
+    res = case_driver.solve(dp, formulation=form)
     assert res.status == Status.OPTIMAL and res.verified
     b, e = data["bodies"], data["elements"]
     m_e, m_w = b["engine"]["mass_kg"], b["wheel_FL"]["mass_kg"]

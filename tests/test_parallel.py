@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 from mountopt.model.problem import from_dict
 from mountopt.model.system import stiffness_matrix
-from mountopt.optim import ipopt, parallel
+from mountopt.optim import case_driver, ipopt, parallel
 from mountopt.optim.design import design_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -62,8 +62,8 @@ def dp(small_problem):
 def test_parallel_and_sequential_solves_agree(dp):
     """Every case is an independent solve from the same start: the worker count must not
     change any case's result, nor the chosen design."""
-    one = ipopt.solve(_with_workers(dp, 1))
-    two = ipopt.solve(_with_workers(dp, 2))
+    one = case_driver.solve(_with_workers(dp, 1))
+    two = case_driver.solve(_with_workers(dp, 2))
     assert one.stats.extra["cases_run"] >= 2  # the band gives several side cases
     assert one.stats.extra["workers"] == 1
     cases_one, cases_two = one.stats.extra["case_results"], two.stats.extra["case_results"]
@@ -79,13 +79,13 @@ def test_dispatch_order_changes_neither_the_cases_nor_the_choice(dp):
     """Cases are dispatched longest first (by their last time with the formulation): the same
     cases, iterations and chosen design as in enumeration order."""
     form = ipopt.IpoptFormulation(dp)
-    first = ipopt.solve(dp, formulation=form)  # nothing recorded: last cases first
+    first = case_driver.solve(dp, formulation=form)  # nothing recorded: last cases first
     cases = [c.description for c in form.cases()]
     assert set(form.case_wall_s) == set(cases) and len(cases) >= 2
     form.case_wall_s = {c: float(len(cases) - i) for i, c in enumerate(cases)}
-    assert [c.description for c in ipopt._longest_first(form.cases(), form.case_wall_s)] \
+    assert [c.description for c in case_driver._longest_first(form.cases(), form.case_wall_s)] \
         == cases  # this time in enumeration order
-    again = ipopt.solve(dp, formulation=form)
+    again = case_driver.solve(dp, formulation=form)
     for a, b in zip(first.stats.extra["case_results"], again.stats.extra["case_results"],
                     strict=True):
         assert (a["case"], a["iterations"]) == (b["case"], b["iterations"])
@@ -97,21 +97,22 @@ def test_longest_first_and_ties_to_the_first_case():
 
     cases = [NS(description=d) for d in "abcd"]
     walls = {"a": 0.1, "b": 0.3}
-    assert [c.description for c in ipopt._longest_first(cases, walls)] == ["d", "c", "b", "a"]
+    assert [c.description for c in case_driver._longest_first(cases, walls)] == ["d", "c", "b", "a"]
     ok, bad = NS(satisfied=True), NS(satisfied=False)
-    runs = [{"case": "x", "status": ipopt.Status.OPTIMAL, "verification": bad, "objective": 0.5},
-            {"case": "y", "status": ipopt.Status.OPTIMAL, "verification": ok, "objective": 1.0},
-            {"case": "z", "status": ipopt.Status.OPTIMAL, "verification": ok, "objective": 1.0}]
-    assert ipopt._best_of(runs)["case"] == "y"  # the unverified 0.5 never wins; tie: first
-    assert ipopt._best_of([None, runs[0]]) is None
+    opt = case_driver.Status.OPTIMAL
+    runs = [{"case": "x", "status": opt, "verification": bad, "objective": 0.5},
+            {"case": "y", "status": opt, "verification": ok, "objective": 1.0},
+            {"case": "z", "status": opt, "verification": ok, "objective": 1.0}]
+    assert case_driver._best_of(runs)["case"] == "y"  # the unverified 0.5 never wins; tie: first
+    assert case_driver._best_of([None, runs[0]]) is None
 
 
 def test_case_starts_start_each_case_from_the_given_design(dp):
     """Starting a case at its own optimum ends there in few iterations."""
-    first = ipopt.solve(dp)
-    starts = ipopt.case_start_rates(first)
+    first = case_driver.solve(dp)
+    starts = case_driver.case_start_rates(first)
     assert set(starts) == {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
-    again = ipopt.solve(dp, case_starts=starts)
+    again = case_driver.solve(dp, case_starts=starts)
     by_case = {c["case"]: c for c in first.stats.extra["case_results"]}
     for c in again.stats.extra["case_results"]:
         if c["case"] in starts:
@@ -123,19 +124,19 @@ def test_case_starts_start_each_case_from_the_given_design(dp):
 def test_warm_start_of_every_case_after_new_bounds(dp):
     """Result.extra["warm"] holds each verified case's primal-dual point; a re-solve with the
     same bounds ends at once at the same optimum, and one with tighter bounds is verified."""
-    first = ipopt.solve(dp)
+    first = case_driver.solve(dp)
     warm = first.extra["warm"]
     verified = {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
     assert set(warm) == verified
-    same = ipopt.solve(dp, warm=warm)
+    same = case_driver.solve(dp, warm=warm)
     # both stop within IPOPT's tol (1e-7 on the scaled NLP) of the same optimum
     assert same.objective == pytest.approx(first.objective, rel=1e-5)
     assert same.stats.iterations < first.stats.iterations
     lower = dp.lower * 1.5
-    tighter = ipopt.solve(dp, lower=lower, warm=warm)
+    tighter = case_driver.solve(dp, lower=lower, warm=warm)
     assert tighter.verified
     assert np.all(tighter.extra["k"] >= lower * (1 - 1e-6))
-    cold = ipopt.solve(dp, lower=lower)
+    cold = case_driver.solve(dp, lower=lower)
     # the same problem from two starts: on this two-variable problem both reach one design
     assert tighter.objective == pytest.approx(cold.objective, rel=1e-5)
 
@@ -242,9 +243,9 @@ def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     assert len(form.cases()) == 1
     # the relaxation's certificate proves it (cmd solve runs that first); the eigenvalue
     # screen does not, and the case screen is let through
-    assert not ipopt.screen_box(dp, form.constraints).infeasible
+    assert not case_driver.screen_box(dp, form.constraints).infeasible
     form.screen = lambda *a, **k: None
-    res = ipopt.solve(dp, formulation=form)
+    res = case_driver.solve(dp, formulation=form)
     assert res.status == Status.NO_DESIGN and res.solver_status == Status.LOCALLY_INFEASIBLE
     assert res.stats.iterations == 0
     (row,) = res.stats.extra["case_results"]
@@ -256,23 +257,23 @@ def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
     and skips a case whose previous optimum (a relaxation: same problem, larger box) is above
     the best found. Each skipped case, solved anyway in the new box, is indeed worse."""
     dp, form = paper_form
-    first = ipopt.solve(dp, formulation=form)
+    first = case_driver.solve(dp, formulation=form)
     nv = len(dp.variables)
     lower = np.minimum(dp.lower * (1 + 0.2 * np.random.default_rng(0).random(nv)),
                        dp.upper * 0.9)
-    again = ipopt.solve(dp, formulation=form, lower=lower, warm=first.extra["warm"])
+    again = case_driver.solve(dp, formulation=form, lower=lower, warm=first.extra["warm"])
     assert again.verified and np.all(again.extra["k"] >= lower * (1 - 1e-9))
     pruned = again.stats.extra["cases_pruned"]
     # every case the smaller box's Weyl bounds leave is either solved or pruned
     _, admissible = admissible_band_sides(dp, lower, dp.upper)
     assert pruned and again.stats.extra["cases_run"] + len(pruned) == len(admissible)
     skipped = [p["case"] for p in pruned]
-    full = ipopt.solve(dp, formulation=form, lower=lower, only_cases=skipped)
+    full = case_driver.solve(dp, formulation=form, lower=lower, only_cases=skipped)
     for row in full.stats.extra["case_results"]:
         if row["verified"]:
             assert row["objective"] > again.objective, row["case"]
     # the declared box is not inside the smaller one: the points solved there give no bound
     solved = {r["case"] for r in again.stats.extra["case_results"]}
     warm = {c: p for c, p in again.extra["warm"].items() if c in solved}
-    wider = ipopt.solve(dp, formulation=form, warm=warm)
+    wider = case_driver.solve(dp, formulation=form, warm=warm)
     assert wider.verified and not wider.stats.extra["cases_pruned"]

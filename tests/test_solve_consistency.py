@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from mountopt.model.problem import from_dict, read_yaml
 from mountopt.model.response import dsr_idle
-from mountopt.optim import ipopt
+from mountopt.optim import case_driver
 from mountopt.optim.design import design_problem
 from mountopt.optim.verify import verify
 
@@ -35,7 +35,7 @@ def _stiff_problem() -> dict:
 
 def test_solved_rates_stay_inside_the_declared_box():
     dp = design_problem(from_dict(_stiff_problem()))
-    res = ipopt.solve(dp)
+    res = case_driver.solve(dp)
     assert res.verified
     k = res.extra["k"]
     at_upper = np.isclose(k, dp.upper, rtol=1e-6)

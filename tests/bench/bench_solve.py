@@ -31,7 +31,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from mountopt.model.problem import load_problem
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver, ipopt
     from mountopt.optim.design import design_problem
 
     print(f"OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '(unset)')}")
@@ -45,7 +45,7 @@ def main() -> None:
     form = ipopt.IpoptFormulation(dp)
     build = time.perf_counter() - t0
     t1 = time.perf_counter()
-    res = ipopt.solve(dp, formulation=form)
+    res = case_driver.solve(dp, formulation=form)
     solve_time = time.perf_counter() - t1
     total = build + solve_time
     print(f"IPOPT: status {res.status}, verified {res.verified}, objective {res.objective:.6g}, "
@@ -67,20 +67,20 @@ def main() -> None:
         lower = np.minimum(lower, dp.upper * 0.9)
         start = np.clip(dp.start * np.exp(0.1 * rng.standard_normal(nv)), lower, dp.upper)
         t = time.perf_counter()
-        a = ipopt.solve(dp, formulation=form, lower=lower, start=start)
+        a = case_driver.solve(dp, formulation=form, lower=lower, start=start)
         cold.append((time.perf_counter() - t, a.verified, a.stats.iterations))
         # a lower bound on any split of IPOPT's own time over the workers: the longest case,
         # or the sum shared evenly
         ipopt_s = [c["wall_time_s"] for c in a.stats.extra["case_results"]]
         floor.append(max(sum(ipopt_s) / a.stats.extra["workers"], max(ipopt_s)))
         t = time.perf_counter()
-        b = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        b = case_driver.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
         warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
-        ipopt.PRUNE = False  # the same, every side case re-solved
+        case_driver.PRUNE = False  # the same, every side case re-solved
         t = time.perf_counter()
-        c = ipopt.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        c = case_driver.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
         every.append((time.perf_counter() - t, c.verified, c.stats.iterations))
-        ipopt.PRUNE = True
+        case_driver.PRUNE = True
         assert abs(c.objective - b.objective) <= 1e-6 * abs(c.objective), (b.objective,
                                                                              c.objective)
     for label, runs in (("cold: new bounds and start", cold),

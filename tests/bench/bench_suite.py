@@ -25,7 +25,7 @@ PROBLEMS = tuple(str(_PROBLEMS_DIR / f) for f in ("paper_16dof.yaml", "nvhteam_6
 
 def run_suite(path: str, instances: int) -> dict:
     from mountopt.model.problem import load_problem
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver, ipopt
     from mountopt.optim.design import design_problem
 
     dp = design_problem(load_problem(path))
@@ -39,7 +39,7 @@ def run_suite(path: str, instances: int) -> dict:
             lower = np.minimum(dp.lower * (1 + 0.2 * rng.random(nv)), dp.upper * 0.9)
             start = np.clip(dp.start * np.exp(0.1 * rng.standard_normal(nv)), lower, dp.upper)
         t = time.perf_counter()
-        res = ipopt.solve(dp, formulation=form, lower=lower, start=start)
+        res = case_driver.solve(dp, formulation=form, lower=lower, start=start)
         wall += time.perf_counter() - t
         iterations += res.stats.iterations
         objectives.append(res.objective if res.verified else float("nan"))

@@ -24,7 +24,7 @@ def main() -> None:
     path = sys.argv[1] if len(sys.argv) > 1 else PAPER
     import scipy.linalg
     from mountopt.model.problem import load_problem
-    from mountopt.optim import ipopt
+    from mountopt.optim import case_driver, ipopt
     from mountopt.optim.constraints import Deflection
     from mountopt.optim.design import design_problem
     from mountopt.optim.objective import durability_cases, mount_names
@@ -69,7 +69,7 @@ def main() -> None:
     t = time.perf_counter()
     for eps in eps_values:
         extra = [Deflection(c, m, a, eps * 1e-3) for c in cases for m in names for a in range(3)]
-        ipopt.solve(dp_nvh, formulation=form, g_bounds={ipopt.ENVELOPE: (-eps, eps)},
+        case_driver.solve(dp_nvh, formulation=form, g_bounds={ipopt.ENVELOPE: (-eps, eps)},
                     extra_constraints=extra)
     per_point = (time.perf_counter() - t) / len(eps_values)
     print(f"  peer: full enumeration per point {per_point:.2f} s -> 30 points "
