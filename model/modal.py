@@ -23,8 +23,13 @@ DIRECTION_NAMES = {
     "ry": "pitch",
     "rz": "yaw",
 }
-# Relative eigenvalue gap below which two modes are treated as one degenerate eigenspace.
+# Eigenvalue gap, relative to the modes' own eigenvalues, below which two modes are treated as
+# one degenerate eigenspace. Relative to the largest eigenvalue it merged distinct soft modes of
+# a model with a wide frequency span (their shapes then were not eigenvectors).
 DEGENERATE_RTOL = 1e-7
+# LAPACK's eigenvalues carry an absolute error of a few eps·max|λ|: a gap below this fraction of
+# the largest eigenvalue is round-off whatever the modes' own size.
+ROUNDOFF_RTOL = 1e-12
 # λ below this fraction of the largest λ is a rigid-body (zero-frequency) mode.
 RIGID_RTOL = 1e-9
 
@@ -116,11 +121,10 @@ def _canonical_basis(mass: np.ndarray, lam: np.ndarray, phi: np.ndarray) -> np.n
     """
     phi = phi.copy()
     n = len(lam)
-    scale = max(abs(lam).max(), 1e-30)
     start = 0
     while start < n:
         stop = start + 1
-        while stop < n and abs(lam[stop] - lam[start]) <= DEGENERATE_RTOL * scale:
+        while stop < n and _repeated(lam, start, stop):
             stop += 1
         if stop - start > 1:
             v = phi[:, start:stop]
@@ -134,6 +138,13 @@ def _canonical_basis(mass: np.ndarray, lam: np.ndarray, phi: np.ndarray) -> np.n
         if weights[i, j] < 0:
             phi[:, j] = -phi[:, j]
     return phi
+
+
+def _repeated(lam: np.ndarray, a: int, b: int) -> bool:
+    """Modes a and b share one eigenspace: their gap is round-off of their own eigenvalues."""
+    own = max(abs(lam[a]), abs(lam[b]))
+    floor = ROUNDOFF_RTOL * max(abs(lam).max(), 1e-30)
+    return abs(lam[b] - lam[a]) <= DEGENERATE_RTOL * own + floor
 
 
 def _stable_pivots(coords: np.ndarray, m: int) -> list[int]:

@@ -405,3 +405,28 @@ def test_kinetic_energy_fractions_use_the_full_mass_matrix():
     # Mφ = (1.5, −0.5), so φ_i (Mφ)_i = (1.5, 0.5) of 2.0: 75 % and 25 % (the diagonal of M
     # alone would give 2 and 1 of 3: 66.7 % and 33.3 %)
     assert kinetic_energy_fractions(m, phi)[:, 0] == pytest.approx([75.0, 25.0], rel=1e-12)
+
+
+def test_nearly_repeated_soft_modes_keep_their_own_eigenvectors():
+    # four identical mounts yawed 45° at (±a, ±b, 0), u = kh(1 + ε), v = kh, w = 3200 kh: the
+    # horizontal block is K_xy = 4·[[kh(1 + ε/2), kh·ε/2], [kh·ε/2, kh(1 + ε/2)]] (A diag(u, v)
+    # Aᵀ summed over the mounts, A a 45° yaw), so the two translation modes are x ± y, each
+    # 50 % x and 50 % y, with ω² = 4kh(1 + ε)/m and 4kh/m: a relative gap ε, far above
+    # round-off, in a model whose frequencies span 80×. Neither is repeated.
+    kh, eps = 1.0e4, 1.0e-4
+    body = Body("engine", M_BODY, CG, tuple(tuple(r) for r in np.diag((I_XX, I_YY, I_ZZ))))
+    corners = [(HALF_X, HALF_Y), (-HALF_X, HALF_Y), (-HALF_X, -HALF_Y), (HALF_X, -HALF_Y)]
+    mounts = tuple(Element(f"m{i}", "engine", None, (CG[0] + x, CG[1] + y, CG[2]),
+                           (kh * (1 + eps), kh, 3200 * kh), (0.0, 0.0, math.radians(45)))
+                   for i, (x, y) in enumerate(corners))
+    s = System((body,), mounts)
+    modes = solve_modes(s)
+    f = modes.frequencies_hz
+    assert f[:2] == pytest.approx([hz(4 * kh / M_BODY), hz(4 * kh * (1 + eps) / M_BODY)],
+                                  rel=1e-12)
+    assert f.max() / f.min() > 80
+    assert modes.kef[:2, :2] == pytest.approx(np.full((2, 2), 50.0), abs=1e-6)
+    # each mode is its own eigenvector to round-off
+    k, m = stiffness_matrix(s), s.mass_matrix()
+    residual = k @ modes.shapes - m @ modes.shapes * modes.eigenvalues
+    assert np.abs(residual).max() <= 1e-12 * np.abs(k).max() * np.abs(modes.shapes).max()
