@@ -28,8 +28,11 @@
 #   (suspension bushes 20/25 N/mm, tyre longitudinal/lateral 300/150 N/mm); changing them
 #   does not change K.
 # - Wheel inertias [0.8, 1.2, 0.8] kg·m²: inert (wheels have z only).
-# - Tyres undamped; suspension springs and tyres carry no hysteretic loss (loss_factor 0):
-#   the source damps the suspension with viscous dampers only and the mounts with η = 0.01.
+# - Damping as the source's code builds it, all viscous: each mount axis c = 0.01 s × k
+#   (its "η = 0.01" multiplies K into a viscous matrix C, N·s/m; not a hysteretic loss
+#   factor), the suspension's own dampers, the tyres undamped. No element has a loss factor.
+#   The mount dampers are fixed N·s/mm values: a design that changed a mount rate would keep
+#   them (this file declares no design).
 # - Suspension springs and tyres: static rate = dynamic rate (static_ratio 1.0); the source's
 #   factor 1/1.5 is for the rubber mounts only (load_cases.static_ratio).
 # - Mount static load cases, limits and the DSR point: see the sections below.
@@ -75,24 +78,28 @@ bodies:
     dofs: [z]
 
 elements:
-  # Mounts: engine → chassis, points = engine CG + the source's offsets r1, r2, r3 (datasets.md)
+  # Mounts: engine → chassis, points = engine CG + the source's offsets r1, r2, r3 (datasets.md);
+  # viscous dampers c = 0.01 s × k per local axis (the source's C = 0.01·K of the mounts)
   mount_1:
     body: engine
     to: chassis
     point_mm: [-714.684, 168.271, 440.660]
     rates_n_per_mm: [91, 200, 155]
     angles_deg: [0, 0, 90]
+    damping_n_s_per_mm: [0.91, 2.00, 1.55]   # source: c = 0.01 s × k
   mount_2:
     body: engine
     to: chassis
     point_mm: [-481.684, -490.681, 57.000]
     rates_n_per_mm: [147, 61, 140]
+    damping_n_s_per_mm: [1.47, 0.61, 1.40]   # source: c = 0.01 s × k
   mount_3:
     body: engine
     to: chassis
     point_mm: [-995.594, -429.996, 116.167]
     rates_n_per_mm: [80, 156, 150]
     angles_deg: [0, -10, 0]
+    damping_n_s_per_mm: [0.80, 1.56, 1.50]   # source: c = 0.01 s × k
 
   # Suspension: chassis → wheel, vertical (w) rate and damper from the source; u, v (x, y)
   # rates assumed and inert for this DOF subset (see the header).
@@ -164,8 +171,7 @@ elements:
     static_ratio: 1.0
 
 damping:
-  loss_factor: 0.01                # source: mount damping c = η·k with η = 0.01 (mounts only;
-                                   # suspension and tyres set their own loss_factor 0)
+  loss_factor: 0.0                 # the source damps viscously only (element dampers above)
 
 excitation:
   body: engine

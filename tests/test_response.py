@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 from mountopt.model.excitation import excitation_vectors
-from mountopt.model.problem import ProblemError, ProblemErrors, from_dict
+from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, load_problem
 from mountopt.model.response import (
     direct_solve,
     dsr_idle,
@@ -167,6 +167,21 @@ def test_dataset_a_direct_solve_matches_independent_dense_solve():
     assert idle["dsr_acceleration_mm_s2"] == pytest.approx(abs(a_ref[2]), rel=1e-9)
     assert idle["per_order"][0]["phase_deg"] == pytest.approx(
         math.degrees(np.angle(a_ref[2])), abs=1e-6)
+
+
+def test_shipped_dataset_a_13dof_is_damped_as_the_source(problems_dir):
+    # the shipped file against the independent model above (the source's viscous mount
+    # dampers c = 0.01 s·k, its suspension dampers, undamped tyres, no hysteretic loss):
+    # the forced response agrees over the sweep, 800 rpm and the ≈678 rpm resonance included
+    p = load_problem(problems_dir / "nvhteam_13dof.yaml")
+    M, K, C, F, row = independent_dataset_a_matrices()
+    dyn = dynamics(p)
+    assert not dyn.H.any()
+    assert np.abs(dyn.C - C).max() <= 1e-12 * np.abs(C).max()
+    rpm = np.array([600.0, 680.0, 800.0, 1000.0, 2500.0, 6000.0])
+    w = 2 * np.pi * 2 * rpm / 60
+    a_ref = -(w**2) * (np.array([dense_real_solve(M, K, C, F, wi) for wi in w]) @ row) * 1e3
+    assert sweep(p, rpm)["dsr_acceleration_mm_s2"] == pytest.approx(np.abs(a_ref), rel=1e-9)
 
 
 # -------------------------------------------------------------------- single DOF closed form
