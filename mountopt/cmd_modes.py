@@ -19,7 +19,9 @@ def run(args) -> int:
     out = results_dir(args, problem, outputs=OUTPUTS)
     modes = solve_modes(problem.system)
     ratio, source = report.isolation_ratio(problem.spec)
-    rep = report.modes_dict(problem.system, modes, problem.excitation_hz, ratio)
+    body = problem.spec.excitation.body if problem.spec.excitation else "engine"
+    rep = report.modes_dict(problem.system, modes, problem.excitation_hz, ratio, body,
+                            report.verify_tol(problem.spec))
     rep["isolation_ratio_source"] = source
     report.write_json(out / "modes.json", rep)
     report.write_modes_csv(out / "modes.csv", rep)

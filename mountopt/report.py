@@ -30,6 +30,16 @@ def isolation_ratio(spec) -> tuple[float, str]:
     return ISOLATION_RATIO, "the default: no isolation declared"
 
 
+def verify_tol(spec=None) -> float:
+    """The tolerance `check` judges constraints with: design.solver.verify_tol (its default
+    without a design section)."""
+    from mountopt.model.schema import SolverSpec
+
+    if spec is not None and spec.design is not None:
+        return spec.design.solver.verify_tol
+    return SolverSpec.model_fields["verify_tol"].default
+
+
 def isolation_band(f_exc: float | None, ratio: float) -> list[float] | None:
     from mountopt.model.excitation import isolation_band_hz
 
@@ -40,19 +50,30 @@ def ratio_label(ratio: float) -> str:
     return "√2" if math.isclose(ratio, ISOLATION_RATIO) else f"{ratio:g}"
 
 
-def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATION_RATIO) -> bool:
-    """Inside the isolation band (f_exc/r, f_exc·r): the mode is not isolated from f_exc."""
+def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATION_RATIO,
+                    tol: float | None = None) -> bool:
+    """Inside the isolation band (f_exc/r, f_exc·r) by more than `check` tolerates: the mode
+    violates the isolation constraint."""
+    from mountopt.optim.verify import band_margin, holds
+
     band = isolation_band(f_exc, ratio)
-    return band is not None and band[0] < freq_hz < band[1]
+    if band is None:
+        return False
+    margin, limit = band_margin(freq_hz, max(band[0], 0.0), band[1])
+    return not holds(margin, limit, verify_tol() if tol is None else tol, "Hz")
 
 
 def modes_dict(system: System, modes: Modes, f_exc: float | None,
-               ratio: float = ISOLATION_RATIO) -> dict:
+               ratio: float = ISOLATION_RATIO, body: str = "engine",
+               tol: float | None = None) -> dict:
     """Machine-readable modal results (the `mountopt modes --json` payload); `ratio` is the
-    isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks."""
+    isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks, on the
+    modes of the excited `body` only (those the isolation constraint covers), with the
+    verification tolerance `tol` of `check`."""
     tra = tra_angles_deg(system, modes)
     out_modes = []
     names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
+    bodies = modes.dominant_bodies
     for j, f in enumerate(modes.frequencies_hz):
         entry = {
             "number": j + 1,
@@ -63,7 +84,7 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None,
             "kef": {lab: float(modes.kef[i, j]) for i, lab in enumerate(modes.dof_labels)},
             "body_energy": {b: float(modes.body_energy[i, j])
                             for i, b in enumerate(modes.body_names)},
-            "near_excitation": near_excitation(f, f_exc, ratio),
+            "near_excitation": bodies[j] == body and near_excitation(f, f_exc, ratio, tol),
         }
         if tra is not None:
             entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])

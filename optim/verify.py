@@ -70,12 +70,24 @@ class Verification:
         return [c.to_dict() for c in self.checks]
 
 
-def _check(name, value, limit, margin, tol, unit) -> Check:
+def holds(margin: float, limit: float, tol: float, unit: str) -> bool:
+    """check's acceptance of a margin: at least −tol × |limit|."""
     # the scale of the tolerance: |limit|, floored at 1 (in the check's unit), or at 1e-3 mm
     # (1 µm) for mm checks; a tolerance floor, not a unit conversion
     scale = max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
+    return bool(margin >= -tol * scale)
+
+
+def band_margin(f_hz: float, lo_hz: float, hi_hz: float) -> tuple[float, float]:
+    """(margin, limit) of a frequency outside the band (lo, hi): the distance beyond the
+    nearer edge (negative inside) and that edge."""
+    margin = max(lo_hz - f_hz, f_hz - hi_hz)
+    return margin, (lo_hz if f_hz < 0.5 * (lo_hz + hi_hz) else hi_hz)
+
+
+def _check(name, value, limit, margin, tol, unit) -> Check:
     return Check(name, float(value), float(limit), float(margin),
-                 bool(margin >= -tol * scale), unit)
+                 holds(margin, limit, tol, unit), unit)
 
 
 def design_problem_at(dp: DesignProblem, k, geometry=None):
@@ -115,8 +127,7 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
         elif isinstance(c, Band):
             for j in body_modes(modes, c.body):
                 f = freqs[j]
-                margin = max(c.lo_hz - f, f - c.hi_hz)
-                limit = c.lo_hz if f < 0.5 * (c.lo_hz + c.hi_hz) else c.hi_hz
+                margin, limit = band_margin(f, c.lo_hz, c.hi_hz)
                 checks.append(_check(f"{c.source}: {modes.names[j]} (mode {j + 1}) outside "
                                      f"({c.lo_hz:.3f}, {c.hi_hz:.3f}) Hz", f, limit, margin,
                                      tol, "Hz"))

@@ -109,11 +109,12 @@ def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monke
     assert report["isolation_ratio"] == 2.0
     assert report["isolation_band_hz"] == pytest.approx([f / 2, 2 * f])
     assert report["isolation_ratio_source"] == "declared in design.constraints.isolation"
-    near = [f / 2 < m["frequency_hz"] < 2 * f for m in report["modes"]]
+    near = [f / 2 < m["frequency_hz"] < 2 * f and _dominant_body(m) == "engine"
+            for m in report["modes"]]
     assert [m["near_excitation"] for m in report["modes"]] == near
     # the √2 band marks fewer modes here: the test tells the two ratios apart
     assert sum(near) > sum(f / 2**0.5 < m["frequency_hz"] < f * 2**0.5
-                           for m in report["modes"])
+                           and _dominant_body(m) == "engine" for m in report["modes"])
     assert spans == [(pytest.approx(f / 2), pytest.approx(2 * f), "isolation band, ratio 2")]
 
     assert main(["modes", str(path), "--out", str(out)]) == 0
@@ -136,3 +137,50 @@ def test_solve_mode_map_band_uses_the_declared_ratio(tmp_path):
     dp = design_problem(load_problem(default))  # declares no isolation: the √2 band
     assert dp.problem.spec.design.constraints.isolation is None
     assert _band(dp) == pytest.approx([dp.f_exc / 2**0.5, dp.f_exc * 2**0.5])
+
+
+def _dominant_body(mode: dict) -> str:
+    return max(mode["body_energy"], key=mode["body_energy"].get)
+
+
+def test_band_marks_skip_modes_the_isolation_constraint_does_not_cover(capsys, tmp_path):
+    # paper_16dof: the four wheel-hop modes (13.7-13.9 Hz) lie inside the √2 band (10.02,
+    # 20.03) Hz, but the isolation constraint covers only the excited body's (engine) modes
+    problem = Path(__file__).resolve().parents[1] / "problems" / "paper_16dof.yaml"
+    assert main(["modes", str(problem), "--json", "--out", str(tmp_path)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    lo, hi = report["isolation_band_hz"]
+    wheels = [m for m in report["modes"] if _dominant_body(m).startswith("wheel")]
+    assert len(wheels) == 4 and all(lo < m["frequency_hz"] < hi for m in wheels)
+    assert not any(m["near_excitation"] for m in wheels)
+    marked = [m["name"] for m in report["modes"] if m["near_excitation"]]
+    assert marked == ["engine roll", "engine yaw"]  # README: both inside the band
+
+
+@pytest.mark.parametrize("inside_hz, marked", [(1e-7, False), (1e-2, True)])
+def test_band_marks_use_checks_tolerance(tmp_path, capsys, inside_hz, marked):
+    """nvhteam_6dof with the √2 band's lower edge `inside_hz` below the first engine mode f1:
+    check accepts a margin of −1e-7 Hz (verify_tol 1e-4 × f1 ≈ 7e-4 Hz), not one of −1e-2 Hz;
+    modes marks what check rejects."""
+    import yaml
+    from mountopt.model.modal import solve_modes
+    from mountopt.model.problem import load_problem, read_yaml
+    from mountopt.optim.design import design_problem
+    from mountopt.optim.verify import verify
+
+    source = Path(__file__).resolve().parents[1] / "problems" / "nvhteam_6dof.yaml"
+    f1 = float(solve_modes(load_problem(source).system).frequencies_hz[0])
+    data = read_yaml(source)
+    data["name"] = "edge"
+    data["excitation"]["idle_rpm"] = (f1 - inside_hz) * 2**0.5 * 60 / data["excitation"]["order"]
+    data["design"]["constraints"] = {"isolation": {"ratio": 2**0.5}}
+    path = tmp_path / "edge.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    dp = design_problem(load_problem(path))
+    (band,) = [c for c in verify(dp, dp.start).checks if "(mode 1)" in c.name]
+    assert band.margin == pytest.approx(-inside_hz, rel=1e-6)
+    assert band.satisfied is not marked  # check's verdict
+    assert main(["modes", str(path), "--json", "--out", str(tmp_path / "out")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["modes"][0]["near_excitation"] is marked
+    assert report["modes"][1]["near_excitation"]  # 7.94 Hz: well inside (f1, 2 f1)
