@@ -30,6 +30,11 @@ from mountopt.model.modal import RIGID_RTOL
 from mountopt.model.system import LOCAL_AXES, System, assemble, element_deflection_map
 
 RESIDUAL_RTOL = 1e-9  # ‖K u − F‖ / ‖F‖ above this: the solve is not trusted
+# Validity of the linear, small-angle model: rotations past about 5° (sin θ ≈ θ within 0.13 %,
+# but the mount geometry then moves), elastomer deflections past their linear range (rubber
+# stiffens progressively and meets its snubbers).
+LINEAR_ROTATION_DEG = 5.0
+ELASTOMER_LINEAR_RANGE_MM = 15.0
 
 
 def _spec(problem):
@@ -166,10 +171,50 @@ def evaluate_limits(problem, rates: Mapping | None = None,
     return rows
 
 
+def linear_ranges_mm(problem) -> dict[str, float]:
+    """Linear range (mm) per element that has one: its own, else the elastomers' default."""
+    out = {}
+    for name, e in problem.spec.elements.items():
+        if e.linear_range_mm is not None:
+            out[name] = e.linear_range_mm
+        elif e.kind in RUBBER_KINDS:
+            out[name] = ELASTOMER_LINEAR_RANGE_MM
+    return out
+
+
+def linear_range_warnings(problem, case: str, u) -> list[str]:
+    """Where load case `case` (displacement u, SI) leaves the linear, small-angle model: a body
+    rotating past LINEAR_ROTATION_DEG, an element deflecting past its linear range."""
+    system, key = problem.system, f"load_cases.cases.{case}"
+    out = []
+    for body, g in system.placement.items():
+        angle = float(units.to_deg(np.linalg.norm(g[3:] @ u)))
+        if angle > LINEAR_ROTATION_DEG:
+            out.append(f"{key}: rotates {body} by {angle:.1f}° "
+                       f"({units.to_mrad(units.rad(angle)):.0f} mrad): the small-angle, linear "
+                       f"model holds to about {LINEAR_ROTATION_DEG:g}°; this case is indicative "
+                       "only")
+    ranges = linear_ranges_mm(problem)
+    defl = element_deflections(system, u)
+    beyond = []
+    for name, limit in ranges.items():
+        d = units.to_mm(np.abs(defl[name]))
+        j = int(np.argmax(d))
+        if d[j] > limit:
+            beyond.append((float(d[j]), f"{name}.{LOCAL_AXES[j]} {d[j]:.1f} mm > {limit:g}"))
+    if beyond:
+        listed = ", ".join(text for _, text in sorted(beyond, key=lambda b: -b[0]))
+        out.append(f"{key}: deflects {len(beyond)} element(s) beyond their linear range "
+                   f"({listed}; linear_range_mm, default {ELASTOMER_LINEAR_RANGE_MM:g} mm for a "
+                   "mount or bushing): the linear-rate model does not hold there; this case "
+                   "is indicative only")
+    return out
+
+
 def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
     """Per load case: load, CG displacement (mm) and rotation (mrad) of the load body, each
     element at that body (its mounts) with local deflection (mm) and force (N), limit rows and
-    the violated ones."""
+    the violated ones, and where the case leaves the linear model (linear_range_warnings)."""
     lc = _spec(problem)
     system = problem.system
     u_cases = static_solve(problem, rates)
@@ -194,5 +239,6 @@ def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
             "mount_force_n": {m: (k_static[m] * defl[m]).tolist() for m in mounts},
             "limits": rows,
             "violations": [r for r in rows if not r["satisfied"]],
+            "linear_range_warnings": linear_range_warnings(problem, case, u),
         })
     return out

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 import types
 import typing
 from dataclasses import dataclass
@@ -25,6 +26,7 @@ from pydantic import BaseModel, ValidationError
 MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
 MAX_PLAUSIBLE_RATE_N_PER_MM = 2e4  # stiffer than a steel bush: the rate was written in N/m
 MAX_GYRATION_RADIUS_M = 5.0  # √(I/m) above this: inertia was written in kg·mm²
+MAX_PLAUSIBLE_MASS_KG = 1e6  # 1000 t, above any vehicle: a slip (a modal analysis breaks down)
 
 
 class ProblemError(ValueError):
@@ -53,50 +55,91 @@ def _show(value: Any) -> str:
 # ------------------------------------------------------------------------------------ YAML
 
 
+MAX_DEPTH = 32  # nesting levels: a problem file needs 5; PyYAML recurses once per level
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one) and reads
-    engineering notation (1e2, 1.2e2, 1e-2) as numbers."""
+    """SafeLoader with YAML 1.2 core-schema numbers, duplicate keys rejected (PyYAML silently
+    keeps the last one), merge keys (`<<: *anchor`) supported and nesting bounded."""
+
+    def compose_node(self, parent, index):
+        # a 5000-deep [[[...]]] would exhaust Python's recursion limit inside PyYAML
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs "
+                    "about 5)", self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def compose_mapping_node(self, anchor):
+        # duplicates among the mapping's own keys, checked before merge keys are expanded (a
+        # key the mapping sets over a merged one is an override, not a duplicate)
+        node = super().compose_mapping_node(anchor)
+        seen = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return node
 
 
-_FLOAT_TAG = "tag:yaml.org,2002:float"
-# PyYAML's YAML 1.1 float needs a dot and a signed exponent (1.2e+2), so 1e2 or 1.2e2 would be
-# strings; YAML 1.2 reads them as numbers, as the user meant. Sexagesimal, .inf and .nan are
-# kept as PyYAML has them; anything else (e2, 1e) stays a string.
-_FLOAT = re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-    |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
-    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+_INT_TAG, _FLOAT_TAG = "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"
+# YAML 1.2 core schema, not PyYAML's YAML 1.1: 010 is ten (1.1: octal 8), 12:30 is text (1.1:
+# base 60, 750), 1_000 is text; 1e2 and 1.2e2 are numbers (1.1 needs a dot and a signed
+# exponent). Octal and hex only with 0o / 0x. A scalar these do not match stays a string, which
+# the schema then refuses where a number is expected, naming the key.
+_INT = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT = re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+\.[0-9]*)(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9]+[eE][-+]?[0-9]+
     |[-+]?\.(?:inf|Inf|INF)
     |\.(?:nan|NaN|NAN))$""", re.X)
-# the float resolver replaced in place: the other implicit types, and their order, unchanged
+# the number resolvers replaced in place: the other implicit types, and their order, unchanged
 _UniqueKeyLoader.yaml_implicit_resolvers = {
-    first: [(tag, _FLOAT if tag == _FLOAT_TAG else rx) for tag, rx in resolvers]
+    first: [(tag, {_FLOAT_TAG: _FLOAT, _INT_TAG: _INT}.get(tag, rx)) for tag, rx in resolvers]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
+for _first in "0123456789-+.":  # a first character 1.1 resolved differently (".5", "-.5")
+    _resolvers = _UniqueKeyLoader.yaml_implicit_resolvers.setdefault(_first, [])
+    for _tag, _rx in ((_INT_TAG, _INT), (_FLOAT_TAG, _FLOAT)):
+        if _tag not in [t for t, _ in _resolvers]:
+            _resolvers.append((_tag, _rx))
 
 
-def _construct_mapping(loader, node, deep=False):
-    seen = {}
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
-                key_node.start_mark,
-            )
-        seen[key] = key_node.start_mark.line
-    return yaml.SafeLoader.construct_mapping(loader, node, deep)
+def _construct_int(loader, node):
+    text = loader.construct_scalar(node)
+    try:
+        if text.startswith(("0o", "0x")):
+            return int(text[2:], 8 if text[1] == "o" else 16)
+        return int(text, 10)
+    except ValueError:  # beyond Python's int-from-text digit limit (4300 digits)
+        raise yaml.constructor.ConstructorError(
+            None, None, f"a number written with {len(text)} digits: expected a finite number",
+            node.start_mark) from None
 
 
-_UniqueKeyLoader.add_constructor(
-    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping
-)
+_UniqueKeyLoader.add_constructor(_INT_TAG, _construct_int)
+
+
+STDIN = "-"  # the problem file name that reads standard input
+
+
+def source_label(path) -> str:
+    """How messages name the problem file ('<stdin>' for `-`)."""
+    return "<stdin>" if str(path) == STDIN else str(path)
 
 
 def read_yaml(path: Path) -> dict:
-    file = str(path)
+    file = source_label(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = sys.stdin.read() if str(path) == STDIN else path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ProblemError(file, "(file)", file, f"cannot be read ({exc.strerror})") from None
     except UnicodeDecodeError as exc:
@@ -256,7 +299,9 @@ def _expected(msg: str) -> str:
 def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     errs: list[ProblemError] = []
     for name, b in spec.bodies.items():
-        errs += _inertia_errors(file, f"bodies.{name}", b)
+        path = f"bodies.{name}"
+        errs += _mass_errors(file, path, b) or _inertia_errors(file, path, b)
+    errs += _engine_errors(file, spec)
     for name, e in spec.elements.items():
         errs += _element_errors(file, f"elements.{name}", e, spec)
     errs += _reference_errors(file, spec)
@@ -291,6 +336,25 @@ def inertia_tensor(b) -> np.ndarray:
     if b.inertia_convention == "products":
         tensor = np.diag(np.diag(tensor)) - (tensor - np.diag(np.diag(tensor)))
     return tensor
+
+
+def _mass_errors(file, path, b) -> list[ProblemError]:
+    if b.mass_kg > MAX_PLAUSIBLE_MASS_KG:
+        return [ProblemError(file, f"{path}.mass_kg", b.mass_kg,
+                             f"expected a mass in kg of at most {MAX_PLAUSIBLE_MASS_KG:g} "
+                             f"({MAX_PLAUSIBLE_MASS_KG / 1e3:g} t): check the value and unit")]
+    return []
+
+
+def _engine_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    engine = spec.excitation.engine if spec.excitation else None
+    if engine is not None and engine.conrod_length_mm <= engine.crank_radius_mm:
+        return [ProblemError(file, "excitation.engine.conrod_length_mm",
+                             engine.conrod_length_mm,
+                             f"expected a connecting rod longer than the crank radius "
+                             f"({engine.crank_radius_mm:g} mm): a shorter one cannot follow "
+                             "the crank round (typically 3-4 × the crank radius)")]
+    return []
 
 
 def _inertia_errors(file, path, b) -> list[ProblemError]:
@@ -473,7 +537,7 @@ class Problem:
         return units.rpm_to_hz(ex.idle_rpm, ex.order) if ex else None
 
     def error(self, path: str, value: Any, expected: str) -> ProblemError:
-        return ProblemError(str(self.path), path, value, expected)
+        return ProblemError(source_label(self.path), path, value, expected)
 
 
 def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
@@ -489,10 +553,11 @@ def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
 
 
 def load_problem(path: str | Path) -> Problem:
+    """The problem file at `path`; `-` reads standard input (named `stdin` without `name:`)."""
     path = Path(path)
     data = read_yaml(path)
-    spec = validate(data, str(path))
-    name = spec.name or path.stem
+    spec = validate(data, source_label(path))
+    name = spec.name or ("stdin" if str(path) == STDIN else path.stem)
     return Problem(path, name, spec, to_system(spec, name), data)
 
 

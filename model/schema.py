@@ -34,11 +34,21 @@ from pydantic import (
 # "expected " in front, as it does for pydantic's own "Input should be …".
 
 
+SEXAGESIMAL = re.compile(r"[-+]?[0-9]+(?::[0-5]?[0-9])+(?:\.[0-9]*)?")  # 12:30
+MAX_EXACT_INT = 10**300  # larger integers do not fit a float (max ≈ 1.8e308)
+
+
 def _number(v):
     """A finite YAML number. pydantic would turn `true` into 1 and '91' into 91, and take
     .nan / .inf, none of which a problem file means as a rate or a length."""
+    if isinstance(v, str) and SEXAGESIMAL.fullmatch(v):
+        raise ValueError(f"a number, got text {v!r} (YAML 1.1 would read it in base 60; "
+                         "problem files use YAML 1.2 numbers: write the value in decimal)")
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ValueError(f"a number, got {type(v).__name__} {v!r}")
+    if isinstance(v, int) and abs(v) > MAX_EXACT_INT:
+        raise ValueError(f"a finite number, got an integer of about "
+                         f"{int(v.bit_length() * math.log10(2)) + 1} digits")
     if not math.isfinite(v):
         raise ValueError(f"a finite number, got {v}")
     return v
@@ -79,7 +89,8 @@ Percent = number(gt=0, le=100)
 AboveOne = number(gt=1)
 VerifyTol = number(gt=0, le=0.01)
 Count = integer(ge=1)
-SweepPoints = integer(ge=2, le=100_000)
+MAX_SWEEP_POINTS = 100_000
+SweepPoints = integer(ge=2, le=MAX_SWEEP_POINTS)
 PrintLevel = integer(ge=0, le=12)
 AxisName = Literal["x", "y", "z", "rx", "ry", "rz"]
 LocalAxis = Literal["u", "v", "w"]
@@ -160,6 +171,10 @@ class ElementSpec(Strict):
     static_ratio: Positive | None = Field(
         None, description="static / dynamic rate for the load cases; default "
         "load_cases.static_ratio for a mount or bushing, 1 otherwise")
+    linear_range_mm: Positive | None = Field(
+        None, description="deflection (mm, on any local axis) up to which the rates are "
+        "linear: a load case deflecting the element further is warned about; default 15 mm "
+        "for a mount or bushing, unchecked for suspension and tyres")
 
 
 # ------------------------------------------------------------------------------- excitation
@@ -460,12 +475,14 @@ class DesignSpec(Strict):
 # ---------------------------------------------------------------------------------- problem
 
 # a problem name (from `name:` or the file stem) is a folder under --out: no path in it
-PLAIN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+MAX_NAME_LENGTH = 100  # a folder name; file systems allow 255 bytes, with room for suffixes
+PLAIN_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_.-]{{0,{MAX_NAME_LENGTH - 1}}}")
 
 
 class ProblemSpec(Strict):
     name: str | None = Field(None, description="results go to results/<name>/; default file "
-                             "stem; letters, digits, '_', '-', '.', not starting with '.'")
+                             "stem; at most 100 letters, digits, '_', '-', '.', not starting "
+                             "with '.'")
     description: str = Field("", description="free text about the problem")
     bodies: dict[str, BodySpec] = Field(description="rigid bodies by name ('ground' is "
                                         "reserved for the fixed base)")
@@ -488,8 +505,9 @@ class ProblemSpec(Strict):
     def _plain_name(cls, v):
         # the name is a folder under --out: a path in it would write elsewhere
         if v is not None and not PLAIN_NAME.fullmatch(v):
-            raise ValueError("a plain name of letters, digits, '_', '-', '.' (not "
-                             "starting with '.', no '/'): it becomes the results folder")
+            raise ValueError(f"a plain name of at most {MAX_NAME_LENGTH} letters, digits, '_', "
+                             "'-', '.' (not starting with '.', no '/'): it becomes the results "
+                             "folder")
         return v
 
     @field_validator("bodies")

@@ -166,9 +166,16 @@ def _write_harmonic(out, problem, idle, sw, res) -> None:
 
 
 def _run_load_cases(problem):
-    from mountopt.model.loads import evaluate_limits, load_case_report
+    import sys
 
-    return load_case_report(problem), evaluate_limits(problem)
+    from mountopt.model.loads import evaluate_limits, load_case_report
+    from mountopt.model.problem import source_label
+
+    cases = load_case_report(problem)
+    for case in cases:
+        for warning in case["linear_range_warnings"]:
+            print(f"warning: {source_label(problem.path)}: {warning}", file=sys.stderr)
+    return cases, evaluate_limits(problem)
 
 
 def _write_load_cases(out, problem, cases, limits) -> None:

@@ -19,10 +19,16 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    from mountopt.model.problem import ProblemError
+    from mountopt.model.schema import MAX_SWEEP_POINTS
     from mountopt.optim.design import design_problem
     from mountopt.optim.tradeoff import sweep
 
     problem = load(args)
+    if args.steps > MAX_SWEEP_POINTS:  # the cap of excitation.sweep_points
+        raise ProblemError("(command line)", "--steps", args.steps,
+                           f"expected at most {MAX_SWEEP_POINTS} scales (the limit of "
+                           "excitation.sweep_points)")
     if not (0 < args.lo < args.hi) or args.steps < 2:
         raise problem.error("--from/--to/--steps", [args.lo, args.hi, args.steps],
                             "expected 0 < from < to and at least 2 steps")

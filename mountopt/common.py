@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from mountopt.model.problem import Problem, ProblemError, load_problem
-from mountopt.model.schema import PLAIN_NAME
+from mountopt.model.schema import MAX_NAME_LENGTH, PLAIN_NAME
 
 
 def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"):
@@ -50,8 +50,8 @@ def _check_stem(problem: Problem) -> None:
     if not PLAIN_NAME.fullmatch(problem.name):
         raise problem.error("name (the file stem)", problem.name,
                             "the file name gives the results folder when no `name:` is set: "
-                            "expected letters, digits, '_', '-', '.' (not starting with '.'); "
-                            "rename the file or set `name:`")
+                            f"expected at most {MAX_NAME_LENGTH} letters, digits, '_', '-', '.' "
+                            "(not starting with '.'); rename the file or set `name:`")
 
 
 def results_dir(args, problem: Problem, *sub: str, outputs: tuple[str, ...] | None = None
@@ -59,6 +59,10 @@ def results_dir(args, problem: Problem, *sub: str, outputs: tuple[str, ...] | No
     """OUT/<name>/<sub...>, created. `outputs` names every file the command may write or clear
     there (glob patterns allowed, relative to the folder); none of them may be an input file.
     Without `outputs`, no input file may lie inside the folder at all."""
+    if not args.out:  # Path("") is the current folder: an empty --out is a slip, not "."
+        raise ProblemError("(command line)", "--out", args.out,
+                           "expected a folder name (empty); write --out . for the current "
+                           "folder")
     path = Path(args.out, problem.name, *sub)
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -182,8 +186,9 @@ class _Progress:
         from tqdm import tqdm
 
         enabled = sys.stderr.isatty() or os.environ.get("MOUNTOPT_PROGRESS") == "1"
+        # shown once a run has taken a second: a quick run prints nothing
         self.bar = tqdm(desc=desc, total=total, file=sys.stderr, leave=False,
-                        disable=not enabled)
+                        disable=not enabled, delay=1.0)
 
     def update(self, _item=None) -> None:
         self.bar.update(1)

@@ -19,6 +19,7 @@ import numpy as np
 from mountopt.model import units
 from mountopt.model.modal import DIRECTION_NAMES, Modes, solve_modes
 from mountopt.model.problem import Problem, ProblemErrors
+from mountopt.model.schema import closest_name
 from mountopt.model.system import LOCAL_AXES, System, rate_basis
 from scipy.optimize import linear_sum_assignment
 
@@ -274,17 +275,25 @@ def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str
             for key, val in (("a", link.a), ("b", link.b)):
                 if val not in elements:
                     raise problem.error(f"{path}.{key}", val,
-                                        "expected an element name for an 'equal' link")
+                                        _no_element(val, elements, " for an 'equal' link"))
             for ax in LOCAL_AXES:
                 out.append((f"{link.a}.{ax}", f"{link.b}.{ax}", 1.0, path))
         else:
             for key, val in (("a", link.a), ("b", link.b)):
                 el, _, ax = val.partition(".")
-                if el not in elements or ax not in LOCAL_AXES:
+                if ax not in LOCAL_AXES:
                     raise problem.error(f"{path}.{key}", val,
                                         "expected '<element>.<axis>' with axis u, v or w")
+                if el not in elements:
+                    raise problem.error(f"{path}.{key}", val, _no_element(el, elements))
             out.append((link.a, link.b, link.ratio, path))
     return out
+
+
+def _no_element(name: str, elements, what: str = "") -> str:
+    close = closest_name(name, list(elements))
+    hint = f"; did you mean {close!r}?" if close else ""
+    return f"expected an element name{what}: no element {name!r} is declared{hint}"
 
 
 def _resolve_links(problem, links, var_col) -> dict[str, tuple[str, float]]:

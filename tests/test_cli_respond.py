@@ -272,3 +272,21 @@ def test_rerun_without_load_cases_removes_the_older_load_case_files(tmp_path, ca
     assert sorted(p.name for p in folder.iterdir()) == [
         "dsr_sweep.png", "notes.txt", "response.json", "sweep.csv"]
     assert (folder / "notes.txt").read_text() == "mine\n"
+
+
+def test_a_load_case_outside_the_linear_model_is_warned_on_stderr(tmp_path, capsys):
+    # 2 kN·m about the crank axis turns dataset A's engine far past 5° (its 1 g case: 4 mrad)
+    data = problem_dict(excitation=None, dsr=None)
+    data["load_cases"]["cases"] = {"1g": {"accel_g": [0, 0, -1]},
+                                   "torque": {"moment_n_m": [0, 2000, 0]}}
+    path = write(tmp_path, data)
+    assert main(["respond", str(path), "--json", "--out", str(tmp_path / "out")]) == 0
+    captured = capsys.readouterr()
+    payload = json.loads(captured.out)
+    by_name = {c["name"]: c for c in payload["load_cases"]}
+    assert by_name["1g"]["linear_range_warnings"] == []
+    assert np.degrees(np.linalg.norm(by_name["torque"]["cg_rotation_mrad"]) / 1e3) > 5
+    lines = captured.err.splitlines()
+    assert any(line.startswith(f"warning: {path}: load_cases.cases.torque: rotates engine by ")
+               for line in lines), captured.err
+    assert not any("cases.1g" in line for line in lines)

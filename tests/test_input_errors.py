@@ -100,6 +100,24 @@ CASES = [
                                        "implausibly stiff", "N/m?"]),
     ("start-outside-bounds", lambda d: d["design"]["variables"][4].update(start_n_per_mm=500),
      "solve", ["design.variables[4].start_n_per_mm: 500.0:", "expected within [30, 400] N/mm"]),
+    # a mass no vehicle has, not "DOF ... held by no spring"
+    ("mass-1e300", _set("bodies.engine.mass_kg", 1e300), "modes",
+     ["bodies.engine.mass_kg: 1e+300:", "expected a mass in kg of at most 1e+06"]),
+    # the link's syntax is right; its element does not exist
+    ("link-to-missing-element", lambda d: d["design"].update(links=[
+        {"kind": "ratio", "a": "mount_4.u", "b": "mount_1.w", "ratio": 0.5}]), "modes",
+     ["design.links[0].a: 'mount_4.u':", "no element 'mount_4' is declared"]),
+    ("equal-link-to-missing-element", lambda d: d["design"].update(links=[
+        {"kind": "equal", "a": "mount_2", "b": "mount_7"}]), "modes",
+     ["design.links[0].b: 'mount_7':", "no element 'mount_7' is declared"]),
+    # the name is too long for a folder: blamed on the name, not on --out
+    ("300-character-name", _set("name", "n" * 300), "modes",
+     ["name: 'nnn", "expected a plain name of at most 100"]),
+    # r > l: the rod cannot follow the crank round (crank-slider geometry)
+    ("conrod-shorter-than-crank", lambda d: d["excitation"].update(engine={
+        "cylinders": 4, "reciprocating_mass_kg": 0.5, "crank_radius_mm": 45,
+        "conrod_length_mm": 40, "cylinder_spacing_mm": 90}), "modes",
+     ["excitation.engine.conrod_length_mm: 40.0:", "longer than the crank radius (45 mm)"]),
 ]
 
 
@@ -387,3 +405,85 @@ def test_file_stem_used_as_name_is_a_plain_folder_name(tmp_path, capsys, filenam
     path = _write(tmp_path, data, filename)
     assert main(["modes", str(path), "--out", str(out)]) == 0
     assert (out / "named" / "modes.json").is_file()
+
+
+def _run_text(tmp_path, capsys, text, command="modes"):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    code = main([command, str(path), "--out", str(tmp_path / "out")])
+    return path, code, capsys.readouterr().err
+
+
+def _one_line_error(path, code, err) -> str:
+    assert code == EXIT_INPUT, err
+    assert err.startswith(f"error: {path}: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    return err
+
+
+def test_deep_nesting_is_one_line_not_a_recursion_error(tmp_path, capsys):
+    err = _one_line_error(*_run_text(tmp_path, capsys,
+                                     "name: deep\nx: " + "[" * 5000 + "]" * 5000 + "\n"))
+    assert "line 2" in err and "nested deeper than" in err
+
+
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_a_number_with_hundreds_of_digits(tmp_path, capsys, digits):
+    data = _nvh()
+    data["bodies"]["engine"]["mass_kg"] = 0  # placeholder replaced by the long integer
+    text = yaml.safe_dump(data, sort_keys=False).replace("mass_kg: 0", "mass_kg: 1" + "0" * digits)
+    err = _one_line_error(*_run_text(tmp_path, capsys, text))
+    assert "expected a finite number" in err
+    if digits == 400:  # parsed, then refused by the schema at its key
+        assert "bodies.engine.mass_kg" in err
+
+
+def test_empty_out_is_refused_and_nothing_is_written(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = main(["modes", str(PROBLEMS / "nvhcalc_6dof.yaml"), "--out", ""])
+    err = capsys.readouterr().err
+    assert code == EXIT_INPUT and "error: (command line): --out: '': expected a folder name" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dash_reads_the_problem_from_standard_input(tmp_path, capsys, monkeypatch):
+    import io
+
+    data = _nvh()
+    data.pop("name", None)
+    monkeypatch.setattr(sys, "stdin", io.StringIO(yaml.safe_dump(data, sort_keys=False)))
+    assert main(["modes", "-", "--json", "--out", str(tmp_path)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    ref = json.loads((tmp_path / "stdin" / "modes.json").read_text())
+    assert payload["modes"] == ref["modes"] and len(payload["modes"]) == 6
+    monkeypatch.setattr(sys, "stdin", io.StringIO("bodies: 3\nelements: {}\n"))
+    assert main(["modes", "-", "--out", str(tmp_path)]) == EXIT_INPUT
+    assert capsys.readouterr().err.startswith("error: <stdin>: bodies: 3: expected a mapping")
+
+
+def test_sweep_steps_are_capped_like_sweep_points(tmp_path, capsys):
+    from mountopt.model.schema import MAX_SWEEP_POINTS
+
+    code = main(["sweep", str(PROBLEMS / "nvhteam_6dof.yaml"), "--steps", "1000000",
+                 "--out", str(tmp_path)])
+    assert (code, capsys.readouterr().err) == (
+        EXIT_INPUT, "error: (command line): --steps: 1000000: expected at most "
+        f"{MAX_SWEEP_POINTS} scales (the limit of excitation.sweep_points)\n")
+    assert not any(tmp_path.rglob("*.json"))
+
+
+def test_progress_shows_only_on_a_run_over_a_second(capsys, monkeypatch):
+    import time
+
+    from mountopt.common import progress_bar
+
+    monkeypatch.setenv("MOUNTOPT_PROGRESS", "1")
+    quick = progress_bar("quick", 3)
+    quick.update()
+    quick.close()
+    assert capsys.readouterr().err == ""
+    slow = progress_bar("slow", 3)
+    time.sleep(1.1)
+    slow.update()
+    slow.close()
+    assert "slow" in capsys.readouterr().err

@@ -176,3 +176,51 @@ def test_free_body_cannot_carry_a_static_load():
                    "load_cases": {"body": "b", "cases": {"1g": {"accel_g": [0, 0, -1]}}}})
     with pytest.raises(ProblemError, match="singular"):
         static_solve(p)
+
+
+def _four_mounts(load_cases, linear_range_mm=None):
+    """A 100 kg body on four identical mounts at (±0.3, ±0.2, 0) m from its CG, rates
+    k = (100, 100, 200) N/mm, axes along the global axes."""
+    extra = {} if linear_range_mm is None else {"linear_range_mm": linear_range_mm}
+    corners = [(300, 200), (-300, 200), (-300, -200), (300, -200)]
+    return from_dict({
+        "bodies": {"engine": {"mass_kg": 100, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [4, 5, 6], "crank_axis": [0, 1, 0]}},
+        "elements": {f"m{i}": {"body": "engine", "point_mm": [x, y, 0],
+                               "rates_n_per_mm": [100, 100, 200], **extra}
+                     for i, (x, y) in enumerate(corners)},
+        "load_cases": {"static_ratio": 1.0, "cases": load_cases},
+    })
+
+
+@pytest.mark.parametrize("angle_deg, warned", [(4.0, False), (6.0, True)])
+def test_a_rotation_past_5_degrees_is_warned(angle_deg, warned):
+    # closed form: a yaw moment Mz on four mounts in the CG plane turns the body by
+    # θ = Mz / (4 (kx b² + ky a²)) (test_modal's decoupled stiffness), a = 0.3 m, b = 0.2 m
+    k_yaw = 4 * (100e3 * 0.2**2 + 100e3 * 0.3**2)
+    moment = np.radians(angle_deg) * k_yaw
+    (case,) = load_case_report(_four_mounts({"yaw": {"moment_n_m": [0, 0, moment]}}))
+    assert case["cg_rotation_mrad"][2] == pytest.approx(1e3 * np.radians(angle_deg), rel=1e-9)
+    rotation = [w for w in case["linear_range_warnings"] if "rotates engine" in w]
+    assert bool(rotation) is warned
+    if warned:
+        assert rotation[0].startswith(f"load_cases.cases.yaw: rotates engine by {angle_deg:.1f}°")
+
+
+@pytest.mark.parametrize("declared, warned", [(None, True), (25.0, False), (18.0, True)])
+def test_a_deflection_past_the_linear_range_is_warned(declared, warned):
+    # closed form: a vertical force F on four mounts of rate kz deflects each by F / (4 kz):
+    # 4 × 200 N/mm × 20 mm = 16 kN gives 20 mm, past the 15 mm default (or a declared 18 mm)
+    # and within a declared 25 mm
+    p = _four_mounts({"heavy": {"force_n": [0, 0, -16e3]}}, declared)
+    (case,) = load_case_report(p)
+    assert case["mount_deflection_mm"]["m0"][2] == pytest.approx(-20.0, rel=1e-9)
+    warnings = case["linear_range_warnings"]
+    assert bool(warnings) is warned
+    if warned:
+        limit = 15 if declared is None else 18
+        listed = ", ".join(f"m{i}.w 20.0 mm > {limit}" for i in range(4))
+        assert warnings == [
+            f"load_cases.cases.heavy: deflects 4 element(s) beyond their linear range ({listed}; "
+            "linear_range_mm, default 15 mm for a mount or bushing): the linear-rate model "
+            "does not hold there; this case is indicative only"]

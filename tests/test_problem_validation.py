@@ -198,10 +198,47 @@ def test_not_quite_numbers_are_unchanged(tmp_path, text):
 
 
 def test_other_implicit_types_are_unchanged(tmp_path):
-    text = "a: 12\nb: 0x1A\nc: 1:30\nd: .inf\ne: true\nf: ~\ng: 2001-12-14\nh: 1.5\n"
+    text = "a: 12\nb: 0x1A\nd: .inf\ne: true\nf: ~\ng: 2001-12-14\nh: 1.5\n"
     path = tmp_path / "types.yaml"
     path.write_text(text)
     assert read_yaml(path) == yaml.safe_load(text)
+
+
+# YAML 1.2 core schema (yaml.org/spec/1.2.2, 10.3.2): decimal with leading zeros is decimal,
+# octal needs 0o; base 60 and digit separators are not numbers. PyYAML's YAML 1.1 reading in
+# the comment.
+YAML_12 = [("010", 10), ("-007", -7), ("0o17", 15), ("12:30", "12:30"),  # 1.1: 8, -7, -, 750
+           ("1_000", "1_000"), ("0b101", "0b101")]  # 1.1: 1000, 5
+
+
+@pytest.mark.parametrize(("text", "value"), YAML_12, ids=[c[0] for c in YAML_12])
+def test_numbers_follow_yaml_1_2(tmp_path, text, value):
+    path = tmp_path / "y12.yaml"
+    path.write_text(f"x: {text}\n")
+    assert read_yaml(path)["x"] == value
+
+
+def test_a_base_60_scalar_is_refused_naming_the_key(base, tmp_path, capsys):
+    data = copy.deepcopy(base)
+    data["excitation"] = {"idle_rpm": 1000, "order": 2}
+    path = tmp_path / "sexagesimal.yaml"
+    text = yaml.safe_dump(data, sort_keys=False)
+    assert "idle_rpm: 1000" in text
+    path.write_text(text.replace("idle_rpm: 1000", "idle_rpm: 12:30"))
+    code, out, err = _run_cli(path, tmp_path, capsys)
+    assert (code, out) == (2, "")
+    assert f"{path}: excitation.idle_rpm: '12:30': expected a number" in err
+    assert "base 60" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_merge_keys_are_supported(tmp_path):
+    # YAML merge key (yaml.org/type/merge.html): the mapping's own keys override merged ones
+    path = tmp_path / "merge.yaml"
+    path.write_text("a: &m1 {x: 1, y: 2}\nb:\n  <<: *m1\n  y: 3\n")
+    assert read_yaml(path) == {"a": {"x": 1, "y": 2}, "b": {"x": 1, "y": 3}}
+    path.write_text("b:\n  <<: {x: 1}\n  y: 3\n  y: 4\n")
+    with pytest.raises(ProblemError, match="duplicate key 'y'"):
+        read_yaml(path)
 
 
 def test_mass_in_scientific_notation_loads(base, tmp_path, capsys):
