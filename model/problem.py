@@ -58,7 +58,27 @@ def _show(value: Any) -> str:
 MAX_DEPTH = 32  # nesting levels: a problem file needs 5; PyYAML recurses once per level
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+def _loader_base() -> type:
+    """SafeLoader with libyaml's scanner and parser when PyYAML has them (10× faster than the
+    pure-Python scanner, which took 0.1-0.2 s of every command on the paper case). Composing
+    stays in Python, so the checks below apply either way."""
+    try:
+        from yaml.cyaml import CParser
+    except ImportError:
+        return yaml.SafeLoader
+
+    class Loader(yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor,
+                 yaml.resolver.Resolver):
+        def __init__(self, stream):
+            CParser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            yaml.composer.Composer.__init__(self)
+
+    return Loader
+
+
+class _UniqueKeyLoader(_loader_base()):
     """SafeLoader with YAML 1.2 core-schema numbers, duplicate keys rejected (PyYAML silently
     keeps the last one), merge keys (`<<: *anchor`) supported and nesting bounded."""
 

@@ -10,8 +10,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import importlib.util
 import os
 import sys
+
+# Small dense matrices (16 × 16) throughout: OpenBLAS's thread pool only adds overhead to them
+# (sweeps ran 2-3× slower with its default threads than with one). Set before numpy is first
+# imported; a value the user sets wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 COMMANDS = {
     "modes": "natural frequencies, KEF and mode names (Table II of the paper)",
@@ -26,15 +33,19 @@ COMMANDS = {
 EXIT_OK, EXIT_NOT_MET, EXIT_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
 
 
-def _available() -> dict[str, object]:
-    mods = {}
-    for name in COMMANDS:
-        try:
-            mods[name] = importlib.import_module(f"mountopt.cmd_{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"mountopt.cmd_{name}":
-                raise
-    return mods
+def _module_name(command: str) -> str:
+    return f"mountopt.cmd_{command}"
+
+
+def _available() -> list[str]:
+    """The commands whose module is installed (found without importing it)."""
+    return [name for name in COMMANDS if importlib.util.find_spec(_module_name(name))]
+
+
+def _command_in(argv: list[str]) -> str | None:
+    """The subcommand argv names: its first argument that is not an option."""
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in COMMANDS else None
 
 
 def _version() -> str:
@@ -46,42 +57,75 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
-def build_parser(mods) -> argparse.ArgumentParser:
+class _VersionAction(argparse.Action):
+    """--version, with the package metadata read only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show program's version number and exit"):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
+
+
+def build_parser(command: str | None = None, module=None) -> argparse.ArgumentParser:
+    """The parser: every command listed, only `command`'s own arguments added (from `module`),
+    so `mountopt --help` imports no command module and `mountopt X` only X's."""
     parser = argparse.ArgumentParser(
         prog="mountopt",
         description="Design engine-mount systems: modal analysis, forced response, certified "
         "feasibility and optimisation of mount rates.",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, mod in mods.items():
+    for name in _available():
         p = sub.add_parser(name, help=COMMANDS[name], description=COMMANDS[name])
-        mod.add_arguments(p)
+        if name == command:
+            module.add_arguments(p)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from mountopt.common import json_stdout
-    from mountopt.model.modal import UnrestrainedDofError
-    from mountopt.model.problem import ProblemError, ProblemErrors
-
-    mods = _available()
-    args = build_parser(mods).parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    module = None
+    if command is not None and importlib.util.find_spec(_module_name(command)):
+        module = importlib.import_module(_module_name(command))
+    args = build_parser(command, module).parse_args(argv)
     stdout = sys.stdout
     sys.stdout = _PipeSafe(stdout)
-    # under --json, stdout carries the JSON alone: solver logs go to stderr
-    quiet = json_stdout(_PipeSafe) if getattr(args, "json", False) else contextlib.nullcontext()
     try:
-        with quiet:
-            return int(mods[args.command].run(args))
-    except (ProblemError, ProblemErrors) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except UnrestrainedDofError as exc:
-        print(f"error: {getattr(args, 'file', '')}: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        # under --json, stdout carries the JSON alone: solver logs go to stderr
+        with _json_only() if getattr(args, "json", False) else contextlib.nullcontext():
+            return int(module.run(args))
+    except ValueError as exc:
+        code = _input_error(args, exc)
+        if code is None:
+            raise
+        return code
     finally:
         sys.stdout = stdout
+
+
+def _json_only():
+    from mountopt.common import json_stdout
+
+    return json_stdout(_PipeSafe)
+
+
+def _input_error(args, exc: ValueError) -> int | None:
+    """Print an input error (exit 2) in one line per defect; None for any other ValueError."""
+    from mountopt.model.modal import UnrestrainedDofError
+    from mountopt.model.problem import ProblemError, ProblemErrors, source_label
+
+    if isinstance(exc, (ProblemError, ProblemErrors)):
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    if isinstance(exc, UnrestrainedDofError):
+        print(f"error: {source_label(getattr(args, 'file', ''))}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    return None
 
 
 class _PipeSafe:

@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+import sys
+
 from mountopt import report
-from mountopt.common import add_file_arguments, load, print_json, results_dir
+from mountopt.common import (
+    add_file_arguments,
+    add_no_plots_argument,
+    clear_stale,
+    load,
+    print_json,
+    results_dir,
+)
 
 OUTPUTS = ("modes.json", "modes.csv", "kef_heatmap.png", "mode_map.png")
+PLOTS = ("kef_heatmap.png", "mode_map.png")
 
 
 def add_arguments(parser):
     add_file_arguments(parser)
+    add_no_plots_argument(parser)
 
 
 def run(args) -> int:
@@ -25,12 +36,25 @@ def run(args) -> int:
     rep["isolation_ratio_source"] = source
     report.write_json(out / "modes.json", rep)
     report.write_modes_csv(out / "modes.csv", rep)
-    title = f"{problem.name}: kinetic energy fractions"
-    report.plot_kef_heatmap(out / "kef_heatmap.png", rep, title)
-    report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map")
+    # the table first: drawing takes longer than the analysis
     if args.json:
         print_json(rep)
-        return 0
+    else:
+        _print_table(problem, rep, ratio, source)
+    sys.stdout.flush()
+    written = [name for name in OUTPUTS if name not in PLOTS]
+    if not args.no_plots:
+        report.plot_kef_heatmap(out / "kef_heatmap.png", rep,
+                                f"{problem.name}: kinetic energy fractions")
+        report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map")
+        written += PLOTS
+    clear_stale(out, OUTPUTS, set(written))  # no older plot beside the new tables
+    if not args.json:
+        print(f"wrote {out}/{', '.join(written)}")
+    return 0
+
+
+def _print_table(problem, rep, ratio, source) -> None:
     f_exc = problem.excitation_hz
     print(f"{problem.name}: {problem.system.n} DOF, {len(problem.system.elements)} elements")
     if f_exc:
@@ -41,5 +65,3 @@ def run(args) -> int:
               f"{source})")
     print(report.modes_table(rep))
     print(f"\n{report.KEF_NOTE}")
-    print(f"wrote {out}/{', '.join(OUTPUTS)}")
-    return 0

@@ -13,7 +13,14 @@ supports neither part.
 from __future__ import annotations
 
 from mountopt import report
-from mountopt.common import add_file_arguments, clear_stale, load, print_json, results_dir
+from mountopt.common import (
+    add_file_arguments,
+    add_no_plots_argument,
+    clear_stale,
+    load,
+    print_json,
+    results_dir,
+)
 
 TOP_MODES = 5
 OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.csv", "load_cases.png")
@@ -21,6 +28,7 @@ OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.csv", "loa
 
 def add_arguments(parser):
     add_file_arguments(parser)
+    add_no_plots_argument(parser)
     parser.add_argument("--method", choices=("auto", "modal", "direct"),
                         help="override damping.method of the problem file")
 
@@ -107,13 +115,13 @@ def run(args) -> int:
     if "harmonic" not in missing:
         harmonic = _run_harmonic(problem, args.method)
         payload.update(_harmonic_payload(*harmonic))
-        _write_harmonic(out, problem, *harmonic)
-        written += ["sweep.csv", "dsr_sweep.png"]
+        _write_harmonic(out, problem, *harmonic, plots=not args.no_plots)
+        written += ["sweep.csv"] + ([] if args.no_plots else ["dsr_sweep.png"])
     if "load_cases" not in missing:
         cases, limits = _run_load_cases(problem)
         payload.update(load_cases=cases, limits=limits)
-        _write_load_cases(out, problem, cases, limits)
-        written += ["load_cases.csv", "load_cases.png"]
+        _write_load_cases(out, problem, cases, limits, plots=not args.no_plots)
+        written += ["load_cases.csv"] + ([] if args.no_plots else ["load_cases.png"])
     payload["notes"] = ((_harmonic_notes(harmonic[0]) if harmonic else [])
                         + [f"{part} part not run: {why}" for part, why in missing.items()])
     report.write_json(out / "response.json", payload)
@@ -158,11 +166,12 @@ def _run_harmonic(problem, method):
     return idle, sw, resonances(problem, solve_modes(problem.system))
 
 
-def _write_harmonic(out, problem, idle, sw, res) -> None:
+def _write_harmonic(out, problem, idle, sw, res, plots=True) -> None:
     _sweep_csv(out / "sweep.csv", sw)
-    report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
-                          f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
-                          f"({idle['method']})")
+    if plots:
+        report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
+                              f"{problem.name}: DSR {problem.spec.dsr.direction} "
+                              f"acceleration ({idle['method']})")
 
 
 def _run_load_cases(problem):
@@ -178,15 +187,16 @@ def _run_load_cases(problem):
     return cases, evaluate_limits(problem)
 
 
-def _write_load_cases(out, problem, cases, limits) -> None:
+def _write_load_cases(out, problem, cases, limits, plots=True) -> None:
     report.write_csv(out / "load_cases.csv",
                      ["load_case", "element", "axis", "deflection_mm", "limit_mm",
                       "margin_mm", "satisfied"],
                      [[r[k] for k in ("load_case", "element", "axis", "deflection_mm",
                                       "limit_mm", "margin_mm", "satisfied")]
                       for r in limits])
-    report.plot_load_cases(out / "load_cases.png", cases, limits,
-                           f"{problem.name}: mount deflections per load case (static)")
+    if plots:
+        report.plot_load_cases(out / "load_cases.png", cases, limits,
+                               f"{problem.name}: mount deflections per load case (static)")
 
 
 def _print_harmonic(problem, idle, sw, res) -> None:

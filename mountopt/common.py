@@ -20,6 +20,12 @@ def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"
                         help="results folder; output goes to OUT/<problem-name>/ (default results)")
 
 
+def add_no_plots_argument(parser):
+    parser.add_argument("--no-plots", action="store_true",
+                        help="write the tables only (no PNG; an older run's plots there are "
+                        "removed)")
+
+
 def load(args) -> Problem:
     """The problem file, validated whole: a `design:` section with a defect (an unknown mount,
     a window with lo ≥ hi) is an input error for every command, not only for the design ones."""

@@ -54,7 +54,7 @@ def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATIO
                     tol: float | None = None) -> bool:
     """Inside the isolation band (f_exc/r, f_exc·r) by more than `check` tolerates: the mode
     violates the isolation constraint."""
-    from mountopt.optim.verify import band_margin, holds
+    from mountopt.optim.constraints import band_margin, holds
 
     band = isolation_band(f_exc, ratio)
     if band is None:

@@ -163,3 +163,18 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
                                 "needs `dsr:` and `excitation:` sections")
         out.append(DsrMax(spec.dsr_max_mm_s2))
     return out
+
+
+def holds(margin: float, limit: float, tol: float, unit: str) -> bool:
+    """check's acceptance of a margin: at least −tol × |limit|."""
+    # the scale of the tolerance: |limit|, floored at 1 (in the check's unit), or at 1e-3 mm
+    # (1 µm) for mm checks; a tolerance floor, not a unit conversion
+    scale = max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
+    return bool(margin >= -tol * scale)
+
+
+def band_margin(f_hz: float, lo_hz: float, hi_hz: float) -> tuple[float, float]:
+    """(margin, limit) of a frequency outside the band (lo, hi): the distance beyond the
+    nearer edge (negative inside) and that edge."""
+    margin = max(lo_hz - f_hz, f_hz - hi_hz)
+    return margin, (lo_hz if f_hz < 0.5 * (lo_hz + hi_hz) else hi_hz)

@@ -21,7 +21,6 @@ from mountopt.model.modal import DIRECTION_NAMES, Modes, solve_modes
 from mountopt.model.problem import Problem, ProblemErrors
 from mountopt.model.schema import closest_name
 from mountopt.model.system import LOCAL_AXES, System, rate_basis
-from scipy.optimize import linear_sum_assignment
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
 LINK_RTOL = 1e-6  # a rate within this of the one its links imply agrees with them
@@ -361,8 +360,50 @@ def identify(system: System, modes: Modes, body: str) -> dict[str, int]:
     rows = [i for i, lab in enumerate(system.dof_labels) if lab.split(".")[0] == body]
     if not cols or not rows:
         return {}
-    r, c = linear_sum_assignment(-modes.kef[np.ix_(rows, cols)])
+    r, c = max_weight_assignment(modes.kef[np.ix_(rows, cols)])
     return {system.dof_labels[rows[i]]: cols[j] for i, j in zip(r, c, strict=True)}
+
+
+def max_weight_assignment(weights) -> tuple[list[int], list[int]]:
+    """(rows, cols) pairing min(n, m) rows and columns one to one with the largest total
+    weight, rows ascending, as scipy.optimize.linear_sum_assignment(-weights) gives: the
+    Hungarian algorithm (shortest augmenting paths, O(n²m)). Here, not from scipy: importing
+    scipy.optimize costs every command half a second for a 6 × 6 problem."""
+    w = np.asarray(weights, dtype=float)
+    flip = w.shape[0] > w.shape[1]
+    cost = (-(w.T if flip else w)).tolist()
+    n, m = len(cost), len(cost[0]) if cost else 0
+    inf = float("inf")
+    u, v = [0.0] * (n + 1), [0.0] * (m + 1)
+    owner = [0] * (m + 1)  # owner[j]: the row (1-based) holding column j; 0 = free
+    for i in range(1, n + 1):
+        owner[0], j0 = i, 0
+        minv, used, way = [inf] * (m + 1), [False] * (m + 1), [0] * (m + 1)
+        while owner[j0]:
+            used[j0] = True
+            i0, delta, j1 = owner[j0], inf, 0
+            row, ui = cost[i0 - 1], u[i0]
+            for j in range(1, m + 1):
+                if not used[j]:
+                    cur = row[j - 1] - ui - v[j]
+                    if cur < minv[j]:
+                        minv[j], way[j] = cur, j0
+                    if minv[j] < delta:
+                        delta, j1 = minv[j], j
+            for j in range(m + 1):
+                if used[j]:
+                    u[owner[j]] += delta
+                    v[j] -= delta
+                else:
+                    minv[j] -= delta
+            j0 = j1
+        while j0:
+            j1 = way[j0]
+            owner[j0] = owner[j1]
+            j0 = j1
+    pairs = [(owner[j] - 1, j - 1) for j in range(1, m + 1) if owner[j]]
+    pairs = sorted((c, r) for r, c in pairs) if flip else sorted(pairs)
+    return [p[0] for p in pairs], [p[1] for p in pairs]
 
 
 def mode_label(text: str, body: str) -> str:

@@ -421,10 +421,14 @@ def _one_line_error(path, code, err) -> str:
     return err
 
 
-def test_deep_nesting_is_one_line_not_a_recursion_error(tmp_path, capsys):
+@pytest.mark.parametrize("depth", [100, 5000])
+def test_deep_nesting_is_one_line_not_a_recursion_error(tmp_path, capsys, depth):
+    # 100: past mountopt's own limit; 5000: also past libyaml's (when PyYAML has it)
     err = _one_line_error(*_run_text(tmp_path, capsys,
-                                     "name: deep\nx: " + "[" * 5000 + "]" * 5000 + "\n"))
-    assert "line 2" in err and "nested deeper than" in err
+                                     "name: deep\nx: " + "[" * depth + "]" * depth + "\n"))
+    assert "line 2" in err and "nest" in err
+    if depth == 100:
+        assert "nested deeper than 32 levels" in err
 
 
 @pytest.mark.parametrize("digits", [400, 5000])
