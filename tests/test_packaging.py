@@ -43,3 +43,29 @@ def test_version_is_the_installed_distribution_version(tmp_path):
     proc = _python(tmp_path, "-m", "mountopt", "--version")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == f"mountopt {version('mountopt')}"
+
+
+def test_the_readme_first_run_leaves_the_worked_example_alone(tmp_path, monkeypatch, capsys):
+    # the README's install-and-run line and .ci/run run the same command, and it writes
+    # outside results/paper_16dof/ (the committed worked example)
+    import shlex
+
+    from mountopt.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    install = next(line for line in readme.splitlines()
+                   if line.startswith("python3 -m venv .venv && "))
+    first_run = install.split(" && ")[-1]
+    ci = [line.removesuffix(" > /dev/null") for line in (root / ".ci" / "run").read_text()
+          .splitlines() if line.startswith(".venv/bin/mountopt ")]
+    assert ci == [first_run]
+    argv = shlex.split(first_run)
+    assert argv[:2] == [".venv/bin/mountopt", "modes"]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "problems").mkdir()
+    (tmp_path / "problems" / "paper_16dof.yaml").write_text(PAPER.read_text())
+    assert main(argv[1:]) == 0
+    written = {p.relative_to(tmp_path).as_posix() for p in (tmp_path / "results").rglob("*")
+               if p.is_file()}
+    assert written and not any(p.startswith("results/paper_16dof/") for p in written)
