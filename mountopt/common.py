@@ -129,7 +129,7 @@ def print_json(payload: dict) -> None:
     from mountopt.report import _json_default
 
     print(json.dumps(payload, indent=2, default=_json_default),
-          file=_json_stream or sys.stdout)
+          file=_json_stream or sys.stdout, flush=True)  # out before any plot is drawn
 
 
 @contextlib.contextmanager

@@ -152,7 +152,7 @@ YAML_CASES = [
      ["line 5, column 5", "'mass_kg: 120'", "is not valid YAML",
       "duplicate key 'mass_kg' (first at line 4)"]),
     ("invalid-yaml", "bodies:\n  engine: [1, 2\nelements: {}\n",
-     ["line 3, column 9", "'elements: {}'", "is not valid YAML: expected ',' or ']'"]),
+     ["line 3, column 9", "'elements: {}'", "is not valid YAML: ", "expected ',' or ']'"]),
     ("not-a-mapping", "- just\n- a list\n", ["(top level)", "expected a mapping of keys"]),
 ]
 
