@@ -55,60 +55,57 @@ def _show(value: Any) -> str:
 # ------------------------------------------------------------------------------------ YAML
 
 
-MAX_DEPTH = 32  # nesting levels: a problem file needs 5; PyYAML recurses once per level
+MAX_DEPTH = 32  # nesting levels: a problem file needs 5
 
 
-def _loader_base() -> type:
-    """SafeLoader with libyaml's scanner and parser when PyYAML has them (10× faster than the
-    pure-Python scanner, which took 0.1-0.2 s of every command on the paper case). Composing
-    stays in Python, so the checks below apply either way."""
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """SafeLoader (libyaml's parser and composer when PyYAML has them: the pure-Python scanner
+    took 0.1-0.2 s of every command on the paper case) with YAML 1.2 core-schema numbers and
+    merge keys; `read_yaml` checks nesting and duplicate keys on the composed tree."""
+
+
+def _check_tree(loader, root) -> None:
+    """Nesting bounded (a 5000-deep [[[...]]] would exhaust Python's recursion limit when the
+    data is used) and no duplicate key among a mapping's own keys (PyYAML silently keeps the
+    last one); a key set over a merged one (`<<: *anchor`) is an override, not a duplicate.
+    Iterative, so any depth is judged without recursion."""
+    stack, seen_nodes = [(root, 1)], set()
+    while stack:
+        node, depth = stack.pop()
+        if id(node) in seen_nodes or not isinstance(node.value, list):
+            continue
+        seen_nodes.add(id(node))
+        if depth > MAX_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs "
+                "about 5)", node.start_mark)
+        if isinstance(node, yaml.MappingNode):
+            keys = {}
+            for key_node, value in node.value:
+                stack.append((value, depth + 1))
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = loader.construct_object(key_node, deep=True)
+                if key in keys:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {key!r} (first at line {keys[key] + 1})",
+                        key_node.start_mark)
+                keys[key] = key_node.start_mark.line
+        else:
+            stack.extend((item, depth + 1) for item in node.value)
+
+
+def _load_text(text: str):
+    loader = _UniqueKeyLoader(text)
     try:
-        from yaml.cyaml import CParser
-    except ImportError:
-        return yaml.SafeLoader
-
-    class Loader(yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor,
-                 yaml.resolver.Resolver):
-        def __init__(self, stream):
-            CParser.__init__(self, stream)
-            yaml.constructor.SafeConstructor.__init__(self)
-            yaml.resolver.Resolver.__init__(self)
-            yaml.composer.Composer.__init__(self)
-
-    return Loader
-
-
-class _UniqueKeyLoader(_loader_base()):
-    """SafeLoader with YAML 1.2 core-schema numbers, duplicate keys rejected (PyYAML silently
-    keeps the last one), merge keys (`<<: *anchor`) supported and nesting bounded."""
-
-    def compose_node(self, parent, index):
-        # a 5000-deep [[[...]]] would exhaust Python's recursion limit inside PyYAML
-        self._depth = getattr(self, "_depth", 0) + 1
-        try:
-            if self._depth > MAX_DEPTH:
-                raise yaml.composer.ComposerError(
-                    None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs "
-                    "about 5)", self.peek_event().start_mark)
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def compose_mapping_node(self, anchor):
-        # duplicates among the mapping's own keys, checked before merge keys are expanded (a
-        # key the mapping sets over a merged one is an override, not a duplicate)
-        node = super().compose_mapping_node(anchor)
-        seen = {}
-        for key_node, _ in node.value:
-            if key_node.tag == "tag:yaml.org,2002:merge":
-                continue
-            key = self.construct_object(key_node, deep=True)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})",
-                    key_node.start_mark)
-            seen[key] = key_node.start_mark.line
-        return node
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        _check_tree(loader, root)
+        loader.constructed_objects = {}  # the keys built by the check: build the data afresh
+        return loader.construct_document(root)
+    finally:
+        loader.dispose()
 
 
 _INT_TAG, _FLOAT_TAG = "tag:yaml.org,2002:int", "tag:yaml.org,2002:float"
@@ -166,7 +163,10 @@ def read_yaml(path: Path) -> dict:
         raise ProblemError(file, "(file)", f"byte {exc.start}",
                            "expected a UTF-8 text (YAML) file") from None
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)
+        data = _load_text(text)
+    except RecursionError:  # PyYAML without libyaml composes recursively
+        raise ProblemError(file, "(YAML)", "(nesting)", f"is not valid YAML: nested deeper "
+                           f"than {MAX_DEPTH} levels (a problem file needs about 5)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "(YAML)"
