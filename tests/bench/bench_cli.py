@@ -44,8 +44,12 @@ def _env(**extra) -> dict:
     return env
 
 
+CPU: dict[str, list[float]] = {}  # user + system CPU seconds per command, less load-sensitive
+
+
 def timed(cmd: list[str], env=None, first_line: str | None = None) -> tuple[float, float | None]:
-    """(wall seconds, seconds until a stdout line starting with `first_line` appeared)."""
+    """(wall seconds, seconds until a stdout line starting with `first_line` appeared); the
+    process's user + system CPU time is appended to CPU[' '.join(cmd)]."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                             env=env or _env(), cwd=ROOT)
@@ -53,9 +57,14 @@ def timed(cmd: list[str], env=None, first_line: str | None = None) -> tuple[floa
     for line in proc.stdout:
         if seen is None and first_line is not None and line.startswith(first_line):
             seen = time.perf_counter() - t0
-    if proc.wait() != 0:
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
         raise SystemExit(f"failed ({proc.returncode}): {' '.join(cmd)}")
-    return time.perf_counter() - t0, seen
+    CPU.setdefault(" ".join(cmd) + repr(sorted((env or {}).items())), []).append(
+        usage.ru_utime + usage.ru_stime)
+    return wall, seen
 
 
 def main() -> None:
@@ -95,6 +104,7 @@ def main() -> None:
         f"[{min(t[n]):.3f}-{max(t[n]):.3f}]" for n in floors))
     for name in floors:
         t[name].clear()
+    CPU.clear()
     for _ in range(rounds):
         for name in names:
             header = TABLE_HEADER if name == "mountopt modes (plots)" else None
@@ -111,15 +121,19 @@ def main() -> None:
           f"{statistics.median(t['mountopt modes (plots)']):.3f} s")
 
     numpy_floor, bare = floors
+    cpu = {name: CPU[" ".join(commands[name]) + repr(sorted((envs.get(name) or {}).items()))]
+           for name in names}
 
     def ratio(a: str, b: str, target: float | None) -> None:
         r = [x / y for x, y in zip(t[a], t[b], strict=True)]
+        c = [x / y for x, y in zip(cpu[a], cpu[b], strict=True)]
         verdict = "" if target is None else (
             f"  target <= {target:g}: {'met' if statistics.median(r) <= target else 'NOT met'}")
-        print(f"  {a} / {b.removeprefix('floor: ')}: median {statistics.median(r):.2f} "
-              f"[{min(r):.2f}-{max(r):.2f}]{verdict}")
+        print(f"  {a} / {b.removeprefix('floor: ')}: wall median {statistics.median(r):.2f} "
+              f"[{min(r):.2f}-{max(r):.2f}]{verdict}; CPU time median "
+              f"{statistics.median(c):.2f} [{min(c):.2f}-{max(c):.2f}]")
 
-    print("\nratios per round: median [min-max]")
+    print("\nratios per round: median [min-max] (the targets are on wall time)")
     ratio("mountopt --help", numpy_floor, 1.5)
     ratio("mountopt modes --json --no-plots", bare, 1.3)
     ratio("mountopt modes (plots)", bare, 2.5)
