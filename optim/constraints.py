@@ -219,3 +219,15 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
                                 "needs `dsr:` and `excitation:` sections")
         out.append(DsrMax(spec.dsr_max_mm_s2))
     return out
+
+
+def holds(margin: float, limit: float, tol: float, unit: str) -> bool:
+    """check's acceptance of a margin: at least −tol × its scale (tolerance_scale)."""
+    return bool(margin >= -tol * tolerance_scale(limit, unit))
+
+
+def band_margin(f_hz: float, lo_hz: float, hi_hz: float) -> tuple[float, float]:
+    """(margin, limit) of a frequency outside the band (lo, hi): the distance beyond the
+    nearer edge (negative inside) and that edge."""
+    margin = max(lo_hz - f_hz, f_hz - hi_hz)
+    return margin, (lo_hz if f_hz < 0.5 * (lo_hz + hi_hz) else hi_hz)

@@ -23,8 +23,9 @@ from mountopt.optim.constraints import (
     DsrMax,
     Separation,
     Window,
+    band_margin,
     declared_constraints,
-    tolerance_scale,
+    holds,
 )
 from mountopt.optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
 
@@ -79,7 +80,7 @@ class Verification:
 
 def _check(name, value, limit, margin, tol, unit) -> Check:
     return Check(name, float(value), float(limit), float(margin),
-                 bool(margin >= -tol * tolerance_scale(limit, unit)), unit)
+                 holds(margin, limit, tol, unit), unit)
 
 
 def design_problem_at(dp: DesignProblem, k, geometry=None):
@@ -119,8 +120,7 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
         elif isinstance(c, Band):
             for j in body_modes(modes, c.body):
                 f = freqs[j]
-                margin = max(c.lo_hz - f, f - c.hi_hz)
-                limit = c.lo_hz if f < 0.5 * (c.lo_hz + c.hi_hz) else c.hi_hz
+                margin, limit = band_margin(f, c.lo_hz, c.hi_hz)
                 checks.append(_check(f"{c.source}: {modes.names[j]} (mode {j + 1}) outside "
                                      f"({c.lo_hz:.3f}, {c.hi_hz:.3f}) Hz", f, limit, margin,
                                      tol, "Hz"))
