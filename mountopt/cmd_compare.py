@@ -122,7 +122,7 @@ class _Shim:
     positions/angles, when they are variables) of the row's design."""
 
     def __init__(self, dp, row):
-        self.extra = {"k": row["k"], "geometry": row["geometry"]}
+        self.k, self.geometry = row["k"], row["geometry"]
         self.variables = dp.variables_n_per_mm(row["k"])
 
 

@@ -117,7 +117,7 @@ class _Point:
     def __init__(self, dp, variables: dict[str, float]):
         k = np.array([units.rate(variables[v.name]) for v in dp.variables])
         geometry = {gv.name: gv.from_entries(variables) for gv in dp.geometry}
-        self.extra = {"k": k, "geometry": geometry}
+        self.k, self.geometry = k, geometry
         self.variables = variables
 
 

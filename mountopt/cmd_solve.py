@@ -143,8 +143,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
 
     ver = result.verification
     stats = result.stats.to_dict() if result.stats else {}
-    k = result.extra["k"]
-    geometry = result.extra.get("geometry", {})
+    k = result.k
+    geometry = result.geometry
     ratio = report.isolation_ratio(dp.problem.spec)[0]
     before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc, ratio)
     after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc, ratio)
@@ -161,8 +161,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "message": result.message,
         "objective": result.objective,
         "objective_start": result.objective_start,
-        "objective_terms": {t: {"start": result.extra["terms_start"].get(t),
-                                "optimum": result.extra["terms"].get(t),
+        "objective_terms": {t: {"start": result.terms_start.get(t),
+                                "optimum": result.terms.get(t),
                                 "weight": w, "unit": TERM_UNITS[t][0]}
                             for t, w in dp.spec.objective.items()},
         "variables": result.variables,
@@ -290,12 +290,12 @@ def _modes(dp, k):
 def design_yaml(dp, result) -> dict:
     """The user's problem data with the optimal rates (and geometry) filled in."""
     data = copy.deepcopy(dp.problem.raw)
-    rates = dp.rates(result.extra["k"])
+    rates = dp.rates(result.k)
     for name, el in data["elements"].items():
         new = [round(units.to_n_per_mm(float(x)), 6) for x in rates[name]]
         if not np.allclose(new, el["rates_n_per_mm"], rtol=1e-9):
             el["rates_n_per_mm"] = new
-    for gname, value in result.extra.get("geometry", {}).items():
+    for gname, value in result.geometry.items():
         element, kind = gname.split(".")
         if kind == "position":
             data["elements"][element]["point_mm"] = [round(units.to_mm(float(v)), 6)
@@ -352,8 +352,8 @@ def _plot_dsr(path, dp, result) -> None:
     from mountopt.optim.verify import design_problem_at
 
     curves = {"start": sweep(design_problem_at(dp, dp.start)),
-              _label(result): sweep(design_problem_at(dp, result.extra["k"],
-                                                      result.extra.get("geometry")))}
+              _label(result): sweep(design_problem_at(dp, result.k,
+                                                      result.geometry))}
     plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, sw in curves.items():

@@ -42,7 +42,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     matching constraints the numpy verification must check as well.
     only_cases: solve just these side cases (by description), e.g. a continuation that stays
     on the side the full enumeration chose.
-    warm: Result.extra["warm"] of a previous solve with this formulation: each case it holds
+    warm: Result.warm of a previous solve with this formulation: each case it holds
     starts from that primal-dual point with IPOPT's warm start; if that does not give a
     verified optimum, the case is solved again from the cold start unless warm_fallback is
     False (a continuation that would rather stop there).
@@ -170,9 +170,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                       value, ver, stats, "no design found: every side case of the formulation "
                       "is ruled out by the eigenvalue bounds of the rate box, but the eigenvalue "
                       f"screen of the declared problem is {proof.verdict}, so this is no proof "
-                      "that no design exists", extra={"terms": start_terms,
-                                                      "terms_start": start_terms,
-                                                      "k": k0, "geometry": {}})
+                      "that no design exists", k=k0, terms=start_terms,
+                      terms_start=start_terms)
     chosen = best or _least_violating(runs)
     # IPOPT's own status for the design reported: a made-up overall one contradicted it (every
     # case Solve_Succeeded, headline "optimal_inaccurate")
@@ -210,9 +209,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     variables = dp.variables_eng(chosen["k"], chosen["geometry"])
     return Result(status, solver_status, variables, chosen["objective"],
                   weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
-                  message, extra={"terms": chosen["terms"], "terms_start": start_terms,
-                                  "k": chosen["k"], "geometry": chosen["geometry"],
-                                  "warm": _warm_points(runs, box, warm, pruned)})
+                  message, k=chosen["k"], geometry=chosen["geometry"], terms=chosen["terms"],
+                  terms_start=start_terms, warm=_warm_points(runs, box, warm, pruned))
 
 
 RETRY_STARTS = 4  # starts a locally infeasible case is retried from
@@ -243,8 +241,7 @@ def _proved_infeasible(dp, form, k0, proof, refs, name, build, t0) -> Result:
                   "certified infeasible by the eigenvalue screen: every case of the declared "
                   "constraints is ruled out in the rate box (Weyl's monotonicity theorem; see "
                   "the screen's assumptions); no design returned",
-                  extra={"terms": start_terms, "terms_start": start_terms, "k": k0,
-                         "geometry": {}})
+                  k=k0, terms=start_terms, terms_start=start_terms)
 
 
 def _warm_points(runs, box, previous=None, pruned=()) -> dict[str, dict]:

@@ -38,8 +38,8 @@ def _row(method, status, objective, ver, evaluations, iterations, wall, k=None, 
 
 def _from_result(method, res, wall, note="") -> dict:
     return _row(method, res.status, res.objective, res.verification, res.stats.evaluations,
-                res.stats.iterations, wall, res.extra.get("k"), note,
-                res.extra.get("geometry"), res.variables)
+                res.stats.iterations, wall, res.k, note,
+                res.geometry, res.variables)
 
 
 def run_ipopt(dp, **kw) -> dict:

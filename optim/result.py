@@ -65,7 +65,11 @@ class Result:
     verification: Any = None  # optim.verify.Verification
     stats: SolverStats | None = None
     message: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
+    k: Any = None  # rates of the design reported (N/m, numpy array), None if none
+    geometry: dict[str, Any] = field(default_factory=dict)  # position/angle name → SI array
+    terms: dict[str, float] = field(default_factory=dict)  # objective terms at the design
+    terms_start: dict[str, float] = field(default_factory=dict)  # ... and at the start
+    warm: dict[str, dict] = field(default_factory=dict)  # case → primal-dual point (warm starts)
 
     @property
     def verified(self) -> bool:

@@ -161,8 +161,8 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     # The stiff end point solves each side case from the NVH optimum of the same case: a
     # verified feasible start, which took IPOPT 566 instead of 1555 iterations on the paper case.
     stiff = case_driver.solve(dp_dur, case_starts=case_driver.case_start_rates(soft))
-    eps_lo = stiff.extra["terms"]["deflection_max"] if stiff.verified else None
-    eps_hi = _max_deflection(dp, soft.extra["k"], soft.extra.get("geometry")) \
+    eps_lo = stiff.terms["deflection_max"] if stiff.verified else None
+    eps_hi = _max_deflection(dp, soft.k, soft.geometry) \
         if soft.verified else None
     if eps_lo is None or eps_hi is None:
         return {"term": term, "points": [], "message": "the end points did not verify: "
@@ -180,7 +180,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
         eps_seq, origin, tightening = spec
         side = [origin.stats.extra["chosen_case"]] if origin.stats.extra.get("chosen_case") \
             else None
-        start, warm = origin.extra["k"], origin.extra.get("warm")
+        start, warm = origin.k, origin.warm
         points = []
         for eps in eps_seq:
             extra = [Deflection(c, m, a, units.mm(eps))
@@ -188,16 +188,16 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
             res = case_driver.solve(dp_nvh, formulation=form, start=start, only_cases=side,
                               g_bounds={ipopt.ENVELOPE: (-eps, eps)}, extra_constraints=extra,
                               warm=warm, warm_fallback=False)
-            k = res.extra["k"]
+            k = res.k
             points.append({"epsilon_mm": float(eps), "status": str(res.status),
-                           "verified": res.verified, "nvh": res.extra["terms"].get(term),
+                           "verified": res.verified, "nvh": res.terms.get(term),
                            "max_deflection_mm": _max_deflection(dp, k,
-                                                                res.extra.get("geometry")),
+                                                                res.geometry),
                            "variables": res.variables, "iterations": res.stats.iterations,
                            "wall_time_s": res.stats.wall_time_s,
                            "solved_at_epsilon_mm": float(eps)})
             if res.verified:
-                start, warm = k, res.extra.get("warm")
+                start, warm = k, res.warm
                 if not tightening and points[-1]["max_deflection_mm"] < eps * (1 - INACTIVE_RTOL):
                     # ε no longer binds: a KKT point with the ε-constraint inactive stays one for
                     # every larger ε (the re-solves returned it in one iteration), so the larger
@@ -238,7 +238,7 @@ def lower_envelope(grid, points, extra_results, term, dp) -> list[dict]:
     pool = [p for p in points if p["verified"]]
     for res in extra_results:
         if res.verified:
-            k, geometry = res.extra["k"], res.extra.get("geometry")
+            k, geometry = res.k, res.geometry
             pool.append({"nvh": objective_terms(with_objective(dp, {term: 1.0}), k,
                                                 geometry)[term],
                          "max_deflection_mm": _max_deflection(dp, k, geometry),

@@ -102,7 +102,7 @@ def test_bound_row_matches_the_global_optimum_of_a_convex_problem():
     assert row["objective"] == pytest.approx(res.objective, rel=1e-5)
     # soundness against a strictly feasible design: every rate is a variable (K(αk) = αK(k)),
     # so scaling IPOPT's rates by (9 / f_min)² lifts every mode to ≥ 9 Hz exactly
-    k = np.asarray(res.extra["k"])
+    k = np.asarray(res.k)
     f_min = solve_modes(dp.system_at(k)).frequencies_hz.min()
     k_feasible = k * (9.0 / f_min) ** 2 * (1 + 1e-9)
     assert np.all(k_feasible <= dp.upper)

@@ -80,7 +80,7 @@ def test_two_variables_against_dense_grid():
             from mountopt.optim.objective import objective_terms
 
             best = min(best, objective_terms(dp, k)["deflection_max"])
-    got = res.extra["terms"]["deflection_max"]
+    got = res.terms["deflection_max"]
     assert got <= best + 1e-9
     assert got == pytest.approx(best, rel=0.02)  # grid spacing 2.5 %: the optimum is close
 

@@ -118,14 +118,14 @@ def test_case_starts_start_each_case_from_the_given_design(dp):
         if c["case"] in starts:
             assert c["objective"] == pytest.approx(by_case[c["case"]]["objective"], rel=1e-5)
             assert c["iterations"] <= by_case[c["case"]]["iterations"]
-    np.testing.assert_allclose(again.extra["k"], first.extra["k"], rtol=1e-4)
+    np.testing.assert_allclose(again.k, first.k, rtol=1e-4)
 
 
 def test_warm_start_of_every_case_after_new_bounds(dp):
-    """Result.extra["warm"] holds each verified case's primal-dual point; a re-solve with the
+    """Result.warm holds each verified case's primal-dual point; a re-solve with the
     same bounds ends at once at the same optimum, and one with tighter bounds is verified."""
     first = case_driver.solve(dp)
-    warm = first.extra["warm"]
+    warm = first.warm
     verified = {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
     assert set(warm) == verified
     same = case_driver.solve(dp, warm=warm)
@@ -135,7 +135,7 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
     lower = dp.lower * 1.5
     tighter = case_driver.solve(dp, lower=lower, warm=warm)
     assert tighter.verified
-    assert np.all(tighter.extra["k"] >= lower * (1 - 1e-6))
+    assert np.all(tighter.k >= lower * (1 - 1e-6))
     cold = case_driver.solve(dp, lower=lower)
     # the same problem from two starts: on this two-variable problem both reach one design
     assert tighter.objective == pytest.approx(cold.objective, rel=1e-5)
@@ -261,8 +261,8 @@ def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
     nv = len(dp.variables)
     lower = np.minimum(dp.lower * (1 + 0.2 * np.random.default_rng(0).random(nv)),
                        dp.upper * 0.9)
-    again = case_driver.solve(dp, formulation=form, lower=lower, warm=first.extra["warm"])
-    assert again.verified and np.all(again.extra["k"] >= lower * (1 - 1e-9))
+    again = case_driver.solve(dp, formulation=form, lower=lower, warm=first.warm)
+    assert again.verified and np.all(again.k >= lower * (1 - 1e-9))
     pruned = again.stats.extra["cases_pruned"]
     # every case the smaller box's Weyl bounds leave is either solved or pruned
     _, admissible = admissible_band_sides(dp, lower, dp.upper)
@@ -274,6 +274,6 @@ def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
             assert row["objective"] > again.objective, row["case"]
     # the declared box is not inside the smaller one: the points solved there give no bound
     solved = {r["case"] for r in again.stats.extra["case_results"]}
-    warm = {c: p for c, p in again.extra["warm"].items() if c in solved}
+    warm = {c: p for c, p in again.warm.items() if c in solved}
     wider = case_driver.solve(dp, formulation=form, warm=warm)
     assert wider.verified and not wider.stats.extra["cases_pruned"]

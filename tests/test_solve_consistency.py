@@ -37,7 +37,7 @@ def test_solved_rates_stay_inside_the_declared_box():
     dp = design_problem(from_dict(_stiff_problem()))
     res = case_driver.solve(dp)
     assert res.verified
-    k = res.extra["k"]
+    k = res.k
     at_upper = np.isclose(k, dp.upper, rtol=1e-6)
     assert at_upper.any()  # the case this test is about: the optimum sits on a bound
     # exactly inside, not within a tolerance: `check --design` allows 1e-9 × the bound only

@@ -74,11 +74,11 @@ def main() -> None:
         ipopt_s = [c["wall_time_s"] for c in a.stats.extra["case_results"]]
         floor.append(max(sum(ipopt_s) / a.stats.extra["workers"], max(ipopt_s)))
         t = time.perf_counter()
-        b = case_driver.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        b = case_driver.solve(dp, formulation=form, lower=lower, warm=res.warm)
         warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
         case_driver.PRUNE = False  # the same, every side case re-solved
         t = time.perf_counter()
-        c = case_driver.solve(dp, formulation=form, lower=lower, warm=res.extra["warm"])
+        c = case_driver.solve(dp, formulation=form, lower=lower, warm=res.warm)
         every.append((time.perf_counter() - t, c.verified, c.stats.iterations))
         case_driver.PRUNE = True
         assert abs(c.objective - b.objective) <= 1e-6 * abs(c.objective), (b.objective,
