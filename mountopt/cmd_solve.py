@@ -273,7 +273,7 @@ def _solver_phrase(result) -> str:
     stats = result.stats
     if stats is not None and (stats.return_status == "not run" or all(
             str(c["return_status"]).startswith("Phase_One_Infeasible")
-            for c in stats.extra.get("case_results", [{"return_status": ""}]))):
+            for c in stats.cases.case_results)):
         return "IPOPT not run"  # every case ruled out (Weyl bounds) or left by phase 1
     return f"IPOPT {result.solver_status}"
 

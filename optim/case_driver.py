@@ -22,7 +22,7 @@ from mountopt.optim.constraints import Constraint
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.ipopt import IpoptFormulation, PhaseOne, _box
 from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
-from mountopt.optim.result import Result, SolverStats, Status, final_status
+from mountopt.optim.result import CaseStats, Result, SolverStats, Status, final_status
 from mountopt.optim.verify import verify
 
 PRUNE = True  # warm re-solves skip cases a previous solve in a larger box shows beaten
@@ -163,8 +163,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
         stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
                             build_time_s=build, return_status="not run",
-                            extra={"cases_run": 0, "cases_screened_out": screened,
-                                   "screen": proof.to_dict()})
+                            cases=CaseStats(0, screened, screen=proof.to_dict()))
         value = weighted_objective(dp, start_terms, refs)
         return Result(Status.NO_DESIGN, Status.NO_DESIGN, dp.variables_n_per_mm(k0), value,
                       value, ver, stats, "no design found: every side case of the formulation "
@@ -187,17 +186,13 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen["raw"]["return_status"],
-        extra={"cases_run": len(runs), "cases_screened_out": screened,
-               "cases_pruned": pruned, "workers": workers, "screen": proof.to_dict(),
-               "chosen_case": chosen["case"],
-               "case_results": [{"case": r["case"], "status": str(r["status"]),
-                                 "return_status": r["raw"]["return_status"],
-                                 "iterations": r["raw"]["iterations"],
-                                 "objective": r["objective"],
-                                 "verified": r["verification"].satisfied,
-                                 "wall_time_s": r["raw"]["wall"],
-                                 "variables": dp.variables_n_per_mm(r["k"])}
-                                for r in runs]},
+        cases=CaseStats(len(runs), screened, pruned, workers, proof.to_dict(), chosen["case"],
+                        [{"case": r["case"], "status": str(r["status"]),
+                          "return_status": r["raw"]["return_status"],
+                          "iterations": r["raw"]["iterations"], "objective": r["objective"],
+                          "verified": r["verification"].satisfied,
+                          "wall_time_s": r["raw"]["wall"],
+                          "variables": dp.variables_n_per_mm(r["k"])} for r in runs]),
     )
     message = "" if best else _no_optimum_message(chosen, solver_status)
     p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
@@ -234,8 +229,8 @@ def _proved_infeasible(dp, form, k0, proof, refs, name, build, t0) -> Result:
     stats = SolverStats(name, iterations=0, evaluations=0,
                         wall_time_s=time.perf_counter() - t0, build_time_s=build,
                         return_status="not run",
-                        extra={"cases_run": 0, "cases_screened_out": [
-                            c.to_dict() for c in proof.cases], "screen": proof.to_dict()})
+                        cases=CaseStats(0, [c.to_dict() for c in proof.cases],
+                                        screen=proof.to_dict()))
     return Result(Status.INFEASIBLE, Status.INFEASIBLE, dp.variables_n_per_mm(k0), value, value,
                   verify(dp, k0, constraints=form.constraints), stats,
                   "certified infeasible by the eigenvalue screen: every case of the declared "
@@ -278,7 +273,7 @@ def _relaxation_bounds(warm, box) -> dict[str, float]:
 def case_start_rates(result: Result) -> dict[str, np.ndarray]:
     """The verified design of each side case of a solve (N/m), by case description."""
     return {c["case"]: units.rate(np.array(list(c["variables"].values())))
-            for c in (result.stats.extra.get("case_results") or []) if c["verified"]}
+            for c in (result.stats.cases.case_results or []) if c["verified"]}
 
 
 _SOLVED = (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)

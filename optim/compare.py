@@ -48,8 +48,8 @@ def run_ipopt(dp, **kw) -> dict:
     t = time.perf_counter()
     res = case_driver.solve(dp, **kw)
     row = _from_result("ipopt (baseline start)", res, time.perf_counter() - t,
-                       f"{res.stats.extra.get('cases_run')} case(s)")
-    row["chosen_case"] = res.stats.extra.get("chosen_case")
+                       f"{res.stats.cases.cases_run} case(s)")
+    row["chosen_case"] = res.stats.cases.chosen_case
     return row
 
 

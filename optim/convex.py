@@ -78,7 +78,7 @@ from mountopt.optim.constraints import (
     within_tolerance,
 )
 from mountopt.optim.design import DesignProblem
-from mountopt.optim.result import SolverStats, Status
+from mountopt.optim.result import RelaxationStats, SolverStats, Status
 from scipy.optimize import linear_sum_assignment
 
 SOLVERS = ("CLARABEL", "SCS")
@@ -864,11 +864,11 @@ def _relax(dp: DesignProblem, solver: str, constraints: list[Constraint]) -> Rel
     stats = SolverStats(
         name=solver, iterations=sum(c.iterations for c in solved) or None,
         wall_time_s=time.perf_counter() - t_start, return_status=str(status),
-        extra={"solves": sum(c.solves for c in solved),
-               "solve_time_s": sum(c.wall for c in solved),
-               "bound_solves": sum(len(c.bounds["statuses"]) for c in cases if c.bounds),
-               "first_bound_solve_s": next((c.bounds["first_solve_s"] for c in cases
-                                            if c.bounds), None)})
+        relaxation=RelaxationStats(
+            solves=sum(c.solves for c in solved), solve_time_s=sum(c.wall for c in solved),
+            bound_solves=sum(len(c.bounds["statuses"]) for c in cases if c.bounds),
+            first_bound_solve_s=next((c.bounds["first_solve_s"] for c in cases if c.bounds),
+                                     None)))
     lower, upper = bounds["lower"], bounds["upper"]
     return Relaxation(
         status=status, feasible=feasible, certified_infeasible=feasible is False and rigorous,

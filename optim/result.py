@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Any
 
@@ -36,6 +36,35 @@ def ipopt_status(return_status: str) -> Status:
     return IPOPT_STATUS.get(return_status, Status.ERROR)
 
 
+def _present(obj) -> dict:
+    """A dataclass's fields that are set (not None), for a payload."""
+    return {f.name: getattr(obj, f.name) for f in fields(obj) if getattr(obj, f.name) is not None}
+
+
+@dataclass
+class CaseStats:
+    """What the side-case driver (optim.case_driver) did: each case it ran, screened out or
+    pruned, and which one gave the design reported."""
+
+    cases_run: int = 0
+    cases_screened_out: list[dict] = field(default_factory=list)  # {case, reason}
+    cases_pruned: list[dict] | None = None  # {case, reason}: beaten in a previous, larger box
+    workers: int | None = None
+    screen: dict | None = None  # optim.cases.Screen.to_dict() of the rate box
+    chosen_case: str | None = None
+    case_results: list[dict] | None = None  # per case run: status, objective, verified, ...
+
+
+@dataclass
+class RelaxationStats:
+    """The convex relaxation's conic solves."""
+
+    solves: int = 0
+    solve_time_s: float = 0.0
+    bound_solves: int = 0
+    first_bound_solve_s: float | None = None
+
+
 @dataclass
 class SolverStats:
     name: str
@@ -44,11 +73,15 @@ class SolverStats:
     wall_time_s: float | None = None
     build_time_s: float | None = None
     return_status: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
+    cases: CaseStats | None = None
+    relaxation: RelaxationStats | None = None
 
     def to_dict(self) -> dict:
-        out = {k: v for k, v in self.__dict__.items() if k != "extra"}
-        out.update(self.extra)
+        out = {k: getattr(self, k) for k in ("name", "iterations", "evaluations", "wall_time_s",
+                                             "build_time_s", "return_status")}
+        for part in (self.cases, self.relaxation):
+            if part is not None:
+                out.update(_present(part))
         return out
 
 

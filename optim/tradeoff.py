@@ -178,7 +178,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     # The passes are independent, so they run side by side on forked workers.
     def run_pass(spec):
         eps_seq, origin, tightening = spec
-        side = [origin.stats.extra["chosen_case"]] if origin.stats.extra.get("chosen_case") \
+        side = [origin.stats.cases.chosen_case] if origin.stats.cases.chosen_case \
             else None
         start, warm = origin.k, origin.warm
         points = []

@@ -202,7 +202,7 @@ def test_check_reports_the_eigenvalue_screen_solve_runs(tmp_path, capsys):
     assert out["relaxation"]["feasible"] is True  # the relaxation's own verdict is kept
     res = case_driver.solve(dp)  # solve rules out the same case for the same reason
     assert res.status == Status.INFEASIBLE
-    assert res.stats.extra["cases_screened_out"] == [{"case": "single case", "reason": reason}]
+    assert res.stats.cases.cases_screened_out == [{"case": "single case", "reason": reason}]
 
     assert main(["check", str(path), "--out", str(tmp_path)]) == 3
     text = capsys.readouterr().out

@@ -64,9 +64,9 @@ def test_parallel_and_sequential_solves_agree(dp):
     change any case's result, nor the chosen design."""
     one = case_driver.solve(_with_workers(dp, 1))
     two = case_driver.solve(_with_workers(dp, 2))
-    assert one.stats.extra["cases_run"] >= 2  # the band gives several side cases
-    assert one.stats.extra["workers"] == 1
-    cases_one, cases_two = one.stats.extra["case_results"], two.stats.extra["case_results"]
+    assert one.stats.cases.cases_run >= 2  # the band gives several side cases
+    assert one.stats.cases.workers == 1
+    cases_one, cases_two = one.stats.cases.case_results, two.stats.cases.case_results
     assert [c["case"] for c in cases_one] == [c["case"] for c in cases_two]
     for a, b in zip(cases_one, cases_two, strict=True):
         assert a["iterations"] == b["iterations"]
@@ -86,10 +86,10 @@ def test_dispatch_order_changes_neither_the_cases_nor_the_choice(dp):
     assert [c.description for c in case_driver._longest_first(form.cases(), form.case_wall_s)] \
         == cases  # this time in enumeration order
     again = case_driver.solve(dp, formulation=form)
-    for a, b in zip(first.stats.extra["case_results"], again.stats.extra["case_results"],
+    for a, b in zip(first.stats.cases.case_results, again.stats.cases.case_results,
                     strict=True):
         assert (a["case"], a["iterations"]) == (b["case"], b["iterations"])
-    assert again.stats.extra["chosen_case"] == first.stats.extra["chosen_case"]
+    assert again.stats.cases.chosen_case == first.stats.cases.chosen_case
 
 
 def test_longest_first_and_ties_to_the_first_case():
@@ -111,10 +111,10 @@ def test_case_starts_start_each_case_from_the_given_design(dp):
     """Starting a case at its own optimum ends there in few iterations."""
     first = case_driver.solve(dp)
     starts = case_driver.case_start_rates(first)
-    assert set(starts) == {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
+    assert set(starts) == {c["case"] for c in first.stats.cases.case_results if c["verified"]}
     again = case_driver.solve(dp, case_starts=starts)
-    by_case = {c["case"]: c for c in first.stats.extra["case_results"]}
-    for c in again.stats.extra["case_results"]:
+    by_case = {c["case"]: c for c in first.stats.cases.case_results}
+    for c in again.stats.cases.case_results:
         if c["case"] in starts:
             assert c["objective"] == pytest.approx(by_case[c["case"]]["objective"], rel=1e-5)
             assert c["iterations"] <= by_case[c["case"]]["iterations"]
@@ -126,7 +126,7 @@ def test_warm_start_of_every_case_after_new_bounds(dp):
     same bounds ends at once at the same optimum, and one with tighter bounds is verified."""
     first = case_driver.solve(dp)
     warm = first.warm
-    verified = {c["case"] for c in first.stats.extra["case_results"] if c["verified"]}
+    verified = {c["case"] for c in first.stats.cases.case_results if c["verified"]}
     assert set(warm) == verified
     same = case_driver.solve(dp, warm=warm)
     # both stop within IPOPT's tol (1e-7 on the scaled NLP) of the same optimum
@@ -248,7 +248,7 @@ def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     res = case_driver.solve(dp, formulation=form)
     assert res.status == Status.NO_DESIGN and res.solver_status == Status.LOCALLY_INFEASIBLE
     assert res.stats.iterations == 0
-    (row,) = res.stats.extra["case_results"]
+    (row,) = res.stats.cases.case_results
     assert row["return_status"].startswith("Phase_One_Infeasible") and not row["verified"]
 
 
@@ -263,17 +263,17 @@ def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
                        dp.upper * 0.9)
     again = case_driver.solve(dp, formulation=form, lower=lower, warm=first.warm)
     assert again.verified and np.all(again.k >= lower * (1 - 1e-9))
-    pruned = again.stats.extra["cases_pruned"]
+    pruned = again.stats.cases.cases_pruned
     # every case the smaller box's Weyl bounds leave is either solved or pruned
     _, admissible = admissible_band_sides(dp, lower, dp.upper)
-    assert pruned and again.stats.extra["cases_run"] + len(pruned) == len(admissible)
+    assert pruned and again.stats.cases.cases_run + len(pruned) == len(admissible)
     skipped = [p["case"] for p in pruned]
     full = case_driver.solve(dp, formulation=form, lower=lower, only_cases=skipped)
-    for row in full.stats.extra["case_results"]:
+    for row in full.stats.cases.case_results:
         if row["verified"]:
             assert row["objective"] > again.objective, row["case"]
     # the declared box is not inside the smaller one: the points solved there give no bound
-    solved = {r["case"] for r in again.stats.extra["case_results"]}
+    solved = {r["case"] for r in again.stats.cases.case_results}
     warm = {c: p for c, p in again.warm.items() if c in solved}
     wider = case_driver.solve(dp, formulation=form, warm=warm)
-    assert wider.verified and not wider.stats.extra["cases_pruned"]
+    assert wider.verified and not wider.stats.cases.cases_pruned

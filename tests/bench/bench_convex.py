@@ -174,8 +174,8 @@ def main() -> int:
           f"(all optimal: {r6_scs['ok']}); certified bounds differ from Clarabel's by <= "
           f"{scs_diff:.2e} N/mm")
     print(f"relax() end to end: 6-DOF {t_relax6:.3f} s ({rel6.verdict}, "
-          f"{rel6.stats.extra['solves']} solves); 16-DOF problem {t_relax16:.3f} s "
-          f"({rel.verdict}, {rel.stats.extra['solves']} solves)")
+          f"{rel6.stats.relaxation.solves} solves); 16-DOF problem {t_relax16:.3f} s "
+          f"({rel.verdict}, {rel.stats.relaxation.solves} solves)")
     ok = r6["dpp_s"] <= TARGET_S and r6["ok"]
     print(f"target: 36 bound solves on 6 DOF <= {TARGET_S} s: {'met' if ok else 'NOT MET'}")
     return 0 if ok else 1

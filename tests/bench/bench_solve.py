@@ -49,10 +49,10 @@ def main() -> None:
     solve_time = time.perf_counter() - t1
     total = build + solve_time
     print(f"IPOPT: status {res.status}, verified {res.verified}, objective {res.objective:.6g}, "
-          f"cases {res.stats.extra['cases_run']}, iterations {res.stats.iterations}, "
+          f"cases {res.stats.cases.cases_run}, iterations {res.stats.iterations}, "
           f"evaluations {res.stats.evaluations}")
     print(f"IPOPT: build {build:.3f} s + solve {solve_time:.3f} s = {total:.3f} s "
-          f"(target < 1 s: {'MET' if total < 1 else 'NOT MET'}); {res.stats.extra['workers']} "
+          f"(target < 1 s: {'MET' if total < 1 else 'NOT MET'}); {res.stats.cases.workers} "
           "worker process(es)")
     # Repeated solves of the same structure, 5 random tighter lower bounds each: cold (a new
     # start too, every case from scratch) and warm (each case from the first solve's
@@ -71,8 +71,8 @@ def main() -> None:
         cold.append((time.perf_counter() - t, a.verified, a.stats.iterations))
         # a lower bound on any split of IPOPT's own time over the workers: the longest case,
         # or the sum shared evenly
-        ipopt_s = [c["wall_time_s"] for c in a.stats.extra["case_results"]]
-        floor.append(max(sum(ipopt_s) / a.stats.extra["workers"], max(ipopt_s)))
+        ipopt_s = [c["wall_time_s"] for c in a.stats.cases.case_results]
+        floor.append(max(sum(ipopt_s) / a.stats.cases.workers, max(ipopt_s)))
         t = time.perf_counter()
         b = case_driver.solve(dp, formulation=form, lower=lower, warm=res.warm)
         warm.append((time.perf_counter() - t, b.verified, b.stats.iterations))
