@@ -1,7 +1,10 @@
 """The declared constraints as a flat list of typed objects, read once from the design spec.
 
-Both the IPOPT formulation (symbolic) and the verification (numpy) interpret this list, so the
-meaning of each constraint is written down in one place: here.
+Each kind is one class that knows its name, its numpy evaluation at a design (`evaluate`: the
+checks with value, limit and margin that `optim.verify` collects), the parts of the model it
+needs (`needs`: the IPOPT formulation builds only those blocks), how the convex relaxation reads
+it (`convex`) and what the verification tolerance accepts (`widened`, for the proofs). The
+IPOPT formulation's symbolic rows are built in `optim.ipopt`.
 
 - Window(label, lo, hi): the mode identified as `label` (e.g. engine.rz) lies in [lo, hi] Hz.
 - Band(body, lo, hi): no mode of `body` lies inside (lo, hi) Hz (isolation ratio r gives
@@ -18,10 +21,51 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from mountopt.model import units
 from mountopt.model.excitation import isolation_band_hz
-from mountopt.optim.design import DesignProblem, mode_label
+from mountopt.optim.design import DesignProblem, body_modes, mode_label
+
+if TYPE_CHECKING:
+    from mountopt.optim.verify import DesignState
+
+# which parts of the model a constraint's value needs (the formulation builds only those)
+MODES, STATIC, RESPONSE = "modes", "static", "response"
+# each class's `convex` says how the relaxation (optim.convex) reads it: "window" (implied
+# spectral statements), "band" (its convex one-sided cases), "lmi" (a Schur complement LMI),
+# "per-axis" (listed as not convex, grouped), None (not convex in the rates)
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    value: float
+    limit: float
+    margin: float
+    satisfied: bool
+    unit: str = ""
+
+    @property
+    def within_tolerance(self) -> bool:
+        """Met only by the verification tolerance: the margin itself is negative."""
+        return self.satisfied and self.margin < 0
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "value": self.value, "limit": self.limit,
+                "margin": self.margin, "satisfied": self.satisfied,
+                "within_tolerance": self.within_tolerance, "unit": self.unit}
+
+
+
+def _check(name: str, value, limit, margin, state: DesignState, unit: str) -> Check:
+    return Check(name, float(value), float(limit), float(margin),
+                 holds(margin, limit, state.tol, unit), unit)
+
+
+def _unidentified(name: str, limit: float, unit: str) -> Check:
+    """A mode-identity constraint whose label no mode carries at the design: violated."""
+    return Check(name, float("nan"), limit, -1.0, False, unit)
 
 
 @dataclass(frozen=True)
@@ -30,9 +74,26 @@ class Window:
     lo_hz: float
     hi_hz: float
 
+    needs = frozenset({MODES})
+    convex = "window"
+
     @property
     def name(self) -> str:
         return f"window {self.label} [{self.lo_hz:g}, {self.hi_hz:g}] Hz"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        j = state.identity.get(self.label)
+        if j is None:
+            return [_unidentified(self.name, self.lo_hz, "Hz")]
+        f = state.modes.frequencies_hz[j]
+        below = f - self.lo_hz < self.hi_hz - f
+        return [_check(self.name, f, self.lo_hz if below else self.hi_hz,
+                       min(f - self.lo_hz, self.hi_hz - f), state, "Hz")]
+
+    def widened(self, tol: float) -> Window:
+        """As the verification accepts it: each edge moved out by tol × its scale."""
+        return replace(self, lo_hz=self.lo_hz - tol * tolerance_scale(self.lo_hz, "Hz"),
+                       hi_hz=self.hi_hz + tol * tolerance_scale(self.hi_hz, "Hz"))
 
 
 @dataclass(frozen=True)
@@ -42,9 +103,29 @@ class Band:
     hi_hz: float
     source: str  # "isolation" | "exclusion"
 
+    needs = frozenset({MODES})
+    convex = "band"
+
     @property
     def name(self) -> str:
         return f"{self.source}: no {self.body} mode in ({self.lo_hz:.3f}, {self.hi_hz:.3f}) Hz"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        """One check per mode of the body (its modes by kinetic energy at the design)."""
+        modes, out = state.modes, []
+        for j in body_modes(modes, self.body):
+            f = modes.frequencies_hz[j]
+            margin, limit = band_margin(f, self.lo_hz, self.hi_hz)
+            out.append(_check(f"{self.source}: {modes.names[j]} (mode {j + 1}) outside "
+                              f"({self.lo_hz:.3f}, {self.hi_hz:.3f}) Hz", f, limit, margin,
+                              state, "Hz"))
+        return out
+
+    def widened(self, tol: float) -> Band | None:
+        """As the verification accepts it (each edge moved in); None if that closes it."""
+        lo = self.lo_hz + tol * tolerance_scale(self.lo_hz, "Hz")
+        hi = self.hi_hz - tol * tolerance_scale(self.hi_hz, "Hz")
+        return replace(self, lo_hz=lo, hi_hz=hi) if lo < hi else None
 
 
 @dataclass(frozen=True)
@@ -52,9 +133,24 @@ class Decoupling:
     label: str
     min_percent: float
 
+    needs = frozenset({MODES})
+    convex = None
+
     @property
     def name(self) -> str:
         return f"decoupling {self.label} >= {self.min_percent:g} %"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        j = state.identity.get(self.label)
+        if j is None:
+            return [_unidentified(self.name, self.min_percent, "%")]
+        value = state.modes.kef[state.system.dof_index(self.label), j]
+        return [_check(self.name, value, self.min_percent, value - self.min_percent, state,
+                       "%")]
+
+    def widened(self, tol: float) -> Decoupling:
+        limit = self.min_percent
+        return replace(self, min_percent=limit - tol * tolerance_scale(limit, "%"))
 
 
 @dataclass(frozen=True)
@@ -63,9 +159,25 @@ class Separation:
     other: str
     delta_hz: float
 
+    needs = frozenset({MODES})
+    convex = None
+
     @property
     def name(self) -> str:
         return f"separation {self.label} from {self.other} >= {self.delta_hz:g} Hz"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        j = state.identity.get(self.label)
+        others = state.modes_of(self.other)
+        if j is None or not others:
+            return [_unidentified(self.name, self.delta_hz, "Hz")]
+        f = state.modes.frequencies_hz
+        gap = min(abs(f[j] - f[m]) for m in others)
+        return [_check(self.name, gap, self.delta_hz, gap - self.delta_hz, state, "Hz")]
+
+    def widened(self, tol: float) -> Separation:
+        limit = self.delta_hz
+        return replace(self, delta_hz=limit - tol * tolerance_scale(limit, "Hz"))
 
 
 @dataclass(frozen=True)
@@ -75,9 +187,21 @@ class Deflection:
     axis: int
     limit_m: float
 
+    needs = frozenset({STATIC})
+    convex = "per-axis"
+
     @property
     def name(self) -> str:
         return f"deflection {self.load_case} {self.element}.{'uvw'[self.axis]}"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        d = abs(state.deflections[self.load_case][self.element][self.axis])
+        return [_check(self.name, units.to_mm(d), units.to_mm(self.limit_m),
+                       units.to_mm(self.limit_m - d), state, "mm")]
+
+    def widened(self, tol: float) -> Deflection:
+        limit = units.to_mm(self.limit_m)
+        return replace(self, limit_m=units.mm(limit + tol * tolerance_scale(limit, "mm")))
 
 
 @dataclass(frozen=True)
@@ -85,18 +209,43 @@ class Compliance:
     load_case: str
     limit_j: float  # fᵀK_static⁻¹f ≤ limit (J = N·m)
 
+    needs = frozenset({STATIC})
+    convex = "lmi"
+
     @property
     def name(self) -> str:
         return f"compliance {self.load_case} <= {units.to_n_mm(self.limit_j):g} N.mm"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        work = state.work(self.load_case)
+        return [_check(self.name, units.to_n_mm(work), units.to_n_mm(self.limit_j),
+                       units.to_n_mm(self.limit_j - work), state, "N.mm")]
+
+    def widened(self, tol: float) -> Compliance:
+        limit = units.to_n_mm(self.limit_j)
+        return replace(self, limit_j=units.work_j(limit + tol * tolerance_scale(limit, "N.mm")))
 
 
 @dataclass(frozen=True)
 class DsrMax:
     limit_mm_s2: float
 
+    needs = frozenset({RESPONSE})
+    convex = None
+
     @property
     def name(self) -> str:
         return f"DSR acceleration at idle <= {self.limit_mm_s2:g} mm/s^2"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        from mountopt.model.response import reference_dsr_mm_s2
+
+        a = reference_dsr_mm_s2(state.dsr)  # the value IPOPT constrains (direct, not modal)
+        return [_check(self.name, a, self.limit_mm_s2, self.limit_mm_s2 - a, state, "mm/s^2")]
+
+    def widened(self, tol: float) -> DsrMax:
+        limit = self.limit_mm_s2
+        return replace(self, limit_mm_s2=limit + tol * tolerance_scale(limit, "mm/s^2"))
 
 
 Constraint = Window | Band | Decoupling | Separation | Deflection | Compliance | DsrMax
@@ -108,35 +257,11 @@ def tolerance_scale(limit: float, unit: str) -> float:
     return max(abs(limit), 1.0) if unit != "mm" else max(abs(limit), 1e-3)
 
 
-def _widened(c: Constraint, tol: float) -> Constraint | None:
-    """The constraint as the verification accepts it: every limit moved out by tol × its
-    scale (see tolerance_scale); None for a band that the tolerance closes."""
-    if isinstance(c, Window):
-        return replace(c, lo_hz=c.lo_hz - tol * tolerance_scale(c.lo_hz, "Hz"),
-                       hi_hz=c.hi_hz + tol * tolerance_scale(c.hi_hz, "Hz"))
-    if isinstance(c, Band):
-        lo = c.lo_hz + tol * tolerance_scale(c.lo_hz, "Hz")
-        hi = c.hi_hz - tol * tolerance_scale(c.hi_hz, "Hz")
-        return replace(c, lo_hz=lo, hi_hz=hi) if lo < hi else None
-    if isinstance(c, Compliance):
-        limit = units.to_n_mm(c.limit_j)
-        return replace(c, limit_j=units.work_j(limit + tol * tolerance_scale(limit, "N.mm")))
-    if isinstance(c, Deflection):
-        limit = units.to_mm(c.limit_m)
-        return replace(c, limit_m=units.mm(limit + tol * tolerance_scale(limit, "mm")))
-    if isinstance(c, (Decoupling, Separation)):
-        field_name = "min_percent" if isinstance(c, Decoupling) else "delta_hz"
-        limit = getattr(c, field_name)
-        return replace(c, **{field_name: limit - tol * tolerance_scale(limit, "%")})
-    limit = c.limit_mm_s2  # DsrMax
-    return replace(c, limit_mm_s2=limit + tol * tolerance_scale(limit, "mm/s^2"))
-
-
 def within_tolerance(constraints: list[Constraint], tol: float) -> list[Constraint]:
     """The constraints widened to what the numpy verification accepts with tolerance tol: a
     proof of infeasibility on these also rules out the designs that meet a constraint only
     within the tolerance, so a proof and a verified design can never both stand."""
-    return [w for c in constraints if (w := _widened(c, tol)) is not None]
+    return [w for c in constraints if (w := c.widened(tol)) is not None]
 
 
 def intersect(a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float] | None:

@@ -68,9 +68,7 @@ from mountopt.model.system import System, rate_basis, stiffness_matrix
 from mountopt.optim.cases import compositions
 from mountopt.optim.constraints import (
     Band,
-    Compliance,
     Constraint,
-    Deflection,
     Window,
     allowed_intervals,
     declared_constraints,
@@ -949,9 +947,9 @@ def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[Com
                                  "K is not affine in them); bounds assume the declared geometry")
     compliance, deflections = [], []
     for c in constraints:
-        if isinstance(c, Window) and c.label not in model.system.dof_labels:
+        if c.convex == "window" and c.label not in model.system.dof_labels:
             scope.not_covered.append(f"{c.name}: not a DOF of the rigid-base model")
-        elif isinstance(c, Compliance):
+        elif c.convex == "lmi":
             lc = dp.problem.spec.load_cases
             if lc is None or lc.body != body:
                 scope.not_covered.append(f"{c.name}: the load acts on another body than {body}")
@@ -961,13 +959,13 @@ def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[Com
             scope.covers.append(f"{c.name}: Schur complement LMI on the static stiffness "
                                 "(rigorous: the rigid-base compliance is a lower bound of the "
                                 "coupled one)")
-        elif isinstance(c, Band):
+        elif c.convex == "band":
             scope.covers.append(f"{c.name}: the convex cases 'every {body} mode below "
                                 f"{c.lo_hz:.3f} Hz' and 'every {body} mode above "
                                 f"{c.hi_hz:.3f} Hz'")
-        elif isinstance(c, Deflection):
+        elif c.convex == "per-axis":
             deflections.append(c)
-        elif not isinstance(c, Window):
+        elif c.convex is None:
             scope.not_covered.append(f"{c.name} (not convex in the rates)")
     if deflections:
         cases = sorted({c.load_case for c in deflections})

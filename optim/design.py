@@ -354,6 +354,14 @@ def body_modes(modes: Modes, body: str) -> list[int]:
     return [j for j, b in enumerate(modes.dominant_bodies) if b == body]
 
 
+def modes_of(modes: Modes, other: str) -> list[int]:
+    """The modes a separation keeps away from: a body's modes, or those a DOF label
+    dominates."""
+    if "." in other:
+        return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
+    return body_modes(modes, other)
+
+
 def identify(system: System, modes: Modes, body: str) -> dict[str, int]:
     """DOF label of `body` → mode index, by maximum total KEF assignment over its modes."""
     cols = body_modes(modes, body)

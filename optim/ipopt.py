@@ -29,7 +29,9 @@ from mountopt.model import units
 from mountopt.model.system import assemble, casadi_ops, element_deflection_map
 from mountopt.optim.cases import SideCase, separation_block, side_cases, weyl_screen
 from mountopt.optim.constraints import (
-    Band,
+    MODES,
+    RESPONSE,
+    STATIC,
     Compliance,
     Constraint,
     Decoupling,
@@ -39,7 +41,7 @@ from mountopt.optim.constraints import (
     Window,
     declared_constraints,
 )
-from mountopt.optim.design import DesignProblem, body_modes, identify, start_modes
+from mountopt.optim.design import DesignProblem, body_modes, identify, modes_of, start_modes
 from mountopt.optim.ipopt_derivatives import ClosedFormDerivatives, _NotAffine
 from mountopt.optim.objective import (
     durability_cases,
@@ -186,13 +188,14 @@ class IpoptFormulation(ClosedFormDerivatives):
     # ---------------------------------------------------------------------------- model
 
     def _needs(self):
-        mode_kinds = (Window, Band, Decoupling, Separation)
-        eig = any(isinstance(c, mode_kinds) for c in self.constraints) or "decoupling" in self.terms
-        harmonic = any(isinstance(c, DsrMax) for c in self.constraints) or any(
+        """Which blocks the constraints (their `needs`) and the objective terms ask for."""
+        needs = set().union(*(c.needs for c in self.constraints))
+        eig = MODES in needs or "decoupling" in self.terms
+        harmonic = RESPONSE in needs or any(
             t in self.terms for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"))
         zeta = self.dp.problem.spec.damping.modal_ratio or 0.0
         eig = eig or (harmonic and zeta > 0)
-        static = any(isinstance(c, (Deflection, Compliance)) for c in self.constraints) or any(
+        static = STATIC in needs or any(
             t in self.terms for t in ("deflection_total", "deflection_max")) or self.envelope
         return eig, harmonic, static, zeta
 
@@ -325,7 +328,7 @@ class IpoptFormulation(ClosedFormDerivatives):
         cols = set(self.body_pairs)
         for c in self.constraints:
             if isinstance(c, Separation):
-                cols |= set(self._other_pairs(c.other))
+                cols |= set(modes_of(self._start_modes, c.other))
         return sorted(cols)
 
     def _subset_block(self, Ks) -> dict:
@@ -496,7 +499,7 @@ class IpoptFormulation(ClosedFormDerivatives):
                 self._con(f"decoupling {c.label}", kef, c.min_percent / 100.0, np.inf)
             elif isinstance(c, Separation):
                 j = self._pair(c.label)
-                others = self._other_pairs(c.other)
+                others = modes_of(self._start_modes, c.other)
                 if not others:
                     raise self.dp.problem.error("design.constraints.separation", c.other,
                                                 "has no modes at the start design")
@@ -519,12 +522,6 @@ class IpoptFormulation(ClosedFormDerivatives):
                                         f"no {self.dp.body} mode is identified as {label} at "
                                         "the start design")
         return self.tracked[label]
-
-    def _other_pairs(self, other: str) -> list[int]:
-        modes = self._start_modes
-        if "." in other:
-            return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
-        return body_modes(modes, other)
 
     def cases(self, subsets: bool = False) -> list[SideCase]:
         """Every side choice of the non-convex constraints (bands, separations); with subsets,

@@ -9,48 +9,30 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from mountopt.model import units
 from mountopt.model.modal import Modes, solve_modes
-from mountopt.model.response import reference_dsr_mm_s2
 from mountopt.optim.constraints import (
-    Band,
-    Compliance,
+    Check,
     Constraint,
     Decoupling,
-    Deflection,
-    DsrMax,
     Separation,
     Window,
-    band_margin,
     declared_constraints,
-    holds,
 )
-from mountopt.optim.design import NAME_TO_AXIS, DesignProblem, body_modes, identify, start_modes
+from mountopt.optim.design import (
+    NAME_TO_AXIS,
+    DesignProblem,
+    body_modes,
+    identify,
+    modes_of,
+    start_modes,
+)
 
 BOUND_RTOL = 1e-9  # a rate this far (× its upper bound) outside its box is outside
 GEOMETRY_ATOL = 1e-6  # mm or deg: design.yaml rounds positions and angles to 6 decimals
-
-@dataclass(frozen=True)
-class Check:
-    name: str
-    value: float
-    limit: float
-    margin: float
-    satisfied: bool
-    unit: str = ""
-
-    @property
-    def within_tolerance(self) -> bool:
-        """Met only by the verification tolerance: the margin itself is negative."""
-        return self.satisfied and self.margin < 0
-
-    def to_dict(self) -> dict:
-        return {"name": self.name, "value": self.value, "limit": self.limit,
-                "margin": self.margin, "satisfied": self.satisfied,
-                "within_tolerance": self.within_tolerance, "unit": self.unit}
-
 
 @dataclass
 class Verification:
@@ -78,11 +60,6 @@ class Verification:
         return [c.to_dict() for c in self.checks]
 
 
-def _check(name, value, limit, margin, tol, unit) -> Check:
-    return Check(name, float(value), float(limit), float(margin),
-                 holds(margin, limit, tol, unit), unit)
-
-
 def design_problem_at(dp: DesignProblem, k, geometry=None):
     """The Problem with the design filled in (for the numpy response and load functions)."""
     return dataclasses.replace(dp.problem, system=dp.system_at(k, geometry))
@@ -102,55 +79,9 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
     modes = solve_modes(system) if modes is None else modes  # e.g. from the batched evaluation
-    freqs = modes.frequencies_hz
-    ident = identify(system, modes, dp.body)
-    checks: list[Check] = []
-    dsr = None
-    deflections = None
-    for c in constraints:
-        if isinstance(c, Window):
-            j = ident.get(c.label)
-            if j is None:
-                checks.append(Check(c.name, float("nan"), c.lo_hz, -1.0, False, "Hz"))
-                continue
-            f = freqs[j]
-            margin = min(f - c.lo_hz, c.hi_hz - f)
-            checks.append(_check(c.name, f, c.lo_hz if f - c.lo_hz < c.hi_hz - f else c.hi_hz,
-                                 margin, tol, "Hz"))
-        elif isinstance(c, Band):
-            for j in body_modes(modes, c.body):
-                f = freqs[j]
-                margin, limit = band_margin(f, c.lo_hz, c.hi_hz)
-                checks.append(_check(f"{c.source}: {modes.names[j]} (mode {j + 1}) outside "
-                                     f"({c.lo_hz:.3f}, {c.hi_hz:.3f}) Hz", f, limit, margin,
-                                     tol, "Hz"))
-        elif isinstance(c, Decoupling):
-            j = ident.get(c.label)
-            value = float("nan") if j is None else modes.kef[system.dof_index(c.label), j]
-            checks.append(_check(c.name, value, c.min_percent,
-                                 -1.0 if j is None else value - c.min_percent, tol, "%"))
-        elif isinstance(c, Separation):
-            j = ident.get(c.label)
-            others = _other_modes(system, modes, c.other)
-            if j is None or not others:
-                checks.append(Check(c.name, float("nan"), c.delta_hz, -1.0, False, "Hz"))
-                continue
-            gap = min(abs(freqs[j] - freqs[m]) for m in others)
-            checks.append(_check(c.name, gap, c.delta_hz, gap - c.delta_hz, tol, "Hz"))
-        elif isinstance(c, Deflection):
-            if deflections is None:
-                deflections = _deflections(problem)
-            d = deflections[c.load_case][c.element][c.axis]
-            checks.append(_check(c.name, units.to_mm(abs(d)), units.to_mm(c.limit_m),
-                                 units.to_mm(c.limit_m - abs(d)), tol, "mm"))
-        elif isinstance(c, Compliance):
-            work = _compliance(problem, c.load_case)
-            checks.append(_check(c.name, units.to_n_mm(work), units.to_n_mm(c.limit_j),
-                                 units.to_n_mm(c.limit_j - work), tol, "N.mm"))
-        elif isinstance(c, DsrMax):
-            dsr = dsr or _dsr(problem)
-            a = reference_dsr_mm_s2(dsr)  # the value IPOPT constrains (direct, not modal)
-            checks.append(_check(c.name, a, c.limit_mm_s2, c.limit_mm_s2 - a, tol, "mm/s^2"))
+    state = DesignState(problem, modes, identify(system, modes, dp.body), tol)
+    checks = [check for c in constraints for check in c.evaluate(state)]
+    ident, dsr = state.identity, state.dsr_if_computed
     tracked: dict[str, int] = {}
     if tracked_shapes:
         checked = {c.label for c in constraints if isinstance(c, (Window, Decoupling, Separation))}
@@ -161,30 +92,49 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
     return Verification(checks, modes, ident, dsr, tracked=tracked)
 
 
-def _other_modes(system, modes: Modes, other: str) -> list[int]:
-    if "." in other:
-        return [j for j, d in enumerate(modes.dominant_dofs) if d == other]
-    return body_modes(modes, other)
+class DesignState:
+    """One design evaluated on the numpy model, for the constraints' `evaluate`: its modes and
+    mode identity, with the static solve and the idle response computed on first use."""
 
+    def __init__(self, problem, modes: Modes, identity: dict[str, int], tol: float):
+        self.problem, self.system, self.modes = problem, problem.system, modes
+        self.identity, self.tol = identity, tol
+        self._dsr = None
 
-def _deflections(problem) -> dict[str, dict[str, np.ndarray]]:
-    from mountopt.model.loads import element_deflections, static_solve
+    @cached_property
+    def deflections(self) -> dict[str, dict[str, np.ndarray]]:
+        """Element deflections (m, local axes) by load case and element."""
+        from mountopt.model.loads import element_deflections
 
-    return {case: element_deflections(problem.system, u)
-            for case, u in static_solve(problem).items()}
+        return {case: element_deflections(self.system, u)
+                for case, u in self.static.items()}
 
+    @cached_property
+    def static(self) -> dict[str, np.ndarray]:
+        from mountopt.model.loads import static_solve
 
-def _compliance(problem, case: str) -> float:
-    """fᵀu (J) of a load case on the static stiffness."""
-    from mountopt.model.loads import load_vectors, static_solve
+        return static_solve(self.problem)
 
-    return float(load_vectors(problem)[case] @ static_solve(problem)[case])
+    def work(self, case: str) -> float:
+        """fᵀu (J) of a load case on the static stiffness."""
+        from mountopt.model.loads import load_vectors
 
+        return float(load_vectors(self.problem)[case] @ self.static[case])
 
-def _dsr(problem) -> dict:
-    from mountopt.model.response import dsr_idle
+    @property
+    def dsr(self) -> dict:
+        if self._dsr is None:
+            from mountopt.model.response import dsr_idle
 
-    return dsr_idle(problem)
+            self._dsr = dsr_idle(self.problem)
+        return self._dsr
+
+    @property
+    def dsr_if_computed(self) -> dict | None:
+        return self._dsr
+
+    def modes_of(self, other: str) -> list[int]:
+        return modes_of(self.modes, other)
 
 
 def _start_labels(dp: DesignProblem) -> dict[str, tuple[int, str]]:
