@@ -10,7 +10,9 @@
 - `optim.ipopt`: the CasADi + IPOPT formulation (eigenpairs as variables), with its closed-form
   derivatives in `optim.ipopt_derivatives`;
 - `optim.scipy_nlp`: SLSQP / trust-constr backends of the same formulation;
-- `optim.convex`: cvxpy + Clarabel LMI relaxation (certified feasibility, tightest bounds).
+- `optim.convex`: cvxpy + Clarabel LMI relaxation (certified feasibility, tightest bounds), on
+  the rigid-base model of `optim.rigid_base`, its certificates re-checked by
+  `optim.certificate`.
 
 Every formulation returns `optim.result.Result` with a status from `optim.result.Status`.
 Heavy backends (casadi, cvxpy) are imported inside the functions that use them.

@@ -61,11 +61,9 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 from mountopt.model import units
-from mountopt.model.presets import rigid_base
-from mountopt.model.system import System, rate_basis, stiffness_matrix
 from mountopt.optim.cases import compositions
+from mountopt.optim.certificate import Certificate, Checker
 from mountopt.optim.constraints import (
     Band,
     Constraint,
@@ -77,318 +75,20 @@ from mountopt.optim.constraints import (
 )
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.result import RelaxationStats, SolverStats, Status
+from mountopt.optim.rigid_base import (
+    ComplianceLMI,
+    RigidBaseModel,
+    Spectral,
+    Statement,
+    _symmetric,
+    spectral_statements,
+)
 from scipy.optimize import linear_sum_assignment
 
 SOLVERS = ("CLARABEL", "SCS")
 SCS_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000}
 MARGIN_TOL = 1e-7  # |margin| below this (in (f/f_ref)² units): numerically on the boundary
-CHECK_RTOL = 1e-9  # certificate value must be below −CHECK_RTOL × its magnitude scale
-SYM_RTOL = 1e-12  # relative asymmetry tolerated in a matrix before it enters an LMI
-FEAS_RTOL = 1e-9  # numpy re-check of a design against a statement
 MIXED_CASES_MAX = 10_000
-
-
-# ------------------------------------------------------------------------------- statements
-
-
-@dataclass(frozen=True)
-class Spectral:
-    """side 'lower': the sum of the m lowest ω² ≥ t; 'upper': the m highest ω² ≤ t (rad²/s²)."""
-
-    side: str
-    m: int
-    t: float
-    n: int
-    body: str = "engine"
-
-    @property
-    def rms_hz(self) -> float:
-        return math.sqrt(self.t / self.m) / (2 * math.pi)
-
-    @property
-    def statement(self) -> str:
-        op = ">=" if self.side == "lower" else "<="
-        which = "lowest" if self.side == "lower" else "highest"
-        if self.m == 1:
-            return f"every {self.body} mode {op} {self.rms_hz:.4g} Hz"
-        if self.m == self.n:
-            return (f"sum of all {self.n} {self.body} omega^2 (trace) {op} {self.t:.6g} rad^2/s^2 "
-                    f"(RMS frequency {op} {self.rms_hz:.4g} Hz)")
-        return (f"sum of the {self.m} {which} {self.body} omega^2 {op} {self.t:.6g} rad^2/s^2 "
-                f"(their RMS frequency {op} {self.rms_hz:.4g} Hz)")
-
-
-@dataclass(frozen=True)
-class ComplianceLMI:
-    """fᵀ K_s⁻¹ f ≤ t on the rigid base, K_s the static stiffness."""
-
-    load_case: str
-    f: np.ndarray  # (n,) generalised load on the rigid-base DOFs (N, N·m)
-    t: float  # J
-
-    @property
-    def statement(self) -> str:
-        return (f"compliance {self.load_case} <= {units.to_n_mm(self.t):g} N.mm "
-                "(Schur complement LMI)")
-
-
-Statement = Spectral | ComplianceLMI
-
-
-def spectral_statements(lo_hz, hi_hz, body: str = "engine") -> list[Spectral]:
-    """The Ky Fan statements implied by per-DOF windows (module docstring), before pruning."""
-    n = len(lo_hz)
-    lo2 = np.sort((2 * np.pi * np.asarray(lo_hz, dtype=float)) ** 2)
-    hi2 = np.sort((2 * np.pi * np.asarray(hi_hz, dtype=float)) ** 2)[::-1]
-    out = []
-    for m in range(1, n + 1):
-        t = float(lo2[:m].sum())
-        if t > 0 and not (m > 1 and t <= m * lo2[0] * (1 + 1e-12)):
-            out.append(Spectral("lower", m, t, n, body))
-        tu = float(hi2[:m].sum())
-        if np.isfinite(tu) and not (m > 1 and tu >= m * hi2[0] * (1 - 1e-12)):
-            out.append(Spectral("upper", m, tu, n, body))
-    return out
-
-
-# ------------------------------------------------------------------------ the rigid-base model
-
-
-def _symmetric(name: str, a: np.ndarray) -> np.ndarray:
-    """Assert symmetry before a matrix enters a PSD constraint (cvxpy's `>>` would silently
-    use the symmetric part), then return the exactly symmetric matrix."""
-    a = np.asarray(a, dtype=float)
-    scale = max(float(np.abs(a).max()), 1e-300)
-    asym = float(np.abs(a - a.T).max())
-    if asym > SYM_RTOL * scale:
-        raise AssertionError(f"{name} is not symmetric (max |A - A^T| = {asym:.3g}, "
-                             f"max |A| = {scale:.3g}): assembly bug")
-    return 0.5 * (a + a.T)
-
-
-class RigidBaseModel:
-    """Everything the relaxation states, built from the declared problem.
-
-    Two assemblies on purpose: the cvxpy side uses `rate_basis` (K = B diag(r) Bᵀ), the
-    numpy checks (`k_matrix`) use `stiffness_matrix`, the plain element-by-element assembly.
-    """
-
-    def __init__(self, dp: DesignProblem, system: System | None = None):
-        """system: the model the statements are made on; default the rigid base derived from
-        the declared model (a benchmark may pass the declared coupled model itself)."""
-        from mountopt.model.loads import static_ratios
-
-        self.dp = dp
-        declared = dp.system
-        self.declared_is_rigid_base = len(declared.bodies) == 1
-        if system is None:
-            system = declared if self.declared_is_rigid_base else rigid_base(declared, dp.body)
-        self.system: System = system
-        self.body = dp.body
-        self.n = self.system.n
-        self.nv = len(dp.variables)
-        self.mass = self.system.mass_matrix()
-        self.chol = np.linalg.cholesky(self.mass)
-        self.ratio = static_ratios(dp.problem)
-        self.nominal = dp.baseline.astype(float)
-        # scaling (methods.md): D = diag(M)^-1/2, Ms = D M D; R = D Ms^-1/2, Rᵀ M R = I
-        d = np.diag(1.0 / np.sqrt(np.diag(self.mass)))
-        ms = _symmetric("Ms", d @ self.mass @ d)
-        w, v = np.linalg.eigh(ms)
-        self.R = d @ (v @ np.diag(w ** -0.5) @ v.T)
-        self.f_ref = dp.f_exc or self._mean_frequency(dp.start)
-        self.w_ref2 = (2 * math.pi * self.f_ref) ** 2
-        # affine pieces on the rigid base (cvxpy side): K(k) = K0 + Σ k_i K_i
-        basis, labels = rate_basis(self.system)
-        index = {e.name: i for i, e in enumerate(declared.elements)}
-        rows = np.array([3 * index[name] + j for name, j in labels], dtype=int)
-        base, pmap = dp.base_rates[rows], dp.rate_map[rows]
-        sratio = np.array([self.ratio[name] for name, _ in labels])
-        self.K0 = _symmetric("K0", (basis * base) @ basis.T)
-        self.Ki = np.array([_symmetric(f"K[{v.name}]", (basis * pmap[:, i]) @ basis.T)
-                            for i, v in enumerate(dp.variables)]).reshape(self.nv, self.n, self.n)
-        self.Ks0 = _symmetric("Kstatic0", (basis * (sratio * base)) @ basis.T)
-        self.Ksi = np.array([_symmetric(f"Kstatic[{v.name}]",
-                                        (basis * (sratio * pmap[:, i])) @ basis.T)
-                             for i, v in enumerate(dp.variables)]).reshape(self.nv, self.n, self.n)
-        for i, ki in enumerate(self.Ki):
-            if np.linalg.eigvalsh(ki).min() < -1e-9 * max(np.abs(ki).max(), 1e-300):
-                raise AssertionError(f"K[{dp.variables[i].name}] is not PSD: rates must enter "
-                                     "with positive ratios")
-        self.active = np.array([np.abs(ki).max() > 0 for ki in self.Ki], dtype=bool)
-
-    # ---- scaled data for cvxpy
-    def scaled(self, kmat: np.ndarray, name: str) -> np.ndarray:
-        return _symmetric(name, self.R.T @ kmat @ self.R / self.w_ref2)
-
-    def a_pieces(self) -> tuple[np.ndarray, np.ndarray]:
-        """A(x) = A0 + Σ x_i A_i, eig(A) = (f/f_ref)², x = k / k_nominal."""
-        a0 = self.scaled(self.K0, "A0")
-        ai = np.array([self.scaled(self.nominal[i] * self.Ki[i], f"A[{i}]")
-                       for i in range(self.nv)]).reshape(self.nv, self.n, self.n)
-        return a0, ai
-
-    # ---- independent numpy evaluation (element-by-element assembly)
-    def rates_at(self, k) -> dict[str, np.ndarray]:
-        rates = self.dp.rates(np.asarray(k, dtype=float))
-        return {e.name: rates[e.name] for e in self.system.elements}
-
-    def k_matrix(self, k, static: bool = False) -> np.ndarray:
-        rates = self.rates_at(k)
-        if static:
-            rates = {name: self.ratio[name] * r for name, r in rates.items()}
-        return stiffness_matrix(self.system, rates)
-
-    def omega2(self, k) -> np.ndarray:
-        return scipy.linalg.eigh(self.k_matrix(k), self.mass, eigvals_only=True)
-
-    def frequencies_hz(self, k) -> np.ndarray:
-        return np.sqrt(np.clip(self.omega2(k), 0.0, None)) / (2 * math.pi)
-
-    def _mean_frequency(self, k) -> float:
-        f = self.frequencies_hz(k)
-        return float(np.exp(np.mean(np.log(f[f > 0]))))
-
-    def affine(self, static: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """(K(0), [∂K/∂k_i]) from the numpy assembly: K is affine in k, so differences are
-        exact up to round-off."""
-        zero = np.zeros(self.nv)
-        k0 = self.k_matrix(zero, static)
-        parts = []
-        for i in range(self.nv):
-            e = zero.copy()
-            e[i] = self.nominal[i]
-            parts.append((self.k_matrix(e, static) - k0) / self.nominal[i])
-        return k0, np.array(parts).reshape(self.nv, self.n, self.n)
-
-    def load_vectors(self) -> dict[str, np.ndarray]:
-        from mountopt.model.loads import load_vectors
-
-        problem = dataclasses.replace(self.dp.problem, system=self.system)
-        return load_vectors(problem)
-
-    def meets(self, k, statements, rtol: float = FEAS_RTOL) -> tuple[bool, list[dict]]:
-        """Numpy re-check of a design against the statements (eigenvalues, linear solves)."""
-        lam = np.sort(self.omega2(k))
-        rows, ok = [], True
-        for s in statements:
-            if isinstance(s, Spectral):
-                v = float(lam[: s.m].sum() if s.side == "lower" else lam[::-1][: s.m].sum())
-                good = v >= s.t * (1 - rtol) if s.side == "lower" else v <= s.t * (1 + rtol)
-            else:
-                ks = self.k_matrix(k, static=True)
-                v = float(s.f @ np.linalg.solve(ks, s.f))
-                good = v <= s.t * (1 + rtol)
-            rows.append({"statement": s.statement, "value": v, "limit": s.t, "met": bool(good)})
-            ok = ok and good
-        return ok, rows
-
-
-# -------------------------------------------------------------------- the independent check
-
-
-@dataclass
-class Certificate:
-    """Physical dual matrices, one per statement: G (n×n) for a spectral statement, Z
-    ((n+1)×(n+1)) for a compliance statement."""
-
-    statements: list
-    matrices: list
-
-
-class Checker:
-    """Numpy re-evaluation of duals: the Lagrangian φ(k) = Σ_b φ_b(k), each φ_b ≥ 0 on the
-    feasible set by construction, is affine in k; its extreme over the box is exact (each
-    variable at the end that maximises / minimises its term).
-
-    Spectral lower (sum of m lowest ω² ≥ t): with Y = Lᵀ G L (M = L Lᵀ) repaired to
-    0 ⪯ Y ⪯ ν I, tr Y = m ν (eigenvalues clipped at 0, then + εI), φ = tr(G K(k)) − ν t ≥ 0,
-    because tr(G K) = tr(Y L⁻¹ K L⁻ᵀ) ≥ ν·(sum of the m lowest ω²) (Ky Fan). Upper: φ =
-    ν t − tr(G K(k)). Compliance: Z ⪰ 0 (clipped), φ = tr(Z [[K_s(k), f], [fᵀ, t]]) ≥ 0.
-    """
-
-    def __init__(self, model: RigidBaseModel):
-        self.model = model
-        self.k0, self.kd = model.affine(static=False)
-        self.s0, self.sd = None, None
-        self.lower, self.upper = model.dp.lower, model.dp.upper
-
-    def _static(self):
-        if self.s0 is None:
-            self.s0, self.sd = self.model.affine(static=True)
-        return self.s0, self.sd
-
-    def repaired(self, statement, mat):
-        mat = 0.5 * (np.asarray(mat, dtype=float) + np.asarray(mat, dtype=float).T)
-        if isinstance(statement, ComplianceLMI):
-            w, v = np.linalg.eigh(mat)
-            return (v * np.clip(w, 0.0, None)) @ v.T, None
-        n, m = self.model.n, statement.m
-        L = self.model.chol
-        y = L.T @ mat @ L
-        w, v = np.linalg.eigh(0.5 * (y + y.T))
-        w = np.clip(w, 0.0, None)
-        if m == n:
-            w = np.full(n, w.mean())
-        elif m > 1:
-            excess = w.max() - w.sum() / m
-            if excess > 0:
-                w = w + excess / (n / m - 1)
-        nu = float(w.sum() / m)
-        y = (v * w) @ v.T
-        linv = np.linalg.inv(L)
-        return linv.T @ y @ linv, nu
-
-    def term(self, statement, mat) -> tuple[float, np.ndarray, float]:
-        """φ_b(k) = c0 + g·k for the repaired dual, and a magnitude scale of its parts."""
-        mat, nu = self.repaired(statement, mat)
-        if isinstance(statement, ComplianceLMI):
-            s0, sd = self._static()
-            n = self.model.n
-            z11, z12, z22 = mat[:n, :n], mat[:n, n], mat[n, n]
-            c0 = float(np.sum(z11 * s0) + 2 * z12 @ statement.f + z22 * statement.t)
-            g = np.einsum("ij,kij->k", z11, sd)
-            scale = abs(float(np.sum(z11 * s0))) + abs(2 * z12 @ statement.f) + \
-                abs(z22 * statement.t)
-            return c0, g, scale
-        sign = 1.0 if statement.side == "lower" else -1.0
-        tr0 = float(np.sum(mat * self.k0))
-        g = sign * np.einsum("ij,kij->k", mat, self.kd)
-        c0 = sign * (tr0 - nu * statement.t)
-        return c0, g, abs(tr0) + abs(nu * statement.t)
-
-    def lagrangian(self, cert: Certificate) -> tuple[float, np.ndarray, float]:
-        c0, g, scale = 0.0, np.zeros(self.model.nv), 0.0
-        for s, mat in zip(cert.statements, cert.matrices, strict=True):
-            a, b, sc = self.term(s, mat)
-            c0, g, scale = c0 + a, g + b, scale + sc
-        return c0, g, scale
-
-    def box_max(self, c0, g) -> float:
-        return float(c0 + np.sum(np.maximum(g * self.lower, g * self.upper)))
-
-    def box_min(self, c0, g) -> float:
-        return float(c0 + np.sum(np.minimum(g * self.lower, g * self.upper)))
-
-    def check_infeasible(self, cert: Certificate) -> dict:
-        """Farkas: φ ≥ 0 on the feasible set; max over the box of φ < 0 ⇒ the set is empty."""
-        c0, g, scale = self.lagrangian(cert)
-        value = self.box_max(c0, g)
-        scale += float(np.sum(np.abs(g) * np.maximum(np.abs(self.lower), np.abs(self.upper))))
-        passed = bool(value < -CHECK_RTOL * max(scale, 1e-300))
-        return {"max_over_box": value, "scale": scale, "passed": passed}
-
-    def bound(self, i: int, sense: float, cert: Certificate) -> float:
-        """Certified bound on k_i: sense +1 → lower bound, −1 → upper bound (N/m).
-
-        The duals are those of min sense·x_i, x = k / k_nominal, so φ enters scaled by
-        k_nominal,i: for feasible k, sense·k_i ≥ sense·k_i − k_nom,i·φ(k) ≥ the minimum of that
-        affine function over the box."""
-        c0, g, _ = self.lagrangian(cert)
-        nom = self.model.nominal[i]
-        c0, g = nom * c0, -nom * g
-        g[i] += sense
-        return sense * self.box_min(-c0, g)
 
 
 # ------------------------------------------------------------------------------- cvxpy side
@@ -625,7 +325,7 @@ class CaseProblem:
 
 
 @dataclass
-class Case:
+class RelaxationCase:
     name: str
     kind: str  # "convex" | "eliminated" | "not covered"
     statements: list = field(default_factory=list)
@@ -725,7 +425,7 @@ class Relaxation:
     f_ref_hz: float | None = None
     notes: list[str] = field(default_factory=list)
     gap: list[dict] = field(default_factory=list)  # body modes: rigid base vs declared, Hz
-    candidates: list = field(default_factory=list, repr=False)  # `_candidates`: Case objects
+    candidates: list = field(default_factory=list, repr=False)  # `_candidates`: RelaxationCases
 
     @property
     def verdict(self) -> str:
@@ -980,12 +680,12 @@ def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[Com
     return compliance
 
 
-def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
+def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[RelaxationCase]:
     """The cases of the problem: convex ones, exactly eliminated ones, uncovered spreads."""
     labels, body, n = model.system.dof_labels, model.body, model.n
     iv, empty = _window_intervals(model, constraints)
     if empty:
-        return [Case("windows", "eliminated", reason="; ".join(empty))]
+        return [RelaxationCase("windows", "eliminated", reason="; ".join(empty))]
     bands = [c for c in constraints if isinstance(c, Band)]
     # an allowed interval below the lowest frequency at the lower box (or above the highest at
     # the upper box) holds no mode of any design in the box: K is monotone in every rate
@@ -993,25 +693,28 @@ def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
     f_hi = model.frequencies_hz(model.dp.upper).max() * (1 + 1e-9)
     allowed = [a for a in allowed_intervals(bands) if a[1] >= f_lo and a[0] <= f_hi]
     if not allowed:
-        return [Case("bands", "eliminated", reason=f"every design in the box has its modes in "
-                     f"[{f_lo:.4g}, {f_hi:.4g}] Hz, inside the bands")]
+        return [RelaxationCase("bands", "eliminated", reason=(
+            f"every design in the box has its modes in [{f_lo:.4g}, {f_hi:.4g}] Hz, inside the "
+            "bands"))]
     pieces = [[p for p in (intersect(w, a) for a in allowed) if p] for w in iv]
     lost = [labels[j] for j, p in enumerate(pieces) if not p]
     if lost:
-        return [Case("windows and bands", "eliminated",
+        return [RelaxationCase("windows and bands", "eliminated",
                      reason=f"the windows of {', '.join(lost)} lie inside a band")]
     hull = [(min(p[0] for p in ps), max(p[1] for p in ps)) for ps in pieces]
     if len(allowed) == 1:
         windows = any(isinstance(c, Window) for c in constraints)
-        return [Case("windows" if windows else "all constraints", "convex", intervals_hz=hull)]
+        return [RelaxationCase("windows" if windows else "all constraints", "convex",
+                               intervals_hz=hull)]
     cases = []
     for a in allowed:  # every mode in one allowed interval: convex
         ivs = [intersect(w, a) for w in iv]
         name = f"every {body} mode in [{a[0]:.3f}, {a[1]:.4g}] Hz"
         bad = [labels[j] for j, v in enumerate(ivs) if v is None]
-        cases.append(Case(name, "eliminated", reason=f"the windows of {', '.join(bad)} do not "
+        cases.append(RelaxationCase(name, "eliminated",
+                                    reason=f"the windows of {', '.join(bad)} do not "
                           "meet this interval") if bad else
-                     Case(name, "convex", intervals_hz=ivs))
+                     RelaxationCase(name, "convex", intervals_hz=ivs))
     alive, dead = [], 0
     for j, counts in enumerate(compositions(n, len(allowed))):
         if j > MIXED_CASES_MAX:  # too many to enumerate: treat the rest as possible
@@ -1033,13 +736,14 @@ def _cases(model: RigidBaseModel, constraints, scope: _Scope) -> list[Case]:
         scope.not_covered.append(f"band mixed cases (modes on both sides, not convex): "
                                  f"{len(alive)} spread(s) of the {n} {body} modes not excluded "
                                  f"by the windows: {desc}{more}")
-        cases.append(Case(EVERY_CASE, "convex", intervals_hz=hull))
-        cases.append(Case(f"{len(alive)} mixed spread(s)", "not covered",
+        cases.append(RelaxationCase(EVERY_CASE, "convex", intervals_hz=hull))
+        cases.append(RelaxationCase(f"{len(alive)} mixed spread(s)", "not covered",
                           reason="modes on both sides of a band: not convex"))
     return cases
 
 
-def _solve_case(case: Case, model, checker, compliance, solver, scope) -> CaseProblem | None:
+def _solve_case(case: RelaxationCase, model, checker, compliance, solver,
+                scope) -> CaseProblem | None:
     """Statements of a convex case (pruned), its max-margin problem, the numpy re-checks."""
     lo = [a for a, _ in case.intervals_hz]
     hi = [b for _, b in case.intervals_hz]
@@ -1080,7 +784,8 @@ def _solve_case(case: Case, model, checker, compliance, solver, scope) -> CasePr
     return problem
 
 
-def _verdict(cases: list[Case]) -> tuple[bool | None, list[Case], Case | None]:
+def _verdict(cases: list[RelaxationCase]
+             ) -> tuple[bool | None, list[RelaxationCase], RelaxationCase | None]:
     for c in cases:
         if c.kind == "eliminated":
             c.verdict = CERTIFIED
@@ -1100,7 +805,7 @@ def _verdict(cases: list[Case]) -> tuple[bool | None, list[Case], Case | None]:
     return feasible, pure, every
 
 
-def _candidates(pure, every) -> list[Case]:
+def _candidates(pure, every) -> list[RelaxationCase]:
     """The convex sets that may hold a feasible design (their union is the relaxed set)."""
     if every is not None:  # spreads survive: the windows-only set contains every case
         return [every] if every.verdict != CERTIFIED else []
@@ -1142,7 +847,7 @@ def _bounds(dp, model, checker, feasible, pure, every, scope) -> dict:
     return out
 
 
-def _design_report(dp, model: RigidBaseModel, best: Case | None, constraints) -> dict:
+def _design_report(dp, model: RigidBaseModel, best: RelaxationCase | None, constraints) -> dict:
     """Frequencies of the max-margin design on both models (the gap) and its verification."""
     out = {"coupled": None, "rigid_base": None, "gap": [], "verified": None, "violations": []}
     if best is None:
@@ -1172,7 +877,7 @@ def _design_report(dp, model: RigidBaseModel, best: Case | None, constraints) ->
     return out
 
 
-def _certificate(cases: list[Case], model, rigorous: bool) -> dict:
+def _certificate(cases: list[RelaxationCase], model, rigorous: bool) -> dict:
     parts = []
     for c in cases:
         if c.kind == "eliminated":
@@ -1210,7 +915,7 @@ def _statement_dict(s: Statement, matrix) -> dict:
             "load": s.f.tolist(), "limit_j": s.t, "matrix": np.asarray(matrix).tolist()}
 
 
-def _overall_status(cases: list[Case], feasible: bool | None) -> Status:
+def _overall_status(cases: list[RelaxationCase], feasible: bool | None) -> Status:
     if feasible is False:
         return Status.INFEASIBLE
     statuses = [c.status for c in cases if c.status is not None]
