@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
@@ -22,10 +23,38 @@ from mountopt.optim.constraints import Constraint
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.ipopt import IpoptFormulation, PhaseOne, _box
 from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
-from mountopt.optim.result import CaseStats, Result, SolverStats, Status, final_status
-from mountopt.optim.verify import verify
+from mountopt.optim.result import (
+    CaseSolve,
+    CaseStats,
+    Result,
+    SolverStats,
+    Status,
+    final_status,
+)
+from mountopt.optim.verify import Verification, verify
 
 PRUNE = True  # warm re-solves skip cases a previous solve in a larger box shows beaten
+
+
+@dataclass
+class CaseRun:
+    """One side case solved and verified: the backend's answer, the design it gives, its numpy
+    verification and objective, and how many restarts (re-identified tracking) and retries
+    (spread-out starts after local infeasibility) it took."""
+
+    case: str
+    solve: CaseSolve
+    k: np.ndarray
+    geometry: dict
+    verification: Verification
+    terms: dict[str, float]
+    objective: float
+    restarts: int = 0
+    retries: int = 0
+
+    @property
+    def status(self) -> Status:
+        return self.solve.status
 
 
 def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
@@ -89,12 +118,12 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         # locally infeasible is no proof: the case is retried from spread-out starts before
         # it is given up (a side that needs the modes to reorder is often far from k0)
         for i, k in enumerate(retry_starts(dp, lower, upper)):
-            if run["status"] != Status.LOCALLY_INFEASIBLE:
+            if run.status != Status.LOCALLY_INFEASIBLE:
                 break
             again = run_from(case, k)
-            again["raw"]["iterations"] = (again["raw"]["iterations"] or 0) + (
-                run["raw"]["iterations"] or 0)
-            again["retries"] = i + 1
+            again.solve.iterations = (again.solve.iterations or 0) + (
+                run.solve.iterations or 0)
+            again.retries = i + 1
             run = again
         return run
 
@@ -109,8 +138,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if not warm_fallback or _verified_optimum(run):
             return run
         cold = cold_run(case)
-        cold["raw"]["iterations"] = (cold["raw"]["iterations"] or 0) + (
-            run["raw"]["iterations"] or 0)
+        cold.solve.iterations = (cold.solve.iterations or 0) + (
+            run.solve.iterations or 0)
         return cold
 
     workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
@@ -131,12 +160,12 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         if i and best is not None:
             pruned = [{"case": c.description, "reason": (
                 f"optimum {bounds[c.description]:.6g} in the previous box, which holds this one, "
-                f"is above this solve's best {best['objective']:.6g}: not solved")}
-                for c in wave if bounds.get(c.description, -np.inf) > best["objective"]]
+                f"is above this solve's best {best.objective:.6g}: not solved")}
+                for c in wave if bounds.get(c.description, -np.inf) > best.objective]
             wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
         for run in parallel.ordered_map(run_case, wave, parallel.workers(len(wave), workers)):
             runs.append(run)
-            form.case_wall_s[run["case"]] = run["raw"]["wall"]
+            form.case_wall_s[run.case] = run.solve.wall
             if progress:
                 progress(run)
             best = _best_of([best, run])
@@ -155,7 +184,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         cases = cases + more
         best = _best_of(runs)
     order = {c.description: i for i, c in enumerate(cases)}
-    runs.sort(key=lambda r: order[r["case"]])
+    runs.sort(key=lambda r: order[r.case])
     best = _best_of(runs)  # ties go to the first case, whatever order they ran in
     wall = time.perf_counter() - t0
     start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
@@ -174,37 +203,37 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     chosen = best or _least_violating(runs)
     # IPOPT's own status for the design reported: a made-up overall one contradicted it (every
     # case Solve_Succeeded, headline "optimal_inaccurate")
-    solver_status = chosen["status"]
-    status = final_status(solver_status, chosen["verification"].satisfied)
+    solver_status = chosen.status
+    status = final_status(solver_status, chosen.verification.satisfied)
     if best is None and status == Status.LOCALLY_INFEASIBLE and \
-            not chosen["verification"].satisfied:
+            not chosen.verification.satisfied:
         status = Status.NO_DESIGN  # only a proof makes the problem infeasible
     stats = SolverStats(
         name,
-        iterations=sum(r["raw"]["iterations"] or 0 for r in runs),
-        evaluations=sum(r["raw"]["evaluations"] or 0 for r in runs),
+        iterations=sum(r.solve.iterations or 0 for r in runs),
+        evaluations=sum(r.solve.evaluations or 0 for r in runs),
         wall_time_s=wall,
         build_time_s=build,
-        return_status=chosen["raw"]["return_status"],
-        cases=CaseStats(len(runs), screened, pruned, workers, proof.to_dict(), chosen["case"],
-                        [{"case": r["case"], "status": str(r["status"]),
-                          "return_status": r["raw"]["return_status"],
-                          "iterations": r["raw"]["iterations"], "objective": r["objective"],
-                          "verified": r["verification"].satisfied,
-                          "wall_time_s": r["raw"]["wall"],
-                          "variables": dp.variables_n_per_mm(r["k"])} for r in runs]),
+        return_status=chosen.solve.return_status,
+        cases=CaseStats(len(runs), screened, pruned, workers, proof.to_dict(), chosen.case,
+                        [{"case": r.case, "status": str(r.status),
+                          "return_status": r.solve.return_status,
+                          "iterations": r.solve.iterations, "objective": r.objective,
+                          "verified": r.verification.satisfied,
+                          "wall_time_s": r.solve.wall,
+                          "variables": dp.variables_n_per_mm(r.k)} for r in runs]),
     )
     message = "" if best else _no_optimum_message(chosen, solver_status)
-    p1 = [r for r in runs if str(r["raw"]["return_status"]).startswith("Phase_One_Infeasible")]
+    p1 = [r for r in runs if str(r.solve.return_status).startswith("Phase_One_Infeasible")]
     if not best and p1:
         message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
                     "eigenvalue bounds alone missed from the start, the declared start, the "
                     f"box centre and {RETRY_STARTS} spread-out starts), IPOPT not run on them; "
                     "locally infeasible is not a proof: no design found")
-    variables = dp.variables_eng(chosen["k"], chosen["geometry"])
-    return Result(status, solver_status, variables, chosen["objective"],
-                  weighted_objective(dp, start_terms, refs), chosen["verification"], stats,
-                  message, k=chosen["k"], geometry=chosen["geometry"], terms=chosen["terms"],
+    variables = dp.variables_eng(chosen.k, chosen.geometry)
+    return Result(status, solver_status, variables, chosen.objective,
+                  weighted_objective(dp, start_terms, refs), chosen.verification, stats,
+                  message, k=chosen.k, geometry=chosen.geometry, terms=chosen.terms,
                   terms_start=start_terms, warm=_warm_points(runs, box, warm, pruned))
 
 
@@ -243,9 +272,9 @@ def _warm_points(runs, box, previous=None, pruned=()) -> dict[str, dict]:
     """Primal-dual solution of every solved and verified case, by case, with its objective and
     rate box: the `warm` argument of a later solve of the same formulation (new bounds, a
     continuation step). A case pruned here keeps its previous point, bound and box."""
-    out = {r["case"]: {**{k: r["raw"][k] for k in ("x", "lam_x", "lam_g")},
-                       "objective": r["objective"], "box": box} for r in runs
-           if _verified_optimum(r) and r["raw"].get("lam_x") is not None}
+    out = {r.case: {**{k: getattr(r.solve, k) for k in ("x", "lam_x", "lam_g")},
+                       "objective": r.objective, "box": box} for r in runs
+           if _verified_optimum(r) and r.solve.lam_x is not None}
     for p in pruned:
         out[p["case"]] = previous[p["case"]]
     return out
@@ -281,7 +310,7 @@ MAX_RESTARTS = 2
 
 
 def _verified_optimum(run) -> bool:
-    return run["status"] in _SOLVED and run["verification"].satisfied
+    return run.status in _SOLVED and run.verification.satisfied
 
 
 def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,
@@ -290,26 +319,22 @@ def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constr
     for attempt in range(1 + MAX_RESTARTS):
         run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
                                 constraints, warm if attempt == 0 else None)
-        run["restarts"] = attempt
-        if run["verification"].satisfied or run["status"] not in _SOLVED:
+        run.restarts = attempt
+        if run.verification.satisfied or run.status not in _SOLVED:
             break
         # Solved but a constraint fails on the numpy model: the tracked pairs drifted away
         # from the modes the constraints name. Re-identify there and solve again.
-        start_x = form.start_point(run["k"])
+        start_x = form.start_point(run.k)
     return run
 
 
 def _phase_one_infeasible(dp, form, case, p1: PhaseOne, refs, constraints) -> dict:
     """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
-    raw = {"x": form.start_point(p1.k), "f": float("nan"), "wall": 0.0, "lam_x": None,
-           "lam_g": None, "iterations": 0, "evaluations": 0,
-           "status": Status.LOCALLY_INFEASIBLE,
-           "return_status": f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
-                            f"{100 * math.expm1(p1.violation):.1f} % at a stationary point "
-                            "of the violation; IPOPT not run)"}
-    run = _verified_run(dp, form, case, raw, refs, constraints)
-    run["restarts"] = 0
-    return run
+    raw = CaseSolve(form.start_point(p1.k), float("nan"), 0.0,
+                    f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
+                    f"{100 * math.expm1(p1.violation):.1f} % at a stationary point of the "
+                    "violation; IPOPT not run)", 0, Status.LOCALLY_INFEASIBLE, 0)
+    return _verified_run(dp, form, case, raw, refs, constraints)
 
 
 def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,
@@ -318,14 +343,13 @@ def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constrain
     return _verified_run(dp, form, case, raw, refs, constraints)
 
 
-def _verified_run(dp, form, case, raw, refs, constraints) -> dict:
-    k, geometry = form.design_of(raw["x"])
-    ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw["x"]),
+def _verified_run(dp, form, case, raw: CaseSolve, refs, constraints) -> CaseRun:
+    k, geometry = form.design_of(raw.x)
+    ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw.x),
                  constraints=constraints)
     terms = objective_terms(dp, k, geometry)
-    return {"case": case.description, "status": raw["status"], "raw": raw, "k": k,
-            "geometry": geometry, "verification": ver, "terms": terms,
-            "objective": weighted_objective(dp, terms, refs)}
+    return CaseRun(case.description, raw, k, geometry, ver, terms,
+                   weighted_objective(dp, terms, refs))
 
 
 def _longest_first(cases, walls: dict[str, float]) -> list:
@@ -340,7 +364,7 @@ def _longest_first(cases, walls: dict[str, float]) -> list:
 
 
 def _better(a, b) -> bool:
-    return a["objective"] < b["objective"] - 1e-12
+    return a.objective < b.objective - 1e-12
 
 
 def _best_of(runs):
@@ -353,16 +377,16 @@ def _best_of(runs):
 
 
 def _least_violating(runs):
-    return min(runs, key=lambda r: (r["verification"].max_violation, r["objective"]))
+    return min(runs, key=lambda r: (r.verification.max_violation, r.objective))
 
 
 def _no_optimum_message(chosen, solver_status: Status) -> str:
     """Why no case gave a verified optimum, true to the design that is reported instead."""
-    if chosen["verification"].satisfied and not chosen["raw"]["iterations"]:
-        return (f"no case reached a verified optimum: phase 1 of case '{chosen['case']}' ended "
+    if chosen.verification.satisfied and not chosen.solve.iterations:
+        return (f"no case reached a verified optimum: phase 1 of case '{chosen.case}' ended "
                 "at a point that meets every constraint, but IPOPT was not run from it, so it "
                 "is no design")
-    if chosen["verification"].satisfied:
+    if chosen.verification.satisfied:
         return (f"no case reached a verified optimum: the design shown meets every constraint, "
                 f"but IPOPT's status for it is {solver_status}, so it is not an optimum")
     return "no case gave a design that passed verification"

@@ -18,6 +18,7 @@ only in variable / constraint bounds, so the NLP is built once and re-solved per
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -49,7 +50,7 @@ from mountopt.optim.objective import (
     objective_refs,
     objective_terms,
 )
-from mountopt.optim.result import ipopt_status
+from mountopt.optim.result import CaseSolve, ipopt_status
 
 MAX_CASES = 128
 # MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) is a large share of each cold
@@ -869,8 +870,8 @@ class IpoptFormulation(ClosedFormDerivatives):
         return lbx, ubx, lbg, ubg
 
     def solve_case(self, case: SideCase, x0: np.ndarray, lower=None, upper=None,
-                   backend=None, warm: dict | None = None) -> dict:
-        """Solve one case with IPOPT (or `backend(form, x0, bounds) -> raw dict`).
+                   backend=None, warm: dict | None = None) -> CaseSolve:
+        """Solve one case with IPOPT (or `backend(form, x0, bounds) -> CaseSolve`).
 
         warm: {"x", "lam_x", "lam_g"} of a previous solution of this case: IPOPT warm start.
         """
@@ -888,13 +889,14 @@ class IpoptFormulation(ClosedFormDerivatives):
         wall = time.perf_counter() - t0
         stats = solver.stats()
         x = np.array(sol["x"].full()).reshape(-1)
-        return _inside_box({"x": x, "f": float(sol["f"]), "wall": wall,
-                "lam_x": np.array(sol["lam_x"].full()).reshape(-1),
-                "lam_g": np.array(sol["lam_g"].full()).reshape(-1),
-                "return_status": stats.get("return_status", "unknown"),
-                "iterations": stats.get("iter_count"),
-                "status": ipopt_status(stats.get("return_status", "")),
-                "evaluations": stats.get("n_call_nlp_f")}, lbx, ubx)
+        return _inside_box(CaseSolve(
+            x=x, f=float(sol["f"]), wall=wall,
+            return_status=stats.get("return_status", "unknown"),
+            iterations=stats.get("iter_count"),
+            status=ipopt_status(stats.get("return_status", "")),
+            evaluations=stats.get("n_call_nlp_f"),
+            lam_x=np.array(sol["lam_x"].full()).reshape(-1),
+            lam_g=np.array(sol["lam_g"].full()).reshape(-1)), lbx, ubx)
 
     def _warm_primal(self, x: np.ndarray, lbx, ubx, case: SideCase, lower, upper) -> np.ndarray:
         """A previous solution as the start for new bounds. If the new box moves its rates,
@@ -934,7 +936,7 @@ def _box(dp, lower, upper) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
+def _inside_box(raw: CaseSolve, lbx: np.ndarray, ubx: np.ndarray) -> CaseSolve:
     """The solver's point put back inside its box (all of x: the design variables are what
     matters, most states are unbounded and the eigenvalues' bounds are the case's sides).
 
@@ -942,5 +944,4 @@ def _inside_box(raw: dict, lbx: np.ndarray, ubx: np.ndarray) -> dict:
     1e-6 N/mm past its declared limit; `check` of the written design then rejected a design
     that solve had verified. The model states are recomputed from the rates by the
     verification, so moving a rate by that much changes nothing else."""
-    raw["x"] = np.clip(raw["x"], lbx, ubx)
-    return raw
+    return dataclasses.replace(raw, x=np.clip(raw.x, lbx, ubx))

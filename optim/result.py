@@ -36,6 +36,22 @@ def ipopt_status(return_status: str) -> Status:
     return IPOPT_STATUS.get(return_status, Status.ERROR)
 
 
+@dataclass
+class CaseSolve:
+    """What an NLP backend returns for one side case: the point (scaled variables), its
+    objective and the backend's own words for how it ended, mapped to Status."""
+
+    x: Any  # numpy array of the formulation's variables
+    f: float
+    wall: float
+    return_status: str
+    iterations: int | None
+    status: Status
+    evaluations: int | None
+    lam_x: Any = None  # multipliers (IPOPT only): a warm start for a later solve
+    lam_g: Any = None
+
+
 def _present(obj) -> dict:
     """A dataclass's fields that are set (not None), for a payload."""
     return {f.name: getattr(obj, f.name) for f in fields(obj) if getattr(obj, f.name) is not None}

@@ -11,7 +11,7 @@ import time
 import warnings
 
 import numpy as np
-from mountopt.optim.result import Status
+from mountopt.optim.result import CaseSolve, Status
 
 SCIPY_STATUS_SLSQP = {0: Status.OPTIMAL, 9: Status.LIMIT, 4: Status.LOCALLY_INFEASIBLE}
 
@@ -43,7 +43,7 @@ def _vec(v) -> np.ndarray:
     return np.array(v.full()).reshape(-1)
 
 
-def slsqp(form, x0, bounds, max_iter: int = 300) -> dict:
+def slsqp(form, x0, bounds, max_iter: int = 300) -> CaseSolve:
     from scipy.optimize import minimize
 
     fn = _functions(form)
@@ -72,12 +72,11 @@ def slsqp(form, x0, bounds, max_iter: int = 300) -> dict:
                    options={"maxiter": max_iter, "ftol": 1e-10})
     wall = time.perf_counter() - t0
     status = SCIPY_STATUS_SLSQP.get(res.status, Status.ERROR)
-    return {"x": res.x, "f": float(res.fun), "wall": wall,
-            "return_status": f"SLSQP {res.status}: {res.message}", "iterations": res.nit,
-            "status": status, "evaluations": res.nfev}
+    return CaseSolve(res.x, float(res.fun), wall, f"SLSQP {res.status}: {res.message}",
+                     res.nit, status, res.nfev)
 
 
-def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
+def trust_constr(form, x0, bounds, max_iter: int = 300) -> CaseSolve:
     from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
     fn = _functions(form)
@@ -97,9 +96,8 @@ def trust_constr(form, x0, bounds, max_iter: int = 300) -> dict:
                        options={"maxiter": max_iter, "gtol": 1e-8, "xtol": 1e-10})
     wall = time.perf_counter() - t0
     status = trust_constr_status(res.status, res.constr_violation)
-    return {"x": res.x, "f": float(res.fun), "wall": wall,
-            "return_status": f"trust-constr {res.status}: {res.message}",
-            "iterations": res.nit, "status": status, "evaluations": res.nfev}
+    return CaseSolve(res.x, float(res.fun), wall, f"trust-constr {res.status}: {res.message}",
+                     res.nit, status, res.nfev)
 
 
 def trust_constr_status(code: int, violation: float) -> Status:

@@ -100,10 +100,10 @@ def test_longest_first_and_ties_to_the_first_case():
     assert [c.description for c in case_driver._longest_first(cases, walls)] == ["d", "c", "b", "a"]
     ok, bad = NS(satisfied=True), NS(satisfied=False)
     opt = case_driver.Status.OPTIMAL
-    runs = [{"case": "x", "status": opt, "verification": bad, "objective": 0.5},
-            {"case": "y", "status": opt, "verification": ok, "objective": 1.0},
-            {"case": "z", "status": opt, "verification": ok, "objective": 1.0}]
-    assert case_driver._best_of(runs)["case"] == "y"  # the unverified 0.5 never wins; tie: first
+    runs = [NS(case="x", status=opt, verification=bad, objective=0.5),
+            NS(case="y", status=opt, verification=ok, objective=1.0),
+            NS(case="z", status=opt, verification=ok, objective=1.0)]
+    assert case_driver._best_of(runs).case == "y"  # the unverified 0.5 never wins; tie: first
     assert case_driver._best_of([None, runs[0]]) is None
 
 
@@ -224,7 +224,7 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
     p1 = form.phase_one_from(case, start, lower)
     assert p1.infeasible and p1.violation > 0.1
     raw = form.solve_case(case, form.start_point(p1.k), lower)
-    assert raw["status"] == Status.LOCALLY_INFEASIBLE, raw["return_status"]
+    assert raw.status == Status.LOCALLY_INFEASIBLE, raw.return_status
     again = form.phase_one_fit(case, start, lower)
     assert not again.infeasible and again.violation <= ipopt.PHASE_ONE_INFEASIBLE
     assert np.allclose(again.start, np.clip(dp.start, lower, dp.upper))
