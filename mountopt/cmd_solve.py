@@ -1,9 +1,9 @@
 """`mountopt solve FILE`: optimise the declared design problem with CasADi + IPOPT.
 
-The convex relaxation runs first (unless --no-relaxation): a certified-infeasible problem stops
-at once with its certificate; otherwise its tightest rate bounds become IPOPT's box (the
-`solver.relaxed_bounds` option) and its max-margin design may be the start (`convex_start`).
-Every IPOPT design is re-verified with the numpy model; exit 0 only if optimal and verified.
+The policy is the library's (`optim.solve_policy.solve_declared`): the convex relaxation first
+(unless --no-relaxation), then every side case. This module parses the options, writes the
+files and prints. Every IPOPT design is re-verified with the numpy model; exit 0 only if
+optimal and verified.
 """
 
 from __future__ import annotations
@@ -77,25 +77,19 @@ def _validated_solver(solver, updates: dict):
             from None
 
 
-def relaxation_for(dp, use: bool):
-    """Run the convex relaxation when the solve options ask for it (None otherwise)."""
-    opts = dp.spec.solver
-    if not use or not (opts.relaxed_bounds or opts.convex_start):
-        return None
-    from mountopt.optim.convex import relax
-
-    return relax(dp)
-
-
 def run(args) -> int:
-    from mountopt.optim.case_driver import solve
     from mountopt.optim.design import design_problem
+    from mountopt.optim.solve_policy import solve_declared
 
     problem = solver_overrides(load(args), args)
     dp = design_problem(problem)
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
-    relaxation = relaxation_for(dp, not args.no_relaxation)
-    if relaxation is not None and relaxation.certified_infeasible:
+    progress = progress_bar("IPOPT cases")
+    solution = solve_declared(dp, use_relaxation=not args.no_relaxation,
+                              progress=progress.update)
+    progress.close()
+    relaxation, result, notes = solution.relaxation, solution.result, list(solution.notes)
+    if solution.infeasible_by_relaxation:
         payload = infeasible_payload(dp, relaxation)
         report.write_json(out / "result.json", payload)
         (out / "report.md").write_text(infeasible_md(dp, relaxation))
@@ -106,25 +100,6 @@ def run(args) -> int:
             print(f"{problem.name}: infeasible (certified by the convex relaxation); IPOPT not run")
             print(relaxation.certificate.get("summary", "") if relaxation.certificate else "")
         return EXIT_NOT_MET
-    lower = upper = start = None
-    notes = []
-    if relaxation is not None and dp.spec.solver.relaxed_bounds and relaxation.feasible:
-        if relaxation.rigorous:
-            lower, upper = relaxation.lower, relaxation.upper
-            notes.append("IPOPT box = the convex relaxation's tightest bounds "
-                         f"({relaxation.model}); disable with --no-relaxation")
-        else:
-            why = ("mount positions/angles are variables" if dp.geometry
-                   else "the declared model is coupled, the relaxation is on the rigid base")
-            notes.append(f"relaxed bounds not applied: the relaxation is not rigorous here "
-                         f"({why}) and could cut off the optimum; IPOPT keeps the declared box")
-    if relaxation is not None and dp.spec.solver.convex_start and \
-            relaxation.max_margin_design is not None:
-        start = relaxation.max_margin_design
-        notes.append("IPOPT started from the relaxation's max-margin design")
-    progress = progress_bar("IPOPT cases")
-    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress.update)
-    progress.close()
     payload = result_payload(dp, result, relaxation, notes)
     written = write_outputs(out, dp, result, payload)
     clear_stale(out, OUTPUTS, written)

@@ -1,0 +1,70 @@
+"""How the declared design problem is solved: the policy `mountopt solve` and
+`mountopt.solve` share.
+
+The convex relaxation runs first (unless switched off, or the solver options use neither of
+its outputs). A certified-infeasible relaxation ends the solve: IPOPT is not run. On a problem
+where the relaxation is rigorous its tightest bounds become IPOPT's box (`relaxed_bounds`),
+and its max-margin design may be the start (`convex_start`). Then every side case is solved
+and verified (`optim.case_driver.solve`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mountopt.optim.design import DesignProblem
+from mountopt.optim.result import Result
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A solve of the declared problem: the driver's result (None when the relaxation
+    certified the problem infeasible first), the relaxation if it ran, and what the policy
+    did (notes)."""
+
+    result: Result | None
+    relaxation: object | None  # optim.convex.Relaxation
+    notes: tuple[str, ...] = ()
+
+    @property
+    def infeasible_by_relaxation(self) -> bool:
+        return self.result is None
+
+
+def relaxation_for(dp: DesignProblem, use: bool = True):
+    """The convex relaxation, when the solve options ask for it (None otherwise)."""
+    opts = dp.spec.solver
+    if not use or not (opts.relaxed_bounds or opts.convex_start):
+        return None
+    from mountopt.optim.convex import relax
+
+    return relax(dp)
+
+
+def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
+                   progress: Callable | None = None) -> Solution:
+    """Solve the declared problem the way `mountopt solve` does (see the module docstring)."""
+    from mountopt.optim.case_driver import solve
+
+    relaxation = relaxation_for(dp, use_relaxation)
+    if relaxation is not None and relaxation.certified_infeasible:
+        return Solution(None, relaxation)
+    lower = upper = start = None
+    notes = []
+    if relaxation is not None and dp.spec.solver.relaxed_bounds and relaxation.feasible:
+        if relaxation.rigorous:
+            lower, upper = relaxation.lower, relaxation.upper
+            notes.append("IPOPT box = the convex relaxation's tightest bounds "
+                         f"({relaxation.model}); disable with --no-relaxation")
+        else:
+            why = ("mount positions/angles are variables" if dp.geometry
+                   else "the declared model is coupled, the relaxation is on the rigid base")
+            notes.append(f"relaxed bounds not applied: the relaxation is not rigorous here "
+                         f"({why}) and could cut off the optimum; IPOPT keeps the declared box")
+    if relaxation is not None and dp.spec.solver.convex_start and \
+            relaxation.max_margin_design is not None:
+        start = relaxation.max_margin_design
+        notes.append("IPOPT started from the relaxation's max-margin design")
+    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress)
+    return Solution(result, relaxation, tuple(notes))
