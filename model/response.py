@@ -391,7 +391,7 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     pass `rates` for a new design.
     """
     ex = _excitation(problem)
-    row = dsr_row(problem)
+    row = dsr_row(problem) if problem.spec.dsr is not None else None  # rigid base: forces only
     dyn = dynamics(problem, stiffness, rates, hysteretic, method)
     rpm = float(ex.idle_rpm)
     both = dyn.reference != dyn.method
@@ -400,43 +400,44 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     for order, F, sources in excitation_sweep(problem, [rpm]):
         w = np.array([order * float(crank_speed(rpm))])
         X = dyn.solve(w, F)
-        a = point_response(row, X, w)[0]
-        entry = {
-            "order": order,
-            "frequency_hz": units.rpm_to_hz(rpm, order),
-            "sources": sources,
-            "dsr_acceleration_mm_s2": float(_mm_s2(a)),
-            "phase_deg": float(units.to_deg(np.angle(a))),
-            "method": dyn.method,
-        }
-        total_sq += entry["dsr_acceleration_mm_s2"] ** 2
-        Xp = X
-        if both:
-            Xr = dyn.solve(w, F, "direct")
-            entry["modal_dsr_acceleration_mm_s2"] = entry["dsr_acceleration_mm_s2"]
-            entry["direct_dsr_acceleration_mm_s2"] = float(_mm_s2(point_response(row, Xr, w)[0]))
-            total_ref_sq += entry["direct_dsr_acceleration_mm_s2"] ** 2
-            Xp = Xr
-        entry["participation"] = participation(dyn, row, float(w[0]), Xp[0])
+        entry = {"order": order, "frequency_hz": units.rpm_to_hz(rpm, order),
+                 "sources": sources, "dsr_acceleration_mm_s2": None, "phase_deg": None,
+                 "method": dyn.method}
+        Xp = dyn.solve(w, F, "direct") if both else X
+        if row is not None:
+            a = point_response(row, X, w)[0]
+            entry["dsr_acceleration_mm_s2"] = float(_mm_s2(a))
+            entry["phase_deg"] = float(units.to_deg(np.angle(a)))
+            total_sq += entry["dsr_acceleration_mm_s2"] ** 2
+            if both:
+                entry["modal_dsr_acceleration_mm_s2"] = entry["dsr_acceleration_mm_s2"]
+                entry["direct_dsr_acceleration_mm_s2"] = float(
+                    _mm_s2(point_response(row, Xp, w)[0]))
+                total_ref_sq += entry["direct_dsr_acceleration_mm_s2"] ** 2
+            entry["participation"] = participation(dyn, row, float(w[0]), Xp[0])
         f = element_forces(dyn.system, Xp[0], rates, omega=float(w[0]))
         entry["mount_force_n"] = {m: np.abs(f[m]).tolist() for m in mounts}
         for m in mounts:
             forces_sq[m] = forces_sq.get(m, 0.0) + np.abs(f[m]) ** 2
         per_order.append(entry)
-    dominant = max(per_order, key=lambda e: e["dsr_acceleration_mm_s2"])
     out = {
         "rpm": rpm,
         "frequency_hz": units.rpm_to_hz(rpm, ex.order),
-        "dsr_acceleration_mm_s2": float(np.sqrt(total_sq)),
+        "dsr_acceleration_mm_s2": None,
         "definition": RSS_DEFINITION,
         "method": dyn.method,
         "reference_method": dyn.reference,
         "per_order": per_order,
-        "top_modes": {"order": dominant["order"], "modes": dominant["participation"][:5]},
+        "top_modes": None,
         "mount_force_n": {m: np.sqrt(v).tolist() for m, v in forces_sq.items()},
-        "dsr": problem.spec.dsr.model_dump(),
+        "dsr": None,
         "damping": dyn.damping_summary,
     }
+    if row is None:  # an engine on a rigid base without a seat-rail point: mount forces only
+        return out
+    dominant = max(per_order, key=lambda e: e["dsr_acceleration_mm_s2"])
+    out.update(dsr_acceleration_mm_s2=float(np.sqrt(total_sq)), dsr=problem.spec.dsr.model_dump(),
+               top_modes={"order": dominant["order"], "modes": dominant["participation"][:5]})
     if both:
         out["modal_dsr_acceleration_mm_s2"] = out["dsr_acceleration_mm_s2"]
         out["direct_dsr_acceleration_mm_s2"] = float(np.sqrt(total_ref_sq))
@@ -460,34 +461,39 @@ def sweep(problem, rpm=None, stiffness=None, rates: Mapping | None = None, hyste
     method is modal with non-proportional damping).
     """
     ex = _excitation(problem)
-    row = dsr_row(problem)
+    row = dsr_row(problem) if problem.spec.dsr is not None else None
     dyn = dynamics(problem, stiffness, rates, hysteretic, method)
     rpm = np.linspace(*ex.sweep_rpm, ex.sweep_points) if rpm is None else \
         np.atleast_1d(np.asarray(rpm, dtype=float))
     mounts = mount_names(dyn.system, ex.body)
     per_order, per_order_ref, forces_sq = {}, {}, {m: 0.0 for m in mounts}
     both = dyn.reference != dyn.method
-    for order, F, _ in excitation_sweep(problem, rpm):
+    excitation = excitation_sweep(problem, rpm)
+    for order, F, _ in excitation:
         w = order * crank_speed(rpm)
         X = dyn.solve(w, F)
-        per_order[order] = _mm_s2(point_response(row, X, w))
+        if row is not None:
+            per_order[order] = _mm_s2(point_response(row, X, w))
         if both:
             X = dyn.solve(w, F, "direct")
-            per_order_ref[order] = _mm_s2(point_response(row, X, w))
+            if row is not None:
+                per_order_ref[order] = _mm_s2(point_response(row, X, w))
         f = element_forces(dyn.system, X, rates, omega=w)
         for m in mounts:
             forces_sq[m] = forces_sq[m] + np.abs(f[m]) ** 2
     out = {
         "rpm": rpm,
-        "orders": list(per_order),
-        "dsr_acceleration_mm_s2": np.sqrt(sum(v**2 for v in per_order.values())),
+        "orders": [order for order, _, _ in excitation],
+        # None without a `dsr` point (an engine on a rigid base: mount forces only)
+        "dsr_acceleration_mm_s2": (np.sqrt(sum(v**2 for v in per_order.values()))
+                                   if row is not None else None),
         "per_order": per_order,
         "mount_force_n": {m: np.sqrt(v) for m, v in forces_sq.items()},
         "method": dyn.method,
         "reference_method": dyn.reference,
         "mount_force_method": "direct" if both else dyn.method,
     }
-    if both:
+    if both and row is not None:
         out["direct_dsr_acceleration_mm_s2"] = np.sqrt(sum(v**2 for v in per_order_ref.values()))
         out["direct_per_order"] = per_order_ref
     return out

@@ -34,6 +34,11 @@ def rpm_to_rad_s(rpm, order: float = 1.0):
     return 2.0 * math.pi * order * rpm / 60.0
 
 
+def hz_to_rad_s(hz):
+    """Angular frequency (rad/s) of a frequency in Hz: 2π × hz."""
+    return 2.0 * math.pi * hz
+
+
 def hz_to_rpm(hz, order: float = 1.0):
     """Crank speed (rpm) at which engine order `order` excites frequency `hz`: 60 × hz / order."""
     return 60.0 * hz / order

@@ -20,6 +20,8 @@ Writes OUT/<problem-name>/check/check.json.
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 
 from mountopt import report
@@ -288,10 +290,11 @@ def _hz(v) -> str:
 def print_text(dp, payload, rel, out) -> None:
     name = payload["problem"]
     print(f"{name}: check of the {payload['design_source']} design")
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
-            for c in payload["constraints"]]
+    rows = report.constraint_rows(payload["constraints"])
     print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    if any(r[3].startswith(report.TOLERANCE_MARK) for r in rows):
+        print(textwrap.fill(report.tolerance_note(dp.spec.solver.verify_tol),
+                            report.TERMINAL_WIDTH))
     bad = sum(not c["satisfied"] for c in payload["constraints"])
     print(f"design meets every declared constraint: "
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")

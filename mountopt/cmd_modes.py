@@ -25,7 +25,8 @@ def run(args) -> int:
     report.write_modes_csv(out / "modes.csv", rep)
     title = f"{problem.name}: kinetic energy fractions"
     report.plot_kef_heatmap(out / "kef_heatmap.png", rep, title)
-    report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map")
+    report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map",
+                         report.declared_windows(problem.spec))
     if args.json:
         print_json(rep)
         return 0

@@ -16,6 +16,7 @@ from mountopt import report
 from mountopt.common import add_file_arguments, clear_stale, load, print_json, results_dir
 
 TOP_MODES = 5
+SHOWN_LIMITS = 12  # a longer deflection-limit table prints its smallest margins first
 OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.csv", "load_cases.png")
 
 
@@ -49,7 +50,9 @@ def _harmonic_payload(idle, sw, res) -> dict:
 
 
 def _harmonic_notes(idle) -> list[str]:
-    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}.",
+    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}." if idle["dsr"] is not None else
+             "No `dsr` section (an engine on a rigid base): no seat-rail acceleration; the "
+             "mount forces are the force each mount transmits to the base.",
              "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
              "transmits to its `to` body; root-sum-square over orders."]
     if idle["damping"]["undamped"]:
@@ -64,10 +67,12 @@ def _harmonic_notes(idle) -> list[str]:
 def missing_parts(spec) -> dict[str, str]:
     """part → why the file does not support it (the sections it lacks)."""
     out = {}
-    lacking = [f"`{key}`" for key in ("excitation", "dsr") if getattr(spec, key) is None]
-    if lacking:
-        out["harmonic"] = (f"no {' or '.join(lacking)} section (the harmonic response needs "
-                           "`excitation` and `dsr`)")
+    if spec.excitation is None or (spec.excitation.engine is None
+                                   and not spec.excitation.harmonics):
+        what = ("no `excitation` section" if spec.excitation is None else
+                "`excitation` declares no forces (no `engine`, no `harmonics`)")
+        out["harmonic"] = (f"{what}: the harmonic response needs the engine's excitation "
+                           "forces; a `dsr` point adds the seat-rail acceleration")
     if spec.load_cases is None or not spec.load_cases.cases:
         out["load_cases"] = "no `load_cases` declared"
     return out
@@ -76,14 +81,18 @@ def missing_parts(spec) -> dict[str, str]:
 def _sweep_csv(path, sw) -> None:
     orders = sw["orders"]
     mounts = list(sw["mount_force_n"])
-    headers = ["rpm", "dsr_acceleration_mm_s2"]
-    headers += [f"dsr_order_{_key(o)}_mm_s2" for o in orders]
+    has_dsr = sw["dsr_acceleration_mm_s2"] is not None
+    headers = ["rpm"]
+    if has_dsr:
+        headers += ["dsr_acceleration_mm_s2", *(f"dsr_order_{_key(o)}_mm_s2" for o in orders)]
     if "direct_dsr_acceleration_mm_s2" in sw:
         headers.append("direct_dsr_acceleration_mm_s2")
     headers += [f"{m}_force_{a}_n" for m in mounts for a in "uvw"]
     rows = []
     for i, rpm in enumerate(sw["rpm"]):
-        row = [rpm, sw["dsr_acceleration_mm_s2"][i], *(sw["per_order"][o][i] for o in orders)]
+        row = [rpm]
+        if has_dsr:
+            row += [sw["dsr_acceleration_mm_s2"][i], *(sw["per_order"][o][i] for o in orders)]
         if "direct_dsr_acceleration_mm_s2" in sw:
             row.append(sw["direct_dsr_acceleration_mm_s2"][i])
         row += [sw["mount_force_n"][m][i, j] for m in mounts for j in range(3)]
@@ -107,8 +116,7 @@ def run(args) -> int:
     if "harmonic" not in missing:
         harmonic = _run_harmonic(problem, args.method)
         payload.update(_harmonic_payload(*harmonic))
-        _write_harmonic(out, problem, *harmonic)
-        written += ["sweep.csv", "dsr_sweep.png"]
+        written += _write_harmonic(out, problem, *harmonic)
     if "load_cases" not in missing:
         cases, limits = _run_load_cases(problem)
         payload.update(load_cases=cases, limits=limits)
@@ -158,11 +166,16 @@ def _run_harmonic(problem, method):
     return idle, sw, resonances(problem, solve_modes(problem.system))
 
 
-def _write_harmonic(out, problem, idle, sw, res) -> None:
+def _write_harmonic(out, problem, idle, sw, res) -> list[str]:
+    """sweep.csv and the plots; returns the names written."""
     _sweep_csv(out / "sweep.csv", sw)
-    report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
-                          f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
-                          f"({idle['method']})")
+    written = ["sweep.csv"]
+    if idle["dsr"] is not None:
+        report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
+                              f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
+                              f"({idle['method']})")
+        written.append("dsr_sweep.png")
+    return written
 
 
 def _run_load_cases(problem):
@@ -188,6 +201,9 @@ def _print_harmonic(problem, idle, sw, res) -> None:
     print(f"{problem.name}: {problem.system.n} DOF, excitation on {ex.body}, method "
           f"{idle['method']} (reference: {idle['reference_method']})")
     print(f"idle: {idle['rpm']:g} rpm, order {ex.order:g} -> {idle['frequency_hz']:.2f} Hz")
+    if d is None:
+        _print_forces_only(idle, sw, res)
+        return
     line = (f"DSR acceleration at idle ({d.body} point {list(d.point_mm)} mm, {d.direction}): "
             f"{idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
     if "direct_dsr_acceleration_mm_s2" in idle:
@@ -215,16 +231,29 @@ def _print_harmonic(problem, idle, sw, res) -> None:
         [[m["mode"], m["name"], f"{m['frequency_hz']:.2f}", f"{m['share_percent']:.1f}",
           f"{m['magnitude_mm_s2']:.3f}"] for m in top["modes"][:TOP_MODES]], "rlrrr"))
 
+    _print_forces_only(idle, sw, res, dsr=True)
+
+
+def _print_forces_only(idle, sw, res, dsr: bool = False) -> None:
+    """Mount forces at idle and the sweep summary (all of the harmonic part without a DSR)."""
+    if not dsr:
+        print("no `dsr` section (rigid base): mount forces only")
     print("\nmount forces at idle (N amplitudes, local u v w, to the `to` body):")
     print(report.format_table(["mount", "Fu", "Fv", "Fw"],
                               [[m, *(f"{v:.2f}" for v in f)]
                                for m, f in idle["mount_force_n"].items()], "lrrr"))
 
     rpm, acc = sw["rpm"], sw["dsr_acceleration_mm_s2"]
-    i = int(acc.argmax())
-    print(f"\nsweep {rpm[0]:g}-{rpm[-1]:g} rpm ({len(rpm)} points, orders "
-          f"{', '.join(_key(o) for o in sw['orders'])}): peak {acc[i]:.2f} mm/s² at "
-          f"{rpm[i]:.0f} rpm")
+    head = (f"\nsweep {rpm[0]:g}-{rpm[-1]:g} rpm ({len(rpm)} points, orders "
+            f"{', '.join(_key(o) for o in sw['orders'])})")
+    if acc is not None:
+        i = int(acc.argmax())
+        print(f"{head}: peak {acc[i]:.2f} mm/s² at {rpm[i]:.0f} rpm")
+    else:
+        peak = {m: (f**2).sum(axis=1) ** 0.5 for m, f in sw["mount_force_n"].items()}
+        m = max(peak, key=lambda k: peak[k].max())
+        i = int(peak[m].argmax())
+        print(f"{head}: largest mount force {peak[m][i]:.1f} N ({m}) at {rpm[i]:.0f} rpm")
     if res:
         print("resonances of excited-body modes in the sweep: " + "; ".join(
             f"{r['name']} {r['frequency_hz']:.2f} Hz x order {r['order']:g} at {r['rpm']:.0f} rpm"
@@ -244,6 +273,9 @@ def _print_load_cases(problem, cases, limits) -> None:
     if limits:
         n_fail = sum(not r["satisfied"] for r in limits)
         print(f"\ndeflection limits: {len(limits) - n_fail} pass, {n_fail} fail")
-        print(report.limits_table(limits))
+        print(report.limits_table(limits, keep=SHOWN_LIMITS))
+        if len(limits) > SHOWN_LIMITS:
+            print(f"({SHOWN_LIMITS} smallest margins of {len(limits)}, worst first; the full "
+                  "table is in load_cases.csv and response.json)")
     else:
         print("\nno deflection limits declared")

@@ -334,7 +334,8 @@ def write_outputs(out, dp, result, payload) -> set[str]:
               "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])
     report.plot_mode_map(out / "mode_map.png", {"start": before, _label(result): after},
-                         f"{dp.problem.name}: modes before / after")
+                         f"{dp.problem.name}: modes before / after",
+                         report.declared_windows(dp.problem.spec))
     written = {"result.json", "design.yaml", "report.md", "mode_map.png"}
     if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
         _plot_dsr(out / "dsr_vs_rpm.png", dp, result)
@@ -382,7 +383,7 @@ def report_md(dp, result, payload) -> str:
     if not design_returned(result):
         lines += ["- **no design returned** (no design.yaml, no plots). The constraints below are "
                   "those of the least-violating point the cases reached, for diagnosis.", ""]
-        lines += _constraint_lines(payload)
+        lines += _constraint_lines(payload, dp.spec.solver.verify_tol)
         return "\n".join(lines + [""])
     label = _label(result)
     lines.append(f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g}"
@@ -399,7 +400,7 @@ def report_md(dp, result, payload) -> str:
         b = payload["bounds"].get(name)
         lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
                      f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {unit[name]} |")
-    lines += ["", *_constraint_lines(payload)]
+    lines += ["", *_constraint_lines(payload, dp.spec.solver.verify_tol)]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
               f"{label} Hz | {label} mode | tracked as | KEF % |",
               "|---|---|---|---|---|---|---|---|"]
@@ -417,12 +418,17 @@ def _tracking_note(dp, payload, label: str, width: int | None = None) -> str:
     return textwrap.fill(text, width) if width else text
 
 
-def _constraint_lines(payload) -> list[str]:
+def _constraint_lines(payload, tol: float | None = None) -> list[str]:
     lines = ["## Constraints (numpy verification)", "",
              "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
-    for c in payload["constraints"]:
-        lines.append(f"| {c['name']} | {c['value']:.4g} {c['unit']} | {c['limit']:.4g} | "
-                     f"{c['margin']:.4g} | {'yes' if c['satisfied'] else '**NO**'} |")
+    rows = report.constraint_rows(payload["constraints"])
+    for row, c in zip(rows, payload["constraints"], strict=True):
+        lines.append(f"| {row[0]} | {row[1]} | {row[2]} | {row[3]} | "
+                     f"{'yes' if c['satisfied'] else '**NO**'} |")
+    if tol is not None and any(r[3].startswith(report.TOLERANCE_MARK) for r in rows):
+        lines += ["", report.tolerance_note(tol)]
+    if any(c["unit"] == "MAC" for c in payload["constraints"]):
+        lines += ["", IDENTITY_NOTE + "."]
     return lines
 
 
@@ -437,11 +443,7 @@ def print_summary(dp, result, payload, out, written) -> None:
         print(f"  {result.message}")
     for n in payload["notes"]:
         print(f"  note: {n}")
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", "ok" if c["satisfied"] else "VIOLATED"]
-            for c in payload["constraints"]]
-    constraints = report.format_table(["constraint", "value", "limit", "margin", ""], rows,
-                                      "lrrrl")
+    constraints = constraints_text(dp, payload["constraints"])
     if not design_returned(result):
         print("no design returned; constraints at the least-violating point reached:")
         print(constraints)
@@ -451,6 +453,34 @@ def print_summary(dp, result, payload, out, written) -> None:
     print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
           f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
+
+
+SHOWN_CONSTRAINTS = 20  # a longer constraint table prints its tightest rows (all in report.md)
+IDENTITY_NOTE = ("mode identity rows: the value is the MAC (modal assurance criterion, 0 to 1: "
+                 "1 = the same shape) between the mode IPOPT followed from the start and the "
+                 "numpy mode it matches now; at least 0.5 and a mode of the same body means "
+                 "the mode kept its identity (no swap with a chassis or wheel mode)")
+
+
+def constraints_text(dp, constraints: list[dict]) -> str:
+    """The constraint table for the terminal: units on value, limit and margin, margins
+    within the verification tolerance as 0*, a long table cut to its tightest rows."""
+    shown, left = report.worst_first(constraints, report.relative_margin, SHOWN_CONSTRAINTS)
+    rows = report.constraint_rows(shown)
+    lines = [report.format_table(["constraint", "value", "limit", "margin", ""], rows,
+                                 "lrrrl")]
+    if left:
+        bad = sum(not c["satisfied"] for c in constraints) - sum(r[4] != "ok" for r in rows)
+        lines.append(f"({len(constraints)} constraints: the {len(shown)} tightest shown, "
+                     f"smallest margin relative to its limit first; {left} more "
+                     f"({'all met' if not bad else f'{bad} violated'}) in report.md and "
+                     "result.json)")
+    if any(r[3].startswith(report.TOLERANCE_MARK) for r in rows):
+        lines.append(report.tolerance_note(dp.spec.solver.verify_tol))
+    if any(c["unit"] == "MAC" for c in shown):
+        lines.append(IDENTITY_NOTE)
+    return "\n".join(textwrap.fill(t, report.TERMINAL_WIDTH) if i else t
+                     for i, t in enumerate(lines))
 
 
 def _print_design(dp, result, payload, constraints: str) -> None:

@@ -72,44 +72,92 @@ def run(args) -> int:
     return code
 
 
+SCALE_TICKS = (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10)
+
+
+def _scale_axis(ax, s) -> None:
+    """A log rate-scale axis with a few plain labels (no overlapping minor labels)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    ax.set_xscale("log")
+    ticks = [t for t in SCALE_TICKS if s.min() * 0.999 <= t <= s.max() * 1.001]
+    ax.xaxis.set_major_locator(FixedLocator(ticks))
+    ax.xaxis.set_major_formatter(lambda v, _: f"×{v:g}")
+    ax.xaxis.set_minor_locator(NullLocator())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("rate scale s (every swept rate × s)")
+
+
 def plot(path, problem, dp, out) -> None:
     plt = report.pyplot()
     rows = out["rows"]
     s = np.array(out["scales"])
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    has_dsr, has_defl = "dsr_idle_mm_s2" in rows[0], "max_deflection_mm" in rows[0]
+    two = has_dsr or has_defl  # no NVH or durability data: no empty right-hand panel
+    windows = report.declared_windows(problem.spec)
+    ratios = [5] + ([0.32 * len(windows) + 0.2] if windows else []) + ([5] if two else [])
+    fig, axes = plt.subplots(1, len(ratios), figsize=(2.6 * sum(ratios) / 2 + 1, 4.8),
+                             squeeze=False, gridspec_kw={"width_ratios": ratios})
+    a1 = axes[0, 0]
     n_eng = max(len(r["engine_modes"]) for r in rows)
+    near_one = int(np.argmin(np.abs(np.log(s))))
     for i in range(n_eng):
         f = [r["engine_modes"][i]["frequency_hz"] if i < len(r["engine_modes"]) else np.nan
              for r in rows]
-        a1.plot(s, f, lw=1.3)
+        modes = rows[near_one]["engine_modes"]
+        name = modes[i]["name"].split(" ", 1)[1] if i < len(modes) else "?"
+        a1.plot(s, f, lw=1.4, label=f"engine mode {i + 1} ({name} at ×{s[near_one]:.2g})")
     f_exc = dp.f_exc
     if f_exc:
         ratio = report.isolation_ratio(problem.spec)[0]
-        a1.axhspan(*report.isolation_band(f_exc, ratio), color="tab:red", alpha=0.12,
-                   label=f"isolation band, ratio {report.ratio_label(ratio)}")
+        lo, hi = report.isolation_band(f_exc, ratio)
+        a1.axhspan(lo, hi, color="tab:red", alpha=0.12,
+                   label=f"isolation band {lo:.2f}–{hi:.2f} Hz (ratio "
+                         f"{report.ratio_label(ratio)})")
         a1.axhline(f_exc, color="tab:red", lw=1, label=f"excitation {f_exc:.2f} Hz")
+    top = max(np.nanmax([m["frequency_hz"] for r in rows for m in r["engine_modes"]]),
+              f_exc * 1.5 if f_exc else 0) * 1.1
+    if windows:  # per-mode windows: bars in a strip of their own beside the modes
+        aw = axes[0, 1]
+        for k, (labs, wlo, whi) in enumerate(windows):
+            aw.plot([k, k], [wlo, min(whi, top)], color="tab:purple", lw=6, alpha=0.45,
+                    solid_capstyle="butt")
+            aw.text(k + 0.12, wlo, f"{labs}: {wlo:g}–{whi:g} Hz", rotation=90, fontsize=6.5,
+                    va="bottom", ha="left", color="tab:purple")
+        aw.set_xlim(-0.5, len(windows))
+        aw.set_ylim(0, top)
+        aw.set_xticks([])
+        aw.tick_params(labelleft=False)
+        aw.set_title("declared\nwindows", fontsize=8)
     feas = np.array([r["feasible"] for r in rows])
-    for x, ok in zip(s, feas, strict=True):
+    for k, (x, ok) in enumerate(zip(s, feas, strict=True)):
         if ok:
-            a1.axvline(x, color="tab:green", alpha=0.08, lw=4)
-    a1.set_xscale("log")
-    a1.set_xlabel("rate scale")
+            a1.axvline(x, color="tab:green", alpha=0.12, lw=4,
+                       label="all constraints met" if k == int(np.argmax(feas)) else None)
+    a1.set_ylim(0, top)
+    _scale_axis(a1, s)
     a1.set_ylabel("engine mode frequency (Hz)")
-    a1.legend(fontsize=7)
-    a1.set_title("engine modes (green: all constraints met)", fontsize=9)
-    if "dsr_idle_mm_s2" in rows[0]:
-        a2.plot(s, [r["dsr_idle_mm_s2"] for r in rows], color="tab:blue")
-        a2.set_ylabel("DSR acceleration at idle (mm/s²)", color="tab:blue")
-    if "max_deflection_mm" in rows[0]:
-        a3 = a2.twinx()
-        a3.plot(s, [r["max_deflection_mm"] for r in rows], color="tab:orange")
-        a3.set_ylabel("max static mount deflection (mm)", color="tab:orange")
-    if out["recommended"] is not None:
-        a2.axvline(out["recommended"], color="tab:green", ls="--", label="recommended")
-        a2.legend(fontsize=7)
-    a2.set_xscale("log")
-    a2.set_xlabel("rate scale")
-    a2.set_title("NVH (soft) vs durability (hard)", fontsize=9)
+    a1.legend(fontsize=6.5, loc="upper left", framealpha=0.9)
+    a1.set_title("engine modes against the rate scale", fontsize=9)
+    if two:
+        a2 = axes[0, -1]
+        handles = []
+        if has_dsr:
+            handles += a2.plot(s, [r["dsr_idle_mm_s2"] for r in rows], color="tab:blue",
+                               label="DSR acceleration at idle")
+            a2.set_ylabel("DSR acceleration at idle (mm/s²)", color="tab:blue")
+        a3 = a2.twinx() if has_dsr and has_defl else a2
+        if has_defl:
+            handles += a3.plot(s, [r["max_deflection_mm"] for r in rows], color="tab:orange",
+                               label="max static mount deflection")
+            a3.set_ylabel("max static mount deflection (mm)", color="tab:orange")
+        if out["recommended"] is not None:
+            handles.append(a2.axvline(out["recommended"], color="tab:green", ls="--",
+                                      label=f"recommended ×{out['recommended']:.3g}"))
+        a2.legend(handles=handles, fontsize=7, loc="upper center", framealpha=0.9)
+        _scale_axis(a2, s)
+        a2.set_title("NVH (soft is better) against durability (hard is better)" if has_dsr
+                     and has_defl else "durability" if has_defl else "NVH", fontsize=9)
     fig.suptitle(f"{problem.name}: soft-to-hard sweep", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

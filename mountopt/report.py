@@ -79,14 +79,20 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None,
     }
 
 
-def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str | None = None
-                 ) -> str:
-    """Plain-text table; numbers right-aligned, text left-aligned."""
+TERMINAL_WIDTH = 100  # terminal tables wrap their widest text column to stay within this
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str | None = None,
+                 width: int | None = TERMINAL_WIDTH) -> str:
+    """Plain-text table; numbers right-aligned, text left-aligned. When a line would exceed
+    `width` columns, the widest text column is wrapped (continuation lines leave the other
+    columns blank); None: never wrap."""
     cells = [[str(c) for c in r] for r in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h)
               for i, h in enumerate(headers)]
     aligns = aligns or "".join("r" if rows and isinstance(rows[0][i], (int, float, np.floating))
                                else "l" for i in range(len(headers)))
+    cells = _wrap_widest(headers, cells, widths, aligns, width)
 
     def line(vals):
         return "  ".join(v.rjust(w) if a == "r" else v.ljust(w)
@@ -96,6 +102,67 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str |
     rules = ("-" * w if h else " " * w for w, h in zip(widths, headers, strict=True))
     sep = "  ".join(rules).rstrip()
     return "\n".join([line(headers), sep, *(line(r) for r in cells)])
+
+
+def _wrap_widest(headers, cells, widths, aligns, width) -> list[list[str]]:
+    """Rows (one per printed line) with the widest text column wrapped to fit `width`."""
+    import textwrap
+
+    total = sum(widths) + 2 * (len(widths) - 1)
+    text_cols = [i for i, a in enumerate(aligns) if a == "l" and headers[i]]
+    if width is None or total <= width or not text_cols:
+        return cells
+    i = max(text_cols, key=lambda c: widths[c])
+    widths[i] = max(len(headers[i]), 24, widths[i] - (total - width))
+    out = []
+    for r in cells:
+        parts = textwrap.wrap(r[i], widths[i]) or [""]
+        out.append([*r[:i], parts[0], *r[i + 1:]])
+        out += [["" if c != i else p for c in range(len(r))] for p in parts[1:]]
+    widths[i] = max(len(headers[i]), *(len(r[i]) for r in out)) if out else widths[i]
+    return out
+
+
+def worst_first(rows: Sequence, key, keep: int) -> tuple[list, int]:
+    """A long table's `keep` worst rows (smallest `key` first) and how many were left out;
+    a short table comes back whole, in its own order."""
+    if len(rows) <= keep:
+        return list(rows), 0
+    return sorted(rows, key=key)[:keep], len(rows) - keep
+
+
+TOLERANCE_MARK = "0*"
+
+
+def tolerance_note(tol: float) -> str:
+    """What a margin shown as 0* means (solve's and check's constraint tables)."""
+    return (f"0*: within the verification tolerance (design.solver.verify_tol = {tol:g}): short "
+            f"of the limit by less than {tol:g} × max(|limit|, 1) (mm limits: "
+            f"{tol:g} × max(|limit|, 0.001 mm)), which counts as met; exact margin in the "
+            "JSON")
+
+
+def margin_cell(c: dict, fmt: str = ".4g") -> str:
+    """A constraint's margin with its unit; a met constraint whose margin is below 0 only
+    by round-off (within the verification tolerance) reads 0*, never a negative number."""
+    unit = f" {c['unit']}" if c.get("unit") else ""
+    if c["satisfied"] and c["margin"] < 0:
+        return f"{TOLERANCE_MARK}{unit}"
+    return f"{format(c['margin'], fmt)}{unit}"
+
+
+def constraint_rows(constraints: Sequence[dict], fmt: str = ".4g") -> list[list[str]]:
+    """[constraint, value, limit, margin, status] cells, value, limit and margin with units."""
+    def num(v, c):
+        return f"{format(v, fmt)}{' ' + c['unit'] if c.get('unit') else ''}"
+
+    return [[c["name"], num(c["value"], c), num(c["limit"], c), margin_cell(c, fmt),
+             "ok" if c["satisfied"] else "VIOLATED"] for c in constraints]
+
+
+def relative_margin(c: dict) -> float:
+    """Margin over |limit| (unit-free), to put the tightest constraints first."""
+    return c["margin"] / max(abs(c["limit"]), 1e-12) if c["satisfied"] else -np.inf
 
 
 def modes_table(report: dict) -> str:
@@ -191,9 +258,30 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
     plt.close(fig)
 
 
-def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
+def spread_labels(ys: Sequence[float], gap: float) -> list[float]:
+    """Label positions near ys (any order) at least `gap` apart, in the same order."""
+    order = np.argsort(ys)
+    out = np.array(ys, dtype=float)
+    for prev, cur in zip(order[:-1], order[1:], strict=True):
+        out[cur] = max(out[cur], out[prev] + gap)
+    return out.tolist()
+
+
+def declared_windows(spec) -> list[tuple[str, float, float]]:
+    """(labels, lo Hz, hi Hz) of design.constraints.windows, equal windows merged."""
+    if spec is None or spec.design is None:
+        return []
+    merged: dict[tuple[float, float], list[str]] = {}
+    for w in spec.design.constraints.windows:
+        merged.setdefault((float(w.lo_hz), float(w.hi_hz)), []).append(w.mode)
+    return [(", ".join(labs), lo, hi) for (lo, hi), labs in merged.items()]
+
+
+def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
+                  windows: Sequence[tuple[str, float, float]] = ()) -> None:
     """Frequencies by dominant body against the excitation and its isolation band
     (f_exc/r, f_exc·r); r is read off the band, so it is the one the reports were built with.
+    Declared per-mode frequency windows are drawn in a column of their own.
 
     `reports` maps a label (e.g. 'baseline', 'optimum') to a modes report; several labels are
     drawn side by side within each body's column.
@@ -203,30 +291,58 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
     bodies = sorted({m["name"].split(" ")[0] for r in reports.values() for m in r["modes"]},
                     key=lambda b: ["engine", "chassis", "wheel"].index(b)
                     if b in ("engine", "chassis", "wheel") else 9)
-    fig, ax = plt.subplots(figsize=(max(5, 1.8 * len(bodies) + 2), 4.5))
+    step = 0.5  # x spacing of the window bars, each with its label beside it
+    span = step * len(windows)
+    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(bodies) + 2.2 * span + 2.5), 5))
     f_exc = first["excitation_hz"]
     if f_exc:
         lo, hi = first["isolation_band_hz"]
         ax.axhspan(lo, hi, color="tab:red", alpha=0.12,
-                   label=f"isolation band, ratio {ratio_label(math.sqrt(hi / lo))}")
+                   label=f"isolation band {lo:.2f}–{hi:.2f} Hz (ratio "
+                         f"{ratio_label(math.sqrt(hi / lo))})")
         ax.axhline(f_exc, color="tab:red", lw=1.2, label=f"excitation {f_exc:.2f} Hz")
     colors = ["tab:blue", "tab:green", "tab:orange", "tab:purple"]
-    width = 0.7 / max(len(reports), 1)
+    width = 0.6 / max(len(reports), 1)
+    fmax = max(m["frequency_hz"] for r in reports.values() for m in r["modes"])
+    fmax = max(fmax, *(lo for _, lo, _ in windows), f_exc * 1.5 if f_exc else 0) * 1.15
+    gap = 0.035 * fmax
     for k, (label, rep) in enumerate(reports.items()):
+        color = colors[k % len(colors)]
+        engine = []
         for m in rep["modes"]:
             b = m["name"].split(" ")[0]
-            x = bodies.index(b) - 0.35 + width * (k + 0.5)
-            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45,
-                      color=colors[k % len(colors)], lw=2,
-                      label=label if m is rep["modes"][0] else None)
+            x = bodies.index(b) - 0.3 + width * (k + 0.5)
+            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45, color=color, lw=2,
+                      label=(label if label == "modes" else f"{label} modes")
+                      if m is rep["modes"][0] else None)
             if b == "engine":
-                ax.annotate(" ".join(m["name"].split(" ")[1:]), (x + width * 0.45,
-                            m["frequency_hz"]), fontsize=6, va="center")
-    ax.set_xticks(range(len(bodies)), bodies)
-    ax.set_xlim(-0.6, len(bodies) - 0.2)
+                engine.append((x, m))
+        # engine mode names: left of the first set, right of the last, spread so none overlap
+        side = -1 if k == 0 and len(reports) > 1 else 1
+        ys = spread_labels([m["frequency_hz"] for _, m in engine], gap)
+        for (x, m), y in zip(engine, ys, strict=True):
+            xe = x + side * width * 0.45
+            ax.annotate(" ".join(m["name"].split(" ")[1:]), (xe, m["frequency_hz"]),
+                        xytext=(xe + side * 0.12, y), fontsize=7, va="center",
+                        ha="left" if side > 0 else "right", color=color,
+                        arrowprops={"arrowstyle": "-", "color": color, "lw": 0.5})
+    for i, (labs, lo, hi) in enumerate(windows):
+        x = len(bodies) - 0.3 + step * i
+        top = min(hi, fmax)
+        ax.plot([x, x], [lo, top], color="tab:purple", lw=5, alpha=0.45, solid_capstyle="butt",
+                label="declared frequency window" if i == 0 else None)
+        reach = f"{hi:g} Hz" if hi <= fmax else f"{hi:g} Hz (beyond the axis)"
+        ax.text(x + 0.06, lo, f"{labs}: {lo:g} to {reach}", rotation=90, fontsize=6.5,
+                ha="left", va="bottom", color="tab:purple")
+    ticks = list(range(len(bodies))) + ([len(bodies) - 0.3 + step * (len(windows) - 1) / 2]
+                                        if windows else [])
+    ax.set_xticks(ticks, [f"{b} modes" for b in bodies] + (["declared windows"] if windows
+                                                            else []))
+    ax.set_xlim(-0.7, len(bodies) - 0.3 + (span + 0.1 if windows else 0))
+    ax.set_ylim(0, fmax)
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -240,29 +356,42 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
 def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dict],
                    title: str) -> None:
     """DSR acceleration (mm/s²) against rpm, total and per order, with the idle point and the
-    rpm of each resonance of an excited-body mode with an order marked (like the paper's
-    Fig. 4). `sweep` holds numpy arrays (model.response.sweep)."""
+    rpm of each resonance of an excited-body mode with an order, numbered at the top and
+    listed beside the plot (like the paper's Fig. 4). `sweep` holds numpy arrays
+    (model.response.sweep)."""
     plt = pyplot()
     rpm = np.asarray(sweep["rpm"])
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.semilogy(rpm, sweep["dsr_acceleration_mm_s2"], color="black", lw=1.6,
-                label="root-sum-square of orders")
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    total = np.asarray(sweep["dsr_acceleration_mm_s2"])
+    # the total underneath, wide and pale: an order that makes up most of it stays visible
+    ax.semilogy(rpm, total, color="0.55", lw=4.5, alpha=0.45, zorder=1,
+                label="root-sum-square of the orders")
     if len(sweep["per_order"]) > 1:
         for order, acc in sweep["per_order"].items():
-            ax.semilogy(rpm, acc, lw=0.9, alpha=0.8, label=f"order {order:g}")
+            ax.semilogy(rpm, acc, lw=1.1, zorder=3, label=f"order {order:g}")
     ax.plot([idle["rpm"]], [idle["dsr_acceleration_mm_s2"]], "o", color="tab:red", zorder=5,
             label=f"idle {idle['rpm']:g} rpm: {idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
-    for r in resonances:
-        ax.axvline(r["rpm"], color="tab:gray", lw=0.7, ls="--")
-        ax.annotate(f"{r['name']} ×{r['order']:g}", (r["rpm"], 1.0),
-                    xycoords=("data", "axes fraction"), rotation=90, fontsize=6,
-                    ha="right", va="top", color="tab:gray")
+    lo = max(float(np.nanmin([np.nanmin(a) for a in sweep["per_order"].values()])), 1e-6)
+    hi = float(np.nanmax(total))
+    ax.set_ylim(lo / 2, hi * 30)  # headroom above the curves for the resonance numbers
+    xs = spread_labels([r["rpm"] for r in resonances], 0.022 * (rpm[-1] - rpm[0]))
+    listing = []
+    for i, (r, x) in enumerate(zip(resonances, xs, strict=True), 1):
+        ax.axvline(r["rpm"], color="tab:gray", lw=0.6, ls="--", zorder=0)
+        ax.annotate(str(i), (r["rpm"], hi * 4), xytext=(x, hi * 12), fontsize=7,
+                    ha="center", va="center", color="0.25",
+                    arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5})
+        listing.append(f"{i}: {r['name']} {r['frequency_hz']:.1f} Hz × order {r['order']:g}"
+                       f" at {r['rpm']:.0f} rpm")
+    if listing:
+        fig.text(0.745, 0.88, "resonances (dashed lines)\n" + "\n".join(listing),
+                 fontsize=6.5, va="top", ha="left", family="monospace")
     ax.set_xlabel("engine speed (rpm)")
     ax.set_ylabel("DSR acceleration (mm/s²)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="lower right", framealpha=0.9)
+    fig.tight_layout(rect=(0, 0, 0.74 if listing else 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -270,31 +399,56 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
 
 def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], title: str
                     ) -> None:
-    """|deflection| (mm) of each mount and local axis per load case, limits marked."""
+    """|deflection| (mm) of each mount and local axis per load case; each limit is drawn over
+    the bars of the load cases it applies to, and only there."""
     plt = pyplot()
     cases = [r["name"] for r in rows]
     mounts = list(rows[0]["mount_deflection_mm"]) if rows else []
-    fig, axes = plt.subplots(1, max(len(mounts), 1), figsize=(3.2 * max(len(mounts), 1) + 1, 4),
+    n = max(len(mounts), 1)
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol + 0.5, 3.3 * nrow + 1.2),
                              sharey=True, squeeze=False)
     width = 0.8 / max(len(cases), 1)
+    # no red bars: red is the limit's colour
+    colors = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]
+    limit_drawn = False
     for k, m in enumerate(mounts):
-        ax = axes[0, k]
+        ax = axes[k // ncol, k % ncol]
         for c, r in enumerate(rows):
             vals = np.abs(r["mount_deflection_mm"][m])
             ax.bar(np.arange(3) - 0.4 + width * (c + 0.5), vals, width,
-                   label=r["name"] if k == 0 else None)
+                   color=colors[c % len(colors)], label=r["name"] if k == 0 else None)
         for lim in limits:
-            if lim["element"] == m:
-                j = "uvw".index(lim["axis"])
-                ax.hlines(lim["limit_mm"], j - 0.45, j + 0.45, color="tab:red", lw=1.5)
-        ax.set_xticks(range(3), ["u", "v", "w"])
+            if lim["element"] != m:
+                continue
+            j, c = "uvw".index(lim["axis"]), cases.index(lim["load_case"])
+            x = j - 0.4 + width * (c + 0.5)
+            ax.hlines(lim["limit_mm"], x - width * 0.42, x + width * 0.42, color="tab:red",
+                      lw=2.2, zorder=4, label=None if limit_drawn else
+                      "deflection limit (over the case it applies to)")
+            limit_drawn = True
+            if not lim["satisfied"]:
+                ax.plot([x], [abs(lim["deflection_mm"])], "x", color="tab:red", ms=6, zorder=5)
+        ax.set_xticks(range(3), ["u (local)", "v (local)", "w (local)"], fontsize=8)
         ax.set_title(m, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-    axes[0, 0].set_ylabel("|deflection| (mm), red: limit")
+        if k % ncol == 0:
+            ax.set_ylabel("|static deflection| (mm)")
+    for k in range(len(mounts), nrow * ncol):
+        axes[k // ncol, k % ncol].axis("off")
     if cases:
-        fig.legend(fontsize=7, loc="upper right")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+        handles, labels = [], []
+        for ax in axes.flat:
+            h, lab = ax.get_legend_handles_labels()
+            handles += h
+            labels += lab
+        fig.legend(handles, labels, fontsize=7, loc="lower center",
+                   ncol=min(len(labels), 4), frameon=False)
+    fig.suptitle(title + "\n(a case without a red mark carries no limit on that axis; "
+                 "x: over its limit)", fontsize=9)
+    legend_rows = -(-(len(cases) + 1) // 4)
+    fig.tight_layout(rect=(0, (0.25 * legend_rows + 0.15) / (3.3 * nrow + 1.2), 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -311,10 +465,13 @@ def load_case_table(rows: Sequence[dict]) -> str:
                         table, "llrrrrrr")
 
 
-def limits_table(limits: Sequence[dict]) -> str:
-    """Declared deflection limits per load case with margin and pass/fail."""
+def limits_table(limits: Sequence[dict], keep: int | None = None) -> str:
+    """Declared deflection limits per load case with margin and pass/fail; with `keep`, a
+    longer list is cut to its `keep` smallest margins, worst first (the caller says where the
+    full table is)."""
+    shown = limits if keep is None else worst_first(limits, lambda r: r["margin_mm"], keep)[0]
     table = [[r["load_case"], r["element"], r["axis"], f"{r['deflection_mm']:.3f}",
               f"{r['limit_mm']:.3f}", f"{r['margin_mm']:.3f}",
-              "pass" if r["satisfied"] else "FAIL"] for r in limits]
+              "pass" if r["satisfied"] else "FAIL"] for r in shown]
     return format_table(["case", "element", "axis", "deflection mm", "limit mm", "margin mm",
                          ""], table, "lllrrrl")

@@ -75,11 +75,10 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
     if {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(terms):
         from mountopt.model.response import dsr_idle, reference_dsr_mm_s2
 
-        idle = dsr_idle(problem)
-        dsr = reference_dsr_mm_s2(idle)
+        idle = dsr_idle(problem)  # without a `dsr` point (rigid base): mount forces only
         forces = {m: float(np.linalg.norm(f)) for m, f in idle["mount_force_n"].items()}
         if "dsr_idle" in terms:
-            out["dsr_idle"] = dsr
+            out["dsr_idle"] = reference_dsr_mm_s2(idle)
         if "mount_force_peak" in terms:
             out["mount_force_peak"] = max(forces.values())
         if "mount_force_sum" in terms:

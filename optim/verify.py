@@ -211,29 +211,31 @@ def _identity_checks(system, modes: Modes, body: str, tracked_shapes,
         j = int(np.argmax(macs))
         matched[label] = j
         ok = bodies[j] == body and macs[j] >= 0.5
-        text = f"mode identity: {_tracked_mode(label, start.get(label))} is now " \
+        text = f"mode identity {_tracked_mode(label, start.get(label))} is now " \
                f"{_mode_now(modes, body, j)}"
         if label in checked and checked[label] != j:
             other = "no mode" if checked[label] is None else f"mode {checked[label] + 1}"
-            text += f"; the checks take {label} as {other} (by kinetic energy)"
+            text += (f"; the {label} checks use {other} (the mode with most {label} kinetic "
+                     "energy)")
         out.append(Check(text, float(macs[j]), 0.5,  # the value is the MAC
                          float(macs[j] - 0.5) if bodies[j] == body else -1.0, bool(ok), "MAC"))
     return out, matched
 
 
 def _tracked_mode(label: str, start: tuple[int, str] | None) -> str:
-    """'the mode tracked as engine.z (mode 10 at the start, engine vertical)'."""
-    what = f"the mode tracked as {label}" if "." in label else f"the solver's {label}"
-    return what if start is None else f"{what} (mode {start[0] + 1} at the start, {start[1]})"
+    """'engine.z: start mode 10 (engine vertical)': the label the solver followed and the
+    start mode it was given to."""
+    what = label if "." in label else f"of the solver's {label}"
+    return f"{what}:" if start is None else f"{what}: start mode {start[0] + 1} ({start[1]})"
 
 
 def _mode_now(modes: Modes, body: str, j: int) -> str:
-    """'mode 10, dominated by engine.x (fore-aft)': the body's DOF of largest KEF, the one its
+    """'mode 10, mostly engine.x (fore-aft)': the body's DOF of largest KEF, the one its
     name ('engine fore-aft') comes from; a mode of another body is said to be one."""
     if modes.dominant_bodies[j] != body:
         return f"mode {j + 1}, {modes.names[j]}: not a {body} mode"
     direction = modes.names[j].removeprefix(body.replace("_", " ") + " ")
-    return f"mode {j + 1}, dominated by {body}.{NAME_TO_AXIS[direction]} ({direction})"
+    return f"mode {j + 1}, mostly {body}.{NAME_TO_AXIS[direction]} ({direction})"
 
 
 def bound_checks(dp: DesignProblem, k, geometry: dict[str, np.ndarray] | None = None) -> list:

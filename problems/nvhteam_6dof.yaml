@@ -41,6 +41,13 @@ damping:
 excitation:
   idle_rpm: 1000                   # source idle speed
   order: 2                         # 2nd order: a 4-cylinder's firing (source FRF)
+  # The source's FRF drives a torque about the crank axis (body y) at 2 × rpm/60 with the
+  # maximum engine torque, 70 N·m, as its amplitude (as in nvhteam_13dof.yaml); on the rigid
+  # base, without a seat-rail point, `respond` gives the force each mount transmits.
+  harmonics:
+    - order: 2
+      moment_n_m: [0, 70, 0]
+  sweep_rpm: [600, 6000]
 
 # Static load cases: the source's six g-loads on the engine mass, F = m·g·[ax, ay, az] at the
 # engine CG (d'Alembert load in g; az = −1 is the engine weight). The source's x axis points

@@ -222,8 +222,8 @@ def test_tracked_mode_crosses_wheel_hop_and_identity_is_verified():
     # the identity line says which label, where it started and what it is now
     identity = [c for c in res.verification.checks if c.name.startswith("mode identity")]
     assert [c.name for c in identity] == [
-        "mode identity: the mode tracked as engine.z (mode 1 at the start, engine vertical) is "
-        "now mode 2, dominated by engine.z (vertical)"]
+        "mode identity engine.z: start mode 1 (engine vertical) is now mode 2, mostly "
+        "engine.z (vertical)"]
     assert identity[0].satisfied
 
 
@@ -249,9 +249,9 @@ def test_identity_line_names_the_label_the_start_and_the_mode_now():
     direction = {"engine.y": "lateral", "engine.z": "vertical"}[dominant[other]]
     assert ver.tracked == {"engine.x": other}
     assert ver.checks[-1].name == (
-        f"mode identity: the mode tracked as engine.x (mode {x + 1} at the start, engine "
-        f"fore-aft) is now mode {other + 1}, dominated by {dominant[other]} ({direction}); the "
-        f"checks take engine.x as mode {x + 1} (by kinetic energy)")
+        f"mode identity engine.x: start mode {x + 1} (engine fore-aft) is now mode "
+        f"{other + 1}, mostly {dominant[other]} ({direction}); the engine.x checks use mode "
+        f"{x + 1} (the mode with most engine.x kinetic energy)")
     assert ver.checks[-1].value == pytest.approx(1.0)  # its own shape: MAC 1
 
 
