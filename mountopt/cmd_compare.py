@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import yaml
 
 from mountopt import report
@@ -140,18 +141,46 @@ def _markdown(name, table, notes) -> str:
 
 
 def _bar_chart(path, name, rows) -> None:
+    from matplotlib.patches import Patch
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     plt = report.pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
     labels = [r["method"].replace(" (", "\n(") for r in rows]
     colors = ["tab:gray" if r["status"] == "bound" else "tab:green" if r["verified"]
               else "tab:red" for r in rows]
-    a1.bar(range(len(rows)), [r["objective"] or 0 for r in rows], color=colors)
-    a1.set_title("verified objective (green: verified, grey: lower bound)")
-    a2.bar(range(len(rows)), [r["wall_time_s"] or 0 for r in rows], color="tab:blue")
+    objectives = [r["objective"] or 0 for r in rows]
+    a1.bar(range(len(rows)), objectives, color=colors)
+    a1.set_ylim(0, max(max(objectives), 1e-12) * 1.6)  # room for the legend above the bars
+    a1.set_ylabel("objective (terms ÷ baseline, weighted)")
+    a1.set_title("objective of each method's design (lower is better)", fontsize=9)
+    a1.legend(handles=[Patch(color="tab:green", label="verified by numpy: meets every "
+                             "constraint"),
+                       Patch(color="tab:red", label="not verified: violates a constraint"),
+                       Patch(color="tab:gray", label="certified lower bound (no design)")],
+              fontsize=7, loc="upper left", framealpha=0.9)
+    # a wall time the method did not measure (0 s: the bound row) has no bar on a log axis
+    times = [r["wall_time_s"] if r["wall_time_s"] and r["wall_time_s"] > 0 else np.nan
+             for r in rows]
+    a2.bar(range(len(rows)), times, color="tab:blue")
+    for i, t in enumerate(times):
+        if np.isnan(t):
+            a2.annotate("not timed", (i, 0), xycoords=("data", "axes fraction"),
+                        xytext=(0, 4), textcoords="offset points", ha="center", fontsize=7,
+                        rotation=90, va="bottom")
     a2.set_yscale("log")
-    a2.set_title("wall time (s)")
+    a2.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    a2.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    a2.yaxis.set_minor_formatter(NullFormatter())
+    valid = [t for t in times if not np.isnan(t)]
+    if valid:
+        a2.set_ylim(min(valid) / 3, max(valid) * 3)
+    a2.set_ylabel("wall time (s)")
+    a2.set_title("wall time of one run (log scale)", fontsize=9)
     for ax in (a1, a2):
-        ax.set_xticks(range(len(rows)), labels, fontsize=6, rotation=30, ha="right")
+        ax.set_xlim(-0.6, len(rows) - 0.4)
+        ax.set_xticks(range(len(rows)), labels, fontsize=6.5, rotation=30, ha="right")
+        ax.grid(axis="y", alpha=0.3, which="both")
     fig.suptitle(f"{name}: solver comparison", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -80,17 +80,65 @@ def run(args) -> int:
         else EXIT_NOT_MET
 
 
+TERM_AXIS = {"dsr_idle": "DSR acceleration at idle (mm/s²)",
+             "mount_force_peak": "largest mount force at idle (N)",
+             "mount_force_sum": "sum of the mount forces at idle (N)"}
+
+
+def distinct_designs(points: list[dict]) -> list[dict]:
+    """The verified designs as found, one per distinct (deflection, NVH) pair, each with the
+    ε values that returned it (several ε often return one design)."""
+    out: list[dict] = []
+    for p in points:
+        if not p["verified"]:
+            continue
+        for d in out:
+            if np.isclose(d["max_deflection_mm"], p["max_deflection_mm"], rtol=1e-6) and \
+                    np.isclose(d["nvh"], p["nvh"], rtol=1e-6):
+                d["epsilons"].append(p["epsilon_mm"])
+                break
+        else:
+            out.append({"max_deflection_mm": p["max_deflection_mm"], "nvh": p["nvh"],
+                        "epsilons": [p["epsilon_mm"]]})
+    return sorted(out, key=lambda d: d["max_deflection_mm"])
+
+
+def envelope(designs: list[dict]) -> tuple[list[float], list[float]]:
+    """The best NVH found with deflection ≤ x, as a step (no design between found ones)."""
+    xs, ys, best = [], [], np.inf
+    for d in designs:
+        if d["nvh"] < best:
+            best = d["nvh"]
+            xs.append(d["max_deflection_mm"])
+            ys.append(best)
+    return xs, ys
+
+
 def plot(path, problem, out, sw) -> None:
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
     plt = report.pyplot()
     term = out["term"]
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
-    pts = [p for p in out["points"] if p["verified"]]
-    ax.plot([p["max_deflection_mm"] for p in pts], [p["nvh"] for p in pts], "o-",
-            color="tab:blue", ms=4, label="Pareto front (verified IPOPT)")
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    designs = distinct_designs(out["points"])
+    if designs:
+        xs, ys = envelope(designs)
+        right = max(d["max_deflection_mm"] for d in designs)
+        ax.step(xs + [right], ys + [ys[-1]], where="post", color="tab:blue", lw=1.2,
+                label="best verified design with deflection ≤ x (step: nothing found between)")
+        for d in designs:
+            n = len(d["epsilons"])
+            ax.plot(d["max_deflection_mm"], d["nvh"], "o", color="tab:blue",
+                    ms=4 + 1.5 * min(n, 8) ** 0.5 * 2, mfc="white" if n > 1 else "tab:blue")
+            if n > 1:
+                ax.annotate(f"{n} ε", (d["max_deflection_mm"], d["nvh"]), xytext=(6, 4),
+                            textcoords="offset points", fontsize=7, color="tab:blue")
+        ax.plot([], [], "o", color="tab:blue", ms=5,
+                label="verified design as found (hollow: returned for several ε)")
     bad = [p for p in out["points"] if not p["verified"]]
+    for p in bad:
+        ax.axvline(p["epsilon_mm"], color="tab:red", lw=0.6, alpha=0.5)
     if bad:
-        for p in bad:
-            ax.axvline(p["epsilon_mm"], color="tab:red", lw=0.6, alpha=0.5)
         ax.plot([], [], color="tab:red", lw=0.6, label="ε with no verified design")
     if sw is not None:
         key = "dsr_idle_mm_s2" if term == "dsr_idle" else None
@@ -101,11 +149,16 @@ def plot(path, problem, out, sw) -> None:
         b = out["baseline"]
         ax.plot([b["max_deflection_mm"]], [b["nvh"]], "s", color="tab:orange", label="baseline")
     ax.set_xlabel("max static mount deflection over the load cases (mm)")
-    ax.set_ylabel(term)
+    ax.set_ylabel(TERM_AXIS.get(term, term))
     ax.set_yscale("log")
+    # labelled ticks at 1, 2, 5 × 10^k: a log axis with one decade still reads
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
-    ax.set_title(f"{problem.name}: NVH vs durability", fontsize=10)
+    ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
+    ax.set_title(f"{problem.name}: NVH against durability (ε-constraint, every point verified)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -361,37 +361,40 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
     (model.response.sweep)."""
     plt = pyplot()
     rpm = np.asarray(sweep["rpm"])
-    fig, ax = plt.subplots(figsize=(10, 4.8))
+    fig, ax = plt.subplots(figsize=(11, 4.8))
     total = np.asarray(sweep["dsr_acceleration_mm_s2"])
     # the total underneath, wide and pale: an order that makes up most of it stays visible
-    ax.semilogy(rpm, total, color="0.55", lw=4.5, alpha=0.45, zorder=1,
-                label="root-sum-square of the orders")
-    if len(sweep["per_order"]) > 1:
+    if len(sweep["per_order"]) == 1:
+        ax.semilogy(rpm, total, color="black", lw=1.3,
+                    label=f"order {next(iter(sweep['per_order'])):g} (the only order)")
+    else:
+        ax.semilogy(rpm, total, color="0.55", lw=4.5, alpha=0.45, zorder=1,
+                    label="root-sum-square of the orders")
         for order, acc in sweep["per_order"].items():
             ax.semilogy(rpm, acc, lw=1.1, zorder=3, label=f"order {order:g}")
     ax.plot([idle["rpm"]], [idle["dsr_acceleration_mm_s2"]], "o", color="tab:red", zorder=5,
             label=f"idle {idle['rpm']:g} rpm: {idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
     lo = max(float(np.nanmin([np.nanmin(a) for a in sweep["per_order"].values()])), 1e-6)
     hi = float(np.nanmax(total))
-    ax.set_ylim(lo / 2, hi * 30)  # headroom above the curves for the resonance numbers
+    ax.set_ylim(lo / 2, hi * 6)  # headroom above the curves for the resonance numbers
     xs = spread_labels([r["rpm"] for r in resonances], 0.022 * (rpm[-1] - rpm[0]))
     listing = []
     for i, (r, x) in enumerate(zip(resonances, xs, strict=True), 1):
         ax.axvline(r["rpm"], color="tab:gray", lw=0.6, ls="--", zorder=0)
-        ax.annotate(str(i), (r["rpm"], hi * 4), xytext=(x, hi * 12), fontsize=7,
+        ax.annotate(str(i), (r["rpm"], hi * 2.2), xytext=(x, hi * 3.6), fontsize=7,
                     ha="center", va="center", color="0.25",
                     arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5})
         listing.append(f"{i}: {r['name']} {r['frequency_hz']:.1f} Hz × order {r['order']:g}"
                        f" at {r['rpm']:.0f} rpm")
     if listing:
-        fig.text(0.745, 0.88, "resonances (dashed lines)\n" + "\n".join(listing),
-                 fontsize=6.5, va="top", ha="left", family="monospace")
+        ax.text(1.02, 1.0, "resonances (dashed lines)\n" + "\n".join(listing),
+                transform=ax.transAxes, fontsize=6.5, va="top", ha="left", family="monospace")
     ax.set_xlabel("engine speed (rpm)")
     ax.set_ylabel("DSR acceleration (mm/s²)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="lower right", framealpha=0.9)
-    fig.tight_layout(rect=(0, 0, 0.74 if listing else 1, 1))
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0), framealpha=0.9)
+    fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
