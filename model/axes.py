@@ -98,22 +98,26 @@ def axes_report(system: System, body: str) -> dict | None:
     }
 
 
-def axes_lines(rep: dict) -> list[str]:
-    """The axes report as text lines (mm, degrees)."""
-    def vec(v):
-        return "[" + ", ".join(f"{x:+.3f}" for x in v) + "]"
+def axes_rows(rep: dict) -> list[list[str]]:
+    """[axis, direction, through (mm), rate N/mm, pitch mm, angle to the crank axis] rows."""
+    def vec(v, fmt):
+        return "[" + ", ".join(format(x, fmt) for x in v) + "]"
 
-    lines = [f"axes of {rep['body']} (CG {vec(rep['cg_mm'])} mm):"]
+    def ang(a):
+        return "-" if a is None else f"{a:.1f}"
+
+    rows = []
     if rep["crank_axis"] is not None:
-        lines.append(f"  crank axis          {vec(rep['crank_axis'])}")
+        rows.append(["crank axis", vec(rep["crank_axis"], "+.3f"), "", "", "", "0.0"])
     if rep["torque_roll_axis"] is not None:
         t = rep["torque_roll_axis"]
-        lines.append(f"  torque-roll axis    {vec(t['direction'])} through the CG, "
-                     f"{t['angle_to_crank_deg']:.1f}° to the crank axis")
+        rows.append(["torque-roll axis", vec(t["direction"], "+.3f"), "the CG", "", "",
+                     ang(t["angle_to_crank_deg"])])
     for i, a in enumerate(rep["elastic_axes"], 1):
-        ang = "" if a["angle_to_crank_deg"] is None else \
-            f", {a['angle_to_crank_deg']:.1f}° to the crank axis"
-        lines.append(f"  elastic axis {i}      {vec(a['direction'])} through "
-                     f"{vec(a['point_mm'])} mm, {a['rate_n_per_mm']:.1f} N/mm, pitch "
-                     f"{a['pitch_mm']:.1f} mm{ang}")
-    return lines
+        rows.append([f"elastic axis {i}", vec(a["direction"], "+.3f"),
+                     vec(a["point_mm"], ".0f"), f"{a['rate_n_per_mm']:.1f}",
+                     f"{a['pitch_mm']:.1f}", ang(a["angle_to_crank_deg"])])
+    return rows
+
+
+AXES_HEADERS = ["axis", "direction", "through (mm)", "rate N/mm", "pitch mm", "° to crank"]

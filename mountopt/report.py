@@ -46,10 +46,35 @@ def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATIO
     return band is not None and band[0] < freq_hz < band[1]
 
 
+SHAPE_NOTE = (
+    "shape: the mass-normalised mode shape (φᵀMφ = 1) per DOF, translations in 1/√kg, "
+    "rotations in rad/(m·√kg) (SI: multiply by a modal amplitude in √kg·m); at_elements: in "
+    "the same normalisation, the motion of each element's point on its `body` in global x y z "
+    "and the element's deflection in its local u v w, both in mm/(√kg·m). Signs: the largest "
+    "mass-weighted entry of each mode is positive."
+)
+
+
+def element_motion(system: System, shape: np.ndarray) -> dict[str, dict]:
+    """Per element: its point's global displacement on `body` and its local deflection (mm
+    per unit modal coordinate, SI shape)."""
+    from mountopt.model import units
+    from mountopt.model.system import element_deflection_map, point_kinematics
+
+    return {e.name: {"body_point_xyz": units.to_mm(
+                         point_kinematics(system, e.body_a, e.point) @ shape).tolist(),
+                     "deflection_uvw": units.to_mm(
+                         element_deflection_map(system, e) @ shape).tolist()}
+            for e in system.elements}
+
+
 def modes_dict(system: System, modes: Modes, f_exc: float | None,
-               ratio: float = ISOLATION_RATIO) -> dict:
+               ratio: float = ISOLATION_RATIO, shapes: bool = False,
+               axes_body: str | None = None) -> dict:
     """Machine-readable modal results (the `mountopt modes --json` payload); `ratio` is the
-    isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks."""
+    isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks. With
+    `shapes`, each mode's shape per DOF and at each element; with `axes_body`, that body's
+    torque-roll and elastic axes (model.axes)."""
     tra = tra_angles_deg(system, modes)
     out_modes = []
     names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
@@ -67,16 +92,25 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None,
         }
         if tra is not None:
             entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])
+        if shapes:
+            phi = modes.shapes[:, j]
+            entry["shape"] = {lab: float(phi[i]) for i, lab in enumerate(modes.dof_labels)}
+            entry["at_elements"] = element_motion(system, phi)
         out_modes.append(entry)
-    return {
+    out = {
         "problem": system.name,
         "excitation_hz": f_exc,
         "isolation_ratio": ratio,
         "isolation_band_hz": isolation_band(f_exc, ratio),
         "dofs": list(modes.dof_labels),
         "modes": out_modes,
-        "notes": KEF_NOTE,
+        "notes": KEF_NOTE + (" " + SHAPE_NOTE if shapes else ""),
     }
+    if axes_body is not None:
+        from mountopt.model.axes import axes_report
+
+        out["axes"] = axes_report(system, axes_body)
+    return out
 
 
 TERMINAL_WIDTH = 100  # terminal tables wrap their widest text column to stay within this
@@ -219,6 +253,23 @@ def write_modes_csv(path: Path, report: dict) -> None:
              *(m["body_energy"][b] for b in bodies), *(m["kef"][d] for d in dofs)]
             for m in report["modes"]]
     write_csv(path, headers, rows)
+
+
+def write_mode_shapes_csv(path: Path, report: dict) -> None:
+    """One row per mode and entry: the DOFs' shape, then each element's point motion (global
+    x y z) and deflection (local u v w); units as SHAPE_NOTE says."""
+    rows = []
+    for m in report["modes"]:
+        head = [m["number"], m["frequency_hz"], m["name"]]
+        rows += [[*head, "dof", dof, "", v, "1/sqrt(kg) | rad/(m sqrt(kg))"]
+                 for dof, v in m["shape"].items()]
+        for el, mo in m["at_elements"].items():
+            rows += [[*head, "element point", el, a, v, "mm/(sqrt(kg) m)"]
+                     for a, v in zip("xyz", mo["body_point_xyz"], strict=True)]
+            rows += [[*head, "element deflection", el, a, v, "mm/(sqrt(kg) m)"]
+                     for a, v in zip("uvw", mo["deflection_uvw"], strict=True)]
+    write_csv(path, ["mode", "frequency_hz", "name", "kind", "where", "component", "value",
+                     "unit"], rows)
 
 
 # ----------------------------------------------------------------------------------- plots

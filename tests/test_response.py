@@ -405,10 +405,27 @@ def test_missing_dsr_or_excitation_names_the_key():
     raw = sdof().raw
     no_dsr = from_dict({k: v for k, v in raw.items() if k != "dsr"})
     with pytest.raises(ProblemError, match=r": dsr: .*`dsr` section"):
-        dsr_idle(no_dsr)
+        dsr_row(no_dsr)
     no_ex = from_dict({k: v for k, v in raw.items() if k != "excitation"})
     with pytest.raises(ProblemError, match=r": excitation: .*`excitation` section"):
         sweep(no_ex)
+
+
+def test_rigid_base_without_dsr_gives_the_mount_forces():
+    """No `dsr` point (an engine on a rigid base): dsr_idle and sweep give the transmitted
+    force, the 1-DOF closed form |k·X| = k·F/√((k − mω²)² + (cω)²) of the spring alone (its
+    viscous part is in `element_forces` too: |k + icω|·|X|), and no DSR values."""
+    raw = sdof().raw
+    no_dsr = from_dict({k: v for k, v in raw.items() if k != "dsr"})
+    idle = dsr_idle(no_dsr)
+    assert idle["dsr_acceleration_mm_s2"] is None and idle["dsr"] is None
+    w = 2 * np.pi * 600 / 60
+    amp, _ = closed_form(w)
+    expected = abs(K1 + 1j * C1 * w) * amp
+    assert idle["mount_force_n"]["spring"][2] == pytest.approx(expected, rel=1e-9)
+    sw = sweep(no_dsr, rpm=[600.0, 900.0])
+    assert sw["dsr_acceleration_mm_s2"] is None and sw["orders"] == [1.0]
+    assert sw["mount_force_n"]["spring"][0, 2] == pytest.approx(expected, rel=1e-9)
 
 
 def test_new_stiffness_without_rates_is_refused_when_loss_factors_exist():
