@@ -53,9 +53,10 @@ def frequency_range_hz(problem) -> np.ndarray:
 
 
 def transmissibility(problem, hz=None) -> dict:
-    """Per unit load: mount force amplitudes, their resultant and the DSR acceleration against
-    frequency (numpy arrays). Keys: frequency_hz, body, method, loads: {label: {unit,
-    mount_force_n: {mount: (nf,)}, total_force_n: (nf,), dsr_acceleration_mm_s2: (nf,) | None}}."""
+    """Per unit load (those the body's DOFs take): mount force amplitudes, their resultant
+    and the DSR acceleration against frequency (numpy arrays). Keys: frequency_hz, body,
+    method, loads: {label: {unit, mount_force_n: {mount: (nf,)}, total_force_n: (nf,),
+    dsr_acceleration_mm_s2: (nf,) | None}}."""
     body = problem.spec.excitation.body
     hz = frequency_range_hz(problem) if hz is None else np.atleast_1d(np.asarray(hz, float))
     w = units.hz_to_rad_s(hz)
@@ -67,6 +68,8 @@ def transmissibility(problem, hz=None) -> dict:
     loads = {}
     for label, (wrench, unit) in unit_loads(problem, body).items():
         F = generalized_force(system, body, wrench[:3], wrench[3:])
+        if not F.any():  # a load along DOFs the body lacks does no work: nothing to show
+            continue
         X = dyn.solve(w, F, dyn.reference)
         f = element_forces(system, X, omega=w)
         total = sum(f[m] @ rot[m].T for m in mounts)  # global axes, (nf, 3)

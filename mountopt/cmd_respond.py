@@ -17,7 +17,9 @@ from mountopt.common import add_file_arguments, clear_stale, load, print_json, r
 
 TOP_MODES = 5
 SHOWN_LIMITS = 12  # a longer deflection-limit table prints its smallest margins first
-OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "load_cases.csv", "load_cases.png")
+OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "mount_forces_vs_rpm.png",
+           "transmissibility.csv", "transmissibility.png", "dsr_frf.png", "load_cases.csv",
+           "load_cases.png")
 
 
 def add_arguments(parser):
@@ -146,15 +148,13 @@ PARTS = ("harmonic", "load_cases")
 
 
 def _nothing_to_run(problem):
-    """The error for a file that supports neither part, naming the first section it lacks."""
-    spec = problem.spec
-    key = next((k for k in ("excitation", "dsr") if getattr(spec, k) is None), "load_cases")
-    declared = [f"`{k}`" for k in ("excitation", "dsr") if getattr(spec, k) is not None]
-    return problem.error(key, "(missing)",
-                         "respond needs an `excitation` and a `dsr` section (the harmonic "
-                         "response: idle_rpm and engine or harmonics; the driver's seat rail "
-                         "point) or a `load_cases` section (the static load cases); this file "
-                         f"declares {' and '.join(declared) + ' only' if declared else 'none'}")
+    """The error for a file that supports neither part."""
+    ex = problem.spec.excitation
+    return problem.error("excitation", "(missing)" if ex is None else "(no forces)",
+                         "respond needs an `excitation` section with its forces (`engine` or "
+                         "`harmonics`; a `dsr` point adds the seat-rail acceleration) or a "
+                         "`load_cases` section (the static load cases); this file declares "
+                         "neither")
 
 
 def _run_harmonic(problem, method):
@@ -168,6 +168,9 @@ def _run_harmonic(problem, method):
 
 def _write_harmonic(out, problem, idle, sw, res) -> list[str]:
     """sweep.csv and the plots; returns the names written."""
+    from mountopt import response_plots as rp
+    from mountopt.model.transmissibility import transmissibility
+
     _sweep_csv(out / "sweep.csv", sw)
     written = ["sweep.csv"]
     if idle["dsr"] is not None:
@@ -175,6 +178,17 @@ def _write_harmonic(out, problem, idle, sw, res) -> list[str]:
                               f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
                               f"({idle['method']})")
         written.append("dsr_sweep.png")
+    rp.plot_mount_forces_rpm(out / "mount_forces_vs_rpm.png", sw, idle, res,
+                             f"{problem.name}: force each mount transmits, against engine "
+                             f"speed (all orders; {sw['mount_force_method']} solve)")
+    tr = transmissibility(problem)
+    band = report.isolation_band(problem.excitation_hz, report.isolation_ratio(problem.spec)[0])
+    rp.transmissibility_csv(out / "transmissibility.csv", tr)
+    rp.plot_transmissibility(out / "transmissibility.png", tr, problem, band)
+    written += ["mount_forces_vs_rpm.png", "transmissibility.csv", "transmissibility.png"]
+    if idle["dsr"] is not None:
+        rp.plot_dsr_frf(out / "dsr_frf.png", tr, problem, band)
+        written.append("dsr_frf.png")
     return written
 
 

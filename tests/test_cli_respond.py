@@ -198,19 +198,51 @@ def test_forced_modal_method_reports_direct_reference(tmp_path, capsys):
     assert any("reference" in n for n in payload["notes"])
 
 
-@pytest.mark.parametrize("missing", ["excitation", "dsr"])
-def test_file_supporting_neither_part_exits_2_naming_the_key(tmp_path, capsys, missing):
-    # no harmonic response without excitation and dsr, no load cases without load_cases
-    path = write(tmp_path, problem_dict(**{missing: None, "load_cases": None}))
+def test_file_supporting_neither_part_exits_2_naming_the_key(tmp_path, capsys):
+    # no harmonic response without excitation, no load cases without load_cases
+    path = write(tmp_path, problem_dict(excitation=None, load_cases=None))
     assert main(["respond", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert f"{path}: {missing}: '(missing)': respond needs an `excitation` and a `dsr`" in err
+    assert f"{path}: excitation: '(missing)': respond needs an `excitation` section" in err
     assert "or a `load_cases` section" in err
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("missing", ["excitation", "dsr"])
-def test_without_the_harmonic_sections_the_load_cases_still_run(tmp_path, capsys, missing):
+HARMONIC_FILES = ["dsr_frf.png", "dsr_sweep.png", "mount_forces_vs_rpm.png", "sweep.csv",
+                  "transmissibility.csv", "transmissibility.png"]
+
+
+def test_rigid_base_without_dsr_gives_the_mount_forces(tmp_path, capsys):
+    """An engine on a rigid base without a seat-rail point: the harmonic part runs for the
+    mount forces (the DSR point does not enter them: the same forces as with it), with no DSR
+    values and no DSR plots."""
+    out = tmp_path / "out"
+    assert main(["respond", str(write(tmp_path, problem_dict())), "--json",
+                 "--out", str(out)]) == 0
+    full = json.loads(capsys.readouterr().out)
+    path = write(tmp_path, problem_dict(dsr=None), "no_dsr.yaml")
+    assert main(["respond", str(path), "--json", "--out", str(out)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["parts"] == {"harmonic": True, "load_cases": True}
+    idle = payload["idle"]
+    assert idle["dsr_acceleration_mm_s2"] is None and idle["top_modes"] is None
+    for m, f in full["idle"]["mount_force_n"].items():
+        np.testing.assert_allclose(idle["mount_force_n"][m], f, rtol=1e-12)
+        np.testing.assert_allclose(payload["sweep"]["mount_force_n"][m],
+                                   full["sweep"]["mount_force_n"][m], rtol=1e-12)
+    assert payload["sweep"]["dsr_acceleration_mm_s2"] is None
+    folder = out / "respond_case"
+    assert not (folder / "dsr_sweep.png").exists() and not (folder / "dsr_frf.png").exists()
+    assert (folder / "mount_forces_vs_rpm.png").is_file()
+    with (folder / "sweep.csv").open() as fh:
+        assert not any(h.startswith("dsr") for h in next(csv.reader(fh)))
+    assert main(["respond", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "mount forces only" in text and "DSR acceleration at idle" not in text
+
+
+def test_without_the_harmonic_sections_the_load_cases_still_run(tmp_path, capsys):
+    missing = "excitation"
     """The static load-case report needs no DSR (review L11): respond runs it alone, says so,
     and removes the harmonic files an earlier full run of the same name left."""
     out, folder = tmp_path / "out", tmp_path / "out" / "respond_case"
@@ -237,11 +269,12 @@ def test_without_the_harmonic_sections_the_load_cases_still_run(tmp_path, capsys
 
 def test_shipped_problem_without_dsr_reports_its_load_cases(tmp_path, capsys):
     # problems/nvhteam_6dof.yaml declares 6 load cases and 54 limits (3 mounts × 3 axes × 6)
-    # but no dsr
+    # and its source's crank torque, but no dsr: mount forces without a DSR
     assert main(["respond", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
                  "--out", str(tmp_path)]) == 0
     payload = json.loads(capsys.readouterr().out)
-    assert payload["parts"] == {"harmonic": False, "load_cases": True}
+    assert payload["parts"] == {"harmonic": True, "load_cases": True}
+    assert payload["idle"]["dsr_acceleration_mm_s2"] is None
     assert len(payload["load_cases"]) == 6 and len(payload["limits"]) == 54
 
 
@@ -269,6 +302,6 @@ def test_rerun_without_load_cases_removes_the_older_load_case_files(tmp_path, ca
     path = write(tmp_path, problem_dict(load_cases=None), "nolc.yaml")
     assert main(["respond", str(path), "--out", str(out)]) == 0
     assert "wrote" in capsys.readouterr().out
-    assert sorted(p.name for p in folder.iterdir()) == [
-        "dsr_sweep.png", "notes.txt", "response.json", "sweep.csv"]
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        HARMONIC_FILES + ["notes.txt", "response.json"])
     assert (folder / "notes.txt").read_text() == "mine\n"

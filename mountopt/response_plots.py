@@ -1,0 +1,158 @@
+"""Response plots of `respond`: transmissibility and DSR FRF per unit load (against Hz, with
+the rpm of the main order on a second axis and the orders at idle marked) and the mount forces
+against rpm. matplotlib is imported lazily (report.pyplot)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from mountopt import report
+from mountopt.model import units
+
+
+def _hz_axis(ax, problem, band) -> None:
+    """Log Hz axis, rpm of `excitation.order` on top, the orders at idle and the isolation band
+    marked."""
+    ex = problem.spec.excitation
+    order = float(ex.order)
+    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(_plain())
+    ax.set_xlabel("frequency (Hz)")
+    top = ax.secondary_xaxis("top", functions=(lambda f: units.hz_to_rpm(f, order),
+                                               lambda r: units.rpm_to_hz(r, order)))
+    top.set_xlabel(f"engine speed for order {order:g} (rpm)", fontsize=8)
+    top.tick_params(labelsize=7)
+    top.xaxis.set_major_formatter(_plain())
+    if band is not None:
+        ax.axvspan(*band, color="tab:red", alpha=0.08)
+    for k, o in enumerate(_orders(problem)):
+        f = units.rpm_to_hz(ex.idle_rpm, o)
+        ax.axvline(f, color="tab:red", lw=0.9, ls=("--", ":", "-.")[k % 3],
+                   label=f"order {o:g} at idle: {f:.1f} Hz")
+
+
+def _plain():
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _: f"{v:g}")
+
+
+def _orders(problem) -> list[float]:
+    from mountopt.model.excitation import orders
+
+    return orders(problem)
+
+
+def _log_y(ax) -> None:
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(base=10, numticks=12))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def plot_transmissibility(path: Path, tr: dict, problem, band) -> None:
+    """Per unit load (one panel each): the force each mount transmits and their resultant."""
+    plt = report.pyplot()
+    loads = tr["loads"]
+    hz = tr["frequency_hz"]
+    n = len(loads)
+    ncol = 2
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(12, 4.1 * nrow + 0.8), squeeze=False)
+    for k, (label, d) in enumerate(loads.items()):
+        ax = axes[k // ncol, k % ncol]
+        for m, f in d["mount_force_n"].items():
+            ax.plot(hz, f, lw=1.0, label=m)
+        ax.plot(hz, d["total_force_n"], color="black", lw=1.6,
+                label="resultant of the mount forces (vector sum)")
+        _hz_axis(ax, problem, band)
+        _log_y(ax)
+        ax.set_ylabel(f"transmitted force (N per {d['unit']})")
+        ax.set_title(f"unit {label} at the {tr['body']} CG", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    for k in range(n, nrow * ncol):
+        axes[k // ncol, k % ncol].axis("off")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=7,
+               frameon=False)
+    fig.suptitle(f"{problem.name}: force transmissibility per unit load ({tr['method']} "
+                 "solve; shaded: isolation band)", fontsize=10)
+    fig.tight_layout(rect=(0, 0.08 if nrow == 1 else 0.05, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_dsr_frf(path: Path, tr: dict, problem, band) -> None:
+    """DSR acceleration per unit load against frequency (accelerance at the seat rail)."""
+    plt = report.pyplot()
+    hz = tr["frequency_hz"]
+    groups = [(p, u) for p, u in (("force", "N"), ("crank torque", "N·m"))
+              if any(label.startswith(p) for label in tr["loads"])]
+    fig, axes = plt.subplots(1, len(groups), figsize=(6 * len(groups), 4.6), squeeze=False)
+    for ax, (prefix, unit) in zip(axes[0], groups, strict=True):
+        for label, d in tr["loads"].items():
+            if label.startswith(prefix):
+                ax.plot(hz, d["dsr_acceleration_mm_s2"], lw=1.2, label=f"unit {label}")
+        _hz_axis(ax, problem, band)
+        _log_y(ax)
+        ax.set_ylabel(f"DSR acceleration (mm/s² per {unit})")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="lower left", framealpha=0.9)
+    d = problem.spec.dsr
+    fig.suptitle(f"{problem.name}: DSR {d.direction} acceleration per unit load at the "
+                 f"{tr['body']} CG ({tr['method']} solve; shaded: isolation band)", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_mount_forces_rpm(path: Path, sw: dict, idle: dict, resonances: Sequence[dict],
+                          title: str) -> None:
+    """Amplitude of each mount's force (RSS over its local axes and the orders) against rpm,
+    from the sweep (the data of sweep.csv)."""
+    plt = report.pyplot()
+    rpm = np.asarray(sw["rpm"])
+    fig, ax = plt.subplots(figsize=(10, 4.6))
+    for m, f in sw["mount_force_n"].items():
+        mag = np.sqrt((np.asarray(f) ** 2).sum(axis=1))
+        line, = ax.plot(rpm, mag, lw=1.2, label=m)
+        at_idle = float(np.linalg.norm(idle["mount_force_n"][m]))
+        ax.plot([idle["rpm"]], [at_idle], "o", color=line.get_color(), ms=4)
+    ax.axvline(idle["rpm"], color="tab:red", lw=1, label=f"idle {idle['rpm']:g} rpm (dots)")
+    for k, r in enumerate(resonances):
+        ax.axvline(r["rpm"], color="tab:gray", lw=0.6, ls="--",
+                   label="resonance of an engine mode with an order" if k == 0 else None)
+    _log_y(ax)
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("mount force amplitude (N)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def transmissibility_csv(path: Path, tr: dict) -> None:
+    """One row per frequency: every load's mount forces, resultant and DSR acceleration."""
+    headers, cols = ["frequency_hz"], [tr["frequency_hz"]]
+    for label, d in tr["loads"].items():
+        key = label.replace(" ", "_")
+        per = "n_per_n" if d["unit"] == "N" else "n_per_n_m"
+        for m, f in d["mount_force_n"].items():
+            headers.append(f"{key}_{m}_force_{per}")
+            cols.append(f)
+        headers.append(f"{key}_resultant_force_{per}")
+        cols.append(d["total_force_n"])
+        if d["dsr_acceleration_mm_s2"] is not None:
+            headers.append(f"{key}_dsr_mm_s2_per_{d['unit'].replace('·', '_').lower()}")
+            cols.append(d["dsr_acceleration_mm_s2"])
+    report.write_csv(path, headers, np.column_stack(cols).tolist())
