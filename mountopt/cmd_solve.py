@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import yaml
@@ -98,8 +99,8 @@ def run(args) -> int:
     if relaxation is not None and relaxation.certified_infeasible:
         payload = infeasible_payload(dp, relaxation)
         report.write_json(out / "result.json", payload)
-        (out / "report.md").write_text(infeasible_md(dp, relaxation))
-        clear_stale(out, OUTPUTS, {"result.json", "report.md"})
+        write_reports(out, dp, infeasible_md(dp, relaxation), with_design=False)
+        clear_stale(out, OUTPUTS, {"result.json", "report.md", "report.html"})
         if args.json:
             print_json(payload)
         else:
@@ -313,16 +314,17 @@ def design_yaml(dp, result) -> dict:
     return data
 
 
-OUTPUTS = ("result.json", "design.yaml", "report.md", "mode_map.png", "dsr_vs_rpm.png")
+OUTPUTS = ("result.json", "design.yaml", "report.md", "report.html", "mode_map.png",
+           "dsr_vs_rpm.png")
 
 
 def write_outputs(out, dp, result, payload) -> set[str]:
     """Write the solve's files into `out`; returns the names written. Without a verified
     design only result.json and report.md (which says why)."""
     report.write_json(out / "result.json", payload)
-    (out / "report.md").write_text(report_md(dp, result, payload))
     if not design_returned(result):
-        return {"result.json", "report.md"}
+        write_reports(out, dp, report_md(dp, result, payload), with_design=False)
+        return {"result.json", "report.md", "report.html"}
     what = ("the optimal rates" if _label(result) == "optimum" else
             "the rates of a design that meets every constraint but is NOT a converged optimum")
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
@@ -336,11 +338,30 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     report.plot_mode_map(out / "mode_map.png", {"start": before, _label(result): after},
                          f"{dp.problem.name}: modes before / after",
                          report.declared_windows(dp.problem.spec))
-    written = {"result.json", "design.yaml", "report.md", "mode_map.png"}
-    if dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None:
+    written = {"result.json", "design.yaml", "report.md", "report.html", "mode_map.png"}
+    if _has_dsr(dp):
         _plot_dsr(out / "dsr_vs_rpm.png", dp, result)
         written.add("dsr_vs_rpm.png")
+    write_reports(out, dp, report_md(dp, result, payload))  # after the plots it embeds
     return written
+
+
+def _has_dsr(dp) -> bool:
+    spec = dp.problem.spec
+    return spec.dsr is not None and spec.excitation is not None and (
+        spec.excitation.engine is not None or bool(spec.excitation.harmonics))
+
+
+def write_reports(out, dp, md: str, with_design: bool = True) -> None:
+    """report.md and report.html: the same report, the HTML one self-contained (its plots
+    inlined, the problem file and the design written beside it appended verbatim)."""
+    from mountopt.html_report import write_html_report
+
+    (out / "report.md").write_text(md)
+    files = {f"problem file ({dp.problem.path})": Path(dp.problem.path).read_text()}
+    if with_design:
+        files["design.yaml (this run's design)"] = (out / "design.yaml").read_text()
+    write_html_report(out / "report.html", md, f"{dp.problem.name}: mountopt solve", files)
 
 
 def _band(dp):
@@ -409,7 +430,10 @@ def report_md(dp, result, payload) -> str:
                      f"{a.get('label', '')} | {b['frequency_hz']:.3f} | {b['name']} | "
                      f"{b.get('tracked_as', '')} | {b['decoupling_percent']:.1f} |")
     lines += ["", _tracking_note(dp, payload, label)]
-    lines += ["", "Plots: `mode_map.png`, `dsr_vs_rpm.png` (when the problem declares a DSR).", ""]
+    lines += ["", "## Plots", "", "![modes at the start and at the design](mode_map.png)", ""]
+    if _has_dsr(dp):
+        lines += ["![DSR acceleration against engine speed, start and design](dsr_vs_rpm.png)",
+                  ""]
     return "\n".join(lines)
 
 

@@ -95,7 +95,8 @@ def test_no_design_is_written_when_no_case_gives_one(tmp_path, capsys):
     code = main(["solve", str(path), "--out", str(out)])
     text = capsys.readouterr().out
     assert code == 1
-    assert sorted(p.name for p in folder.iterdir()) == ["report.md", "result.json"]
+    assert sorted(p.name for p in folder.iterdir()) == ["report.html", "report.md",
+                                                        "result.json"]
     assert "IPOPT not run" in text and "no design returned" in text
     assert "optimum" not in text.split("no design returned")[1]
     md = (folder / "report.md").read_text()
