@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import yaml
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
@@ -71,6 +70,7 @@ def _csv_cells(r) -> list:
 
 def run(args) -> int:
     from mountopt.cmd_solve import design_yaml
+    from mountopt.design_file import design_file
     from mountopt.optim.compare import compare
     from mountopt.optim.design import design_problem
 
@@ -98,8 +98,8 @@ def run(args) -> int:
         header = (f"# Best verified design of `mountopt compare {problem.path}`: "
                   f"{best['method']} (rates{' and geometry' if best['geometry'] else ''} "
                   "filled in; the original problem file is unchanged).\n")
-        (folder / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
-                                                                    sort_keys=False))
+        (folder / "design.yaml").write_text(design_file(dp, design_yaml(dp, result), header),
+                                            encoding="utf-8")
     else:  # no verified design this time: an older best design must not stay beside it
         clear_stale(folder, ("design.yaml",), set())
     report.write_json(folder / "compare.json", payload)

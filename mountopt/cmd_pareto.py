@@ -177,9 +177,8 @@ class _Point:
 def point_yaml(dp, point: dict, index: int, term: str) -> str:
     """A problem file with the point's design filled in: `mountopt modes`, `respond` and
     `check` run on it as on solve's design.yaml."""
-    import yaml
-
     from mountopt.cmd_solve import design_yaml
+    from mountopt.design_file import design_file
 
     data = design_yaml(dp, _Point(dp, point["variables"]))
     data["name"] = f"{dp.problem.name}_pareto_{index:02d}"
@@ -188,4 +187,4 @@ def point_yaml(dp, point: dict, index: int, term: str) -> str:
               f"deflection <= {point['epsilon_mm']:.4g} mm, {term} {nvh}, status "
               f"{point['status']}, verified {point['verified']}.\n# The original problem file "
               "is unchanged; this copy has the point's design filled in.\n")
-    return header + yaml.safe_dump(data, sort_keys=False)
+    return design_file(dp, data, header)

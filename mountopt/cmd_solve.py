@@ -13,7 +13,6 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
@@ -320,7 +319,9 @@ OUTPUTS = ("result.json", "design.yaml", "report.md", "report.html", "mode_map.p
 
 def write_outputs(out, dp, result, payload) -> set[str]:
     """Write the solve's files into `out`; returns the names written. Without a verified
-    design only result.json and report.md (which says why)."""
+    design only result.json and the reports (which say why)."""
+    from mountopt.design_file import design_file
+
     report.write_json(out / "result.json", payload)
     if not design_returned(result):
         write_reports(out, dp, report_md(dp, result, payload), with_design=False)
@@ -330,8 +331,8 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
               f"verified {result.verified}.\n# The original problem file is unchanged; this "
               f"copy has {what} filled in.\n")
-    (out / "design.yaml").write_text(header + yaml.safe_dump(design_yaml(dp, result),
-                                                             sort_keys=False))
+    (out / "design.yaml").write_text(design_file(dp, design_yaml(dp, result), header),
+                                     encoding="utf-8")
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
               "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])
