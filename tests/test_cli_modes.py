@@ -53,7 +53,8 @@ def test_json_payload(dataset_a_run):
 def test_files_are_written_into_out_problem_name(dataset_a_run):
     _, stdout, _, folder = dataset_a_run
     assert sorted(p.name for p in folder.iterdir()) == [
-        "kef_heatmap.png", "mode_map.png", "modes.csv", "modes.json"]
+        "kef_heatmap.png", "mode_map.png", "mode_shapes", "mode_shapes.csv", "modes.csv",
+        "modes.json"]
     assert json.loads((folder / "modes.json").read_text()) == json.loads(stdout)
     for png in ("kef_heatmap.png", "mode_map.png"):
         data = (folder / png).read_bytes()
@@ -114,7 +115,8 @@ def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monke
     # the √2 band marks fewer modes here: the test tells the two ratios apart
     assert sum(near) > sum(f / 2**0.5 < m["frequency_hz"] < f * 2**0.5
                            for m in report["modes"])
-    assert spans == [(pytest.approx(f / 2), pytest.approx(2 * f), "isolation band, ratio 2")]
+    assert spans == [(pytest.approx(f / 2), pytest.approx(2 * f),
+                      f"isolation band {f / 2:.2f}–{2 * f:.2f} Hz (ratio 2)")]
 
     assert main(["modes", str(path), "--out", str(out)]) == 0
     text = capsys.readouterr().out
