@@ -42,9 +42,9 @@ def run(args) -> int:
     if f_exc:
         ex = problem.spec.excitation
         lo, hi = rep["isolation_band_hz"]
-        print(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> {f_exc:.2f} Hz; "
-              f"isolation band {lo:.2f}-{hi:.2f} Hz (ratio {report.ratio_label(ratio)}, "
-              f"{source})")
+        print(textwrap.fill(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> "
+                            f"{f_exc:.2f} Hz; isolation band {lo:.2f}-{hi:.2f} Hz (ratio "
+                            f"{report.ratio_label(ratio)}, {source})", report.TERMINAL_WIDTH))
     print(report.modes_table(rep))
     print("\n" + textwrap.fill(report.KEF_NOTE, report.TERMINAL_WIDTH))
     if rep.get("axes"):

@@ -58,7 +58,9 @@ def run(args) -> int:
     if args.json:
         print_json(out)
         return code
-    print(report.format_table(headers, table))
+    print(report.format_table(*terminal_table(rows, has_dsr, has_defl)))
+    print(f"(engine mode frequencies in ascending order; their names and KEF at each scale are in "
+          f"{folder}/sweep.csv)")
     print()
     for t in out["transitions"]:
         print(f"{t['constraint']}: {t['event']} between scale {t['between'][0]:.3f} and "
@@ -70,6 +72,22 @@ def run(args) -> int:
           f"{out['wall_time_s']:.2f} s")
     print(f"wrote {folder}/sweep.json, sweep.csv, sweep.png")
     return code
+
+
+def terminal_table(rows, has_dsr: bool, has_defl: bool):
+    """The sweep for the terminal (within 100 columns): the engine modes as one list of
+    frequencies; sweep.csv has each mode's name and KEF."""
+    headers = ["scale", "ok", "rates out", "objective", "engine modes Hz"]
+    headers += (["DSR mm/s²"] if has_dsr else []) + (["max defl mm"] if has_defl else [])
+    table = []
+    for r in rows:
+        cells = [f"{r['scale']:.3f}", "yes" if r["feasible"] else "no",
+                 str(len(r["outside_bounds"])), f"{r['objective']:.4g}",
+                 " ".join(f"{m['frequency_hz']:5.2f}" for m in r["engine_modes"])]
+        cells += ([f"{r['dsr_idle_mm_s2']:.2f}"] if has_dsr else [])
+        cells += ([f"{r['max_deflection_mm']:.2f}"] if has_defl else [])
+        table.append(cells)
+    return headers, table, "rlrrl" + "r" * (has_dsr + has_defl)
 
 
 SCALE_TICKS = (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10)

@@ -199,11 +199,26 @@ def relative_margin(c: dict) -> float:
     return c["margin"] / max(abs(c["limit"]), 1e-12) if c["satisfied"] else -np.inf
 
 
+def energy_groups(bodies: Sequence[str]) -> dict[str, list[str]]:
+    """Columns of energy per body for the terminal: with more than three bodies, bodies that
+    share a name before '_' (wheel_FL, wheel_FR, ...) share one column (their sum)."""
+    if len(bodies) <= 3:
+        return {b: [b] for b in bodies}
+    groups: dict[str, list[str]] = {}
+    for b in bodies:
+        groups.setdefault(b.split("_")[0], []).append(b)
+    return {(g if len(members) > 1 else members[0]): members
+            for g, members in groups.items()}
+
+
 def modes_table(report: dict) -> str:
-    """A table like the paper's Table II, with energy per body and the TRA angle."""
+    """A table like the paper's Table II, with energy per body (bodies of one kind summed,
+    e.g. the four wheels, so the table fits 100 columns) and the TRA angle."""
     bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
+    groups = energy_groups(bodies)
     has_tra = bool(report["modes"]) and "tra_angle_deg" in report["modes"][0]
-    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [f"{b} %" for b in bodies]
+    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [
+        f"{g} %" if len(m) == 1 else f"{g}s %" for g, m in groups.items()]
     if has_tra:
         headers.append("TRA angle")
     headers.append("")
@@ -213,13 +228,14 @@ def modes_table(report: dict) -> str:
     for m in report["modes"]:
         row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
                f"{m['decoupling_percent']:.1f}"]
-        row += [f"{m['body_energy'][b]:.1f}" for b in bodies]
+        row += [f"{sum(m['body_energy'][b] for b in members):.1f}"
+                for members in groups.values()]
         if has_tra:
             a = m["tra_angle_deg"]
             row.append("-" if a is None else f"{a:.1f}°")
         row.append(near if m["near_excitation"] else "")
         rows.append(row)
-    aligns = "rrllr" + "r" * len(bodies) + ("r" if has_tra else "") + "l"
+    aligns = "rrllr" + "r" * len(groups) + ("r" if has_tra else "") + "l"
     return format_table(headers, rows, aligns)
 
 
