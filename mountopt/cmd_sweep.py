@@ -77,17 +77,18 @@ def run(args) -> int:
 def terminal_table(rows, has_dsr: bool, has_defl: bool):
     """The sweep for the terminal (within 100 columns): the engine modes as one list of
     frequencies; sweep.csv has each mode's name and KEF."""
-    headers = ["scale", "ok", "rates out", "objective", "engine modes Hz"]
+    headers = ["scale", "ok", "rate bounds", "objective", "engine modes Hz"]
     headers += (["DSR mm/s²"] if has_dsr else []) + (["max defl mm"] if has_defl else [])
     table = []
     for r in rows:
         cells = [f"{r['scale']:.3f}", "yes" if r["feasible"] else "no",
-                 str(len(r["outside_bounds"])), f"{r['objective']:.4g}",
-                 " ".join(f"{m['frequency_hz']:5.2f}" for m in r["engine_modes"])]
+                 f"{len(r['outside_bounds'])} outside" if r["outside_bounds"] else "ok",
+                 f"{r['objective']:.4g}",
+                 " ".join(f"{m['frequency_hz']:.2f}" for m in r["engine_modes"])]
         cells += ([f"{r['dsr_idle_mm_s2']:.2f}"] if has_dsr else [])
         cells += ([f"{r['max_deflection_mm']:.2f}"] if has_defl else [])
         table.append(cells)
-    return headers, table, "rlrrl" + "r" * (has_dsr + has_defl)
+    return headers, table, "rllrl" + "r" * (has_dsr + has_defl)
 
 
 SCALE_TICKS = (0.1, 0.2, 0.3, 0.5, 0.7, 1, 1.5, 2, 3, 5, 7, 10)
@@ -122,9 +123,11 @@ def plot(path, problem, dp, out) -> None:
     for i in range(n_eng):
         f = [r["engine_modes"][i]["frequency_hz"] if i < len(r["engine_modes"]) else np.nan
              for r in rows]
-        modes = rows[near_one]["engine_modes"]
-        name = modes[i]["name"].split(" ", 1)[1] if i < len(modes) else "?"
-        a1.plot(s, f, lw=1.4, label=f"engine mode {i + 1} ({name} at ×{s[near_one]:.2g})")
+        # named at the scale nearest ×1 where it exists (the engine's mode count can change)
+        at = min((k for k, r in enumerate(rows) if i < len(r["engine_modes"])),
+                 key=lambda k: abs(k - near_one))
+        name = rows[at]["engine_modes"][i]["name"].split(" ", 1)[1]
+        a1.plot(s, f, lw=1.4, label=f"engine mode {i + 1} ({name} at ×{s[at]:.2g})")
     f_exc = dp.f_exc
     if f_exc:
         ratio = report.isolation_ratio(problem.spec)[0]
