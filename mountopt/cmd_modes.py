@@ -42,9 +42,9 @@ def run(args) -> int:
     if f_exc:
         ex = problem.spec.excitation
         lo, hi = rep["isolation_band_hz"]
-        print(textwrap.fill(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> "
-                            f"{f_exc:.2f} Hz; isolation band {lo:.2f}-{hi:.2f} Hz (ratio "
-                            f"{report.ratio_label(ratio)}, {source})", report.TERMINAL_WIDTH))
+        print(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> {f_exc:.2f} Hz; "
+              f"isolation band {lo:.2f}-{hi:.2f} Hz (ratio {report.ratio_label(ratio)}, "
+              f"{source})")
     print(report.modes_table(rep))
     print("\n" + textwrap.fill(report.KEF_NOTE, report.TERMINAL_WIDTH))
     if rep.get("axes"):
@@ -78,9 +78,8 @@ def write_mode_figures(out, problem, rep: dict, body: str | None) -> list[str]:
     written = []
     if body is not None and len(problem.system.body(body).dofs) == 6:
         for m in rep["modes"]:
-            if m["name"].split(" ")[0] != body.replace("_", " ").split(" ")[0] or \
-                    not m["dominant_dof"].startswith(body + "."):
-                continue
+            if max(m["body_energy"], key=m["body_energy"].get) != body:
+                continue  # a mode of another body (most kinetic energy elsewhere)
             name = f"mode_{m['number']:02d}.png"
             plot_mode_shape(folder / name, problem.system, m, body, rep.get("axes"),
                             problem.name)

@@ -18,14 +18,20 @@ def _hz_axis(ax, problem, band) -> None:
     marked."""
     ex = problem.spec.excitation
     order = float(ex.order)
+    from matplotlib.ticker import LogLocator, NullFormatter
+
     ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     ax.xaxis.set_major_formatter(_plain())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("frequency (Hz)")
     top = ax.secondary_xaxis("top", functions=(lambda f: units.hz_to_rpm(f, order),
                                                lambda r: units.rpm_to_hz(r, order)))
     top.set_xlabel(f"engine speed for order {order:g} (rpm)", fontsize=8)
     top.tick_params(labelsize=7)
+    top.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     top.xaxis.set_major_formatter(_plain())
+    top.xaxis.set_minor_formatter(NullFormatter())
     if band is not None:
         ax.axvspan(*band, color="tab:red", alpha=0.08)
     for k, o in enumerate(_orders(problem)):
@@ -82,7 +88,10 @@ def plot_transmissibility(path: Path, tr: dict, problem, band) -> None:
                frameon=False)
     fig.suptitle(f"{problem.name}: force transmissibility per unit load ({tr['method']} "
                  "solve; shaded: isolation band)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.08 if nrow == 1 else 0.05, 1, 1))
+    # fixed margins: tight_layout on log axes with a second x axis doubles the drawing time
+    height = 4.1 * nrow + 0.8
+    fig.subplots_adjust(left=0.07, right=0.98, top=1 - 0.95 / height, bottom=0.75 / height + 0.03,
+                        hspace=0.62, wspace=0.2)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -107,7 +116,8 @@ def plot_dsr_frf(path: Path, tr: dict, problem, band) -> None:
     d = problem.spec.dsr
     fig.suptitle(f"{problem.name}: DSR {d.direction} acceleration per unit load at the "
                  f"{tr['body']} CG ({tr['method']} solve; shaded: isolation band)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.08 if len(groups) > 1 else 0.14, right=0.98, top=0.8,
+                        bottom=0.12, wspace=0.25)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
