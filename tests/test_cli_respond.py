@@ -216,10 +216,12 @@ def test_rigid_base_without_dsr_gives_the_mount_forces(tmp_path, capsys):
     """An engine on a rigid base without a seat-rail point: the harmonic part runs for the
     mount forces (the DSR point does not enter them: the same forces as with it), with no DSR
     values and no DSR plots."""
+    from mountopt.model.problem import from_dict
+    from mountopt.model.response import sweep
+
     out = tmp_path / "out"
-    assert main(["respond", str(write(tmp_path, problem_dict())), "--json",
-                 "--out", str(out)]) == 0
-    full = json.loads(capsys.readouterr().out)
+    with_dsr = from_dict(problem_dict())
+    full = {"idle": dsr_idle(with_dsr), "sweep": sweep(with_dsr)}
     path = write(tmp_path, problem_dict(dsr=None), "no_dsr.yaml")
     assert main(["respond", str(path), "--json", "--out", str(out)]) == 0
     payload = json.loads(capsys.readouterr().out)
@@ -228,8 +230,8 @@ def test_rigid_base_without_dsr_gives_the_mount_forces(tmp_path, capsys):
     assert idle["dsr_acceleration_mm_s2"] is None and idle["top_modes"] is None
     for m, f in full["idle"]["mount_force_n"].items():
         np.testing.assert_allclose(idle["mount_force_n"][m], f, rtol=1e-12)
-        np.testing.assert_allclose(payload["sweep"]["mount_force_n"][m],
-                                   full["sweep"]["mount_force_n"][m], rtol=1e-12)
+        magnitude = np.sqrt((full["sweep"]["mount_force_n"][m] ** 2).sum(axis=1))
+        np.testing.assert_allclose(payload["sweep"]["mount_force_n"][m], magnitude, rtol=1e-12)
     assert payload["sweep"]["dsr_acceleration_mm_s2"] is None
     folder = out / "respond_case"
     assert not (folder / "dsr_sweep.png").exists() and not (folder / "dsr_frf.png").exists()

@@ -51,6 +51,13 @@ def test_mount_force_objective_solves_without_dsr(tmp_path, capsys):
     assert payload["status"] == "optimal" and payload["verified"]
     term = payload["objective_terms"]["mount_force_sum"]
     assert term["optimum"] < term["start"]
+    # the reports: report.md embeds its plot, report.html inlines it and holds the problem
+    folder = tmp_path / "rigid_base" / "solve"
+    assert "![modes at the start and at the design](mode_map.png)" in (
+        folder / "report.md").read_text()
+    html = (folder / "report.html").read_text(encoding="utf-8")
+    assert 'src="data:image/png;base64,' in html and "dsr_vs_rpm" not in html
+    assert "mount_force_sum" in html and "reciprocating_mass_kg" in html
     # the written design, run through respond, has that sum of idle mount forces
     design = tmp_path / "rigid_base" / "solve" / "design.yaml"
     assert main(["respond", str(design), "--json", "--out", str(tmp_path / "r")]) == 0
