@@ -48,11 +48,10 @@ def run(args) -> int:
     print(report.modes_table(rep))
     print("\n" + textwrap.fill(report.KEF_NOTE, report.TERMINAL_WIDTH))
     if rep.get("axes"):
-        from mountopt.model.axes import AXES_HEADERS, axes_rows
-
         cg = ", ".join(f"{v:.1f}" for v in rep["axes"]["cg_mm"])
         print(f"\naxes of the {rep['axes']['body']} (CG [{cg}] mm):")
-        print(report.format_table(AXES_HEADERS, axes_rows(rep["axes"]), "lllrrr"))
+        print(report.format_table(report.AXES_HEADERS, report.axes_rows(rep["axes"]),
+                                  "lllrrr"))
         print(textwrap.fill(rep["axes"]["note"], report.TERMINAL_WIDTH))
     written = [n for n in OUTPUTS if "*" not in n]
     print(f"wrote {out}/{', '.join(written)}"

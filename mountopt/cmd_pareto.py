@@ -156,7 +156,7 @@ def plot(path, problem, out, sw) -> None:
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.yaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="upper right", framealpha=0.9)
+    ax.legend(fontsize=7, loc="best", framealpha=0.9)  # clear of the points
     ax.set_title(f"{problem.name}: NVH against durability (ε-constraint, every point verified)",
                  fontsize=10)
     fig.tight_layout()

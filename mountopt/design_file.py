@@ -86,7 +86,7 @@ def design_file(dp, data: dict, header: str) -> str:
             body = _dump(y, doc)
     lines = [*header.rstrip("\n").splitlines(), f"Changed from {path}:"]
     lines += [f"  {c}" for c in changes] or ["  nothing (the design is the file's own)"]
-    return "\n".join(_comment(ln) for ln in lines) + "\n" + body
+    return "\n".join(_comment(ln) for ln in lines) + "\n\n" + body
 
 
 def _dump(y, doc) -> str:

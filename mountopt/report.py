@@ -165,6 +165,31 @@ def worst_first(rows: Sequence, key, keep: int) -> tuple[list, int]:
     return sorted(rows, key=key)[:keep], len(rows) - keep
 
 
+def axes_rows(rep: dict) -> list[list[str]]:
+    """[axis, direction, through (mm), rate N/mm, pitch mm, angle to the crank axis] rows."""
+    def vec(v, fmt):
+        return "[" + ", ".join(format(x, fmt) for x in v) + "]"
+
+    def ang(a):
+        return "-" if a is None else f"{a:.1f}"
+
+    rows = []
+    if rep["crank_axis"] is not None:
+        rows.append(["crank axis", vec(rep["crank_axis"], "+.3f"), "", "", "", "0.0"])
+    if rep["torque_roll_axis"] is not None:
+        t = rep["torque_roll_axis"]
+        rows.append(["torque-roll axis", vec(t["direction"], "+.3f"), "the CG", "", "",
+                     ang(t["angle_to_crank_deg"])])
+    for i, a in enumerate(rep["elastic_axes"], 1):
+        rows.append([f"elastic axis {i}", vec(a["direction"], "+.3f"),
+                     vec(a["point_mm"], ".0f"), f"{a['rate_n_per_mm']:.1f}",
+                     f"{a['pitch_mm']:.1f}", ang(a["angle_to_crank_deg"])])
+    return rows
+
+
+AXES_HEADERS = ["axis", "direction", "through (mm)", "rate N/mm", "pitch mm", "° to crank"]
+
+
 TOLERANCE_MARK = "0*"
 
 
