@@ -8,6 +8,7 @@
 #   elements.engine_mount_lower.rates_n_per_mm: [26, 26, 90] -> [20.000111, 20.00017, 20.000051]
 #   design.variables: start_n_per_mm = the design's rate (a re-solve starts there)
 #   name: paper_16dof_design (its results go to their own folder)
+
 # The paper's 16-DOF vehicle: 3-cylinder small car, engine 6 DOF on six mounts, chassis 6 DOF on
 # four suspension springs, four wheels (z only) on tyres; idle 850 rpm.
 # Provenance: "Modelling & Analysis of Engine Mount System for Vibration Reduction" (the paper,
