@@ -281,7 +281,11 @@ def _hz(v) -> str:
 def print_text(dp, payload, rel, out) -> None:
     name = payload["problem"]
     print(f"{name}: check of the {payload['design_source']} design")
-    print(report.constraint_table(payload["constraints"], payload["verify_tol"]))
+    rows = report.constraint_rows(payload["constraints"])
+    print(report.format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl"))
+    if any(r[3].startswith(report.TOLERANCE_MARK) for r in rows):
+        print(textwrap.fill(report.tolerance_note(dp.spec.solver.verify_tol),
+                            report.TERMINAL_WIDTH))
     bad = sum(not c["satisfied"] for c in payload["constraints"])
     print(f"design meets every declared constraint: "
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")

@@ -1,8 +1,10 @@
-"""`mountopt modes FILE`: natural frequencies, KEF, mode names, energy per body, TRA angles."""
+"""`mountopt modes FILE`: natural frequencies, KEF, mode names, energy per body, TRA angles,
+mode shapes and the torque-roll and elastic axes."""
 
 from __future__ import annotations
 
 import sys
+import textwrap
 
 from mountopt import report
 from mountopt.common import (
@@ -14,7 +16,8 @@ from mountopt.common import (
     results_dir,
 )
 
-OUTPUTS = ("modes.json", "modes.csv", "kef_heatmap.png", "mode_map.png")
+OUTPUTS = ("modes.json", "modes.csv", "mode_shapes.csv", "kef_heatmap.png", "mode_map.png",
+           "mode_shapes/mode_*.png")
 PLOTS = ("kef_heatmap.png", "mode_map.png")
 
 
@@ -30,27 +33,35 @@ def run(args) -> int:
     out = results_dir(args, problem, outputs=OUTPUTS)
     modes = solve_modes(problem.system)
     ratio, source = report.isolation_ratio(problem.spec)
-    body = problem.spec.excitation.body if problem.spec.excitation else "engine"
-    rep = report.modes_dict(problem.system, modes, problem.excitation_hz, ratio, body,
-                            report.verify_tol(problem.spec))
+    body = excited_body(problem)
+    rep = report.modes_dict(problem.system, modes, problem.excitation_hz, ratio,
+                            body or "engine", report.verify_tol(problem.spec), shapes=True,
+                            axes_body=body)
     rep["isolation_ratio_source"] = source
     report.write_json(out / "modes.json", rep)
     report.write_modes_csv(out / "modes.csv", rep)
+    report.write_mode_shapes_csv(out / "mode_shapes.csv", rep)
     # the table first: drawing takes longer than the analysis
     if args.json:
         print_json(rep)
     else:
         _print_table(problem, rep, ratio, source)
     sys.stdout.flush()
-    written = [name for name in OUTPUTS if name not in PLOTS]
+    written = [name for name in OUTPUTS if name not in PLOTS and "*" not in name]
+    figures = []
     if not args.no_plots:
         report.plot_kef_heatmap(out / "kef_heatmap.png", rep,
                                 f"{problem.name}: kinetic energy fractions")
-        report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map")
+        report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map",
+                             report.declared_windows(problem.spec))
+        figures = write_mode_figures(out, problem, rep, body)
         written += PLOTS
+    else:
+        write_mode_figures(out, problem, rep, None)  # removes an older run's figures
     clear_stale(out, OUTPUTS, set(written))  # no older plot beside the new tables
     if not args.json:
-        print(f"wrote {out}/{', '.join(written)}")
+        print(f"wrote {out}/{', '.join(written)}"
+              + (f", mode_shapes/ ({len(figures)} figures)" if figures else ""))
     return 0
 
 
@@ -64,4 +75,38 @@ def _print_table(problem, rep, ratio, source) -> None:
               f"isolation band {lo:.2f}-{hi:.2f} Hz (ratio {report.ratio_label(ratio)}, "
               f"{source})")
     print(report.modes_table(rep))
-    print(f"\n{report.KEF_NOTE}")
+    print("\n" + textwrap.fill(report.KEF_NOTE, report.TERMINAL_WIDTH))
+    if rep.get("axes"):
+        cg = ", ".join(f"{v:.1f}" for v in rep["axes"]["cg_mm"])
+        print(f"\naxes of the {rep['axes']['body']} (CG [{cg}] mm):")
+        print(report.format_table(report.AXES_HEADERS, report.axes_rows(rep["axes"]),
+                                  "lllrrr"))
+        print(textwrap.fill(rep["axes"]["note"], report.TERMINAL_WIDTH))
+
+
+def excited_body(problem) -> str | None:
+    """The body whose modes get figures and axes: the excited body, else `engine`."""
+    ex = problem.spec.excitation
+    names = [b.name for b in problem.system.bodies]
+    body = ex.body if ex is not None else "engine"
+    return body if body in names else None
+
+
+def write_mode_figures(out, problem, rep: dict, body: str | None) -> list[str]:
+    """A mode-shape figure per mode of `body` (mode_shapes/mode_NN.png); older ones of the
+    same folder that this run did not write are removed. Returns the names written."""
+    from mountopt.mode_figure import plot_mode_shape
+
+    folder = out / "mode_shapes"
+    written = []
+    if body is not None and len(problem.system.body(body).dofs) == 6:
+        for m in rep["modes"]:
+            if max(m["body_energy"], key=m["body_energy"].get) != body:
+                continue  # a mode of another body (most kinetic energy elsewhere)
+            name = f"mode_{m['number']:02d}.png"
+            plot_mode_shape(folder / name, problem.system, m, body, rep.get("axes"),
+                            problem.name)
+            written.append(name)
+    if folder.is_dir():
+        clear_stale(folder, tuple(p.name for p in folder.glob("mode_*.png")), set(written))
+    return written

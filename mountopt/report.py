@@ -63,13 +63,37 @@ def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATIO
     return not holds(margin, limit, verify_tol() if tol is None else tol, "Hz")
 
 
+SHAPE_NOTE = (
+    "shape: the mass-normalised mode shape (φᵀMφ = 1) per DOF, translations in 1/√kg, "
+    "rotations in rad/(m·√kg) (SI: multiply by a modal amplitude in √kg·m); at_elements: in "
+    "the same normalisation, the motion of each element's point on its `body` in global x y z "
+    "and the element's deflection in its local u v w, both in mm/(√kg·m). Signs: the largest "
+    "mass-weighted entry of each mode is positive."
+)
+
+
+def element_motion(system: System, shape: np.ndarray) -> dict[str, dict]:
+    """Per element: its point's global displacement on `body` and its local deflection (mm
+    per unit modal coordinate, SI shape)."""
+    from mountopt.model import units
+    from mountopt.model.system import element_deflection_map, point_kinematics
+
+    return {e.name: {"body_point_xyz": units.to_mm(
+                         point_kinematics(system, e.body_a, e.point) @ shape).tolist(),
+                     "deflection_uvw": units.to_mm(
+                         element_deflection_map(system, e) @ shape).tolist()}
+            for e in system.elements}
+
+
 def modes_dict(system: System, modes: Modes, f_exc: float | None,
                ratio: float = ISOLATION_RATIO, body: str = "engine",
-               tol: float | None = None) -> dict:
+               tol: float | None = None, shapes: bool = False,
+               axes_body: str | None = None) -> dict:
     """Machine-readable modal results (the `mountopt modes --json` payload); `ratio` is the
     isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks, on the
     modes of the excited `body` only (those the isolation constraint covers), with the
-    verification tolerance `tol` of `check`."""
+    verification tolerance `tol` of `check`. With `shapes`, each mode's shape per DOF and at
+    each element; with `axes_body`, that body's torque-roll and elastic axes (model.axes)."""
     tra = tra_angles_deg(system, modes)
     out_modes = []
     names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
@@ -88,26 +112,41 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None,
         }
         if tra is not None:
             entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])
+        if shapes:
+            phi = modes.shapes[:, j]
+            entry["shape"] = {lab: float(phi[i]) for i, lab in enumerate(modes.dof_labels)}
+            entry["at_elements"] = element_motion(system, phi)
         out_modes.append(entry)
-    return {
+    out = {
         "problem": system.name,
         "excitation_hz": f_exc,
         "isolation_ratio": ratio,
         "isolation_band_hz": isolation_band(f_exc, ratio),
         "dofs": list(modes.dof_labels),
         "modes": out_modes,
-        "notes": KEF_NOTE,
+        "notes": KEF_NOTE + (" " + SHAPE_NOTE if shapes else ""),
     }
+    if axes_body is not None:
+        from mountopt.model.axes import axes_report
+
+        out["axes"] = axes_report(system, axes_body)
+    return out
 
 
-def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str | None = None
-                 ) -> str:
-    """Plain-text table; numbers right-aligned, text left-aligned."""
+TERMINAL_WIDTH = 100  # terminal tables wrap their widest text column to stay within this
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str | None = None,
+                 width: int | None = TERMINAL_WIDTH) -> str:
+    """Plain-text table; numbers right-aligned, text left-aligned. When a line would exceed
+    `width` columns, the widest text column is wrapped (continuation lines leave the other
+    columns blank); None: never wrap."""
     cells = [[str(c) for c in r] for r in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h)
               for i, h in enumerate(headers)]
     aligns = aligns or "".join("r" if rows and isinstance(rows[0][i], (int, float, np.floating))
                                else "l" for i in range(len(headers)))
+    cells = _wrap_widest(headers, cells, widths, aligns, width)
 
     def line(vals):
         return "  ".join(v.rjust(w) if a == "r" else v.ljust(w)
@@ -119,11 +158,112 @@ def format_table(headers: Sequence[str], rows: Sequence[Sequence], aligns: str |
     return "\n".join([line(headers), sep, *(line(r) for r in cells)])
 
 
+def _wrap_widest(headers, cells, widths, aligns, width) -> list[list[str]]:
+    """Rows (one per printed line) with the widest text column wrapped to fit `width`."""
+    import textwrap
+
+    total = sum(widths) + 2 * (len(widths) - 1)
+    text_cols = [i for i, a in enumerate(aligns) if a == "l" and headers[i]]
+    if width is None or total <= width or not text_cols:
+        return cells
+    i = max(text_cols, key=lambda c: widths[c])
+    widths[i] = max(len(headers[i]), 24, widths[i] - (total - width))
+    out = []
+    for r in cells:
+        parts = textwrap.wrap(r[i], widths[i]) or [""]
+        out.append([*r[:i], parts[0], *r[i + 1:]])
+        out += [["" if c != i else p for c in range(len(r))] for p in parts[1:]]
+    widths[i] = max(len(headers[i]), *(len(r[i]) for r in out)) if out else widths[i]
+    return out
+
+
+def worst_first(rows: Sequence, key, keep: int) -> tuple[list, int]:
+    """A long table's `keep` worst rows (smallest `key` first) and how many were left out;
+    a short table comes back whole, in its own order."""
+    if len(rows) <= keep:
+        return list(rows), 0
+    return sorted(rows, key=key)[:keep], len(rows) - keep
+
+
+def axes_rows(rep: dict) -> list[list[str]]:
+    """[axis, direction, through (mm), rate N/mm, pitch mm, angle to the crank axis] rows."""
+    def vec(v, fmt):
+        return "[" + ", ".join(format(x, fmt) for x in v) + "]"
+
+    def ang(a):
+        return "-" if a is None else f"{a:.1f}"
+
+    rows = []
+    if rep["crank_axis"] is not None:
+        rows.append(["crank axis", vec(rep["crank_axis"], "+.3f"), "", "", "", "0.0"])
+    if rep["torque_roll_axis"] is not None:
+        t = rep["torque_roll_axis"]
+        rows.append(["torque-roll axis", vec(t["direction"], "+.3f"), "the CG", "", "",
+                     ang(t["angle_to_crank_deg"])])
+    for i, a in enumerate(rep["elastic_axes"], 1):
+        rows.append([f"elastic axis {i}", vec(a["direction"], "+.3f"),
+                     vec(a["point_mm"], ".0f"), f"{a['rate_n_per_mm']:.1f}",
+                     f"{a['pitch_mm']:.1f}", ang(a["angle_to_crank_deg"])])
+    return rows
+
+
+AXES_HEADERS = ["axis", "direction", "through (mm)", "rate N/mm", "pitch mm", "° to crank"]
+
+
+TOLERANCE_MARK = "0*"
+
+
+def tolerance_note(tol: float) -> str:
+    """What a margin shown as 0* means (solve's and check's constraint tables)."""
+    return (f"0*: within the verification tolerance (design.solver.verify_tol = {tol:g}): short "
+            f"of the limit by less than {tol:g} × max(|limit|, 1) (mm limits: "
+            f"{tol:g} × max(|limit|, 0.001 mm)), which counts as met; exact margin in the "
+            "JSON")
+
+
+def margin_cell(c: dict, fmt: str = ".4g") -> str:
+    """A constraint's margin with its unit; a met constraint whose margin is below 0 only
+    by round-off (within the verification tolerance) reads 0*, never a negative number."""
+    unit = f" {c['unit']}" if c.get("unit") else ""
+    if c["satisfied"] and c["margin"] < 0:
+        return f"{TOLERANCE_MARK}{unit}"
+    return f"{format(c['margin'], fmt)}{unit}"
+
+
+def constraint_rows(constraints: Sequence[dict], fmt: str = ".4g") -> list[list[str]]:
+    """[constraint, value, limit, margin, status] cells, value, limit and margin with units."""
+    def num(v, c):
+        return f"{format(v, fmt)}{' ' + c['unit'] if c.get('unit') else ''}"
+
+    return [[c["name"], num(c["value"], c), num(c["limit"], c), margin_cell(c, fmt),
+             "ok" if c["satisfied"] else "VIOLATED"] for c in constraints]
+
+
+def relative_margin(c: dict) -> float:
+    """Margin over |limit| (unit-free), to put the tightest constraints first."""
+    return c["margin"] / max(abs(c["limit"]), 1e-12) if c["satisfied"] else -np.inf
+
+
+def energy_groups(bodies: Sequence[str]) -> dict[str, list[str]]:
+    """Columns of energy per body for the terminal: with more than three bodies, bodies that
+    share a name before '_' (wheel_FL, wheel_FR, ...) share one column (their sum)."""
+    if len(bodies) <= 3:
+        return {b: [b] for b in bodies}
+    groups: dict[str, list[str]] = {}
+    for b in bodies:
+        groups.setdefault(b.split("_")[0], []).append(b)
+    return {(g if len(members) > 1 else members[0]): members
+            for g, members in groups.items()}
+
+
 def modes_table(report: dict) -> str:
-    """A table like the paper's Table II, with energy per body and the TRA angle."""
+    """A table like the paper's Table II, with energy per body (bodies of one kind summed,
+    e.g. the four wheels, so the table fits 100 columns) and the TRA angle."""
     bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
+    groups = energy_groups(bodies)
     has_tra = bool(report["modes"]) and "tra_angle_deg" in report["modes"][0]
-    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [f"{b} %" for b in bodies]
+    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [
+        f"{g} %" if len(m) == 1 else f"{g}s %" for g, m in groups.items()]
     if has_tra:
         headers.append("TRA angle")
     headers.append("")
@@ -133,13 +273,14 @@ def modes_table(report: dict) -> str:
     for m in report["modes"]:
         row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
                f"{m['decoupling_percent']:.1f}"]
-        row += [f"{m['body_energy'][b]:.1f}" for b in bodies]
+        row += [f"{sum(m['body_energy'][b] for b in members):.1f}"
+                for members in groups.values()]
         if has_tra:
             a = m["tra_angle_deg"]
             row.append("-" if a is None else f"{a:.1f}°")
         row.append(near if m["near_excitation"] else "")
         rows.append(row)
-    aligns = "rrllr" + "r" * len(bodies) + ("r" if has_tra else "") + "l"
+    aligns = "rrllr" + "r" * len(groups) + ("r" if has_tra else "") + "l"
     return format_table(headers, rows, aligns)
 
 
@@ -173,6 +314,23 @@ def write_modes_csv(path: Path, report: dict) -> None:
              *(m["body_energy"][b] for b in bodies), *(m["kef"][d] for d in dofs)]
             for m in report["modes"]]
     write_csv(path, headers, rows)
+
+
+def write_mode_shapes_csv(path: Path, report: dict) -> None:
+    """One row per mode and entry: the DOFs' shape, then each element's point motion (global
+    x y z) and deflection (local u v w); units as SHAPE_NOTE says."""
+    rows = []
+    for m in report["modes"]:
+        head = [m["number"], m["frequency_hz"], m["name"]]
+        rows += [[*head, "dof", dof, "", v, "1/sqrt(kg) | rad/(m sqrt(kg))"]
+                 for dof, v in m["shape"].items()]
+        for el, mo in m["at_elements"].items():
+            rows += [[*head, "element point", el, a, v, "mm/(sqrt(kg) m)"]
+                     for a, v in zip("xyz", mo["body_point_xyz"], strict=True)]
+            rows += [[*head, "element deflection", el, a, v, "mm/(sqrt(kg) m)"]
+                     for a, v in zip("uvw", mo["deflection_uvw"], strict=True)]
+    write_csv(path, ["mode", "frequency_hz", "name", "kind", "where", "component", "value",
+                     "unit"], rows)
 
 
 # ----------------------------------------------------------------------------------- plots
@@ -212,9 +370,30 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
     plt.close(fig)
 
 
-def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
+def spread_labels(ys: Sequence[float], gap: float) -> list[float]:
+    """Label positions near ys (any order) at least `gap` apart, in the same order."""
+    order = np.argsort(ys)
+    out = np.array(ys, dtype=float)
+    for prev, cur in zip(order[:-1], order[1:], strict=True):
+        out[cur] = max(out[cur], out[prev] + gap)
+    return out.tolist()
+
+
+def declared_windows(spec) -> list[tuple[str, float, float]]:
+    """(labels, lo Hz, hi Hz) of design.constraints.windows, equal windows merged."""
+    if spec is None or spec.design is None:
+        return []
+    merged: dict[tuple[float, float], list[str]] = {}
+    for w in spec.design.constraints.windows:
+        merged.setdefault((float(w.lo_hz), float(w.hi_hz)), []).append(w.mode)
+    return [(", ".join(labs), lo, hi) for (lo, hi), labs in merged.items()]
+
+
+def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
+                  windows: Sequence[tuple[str, float, float]] = ()) -> None:
     """Frequencies by dominant body against the excitation and its isolation band
     (f_exc/r, f_exc·r); r is read off the band, so it is the one the reports were built with.
+    Declared per-mode frequency windows are drawn in a column of their own.
 
     `reports` maps a label (e.g. 'baseline', 'optimum') to a modes report; several labels are
     drawn side by side within each body's column.
@@ -224,30 +403,58 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
     bodies = sorted({m["name"].split(" ")[0] for r in reports.values() for m in r["modes"]},
                     key=lambda b: ["engine", "chassis", "wheel"].index(b)
                     if b in ("engine", "chassis", "wheel") else 9)
-    fig, ax = plt.subplots(figsize=(max(5, 1.8 * len(bodies) + 2), 4.5))
+    step = 0.5  # x spacing of the window bars, each with its label beside it
+    span = step * len(windows)
+    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(bodies) + 2.2 * span + 2.5), 5))
     f_exc = first["excitation_hz"]
     if f_exc:
         lo, hi = first["isolation_band_hz"]
         ax.axhspan(lo, hi, color="tab:red", alpha=0.12,
-                   label=f"isolation band, ratio {ratio_label(math.sqrt(hi / lo))}")
+                   label=f"isolation band {lo:.2f}–{hi:.2f} Hz (ratio "
+                         f"{ratio_label(math.sqrt(hi / lo))})")
         ax.axhline(f_exc, color="tab:red", lw=1.2, label=f"excitation {f_exc:.2f} Hz")
     colors = ["tab:blue", "tab:green", "tab:orange", "tab:purple"]
-    width = 0.7 / max(len(reports), 1)
+    width = 0.6 / max(len(reports), 1)
+    fmax = max(m["frequency_hz"] for r in reports.values() for m in r["modes"])
+    fmax = max(fmax, *(lo for _, lo, _ in windows), f_exc * 1.5 if f_exc else 0) * 1.15
+    gap = 0.035 * fmax
     for k, (label, rep) in enumerate(reports.items()):
+        color = colors[k % len(colors)]
+        engine = []
         for m in rep["modes"]:
             b = m["name"].split(" ")[0]
-            x = bodies.index(b) - 0.35 + width * (k + 0.5)
-            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45,
-                      color=colors[k % len(colors)], lw=2,
-                      label=label if m is rep["modes"][0] else None)
+            x = bodies.index(b) - 0.3 + width * (k + 0.5)
+            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45, color=color, lw=2,
+                      label=(label if label == "modes" else f"{label} modes")
+                      if m is rep["modes"][0] else None)
             if b == "engine":
-                ax.annotate(" ".join(m["name"].split(" ")[1:]), (x + width * 0.45,
-                            m["frequency_hz"]), fontsize=6, va="center")
-    ax.set_xticks(range(len(bodies)), bodies)
-    ax.set_xlim(-0.6, len(bodies) - 0.2)
+                engine.append((x, m))
+        # engine mode names: left of the first set, right of the last, spread so none overlap
+        side = -1 if k == 0 and len(reports) > 1 else 1
+        ys = spread_labels([m["frequency_hz"] for _, m in engine], gap)
+        for (x, m), y in zip(engine, ys, strict=True):
+            xe = x + side * width * 0.45
+            ax.annotate(" ".join(m["name"].split(" ")[1:]), (xe, m["frequency_hz"]),
+                        xytext=(xe + side * 0.12, y), fontsize=7, va="center",
+                        ha="left" if side > 0 else "right", color=color,
+                        arrowprops={"arrowstyle": "-", "color": color, "lw": 0.5})
+    for i, (labs, lo, hi) in enumerate(windows):
+        x = len(bodies) - 0.3 + step * i
+        top = min(hi, fmax)
+        ax.plot([x, x], [lo, top], color="tab:purple", lw=5, alpha=0.45, solid_capstyle="butt",
+                label="declared frequency window" if i == 0 else None)
+        reach = f"{hi:g} Hz" if hi <= fmax else f"{hi:g} Hz (beyond the axis)"
+        ax.text(x + 0.06, lo, f"{labs}: {lo:g} to {reach}", rotation=90, fontsize=6.5,
+                ha="left", va="bottom", color="tab:purple")
+    ticks = list(range(len(bodies))) + ([len(bodies) - 0.3 + step * (len(windows) - 1) / 2]
+                                        if windows else [])
+    ax.set_xticks(ticks, [f"{b} modes" for b in bodies] + (["declared windows"] if windows
+                                                            else []))
+    ax.set_xlim(-0.7, len(bodies) - 0.3 + (span + 0.1 if windows else 0))
+    ax.set_ylim(0, fmax)
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -261,29 +468,45 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str) -> None:
 def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dict],
                    title: str) -> None:
     """DSR acceleration (mm/s²) against rpm, total and per order, with the idle point and the
-    rpm of each resonance of an excited-body mode with an order marked (like the paper's
-    Fig. 4). `sweep` holds numpy arrays (model.response.sweep)."""
+    rpm of each resonance of an excited-body mode with an order, numbered at the top and
+    listed beside the plot (like the paper's Fig. 4). `sweep` holds numpy arrays
+    (model.response.sweep)."""
     plt = pyplot()
     rpm = np.asarray(sweep["rpm"])
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.semilogy(rpm, sweep["dsr_acceleration_mm_s2"], color="black", lw=1.6,
-                label="root-sum-square of orders")
-    if len(sweep["per_order"]) > 1:
+    fig, ax = plt.subplots(figsize=(11, 4.8))
+    total = np.asarray(sweep["dsr_acceleration_mm_s2"])
+    # the total underneath, wide and pale: an order that makes up most of it stays visible
+    if len(sweep["per_order"]) == 1:
+        ax.semilogy(rpm, total, color="black", lw=1.3,
+                    label=f"order {next(iter(sweep['per_order'])):g} (the only order)")
+    else:
+        ax.semilogy(rpm, total, color="0.55", lw=4.5, alpha=0.45, zorder=1,
+                    label="root-sum-square of the orders")
         for order, acc in sweep["per_order"].items():
-            ax.semilogy(rpm, acc, lw=0.9, alpha=0.8, label=f"order {order:g}")
+            ax.semilogy(rpm, acc, lw=1.1, zorder=3, label=f"order {order:g}")
     ax.plot([idle["rpm"]], [idle["dsr_acceleration_mm_s2"]], "o", color="tab:red", zorder=5,
             label=f"idle {idle['rpm']:g} rpm: {idle['dsr_acceleration_mm_s2']:.2f} mm/s²")
-    for r in resonances:
-        ax.axvline(r["rpm"], color="tab:gray", lw=0.7, ls="--")
-        ax.annotate(f"{r['name']} ×{r['order']:g}", (r["rpm"], 1.0),
-                    xycoords=("data", "axes fraction"), rotation=90, fontsize=6,
-                    ha="right", va="top", color="tab:gray")
+    lo = max(float(np.nanmin([np.nanmin(a) for a in sweep["per_order"].values()])), 1e-6)
+    hi = float(np.nanmax(total))
+    ax.set_ylim(lo / 2, hi * 6)  # headroom above the curves for the resonance numbers
+    xs = spread_labels([r["rpm"] for r in resonances], 0.022 * (rpm[-1] - rpm[0]))
+    listing = []
+    for i, (r, x) in enumerate(zip(resonances, xs, strict=True), 1):
+        ax.axvline(r["rpm"], color="tab:gray", lw=0.6, ls="--", zorder=0)
+        ax.annotate(str(i), (r["rpm"], hi * 2.2), xytext=(x, hi * 3.6), fontsize=7,
+                    ha="center", va="center", color="0.25",
+                    arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.5})
+        listing.append(f"{i}: {r['name']} {r['frequency_hz']:.1f} Hz × order {r['order']:g}"
+                       f" at {r['rpm']:.0f} rpm")
+    if listing:
+        ax.text(1.02, 1.0, "resonances (dashed lines)\n" + "\n".join(listing),
+                transform=ax.transAxes, fontsize=6.5, va="top", ha="left", family="monospace")
     ax.set_xlabel("engine speed (rpm)")
     ax.set_ylabel("DSR acceleration (mm/s²)")
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0), framealpha=0.9)
+    fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -291,31 +514,56 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
 
 def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], title: str
                     ) -> None:
-    """|deflection| (mm) of each mount and local axis per load case, limits marked."""
+    """|deflection| (mm) of each mount and local axis per load case; each limit is drawn over
+    the bars of the load cases it applies to, and only there."""
     plt = pyplot()
     cases = [r["name"] for r in rows]
     mounts = list(rows[0]["mount_deflection_mm"]) if rows else []
-    fig, axes = plt.subplots(1, max(len(mounts), 1), figsize=(3.2 * max(len(mounts), 1) + 1, 4),
+    n = max(len(mounts), 1)
+    ncol = min(n, 3)
+    nrow = -(-n // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol + 0.5, 3.3 * nrow + 1.2),
                              sharey=True, squeeze=False)
     width = 0.8 / max(len(cases), 1)
+    # no red bars: red is the limit's colour
+    colors = [c for c in plt.rcParams["axes.prop_cycle"].by_key()["color"] if c != "#d62728"]
+    limit_drawn = False
     for k, m in enumerate(mounts):
-        ax = axes[0, k]
+        ax = axes[k // ncol, k % ncol]
         for c, r in enumerate(rows):
             vals = np.abs(r["mount_deflection_mm"][m])
             ax.bar(np.arange(3) - 0.4 + width * (c + 0.5), vals, width,
-                   label=r["name"] if k == 0 else None)
+                   color=colors[c % len(colors)], label=r["name"] if k == 0 else None)
         for lim in limits:
-            if lim["element"] == m:
-                j = "uvw".index(lim["axis"])
-                ax.hlines(lim["limit_mm"], j - 0.45, j + 0.45, color="tab:red", lw=1.5)
-        ax.set_xticks(range(3), ["u", "v", "w"])
+            if lim["element"] != m:
+                continue
+            j, c = "uvw".index(lim["axis"]), cases.index(lim["load_case"])
+            x = j - 0.4 + width * (c + 0.5)
+            ax.hlines(lim["limit_mm"], x - width * 0.42, x + width * 0.42, color="tab:red",
+                      lw=2.2, zorder=4, label=None if limit_drawn else
+                      "deflection limit (over the case it applies to)")
+            limit_drawn = True
+            if not lim["satisfied"]:
+                ax.plot([x], [abs(lim["deflection_mm"])], "x", color="tab:red", ms=6, zorder=5)
+        ax.set_xticks(range(3), ["u (local)", "v (local)", "w (local)"], fontsize=8)
         ax.set_title(m, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-    axes[0, 0].set_ylabel("|deflection| (mm), red: limit")
+        if k % ncol == 0:
+            ax.set_ylabel("|static deflection| (mm)")
+    for k in range(len(mounts), nrow * ncol):
+        axes[k // ncol, k % ncol].axis("off")
     if cases:
-        fig.legend(fontsize=7, loc="upper right")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+        handles, labels = [], []
+        for ax in axes.flat:
+            h, lab = ax.get_legend_handles_labels()
+            handles += h
+            labels += lab
+        fig.legend(handles, labels, fontsize=7, loc="lower center",
+                   ncol=min(len(labels), 4), frameon=False)
+    fig.suptitle(title + "\n(a case without a red mark carries no limit on that axis; "
+                 "x: over its limit)", fontsize=9)
+    legend_rows = -(-(len(cases) + 1) // 4)
+    fig.tight_layout(rect=(0, (0.25 * legend_rows + 0.15) / (3.3 * nrow + 1.2), 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -332,31 +580,14 @@ def load_case_table(rows: Sequence[dict]) -> str:
                         table, "llrrrrrr")
 
 
-def limits_table(limits: Sequence[dict]) -> str:
-    """Declared deflection limits per load case with margin and pass/fail."""
+def limits_table(limits: Sequence[dict], keep: int | None = None) -> str:
+    """Declared deflection limits per load case with margin and pass/fail; with `keep`, a
+    longer list is cut to its `keep` smallest margins, worst first (the caller says where the
+    full table is)."""
+    shown = limits if keep is None else worst_first(limits, lambda r: r["margin_mm"], keep)[0]
     table = [[r["load_case"], r["element"], r["axis"], f"{r['deflection_mm']:.3f}",
               f"{r['limit_mm']:.3f}", f"{r['margin_mm']:.3f}",
-              "pass" if r["satisfied"] else "FAIL"] for r in limits]
+              "pass" if r["satisfied"] else "FAIL"] for r in shown]
     return format_table(["case", "element", "axis", "deflection mm", "limit mm", "margin mm",
                          ""], table, "lllrrrl")
 
-
-WITHIN_TOL = "ok (within tol)"
-
-
-def constraint_table(constraints: list[dict], tol: float) -> str:
-    """The constraint rows of check and solve (Check.to_dict), a note under them when a row is
-    met only within the verification tolerance."""
-    def status(c):
-        if not c["satisfied"]:
-            return "VIOLATED"
-        return WITHIN_TOL if c.get("within_tolerance") else "ok"
-
-    rows = [[c["name"], f"{c['value']:.4g} {c['unit']}", f"{c['limit']:.4g}",
-             f"{c['margin']:.4g}", status(c)] for c in constraints]
-    text = format_table(["constraint", "value", "limit", "margin", ""], rows, "lrrrl")
-    if any(r[-1] == WITHIN_TOL for r in rows):
-        text += (f"\n{WITHIN_TOL}: the margin is negative but smaller than the verification "
-                 f"tolerance (solver.verify_tol = {tol:g} × the limit, at least {tol:g} in the "
-                 "check's unit; 1e-3 mm for deflections), which the verification accepts")
-    return text

@@ -58,7 +58,7 @@ def test_modes_without_plots_imports_neither_matplotlib_nor_scipy_optimize(tmp_p
     assert "numpy" in info["modules"] and "scipy.linalg" in info["modules"]
     assert "matplotlib" not in info["modules"] and "scipy.optimize" not in info["modules"]
     assert sorted(p.name for p in (tmp_path / "paper_16dof").iterdir()) == [
-        "modes.csv", "modes.json"]
+        "mode_shapes.csv", "modes.csv", "modes.json"]
 
 
 def test_blas_is_pinned_to_one_thread_unless_the_user_sets_it(tmp_path):
@@ -90,8 +90,12 @@ def test_no_plots_removes_an_older_runs_plots(tmp_path, capsys):
     assert main(["modes", str(PAPER), "--out", str(tmp_path)]) == 0
     assert (folder / "mode_map.png").is_file()
     assert main(["modes", str(PAPER), "--no-plots", "--out", str(tmp_path)]) == 0
-    assert sorted(p.name for p in folder.iterdir()) == ["modes.csv", "modes.json"]
-    assert capsys.readouterr().out.rstrip().endswith(f"wrote {folder}/modes.json, modes.csv")
+    # the mode-shape figures go with the other plots (the empty folder stays)
+    assert sorted(p.name for p in folder.iterdir()) == ["mode_shapes", "mode_shapes.csv",
+                                                       "modes.csv", "modes.json"]
+    assert not list((folder / "mode_shapes").iterdir())
+    assert capsys.readouterr().out.rstrip().endswith(
+        f"wrote {folder}/modes.json, modes.csv, mode_shapes.csv")
 
 
 @pytest.mark.parametrize("seed", range(3))
