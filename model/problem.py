@@ -102,6 +102,11 @@ def read_yaml(path: Path) -> dict:
     except UnicodeDecodeError as exc:
         raise ProblemError(file, "(file)", f"byte {exc.start}",
                            "expected a UTF-8 text (YAML) file") from None
+    return parse_yaml(text, file)
+
+
+def parse_yaml(text: str, file: str) -> dict:
+    """YAML text (of the file named `file`, for messages) → the top-level mapping."""
     try:
         data = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:

@@ -22,6 +22,8 @@ COMMANDS = {
     "sweep": "scale rates from soft to hard (the paper's optimisation programme)",
     "pareto": "NVH vs durability front by the epsilon-constraint method",
     "schema": "print the JSON schema of problem files",
+    "serve": "the design-optimisation service: HTTP API, results page, job store, workers",
+    "submit": "run a command on a problem through a `mountopt serve` server",
 }
 EXIT_OK, EXIT_NOT_MET, EXIT_INPUT, EXIT_INFEASIBLE = 0, 1, 2, 3
 

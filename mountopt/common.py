@@ -192,5 +192,9 @@ class _Progress:
         self.bar.close()
 
 
-def progress_bar(desc: str, total: int | None = None) -> _Progress:
-    return _Progress(desc, total)
+_progress_sink = None  # set by a service worker (mountopt.service.runner): progress to its job
+
+
+def progress_bar(desc: str, total: int | None = None):
+    """A progress reporter with update() and close(): a tqdm bar, or the service job's."""
+    return (_progress_sink or _Progress)(desc, total)

@@ -1,0 +1,182 @@
+"""`mountopt serve`: the design-optimisation service (HTTP API, results page, job store, workers).
+
+One process serves HTTP (uvicorn) and keeps N worker processes alive (a killed worker is
+replaced; its job returns to the queue when its lease runs out). All state is in the data
+folder: DATA/jobs.sqlite3 (WAL) and DATA/jobs/<id>/.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ipaddress
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+TOKEN_ENV = "MOUNTOPT_TOKEN"
+
+
+def add_arguments(parser):
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to bind (default 127.0.0.1; any other needs a token)")
+    parser.add_argument("--port", type=int, default=8000, help="port (default 8000; 0: any free)")
+    parser.add_argument("--data", default="mountopt-data",
+                        help="data folder: the job database and each job's files "
+                        "(default ./mountopt-data)")
+    parser.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    parser.add_argument("--token", help=f"require `Authorization: Bearer TOKEN` (default: "
+                        f"${TOKEN_ENV}, if set)")
+    parser.add_argument("--time-limit", type=float, default=900.0, metavar="SECONDS",
+                        help="longest a job may run, and the default per job (default 900)")
+    parser.add_argument("--queue-limit", type=int, default=1000,
+                        help="queued jobs before submissions get 429 (default 1000)")
+    parser.add_argument("--max-request-bytes", type=int, default=2 * 1024 * 1024,
+                        help="largest request body (default 2 MiB)")
+    parser.add_argument("--lease", type=float, default=30.0, metavar="SECONDS",
+                        help="a worker's lease on its job, renewed every third of it; a killed "
+                        "worker's job is requeued once it runs out (default 30)")
+    parser.add_argument("--dask-scheduler", metavar="ADDRESS",
+                        help="run jobs on this Dask distributed cluster (tcp://host:8786)")
+
+
+def run(args) -> int:
+    from mountopt.model.problem import ProblemError
+
+    token = args.token or os.environ.get(TOKEN_ENV) or None
+    _check_args(args, token, ProblemError)
+    sock = _bind(args.host, args.port, ProblemError)
+    data = Path(args.data).resolve()
+    workers = args.workers or len(os.sched_getaffinity(0))
+    import uvicorn
+
+    from mountopt.service.app import Settings, create_app
+
+    settings = Settings(data=data, token=token, queue_limit=args.queue_limit,
+                        max_request_bytes=args.max_request_bytes, time_limit_s=args.time_limit,
+                        workers=workers, dask_scheduler=args.dask_scheduler)
+    app = create_app(settings)
+    worker_argv = [sys.executable, "-m", "mountopt.service.worker", "--data", str(data),
+                   "--lease", str(args.lease), "--parent-pid", str(os.getpid())]
+    if args.dask_scheduler:
+        worker_argv += ["--dask-scheduler", args.dask_scheduler]
+    supervisor = Supervisor(worker_argv, workers)
+    app.state.supervisor = supervisor
+    host, port = sock.getsockname()[:2]
+    print(f"mountopt serve: http://{_url_host(host)}:{port}/ (data {data}, {workers} workers"
+          f"{', dask ' + args.dask_scheduler if args.dask_scheduler else ''}"
+          f"{', token required' if token else ''})", file=sys.stderr, flush=True)
+    supervisor.start()
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False))
+    try:
+        server.run(sockets=[sock])
+    finally:
+        supervisor.stop()
+    return 0
+
+
+def _check_args(args, token, ProblemError) -> None:
+    for key, value, ok in (("--workers", args.workers, args.workers is None or args.workers >= 1),
+                           ("--time-limit", args.time_limit, args.time_limit > 0),
+                           ("--queue-limit", args.queue_limit, args.queue_limit >= 1),
+                           ("--lease", args.lease, args.lease > 0),
+                           ("--max-request-bytes", args.max_request_bytes,
+                            args.max_request_bytes >= 1024)):
+        if not ok:
+            raise ProblemError("(command line)", key, value, "expected a positive number"
+                               + (" of at least 1024" if key == "--max-request-bytes" else ""))
+    if not _loopback(args.host) and not token:
+        raise ProblemError("(command line)", "--host", args.host,
+                           "not a loopback address: anyone who can reach it could run jobs; "
+                           f"set a token (--token or ${TOKEN_ENV}) to bind it, or keep "
+                           "127.0.0.1")
+
+
+def _loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _bind(host: str, port: int, ProblemError) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except (OSError, OverflowError) as exc:
+        sock.close()
+        raise ProblemError("(command line)", "--host/--port", f"{host}:{port}",
+                           f"cannot listen there ({getattr(exc, 'strerror', None) or exc}); "
+                           "expected a free port on an address of this machine") from None
+    sock.listen(128)
+    sock.set_inheritable(False)
+    return sock
+
+
+def _url_host(host: str) -> str:
+    return f"[{host}]" if ":" in host else host
+
+
+class Supervisor:
+    """Keeps n worker processes running: one that dies (killed, crashed) is started again."""
+
+    RESTART_GAP_S = 1.0  # a worker that keeps dying at start must not spin
+
+    def __init__(self, argv: list[str], n: int):
+        self.argv, self.n = argv, n
+        self.procs: list[subprocess.Popen | None] = [None] * n
+        self._started = [0.0] * n
+        self._halt = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="worker-supervisor", daemon=True)
+        self._lock = threading.Lock()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def pids(self) -> list[int]:
+        with self._lock:
+            return [p.pid for p in self.procs if p is not None and p.poll() is None]
+
+    def _loop(self) -> None:
+        # workers are started from this thread, which lives as long as the server: their
+        # PR_SET_PDEATHSIG fires when it (the server) goes
+        while not self._halt.is_set():
+            with self._lock:
+                for i, proc in enumerate(self.procs):
+                    if (proc is None or proc.poll() is not None) and \
+                            time.monotonic() - self._started[i] > self.RESTART_GAP_S:
+                        self.procs[i] = subprocess.Popen(self.argv, preexec_fn=_die_with_parent,
+                                                         stdin=subprocess.DEVNULL)
+                        self._started[i] = time.monotonic()
+            self._halt.wait(0.2)
+
+    def stop(self, grace_s: float = 10.0) -> None:
+        self._halt.set()
+        self._thread.join(timeout=5)
+        with self._lock:
+            procs = [p for p in self.procs if p is not None]
+            for p in procs:  # SIGTERM: a worker gives its job back to the queue and exits
+                with contextlib.suppress(ProcessLookupError):
+                    p.terminate()
+            deadline = time.monotonic() + grace_s
+            for p in procs:
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+
+
+def _die_with_parent() -> None:
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG

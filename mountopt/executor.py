@@ -1,0 +1,283 @@
+"""Where independent tasks run: in this process, on local processes, or on a Dask cluster.
+
+Every flavour has the same two calls: `map(task, specs)` (results in spec order) and
+`submit(task, spec)`, a future with `done()`, `result(timeout)` and `cancel()`. A task is a
+module-level function of one plain-data spec (dicts, lists, numbers, strings); seeds travel
+inside the specs, so a result never depends on which executor ran it. Tasks build their CasADi
+and cvxpy objects themselves: nothing heavy is pickled, and only specs and plain results cross
+a process boundary.
+
+    run_batch(task, specs)                                  # local processes
+    run_batch(task, specs, executor=Serial())               # here, one after the other
+    run_batch(task, specs, executor=Dask("tcp://host:8786"))
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import os
+import signal
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any, Protocol
+
+Task = Callable[[Any], Any]
+
+
+class TaskFuture(Protocol):
+    def done(self) -> bool: ...
+    def result(self, timeout: float | None = None) -> Any: ...
+    def cancel(self) -> bool: ...
+
+
+class Executor(Protocol):
+    remote: bool  # tasks may run on another machine: they cannot write into local folders
+
+    def map(self, task: Task, specs: Iterable) -> list: ...
+    def submit(self, task: Task, spec) -> TaskFuture: ...
+    def close(self) -> None: ...
+
+
+class TaskDied(RuntimeError):
+    """The process running a task ended without a result (killed, or a crash in native code)."""
+
+    def __init__(self, exitcode: int | None):
+        self.exitcode = exitcode
+        how = f"signal {-exitcode}" if exitcode is not None and exitcode < 0 else \
+            f"exit code {exitcode}"
+        super().__init__(f"the task's process ended without a result ({how})")
+
+
+class TaskCancelled(RuntimeError):
+    pass
+
+
+def run_batch(task: Task, specs: Iterable, *, executor: Executor | None = None) -> list:
+    """task(spec) for every spec, in spec order; by default on local processes."""
+    if executor is not None:
+        return executor.map(task, specs)
+    with LocalProcesses() as ex:
+        return ex.map(task, specs)
+
+
+# ----------------------------------------------------------------------------- serial
+
+
+class _Done:
+    def __init__(self, fn, spec):
+        try:
+            self._value, self._error = fn(spec), None
+        except Exception as exc:  # kept for result(), as a future would
+            self._value, self._error = None, exc
+
+    def done(self) -> bool:
+        return True
+
+    def result(self, timeout=None):
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+    def cancel(self) -> bool:
+        return False
+
+
+class Serial:
+    """Tasks run here, one after the other (debugging, or a single small job)."""
+
+    remote = False
+
+    def map(self, task, specs):
+        return [task(s) for s in specs]
+
+    def submit(self, task, spec):
+        return _Done(task, spec)
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# ---------------------------------------------------------------------- local processes
+
+
+class ProcessFuture:
+    """One task on its own forked process. Forking from a warm parent keeps its imports
+    (numpy, CasADi, matplotlib) for free; `cancel()` kills the process group at once, which is
+    how a running task is stopped (a time limit, a cancelled job). The child dies with the
+    process that forked it (Linux PR_SET_PDEATHSIG), so nothing outlives a killed parent."""
+
+    def __init__(self, task: Task, spec):
+        ctx = mp.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_child, args=(task, spec, send), daemon=False)
+        self._proc.start()
+        send.close()
+        self._outcome: tuple | None = None
+        self._cancelled = False
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid
+
+    def _poll(self, timeout: float | None) -> bool:
+        if self._outcome is not None:
+            return True
+        if self._recv.poll(timeout):
+            try:
+                self._outcome = self._recv.recv()
+            except (EOFError, OSError):  # died after opening the pipe, before a result
+                self._proc.join()
+                self._outcome = ("died", self._proc.exitcode)
+        elif not self._proc.is_alive():
+            self._proc.join()
+            if self._recv.poll(0):
+                return self._poll(0)
+            self._outcome = ("died", self._proc.exitcode)
+        if self._outcome is not None:
+            self._proc.join()
+            self._recv.close()
+            return True
+        return False
+
+    def done(self) -> bool:
+        return self._poll(0)
+
+    def result(self, timeout: float | None = None):
+        if not self._poll(timeout):
+            raise TimeoutError("the task is still running")
+        kind, value = self._outcome
+        if self._cancelled:
+            raise TaskCancelled("the task was cancelled")
+        if kind == "ok":
+            return value
+        if kind == "error":
+            raise value
+        raise TaskDied(value)
+
+    def cancel(self) -> bool:
+        if self._outcome is not None:
+            return False
+        self._cancelled = True
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self._proc.pid, signal.SIGKILL)
+        self._proc.join()
+        self._outcome = ("died", self._proc.exitcode)
+        self._recv.close()
+        return True
+
+
+def _child(task, spec, send):
+    os.setpgid(0, 0)  # its own group: cancel() also reaches the processes it forks
+    _die_with_parent()
+    try:
+        outcome = ("ok", task(spec))
+    except BaseException as exc:  # reported to the parent, which decides
+        outcome = ("error", exc)
+    try:
+        send.send(outcome)
+    except Exception as exc:  # an unpicklable result or error: say so instead
+        send.send(("error", RuntimeError(f"the task's result could not be sent back: {exc}")))
+    send.close()
+    os._exit(0)
+
+
+def _die_with_parent() -> None:
+    if sys.platform != "linux":
+        return
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+class LocalProcesses:
+    """Tasks on forked processes of this machine, at most `workers` at once (default: one per
+    available core). Forked, not spawned: the children start with the parent's imports."""
+
+    remote = False
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or len(os.sched_getaffinity(0))
+
+    def map(self, task, specs):
+        specs = list(specs)
+        results: list = [None] * len(specs)
+        running: dict[int, ProcessFuture] = {}
+        pending = iter(range(len(specs)))
+        try:
+            for i in pending:
+                while len(running) >= self.workers:
+                    self._reap(running, results)
+                running[i] = ProcessFuture(task, specs[i])
+            while running:
+                self._reap(running, results)
+        finally:
+            for f in running.values():
+                f.cancel()
+        return results
+
+    @staticmethod
+    def _reap(running: dict, results: list) -> None:
+        import time
+
+        while True:
+            for i, f in list(running.items()):
+                if f.done():
+                    del running[i]
+                    results[i] = f.result()
+                    return
+            time.sleep(0.005)
+
+    def submit(self, task, spec) -> ProcessFuture:
+        return ProcessFuture(task, spec)
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# ------------------------------------------------------------------------------- Dask
+
+
+class Dask:
+    """Tasks on a Dask distributed cluster (`distributed` is imported only here). Give the
+    scheduler's address, or an existing `distributed.Client`."""
+
+    remote = True
+
+    def __init__(self, address_or_client):
+        from distributed import Client
+
+        if isinstance(address_or_client, Client):
+            self.client, self._owned = address_or_client, False
+        else:
+            self.client, self._owned = Client(address_or_client, set_as_default=False), True
+
+    def map(self, task, specs):
+        futures = self.client.map(task, list(specs), pure=False)
+        return self.client.gather(futures)
+
+    def submit(self, task, spec):
+        return self.client.submit(task, spec, pure=False)
+
+    def close(self):
+        if self._owned:
+            self.client.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,158 @@
+"""A job request checked at the edge: the problem (YAML text or a JSON object) validated as the
+command line validates a file, and the options parsed by the command line's own parser.
+Anything wrong raises RequestError with a one-line message (or several, for the problem)."""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto")
+PROBLEM_NAME = "problem.yaml"  # how messages name the submitted problem
+DESIGN_NAME = "design.yaml"
+# set by the service (each job has its own folder and answers in JSON), or not options at all
+_RESERVED = {"--out": "the service gives each job its own folder",
+             "--json": "the service always runs commands with --json",
+             "--design": "send check's design as the request's `design` field",
+             "--help": "not an option of a job", "-h": "not an option of a job",
+             "--version": "not an option of a job"}
+
+Problem = str | dict[str, Any]
+Options = list[str] | dict[str, str | int | float | bool | None]
+
+
+class JobRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    problem: Problem = Field(description="the problem file: YAML text, or the same as a JSON "
+                             "object (see GET /v1/schema)")
+    command: Literal[COMMANDS] = Field(description="the command to run on it")  # type: ignore[valid-type]
+    options: Options = Field(default_factory=list, description="the command's options as "
+                             'on the command line (["--max-iter", "200"]) or as an object '
+                             '({"max-iter": 200, "no-relaxation": true})')
+    design: Problem | None = Field(None, description="check only: the design to check "
+                                   "(a problem file with changed design variables, e.g. a "
+                                   "solve's design.yaml), YAML text or a JSON object")
+    time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
+                                       "seconds (at most the server's limit, the default)")
+
+
+class ValidateRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    problem: Problem
+
+
+class RequestError(ValueError):
+    def __init__(self, message: str, errors: list[dict] | None = None, status: int = 422):
+        self.errors = errors or [{"path": "", "message": message}]
+        self.status = status
+        super().__init__(message)
+
+
+def pydantic_errors(exc) -> RequestError:
+    errors = [{"path": ".".join(str(p) for p in e["loc"]) or "(body)",
+               "message": e["msg"]} for e in exc.errors()]
+    first = errors[0]
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return RequestError(f"request body: {first['path']}: {first['message']}{more}", errors)
+
+
+def parse_json_body(raw: bytes) -> Any:
+    try:
+        return json.loads(raw)
+    except UnicodeDecodeError as exc:
+        raise RequestError(f"request body: byte {exc.start}: expected UTF-8 JSON",
+                           status=400) from None
+    except json.JSONDecodeError as exc:
+        raise RequestError(f"request body: line {exc.lineno}, column {exc.colno}: not valid "
+                           f"JSON: {exc.msg}", status=400) from None
+
+
+def problem_text(problem: Problem) -> str:
+    if isinstance(problem, str):
+        return problem
+    import yaml
+
+    return yaml.safe_dump(problem, sort_keys=False, allow_unicode=True)
+
+
+def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
+    """The problem validated whole (as every command validates it), with its unit warnings.
+    Raises RequestError listing every error with its key path."""
+    from mountopt.model.plausibility import unit_warnings
+    from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, parse_yaml
+
+    try:
+        problem = from_dict(parse_yaml(text, file), file)
+        if problem.spec.design is not None:
+            from mountopt.optim.constraints import declared_constraints
+            from mountopt.optim.design import design_problem
+
+            declared_constraints(design_problem(problem))
+    except ProblemErrors as exc:
+        errors = [_problem_error(e) for e in exc.errors]
+        raise RequestError(str(exc.errors[0]) + f" (and {len(errors) - 1} more)", errors) \
+            from None
+    except ProblemError as exc:
+        raise RequestError(str(exc), [_problem_error(exc)]) from None
+    return problem, list(unit_warnings(problem))
+
+
+def _problem_error(e) -> dict:
+    return {"path": e.path, "message": str(e)}
+
+
+def options_argv(command: str, options: Options, has_design: bool) -> list[str]:
+    """The options as command-line arguments, parsed by the command's own parser (so the
+    same rules and the same messages); check's design becomes `--design design.yaml`."""
+    argv = _to_argv(options)
+    for arg in argv:
+        key = arg.split("=", 1)[0]
+        if key in _RESERVED:
+            raise RequestError(f"options: {key}: {_RESERVED[key]}")
+    if has_design:
+        if command != "check":
+            raise RequestError(f"design: only `check` takes a design, not `{command}`")
+        argv += ["--design", DESIGN_NAME]
+    _parse(command, argv)
+    return argv
+
+
+def _to_argv(options: Options) -> list[str]:
+    if isinstance(options, list):
+        return [str(o) for o in options]
+    argv = []
+    for key, value in options.items():
+        flag = key if key.startswith("-") else "--" + key.replace("_", "-")
+        if value is True:
+            argv.append(flag)
+        elif value is False or value is None:
+            continue
+        else:
+            argv += [flag, str(value)]
+    return argv
+
+
+class _ArgumentError(Exception):
+    pass
+
+
+def _raise(message: str):
+    raise _ArgumentError(message)
+
+
+def _parse(command: str, argv: list[str]) -> None:
+    from mountopt import cli
+
+    parser = cli.build_parser(cli._available())
+    parser.error = _raise
+    for action in parser._subparsers._group_actions:  # the subcommands' parsers
+        for sub in action.choices.values():
+            sub.error = _raise
+    try:
+        parser.parse_args([command, PROBLEM_NAME, *argv])
+    except _ArgumentError as exc:
+        raise RequestError(f"options: {exc}") from None
+    except SystemExit:  # argparse exits only for --help/--version, refused above
+        raise RequestError("options: not accepted") from None
