@@ -116,7 +116,8 @@ class ProcessFuture:
     def __init__(self, task: Task, spec):
         ctx = mp.get_context("fork")
         self._recv, send = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(target=_child, args=(task, spec, send), daemon=False)
+        self._proc = ctx.Process(target=_child, args=(task, spec, send, os.getpid()),
+                                 daemon=False)
         self._proc.start()
         send.close()
         self._outcome: tuple | None = None
@@ -173,9 +174,9 @@ class ProcessFuture:
         return True
 
 
-def _child(task, spec, send):
+def _child(task, spec, send, parent_pid: int):
     os.setpgid(0, 0)  # its own group: cancel() also reaches the processes it forks
-    _die_with_parent()
+    _die_with_parent(parent_pid)
     try:
         outcome = ("ok", task(spec))
     except BaseException as exc:  # reported to the parent, which decides
@@ -188,13 +189,15 @@ def _child(task, spec, send):
     os._exit(0)
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent_pid: int) -> None:
     if sys.platform != "linux":
         return
     import ctypes
 
     with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
 
 
 class LocalProcesses:

@@ -93,6 +93,26 @@ def _find_casadi_openblas():
 def _mark_worker():
     global _IN_WORKER
     _IN_WORKER = True
+    _die_with_parent()
+
+
+_PARENT_PID = None  # the process that forks the pool
+
+
+def _die_with_parent() -> None:
+    """A pool worker dies with the process that forked it (Linux): killing that process (a
+    service cancelling a job, kill -9) must not leave its workers waiting forever."""
+    import ctypes
+    import signal
+
+    if sys.platform != "linux" or _PARENT_PID is None:
+        return
+    try:
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != _PARENT_PID:  # it died before prctl took effect
+        os._exit(1)
 
 
 def _call(index):
@@ -106,8 +126,8 @@ def _forked(task, items, n_workers: int):
     from concurrent.futures import ProcessPoolExecutor
     from concurrent.futures.process import BrokenProcessPool
 
-    global _TASK, _ITEMS
-    _TASK, _ITEMS = task, items
+    global _TASK, _ITEMS, _PARENT_PID
+    _TASK, _ITEMS, _PARENT_PID = task, items, os.getpid()
     done: dict[int, object] = {}
     try:
         with ProcessPoolExecutor(n_workers, mp_context=mp.get_context("fork"),

@@ -116,3 +116,37 @@ def wait_for(predicate, timeout_s: float, what: str, every_s: float = 0.05):
 
 def job_body(command: str, problem_file: Path = PAPER, **kw) -> dict:
     return {"problem": problem_file.read_text(), "command": command, **kw}
+
+
+def processes_of(data: Path) -> list[int]:
+    """Live processes started for this data folder (server, workers, jobs and their pools all
+    carry it on their command line)."""
+    needle = str(data).encode()
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes()
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if needle in cmdline and state != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+def assert_nothing_left(data: Path, timeout_s: float = 15) -> None:
+    deadline = time.monotonic() + timeout_s
+    while (left := processes_of(data)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in left:  # never leave them running, even when failing
+        _kill(pid)
+    assert not left, f"processes still running after the server stopped: {left}"
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass

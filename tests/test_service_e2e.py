@@ -11,7 +11,7 @@ import subprocess
 import sys
 import time
 
-from service_helpers import PAPER, Server, job_body, wait_final, wait_for
+from service_helpers import PAPER, Server, assert_nothing_left, job_body, wait_final, wait_for
 
 
 def _events(http, job_id):
@@ -80,3 +80,4 @@ def test_kill9_worker_requeues_and_restart_keeps_everything(tmp_path):
         if ref.poll() is None:
             ref.kill()
         ref.wait(timeout=30)
+    assert_nothing_left(tmp_path / "data")
