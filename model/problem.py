@@ -116,6 +116,9 @@ def parse_yaml(text: str, file: str) -> dict:
         lines = text.splitlines()
         source = lines[mark.line].strip() if mark and mark.line < len(lines) else "(end of file)"
         raise ProblemError(file, where, source, f"is not valid YAML: {problem}") from None
+    except RecursionError:  # PyYAML composes nested collections recursively
+        raise ProblemError(file, "(YAML)", text[:40], "nested too deeply to read; expected a "
+                           "problem file (a mapping of keys, a few levels deep)") from None
     if not isinstance(data, dict):
         raise ProblemError(file, "(top level)", data, "expected a mapping of keys")
     return data

@@ -20,7 +20,7 @@ def add_arguments(parser):
     parser.add_argument("file", help="problem file (YAML)")
     parser.add_argument("--server", required=True, metavar="URL",
                         help="the server (e.g. http://127.0.0.1:8000)")
-    parser.add_argument("--command", default="solve", choices=COMMANDS,
+    parser.add_argument("--command", dest="job_command", default="solve", choices=COMMANDS,
                         help="the command to run (default solve)")
     parser.add_argument("--options", default="", metavar="'OPTS'",
                         help="the command's options, quoted as one string: '--max-iter 200'")
@@ -48,7 +48,7 @@ def run(args) -> int:
 
     try:
         with Client(args.server, token) as client:
-            job = client.submit(text, args.command, shlex.split(args.options))
+            job = client.submit(text, args.job_command, shlex.split(args.options))
             if not args.wait:
                 print(f"{job['id']} {job['status']} {args.server.rstrip('/')}"
                       f"{job['links']['self']}")

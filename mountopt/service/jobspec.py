@@ -64,6 +64,8 @@ def parse_json_body(raw: bytes) -> Any:
     except UnicodeDecodeError as exc:
         raise RequestError(f"request body: byte {exc.start}: expected UTF-8 JSON",
                            status=400) from None
+    except RecursionError:
+        raise RequestError("request body: JSON nested too deeply", status=400) from None
     except json.JSONDecodeError as exc:
         raise RequestError(f"request body: line {exc.lineno}, column {exc.colno}: not valid "
                            f"JSON: {exc.msg}", status=400) from None

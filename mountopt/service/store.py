@@ -291,6 +291,12 @@ class Store:
                        (status, msg, now, row["id"]))
             _event(db, row["id"], status, detail=msg)
 
+    def cancel_requested(self, job_id: str) -> bool:
+        with self._read() as db:
+            row = db.execute("SELECT cancel_requested FROM jobs WHERE id = ?",
+                             (job_id,)).fetchone()
+        return bool(row and row[0])
+
     def heartbeat(self, job_id: str, worker: str, attempt: int, lease_s: float,
                   progress: dict | None) -> tuple[bool, bool]:
         """Renew the lease; returns (still ours, cancel requested)."""

@@ -27,6 +27,7 @@ from mountopt.service.store import Job, Store
 
 TICK_S = 0.02  # how often a running job is looked at
 IDLE_S = 0.05  # how often an idle worker looks for a job
+CANCEL_S = 0.25  # how often a running job's cancel flag is read
 
 _stop = False
 
@@ -72,7 +73,7 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
             "own_process": True}
     start = time.monotonic()
     future = executor.submit(runner.execute, spec)
-    beat = start + lease_s / 3
+    beat, look = start + lease_s / 3, start
 
     def finish(status, exit_code=None, message=None, ran=False):
         """Record the end; the attempt's files become the job's only if the command ran to
@@ -94,6 +95,10 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
             finish("failed", None, f"error: the job's time limit of {job.time_limit_s:g} s "
                    f"was exceeded; `{job.command}` was stopped")
             return
+        cancel = False
+        if now >= look:  # a cancel is honoured within CANCEL_S, not at the next heartbeat
+            look = now + CANCEL_S
+            cancel = store.cancel_requested(job.id)
         if now >= beat:
             beat = now + lease_s / 3
             owned, cancel = store.heartbeat(job.id, worker, job.attempt, lease_s,
@@ -102,10 +107,10 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
                 future.cancel()
                 _discard(attempt_dir)
                 return
-            if cancel:
-                future.cancel()
-                finish("cancelled", None, "cancelled on request")
-                return
+        if cancel:
+            future.cancel()
+            finish("cancelled", None, "cancelled on request")
+            return
     try:
         outcome = future.result()
     except TaskDied as exc:  # the job's own process died (native crash, out of memory)
