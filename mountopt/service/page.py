@@ -110,23 +110,22 @@ def _job_body(view: dict, payload: dict | None, files: dict) -> str:
         parts.append(f"<p>exit code <b id='exit-code'>{view['exit_code']}</b></p>")
     if view["message"]:
         parts.append(f"<p id='message' class='err'>{escape(view['message'])}</p>")
+    downloads = [f"<a href='/v1/jobs/{jid}/result' download='result.json'>result.json</a>"]
+    downloads += [f"<a href='/v1/jobs/{jid}/files/{escape(n)}' download>{escape(n)}</a>"
+                  for n in files if n.endswith((".yaml", ".md", ".csv", ".json"))]
+    plots = [n for n in files if n.endswith(".png")]
     if payload:
         parts.append(_summary(payload))
+        parts.append(f"<h2>Downloads</h2><nav id='downloads'>{''.join(downloads)}</nav>")
         modes = payload.get("modes") or payload.get("modes_optimum")
         if modes:
             title = "Modes at the optimum" if "modes_optimum" in payload else "Modes"
             parts.append(f"<h2>{title}</h2>{_modes_table(modes)}")
-        if payload.get("constraints"):
-            parts.append(f"<h2>Constraints</h2>{_constraints_table(payload['constraints'])}")
-    downloads = [f"<a href='/v1/jobs/{jid}/result' download='result.json'>result.json</a>"]
-    downloads += [f"<a href='/v1/jobs/{jid}/files/{escape(n)}' download>{escape(n)}</a>"
-                  for n in files if n.endswith((".yaml", ".md", ".csv", ".json"))]
-    if payload:
-        parts.append(f"<h2>Downloads</h2><nav id='downloads'>{''.join(downloads)}</nav>")
-    plots = [n for n in files if n.endswith(".png")]
     if plots:
         parts.append("<h2>Plots</h2>" + "".join(
             f"<img src='/v1/jobs/{jid}/files/{escape(n)}' alt='{escape(n)}'>" for n in plots))
+    if payload and payload.get("constraints"):
+        parts.append(f"<h2>Constraints</h2>{_constraints_table(payload['constraints'])}")
     return "".join(parts)
 
 
