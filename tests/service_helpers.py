@@ -37,6 +37,7 @@ class Server:
         self._log = open(self.log, "wb")
         self.proc = subprocess.Popen(argv, stdout=self._log, stderr=self._log,
                                      stdin=subprocess.DEVNULL, start_new_session=True,
+                                     cwd=self.data.parent,  # not the repo: its mountopt/
                                      env={**os.environ, **(self.env or {})})
         deadline = time.monotonic() + ready_s
         while time.monotonic() < deadline:

@@ -22,7 +22,7 @@ def test_kill9_worker_requeues_and_restart_keeps_everything(tmp_path):
     # the reference: the command line itself, on the same file, in its own process
     ref = subprocess.Popen([sys.executable, "-m", "mountopt", "solve", str(PAPER), "--json",
                             "--out", str(tmp_path / "cli")], stdout=subprocess.PIPE,
-                           stderr=subprocess.DEVNULL)
+                           stderr=subprocess.DEVNULL, cwd=tmp_path)
     server = Server(tmp_path / "data", "--lease", "2", workers=1)
     try:
         server.start()

@@ -31,7 +31,7 @@ def server(tmp_path_factory):
 def _cli_json(tmp_path, command, *args) -> tuple[int, dict | None, str]:
     p = subprocess.run([sys.executable, "-m", "mountopt", command, *map(str, args), "--json",
                         "--out", str(tmp_path / "cli")], capture_output=True, text=True,
-                       timeout=300)
+                       timeout=300, cwd=tmp_path)
     return p.returncode, (json.loads(p.stdout) if p.stdout.strip() else None), p.stderr
 
 
@@ -111,16 +111,17 @@ def test_submit_command_prints_the_payload_and_exits_with_its_code(server, tmp_p
     code, reference, _ = _cli_json(tmp_path, "check", PAPER)
     p = subprocess.run([sys.executable, "-m", "mountopt", "submit", str(PAPER), "--server",
                         server.url, "--command", "check", "--wait"], capture_output=True,
-                       text=True, timeout=180)
+                       text=True, timeout=180, cwd=tmp_path)
     assert p.returncode == code == 1, p.stderr
     assert _without_paths(json.loads(p.stdout)) == _without_paths(reference)
     p = subprocess.run([sys.executable, "-m", "mountopt", "submit", str(PAPER), "--server",
                         server.url, "--command", "solve", "--options", "--max-iter x"],
-                       capture_output=True, text=True, timeout=60)
+                       capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert p.returncode == 2 and p.stdout == ""
     assert p.stderr.strip() == "error: options: argument --max-iter: invalid int value: 'x'"
     p = subprocess.run([sys.executable, "-m", "mountopt", "submit", str(PAPER), "--server",
-                        "http://127.0.0.1:9"], capture_output=True, text=True, timeout=60)
+                        "http://127.0.0.1:9"], capture_output=True, text=True, timeout=60,
+                       cwd=tmp_path)
     assert p.returncode == 2 and "cannot reach the server" in p.stderr
     assert "Traceback" not in p.stderr
 
