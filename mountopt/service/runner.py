@@ -116,8 +116,9 @@ def execute(spec: dict) -> JobOutcome:
                        spec.get("inputs"), progress=_file_progress(job_dir))
     from mountopt.optim import parallel
 
-    parallel._mark_worker()  # a Dask worker process may not fork: side cases run in turn
     scratch = Path(tempfile.mkdtemp(prefix="mountopt-job-"))
+    forks = parallel._IN_WORKER
+    parallel._IN_WORKER = True  # a Dask worker (a daemon process) may not fork: cases in turn
     try:
         outcome = run_job(spec["command"], spec["problem"], spec["options"], scratch,
                           spec.get("inputs"))
@@ -125,6 +126,7 @@ def execute(spec: dict) -> JobOutcome:
                  for p in sorted(scratch.rglob("*")) if p.is_file()}
         return JobOutcome(**{**outcome.__dict__, "files": files})
     finally:
+        parallel._IN_WORKER = forks
         shutil.rmtree(scratch, ignore_errors=True)
 
 
