@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 FINAL = ("succeeded", "failed", "cancelled")
+LONG_POLL_S = 20.0
 
 
 class ServiceError(RuntimeError):
@@ -62,20 +63,33 @@ class Client:
     def status(self, job_id: str) -> dict:
         return self._json("GET", f"/v1/jobs/{job_id}")
 
-    def wait(self, job_id: str, timeout: float | None = None, first_s: float = 0.01,
-             factor: float = 1.5, max_interval_s: float = 2.0) -> dict:
-        """Poll until the job has finished (succeeded, failed or cancelled), the interval
-        growing from first_s by `factor` up to max_interval_s. TimeoutError after `timeout`."""
+    def wait(self, job_id: str, timeout: float | None = None, first_s: float = 0.05,
+             factor: float = 2.0, max_interval_s: float = 5.0) -> dict:
+        """The job once it has finished (succeeded, failed or cancelled). Each request waits
+        at the server for the finish (long polling, up to LONG_POLL_S); a request that fails
+        (server restarting, 429, network) is retried after a pause that grows from first_s
+        by `factor` up to max_interval_s. TimeoutError after `timeout` seconds."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        interval = first_s
+        pause = first_s
         while True:
-            job = self.status(job_id)
-            if job["status"] in FINAL:
+            left = LONG_POLL_S if deadline is None else deadline - time.monotonic()
+            try:
+                job = self._json("GET", f"/v1/jobs/{job_id}",
+                                 params={"wait": round(max(0.0, min(left, LONG_POLL_S)), 3)})
+            except ServiceError as exc:
+                if exc.status < 500 and exc.status != 429:
+                    raise
+                job = None
+            except _transient():
+                job = None
+            if job is not None and job["status"] in FINAL:
                 return job
-            if deadline is not None and time.monotonic() + interval > deadline:
-                raise TimeoutError(f"job {job_id} still {job['status']} after {timeout:g} s")
-            time.sleep(interval)
-            interval = min(max_interval_s, interval * factor)
+            if deadline is not None and time.monotonic() >= deadline:
+                status = job["status"] if job else "unreachable"
+                raise TimeoutError(f"job {job_id} still {status} after {timeout:g} s")
+            if job is None:  # back off before asking again
+                time.sleep(pause)
+                pause = min(max_interval_s, pause * factor)
 
     def result(self, job_id: str) -> dict:
         """The command's --json payload."""
@@ -119,6 +133,12 @@ class Client:
             raise ServiceError(r.status_code, str(data.get("detail")), data.get("errors"),
                                float(retry) if retry and retry.isdigit() else None)
         return r
+
+
+def _transient():
+    import httpx
+
+    return (httpx.TransportError,)
 
 
 def _problem(problem: Path | str | dict) -> str | dict:

@@ -71,12 +71,23 @@ def run(args) -> int:
           f"{', dask ' + args.dask_scheduler if args.dask_scheduler else ''}"
           f"{', token required' if token else ''})", file=sys.stderr, flush=True)
     supervisor.start()
+    _warm_up_validation()
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False))
     try:
         server.run(sockets=[sock])
     finally:
         supervisor.stop()
     return 0
+
+
+def _warm_up_validation() -> None:
+    """Submissions are validated as the command line validates files: import what that needs
+    now, not in the first request."""
+    from mountopt.optim import constraints, design  # noqa: F401 - imported for their cost
+    from mountopt.service import jobspec
+    from mountopt.service.worker import WARM_UP_PROBLEM
+
+    jobspec.check_problem(WARM_UP_PROBLEM)
 
 
 def _check_args(args, token, ProblemError) -> None:

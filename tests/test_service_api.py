@@ -193,7 +193,7 @@ def test_token_required_when_set(api):
     assert c.get("/v1/jobs", headers={"Authorization": "Bearer wrong"}).status_code == 401
     ok = c.post("/v1/jobs", json=job_body("modes"), headers={"Authorization": "Bearer s3cret"})
     assert ok.status_code == 202
-    assert c.get("/", cookies={}).status_code == 401  # the page asks for the token
+    assert c.get("/").status_code == 401  # the page asks for the token
     assert c.get("/healthz").status_code == 200
 
 

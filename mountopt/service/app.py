@@ -6,6 +6,7 @@ there are several), never a 500 with a traceback.
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
 import secrets
@@ -23,6 +24,7 @@ from starlette.exceptions import HTTPException
 
 from mountopt.service import jobspec, page
 from mountopt.service.jobspec import JobRequest, RequestError, ValidateRequest
+from mountopt.service.notify import FinishWatch
 from mountopt.service.store import FINAL, STATUSES, IdempotencyConflict, Job, QueueFull, Store
 
 COOKIE = "mountopt_token"
@@ -139,10 +141,19 @@ def create_app(settings: Settings) -> FastAPI:
         nxt = str(jobs[-1].seq) if len(jobs) == limit else None
         return {"jobs": [job_view(j, store) for j in jobs], "next_cursor": nxt}
 
+    watch = FinishWatch(store)
+
     @v1.get("/jobs/{job_id}", tags=["jobs"])
-    def status(job_id: str):
+    async def status(job_id: str, wait: float = Query(0, ge=0, le=60, description=
+                     "answer as soon as the job has finished, or after this many seconds")):
         """Status, progress, timestamps; on failure the command's message and exit code."""
-        return job_view(_job(store, job_id), store)
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + wait
+        job = await run_in_threadpool(_job, store, job_id)
+        while job.status not in FINAL and (left := deadline - loop.time()) > 0:
+            await watch.wait(job.id, left)
+            job = await run_in_threadpool(_job, store, job_id)
+        return job_view(job, store)
 
     @v1.get("/jobs/{job_id}/events", tags=["jobs"])
     def events(job_id: str):

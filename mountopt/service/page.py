@@ -192,7 +192,7 @@ document.getElementById('submit-form').addEventListener('submit', async (ev) => 
 _POLL_JS = """
 const id = %s;
 async function poll() {
-  const r = await fetch('/v1/jobs/' + id);
+  const r = await fetch('/v1/jobs/' + id + '?wait=2');
   if (r.ok) {
     const j = await r.json();
     document.getElementById('status').textContent = j.status;
@@ -201,9 +201,9 @@ async function poll() {
       p ? (p.phase + ' ' + p.done + (p.total ? '/' + p.total : '')) : '';
     if (['succeeded', 'failed', 'cancelled'].includes(j.status)) { location.reload(); return; }
   }
-  setTimeout(poll, 500);
+  setTimeout(poll, r.ok ? 0 : 1000);
 }
-setTimeout(poll, 300);
+setTimeout(poll, 0);
 """
 
 _TOKEN_FORM = """

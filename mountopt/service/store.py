@@ -15,6 +15,7 @@ import os
 import secrets
 import shutil
 import sqlite3
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -118,40 +119,38 @@ class Store:
         self.jobs_dir = self.data / "jobs"
         self.jobs_dir.mkdir(parents=True, exist_ok=True)
         self.path = self.data / DB_FILE
+        self._local = threading.local()
         with self._read() as db:
             db.executescript(_SCHEMA)
 
     # ---------------------------------------------------------------- connections
 
     def _connect(self) -> sqlite3.Connection:
-        db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
-        db.row_factory = sqlite3.Row
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute("PRAGMA synchronous=FULL")  # a committed job survives a crash of anything
-        db.execute("PRAGMA busy_timeout=30000")
+        """This thread's connection (opened once: opening costs more than most queries)."""
+        db = getattr(self._local, "db", None)
+        if db is None or self._local.pid != os.getpid():  # none yet, or inherited by a fork
+            db = sqlite3.connect(self.path, timeout=30, isolation_level=None)
+            db.row_factory = sqlite3.Row
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=FULL")  # a committed job survives any crash
+            db.execute("PRAGMA busy_timeout=30000")
+            self._local.db, self._local.pid = db, os.getpid()
         return db
 
     @contextlib.contextmanager
     def _tx(self, immediate: bool = False):
         db = self._connect()
+        db.execute("BEGIN IMMEDIATE" if immediate else "BEGIN")
         try:
-            db.execute("BEGIN IMMEDIATE" if immediate else "BEGIN")
-            try:
-                yield db
-            except BaseException:
-                db.execute("ROLLBACK")
-                raise
-            db.execute("COMMIT")
-        finally:
-            db.close()
+            yield db
+        except BaseException:
+            db.execute("ROLLBACK")
+            raise
+        db.execute("COMMIT")
 
     @contextlib.contextmanager
     def _read(self):
-        db = self._connect()
-        try:
-            yield db
-        finally:
-            db.close()
+        yield self._connect()
 
     def job_dir(self, job_id: str) -> Path:
         if not is_job_id(job_id):  # ids are made here: anything else never names a folder
@@ -228,6 +227,16 @@ class Store:
             rows = db.execute("SELECT * FROM events WHERE job_id = ? ORDER BY rowid",
                               (job_id,)).fetchall()
         return [dict(r) for r in rows]
+
+    def last_event(self) -> int:
+        with self._read() as db:
+            return db.execute("SELECT COALESCE(MAX(rowid), 0) FROM events").fetchone()[0]
+
+    def events_after(self, rowid: int, kinds: tuple[str, ...]) -> list[tuple[int, str]]:
+        marks = ", ".join("?" * len(kinds))
+        with self._read() as db:
+            return db.execute(f"SELECT rowid, job_id FROM events WHERE rowid > ? AND event IN "
+                              f"({marks}) ORDER BY rowid", (rowid, *kinds)).fetchall()
 
     def cancel(self, job_id: str) -> Job | None:
         """Cancel a queued job now; flag a running one (its worker stops it at its next

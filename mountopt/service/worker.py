@@ -11,6 +11,7 @@ another worker takes the job.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import secrets
@@ -186,6 +187,10 @@ def _warm_up() -> None:
             pass
     with tempfile.TemporaryDirectory(prefix="mountopt-warm-") as tmp:
         runner.run_job("modes", WARM_UP_PROBLEM, [], Path(tmp))
+    # what is here now is shared with every forked job: keep the collector off it, or the
+    # children copy every page it touches
+    gc.collect()
+    gc.freeze()
 
 
 def _parent_alive(pid: int | None) -> bool:
