@@ -223,3 +223,22 @@ def test_deeply_nested_yaml_is_an_input_error_for_the_service_and_the_cli(api, t
     deep.write_text("[" * 5000)
     assert main(["modes", str(deep), "--out", str(tmp_path)]) == 2
     assert f"error: {deep}: (YAML):" in capsys.readouterr().err
+
+
+def test_the_services_fast_yaml_reader_reads_what_the_command_line_reads(problems_dir):
+    from mountopt.model.problem import ProblemError, parse_yaml
+
+    from mountopt.service import jobspec
+
+    for path in sorted(problems_dir.glob("*.yaml")):
+        text = path.read_text()
+        assert jobspec._read_yaml(text, "p.yaml", parse_yaml) == parse_yaml(text, "p.yaml")
+    for bad in ("a: 1\na: 2\n", "a: [1, 2", "- 1\n- 2\n", "x: 1e2\ny: 1.5e-3\nz: 0x10\n"):
+        try:
+            expected = parse_yaml(bad, "p.yaml")
+        except ProblemError as exc:
+            with pytest.raises(ProblemError) as got:
+                jobspec._read_yaml(bad, "p.yaml", parse_yaml)
+            assert str(got.value) == str(exc)
+        else:
+            assert jobspec._read_yaml(bad, "p.yaml", parse_yaml) == expected

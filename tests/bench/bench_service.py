@@ -65,33 +65,26 @@ def stop_server(proc: subprocess.Popen) -> None:
     proc.wait()
 
 
-def in_process_time(repeats: int = 5) -> float:
-    """The computation alone, warm, as a worker runs it (runner.run_job in this process)."""
+def single_job_pairs(url: str, repeats: int = 5) -> list[tuple[float, float]]:
+    """(in-process computation, submit-to-result through the service) for one `modes` job,
+    measured back to back so both see the same machine load. The in-process time is the
+    runner's own call in this (warm) process."""
+    from mountopt.client import Client
     from mountopt.service import runner
 
     text = PAPER.read_text()
-    times = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(repeats + 1):
+    pairs = []
+    with tempfile.TemporaryDirectory() as tmp, Client(url) as c:
+        runner.run_job("modes", text, [], Path(tmp) / "warm")  # this process pays imports
+        for i in range(repeats):
             out = runner.run_job("modes", text, [], Path(tmp) / str(i))
             assert out.exit_code == 0, out.log
-            times.append(out.elapsed_s)
-    return statistics.median(times[1:])  # the first pays the imports
-
-
-def single_job_latency(url: str, repeats: int = 5) -> list[float]:
-    from mountopt.client import Client
-
-    text = PAPER.read_text()
-    out = []
-    with Client(url) as c:
-        for _ in range(repeats):
             t = time.perf_counter()
             job = c.wait(c.submit(text, "modes")["id"], timeout=120)
             c.result_text(job["id"])
-            out.append(time.perf_counter() - t)
+            pairs.append((out.elapsed_s, time.perf_counter() - t))
             assert job["status"] == "succeeded", job
-    return out
+    return pairs
 
 
 def throughput(url: str, n: int, threads: int) -> tuple[float, list[float]]:
@@ -162,27 +155,26 @@ def main() -> None:
     args = ap.parse_args()
     print(f"cores {len(os.sched_getaffinity(0))}, load average before "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    comp = in_process_time()
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "data"
         proc, url = start_server(data, args.workers)
         try:
-            single = single_job_latency(url)
+            pairs = single_job_pairs(url)
             rate, probe_ms = throughput(url, args.jobs, args.threads)
         finally:
             stop_server(proc)
     cli = cli_rate(args.cli_runs)
-    overhead = [1000 * (s - comp) for s in single]
+    overhead = [1000 * (s - c) for c, s in pairs]
     print(f"1. throughput: service {rate:.2f} jobs/s ({args.jobs} jobs, {args.workers} workers,"
           f" {args.threads} client threads), CLI {cli:.3f} jobs/s ({args.cli_runs} runs in "
           f"sequence): ratio {rate / cli:.1f}x (target >= {TARGET_RATIO:g}x)")
     print(f"2. GET /v1/jobs/{{id}} under that load: p95 {p95(probe_ms):.1f} ms, median "
           f"{statistics.median(probe_ms):.1f} ms, max {max(probe_ms):.1f} ms over "
           f"{len(probe_ms)} probes (target p95 <= {TARGET_P95_MS:g} ms)")
-    print(f"3. one job, submit to result: {', '.join(f'{1000 * s:.0f}' for s in single)} ms; "
-          f"in-process computation {1000 * comp:.0f} ms; overhead median "
-          f"{statistics.median(overhead):.0f} ms, max {max(overhead):.0f} ms "
-          f"(target <= {TARGET_OVERHEAD_MS:g} ms)")
+    print("3. one job, submit to result vs the same computation in-process just before: "
+          + ", ".join(f"{1000 * s:.0f}/{1000 * c:.0f}" for c, s in pairs) + " ms; overhead "
+          f"median {statistics.median(overhead):.0f} ms, range {min(overhead):.0f} to "
+          f"{max(overhead):.0f} ms (target <= {TARGET_OVERHEAD_MS:g} ms)")
     print(f"load average after {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
