@@ -82,6 +82,21 @@ class _Done:
     def cancel(self) -> bool:
         return False
 
+    def wait(self, timeout: float) -> bool:
+        return True
+
+
+def wait(future, timeout: float) -> bool:
+    """Block until a future of any flavour is done, or `timeout` has passed."""
+    if hasattr(future, "wait"):
+        return future.wait(timeout)
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(min(0.01, timeout))
+    return future.done()
+
 
 class Serial:
     """Tasks run here, one after the other (debugging, or a single small job)."""
@@ -149,6 +164,10 @@ class ProcessFuture:
 
     def done(self) -> bool:
         return self._poll(0)
+
+    def wait(self, timeout: float) -> bool:
+        """Block until the task has ended or `timeout` has passed; True once it has ended."""
+        return self._poll(timeout)
 
     def result(self, timeout: float | None = None):
         if not self._poll(timeout):

@@ -242,3 +242,34 @@ def test_the_services_fast_yaml_reader_reads_what_the_command_line_reads(problem
             assert str(got.value) == str(exc)
         else:
             assert jobspec._read_yaml(bad, "p.yaml", parse_yaml) == expected
+
+
+def test_serve_refuses_a_non_loopback_address_without_a_token(tmp_path):
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in __import__("os").environ.items() if k != "MOUNTOPT_TOKEN"}
+    p = subprocess.run([sys.executable, "-m", "mountopt", "serve", "--host", "0.0.0.0",
+                        "--data", str(tmp_path / "d")], capture_output=True, text=True,
+                       timeout=60, cwd=tmp_path, env=env)
+    assert p.returncode == 2
+    assert p.stderr.startswith("error: (command line): --host: '0.0.0.0': not a loopback")
+    assert "--token" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "d").exists()  # refused before anything was written
+
+
+def test_the_listening_socket_is_tcp_with_nodelay():
+    # asyncio sets TCP_NODELAY on accepted sockets only when the socket says it is TCP;
+    # without it every keep-alive answer waited ~40 ms for a delayed ACK
+    import socket
+
+    from mountopt.model.problem import ProblemError
+
+    from mountopt.cmd_serve import _bind
+
+    sock = _bind("127.0.0.1", 0, ProblemError)
+    try:
+        assert sock.proto == socket.IPPROTO_TCP
+        assert sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)
+    finally:
+        sock.close()

@@ -11,7 +11,7 @@ import contextlib
 
 from mountopt.service.store import FINAL
 
-POLL_S = 0.02
+POLL_S = 0.01
 RECHECK_S = 0.5  # a waiter also looks itself, in case a wake-up raced its registration
 
 

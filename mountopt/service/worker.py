@@ -23,11 +23,13 @@ import time
 from pathlib import Path
 
 from mountopt.executor import TaskDied
+from mountopt.executor import wait as executor_wait
 from mountopt.service import runner
 from mountopt.service.store import Job, Store
 
-TICK_S = 0.02  # how often a running job is looked at
-IDLE_S = 0.05  # how often an idle worker looks for a job
+TICK_S = 0.02  # longest wait for a running job before looking at its lease and flags
+IDLE_S = 0.01  # how often an idle worker looks for a job (a cheap read)
+NICE = 5
 CANCEL_S = 0.25  # how often a running job's cancel flag is read
 
 _stop = False
@@ -44,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_term)
     signal.signal(signal.SIGINT, _on_term)
     os.environ.setdefault("MPLBACKEND", "Agg")
+    os.nice(NICE)  # the HTTP front (not niced) stays responsive while every core computes
     store = Store(args.data)
     executor = _executor(args.dask_scheduler)
     if not executor.remote:
@@ -83,8 +86,7 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
                      attempt_dir if ran else None)
         _discard(attempt_dir)
 
-    while not future.done():
-        time.sleep(TICK_S)
+    while not executor_wait(future, TICK_S):
         now = time.monotonic()
         if _stop:
             future.cancel()
