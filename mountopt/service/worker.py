@@ -29,7 +29,6 @@ from mountopt.service.store import Job, Store
 
 TICK_S = 0.02  # longest wait for a running job before looking at its lease and flags
 IDLE_S = 0.01  # how often an idle worker looks for a job (a cheap read)
-NICE = 5
 CANCEL_S = 0.25  # how often a running job's cancel flag is read
 
 _stop = False
@@ -46,7 +45,6 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_term)
     signal.signal(signal.SIGINT, _on_term)
     os.environ.setdefault("MPLBACKEND", "Agg")
-    os.nice(NICE)  # the HTTP front (not niced) stays responsive while every core computes
     store = Store(args.data)
     executor = _executor(args.dask_scheduler)
     if not executor.remote:
