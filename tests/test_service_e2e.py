@@ -41,6 +41,8 @@ def test_kill9_worker_requeues_and_restart_keeps_everything(tmp_path):
             assert job["status"] == "succeeded", job
             assert job["attempts"] == 2
             assert job["worker"] != running["worker"]  # the replacement worker finished it
+            # progress as the command reports it: solve counts its IPOPT cases (no total)
+            assert job["progress"]["phase"] == "IPOPT cases" and job["progress"]["done"] >= 1
             events = _events(http, job_id)
             assert events.count("claimed") == 2
             assert events.count("lease_expired") == 1

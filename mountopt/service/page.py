@@ -21,7 +21,7 @@ body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:72em;color:#22
 h1{font-size:1.4em;margin-bottom:.2em} h2{font-size:1.1em;margin-top:1.6em}
 table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
 th,td{border:1px solid #ccc;padding:.25em .6em;text-align:left}
-td.num{text-align:right;font-variant-numeric:tabular-nums} th{background:#f2f2f2}
+td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap} th{background:#f2f2f2}
 tr.fail td{background:#fde8e8} tr.ok td.flag{color:#176f2c} tr.fail td.flag{color:#a31515}
 textarea{width:100%;height:16em;font-family:monospace;font-size:.85em}
 .status{font-weight:bold} .err{color:#a31515;white-space:pre-wrap}

@@ -125,6 +125,7 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
         finish("failed", None, f"error: the job could not run: {type(exc).__name__}: {exc}")
         return
     _write_outcome(attempt_dir, outcome)
+    store.heartbeat(job.id, worker, job.attempt, lease_s, runner.read_progress(attempt_dir))
     # the command ran to its end and printed its payload: a design that misses a target (exit
     # 1) or a certified-infeasible check (3) is an answer; an input error (2) or a crash is not
     done = outcome.payload.strip() != "" and outcome.exit_code in (0, 1, 3)
