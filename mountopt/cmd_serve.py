@@ -49,6 +49,8 @@ def run(args) -> int:
 
     token = args.token or os.environ.get(TOKEN_ENV) or None
     _check_args(args, token, ProblemError)
+    if args.dask_scheduler:
+        _check_scheduler(args.dask_scheduler, ProblemError)
     sock = _bind(args.host, args.port, ProblemError)
     data = Path(args.data).resolve()
     workers = args.workers or len(os.sched_getaffinity(0))
@@ -105,6 +107,26 @@ def _check_args(args, token, ProblemError) -> None:
                            "not a loopback address: anyone who can reach it could run jobs; "
                            f"set a token (--token or ${TOKEN_ENV}) to bind it, or keep "
                            "127.0.0.1")
+
+
+def _check_scheduler(address: str, ProblemError) -> None:
+    """Refuse to start on a cluster that cannot be reached (the workers would only fail)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ProblemError("(command line)", "--dask-scheduler", address,
+                           "needs the `distributed` package: pip install 'mountopt[dask]'") \
+            from None
+    try:
+        Client(address, timeout=SCHEDULER_TIMEOUT_S, set_as_default=False).close()
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ProblemError("(command line)", "--dask-scheduler", address,
+                           f"cannot reach the Dask scheduler ({type(exc).__name__}: {exc}); "
+                           "expected the address of a running one, e.g. tcp://host:8786") \
+            from None
+
+
+SCHEDULER_TIMEOUT_S = 5
 
 
 def _loopback(host: str) -> bool:

@@ -273,3 +273,16 @@ def test_the_listening_socket_is_tcp_with_nodelay():
         assert sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY)
     finally:
         sock.close()
+
+
+def test_serve_refuses_a_dask_scheduler_it_cannot_reach(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "mountopt", "serve", "--port", "0", "--data",
+                        str(tmp_path / "d"), "--dask-scheduler", "tcp://127.0.0.1:9"],
+                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    last = p.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: (command line): --dask-scheduler: 'tcp://127.0.0.1:9': "
+                           "cannot reach the Dask scheduler")
