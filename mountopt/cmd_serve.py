@@ -190,7 +190,8 @@ class Supervisor:
                     if (proc is None or proc.poll() is not None) and \
                             time.monotonic() - self._started[i] > self.RESTART_GAP_S:
                         self.procs[i] = subprocess.Popen(self.argv, preexec_fn=_die_with_parent,
-                                                         stdin=subprocess.DEVNULL)
+                                                         stdin=subprocess.DEVNULL,
+                                                         env=_worker_env())
                         self._started[i] = time.monotonic()
             self._halt.wait(0.2)
 
@@ -209,6 +210,15 @@ class Supervisor:
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+
+
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def _worker_env() -> dict:
+    """One BLAS thread per worker (unless the user set it): the workers already fill the
+    cores, and the matrices are small; extra BLAS threads would only spin against each other."""
+    return {**{k: "1" for k in BLAS_THREADS}, **os.environ}
 
 
 def _die_with_parent() -> None:
