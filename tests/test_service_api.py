@@ -286,3 +286,42 @@ def test_serve_refuses_a_dask_scheduler_it_cannot_reach(tmp_path):
     last = p.stderr.strip().splitlines()[-1]
     assert last.startswith("error: (command line): --dask-scheduler: 'tcp://127.0.0.1:9': "
                            "cannot reach the Dask scheduler")
+
+
+def test_a_job_taken_over_after_its_lease_ran_out_finishes_once(tmp_path):
+    # the store's rule, without timing: worker a's lease is made to run out, b claims the
+    # job, and a's late finish is refused, so only b's outcome and files are recorded
+    store = Store(tmp_path / "data")
+    job, _ = store.submit(command="modes", problem="x", options=[], inputs={},
+                          time_limit_s=60, queue_limit=10)
+    a = store.claim("a", lease_s=60, max_attempts=3)
+    assert a.id == job.id and a.attempt == 1
+    assert store.claim("b", lease_s=60, max_attempts=3) is None  # a's lease holds
+    with store._tx(immediate=True) as db:
+        db.execute("UPDATE jobs SET lease_until = 0 WHERE id = ?", (job.id,))
+    b = store.claim("b", lease_s=60, max_attempts=3)
+    assert b.id == job.id and b.attempt == 2
+    assert store.heartbeat(job.id, "a", 1, 60, None) == (False, False)  # a learns it lost it
+    for who, attempt in (("a", 1), ("b", 2)):
+        folder = store.job_dir(job.id) / f"attempt-{attempt}"
+        folder.mkdir()
+        (folder / "stdout.json").write_text(f'{{"by": "{who}"}}')
+    assert not store.finish(job.id, "a", 1, "succeeded", 0, None,
+                            store.job_dir(job.id) / "attempt-1")
+    assert store.finish(job.id, "b", 2, "succeeded", 0, None,
+                        store.job_dir(job.id) / "attempt-2")
+    assert not store.finish(job.id, "b", 2, "succeeded", 0, None, None)  # and only once
+    assert (store.run_dir(job.id) / "stdout.json").read_text() == '{"by": "b"}'
+    events = [e["event"] for e in store.events(job.id)]
+    assert events == ["queued", "claimed", "lease_expired", "claimed", "succeeded"]
+
+
+def test_a_job_whose_workers_keep_dying_fails_after_max_attempts(tmp_path):
+    store = Store(tmp_path / "data")
+    job, _ = store.submit(command="modes", problem="x", options=[], inputs={},
+                          time_limit_s=60, queue_limit=10)
+    for attempt in (1, 2):
+        assert store.claim(f"w{attempt}", lease_s=-1, max_attempts=2).attempt == attempt
+    assert store.claim("w3", lease_s=60, max_attempts=2) is None
+    failed = store.get(job.id)
+    assert failed.status == "failed" and "lost 2 times" in failed.message
