@@ -34,7 +34,7 @@ def test_submit_answers_202_with_a_random_id_and_links(api):
         ids.append(job["id"])
     assert len(set(ids)) == 3
     assert all(len(i) == 32 and int(i, 16) >= 0 for i in ids)
-    # not sequential: consecutive ids share no common prefix by construction of a counter
+    # not sequential: a counter would step by a constant between consecutive ids
     assert len({int(a, 16) - int(b, 16) for a, b in zip(ids, ids[1:], strict=False)}) == 2
     assert c.get(f"/v1/jobs/{ids[0]}").json()["status"] == "queued"
 
