@@ -86,7 +86,7 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, parse_yaml
 
     try:
-        problem = from_dict(_read_yaml(text, file, parse_yaml), file)
+        problem = from_dict(parse_yaml(text, file), file)  # the command line's reader
         if problem.spec.design is not None:
             from mountopt.optim.constraints import declared_constraints
             from mountopt.optim.design import design_problem
@@ -99,44 +99,6 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     except ProblemError as exc:
         raise RequestError(str(exc), [_problem_error(exc)]) from None
     return problem, list(unit_warnings(problem))
-
-
-def _read_yaml(text: str, file: str, parse_yaml) -> dict:
-    """The YAML read by libyaml (5x faster than the pure-Python reader the command line uses,
-    with the same resolvers and duplicate-key rule); anything it refuses is read again by the
-    command line's reader, so a defect gets the command line's message."""
-    import yaml
-
-    from mountopt.model.problem import _UniqueKeyLoader
-
-    fast = getattr(yaml, "CSafeLoader", None)
-    if fast is not None:
-        loader = _fast_loader(fast, _UniqueKeyLoader)
-        try:
-            data = yaml.load(text, Loader=loader)
-            if isinstance(data, dict):
-                return data
-        except (yaml.YAMLError, RecursionError):
-            pass
-    return parse_yaml(text, file)
-
-
-_FAST = None
-
-
-def _fast_loader(base, reference):
-    global _FAST
-    if _FAST is None:
-        import yaml
-
-        class FastLoader(base):
-            yaml_implicit_resolvers = reference.yaml_implicit_resolvers
-
-        FastLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
-                                   reference.yaml_constructors[
-                                       yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG])
-        _FAST = FastLoader
-    return _FAST
 
 
 def _problem_error(e) -> dict:
@@ -183,9 +145,11 @@ def _raise(message: str):
 
 
 def _parse(command: str, argv: list[str]) -> None:
+    import importlib
+
     from mountopt import cli
 
-    parser = cli.build_parser(cli._available())
+    parser = cli.build_parser(command, importlib.import_module(cli._module_name(command)))
     parser.error = _raise
     for action in parser._subparsers._group_actions:  # the subcommands' parsers
         for sub in action.choices.values():

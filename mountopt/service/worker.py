@@ -176,11 +176,13 @@ elements:
 def _warm_up() -> None:
     """Import the commands and their backends, and run one tiny `modes` (plots included)
     here, once: every job forked from this worker then starts warm."""
+    import importlib
     import tempfile
 
     from mountopt import cli
 
-    cli._available()
+    for command in cli._available():  # every command module, imported once here
+        importlib.import_module(cli._module_name(command))
     for name in ("casadi", "cvxpy", "scipy.optimize", "matplotlib.pyplot"):
         try:
             __import__(name)
