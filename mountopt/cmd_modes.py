@@ -71,8 +71,8 @@ def _print_table(problem, rep, ratio, source) -> None:
     if f_exc:
         ex = problem.spec.excitation
         lo, hi = rep["isolation_band_hz"]
-        print(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> {f_exc:.2f} Hz; "
-              f"isolation band {lo:.2f}-{hi:.2f} Hz (ratio {report.ratio_label(ratio)}, "
+        print(f"excitation: {ex.idle_rpm:g} rpm, order {ex.order:g} -> {f_exc:.2f} Hz")
+        print(f"isolation band {lo:.2f}-{hi:.2f} Hz (ratio {report.ratio_label(ratio)}, "
               f"{source})")
     print(report.modes_table(rep))
     print("\n" + textwrap.fill(report.KEF_NOTE, report.TERMINAL_WIDTH))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -267,8 +268,7 @@ def modes_table(report: dict) -> str:
     if has_tra:
         headers.append("TRA angle")
     headers.append("")
-    # a factor, not Hz: "×1.5" (f/1.5 … 1.5 f), which "within 1.5" misread as ±1.5 Hz
-    near = f"<- within ×{ratio_label(report.get('isolation_ratio', ISOLATION_RATIO))} of excitation"
+    near = BAND_MARK
     rows = []
     for m in report["modes"]:
         row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
@@ -281,7 +281,18 @@ def modes_table(report: dict) -> str:
         row.append(near if m["near_excitation"] else "")
         rows.append(row)
     aligns = "rrllr" + "r" * len(groups) + ("r" if has_tra else "") + "l"
-    return format_table(headers, rows, aligns)
+    table = format_table(headers, rows, aligns)
+    if any(m["near_excitation"] for m in report["modes"]):
+        # a factor, not Hz: "×1.5" (f/1.5 … 1.5 f), which "within 1.5" misread as ±1.5 Hz
+        ratio = ratio_label(report.get("isolation_ratio", ISOLATION_RATIO))
+        table += "\n" + textwrap.fill(
+            f"{BAND_MARK}: within ×{ratio} of the excitation, inside the isolation band by "
+            "more than check's tolerance: the isolation constraint rejects this mode",
+            TERMINAL_WIDTH)
+    return table
+
+
+BAND_MARK = "<-"  # a mode the isolation constraint rejects (explained under the table)
 
 
 def write_json(path: Path, payload: dict) -> None:

@@ -77,7 +77,8 @@ def test_text_output_lists_the_modes(problems_dir, tmp_path, capsys):
     # the problem's excitation: 800 rpm, 2nd order = 26.67 Hz; only 27.545 Hz lies within √2
     assert "800 rpm, order 2 -> 26.67 Hz" in out
     assert "(ratio √2, the default: no isolation declared)" in out
-    assert out.count("<- within ×√2 of excitation") == 1
+    assert out.count("<-") == 2  # the one mode, and the note saying what it means
+    assert "<-: within ×√2 of the excitation" in out
     assert (tmp_path / "nvhcalc_6dof" / "modes.json").is_file()
 
 
@@ -123,7 +124,8 @@ def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monke
     text = capsys.readouterr().out
     assert (f"isolation band {f / 2:.2f}-{2 * f:.2f} Hz (ratio 2, declared in "
             "design.constraints.isolation)") in text
-    assert text.count("<- within ×2 of excitation") == sum(near) and "√2" not in text
+    assert text.count("<-") == sum(near) + 1 and "√2" not in text
+    assert "<-: within ×2 of the excitation" in text
 
 
 def test_solve_mode_map_band_uses_the_declared_ratio(tmp_path):
