@@ -18,7 +18,7 @@ def _run(*argv, cwd):
 
 def test_solve_json_with_ipopt_log_is_json(tmp_path):
     proc = _run("-m", "mountopt.cli", "solve", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
-                "--print-level", "5", "--out", str(tmp_path), cwd=ROOT)
+                "--print-level", "5", "--out", str(tmp_path), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     payload = json.loads(proc.stdout)  # the whole of stdout
     assert payload["problem"] == "nvhteam_6dof" and payload["status"] == "optimal"
@@ -51,6 +51,6 @@ def test_every_command_json_is_on_stdout(tmp_path):
     # (under --json, plain prints go to stderr)
     for argv in (("schema", "--json"), ("modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
                                         "--out", str(tmp_path))):
-        proc = _run("-m", "mountopt.cli", *argv, cwd=ROOT)
+        proc = _run("-m", "mountopt.cli", *argv, cwd=tmp_path)  # not the repo: its mountopt/
         assert proc.returncode == 0, proc.stderr
         assert isinstance(json.loads(proc.stdout), dict), argv

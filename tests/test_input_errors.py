@@ -238,7 +238,7 @@ def test_exit_code_survives_a_closed_pipe(tmp_path):
     """`mountopt check infeasible | head -1` must still exit 3 (certified infeasible)."""
     proc = subprocess.Popen([sys.executable, "-m", "mountopt.cli", "check",
                              str(PROBLEMS / "infeasible_window.yaml"), "--out", str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
     proc.stdout.close()  # the reader goes away before any output
     code = proc.wait(timeout=300)
     err = proc.stderr.read().decode()
