@@ -149,8 +149,11 @@ def options_argv(command: str, options: Options, has_design: bool) -> list[str]:
     argv = _to_argv(options)
     for arg in argv:
         key = arg.split("=", 1)[0]
-        if key in _RESERVED:
-            raise RequestError(f"options: {key}: {_RESERVED[key]}")
+        # argparse takes any unambiguous prefix (--ou for --out): refuse those too
+        hit = key if key in _RESERVED else next(
+            (r for r in _RESERVED if len(key) > 2 and r.startswith(key)), None)
+        if hit:
+            raise RequestError(f"options: {key}: {_RESERVED[hit]}")
     if has_design:
         if command != "check":
             raise RequestError(f"design: only `check` takes a design, not `{command}`")
@@ -191,8 +194,13 @@ def _parse(command: str, argv: list[str]) -> None:
         for sub in action.choices.values():
             sub.error = _raise
     try:
-        parser.parse_args([command, PROBLEM_NAME, *argv])
+        ns = parser.parse_args([command, PROBLEM_NAME, *argv])
     except _ArgumentError as exc:
         raise RequestError(f"options: {exc}") from None
     except SystemExit:  # argparse exits only for --help/--version, refused above
         raise RequestError("options: not accepted") from None
+    # the service's own paths, however the options were spelled
+    if ns.out != "results" or getattr(ns, "design", None) not in (None, DESIGN_NAME) \
+            or getattr(ns, "json", False):
+        raise RequestError("options: the job's files and output are set by the service "
+                           "(--out, --json, --design are not options of a job)")
