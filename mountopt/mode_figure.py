@@ -62,13 +62,12 @@ def plot_mode_shape(path: Path, system: System, mode: dict, body: str, axes: dic
     mm = units.to_mm
     fig, axs = plt.subplots(1, 3, figsize=(15, 5.4))
     cg = np.asarray(b.cg)
+    deformed = corners + scale * d_corners
     for ax, (title, i, j) in zip(axs, VIEWS, strict=True):
-        for a, c in EDGES:
-            ax.plot(mm(corners[[a, c], i]), mm(corners[[a, c], j]), color="0.6", lw=0.9,
-                    ls="--", label="undeformed outline" if (a, c) == EDGES[0] else None)
-            dc = corners + scale * d_corners
-            ax.plot(mm(dc[[a, c], i]), mm(dc[[a, c], j]), color="tab:blue", lw=1.4,
-                    label="deformed (scaled for display)" if (a, c) == EDGES[0] else None)
+        ax.plot(*_edges(mm(corners), i, j), color="0.6", lw=0.9, ls="--",
+                label="undeformed outline")
+        ax.plot(*_edges(mm(deformed), i, j), color="tab:blue", lw=1.4,
+                label="deformed (scaled for display)")
         ax.plot(mm(mpts[:, i]), mm(mpts[:, j]), "^", color="0.4", ms=7, mfc="white",
                 label="mount, undeformed")
         dm = mpts + scale * d_mounts
@@ -98,10 +97,20 @@ def plot_mode_shape(path: Path, system: System, mode: dict, body: str, axes: dic
                  f"{mode['name']}; KEF {mode['decoupling_percent']:.1f} % in "
                  f"{mode['dominant_dof']}\n{body} CG motion when the largest point moves "
                  f"1 mm: {motion}", fontsize=9)
-    fig.tight_layout(rect=(0, 0.09, 1, 1))
+    # fixed margins: tight_layout would draw every figure twice
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.83, bottom=0.2, wspace=0.22)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _edges(corners: np.ndarray, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """The box's 12 edges projected on axes i, j as one polyline (NaN between edges)."""
+    x, y = [], []
+    for a, c in EDGES:
+        x += [corners[a, i], corners[c, i], np.nan]
+        y += [corners[a, j], corners[c, j], np.nan]
+    return np.array(x), np.array(y)
 
 
 def _draw_axes(ax, axes: dict | None, cg, box: float, i: int, j: int) -> None:

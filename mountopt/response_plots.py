@@ -18,12 +18,13 @@ def _hz_axis(ax, problem, band) -> None:
     marked."""
     ex = problem.spec.excitation
     order = float(ex.order)
-    from matplotlib.ticker import LogLocator, NullFormatter
+    from matplotlib.ticker import LogLocator, NullLocator
 
+    # few ticks: every tick label is measured on each draw (the title sits above the top axis)
     ax.set_xscale("log")
     ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     ax.xaxis.set_major_formatter(_plain())
-    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.xaxis.set_minor_locator(NullLocator())
     ax.set_xlabel("frequency (Hz)")
     top = ax.secondary_xaxis("top", functions=(lambda f: units.hz_to_rpm(f, order),
                                                lambda r: units.rpm_to_hz(r, order)))
@@ -31,7 +32,7 @@ def _hz_axis(ax, problem, band) -> None:
     top.tick_params(labelsize=7)
     top.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
     top.xaxis.set_major_formatter(_plain())
-    top.xaxis.set_minor_formatter(NullFormatter())
+    top.xaxis.set_minor_locator(NullLocator())
     if band is not None:
         ax.axvspan(*band, color="tab:red", alpha=0.08)
     for k, o in enumerate(_orders(problem)):
@@ -58,6 +59,7 @@ def _log_y(ax) -> None:
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(base=10, numticks=12))
     ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0), numticks=12))
     ax.yaxis.set_minor_formatter(NullFormatter())
 
 
@@ -135,7 +137,7 @@ def plot_mount_forces_rpm(path: Path, sw: dict, idle: dict, resonances: Sequence
         line, = ax.plot(rpm, mag, lw=1.2, label=m)
         at_idle = float(np.linalg.norm(idle["mount_force_n"][m]))
         ax.plot([idle["rpm"]], [at_idle], "o", color=line.get_color(), ms=4)
-    ax.axvline(idle["rpm"], color="tab:red", lw=1, label=f"idle {idle['rpm']:g} rpm (dots)")
+    ax.axvline(idle["rpm"], color="black", lw=1, label=f"idle {idle['rpm']:g} rpm (dots)")
     for k, r in enumerate(resonances):
         ax.axvline(r["rpm"], color="tab:gray", lw=0.6, ls="--",
                    label="resonance of an engine mode with an order" if k == 0 else None)
