@@ -108,28 +108,32 @@ def _token(lines, ln: int, col: int, pattern=NUMBER) -> tuple[int, int] | None:
     return None if m is None else (col, m.end())
 
 
+def _design_vectors(doc, data: dict):
+    """(element, key, the file's element, the design's vector) of every rate, point and angle
+    vector the design gives."""
+    for name, el in data["elements"].items():
+        for key in ("rates_n_per_mm", "point_mm", "angles_deg"):
+            if key in el:
+                yield name, key, doc["elements"][name], [_compact(v) for v in el[key]]
+
+
 def _edits(doc, data: dict, lines: list[str]):
     """(line, start, end, new text) replacements that write the design of `data` into the
     file's text, and what changed; None when an entry cannot be edited in place."""
     edits, changes = [], []
-    for name, el in data["elements"].items():
-        target = doc["elements"][name]
-        for key in ("rates_n_per_mm", "point_mm", "angles_deg"):
-            if key not in el:
-                continue
-            new = [_compact(v) for v in el[key]]
-            old = target.get(key)
-            if old is None or len(old) != len(new):
+    for name, key, target, new in _design_vectors(doc, data):
+        old = target.get(key)
+        if old is None or len(old) != len(new):
+            return None, []
+        if np.allclose([float(v) for v in old], new, rtol=1e-9, atol=0):
+            continue
+        for i, v in enumerate(new):
+            ln, col = old.lc.item(i)
+            span = _token(lines, ln, col)
+            if span is None:
                 return None, []
-            if np.allclose([float(v) for v in old], new, rtol=1e-9, atol=0):
-                continue
-            for i, v in enumerate(new):
-                ln, col = old.lc.item(i)
-                span = _token(lines, ln, col)
-                if span is None:
-                    return None, []
-                edits.append((ln, *span, _fmt(v)))
-            changes.append(f"elements.{name}.{key}: {[_compact(v) for v in old]} -> {new}")
+            edits.append((ln, *span, _fmt(v)))
+        changes.append(f"elements.{name}.{key}: {[_compact(v) for v in old]} -> {new}")
     for i, var in enumerate(data.get("design", {}).get("variables", [])):
         if "start_n_per_mm" not in var:
             continue
@@ -179,15 +183,10 @@ def _apply_edits(text: str, edits) -> str:
 def _apply(doc, data: dict) -> list[str]:
     """Write the design of `data` into the round-trip document; returns what changed."""
     changes = []
-    for name, el in data["elements"].items():
-        target = doc["elements"][name]
-        for key in ("rates_n_per_mm", "point_mm", "angles_deg"):
-            if key not in el:
-                continue
-            new = [_compact(v) for v in el[key]]
-            before = None if key not in target else [_compact(v) for v in target[key]]
-            if _set_vector(target, key, new):
-                changes.append(f"elements.{name}.{key}: {before} -> {new}")
+    for name, key, target, new in _design_vectors(doc, data):
+        before = None if key not in target else [_compact(v) for v in target[key]]
+        if _set_vector(target, key, new):
+            changes.append(f"elements.{name}.{key}: {before} -> {new}")
     for i, var in enumerate(data.get("design", {}).get("variables", [])):
         if "start_n_per_mm" not in var:
             continue

@@ -39,6 +39,19 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
+class _Closing:
+    """`with executor:` closes it at the end (a no-op where there is nothing to release)."""
+
+    def close(self):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
 class TaskDied(RuntimeError):
     """The process running a task ended without a result (killed, or a crash in native code)."""
 
@@ -98,7 +111,7 @@ def wait(future, timeout: float) -> bool:
     return future.done()
 
 
-class Serial:
+class Serial(_Closing):
     """Tasks run here, one after the other (debugging, or a single small job)."""
 
     remote = False
@@ -109,14 +122,6 @@ class Serial:
     def submit(self, task, spec):
         return _Done(task, spec)
 
-    def close(self):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 # ---------------------------------------------------------------------- local processes
@@ -219,7 +224,7 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-class LocalProcesses:
+class LocalProcesses(_Closing):
     """Tasks on forked processes of this machine, at most `workers` at once (default: one per
     available core). Forked, not spawned: the children start with the parent's imports."""
 
@@ -260,20 +265,12 @@ class LocalProcesses:
     def submit(self, task, spec) -> ProcessFuture:
         return ProcessFuture(task, spec)
 
-    def close(self):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 # ------------------------------------------------------------------------------- Dask
 
 
-class Dask:
+class Dask(_Closing):
     """Tasks on a Dask distributed cluster (`distributed` is imported only here). Give the
     scheduler's address, or an existing `distributed.Client`."""
 
@@ -297,9 +294,3 @@ class Dask:
     def close(self):
         if self._owned:
             self.client.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()

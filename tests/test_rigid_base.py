@@ -7,34 +7,16 @@ import json
 import numpy as np
 import pytest
 import yaml
+from test_cli_respond import problem_dict
 
 from mountopt.cli import main
 
-ENGINE_CG = np.array([-807.342, -153.998, 312.416])
-MOUNTS = {  # datasets.md, dataset A: offset from the CG (mm), angles (deg), rates (N/mm)
-    "mount_1": ((92.658, 322.269, 128.244), (0, 0, 90), (91, 200, 155)),
-    "mount_2": ((325.658, -336.683, -255.416), (0, 0, 0), (147, 61, 140)),
-    "mount_3": ((-188.252, -275.998, -196.249), (0, -10, 0), (80, 156, 150)),
-}
-
 
 def rigid_base_problem() -> dict:
-    return {
-        "name": "rigid_base",
-        "bodies": {"engine": {
-            "mass_kg": 122.922, "cg_mm": ENGINE_CG.tolist(),
-            "inertia_kg_m2": [[5.163, 0.301, -0.368], [0.301, 3.458, 0.222],
-                              [-0.368, 0.222, 4.431]],
-            "crank_axis": [0, 1, 0]}},
-        "elements": {n: {"body": "engine", "point_mm": (ENGINE_CG + r).tolist(),
-                         "rates_n_per_mm": list(k), "angles_deg": list(a)}
-                     for n, (r, a, k) in MOUNTS.items()},
-        "damping": {"loss_factor": 0.1},
-        "excitation": {"idle_rpm": 850, "order": 1, "sweep_points": 51, "engine": {
-            "cylinders": 3, "reciprocating_mass_kg": 0.45, "crank_radius_mm": 38,
-            "conrod_length_mm": 135, "cylinder_spacing_mm": 82,
-            "torque_fluctuation_n_m": 30}},
-    }
+    """test_cli_respond's dataset-A engine without its `dsr:` section and load cases."""
+    d = problem_dict(dsr=None, load_cases=None, name="rigid_base")
+    d["excitation"]["sweep_points"] = 51
+    return d
 
 
 def test_mount_force_objective_solves_without_dsr(tmp_path, capsys):
