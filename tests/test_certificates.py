@@ -312,3 +312,23 @@ def test_random_problems_with_a_trapped_mode_are_proved_infeasible(tmp_path, cap
     for row in k:
         f = solve_modes(dp.system_at(row)).frequencies_hz
         assert np.any((f > lo) & (f < hi))
+
+
+def test_a_proof_next_to_a_verified_design_is_an_internal_error_not_a_certificate(
+        tmp_path, capsys, monkeypatch):
+    """The guard itself: were a proof ever wrong (here a screen made to rule out every case),
+    check must not exit 3 next to a design that passes the verification; it reports an
+    internal error and the verdict 'unknown'."""
+    from mountopt.optim import feasibility
+    from mountopt.optim.cases import Screen, ScreenCase
+
+    data = _aligned_problem(**DOWN)
+    path = _write(tmp_path, data)
+    design = _write(tmp_path, _with_rates(data, {m: [142.122, 166.796, 0.4 * 193.445]
+                                                 for m in MOUNTS}), "design")
+    wrong = Screen(True, (ScreenCase("every case", (), "a wrong proof"),))
+    monkeypatch.setattr(feasibility, "screen_box", lambda *a, **k: wrong)
+    code, out = _run(capsys, "check", path, "--design", design, "--out", tmp_path)
+    assert code == 0 and out["design_feasible"]
+    assert out["proofs"] == [] and out["verdict"] == "unknown"
+    assert out["internal_error"].startswith("internal error: the checked design passes")
