@@ -564,6 +564,75 @@ class Problem:
     def error(self, path: str, value: Any, expected: str) -> ProblemError:
         return ProblemError(source_label(self.path), path, value, expected)
 
+    def with_design(self, design, name: str | None = None) -> Problem:
+        """This problem with a design applied: `design.rates` ('<element>.<axis>' → N/mm),
+        `design.positions` and `design.angles` (element → mm / deg vectors), e.g. a
+        `mountopt.Design`. Rates the problem links to a rate the design sets follow their
+        links; each rate variable the design sets starts at its value (clamped to its box),
+        so a solve of the result starts there. `name` renames the problem (its results then
+        go to their own folder). The file itself is never touched."""
+        data = _with_design_data(self, design)
+        if name is not None:
+            data["name"] = name
+        return from_dict(data, str(self.path))
+
+
+DESIGN_DECIMALS = 6  # a design's values as written in a problem file (N/mm, mm, deg)
+
+
+def _with_design_data(problem: Problem, design) -> dict:
+    """The problem's data (a copy) with the design's values in it."""
+    import copy
+
+    from mountopt.model.system import LOCAL_AXES
+
+    data = copy.deepcopy(problem.raw)
+    elements = data["elements"]
+    rates = _with_links(problem.spec, dict(design.rates))
+    new: dict[str, list] = {}
+    for key, value in rates.items():
+        element, _, axis = key.partition(".")
+        if element not in elements or axis not in LOCAL_AXES:
+            raise problem.error("design.rates", key,
+                                "expected '<element>.<axis>' of a declared element, axis u, v "
+                                "or w; elements: " + _names(list(elements)))
+        vec = new.setdefault(element, list(elements[element]["rates_n_per_mm"]))
+        vec[LOCAL_AXES.index(axis)] = round(float(value), DESIGN_DECIMALS)
+    for element, vec in new.items():
+        if not np.allclose(vec, elements[element]["rates_n_per_mm"], rtol=1e-9):
+            elements[element]["rates_n_per_mm"] = vec
+    for kind, key in (("positions", "point_mm"), ("angles", "angles_deg")):
+        for element, values in getattr(design, kind, {}).items():
+            if element not in elements:
+                raise problem.error(f"design.{kind}", element,
+                                    "expected a declared element: " + _names(list(elements)))
+            elements[element][key] = [round(float(v), DESIGN_DECIMALS) for v in values]
+    for var in (data.get("design") or {}).get("variables", []):
+        name = f"{var['element']}.{var['axis']}"
+        if name in design.rates:
+            value = min(max(float(design.rates[name]), var["lower_n_per_mm"]),
+                        var["upper_n_per_mm"])
+            var["start_n_per_mm"] = round(value, DESIGN_DECIMALS)
+    return data
+
+
+def _with_links(spec: ProblemSpec, rates: dict[str, float]) -> dict[str, float]:
+    """The rates with every rate linked to one of them (design.links, chains followed)."""
+    links = []
+    for link in (spec.design.links if spec.design is not None else ()):
+        if link.kind == "equal":
+            links += [(f"{link.a}.{ax}", f"{link.b}.{ax}", 1.0) for ax in "uvw"]
+        else:
+            links.append((link.a, link.b, link.ratio))
+    changed = True
+    while changed:  # a chain a ← b ← c resolves in at most len(links) passes
+        changed = False
+        for target, source, ratio in links:
+            if source in rates and target not in rates:
+                rates[target] = ratio * rates[source]
+                changed = True
+    return rates
+
 
 def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
     try:

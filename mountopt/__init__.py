@@ -1,1 +1,60 @@
-"""mountopt: the command-line application over `model` (physics) and `optim` (solvers)."""
+"""mountopt: design engine-mount systems, from Python or the command line.
+
+    import mountopt
+    problem = mountopt.load("problems/paper_16dof.yaml")   # a path, YAML text or a dict
+    mountopt.modes(problem).frequencies_hz
+    result = mountopt.solve(problem)                       # relaxation first, then IPOPT
+    result.status, result.verified, result.objective
+    better = problem.with_design(result.design)            # a Problem again
+    result.design.write("design.yaml", problem)            # your file, only the design changed
+
+Each function does what its command does (`mountopt modes`, `respond`, `check`, `solve`,
+`compare`, `sweep`, `pareto`), with the same policy and the same numpy verification, and
+returns a frozen dataclass whose `to_dict()` is the command's `--json` payload and whose
+`from_dict` reads one back. The physics is in `mountopt.model`, the solvers in
+`mountopt.optim`. Names are imported on first use, so `mountopt --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "load": "mountopt.analysis",
+    "modes": "mountopt.analysis",
+    "respond": "mountopt.analysis",
+    "check": "mountopt.analysis",
+    "unit_warnings": "mountopt.analysis",
+    "solve": "mountopt.design_search",
+    "compare": "mountopt.design_search",
+    "sweep": "mountopt.design_search",
+    "pareto": "mountopt.design_search",
+    "Design": "mountopt.design",
+    "Problem": "mountopt.model.problem",
+    "ProblemError": "mountopt.model.problem",
+    "ProblemErrors": "mountopt.model.problem",
+    "Status": "mountopt.optim.result",
+    "Verdict": "mountopt.optim.feasibility",
+    "ModesResult": "mountopt.results",
+    "ResponseResult": "mountopt.results",
+    "CheckResult": "mountopt.results",
+    "SolveResult": "mountopt.results",
+    "CompareResult": "mountopt.results",
+    "SweepResult": "mountopt.results",
+    "ParetoResult": "mountopt.results",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mountopt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # imported once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

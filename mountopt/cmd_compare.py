@@ -14,9 +14,8 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
-from mountopt.model.problem import ProblemError
+from mountopt.design_search import SEED_MAX
 
-SEED_MAX = 2**32 - 1  # numpy's legacy seeding, which differential_evolution uses
 OUTPUTS = ("compare.json", "compare.csv", "compare.md", "compare.png", "design.yaml")
 HEADERS = ["method", "status", "objective", "verified", "max violation", "evaluations",
            "iterations", "wall time s", "vs IPOPT", "best"]
@@ -35,13 +34,10 @@ def add_arguments(parser):
 def check_arguments(args) -> None:
     """The differential_evolution options, checked before any solve (scipy would reject a
     seed outside numpy's range with a traceback, and run with maxiter 0 or popsize 0)."""
-    for flag, value, lo, hi in (("--de-maxiter", args.de_maxiter, 1, None),
-                                ("--de-popsize", args.de_popsize, 1, None),
-                                ("--seed", args.seed, 0, SEED_MAX)):
-        if value < lo or (hi is not None and value > hi):
-            expected = (f"expected an integer from {lo} to {hi}" if hi is not None
-                        else f"expected an integer >= {lo}")
-            raise ProblemError("(command line)", flag, value, expected)
+    from mountopt.design_search import check_options, compare_options
+
+    check_options(compare_options(args.de_maxiter, args.de_popsize, args.seed),
+                  "(command line)", lambda option: f"--{option.replace('_', '-')}")
 
 
 def _cells(r) -> list:
@@ -69,37 +65,26 @@ def _csv_cells(r) -> list:
 
 
 def run(args) -> int:
-    from mountopt.cmd_solve import design_yaml
-    from mountopt.design_file import design_file
-    from mountopt.optim.compare import compare
-    from mountopt.optim.design import design_problem
+    from mountopt.design import Design
+    from mountopt.design_search import compare_run
 
     check_arguments(args)
     problem = load(args)
-    dp = design_problem(problem)
     folder = results_dir(args, problem, "compare", outputs=OUTPUTS)  # refused before any work
     bar = progress_bar("compare", 6)
-    out = compare(dp, de_maxiter=args.de_maxiter, de_popsize=args.de_popsize, seed=args.seed,
-                  progress=bar.update)
+    result, dp, rows, method_notes = compare_run(problem, de_maxiter=args.de_maxiter,
+                                                 de_popsize=args.de_popsize, seed=args.seed,
+                                                 progress=bar.update)
     bar.close()
-    rows = out["runs"]
+    payload = result.to_dict()
+    out = {"notes": method_notes}
     best = next((r for r in rows if r["best"]), None)
-    notes = ["objective and max_violation are re-evaluated by the numpy model for every "
-             "method; max_violation is relative to each constraint's limit", *out["notes"]]
-    payload = {"problem": problem.name,
-               "runs": [{k: v for k, v in r.items() if k not in ("k", "geometry")}
-                        for r in rows],
-               "best": out["best"],
-               # rates in N/mm and, when they are variables, positions (mm) / angles (deg)
-               "best_variables": None if best is None else best["variables"],
-               "notes": notes}
-    if out["best_k"] is not None:
-        result = _Shim(dp, best)
+    if best is not None:
         header = (f"# Best verified design of `mountopt compare {problem.path}`: "
                   f"{best['method']} (rates{' and geometry' if best['geometry'] else ''} "
                   "filled in; the original problem file is unchanged).\n")
-        (folder / "design.yaml").write_text(design_file(dp, design_yaml(dp, result), header),
-                                            encoding="utf-8")
+        Design.of(dp, best["k"], best["geometry"]).write(folder / "design.yaml", problem,
+                                                         header, name=f"{problem.name}_design")
     else:  # no verified design this time: an older best design must not stay beside it
         clear_stale(folder, ("design.yaml",), set())
     report.write_json(folder / "compare.json", payload)
@@ -112,19 +97,10 @@ def run(args) -> int:
     else:
         print(report.format_table(HEADERS, table, "llrlrrrrll"))
         print("\nnotes:\n" + "\n".join(f"  {n}" for n in _notes(rows, out)))
-        print(f"\nbest verified: {out['best'] or 'none'}")
+        print(f"\nbest verified: {result.best or 'none'}")
         print(f"wrote {folder}/compare.json, compare.csv, compare.md, compare.png"
-              + (", design.yaml" if out["best_k"] is not None else ""))
-    return EXIT_OK if out["best"] else EXIT_NOT_MET
-
-
-class _Shim:
-    """The parts of a Result that design_yaml reads: the rates and the geometry (mount
-    positions/angles, when they are variables) of the row's design."""
-
-    def __init__(self, dp, row):
-        self.k, self.geometry = row["k"], row["geometry"]
-        self.variables = dp.variables_n_per_mm(row["k"])
+              + (", design.yaml" if best is not None else ""))
+    return EXIT_OK if result.best else EXIT_NOT_MET
 
 
 def _notes(rows, out) -> list[str]:

@@ -27,17 +27,13 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from mountopt.model.modal import solve_modes
+    from mountopt.analysis import excited_body, modes
 
     problem = load(args)
     out = results_dir(args, problem, outputs=OUTPUTS)
-    modes = solve_modes(problem.system)
-    ratio, source = report.isolation_ratio(problem.spec)
+    rep = modes(problem).to_dict()
+    ratio, source = rep["isolation_ratio"], rep["isolation_ratio_source"]
     body = excited_body(problem)
-    rep = report.modes_dict(problem.system, modes, problem.excitation_hz, ratio,
-                            body or "engine", report.verify_tol(problem.spec), shapes=True,
-                            axes_body=body)
-    rep["isolation_ratio_source"] = source
     report.write_json(out / "modes.json", rep)
     report.write_modes_csv(out / "modes.csv", rep)
     report.write_mode_shapes_csv(out / "mode_shapes.csv", rep)
@@ -82,14 +78,6 @@ def _print_table(problem, rep, ratio, source) -> None:
         print(report.format_table(report.AXES_HEADERS, report.axes_rows(rep["axes"]),
                                   "lllrrr"))
         print(textwrap.fill(rep["axes"]["note"], report.TERMINAL_WIDTH))
-
-
-def excited_body(problem) -> str | None:
-    """The body whose modes get figures and axes: the excited body, else `engine`."""
-    ex = problem.spec.excitation
-    names = [b.name for b in problem.system.bodies]
-    body = ex.body if ex is not None else "engine"
-    return body if body in names else None
 
 
 def write_mode_figures(out, problem, rep: dict, body: str | None) -> list[str]:

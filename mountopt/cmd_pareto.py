@@ -14,7 +14,6 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
-from mountopt.model import units
 
 
 def add_arguments(parser):
@@ -25,8 +24,9 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    from mountopt.design_search import pareto
     from mountopt.optim.design import design_problem
-    from mountopt.optim.tradeoff import pareto, sweep
+    from mountopt.optim.tradeoff import sweep
 
     problem = load(args)
     if args.points < 2:
@@ -35,7 +35,7 @@ def run(args) -> int:
     folder = results_dir(args, problem, "pareto", outputs=(  # refused before any solve
         "pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"))
     bar = progress_bar("pareto solves", 2 * args.points)
-    out = pareto(dp, args.points, progress=bar.update)
+    out = pareto(problem, points=args.points, progress=bar.update).to_dict()
     bar.close()
     report.write_json(folder / "pareto.json", out)
     term = out["term"]
@@ -164,27 +164,15 @@ def plot(path, problem, out, sw) -> None:
     plt.close(fig)
 
 
-class _Point:
-    """The parts of a solve Result that `design_yaml` reads, for one front point."""
-
-    def __init__(self, dp, variables: dict[str, float]):
-        k = np.array([units.rate(variables[v.name]) for v in dp.variables])
-        geometry = {gv.name: gv.from_entries(variables) for gv in dp.geometry}
-        self.k, self.geometry = k, geometry
-        self.variables = variables
-
-
 def point_yaml(dp, point: dict, index: int, term: str) -> str:
     """A problem file with the point's design filled in: `mountopt modes`, `respond` and
     `check` run on it as on solve's design.yaml."""
-    from mountopt.cmd_solve import design_yaml
-    from mountopt.design_file import design_file
+    from mountopt.design import Design
 
-    data = design_yaml(dp, _Point(dp, point["variables"]))
-    data["name"] = f"{dp.problem.name}_pareto_{index:02d}"
     nvh = "–" if point["nvh"] is None else f"{point['nvh']:.4g}"
     header = (f"# Pareto point {index} written by `mountopt pareto {dp.problem.path}`: max static "
               f"deflection <= {point['epsilon_mm']:.4g} mm, {term} {nvh}, status "
               f"{point['status']}, verified {point['verified']}.\n# The original problem file "
               "is unchanged; this copy has the point's design filled in.\n")
-    return design_file(dp, data, header)
+    return Design.from_variables(point["variables"]).problem_text(
+        dp.problem, header, name=f"{dp.problem.name}_pareto_{index:02d}")

@@ -13,6 +13,7 @@ supports neither part.
 from __future__ import annotations
 
 from mountopt import report
+from mountopt.analysis import order_key
 from mountopt.common import (
     add_file_arguments,
     add_no_plots_argument,
@@ -36,65 +37,14 @@ def add_arguments(parser):
                         help="override damping.method of the problem file")
 
 
-def _key(order: float) -> str:
-    return f"{order:g}"
-
-
-def _harmonic_payload(idle, sw, res) -> dict:
-    return {
-        "idle": idle,
-        "sweep": {
-            "rpm": sw["rpm"],
-            "orders": sw["orders"],
-            "method": sw["method"],
-            "dsr_acceleration_mm_s2": sw["dsr_acceleration_mm_s2"],
-            "per_order": {_key(o): v for o, v in sw["per_order"].items()},
-            **({"direct_dsr_acceleration_mm_s2": sw["direct_dsr_acceleration_mm_s2"]}
-               if "direct_dsr_acceleration_mm_s2" in sw else {}),
-            "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
-                              for m, v in sw["mount_force_n"].items()},
-            "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
-        },
-        "resonances": res,
-    }
-
-
-def _harmonic_notes(idle) -> list[str]:
-    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}." if idle["dsr"] is not None else
-             "No `dsr` section (an engine on a rigid base): no seat-rail acceleration; the "
-             "mount forces are the force each mount transmits to the base.",
-             "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
-             "transmits to its `to` body; root-sum-square over orders."]
-    if idle["damping"]["undamped"]:
-        notes.append("No damping declared (no dampers, loss factors or modal ratio): the "
-                     "response is undamped and unbounded at resonance.")
-    if idle["reference_method"] != idle["method"]:
-        notes.append("Damping is not proportional: the modal values are an approximation; the "
-                     "direct solve (direct_*) is the reference.")
-    return notes
-
-
-def missing_parts(spec) -> dict[str, str]:
-    """part → why the file does not support it (the sections it lacks)."""
-    out = {}
-    if spec.excitation is None or (spec.excitation.engine is None
-                                   and not spec.excitation.harmonics):
-        what = ("no `excitation` section" if spec.excitation is None else
-                "`excitation` declares no forces (no `engine`, no `harmonics`)")
-        out["harmonic"] = (f"{what}: the harmonic response needs the engine's excitation "
-                           "forces; a `dsr` point adds the seat-rail acceleration")
-    if spec.load_cases is None or not spec.load_cases.cases:
-        out["load_cases"] = "no `load_cases` declared"
-    return out
-
-
 def _sweep_csv(path, sw) -> None:
     orders = sw["orders"]
     mounts = list(sw["mount_force_n"])
     has_dsr = sw["dsr_acceleration_mm_s2"] is not None
     headers = ["rpm"]
     if has_dsr:
-        headers += ["dsr_acceleration_mm_s2", *(f"dsr_order_{_key(o)}_mm_s2" for o in orders)]
+        headers += ["dsr_acceleration_mm_s2",
+                    *(f"dsr_order_{order_key(o)}_mm_s2" for o in orders)]
     if "direct_dsr_acceleration_mm_s2" in sw:
         headers.append("direct_dsr_acceleration_mm_s2")
     headers += [f"{m}_force_{a}_n" for m in mounts for a in "uvw"]
@@ -111,29 +61,23 @@ def _sweep_csv(path, sw) -> None:
 
 
 def run(args) -> int:
+    from mountopt.analysis import required_parts, response
+
     problem = load(args)
-    missing = missing_parts(problem.spec)
-    if len(missing) == len(PARTS):
-        raise _nothing_to_run(problem)
+    required_parts(problem)  # a file with neither part is refused before any folder is made
     out = results_dir(args, problem, outputs=OUTPUTS)
-    # every key present whichever parts run: a part not run has null (harmonic) or [] (load
-    # cases, as for a file without them before)
-    payload = {"problem": problem.name, "dofs": problem.system.n,
-               "parts": {part: part not in missing for part in PARTS},
-               "idle": None, "sweep": None, "resonances": None, "load_cases": [], "limits": []}
+    result, harmonic, missing = response(problem, args.method)
+    payload = result.to_dict()
     written = ["response.json"]
-    harmonic = cases = limits = None
-    if "harmonic" not in missing:
-        harmonic = _run_harmonic(problem, args.method)
-        payload.update(_harmonic_payload(*harmonic))
+    if harmonic:
         written += _write_harmonic(out, problem, *harmonic, plots=not args.no_plots)
+    cases, limits = payload["load_cases"], payload["limits"]
     if "load_cases" not in missing:
-        cases, limits = _run_load_cases(problem)
-        payload.update(load_cases=cases, limits=limits)
+        _warn_linear_range(problem, cases)
         _write_load_cases(out, problem, cases, limits, plots=not args.no_plots)
         written += ["load_cases.csv"] + ([] if args.no_plots else ["load_cases.png"])
-    payload["notes"] = ((_harmonic_notes(harmonic[0]) if harmonic else [])
-                        + [f"{part} part not run: {why}" for part, why in missing.items()])
+    else:
+        cases = None
     report.write_json(out / "response.json", payload)
     clear_stale(out, OUTPUTS, set(written))  # e.g. an older run's load cases, none declared now
     if args.json:
@@ -150,28 +94,6 @@ def run(args) -> int:
         print(f"\nload cases not run: {missing['load_cases']}")
     print(f"\nwrote {out}/{', '.join(written)}")
     return 0
-
-
-PARTS = ("harmonic", "load_cases")
-
-
-def _nothing_to_run(problem):
-    """The error for a file that supports neither part."""
-    ex = problem.spec.excitation
-    return problem.error("excitation", "(missing)" if ex is None else "(no forces)",
-                         "respond needs an `excitation` section with its forces (`engine` or "
-                         "`harmonics`; a `dsr` point adds the seat-rail acceleration) or a "
-                         "`load_cases` section (the static load cases); this file declares "
-                         "neither")
-
-
-def _run_harmonic(problem, method):
-    from mountopt.model.modal import solve_modes
-    from mountopt.model.response import dsr_idle, resonances, sweep
-
-    idle = dsr_idle(problem, method=method)
-    sw = sweep(problem, method=method)
-    return idle, sw, resonances(problem, solve_modes(problem.system))
 
 
 def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
@@ -203,17 +125,14 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
     return written
 
 
-def _run_load_cases(problem):
+def _warn_linear_range(problem, cases) -> None:
     import sys
 
-    from mountopt.model.loads import evaluate_limits, load_case_report
     from mountopt.model.problem import source_label
 
-    cases = load_case_report(problem)
     for case in cases:
         for warning in case["linear_range_warnings"]:
             print(f"warning: {source_label(problem.path)}: {warning}", file=sys.stderr)
-    return cases, evaluate_limits(problem)
 
 
 def _write_load_cases(out, problem, cases, limits, plots=True) -> None:
@@ -246,7 +165,8 @@ def _print_harmonic(problem, idle, sw, res) -> None:
     print(f"  = {idle['definition']}")
     if idle["damping"]["undamped"]:
         print("  note: no damping declared; the response is unbounded at resonance")
-    rows = [[_key(e["order"]), f"{e['frequency_hz']:.2f}", f"{e['dsr_acceleration_mm_s2']:.3f}",
+    rows = [[order_key(e["order"]), f"{e['frequency_hz']:.2f}",
+             f"{e['dsr_acceleration_mm_s2']:.3f}",
              *([f"{e['direct_dsr_acceleration_mm_s2']:.3f}"]
                if "direct_dsr_acceleration_mm_s2" in e else []),
              f"{e['phase_deg']:.1f}", e["method"], "; ".join(e["sources"])]
@@ -257,7 +177,7 @@ def _print_harmonic(problem, idle, sw, res) -> None:
          "sources"], rows, "rrr" + ("r" if has_ref else "") + "rll"))
 
     top = idle["top_modes"]
-    print(f"\ntop contributing modes at idle (order {_key(top['order'])}; share of the DSR "
+    print(f"\ntop contributing modes at idle (order {order_key(top['order'])}; share of the DSR "
           "acceleration, signed projection, sums to 100 over all modes):")
     print(report.format_table(
         ["mode", "name", "Hz", "share %", "|a_r| mm/s²"],
@@ -278,7 +198,7 @@ def _print_forces_only(idle, sw, res, dsr: bool = False) -> None:
 
     rpm, acc = sw["rpm"], sw["dsr_acceleration_mm_s2"]
     head = (f"\nsweep {rpm[0]:g}-{rpm[-1]:g} rpm ({len(rpm)} points, orders "
-            f"{', '.join(_key(o) for o in sw['orders'])})")
+            f"{', '.join(order_key(o) for o in sw['orders'])})")
     if acc is not None:
         i = int(acc.argmax())
         print(f"{head}: peak {acc[i]:.2f} mm/s² at {rpm[i]:.0f} rpm")

@@ -8,11 +8,8 @@ optimal and verified.
 
 from __future__ import annotations
 
-import copy
 import textwrap
 from pathlib import Path
-
-import numpy as np
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
@@ -24,7 +21,7 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
-from mountopt.model import units
+from mountopt.design_search import design_returned
 
 
 def add_arguments(parser):
@@ -39,58 +36,30 @@ def add_arguments(parser):
 
 
 def solver_overrides(problem, args):
-    """The problem with CLI solver options applied (the file itself is never modified)."""
-    import dataclasses
+    """The problem with the command line's solver options applied (the file is never
+    modified); an invalid option is reported as the flag."""
+    from mountopt.design_search import with_solver_options
 
-    design = problem.spec.design
-    if design is None:
-        raise problem.error("design", "(missing)", "a `design:` section is needed to solve")
-    updates = {k: v for k, v in (("tol", args.tol), ("max_iter", args.max_iter),
-                                 ("print_level", args.print_level)) if v is not None}
-    if getattr(args, "convex_start", False):
-        updates["convex_start"] = True
-    if getattr(args, "no_relaxation", False):
-        updates["relaxed_bounds"] = False
-    if not updates:
-        return problem
-    solver = _validated_solver(design.solver, updates)
-    spec = problem.spec.model_copy(update={"design": design.model_copy(update={"solver": solver})})
-    return dataclasses.replace(problem, spec=spec)
-
-
-def _validated_solver(solver, updates: dict):
-    """The solver options with the command-line overrides, checked by the same schema as the
-    file's `design.solver` (model_copy alone would pass --tol -1 on to IPOPT)."""
-    from pydantic import ValidationError
-
-    from mountopt.model.problem import ProblemError
-
-    try:
-        return type(solver).model_validate({**solver.model_dump(), **updates})
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        key = str(err["loc"][0])
-        msg = err["msg"].removeprefix("Value error, ").removeprefix("Input should be ")
-        msg = ("a value " + msg) if msg.startswith(("greater", "less")) else msg
-        raise ProblemError("(command line)", f"--{key.replace('_', '-')}", err.get("input"),
-                           f"expected {msg} (as design.solver.{key} in a problem file)") \
-            from None
+    return with_solver_options(problem, tol=args.tol, max_iter=args.max_iter,
+                               print_level=args.print_level,
+                               relaxation=not getattr(args, "no_relaxation", False),
+                               convex_start=getattr(args, "convex_start", False),
+                               source="(command line)",
+                               name=lambda key: f"--{key.replace('_', '-')}")
 
 
 def run(args) -> int:
-    from mountopt.optim.design import design_problem
-    from mountopt.optim.solve_policy import solve_declared
+    from mountopt.design_search import solve_run
 
     problem = solver_overrides(load(args), args)
-    dp = design_problem(problem)
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     progress = progress_bar("IPOPT cases")
-    solution = solve_declared(dp, use_relaxation=not args.no_relaxation,
-                              progress=progress.update)
+    solved, dp, solution = solve_run(problem, relaxation=not args.no_relaxation,
+                                     progress=progress.update)
     progress.close()
-    relaxation, result, notes = solution.relaxation, solution.result, list(solution.notes)
+    payload = solved.to_dict()
+    relaxation, result = solution.relaxation, solution.result
     if solution.infeasible_by_relaxation:
-        payload = infeasible_payload(dp, relaxation)
         report.write_json(out / "result.json", payload)
         write_reports(out, dp, infeasible_md(dp, relaxation), with_design=False)
         clear_stale(out, OUTPUTS, {"result.json", "report.md", "report.html"})
@@ -100,94 +69,16 @@ def run(args) -> int:
             print(f"{problem.name}: infeasible (certified by the convex relaxation); IPOPT not run")
             print(relaxation.certificate.get("summary", "") if relaxation.certificate else "")
         return EXIT_NOT_MET
-    payload = result_payload(dp, result, relaxation, notes)
     written = write_outputs(out, dp, result, payload)
     clear_stale(out, OUTPUTS, written)
     if args.json:
         print_json(payload)
     else:
         print_summary(dp, result, payload, out, written)
-    return EXIT_OK if result.status.value == "optimal" and result.verified else EXIT_NOT_MET
+    return EXIT_OK if solved.optimal else EXIT_NOT_MET
 
 
 # ---------------------------------------------------------------------------- payloads
-
-
-def result_payload(dp, result, relaxation, notes) -> dict:
-    from mountopt.optim.objective import TERM_UNITS
-
-    ver = result.verification
-    stats = result.stats.to_dict() if result.stats else {}
-    k = result.k
-    geometry = result.geometry
-    ratio = report.isolation_ratio(dp.problem.spec)[0]
-    before = report.modes_dict(dp.system_at(dp.start), _modes(dp, dp.start), dp.f_exc, ratio)
-    after = report.modes_dict(dp.system_at(k, geometry), ver.modes, dp.f_exc, ratio)
-    tracking = _label_modes(dp, ver, before["modes"], after["modes"])
-    if dp.geometry:
-        notes.append("mount positions/angles are design variables: the convex relaxation does "
-                     "not cover them (its bounds assume the declared geometry)")
-    payload = {
-        "problem": dp.problem.name,
-        "status": str(result.status),
-        "solver_status": str(result.solver_status),
-        "verified": result.verified,
-        "design_returned": design_returned(result),
-        "message": result.message,
-        "objective": result.objective,
-        "objective_start": result.objective_start,
-        "objective_terms": {t: {"start": result.terms_start.get(t),
-                                "optimum": result.terms.get(t),
-                                "weight": w, "unit": TERM_UNITS[t][0]}
-                            for t, w in dp.spec.objective.items()},
-        "variables": result.variables,
-        "variables_start": _start_variables(dp),
-        "bounds": _bounds(dp),
-        "constraints": ver.to_dict(),
-        "max_violation": ver.max_violation,
-        "solver": stats,
-        "relaxation": relaxation.to_dict() if relaxation is not None else None,
-        "modes_start": before["modes"],
-        "modes_optimum": after["modes"],
-        "mode_tracking": tracking,
-        "notes": notes,
-    }
-    return payload if payload["design_returned"] else _without_design(payload)
-
-
-def _without_design(payload: dict) -> dict:
-    """No design is returned: the design fields are empty, not filled with the start or an
-    unverified point; that point's rates and constraints stay for diagnosis, named as such."""
-    return dict(payload, objective=None, variables={}, modes_optimum=None,
-                objective_terms={t: dict(v, optimum=None)
-                                 for t, v in payload["objective_terms"].items()},
-                least_violating_point=payload["variables"])
-
-
-def _bounds(dp) -> dict[str, list[float]]:
-    """Every variable's box in the units `variables` uses (N/mm, mm, deg)."""
-    out = {v.name: [units.to_n_per_mm(v.lower), units.to_n_per_mm(v.upper)] for v in dp.variables}
-    for gv in dp.geometry:
-        for i, box in enumerate(zip(gv.to_eng(gv.lower), gv.to_eng(gv.upper), strict=True)):
-            out[gv.entry(i)] = list(box)
-    return out
-
-
-def _label_modes(dp, ver, start: list[dict], returned: list[dict]) -> str:
-    """Give each start mode of the excited body its declared label (`label`: the DOF the
-    maximum-KEF assignment gives it at the start, the label windows and decouplings name) and
-    each returned mode the label it carries (`tracked_as`): the start mode the solver followed
-    to it (MAC of its eigenpair), else the assignment at the returned design. Returns which."""
-    from mountopt.optim.design import identify, start_modes
-
-    for lab, j in identify(*start_modes(dp), dp.body).items():
-        start[j]["label"] = lab
-    labelled = {lab: j for lab, j in ver.tracked.items() if "." in lab}  # not "pair 3"
-    how = "solver" if labelled else "kinetic energy"
-    for lab, j in sorted((labelled or ver.identity).items()):
-        m = returned[j]
-        m["tracked_as"] = f"{m['tracked_as']}, {lab}" if "tracked_as" in m else lab
-    return how
 
 
 TRACKING_NOTE = {
@@ -203,21 +94,6 @@ TRACKING_NOTE = {
 }
 
 
-def infeasible_payload(dp, relaxation) -> dict:
-    return {
-        "problem": dp.problem.name,
-        "status": "infeasible",
-        "solver_status": "infeasible",
-        "verified": False,
-        "message": "certified infeasible by the convex relaxation; IPOPT was not run",
-        "objective": None,
-        "variables": {},
-        "constraints": [],
-        "solver": {"name": "clarabel (relaxation)"},
-        "relaxation": relaxation.to_dict(),
-    }
-
-
 def infeasible_md(dp, relaxation) -> str:
     cert = relaxation.certificate or {}
     return "\n".join([
@@ -225,17 +101,6 @@ def infeasible_md(dp, relaxation) -> str:
         "- status: **infeasible**, certified by the convex relaxation "
         f"({relaxation.model}); IPOPT was not run and no design is written", "",
         cert.get("summary", ""), ""])
-
-
-def _start_variables(dp) -> dict[str, float]:
-    """The start of every variable in the units `variables` uses (N/mm, mm, deg)."""
-    return dp.variables_eng(dp.start, {gv.name: gv.start for gv in dp.geometry})
-
-
-def design_returned(result) -> bool:
-    """A design is returned (design.yaml, plots, "optimum" columns) only when it passed the
-    numpy verification: an infeasible or unverified point is reported, never offered as one."""
-    return result.verified and str(result.status) != "infeasible"
 
 
 def _label(result) -> str:
@@ -253,39 +118,7 @@ def _solver_phrase(result) -> str:
     return f"IPOPT {result.solver_status}"
 
 
-def _modes(dp, k):
-    from mountopt.model.modal import solve_modes
-
-    return solve_modes(dp.system_at(k))
-
-
 # ----------------------------------------------------------------------------- outputs
-
-
-def design_yaml(dp, result) -> dict:
-    """The user's problem data with the optimal rates (and geometry) filled in."""
-    data = copy.deepcopy(dp.problem.raw)
-    rates = dp.rates(result.k)
-    for name, el in data["elements"].items():
-        new = [round(units.to_n_per_mm(float(x)), 6) for x in rates[name]]
-        if not np.allclose(new, el["rates_n_per_mm"], rtol=1e-9):
-            el["rates_n_per_mm"] = new
-    for gname, value in result.geometry.items():
-        element, kind = gname.split(".")
-        if kind == "position":
-            data["elements"][element]["point_mm"] = [round(units.to_mm(float(v)), 6)
-                                                      for v in value]
-        else:
-            data["elements"][element]["angles_deg"] = [round(units.to_deg(float(v)), 6)
-                                                        for v in value]
-    for var in data.get("design", {}).get("variables", []):
-        name = f"{var['element']}.{var['axis']}"
-        if name in result.variables:
-            value = result.variables[name]
-            var["start_n_per_mm"] = round(min(max(value, var["lower_n_per_mm"]),
-                                              var["upper_n_per_mm"]), 6)
-    data["name"] = f"{dp.problem.name}_design"
-    return data
 
 
 OUTPUTS = ("result.json", "design.yaml", "report.md", "report.html", "mode_map.png",
@@ -295,7 +128,7 @@ OUTPUTS = ("result.json", "design.yaml", "report.md", "report.html", "mode_map.p
 def write_outputs(out, dp, result, payload) -> set[str]:
     """Write the solve's files into `out`; returns the names written. Without a verified
     design only result.json and the reports (which say why)."""
-    from mountopt.design_file import design_file
+    from mountopt.design import Design
 
     report.write_json(out / "result.json", payload)
     if not design_returned(result):
@@ -306,8 +139,8 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     header = (f"# Design written by `mountopt solve {dp.problem.path}`: status {result.status}, "
               f"verified {result.verified}.\n# The original problem file is unchanged; this "
               f"copy has {what} filled in.\n")
-    (out / "design.yaml").write_text(design_file(dp, design_yaml(dp, result), header),
-                                     encoding="utf-8")
+    Design.of(dp, result.k, result.geometry).write(out / "design.yaml", dp.problem, header,
+                                                   name=f"{dp.problem.name}_design")
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
               "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])

@@ -19,25 +19,18 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from mountopt.model.problem import ProblemError
-    from mountopt.model.schema import MAX_SWEEP_POINTS
+    from mountopt.design_search import check_sweep, sweep_run
     from mountopt.optim.design import design_problem
-    from mountopt.optim.tradeoff import sweep
 
     problem = load(args)
-    if args.steps > MAX_SWEEP_POINTS:  # the cap of excitation.sweep_points
-        raise ProblemError("(command line)", "--steps", args.steps,
-                           f"expected at most {MAX_SWEEP_POINTS} scales (the limit of "
-                           "excitation.sweep_points)")
-    if not (0 < args.lo < args.hi) or args.steps < 2:
-        raise problem.error("--from/--to/--steps", [args.lo, args.hi, args.steps],
-                            "expected 0 < from < to and at least 2 steps")
+    check_sweep(problem, args.lo, args.hi, args.steps, "(command line)",
+                ("--steps", "--from/--to/--steps"))
     dp = design_problem(problem)
     # refused before any work when an output would replace an input
     folder = results_dir(args, problem, "sweep", outputs=("sweep.json", "sweep.csv", "sweep.png"))
-    scales = np.geomspace(args.lo, args.hi, args.steps)
-    bar = progress_bar("sweep", len(scales))
-    out = sweep(dp, scales, args.rates, progress=bar.update)
+    bar = progress_bar("sweep", args.steps)
+    out = sweep_run(problem, lo=args.lo, hi=args.hi, steps=args.steps, rates=args.rates,
+                    progress=bar.update).to_dict()
     bar.close()
     report.write_json(folder / "sweep.json", out)
     rows = out["rows"]

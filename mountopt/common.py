@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from mountopt.model.problem import Problem, ProblemError, load_problem
+from mountopt.model.problem import Problem, ProblemError
 from mountopt.model.schema import MAX_NAME_LENGTH, PLAIN_NAME
 
 
@@ -27,16 +27,13 @@ def add_no_plots_argument(parser):
 
 
 def load(args) -> Problem:
-    """The problem file, validated whole: a `design:` section with a defect (an unknown mount,
-    a window with lo ≥ hi) is an input error for every command, not only for the design ones."""
-    problem = load_problem(args.file)
+    """The problem file, validated whole (`mountopt.analysis.load`: a `design:` section with a
+    defect is an input error for every command), its unit-slip warnings on stderr."""
+    from mountopt.analysis import load as load_source
+
+    problem = load_source(Path(args.file))
     if problem.spec.name is None:
         _check_stem(problem)
-    if problem.spec.design is not None:
-        from mountopt.optim.constraints import declared_constraints
-        from mountopt.optim.design import design_problem
-
-        declared_constraints(design_problem(problem))
     warn_unit_slips(problem)
     return problem
 
@@ -44,7 +41,7 @@ def load(args) -> Problem:
 def warn_unit_slips(problem: Problem) -> None:
     """Values that validate but look like a unit slip (metres for mm, kN/mm, radians), on
     stderr: the schema cannot reject them, each is possible alone."""
-    from mountopt.model.plausibility import unit_warnings
+    from mountopt.analysis import unit_warnings
 
     for warning in unit_warnings(problem):
         print(f"warning: {warning}", file=sys.stderr)

@@ -61,19 +61,19 @@ NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 PLAIN = re.compile(r"[^\s#,\]}]+")
 
 
-def design_file(dp, data: dict, header: str) -> str:
-    """The text of design.yaml: `data` (cmd_solve.design_yaml: the user's data with the design
-    filled in) applied to the user's own file. The file's text is edited in place, value by
-    value (its layout stays exactly as written); when it cannot be (a vector of another
-    length, the file changed since it was read), the round-trip document is written instead
-    (comments and order kept). A problem without a file on disk is written from `data`."""
-    path = Path(dp.problem.path)
+def design_file(problem, data: dict, header: str) -> str:
+    """The text of design.yaml: `data` (`problem.with_design(design).raw`: the user's data
+    with the design filled in) applied to the user's own file. The file's text is edited in
+    place, value by value (its layout stays exactly as written); when it cannot be (a vector of
+    another length, the file changed since it was read), the round-trip document is written
+    instead (comments and order kept). A problem without a file on disk is written from `data`."""
+    path = Path(problem.path)
     y = _yaml()
     text = doc = None
     if path.is_file():
         text = path.read_text(encoding="utf-8")
         doc = y.load(text)
-        if _plain(doc) != _plain(dp.problem.raw):  # the file changed since it was read
+        if _plain(doc) != _plain(problem.raw):  # the file changed since it was read
             doc = None
     changes: list[str] = []
     if doc is None:

@@ -11,6 +11,7 @@ proofs are withheld and the verdict is "unknown".
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 from mountopt.optim.cases import Screen, screen_box
@@ -19,6 +20,17 @@ from mountopt.optim.design import DesignProblem
 from mountopt.optim.verify import Check, Verification, bound_checks, verify
 
 SCREEN, RELAXATION = "the eigenvalue screen", "the relaxation"
+
+
+class Verdict(str, Enum):
+    """check's verdict on the problem (not on the checked design)."""
+
+    FEASIBLE = "feasible (a verified design)"
+    INFEASIBLE = "infeasible (certified)"
+    UNKNOWN = "unknown"
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass(frozen=True)
@@ -42,14 +54,14 @@ class Feasibility:
         return bool(self.proofs)
 
     @property
-    def verdict(self) -> str:
+    def verdict(self) -> Verdict:
         if self.internal_error:
-            return "unknown"
+            return Verdict.UNKNOWN
         if self.proofs:
-            return "infeasible (certified)"
+            return Verdict.INFEASIBLE
         if self.design_ok or self.relaxation.max_margin_verified:
-            return "feasible (a verified design)"
-        return "unknown"
+            return Verdict.FEASIBLE
+        return Verdict.UNKNOWN
 
 
 def assess(dp: DesignProblem, k: np.ndarray, geometry=None, *,

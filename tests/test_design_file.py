@@ -10,26 +10,23 @@ from mountopt.model import units
 from mountopt.model.problem import from_dict, load_problem, read_yaml
 from mountopt.optim.design import design_problem
 
-from mountopt.cmd_solve import design_yaml
+from mountopt.design import Design
 from mountopt.design_file import design_file
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 DESIGN_KEYS = ("rates_n_per_mm:", "point_mm:", "name:", "start_n_per_mm")
 
 
-class _Design:
-    """The two fields design_yaml reads of a solve result."""
-
-    def __init__(self, dp, k, geometry=None):
-        self.k, self.geometry = k, geometry or {}
-        self.variables = dp.variables_n_per_mm(k)
+def _design_data(dp, k, geometry=None) -> dict:
+    """The problem's data with design k (N/m) filled in, as solve writes design.yaml."""
+    design = Design.of(dp, k, geometry)
+    return dp.problem.with_design(design, name=f"{dp.problem.name}_design").raw
 
 
 def _written(tmp_path, name, scale=1.1, geometry=None):
     dp = design_problem(load_problem(PROBLEMS / name))
-    design = _Design(dp, dp.start * scale, geometry)
-    data = design_yaml(dp, design)
-    text = design_file(dp, data, "# test header\n")
+    data = _design_data(dp, dp.start * scale, geometry)
+    text = design_file(dp.problem, data, "# test header\n")
     path = tmp_path / "design.yaml"
     path.write_text(text, encoding="utf-8")
     return dp, data, text, path
@@ -84,8 +81,8 @@ def test_a_problem_without_a_file_is_written_with_vectors_on_one_line(tmp_path):
                                     "lower_n_per_mm": 10, "upper_n_per_mm": 2000}],
                      "objective": {"rate_deviation": 1.0}}
     dp = design_problem(from_dict(raw))
-    data = design_yaml(dp, _Design(dp, dp.start * 1.2))
-    text = design_file(dp, data, "# header\n")
+    data = _design_data(dp, dp.start * 1.2)
+    text = design_file(dp.problem, data, "# header\n")
     assert yaml.safe_load(text) == yaml.safe_load(yaml.safe_dump(data))
     assert any(ln.strip().startswith("rates_n_per_mm: [") for ln in text.splitlines())
     assert any(ln.strip().startswith("inertia_kg_m2: [[") for ln in text.splitlines())

@@ -1,0 +1,264 @@
+"""The analyses of one design: `load`, `modes`, `respond`, `check` of the public API.
+
+Each does what its command does and returns the typed result whose `to_dict()` is the
+command's `--json` payload; the commands (mountopt/cmd_*.py) call these and only print and
+write files. Nothing here prints: warnings a command shows on stderr are returned (e.g.
+`unit_warnings`, each load case's `linear_range_warnings`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+from mountopt import report
+from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
+from mountopt.model.problem import Problem, from_dict, load_problem, parse_yaml
+from mountopt.results import CheckResult, ModesResult, ResponseResult, plain
+
+
+def load(source, file: str | None = None) -> Problem:
+    """A problem, validated whole (its `design:` section too), from a path (str or Path), the
+    YAML text of a problem file, or the same data as a dict. `file` names the source in error
+    messages when it is text or a dict. Invalid input raises `ProblemError` (or
+    `ProblemErrors`), whose message names the file, the key, the value and what was expected."""
+    if isinstance(source, dict):
+        problem = from_dict(source, file or "<dict>")
+    elif isinstance(source, str) and _is_text(source):
+        problem = from_dict(parse_yaml(source, file or "<text>"), file or "<text>")
+    else:
+        problem = load_problem(source)
+    if problem.spec.design is not None:
+        from mountopt.optim.constraints import declared_constraints
+        from mountopt.optim.design import design_problem
+
+        declared_constraints(design_problem(problem))
+    return problem
+
+
+def _is_text(source: str) -> bool:
+    """YAML text rather than a path: more than one line, or a mapping on its one line."""
+    return "\n" in source or (":" in source and not Path(source).exists())
+
+
+def unit_warnings(problem: Problem) -> list[str]:
+    """Values that validate but look like a unit slip (metres for mm, kN/mm, radians)."""
+    from mountopt.model.plausibility import unit_warnings as warnings
+
+    return list(warnings(problem))
+
+
+# ------------------------------------------------------------------------------- modes
+
+
+def excited_body(problem: Problem) -> str | None:
+    """The body whose modes get figures and axes: the excited body, else `engine`."""
+    ex = problem.spec.excitation
+    names = [b.name for b in problem.system.bodies]
+    body = ex.body if ex is not None else "engine"
+    return body if body in names else None
+
+
+def modes(problem: Problem) -> ModesResult:
+    """Natural frequencies, mode names, KEF, energy per body, mode shapes, the torque-roll
+    and elastic axes of the excited body (`mountopt modes`)."""
+    from mountopt.model.modal import solve_modes
+
+    ratio, source = report.isolation_ratio(problem.spec)
+    body = excited_body(problem)
+    rep = report.modes_dict(problem.system, solve_modes(problem.system), problem.excitation_hz,
+                            ratio, body or "engine", report.verify_tol(problem.spec),
+                            shapes=True, axes_body=body)
+    rep["isolation_ratio_source"] = source
+    return ModesResult.from_dict(plain(rep))
+
+
+# ----------------------------------------------------------------------------- respond
+
+PARTS = ("harmonic", "load_cases")
+
+
+class Response(NamedTuple):
+    """The result and the full arrays behind it (per-axis forces for the CSV and plots)."""
+
+    result: ResponseResult
+    harmonic: tuple | None  # (idle, sweep, resonances) as model.response returns them
+    missing: dict[str, str]  # part → why it did not run
+
+
+def missing_parts(spec) -> dict[str, str]:
+    """part → why the file does not support it (the sections it lacks)."""
+    out = {}
+    if spec.excitation is None or (spec.excitation.engine is None
+                                   and not spec.excitation.harmonics):
+        what = ("no `excitation` section" if spec.excitation is None else
+                "`excitation` declares no forces (no `engine`, no `harmonics`)")
+        out["harmonic"] = (f"{what}: the harmonic response needs the engine's excitation "
+                           "forces; a `dsr` point adds the seat-rail acceleration")
+    if spec.load_cases is None or not spec.load_cases.cases:
+        out["load_cases"] = "no `load_cases` declared"
+    return out
+
+
+def respond(problem: Problem, method: str | None = None) -> ResponseResult:
+    """The harmonic response at idle (DSR acceleration, mount forces, rpm sweep) and the static
+    load cases, the parts the problem supports (`mountopt respond`). `method` overrides
+    damping.method ('auto', 'modal', 'direct')."""
+    return response(problem, method).result
+
+
+def response(problem: Problem, method: str | None = None) -> Response:
+    """`respond`, with the arrays the command's CSV files and plots need."""
+    missing = required_parts(problem)
+    # every key present whichever parts run: a part not run has null (harmonic) or [] (load
+    # cases, as for a file without them before)
+    payload = {"problem": problem.name, "dofs": problem.system.n,
+               "parts": {part: part not in missing for part in PARTS},
+               "idle": None, "sweep": None, "resonances": None, "load_cases": [], "limits": []}
+    harmonic = None
+    if "harmonic" not in missing:
+        harmonic = _run_harmonic(problem, method)
+        payload.update(_harmonic_payload(*harmonic))
+    if "load_cases" not in missing:
+        from mountopt.model.loads import evaluate_limits, load_case_report
+
+        payload.update(load_cases=load_case_report(problem), limits=evaluate_limits(problem))
+    payload["notes"] = ((_harmonic_notes(harmonic[0]) if harmonic else [])
+                        + [f"{part} part not run: {why}" for part, why in missing.items()])
+    return Response(ResponseResult.from_dict(plain(payload)), harmonic, missing)
+
+
+def required_parts(problem: Problem) -> dict[str, str]:
+    """`missing_parts`, refusing a problem that supports neither part."""
+    missing = missing_parts(problem.spec)
+    if len(missing) == len(PARTS):
+        raise _nothing_to_run(problem)
+    return missing
+
+
+def _nothing_to_run(problem):
+    """The error for a file that supports neither part."""
+    ex = problem.spec.excitation
+    return problem.error("excitation", "(missing)" if ex is None else "(no forces)",
+                         "respond needs an `excitation` section with its forces (`engine` or "
+                         "`harmonics`; a `dsr` point adds the seat-rail acceleration) or a "
+                         "`load_cases` section (the static load cases); this file declares "
+                         "neither")
+
+
+def _run_harmonic(problem, method):
+    from mountopt.model.modal import solve_modes
+    from mountopt.model.response import dsr_idle, resonances, sweep
+
+    idle = dsr_idle(problem, method=method)
+    sw = sweep(problem, method=method)
+    return idle, sw, resonances(problem, solve_modes(problem.system))
+
+
+def order_key(order: float) -> str:
+    return f"{order:g}"
+
+
+def _harmonic_payload(idle, sw, res) -> dict:
+    return {
+        "idle": idle,
+        "sweep": {
+            "rpm": sw["rpm"],
+            "orders": sw["orders"],
+            "method": sw["method"],
+            "dsr_acceleration_mm_s2": sw["dsr_acceleration_mm_s2"],
+            "per_order": {order_key(o): v for o, v in sw["per_order"].items()},
+            **({"direct_dsr_acceleration_mm_s2": sw["direct_dsr_acceleration_mm_s2"]}
+               if "direct_dsr_acceleration_mm_s2" in sw else {}),
+            "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
+                              for m, v in sw["mount_force_n"].items()},
+            "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
+        },
+        "resonances": res,
+    }
+
+
+def _harmonic_notes(idle) -> list[str]:
+    notes = [f"dsr_acceleration_mm_s2: {idle['definition']}." if idle["dsr"] is not None else
+             "No `dsr` section (an engine on a rigid base): no seat-rail acceleration; the "
+             "mount forces are the force each mount transmits to the base.",
+             "Mount forces: amplitudes (N) in each mount's local axes u, v, w, of the force it "
+             "transmits to its `to` body; root-sum-square over orders."]
+    if idle["damping"]["undamped"]:
+        notes.append("No damping declared (no dampers, loss factors or modal ratio): the "
+                     "response is undamped and unbounded at resonance.")
+    if idle["reference_method"] != idle["method"]:
+        notes.append("Damping is not proportional: the modal values are an approximation; the "
+                     "direct solve (direct_*) is the reference.")
+    return notes
+
+
+# ------------------------------------------------------------------------------- check
+
+
+class CheckInput(NamedTuple):
+    """What check evaluates: the design problem and the design, read before any work."""
+
+    dp: object  # optim.design.DesignProblem
+    k: object  # rates of the variables, N/m
+    geometry: dict | None  # SI
+    source: str  # "baseline", "design" or the design file's path
+
+
+class Checked(NamedTuple):
+    """The result and the library objects behind it."""
+
+    result: CheckResult
+    dp: object  # optim.design.DesignProblem
+    feasibility: object  # optim.feasibility.Feasibility
+
+
+def check(problem: Problem, design=None, *, solver: str = "clarabel") -> CheckResult:
+    """Every declared constraint at the baseline or at `design` (a `Design`, or the path of
+    a problem file that is this problem with only its design changed, as `check --design`),
+    the eigenvalue screen and the convex relaxation's verdict (`mountopt check`). The
+    verdict is a proof only when `result.verdict` is `Verdict.INFEASIBLE`."""
+    return checked(check_input(problem, design), solver=solver).result
+
+
+def check_input(problem: Problem, design=None) -> CheckInput:
+    """The design problem and the design to check; a design file whose model differs from
+    the problem's is refused here (ProblemError naming the first differing key)."""
+    from mountopt.design import Design, design_from_file
+    from mountopt.optim.design import design_problem
+
+    dp = design_problem(problem)
+    if design is None:
+        return CheckInput(dp, dp.baseline, None, "baseline")
+    if isinstance(design, Design):
+        return CheckInput(dp, *design.vectors(dp), "design")
+    return CheckInput(dp, *design_from_file(dp, design), str(design))
+
+
+def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
+    from mountopt.optim.feasibility import assess
+
+    dp, k, geometry = inp.dp, inp.k, inp.geometry
+    result = assess(dp, k, geometry, solver=solver.upper())
+    if result.infeasible:
+        code = EXIT_INFEASIBLE
+    else:
+        code = EXIT_OK if result.design_ok else EXIT_NOT_MET
+    payload = {
+        "problem": dp.problem.name,
+        "file": str(dp.problem.path),
+        "design_source": inp.source,
+        "design": dp.variables_n_per_mm(k),
+        "design_feasible": result.design_ok,
+        "constraints": [c.to_dict() for c in result.checks],
+        "max_violation": result.verification.max_violation,
+        "verify_tol": dp.spec.solver.verify_tol,
+        "verdict": result.verdict,
+        "proofs": list(result.proofs),
+        "internal_error": result.internal_error,
+        "screen": result.screen.to_dict(),
+        "relaxation": result.relaxation.to_dict(),
+        "exit_code": code,
+        "notes": list(result.notes),
+    }
+    return Checked(CheckResult.from_dict(plain(payload)), dp, result)
