@@ -129,29 +129,29 @@ def engine_terms(engine, crank_axis) -> list[_Term]:
     return terms
 
 
-def _terms(problem) -> list[_Term]:
-    ex = problem.spec.excitation
-    if ex is None:
-        raise problem.error("excitation", "(missing)",
-                            "expected an `excitation` section (idle_rpm and engine or harmonics)")
+def harmonic_terms(harmonics) -> list[_Term]:
+    """The declared `excitation.harmonics` as terms: constant amplitudes, SI."""
     terms = []
-    if ex.engine is not None:
-        body = problem.system.body(ex.body)
-        if body.crank_axis is None:
-            raise problem.error(f"bodies.{ex.body}.crank_axis", None,
-                                "expected the crank axis direction of the excited body "
-                                "(needed to derive the engine orders)")
-        terms += engine_terms(ex.engine, body.crank_axis)
-    for j, h in enumerate(ex.harmonics):
+    for j, h in enumerate(harmonics):
         ph = np.exp(1j * units.rad(h.phase_deg))
         w0 = np.concatenate([np.asarray(h.force_n, float), np.asarray(h.moment_n_m, float)]) * ph
         terms.append(_Term(float(h.order), w0, np.zeros(6, complex),
                            f"excitation.harmonics[{j}]"))
-    if not terms:
-        raise problem.error("excitation", "(no engine, no harmonics)",
-                            "expected `excitation.engine` or `excitation.harmonics` to declare "
-                            "the forces")
     return terms
+
+
+def excitation_of(problem):
+    """The problem's excitation (`model.inputs.Excitation`, SI); an error naming the file
+    when it declares none."""
+    ex = problem.inputs.excitation
+    if ex is None:
+        raise problem.error("excitation", "(missing)",
+                            "expected an `excitation` section (idle_rpm and engine or harmonics)")
+    return ex
+
+
+def _terms(problem) -> tuple[_Term, ...]:
+    return excitation_of(problem).terms
 
 
 def harmonics_at(problem, rpm: float) -> list[Harmonic]:
@@ -189,7 +189,8 @@ def _grouped(problem) -> list[tuple[float, list[_Term]]]:
 def excitation_vectors(problem, rpm: float) -> list[tuple[float, np.ndarray]]:
     """(order, F (n,) complex) per order at `rpm`, harmonics of the same order summed."""
     omega = float(crank_speed(rpm))
-    body = problem.spec.excitation.body if problem.spec.excitation else "engine"
+    ex = problem.inputs.excitation
+    body = ex.body if ex is not None else "engine"
     out = []
     for order, terms in _grouped(problem):
         w = sum(t.at(omega) for t in terms)
@@ -200,7 +201,7 @@ def excitation_vectors(problem, rpm: float) -> list[tuple[float, np.ndarray]]:
 def excitation_sweep(problem, rpm) -> list[tuple[float, np.ndarray, list[str]]]:
     """Vectorised over rpm: (order, F (nf, n) complex, sources) per order."""
     omega = crank_speed(np.atleast_1d(rpm))
-    body = problem.spec.excitation.body
+    body = excitation_of(problem).body
     g = problem.system.placement[body].astype(complex)  # 6 × n (complex GEMM)
     out = []
     for order, terms in _grouped(problem):

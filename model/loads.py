@@ -45,44 +45,11 @@ def _spec(problem):
     return lc
 
 
-def _own_wrench(problem, name: str) -> np.ndarray:
-    """(6,) SI force and moment at the load body's CG from the case's own terms."""
-    lc = _spec(problem)
-    case = lc.cases[name]
-    body = problem.system.body(lc.body)
-    force = units.g_force(body.mass, np.asarray(case.accel_g, dtype=float))
-    force = force + np.asarray(case.force_n, dtype=float)
-    moment = np.asarray(case.moment_n_m, dtype=float).copy()
-    if case.torque_n_m:
-        if body.crank_axis is None:
-            raise problem.error(f"load_cases.cases.{name}.torque_n_m", case.torque_n_m,
-                                f"expected body {lc.body!r} to declare a crank_axis for the "
-                                "torque reaction")
-        axis = np.asarray(body.crank_axis, dtype=float)
-        axis = axis / np.linalg.norm(axis)
-        moment = moment + case.torque_n_m * case.gear_ratio * case.efficiency * axis
-    return np.concatenate([force, moment])
-
-
 def load_wrenches(problem) -> dict[str, np.ndarray]:
-    """(6,) SI force and moment at the load body's CG per case, combinations resolved."""
-    lc = _spec(problem)
-    done: dict[str, np.ndarray] = {}
-
-    def resolve(name: str, stack: tuple[str, ...]) -> np.ndarray:
-        if name in done:
-            return done[name]
-        if name in stack:
-            cycle = " -> ".join((*stack[stack.index(name):], name))
-            raise problem.error(f"load_cases.cases.{name}.combine", cycle,
-                                "expected combinations without a cycle")
-        w = _own_wrench(problem, name)
-        for other in lc.cases[name].combine:
-            w = w + resolve(other, (*stack, name))
-        done[name] = w
-        return w
-
-    return {name: resolve(name, ()) for name in lc.cases}
+    """(6,) SI force and moment at the load body's CG per case, combinations resolved (built
+    once at load: `model.inputs`)."""
+    _spec(problem)
+    return dict(problem.inputs.load_cases.wrenches)
 
 
 def load_vectors(problem) -> dict[str, np.ndarray]:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 from mountopt.model import units
+from mountopt.model.inputs import Inputs, build_inputs
 from mountopt.model.schema import ElementSpec, ProblemSpec, closest_name
 from mountopt.model.system import Body, Element, System
 from pydantic import BaseModel, ValidationError
@@ -555,6 +556,11 @@ class Problem:
     spec: ProblemSpec
     system: System
     raw: dict
+    inputs: Inputs | None = None  # SI excitation, seat rail, damping, load cases: built once
+
+    def __post_init__(self):
+        if self.inputs is None:  # a new design keeps them (dataclasses.replace passes them on)
+            object.__setattr__(self, "inputs", build_inputs(self.spec, self.system, self.error))
 
     @property
     def excitation_hz(self) -> float | None:

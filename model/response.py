@@ -60,12 +60,12 @@ def point_row(system: System, body: str, point_m, direction: str) -> np.ndarray:
 
 def dsr_row(problem) -> np.ndarray:
     """(n,) row of the driver's-seat-rail point declared in `dsr` (displacement along it)."""
-    d = problem.spec.dsr
+    d = problem.inputs.seat_rail
     if d is None:
         raise problem.error("dsr", "(missing)",
                             "expected a `dsr` section (body, point_mm, direction) naming the "
                             "driver's seat rail point")
-    return point_row(problem.system, d.body, [units.mm(c) for c in d.point_mm], d.direction)
+    return point_row(problem.system, d.body, d.point_m, d.direction)
 
 
 def point_response(row: np.ndarray, X: np.ndarray, omegas, quantity: str = "acceleration"
@@ -316,8 +316,8 @@ def dynamics(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
         hysteretic_matrix(system, rates)
     C = damping_matrix(system)
     modes = solve_modes(system, K)
-    zeta = problem.spec.damping.modal_ratio or 0.0
-    requested = method or problem.spec.damping.method
+    zeta = problem.inputs.damping.modal_ratio
+    requested = method or problem.inputs.damping.method
     if requested not in ("auto", "modal", "direct"):
         raise ValueError(f"method {requested!r}: expected auto, modal or direct")
     only_modal = not C.any() and not H.any()
@@ -359,11 +359,9 @@ def _mm_s2(a) -> np.ndarray:
 
 
 def _excitation(problem):
-    ex = problem.spec.excitation
-    if ex is None:
-        raise problem.error("excitation", "(missing)",
-                            "expected an `excitation` section (idle_rpm and engine or harmonics)")
-    return ex
+    from mountopt.model.excitation import excitation_of
+
+    return excitation_of(problem)
 
 
 def mount_names(system: System, body: str) -> list[str]:

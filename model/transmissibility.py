@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.excitation import generalized_force, orders
+from mountopt.model.excitation import excitation_of, generalized_force, orders
 from mountopt.model.response import (
     dsr_row,
     dynamics,
@@ -43,9 +43,9 @@ def frequency_range_hz(problem) -> np.ndarray:
     """Log-spaced Hz covering every order over the sweep range and the lowest mode."""
     from mountopt.model.modal import solve_modes
 
-    ex = problem.spec.excitation
+    ex = excitation_of(problem)
     lo_rpm, hi_rpm = ex.sweep_rpm
-    ords = orders(problem) if (ex.engine is not None or ex.harmonics) else [ex.order]
+    ords = orders(problem) if ex.declares_forces else [ex.order]
     f = solve_modes(problem.system).frequencies_hz
     lo = min(units.rpm_to_hz(lo_rpm, min(ords)), 0.5 * float(f[f > 0].min()))
     hi = max(units.rpm_to_hz(hi_rpm, max(ords)), 1.5 * float(f.max()))
@@ -57,7 +57,7 @@ def transmissibility(problem, hz=None) -> dict:
     and the DSR acceleration against frequency (numpy arrays). Keys: frequency_hz, body,
     method, loads: {label: {unit, mount_force_n: {mount: (nf,)}, total_force_n: (nf,),
     dsr_acceleration_mm_s2: (nf,) | None}}."""
-    body = problem.spec.excitation.body
+    body = excitation_of(problem).body
     hz = frequency_range_hz(problem) if hz is None else np.atleast_1d(np.asarray(hz, float))
     w = units.hz_to_rad_s(hz)
     dyn = dynamics(problem)
