@@ -20,9 +20,10 @@ from mountopt.model import units
 from mountopt.optim import parallel
 from mountopt.optim.cases import screen_box
 from mountopt.optim.constraints import Constraint
-from mountopt.optim.design import DesignProblem
-from mountopt.optim.ipopt import IpoptFormulation, PhaseOne, _box
+from mountopt.optim.design import DesignProblem, rate_box
+from mountopt.optim.ipopt import IpoptFormulation
 from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
+from mountopt.optim.phase_one import PhaseOne
 from mountopt.optim.result import (
     CaseSolve,
     CaseStats,
@@ -145,7 +146,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
     if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
         _ = form.warm_solver  # build it here, once, not in every forked worker
-    box = _box(dp, lower, upper)
+    box = rate_box(dp, lower, upper)
     bounds = {} if backend is not None or g_bounds or extra_constraints or not PRUNE \
         else _relaxation_bounds(warm, box)
     # With bounds from a previous solve over a box holding this one, the cases that were best
@@ -245,7 +246,7 @@ def retry_starts(dp, lower=None, upper=None, n: int = RETRY_STARTS) -> np.ndarra
     sequence (deterministic), so a retried case runs the same way every time."""
     from scipy.stats import qmc
 
-    lo, hi = _box(dp, lower, upper)
+    lo, hi = rate_box(dp, lower, upper)
     u = qmc.Halton(d=len(lo), scramble=False).random(n + 1)[1:]  # the first point is 0
     return np.exp(np.log(lo) + u * (np.log(np.maximum(hi, lo)) - np.log(lo)))
 

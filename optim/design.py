@@ -162,6 +162,13 @@ class DesignProblem:
         return out
 
 
+def rate_box(dp: DesignProblem, lower=None, upper=None) -> tuple[np.ndarray, np.ndarray]:
+    """The rate box (N/m) a solve works in: the declared one, narrowed by lower/upper."""
+    lo = dp.lower if lower is None else np.maximum(dp.lower, lower)
+    hi = dp.upper if upper is None else np.minimum(dp.upper, upper)
+    return lo, hi
+
+
 # ------------------------------------------------------------------------------ building
 
 

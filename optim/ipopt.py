@@ -42,7 +42,14 @@ from mountopt.optim.constraints import (
     Window,
     declared_constraints,
 )
-from mountopt.optim.design import DesignProblem, body_modes, identify, modes_of, start_modes
+from mountopt.optim.design import (
+    DesignProblem,
+    body_modes,
+    identify,
+    modes_of,
+    rate_box,
+    start_modes,
+)
 from mountopt.optim.ipopt_derivatives import ClosedFormDerivatives, _NotAffine
 from mountopt.optim.objective import (
     durability_cases,
@@ -50,7 +57,8 @@ from mountopt.optim.objective import (
     objective_refs,
     objective_terms,
 )
-from mountopt.optim.result import CaseSolve, ipopt_status
+from mountopt.optim.phase_one import PhaseOneFit
+from mountopt.optim.result import CaseSolve, Status
 
 MAX_CASES = 128
 # MUMPS's threshold pivoting (IPOPT's default pivtol 1e-6) is a large share of each cold
@@ -69,18 +77,28 @@ WARM_OPTIONS = {  # IPOPT's warm start from a previous primal-dual solution
 WARM_MAX_ITER = 80  # a warm step needing more is not a small one: it stops (Pareto) or is
 # solved cold (new bounds)
 ENVELOPE = "deflection envelope"  # g block name of the Pareto ε-constraint
-PHASE_ONE_MAX_EVALUATIONS = (100, 400)  # first run, then one more if still unsettled
-# A case whose phase 1 stops at a stationary point of the violation (first-order optimality
-# ≤ PHASE_ONE_STATIONARY × cost) with a log-violation above PHASE_ONE_INFEASIBLE left is
-# locally infeasible: IPOPT is not run on it (see PhaseOne).
-PHASE_ONE_INFEASIBLE = 0.01
-PHASE_ONE_STATIONARY = 1e-2
 SQUARE_MAX_DOF = 8  # larger coupled models track only the constrained pairs (_eigen_form)
 SUBSET_ORTHOGONALITY = 0.1  # |φ_aᵀMφ_b| bound between tracked pairs of the subset form
 LABEL_MARGIN = 1e-3  # KEF fraction by which a label assignment must beat its 2-swap
 IDENTITY_SHARE = 0.5  # a tracked pair keeps at least this energy share in the excited body
 POSITION_SCALE_M = 0.01  # position variables in cm
 ANGLE_SCALE_RAD = 0.1
+
+# IPOPT's return_status in the shared vocabulary (optim.result.Status)
+IPOPT_STATUS = {
+    "Solve_Succeeded": Status.OPTIMAL,
+    "Solved_To_Acceptable_Level": Status.OPTIMAL_INACCURATE,
+    "Feasible_Point_Found": Status.OPTIMAL_INACCURATE,
+    # IPOPT converged to a point of locally minimal infeasibility: other starts may succeed
+    "Infeasible_Problem_Detected": Status.LOCALLY_INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Status.LIMIT,
+    "Maximum_CpuTime_Exceeded": Status.LIMIT,
+    "Maximum_WallTime_Exceeded": Status.LIMIT,
+}
+
+
+def ipopt_status(return_status: str) -> Status:
+    return IPOPT_STATUS.get(return_status, Status.ERROR)
 
 
 def _zeros(*shape):
@@ -101,30 +119,7 @@ class Block:
         return slice(self.start, self.start + self.size)
 
 
-@dataclass
-class PhaseOne:
-    """Outcome of phase 1 for one case: rates k, the largest log-violation of the case's
-    eigenvalue bounds left there (0: all met) and whether the least squares stopped at a
-    stationary point of the violation.
-
-    A stationary point with violation left means no nearby rates in the box meet even the
-    eigenvalue bounds, a relaxation of the case. That is a local verdict, as IPOPT's own
-    "Infeasible_Problem_Detected" is (its restoration phase also ends at a stationary point
-    of the infeasibility). On the paper case's repeated solves with raised lower bounds the two,
-    from the same start, agreed on every case (4 of 4); IPOPT had spent 73–410 iterations.
-    """
-
-    k: np.ndarray
-    violation: float = 0.0
-    stationary: bool = False
-    start: np.ndarray | None = None  # where the least squares started
-
-    @property
-    def infeasible(self) -> bool:
-        return self.violation > PHASE_ONE_INFEASIBLE and self.stationary
-
-
-class IpoptFormulation(ClosedFormDerivatives):
+class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
     """The NLP of one design problem structure, built once, solved for any bounds and start."""
 
     def __init__(self, dp: DesignProblem, constraints: list[Constraint] | None = None, *,
@@ -534,108 +529,7 @@ class IpoptFormulation(ClosedFormDerivatives):
         """Why a case cannot be feasible in the rate box (None if it may be): the Weyl
         eigenvalue bounds at the softest and stiffest rates (optim.cases.weyl_screen)."""
         cache = self.__dict__.setdefault("_box_eigenvalues", {})  # one pair per box, all cases
-        return weyl_screen(self.dp, case, self.f_ref, *_box(self.dp, lower, upper), cache)
-
-    def phase_one(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> np.ndarray:
-        """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0
-        (see phase_one_fit)."""
-        return self.phase_one_fit(case, k0, lower, upper).k
-
-    def phase_one_fit(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
-        """Phase 1 from k0; if that stops infeasible, from the declared start and from the
-        box's log-centre too: the first that meets the bounds, else the least violating. A
-        start far from the declared one (a repeated solve) may not reach a side that is
-        reachable: on the paper case, "1 below" with raised lower bounds from a perturbed
-        start."""
-        lo, hi = _box(self.dp, lower, upper)
-        tried: list[PhaseOne] = []
-        for k in (k0, self.dp.start, np.sqrt(lo * np.maximum(hi, lo))):
-            k = np.clip(k, lo, np.maximum(hi, lo))
-            if any(np.allclose(k, t.start, rtol=1e-9, atol=0) for t in tried):
-                continue
-            fit = self.phase_one_from(case, k, lower, upper)
-            fit.start = k
-            if not fit.infeasible:
-                return fit
-            tried.append(fit)
-        return min(tried, key=lambda t: t.violation)
-
-    def phase_one_from(self, case: SideCase, k0: np.ndarray, lower=None, upper=None) -> PhaseOne:
-        """Rates in the box whose tracked eigenvalues meet the case's bounds, from k0.
-
-        Least squares on the log-violations log(lo/μ)₊ + log(μ/hi)₊ of the bounded pairs in
-        log-rates, on the numpy model: μ from eigh, ∂μ/∂kᵢ = Σₑ Tₑᵢ (bₑᵀφ)² / ω_ref² in closed
-        form, each pair tracked by MAC against the previous evaluation (methods.md). IPOPT then
-        starts on the case's side with consistent eigenpairs, responses and deflections instead
-        of eigenvalues clipped into the bounds, which takes it far fewer iterations to the same
-        designs. Gives the least-violating point
-        found (k0 itself if it already meets the bounds) and the violation left there.
-        """
-        import scipy.linalg
-        from scipy.optimize import least_squares, linear_sum_assignment
-
-        dp = self.dp
-        lo_k, hi_k = _box(dp, lower, upper)
-        cols = sorted(case.mu_bounds)
-        if not cols or dp.geometry:
-            return PhaseOne(k0)
-        bounds = np.array([case.mu_bounds[j] for j in cols])
-        B, T = dp.basis, dp.rate_map
-        system0 = dp.system_at(k0)
-        from mountopt.model.modal import solve_modes
-
-        modes0 = solve_modes(system0)
-        order = self._column_order(system0, modes0)
-        state = {"ref": modes0.shapes[:, [order[j] for j in cols]]}
-
-        def evaluate(z):
-            lam, phi = scipy.linalg.eigh(dp.stiffness(np.exp(z)), self.mass)
-            mac = np.abs(state["ref"].T @ self.mass @ phi)
-            _, idx = linear_sum_assignment(-mac)
-            state.update(ref=phi[:, idx], mu=lam[idx] / self.w_ref2)
-            return state["mu"], phi[:, idx]
-
-        z_lo, z_hi = np.log(lo_k), np.log(np.maximum(hi_k, lo_k))
-        z0 = np.clip(np.log(k0), z_lo, z_hi)
-        free = z_hi - z_lo > 1e-12  # a variable fixed by its box (lower = upper) stays put
-
-        def full(zf):
-            z = z0.copy()
-            z[free] = zf
-            return z
-
-        def residual(zf):
-            mu, _ = evaluate(full(zf))
-            mu = np.maximum(mu, 1e-300)
-            return (np.log(np.maximum(bounds[:, 0] / mu, 1.0))
-                    + np.log(np.maximum(mu / bounds[:, 1], 1.0)))
-
-        def jacobian(zf):
-            mu, phi = np.maximum(state["mu"], 1e-300), state["ref"]
-            dmu = ((B.T @ phi) ** 2).T @ T * np.exp(full(zf)) / self.w_ref2  # (pairs, nv)
-            sign = np.where(mu < bounds[:, 0], -1.0, np.where(mu > bounds[:, 1], 1.0, 0.0))
-            return (sign[:, None] * dmu / mu[:, None])[:, free]
-
-        if not free.any():
-            return PhaseOne(np.exp(z0), float(np.max(residual(z0[free]))))
-        if not np.any(residual(z0[free])):
-            return PhaseOne(np.exp(z0))
-        span = z_hi[free] - z_lo[free]
-        inside = np.clip(z0[free], z_lo[free] + 1e-9 * span, z_hi[free] - 1e-9 * span)
-        result = PhaseOne(np.exp(z0))
-        for budget in PHASE_ONE_MAX_EVALUATIONS:  # more only while a verdict is unsettled
-            try:
-                fit = least_squares(residual, inside, jac=jacobian,
-                                    bounds=(z_lo[free], z_hi[free]), method="trf",
-                                    max_nfev=budget)
-            except (ValueError, np.linalg.LinAlgError):  # only a start: never fail a solve
-                return result
-            result = PhaseOne(np.exp(full(fit.x)), float(np.max(fit.fun, initial=0.0)),
-                              bool(fit.optimality <= PHASE_ONE_STATIONARY * fit.cost))
-            if result.violation <= PHASE_ONE_INFEASIBLE or result.stationary:
-                break
-            inside = fit.x
-        return result
+        return weyl_screen(self.dp, case, self.f_ref, *rate_box(self.dp, lower, upper), cache)
 
     # ----------------------------------------------------------------------- objective
 
@@ -927,13 +821,6 @@ class IpoptFormulation(ClosedFormDerivatives):
         phys = self.D @ Phi
         names = {j: label for label, j in self.tracked.items()}
         return {names.get(j, f"pair {j + 1}"): phys[:, cols.index(j)] for j in self.body_pairs}
-
-
-def _box(dp, lower, upper) -> tuple[np.ndarray, np.ndarray]:
-    """The rate box (N/m) a solve works in."""
-    lo = dp.lower if lower is None else np.maximum(dp.lower, lower)
-    hi = dp.upper if upper is None else np.minimum(dp.upper, upper)
-    return lo, hi
 
 
 def _inside_box(raw: CaseSolve, lbx: np.ndarray, ubx: np.ndarray) -> CaseSolve:

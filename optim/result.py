@@ -20,22 +20,6 @@ class Status(str, Enum):
         return self.value
 
 
-IPOPT_STATUS = {
-    "Solve_Succeeded": Status.OPTIMAL,
-    "Solved_To_Acceptable_Level": Status.OPTIMAL_INACCURATE,
-    "Feasible_Point_Found": Status.OPTIMAL_INACCURATE,
-    # IPOPT converged to a point of locally minimal infeasibility: other starts may succeed
-    "Infeasible_Problem_Detected": Status.LOCALLY_INFEASIBLE,
-    "Maximum_Iterations_Exceeded": Status.LIMIT,
-    "Maximum_CpuTime_Exceeded": Status.LIMIT,
-    "Maximum_WallTime_Exceeded": Status.LIMIT,
-}
-
-
-def ipopt_status(return_status: str) -> Status:
-    return IPOPT_STATUS.get(return_status, Status.ERROR)
-
-
 @dataclass
 class CaseSolve:
     """What an NLP backend returns for one side case: the point (scaled variables), its

@@ -106,7 +106,8 @@ def test_a_windowed_mode_that_must_cross_the_band_is_not_certified_infeasible(
 
 
 def test_solve_calls_locally_infeasible_no_design_found_not_infeasible():
-    from mountopt.optim.result import IPOPT_STATUS, Status
+    from mountopt.optim.ipopt import IPOPT_STATUS
+    from mountopt.optim.result import Status
 
     assert IPOPT_STATUS["Infeasible_Problem_Detected"] == Status.LOCALLY_INFEASIBLE
     assert Status.NO_DESIGN.value == "no_design_found"

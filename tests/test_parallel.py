@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 from mountopt.model.problem import from_dict
 from mountopt.model.system import stiffness_matrix
-from mountopt.optim import case_driver, ipopt, parallel
+from mountopt.optim import case_driver, ipopt, parallel, phase_one
 from mountopt.optim.design import design_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -226,7 +226,7 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
     raw = form.solve_case(case, form.start_point(p1.k), lower)
     assert raw.status == Status.LOCALLY_INFEASIBLE, raw.return_status
     again = form.phase_one_fit(case, start, lower)
-    assert not again.infeasible and again.violation <= ipopt.PHASE_ONE_INFEASIBLE
+    assert not again.infeasible and again.violation <= phase_one.PHASE_ONE_INFEASIBLE
     assert np.allclose(again.start, np.clip(dp.start, lower, dp.upper))
 
 
