@@ -159,8 +159,10 @@ def test_checker_rejects_a_certificate_of_a_feasible_problem(window_case):
 
 
 def test_asymmetric_matrix_is_refused_before_it_reaches_cvxpy():
+    from mountopt.optim.rigid_base import _symmetric
+
     with pytest.raises(AssertionError, match="not symmetric"):
-        convex._symmetric("K", np.array([[1.0, 2.0], [0.0, 1.0]]))
+        _symmetric("K", np.array([[1.0, 2.0], [0.0, 1.0]]))
 
 
 def two_dof(windows=(), exclusion=None, lower=10.0, upper=1000.0, ratio_ma2_i=1.0,

@@ -29,7 +29,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from mountopt.model.problem import from_dict, load_problem, read_yaml  # noqa: E402
-from mountopt.optim import convex  # noqa: E402
+from mountopt.optim import conic, convex  # noqa: E402
 from mountopt.optim.design import design_problem  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -92,7 +92,7 @@ def bound_timings(dp, system=None, lo_hz=6.0, hi_hz=24.0, solver="CLARABEL") -> 
     n = model.n
     statements = [convex.Spectral("lower", 1, (2 * np.pi * lo_hz) ** 2, n),
                   convex.Spectral("upper", 1, (2 * np.pi * hi_hz) ** 2, n)]
-    case = convex.CaseProblem(model, statements, solver)
+    case = conic.CaseProblem(model, statements, solver)
     checker = convex.Checker(model)
     t0 = time.perf_counter()
     res = case.bounds(checker, np.zeros(model.nv, dtype=bool))
@@ -107,7 +107,7 @@ def bound_timings(dp, system=None, lo_hz=6.0, hi_hz=24.0, solver="CLARABEL") -> 
     for i in range(nv):
         for sense in (1.0, -1.0):
             x = cp.Variable(nv)
-            lmis = convex._Lmis(model, statements, x, 0.0, case.a0, case.ai)
+            lmis = conic._Lmis(model, statements, x, 0.0, case.a0, case.ai)
             c = np.zeros(nv)
             c[i] = sense
             prob = cp.Problem(cp.Minimize(c @ x), [*lmis.constraints, x >= case.lower_x,
