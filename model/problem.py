@@ -61,7 +61,7 @@ MAX_DEPTH = 32  # nesting levels: a problem file needs 5
 
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """SafeLoader (libyaml's parser and composer when PyYAML has them: the pure-Python scanner
-    took 0.1-0.2 s of every command on the paper case) with YAML 1.2 core-schema numbers and
+    is a large share of a command's start-up) with YAML 1.2 core-schema numbers and
     merge keys; `read_yaml` checks nesting and duplicate keys on the composed tree."""
 
 

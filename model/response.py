@@ -85,10 +85,10 @@ def point_response(row: np.ndarray, X: np.ndarray, omegas, quantity: str = "acce
 def tall_matmul(X: np.ndarray, A: np.ndarray) -> np.ndarray:
     """X (nf, n) @ A (n, m) in row chunks small enough that BLAS runs it single-threaded.
 
-    Measured on the shared 2-core machines: a (2000 × 16)·(16 × 16) complex product took
-    10 ms when OpenBLAS threaded it while the other core was busy, 0.1 ms in 500-row chunks
-    (OpenBLAS threads a GEMM above m·n·k ≈ 2.6e5). Mixed real/complex operands are cast to
-    complex first (numpy's mixed-dtype matmul bypasses BLAS and is ~10× slower).
+    OpenBLAS threads a GEMM above m·n·k ≈ 2.6e5, and a threaded product of these small
+    matrices is slow whenever the other core is busy; small chunks keep it on one thread.
+    Mixed real/complex operands are cast to complex first (numpy's mixed-dtype matmul
+    bypasses BLAS).
     """
     if np.iscomplexobj(X) != np.iscomplexobj(A):
         X, A = X.astype(complex, copy=False), A.astype(complex, copy=False)

@@ -159,7 +159,7 @@ def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     form = ipopt.IpoptFormulation(dp_nvh, envelope=True)
     soft = case_driver.solve(dp_nvh, formulation=form)
     # The stiff end point solves each side case from the NVH optimum of the same case: a
-    # verified feasible start, which took IPOPT 566 instead of 1555 iterations on the paper case.
+    # verified feasible start on the case's side, far closer than the declared start.
     stiff = case_driver.solve(dp_dur, case_starts=case_driver.case_start_rates(soft))
     eps_lo = stiff.terms["deflection_max"] if stiff.verified else None
     eps_hi = _max_deflection(dp, soft.k, soft.geometry) \
