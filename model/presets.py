@@ -1,8 +1,6 @@
 """Model variants, all built from the same Body and Element objects.
 
 - `rigid_base(system)`: the classic 6-DOF engine on a rigid base (every other body fixed).
-- `reduce_dofs(system, {...})`: a DOF subset per body (dataset A's coupled model keeps the
-  chassis z, rx, ry: 6 + 3 + 4 = 13 DOF).
 - `vehicle_16dof(...)`: the paper's vehicle (engine 6, chassis 6, wheels FL, RL, RR, FR z).
 """
 
@@ -10,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from mountopt.model.system import AXES, Body, Element, System
+from mountopt.model.system import Body, Element, System
 
 WHEELS = ("FL", "RL", "RR", "FR")  # the paper's order (Table I)
 
@@ -25,15 +23,6 @@ def rigid_base(system: System, body: str = "engine") -> System:
 
 def _with_ends(e: Element, a: str, b: str | None) -> Element:
     return Element(e.name, a, b, e.point, e.rates, e.angles, e.damping, e.loss_factor, e.kind)
-
-
-def reduce_dofs(system: System, keep: Mapping[str, Sequence[str]]) -> System:
-    """The same bodies and elements with a DOF subset for the named bodies."""
-    bodies = []
-    for b in system.bodies:
-        dofs = tuple(a for a in AXES if a in keep[b.name]) if b.name in keep else b.dofs
-        bodies.append(Body(b.name, b.mass, b.cg, b.inertia, dofs, b.free, b.crank_axis))
-    return System(tuple(bodies), system.elements, system.name, system.meta)
 
 
 def vehicle_16dof(

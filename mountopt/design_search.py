@@ -276,9 +276,6 @@ def compare_run(problem: Problem, *, de_maxiter: int = 50, de_popsize: int = 10,
 
 # ------------------------------------------------------------------------ sweep, pareto
 
-SWEEP_DEFAULTS = {"lo": 0.3, "hi": 3.0, "steps": 50}
-
-
 def sweep(problem: Problem, *, lo: float = 0.3, hi: float = 3.0, steps: int = 50,
           rates: str | None = None, progress=None) -> SweepResult:
     """All (or `rates`: a comma list of variables or elements) design rates × s, for `steps`

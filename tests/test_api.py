@@ -86,7 +86,7 @@ def test_results_read_back_with_from_dict():
         mountopt.ModesResult.from_dict({**mountopt.modes(problem).to_dict(), "typo": 1})
 
 
-def test_a_solved_design_applied_is_the_design_the_solver_verified():
+def test_a_solved_design_applied_is_the_design_the_solver_verified(tmp_path):
     problem = mountopt.load(PROBLEMS / "nvhteam_6dof.yaml")
     result = mountopt.solve(problem)
     assert result.optimal
@@ -109,6 +109,14 @@ def test_a_solved_design_applied_is_the_design_the_solver_verified():
     assert result.design.positions  # nvhteam_6dof moves mounts: the positions come along
     for element, point in result.design.positions.items():
         assert tuned.raw["elements"][element]["point_mm"] == pytest.approx(point, abs=1e-6)
+    # written as a problem file and read back: the same design, to the file's 6 decimals
+    path = result.design.write(tmp_path / "design.yaml", problem)
+    back = mountopt.Design.from_file(dp, path)
+    assert back.rates.keys() == result.design.rates.keys()
+    assert all(back.rates[n] == pytest.approx(v, abs=1e-6) for n, v in result.design.rates.items())
+    assert back.positions.keys() == result.design.positions.keys()
+    for element, point in result.design.positions.items():
+        assert back.positions[element] == pytest.approx(point, abs=1e-6)
 
 
 def test_with_design_follows_links():
