@@ -8,7 +8,7 @@
     better = problem.with_design(result.design)            # a Problem again
     result.design.write("design.yaml", problem)            # your file, only the design changed
 
-Each function does what its command does (`mountopt modes`, `respond`, `check`, `solve`,
+Each function takes a Problem or anything `load` takes, does what its command does (`mountopt modes`, `respond`, `check`, `solve`,
 `compare`, `sweep`, `pareto`), with the same policy and the same numpy verification, and
 returns a frozen dataclass whose `to_dict()` is the command's `--json` payload and whose
 `from_dict` reads one back. The physics is in `mountopt.model`, the solvers in

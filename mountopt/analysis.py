@@ -26,14 +26,22 @@ def load(source, file: str | None = None) -> Problem:
         problem = from_dict(source, file or "<dict>")
     elif isinstance(source, str) and _is_text(source):
         problem = from_dict(parse_yaml(source, file or "<text>"), file or "<text>")
-    else:
+    elif isinstance(source, (str, Path)):
         problem = load_problem(source)
+    else:
+        raise TypeError(f"mountopt.load: {type(source).__name__} given; expected the path of "
+                        "a problem file (str or Path), its YAML text, or the same as a dict")
     if problem.spec.design is not None:
         from mountopt.optim.constraints import declared_constraints
         from mountopt.optim.design import design_problem
 
         declared_constraints(design_problem(problem))
     return problem
+
+
+def as_problem(problem) -> Problem:
+    """A Problem as given, else `load(problem)`: every function of the API takes either."""
+    return problem if isinstance(problem, Problem) else load(problem)
 
 
 def _is_text(source: str) -> bool:
@@ -64,6 +72,7 @@ def modes(problem: Problem) -> ModesResult:
     and elastic axes of the excited body (`mountopt modes`)."""
     from mountopt.model.modal import solve_modes
 
+    problem = as_problem(problem)
     ratio, source = report.isolation_ratio(problem.spec)
     body = excited_body(problem)
     rep = report.modes_dict(problem.system, solve_modes(problem.system), problem.excitation_hz,
@@ -104,7 +113,7 @@ def respond(problem: Problem, method: str | None = None) -> ResponseResult:
     """The harmonic response at idle (DSR acceleration, mount forces, rpm sweep) and the static
     load cases, the parts the problem supports (`mountopt respond`). `method` overrides
     damping.method ('auto', 'modal', 'direct')."""
-    return response(problem, method).result
+    return response(as_problem(problem), method).result
 
 
 def response(problem: Problem, method: str | None = None) -> Response:
@@ -218,7 +227,7 @@ def check(problem: Problem, design=None, *, solver: str = "clarabel") -> CheckRe
     a problem file that is this problem with only its design changed, as `check --design`),
     the eigenvalue screen and the convex relaxation's verdict (`mountopt check`). The
     verdict is a proof only when `result.verdict` is `Verdict.INFEASIBLE`."""
-    return checked(check_input(problem, design), solver=solver).result
+    return checked(check_input(as_problem(problem), design), solver=solver).result
 
 
 def check_input(problem: Problem, design=None) -> CheckInput:
@@ -232,7 +241,10 @@ def check_input(problem: Problem, design=None) -> CheckInput:
         return CheckInput(dp, dp.baseline, None, "baseline")
     if isinstance(design, Design):
         return CheckInput(dp, *design.vectors(dp), "design")
-    return CheckInput(dp, *design_from_file(dp, design), str(design))
+    if isinstance(design, (str, Path)):
+        return CheckInput(dp, *design_from_file(dp, design), str(design))
+    raise TypeError(f"mountopt.check: design is a {type(design).__name__}; expected a "
+                    "mountopt.Design or the path of a design file (str or Path)")
 
 
 def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from mountopt import report
+from mountopt.analysis import as_problem
 from mountopt.model import units
 from mountopt.model.problem import Problem, ProblemError
 from mountopt.results import CompareResult, ParetoResult, SolveResult, SweepResult, plain
@@ -54,7 +55,7 @@ def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = 
     IPOPT on every side case of the isolation band, each design re-verified by the numpy
     model. `result.design` is the returned design, only when it passed that verification.
     `progress(item)` is called once per IPOPT case."""
-    return solve_run(with_solver_options(problem, tol=tol, max_iter=max_iter,
+    return solve_run(with_solver_options(as_problem(problem), tol=tol, max_iter=max_iter,
                                          print_level=print_level, relaxation=relaxation,
                                          convex_start=convex_start),
                      relaxation=relaxation, progress=progress).result
@@ -242,7 +243,7 @@ def compare(problem: Problem, *, de_maxiter: int = 50, de_popsize: int = 10, see
     differential evolution on the declared problem, every design re-verified by numpy
     (`mountopt compare`). `result.design` is the best verified design."""
     check_options(compare_options(de_maxiter, de_popsize, seed))
-    return compare_run(problem, de_maxiter=de_maxiter, de_popsize=de_popsize, seed=seed,
+    return compare_run(as_problem(problem), de_maxiter=de_maxiter, de_popsize=de_popsize, seed=seed,
                        progress=progress).result
 
 
@@ -281,6 +282,7 @@ def sweep(problem: Problem, *, lo: float = 0.3, hi: float = 3.0, steps: int = 50
     """All (or `rates`: a comma list of variables or elements) design rates × s, for `steps`
     log-spaced scales s from `lo` to `hi` (`mountopt sweep`): where each constraint starts or
     stops holding and the recommended scale."""
+    problem = as_problem(problem)
     check_sweep(problem, lo, hi, steps)
     return sweep_run(problem, lo=lo, hi=hi, steps=steps, rates=rates, progress=progress)
 
@@ -314,6 +316,7 @@ def pareto(problem: Problem, *, points: int = 30, progress=None) -> ParetoResult
     from mountopt.optim.design import design_problem
     from mountopt.optim.tradeoff import pareto as front
 
+    problem = as_problem(problem)
     if points < 2:
         raise problem.error("points", points, "expected at least 2 points")
     return ParetoResult.from_dict(plain(front(design_problem(problem), points,

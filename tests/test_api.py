@@ -146,6 +146,12 @@ def test_load_takes_a_path_text_or_dict_and_names_bad_input():
         mountopt.load(text.replace("mass_kg:", "mass_kgs:", 1), file="mine.yaml")
     assert "mine.yaml" in str(err.value) and "mass_kgs" in str(err.value)
     assert load_problem(path).spec == a.spec
+    # every function takes what load takes, and says what it expected of anything else
+    assert mountopt.modes(str(path)).to_dict() == mountopt.modes(a).to_dict()
+    with pytest.raises(TypeError, match="expected the path of a problem file"):
+        mountopt.load(3)
+    with pytest.raises(TypeError, match="expected a mountopt.Design or the path"):
+        mountopt.check(PROBLEMS / "nvhteam_6dof.yaml", design={"mount_1.u": 1.0})
 
 
 def test_bad_keyword_options_name_the_option():
