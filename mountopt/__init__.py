@@ -12,7 +12,8 @@ Each function takes a Problem or anything `load` takes, does what its command do
 (`mountopt modes`, `respond`, `check`, `solve`, `compare`, `sweep`, `pareto`), with the same
 policy and the same numpy verification, and returns a frozen dataclass whose `to_dict()` is
 the command's `--json` payload and whose `from_dict` reads one back. The physics is in
-`mountopt.model`, the solvers in `mountopt.optim`. Names are imported on first use, so `mountopt --help` stays fast.
+`mountopt.model`, the solvers in `mountopt.optim`. Names are imported on first use, so
+`mountopt --help` stays fast.
 """
 
 from __future__ import annotations
