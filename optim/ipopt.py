@@ -189,7 +189,7 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         eig = MODES in needs or "decoupling" in self.terms
         harmonic = RESPONSE in needs or any(
             t in self.terms for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"))
-        zeta = self.dp.problem.spec.damping.modal_ratio or 0.0
+        zeta = self.dp.problem.inputs.damping.modal_ratio
         eig = eig or (harmonic and zeta > 0)
         static = STATIC in needs or any(
             t in self.terms for t in ("deflection_total", "deflection_max")) or self.envelope
