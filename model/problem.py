@@ -12,7 +12,7 @@ import re
 import sys
 import types
 import typing
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ import yaml
 from mountopt.model import units
 from mountopt.model.schema import ElementSpec, ProblemSpec, closest_name
 from mountopt.model.system import Body, Element, System
+from mountopt.model.tolerances import Tolerances, build_tolerances
 from pydantic import BaseModel, ValidationError
 
 MAX_POINT_DISTANCE_M = 3.0  # a point farther than this from every body it joins is a typo
@@ -331,6 +332,33 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
         errs += _element_errors(file, f"elements.{name}", e, spec)
     errs += _reference_errors(file, spec)
     errs += _variable_rate_errors(file, spec)
+    errs += _tolerance_errors(file, spec)
+    return errs
+
+
+def _tolerance_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    """Names under tolerances: exist; an idle band needs an idle speed it stays above zero of."""
+    tol = spec.tolerances
+    if tol is None:
+        return []
+    errs = []
+    for name in tol.elements:
+        if name not in spec.elements:
+            errs.append(ProblemError(file, f"tolerances.elements.{name}", name,
+                                     f"expected an element name {_names(spec.elements)}"))
+    for name in tol.bodies:
+        if name not in spec.bodies:
+            errs.append(ProblemError(file, f"tolerances.bodies.{name}", name,
+                                     f"expected a body name {_names(spec.bodies)}"))
+    if tol.idle_rpm_band > 0:
+        if spec.excitation is None:
+            errs.append(ProblemError(file, "tolerances.idle_rpm_band", tol.idle_rpm_band,
+                                     "expected an excitation: section with idle_rpm (the band "
+                                     "is ± rpm around it)"))
+        elif tol.idle_rpm_band >= spec.excitation.idle_rpm:
+            errs.append(ProblemError(file, "tolerances.idle_rpm_band", tol.idle_rpm_band,
+                                     f"expected a band below the idle speed "
+                                     f"({spec.excitation.idle_rpm:g} rpm): ± band around it"))
     return errs
 
 
@@ -555,6 +583,8 @@ class Problem:
     spec: ProblemSpec
     system: System
     raw: dict
+    # the `tolerances:` section in SI fractions, built once at load; None without the section
+    tolerances: Tolerances | None = field(default=None, compare=False)
 
     @property
     def excitation_hz(self) -> float | None:
@@ -583,10 +613,16 @@ def load_problem(path: str | Path) -> Problem:
     data = read_yaml(path)
     spec = validate(data, source_label(path))
     name = spec.name or ("stdin" if str(path) == STDIN else path.stem)
-    return Problem(path, name, spec, to_system(spec, name), data)
+    return _problem(path, name, spec, data)
 
 
 def from_dict(data: dict, file: str = "<problem>") -> Problem:
     spec = validate(data, file)
     name = spec.name or Path(file).stem
-    return Problem(Path(file), name, spec, to_system(spec, name), data)
+    return _problem(Path(file), name, spec, data)
+
+
+def _problem(path: Path, name: str, spec: ProblemSpec, data: dict) -> Problem:
+    system = to_system(spec, name)
+    tol = build_tolerances(spec.tolerances, system) if spec.tolerances else None
+    return Problem(path, name, spec, system, data, tol)

@@ -25,6 +25,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    WithJsonSchema,
     field_validator,
     model_validator,
 )
@@ -472,6 +473,69 @@ class DesignSpec(Strict):
         return v
 
 
+# ------------------------------------------------------------------------------- tolerances
+
+TolerancePercent = number(ge=0, lt=100)  # 100 % would let a rate or a mass reach zero
+ELASTOMER_KINDS = ("mount", "bushing")  # the kinds `tolerances.rates_percent` applies to
+
+
+class AxisToleranceSpec(Strict):
+    """Per-axis rate tolerances of one element; an axis left out keeps the element's default."""
+
+    u: TolerancePercent | None = Field(None, description="± tolerance of the u rate (percent)")
+    v: TolerancePercent | None = Field(None, description="± tolerance of the v rate (percent)")
+    w: TolerancePercent | None = Field(None, description="± tolerance of the w rate (percent)")
+
+
+def _axis_tolerances(v):
+    """One number for an element's three rates, written out as {u, v, w}."""
+    if isinstance(v, dict):
+        return v
+    try:
+        value = _number(v)
+    except ValueError as exc:
+        raise ValueError(f"a tolerance in percent or a mapping {{u, v, w}} of them; "
+                         f"{exc}") from None
+    if not 0 <= value < 100:
+        raise ValueError(f"a tolerance in percent, at least 0 and less than 100, got {value:g}")
+    return {"u": value, "v": value, "w": value}
+
+
+ElementTolerance = Annotated[
+    AxisToleranceSpec, BeforeValidator(_axis_tolerances),
+    WithJsonSchema({"anyOf": [{"type": "number", "minimum": 0, "exclusiveMaximum": 100},
+                              AxisToleranceSpec.model_json_schema()]})]
+
+
+class BodyToleranceSpec(Strict):
+    mass_percent: TolerancePercent = Field(0.0, description="± tolerance of the mass (%)")
+    inertia_percent: TolerancePercent = Field(
+        0.0, description="± tolerance of the inertia tensor (%): the whole tensor about "
+        "the CG is scaled by one factor, so it stays positive definite")
+
+
+class TolerancesSpec(Strict):
+    """Production scatter of the design: each toleranced quantity is uniform over nominal ×
+    (1 ± tol), the usual reading of a drawing's "± 15 %"."""
+
+    rates_percent: TolerancePercent = Field(
+        0.0, description="± tolerance (%) of every rate of every mount and bushing "
+        "(elastomer elements); suspension springs and tyres keep 0 unless listed under "
+        "elements")
+    elements: dict[str, ElementTolerance] = Field(
+        {}, description="element name → its own ± rate tolerance (percent): one number for "
+        "its three rates, or {u, v, w} (an axis left out keeps the default)")
+    correlation: Literal["independent", "per_element"] = Field(
+        "independent", description="independent: every rate scatters on its own; "
+        "per_element: one factor per element shared by its three rates (one rubber batch), "
+        "each rate moving by that factor times its own tolerance")
+    bodies: dict[str, BodyToleranceSpec] = Field(
+        {}, description="body name → ± mass and inertia tolerances (percent)")
+    idle_rpm_band: NonNegative = Field(
+        0.0, description="± idle speed band (rpm) around excitation.idle_rpm: DSR and mount "
+        "forces count at their worst over the band")
+
+
 # ---------------------------------------------------------------------------------- problem
 
 # a problem name (from `name:` or the file stem) is a folder under --out: no path in it
@@ -499,6 +563,8 @@ class ProblemSpec(Strict):
     design: DesignSpec | None = Field(None, description="the design problem: variables, "
                                       "constraints, objective (check, solve, compare, sweep, "
                                       "pareto)")
+    tolerances: TolerancesSpec | None = Field(
+        None, description="production tolerances of rates, masses and idle speed (robust)")
 
     @field_validator("name")
     @classmethod
