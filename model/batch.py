@@ -64,6 +64,8 @@ class _Kernel:
         c = self.chol_inv @ basis  # C = L⁻¹ B, one column per rate
         # row p is vec(c_p c_pᵀ): vec A(k) = k @ vec_basis
         self.vec_basis = np.einsum("ip,jp->pij", c, c).reshape(self.n_rates, n * n)
+        # row p is vec(b_p b_pᵀ): vec K(k) = k @ raw_vec_basis (designs with their own masses)
+        self.raw_vec_basis = np.einsum("ip,jp->pij", basis, basis).reshape(self.n_rates, n * n)
         self.mass_diag = np.diag(mass).copy()
 
     def run(self, rates, lam, shapes_t=None, kef_t=None) -> None:
@@ -173,6 +175,37 @@ class BatchModal:
     def frequencies_hz(self, rates) -> np.ndarray:
         """Natural frequencies (Hz) per design, ascending: (N, n); rigid modes give 0."""
         return _to_hz(self.eigenvalues(rates))
+
+    def modes_with_mass(self, rates, mass) -> BatchModes:
+        """As `modes`, each design with its own mass matrix `mass` (N, n, n), symmetric
+        positive definite (toleranced masses and inertias): a stacked Cholesky per design,
+        A = L⁻¹ K L⁻ᵀ, φ = L⁻ᵀ y, M φ = L y."""
+        r = self._check(rates)
+        mass = np.asarray(mass, dtype=float)
+        if mass.shape != (len(r), self.n, self.n):
+            raise ValueError(f"mass of shape {mass.shape}: expected ({len(r)}, {self.n}, "
+                             f"{self.n})")
+        k = self._kernel
+        n_rows, n = len(r), self.n
+        lam, shapes_t, kef_t = np.empty((n_rows, n)), np.empty((n_rows, n, n)), \
+            np.empty((n_rows, n, n))
+        for i in range(0, n_rows, k.chunk_size):
+            s = slice(i, i + k.chunk_size)
+            chol = np.linalg.cholesky(mass[s])
+            chol_inv = np.linalg.inv(chol)
+            stiff = (r[s] @ k.raw_vec_basis).reshape(-1, n, n)
+            a = chol_inv @ stiff @ chol_inv.transpose(0, 2, 1)
+            lam[s], y = np.linalg.eigh(a)
+            yt = y.transpose(0, 2, 1)
+            shapes_t[s] = yt @ chol_inv
+            kef_t[s] = yt @ chol.transpose(0, 2, 1)
+            kef_t[s] *= shapes_t[s]
+            kef_t[s] *= (100.0 / kef_t[s].sum(axis=2))[:, :, None]
+            weight = shapes_t[s] ** 2 * np.diagonal(mass[s], axis1=1, axis2=2)[:, None, :]
+            lead = weight.argmax(axis=2)
+            negative = np.take_along_axis(shapes_t[s], lead[:, :, None], axis=2) < 0
+            shapes_t[s] *= np.where(negative, -1.0, 1.0)
+        return BatchModes(_to_hz(lam), shapes_t.transpose(0, 2, 1), kef_t.transpose(0, 2, 1))
 
     def modes(self, rates) -> BatchModes:
         """Frequencies (N, n), mass-normalised shapes and KEF (N, n, n), both [design, DOF, mode].

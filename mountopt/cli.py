@@ -28,6 +28,7 @@ COMMANDS = {
     "compare": "solve one problem with several optimisers and compare verified results",
     "sweep": "scale rates from soft to hard (the paper's optimisation programme)",
     "pareto": "NVH vs durability front by the epsilon-constraint method",
+    "robust": "Monte Carlo of a design over the declared production tolerances (yield)",
     "schema": "print the JSON schema of problem files",
     "serve": "the design-optimisation service: HTTP API, results page, job store, workers",
     "submit": "run a command on a problem through a `mountopt serve` server",
