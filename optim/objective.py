@@ -47,35 +47,43 @@ def durability_cases(problem) -> list[str]:
     return [c for c in lc.cases if c in named]
 
 
-def max_mount_deflection_mm(problem, body: str) -> float:
-    """Largest |deflection| (mm) of the mounts over the durability cases, any local axis."""
-    return float(np.max(np.abs(mount_deflections_mm(problem, body)))) if durability_cases(
-        problem) else 0.0
+def max_mount_deflection_mm(problem, body: str, deflections=None) -> float:
+    """Largest |deflection| (mm) of the mounts over the durability cases, any local axis
+    (deflections: case → element → local deflections (m), when already solved)."""
+    return float(np.max(np.abs(mount_deflections_mm(problem, body, deflections)))) \
+        if durability_cases(problem) else 0.0
 
 
-def mount_deflections_mm(problem, body: str) -> np.ndarray:
+def mount_deflections_mm(problem, body: str, deflections=None) -> np.ndarray:
     """(cases × mounts, 3) local deflections in mm over the durability cases."""
     from mountopt.model.loads import element_deflections, static_solve
 
     mounts = set(mount_names(problem.system, body))
     cases = set(durability_cases(problem))
-    return units.to_mm(np.array([v for case, u in static_solve(problem).items() if case in cases
-                                 for name, v in element_deflections(problem.system, u).items()
-                                 if name in mounts]))
+    if deflections is None:
+        deflections = {case: element_deflections(problem.system, u)
+                       for case, u in static_solve(problem).items()}
+    return units.to_mm(np.array([v for case, defl in deflections.items() if case in cases
+                                 for name, v in defl.items() if name in mounts]))
 
 
-def objective_terms(dp, k, geometry=None) -> dict[str, float]:
-    """Raw value of every declared objective term at design k (N/m), numpy model."""
+def objective_terms(dp, k, geometry=None, *, precomputed=None, modes=None) -> dict[str, float]:
+    """Raw value of every declared objective term at design k (N/m), numpy model.
+    precomputed (`optim.verify.Precomputed`) and modes: the design's values from the batched
+    model (a sweep), used instead of solving again."""
     from mountopt.optim.verify import design_problem_at
 
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
     out = {}
     terms = dp.spec.objective
+    deflections = precomputed.deflections if precomputed is not None else None
     if {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(terms):
         from mountopt.model.response import dsr_idle, reference_dsr_mm_s2
 
-        idle = dsr_idle(problem)  # without a `dsr` point (rigid base): mount forces only
+        idle = precomputed.idle() if precomputed is not None else None
+        if idle is None:
+            idle = dsr_idle(problem)  # without a `dsr` point (rigid base): mount forces only
         forces = {m: float(np.linalg.norm(f)) for m, f in idle["mount_force_n"].items()}
         if "dsr_idle" in terms:
             out["dsr_idle"] = reference_dsr_mm_s2(idle)
@@ -84,7 +92,7 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
         if "mount_force_sum" in terms:
             out["mount_force_sum"] = sum(forces.values())
     if {"deflection_total", "deflection_max"} & set(terms):
-        d = mount_deflections_mm(problem, dp.body)
+        d = mount_deflections_mm(problem, dp.body, deflections)
         if "deflection_total" in terms:
             out["deflection_total"] = float(np.sqrt(np.sum(d**2)))
         if "deflection_max" in terms:
@@ -96,7 +104,7 @@ def objective_terms(dp, k, geometry=None) -> dict[str, float]:
         from mountopt.model.modal import solve_modes
         from mountopt.optim.design import identify
 
-        modes = solve_modes(system)
+        modes = solve_modes(system) if modes is None else modes
         ident = identify(system, modes, dp.body)
         vals = [1 - modes.kef[system.dof_index(lab), j] / 100 for lab, j in ident.items()]
         out["decoupling"] = float(np.mean(vals)) if vals else 0.0

@@ -1,8 +1,10 @@
 """Trade-off studies: the paper's soft-to-hard sweep and the NVH–durability Pareto front.
 
 sweep: every selected rate × s for s from soft to hard (the paper's "optimisation programme"),
-modes by the batched modal evaluation, constraints and objective by the numpy model; a scale is
-feasible when it meets the declared constraints with every rate inside its declared bounds.
+modes, static load cases and the idle response of all scales by the batched model (stacked
+eigh and solves), the constraints and objective of each scale evaluated on those values as the
+numpy verification does; a scale is feasible when it meets the declared constraints with every
+rate inside its declared bounds.
 pareto: ε-constraint front, minimise the NVH term subject to max static mount deflection ≤ ε,
 one IPOPT structure re-solved per ε (warm-started from the previous point), each verified.
 """
@@ -14,7 +16,7 @@ import time
 
 import numpy as np
 from mountopt.model import units
-from mountopt.optim.constraints import Deflection
+from mountopt.optim.constraints import Deflection, declared_constraints
 from mountopt.optim.design import DesignProblem, body_modes
 from mountopt.optim.objective import (
     durability_cases,
@@ -65,7 +67,6 @@ def nvh_term(dp: DesignProblem) -> str:
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
     from mountopt.model.batch import BatchModal
     from mountopt.model.modal import Modes
-    from mountopt.model.response import dsr_idle, reference_dsr_mm_s2
 
     scales = np.asarray(scales, dtype=float)
     mask = selected_mask(dp, selection)
@@ -78,6 +79,8 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
     refs = objective_refs(dp)
     has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
     has_loads = bool(dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases)
+    values = batched_values(dp, rates, batch)
+    constraints = declared_constraints(dp)
 
     def row_of(i):
         s, k = scales[i], designs[i]
@@ -85,7 +88,7 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
         modes = Modes(system.dof_labels, body_names, (2 * np.pi * batch.frequencies_hz[i]) ** 2,
                       batch.shapes[i], kef,
                       np.array([kef[sl].sum(axis=0) for sl in system.body_slices.values()]))
-        ver = verify(dp, k, modes=modes)
+        ver = verify(dp, k, modes=modes, precomputed=values[i], constraints=constraints)
         # a scaled rate can leave its declared box: that design is not one of the problem's
         bounds = bound_checks(dp, k)
         problem = design_problem_at(dp, k)
@@ -98,13 +101,13 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
                                  "name": modes.names[j],
                                  "decoupling_percent": float(modes.decoupling[j])}
                                 for j in body_modes(modes, dp.body)]}
-        terms = objective_terms(dp, k)
+        terms = objective_terms(dp, k, precomputed=values[i], modes=modes)
         if has_dsr:
             row["dsr_idle_mm_s2"] = terms["dsr_idle"] if "dsr_idle" in terms else \
-                reference_dsr_mm_s2(dsr_idle(problem))
+                values[i].dsr_mm_s2
         if has_loads:
             row["max_deflection_mm"] = terms["deflection_max"] if "deflection_max" in terms \
-                else max_mount_deflection_mm(problem, dp.body)
+                else max_mount_deflection_mm(problem, dp.body, values[i].deflections)
         row["objective"] = weighted_objective(dp, terms, refs)
         row["terms"] = terms
         return row
@@ -129,6 +132,44 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
             "rows": rows, "transitions": transitions(rows),
             "recommended": None if best is None else best["scale"],
             "wall_time_s": time.perf_counter() - t0}
+
+
+def batched_values(dp: DesignProblem, rates: np.ndarray, modes) -> list:
+    """Per design (rows of `rates`, N/m, at the declared geometry): the static displacements
+    of every load case and the idle DSR and mount forces, by the batched model (stacked
+    solves), as `optim.verify.Precomputed`. modes: the designs' BatchModes (for a modal
+    damping ratio)."""
+    from mountopt.optim.verify import Precomputed
+
+    problem = dp.problem
+    n = len(rates)
+    static, deflections = [None] * n, [None] * n
+    lc = problem.spec.load_cases
+    if lc is not None and lc.cases:
+        from mountopt.model.batch_static import BatchStatic
+
+        bs = BatchStatic(problem)
+        u = bs.displacements(rates)
+        d = bs.deflections(u).reshape(n, len(bs.cases), -1, 3)  # [design, case, element, axis]
+        names = [e.name for e in problem.system.elements]
+        static = [dict(zip(bs.cases, u[i], strict=True)) for i in range(n)]
+        deflections = [{case: dict(zip(names, d[i, c], strict=True))
+                        for c, case in enumerate(bs.cases)} for i in range(n)]
+    dsr, forces = [None] * n, [None] * n
+    # the idle response where the sweep reads it: a DSR point, or a force or DSR term
+    wanted = problem.spec.dsr is not None or bool(
+        {"dsr_idle", "mount_force_peak", "mount_force_sum"} & set(dp.spec.objective))
+    if problem.spec.excitation is not None and wanted:
+        from mountopt.model.batch_response import BatchIdle
+
+        idle = BatchIdle(problem, [problem.spec.excitation.idle_rpm])
+        lam = (2 * np.pi * modes.frequencies_hz) ** 2
+        a, f = idle.evaluate(rates, modes=(lam, modes.shapes) if idle.zeta else None)
+        if a is not None:
+            dsr = [float(x) for x in a[:, 0]]
+        per_axis = f[:, 0].reshape(n, -1, 3)
+        forces = [dict(zip(idle.mounts, per_axis[i], strict=True)) for i in range(n)]
+    return [Precomputed(static[i], dsr[i], forces[i], deflections[i]) for i in range(n)]
 
 
 def transitions(rows) -> list[dict]:

@@ -65,21 +65,43 @@ def design_problem_at(dp: DesignProblem, k, geometry=None):
     return dataclasses.replace(dp.problem, system=dp.system_at(k, geometry))
 
 
+@dataclass(frozen=True)
+class Precomputed:
+    """Values of one design computed by the batched model (`model.batch_static`,
+    `model.batch_response`) for `verify` and `objective_terms` to use instead of solving again:
+    static displacements per load case (m) and the element deflections they give, the
+    reference DSR at idle (mm/s²) and the mount force amplitudes at idle (N per local axis, RSS
+    over orders)."""
+
+    static: dict[str, np.ndarray] | None = None
+    dsr_mm_s2: float | None = None
+    mount_force_n: dict[str, np.ndarray] | None = None
+    deflections: dict[str, dict[str, np.ndarray]] | None = None  # case → element → (u, v, w) m
+
+    def idle(self) -> dict | None:
+        """The part of `model.response.dsr_idle`'s result these values stand for."""
+        if self.dsr_mm_s2 is None and self.mount_force_n is None:
+            return None
+        return {"dsr_acceleration_mm_s2": self.dsr_mm_s2, "mount_force_n": self.mount_force_n}
+
+
 def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
            tracked_shapes: dict[str, np.ndarray] | None = None,
            constraints: list[Constraint] | None = None,
-           modes: Modes | None = None) -> Verification:
+           modes: Modes | None = None, precomputed: Precomputed | None = None) -> Verification:
     """Re-evaluate every declared constraint at design k (N/m) with the numpy model.
 
     tracked_shapes: the solver's own eigenvectors of the tracked modes; each must still be a
-    mode of the excited body (no swap with a chassis or wheel mode).
+    mode of the excited body (no swap with a chassis or wheel mode). modes / precomputed: the
+    design's modes and static and idle values from the batched model (a sweep); the returned
+    `dsr` is then only the precomputed part of dsr_idle's result.
     """
     tol = dp.spec.solver.verify_tol if tol is None else tol
     constraints = declared_constraints(dp) if constraints is None else constraints
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
     modes = solve_modes(system) if modes is None else modes  # e.g. from the batched evaluation
-    state = DesignState(problem, modes, identify(system, modes, dp.body), tol)
+    state = DesignState(problem, modes, identify(system, modes, dp.body), tol, precomputed)
     checks = [check for c in constraints for check in c.evaluate(state)]
     ident, dsr = state.identity, state.dsr_if_computed
     tracked: dict[str, int] = {}
@@ -96,10 +118,17 @@ class DesignState:
     """One design evaluated on the numpy model, for the constraints' `evaluate`: its modes and
     mode identity, with the static solve and the idle response computed on first use."""
 
-    def __init__(self, problem, modes: Modes, identity: dict[str, int], tol: float):
+    def __init__(self, problem, modes: Modes, identity: dict[str, int], tol: float,
+                 precomputed: Precomputed | None = None):
         self.problem, self.system, self.modes = problem, problem.system, modes
         self.identity, self.tol = identity, tol
         self._dsr = None
+        if precomputed is not None:
+            if precomputed.static is not None:
+                self.__dict__["static"] = precomputed.static  # the cached_property's value
+            if precomputed.deflections is not None:
+                self.__dict__["deflections"] = precomputed.deflections
+            self._dsr = precomputed.idle()
 
     @cached_property
     def deflections(self) -> dict[str, dict[str, np.ndarray]]:
