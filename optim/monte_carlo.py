@@ -143,7 +143,7 @@ class SampleEvaluator:
 
             self.static = BatchStatic(self.problem, chunk_size=EVAL_ROWS)
         self.idle = None
-        if ex is not None:
+        if ex is not None and (ex.engine is not None or ex.harmonics):  # forces to respond to
             from mountopt.model.batch_response import BatchIdle
 
             self.idle = BatchIdle(self.problem, self.rpm, chunk_size=EVAL_ROWS)

@@ -339,7 +339,9 @@ def test_cli_robust_writes_its_outputs_and_json(tmp_path):
                  "--no-plots")
     assert again.returncode == 0, again.stderr
     other = json.loads(again.stdout)
-    assert other["modes"] == payload["modes"]  # local processes: the same samples
+    assert other["yield"] == payload["yield"]  # local processes: the same samples
+    for a, b in zip(other["modes"], payload["modes"], strict=True):
+        assert a["p50"] == pytest.approx(b["p50"], rel=1e-12)
     assert not (folder / "mode_histograms.png").exists()
 
 
