@@ -248,16 +248,19 @@ class _State:
         return out
 
     @cached_property
+    def displacements(self) -> np.ndarray:
+        """(N, cases, n) static displacements (m)."""
+        return self.ev.static.displacements(self.draws.rates, self._load_mass())
+
+    @cached_property
     def deflections(self) -> np.ndarray:
         """(N, cases, 3E) local element deflections (m)."""
-        st = self.ev.static
-        return st.deflections(st.displacements(self.draws.rates, self._load_mass()))
+        return self.ev.static.deflections(self.displacements)
 
     @cached_property
     def work(self) -> np.ndarray:
-        st = self.ev.static
-        f = self._load_mass()
-        return st.work(st.displacements(self.draws.rates, f), f)
+        """(N, cases) static work fᵀu (J)."""
+        return self.ev.static.work(self.displacements, self._load_mass())
 
     def _load_mass(self):
         st = self.ev.static

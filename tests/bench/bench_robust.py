@@ -11,7 +11,9 @@ sweep, each against its peer in the same run.
     i.e. `optim.verify.verify`) timed on the first 1000 samples of the same seed and scaled to
     1e5. Target ≥ 20×. The loop's pass/fail must equal the Monte Carlo's on those samples.
 (b) 1e6 samples of the same problem on a distributed.LocalCluster (2 worker processes, 1
-    thread each) against one process (Serial). 2 cores: 2× is the ceiling.
+    thread each) against one process (Serial). 2 cores: 2× is the ceiling. The cluster runs
+    twice: with the workers' malloc trim threshold raised, and with Dask's default worker
+    environment (MALLOC_TRIM_THRESHOLD_=65536, which slows the batched numpy work).
 (c) the sweep of 200 scales: `optim.tradeoff.sweep` (batched static and idle solves) against
     the sweep as it was before batching (optim/tradeoff.py of commit BEFORE, loaded from git).
 
@@ -109,19 +111,30 @@ def bench_b(samples: int = 1_000_000) -> None:
     one = mc.run_monte_carlo(dp, dp.baseline, samples=samples, seed=SEED,
                              executor=executor.Serial())
     t_one = time.perf_counter() - t
-    load_one = loadavg()
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, \
-            executor.Dask(cluster.scheduler_address) as dask:
-        mc.run_monte_carlo(dp, dp.baseline, samples=2 * mc.CHUNK_SAMPLES, seed=SEED,
-                           executor=dask)  # workers import and build their model once
-        t = time.perf_counter()
-        two = mc.run_monte_carlo(dp, dp.baseline, samples=samples, seed=SEED, executor=dask)
-        t_two = time.perf_counter() - t
-    print(f"(b) {samples} samples: one process {t_one:.1f} s (load {load_one}); LocalCluster "
-          f"2 workers {t_two:.1f} s (load {loadavg()}) -> {t_one / t_two:.2f}x (ceiling 2x); "
-          f"yield identical: {two.result.yield_estimate == one.result.yield_estimate} "
-          f"({100 * one.result.yield_estimate.value:.3f} %)")
+    print(f"(b) {samples} samples: one process {t_one:.1f} s (load {loadavg()}); "
+          f"yield {100 * one.result.yield_estimate.value:.3f} %")
+    import dask
+
+    # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's
+    # mmap threshold at 128 kB: every temporary array of a batch is then a fresh mmap (page
+    # faults, system time). Measured both ways.
+    for label, trim in (("raised trim threshold (256 MB)", 256 * 2**20),
+                        ("Dask's default environment", None)):
+        config = {} if trim is None else {
+            "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": trim}
+        with dask.config.set(config), LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None) as cluster, \
+                executor.Dask(cluster.scheduler_address) as client:
+            mc.run_monte_carlo(dp, dp.baseline, samples=2 * mc.CHUNK_SAMPLES, seed=SEED,
+                               executor=client)  # workers import and build their model once
+            t = time.perf_counter()
+            two = mc.run_monte_carlo(dp, dp.baseline, samples=samples, seed=SEED,
+                                     executor=client)
+            t_two = time.perf_counter() - t
+        print(f"    LocalCluster 2 workers, {label}: {t_two:.1f} s (load {loadavg()}) -> "
+              f"{t_one / t_two:.2f}x one process (ceiling 2x); yield identical: "
+              f"{two.result.yield_estimate == one.result.yield_estimate}")
 
 
 def bench_c(scales: int = 200) -> None:
