@@ -36,6 +36,21 @@ def add_arguments(parser):
                         help="skip the convex relaxation (declared bounds, declared start)")
     parser.add_argument("--convex-start", action="store_true",
                         help="start from the relaxation's max-margin design")
+    parser.add_argument("--starts", type=_positive_int, metavar="N",
+                        help="starts per side case (multistart; default "
+                             "optim.multistart.DEFAULT_STARTS, 1 = one start per case)")
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
 
 
 def solver_overrides(problem, args):
@@ -86,7 +101,7 @@ def run(args) -> int:
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     progress = progress_bar("IPOPT cases")
     solution = solve_declared(dp, use_relaxation=not args.no_relaxation,
-                              progress=progress.update)
+                              progress=progress.update, starts=args.starts)
     progress.close()
     relaxation, result, notes = solution.relaxation, solution.result, list(solution.notes)
     if solution.infeasible_by_relaxation:
@@ -377,6 +392,7 @@ def report_md(dp, result, payload) -> str:
     lines.append(f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
                  f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
     lines += [f"- {n}" for n in payload["notes"]]
+    lines += [f"- {n}" for n in multistart_lines(result)]
     if not design_returned(result):
         lines += ["- **no design returned** (no design.yaml, no plots). The constraints below are "
                   "those of the least-violating point the cases reached, for diagnosis.", ""]
@@ -432,6 +448,12 @@ def _constraint_lines(payload, tol: float | None = None) -> list[str]:
     return lines
 
 
+def multistart_lines(result) -> list[str]:
+    from mountopt.optim.multistart import report_lines
+
+    return report_lines(result.stats)
+
+
 def _fmt(v) -> str:
     return "–" if v is None else f"{v:.4g}"
 
@@ -452,6 +474,8 @@ def print_summary(dp, result, payload, out, written) -> None:
     s = payload["solver"]
     print(f"\nIPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, build "
           f"{s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
+    for line in multistart_lines(result):
+        print(line)
     print(f"wrote {out}/" + ", ".join(n for n in OUTPUTS if n in written))
 
 

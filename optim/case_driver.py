@@ -17,11 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
-from mountopt.optim import parallel
+from mountopt.optim import multistart, parallel
 from mountopt.optim.cases import screen_box
 from mountopt.optim.constraints import Constraint
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.ipopt import IpoptFormulation, PhaseOne, _box
+from mountopt.optim.multistart import MultistartStats
 from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
 from mountopt.optim.result import (
     CaseSolve,
@@ -63,7 +64,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           extra_constraints: list[Constraint] | None = None,
           only_cases: list[str] | None = None, warm: dict | None = None,
           warm_fallback: bool = True,
-          case_starts: dict[str, np.ndarray] | None = None) -> Result:
+          case_starts: dict[str, np.ndarray] | None = None, starts: int = 1) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
@@ -77,6 +78,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     False (a continuation that would rather stop there).
     case_starts: rates (N/m) to start given cases from, by description, e.g. the designs
     another objective found on the same sides (see case_start_rates).
+    starts: starts per case (optim.multistart), the first being k0 (the declared start or the
+    relaxation's); 1 solves each case once. IPOPT only (with a backend, one start).
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -169,6 +172,11 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
             if progress:
                 progress(run)
             best = _best_of([best, run])
+    extra_runs, multi = [], None
+    if starts > 1 and backend is None:
+        runs, extra_runs, multi = _multistart(dp, runs, cases, best, _box(dp, lower, upper),
+                                              starts, run_from, workers)
+        best = _best_of(runs)
     if best is None and backend is None and only_cases is None and not g_bounds:
         # no verified design: before giving up, every choice of which labelled modes go below
         # the band, each screened as above (the first pass tried only the lowest at the start)
@@ -210,8 +218,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
         status = Status.NO_DESIGN  # only a proof makes the problem infeasible
     stats = SolverStats(
         name,
-        iterations=sum(r.solve.iterations or 0 for r in runs),
-        evaluations=sum(r.solve.evaluations or 0 for r in runs),
+        iterations=sum(r.solve.iterations or 0 for r in runs + extra_runs),
+        evaluations=sum(r.solve.evaluations or 0 for r in runs + extra_runs),
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen.solve.return_status,
@@ -222,6 +230,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                           "verified": r.verification.satisfied,
                           "wall_time_s": r.solve.wall,
                           "variables": dp.variables_n_per_mm(r.k)} for r in runs]),
+        multistart=multi,
     )
     message = "" if best else _no_optimum_message(chosen, solver_status)
     p1 = [r for r in runs if str(r.solve.return_status).startswith("Phase_One_Infeasible")]
@@ -235,6 +244,33 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                   weighted_objective(dp, start_terms, refs), chosen.verification, stats,
                   message, k=chosen.k, geometry=chosen.geometry, terms=chosen.terms,
                   terms_start=start_terms, warm=_warm_points(runs, box, warm, pruned))
+
+
+def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers):
+    """More starts in the cases that may still hold a better design (optim.multistart):
+    returns the runs with each case's best verified one in place of its first, the extra runs
+    (for the totals) and what was done."""
+    t0 = time.perf_counter()
+    by_case = {c.description: c for c in cases}
+    first = {r.case: (r.objective if _verified_optimum(r) else None) for r in runs}
+    kept, left = multistart.promising(first, best.objective if best is not None else None)
+    # the most promising cases first: a good incumbent early
+    kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
+    points = multistart.starts(*box, n_starts - 1)
+    tasks = [(by_case[d], k) for d in kept for k in points]
+    extra = list(parallel.ordered_map(lambda t: run_from(*t), tasks,
+                                      parallel.workers(len(tasks), workers)))
+    chosen = {r.case: r for r in runs}
+    for run in extra:
+        if _verified_optimum(run) and (not _verified_optimum(chosen[run.case])
+                                       or _better(run, chosen[run.case])):
+            chosen[run.case] = run
+    found = [(r.objective, r.case, r.k) for r in runs + extra if _verified_optimum(r)]
+    optima = multistart.distinct_optima(found, dp.variables_n_per_mm)
+    stats = MultistartStats(n_starts, f"scrambled Sobol (seed {multistart.SEED}) in the log "
+                            "rate box, after the start", len(runs) + len(extra), tuple(kept),
+                            tuple(left), tuple(optima), time.perf_counter() - t0)
+    return [chosen[r.case] for r in runs], extra, stats
 
 
 RETRY_STARTS = 4  # starts a locally infeasible case is retried from

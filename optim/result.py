@@ -91,6 +91,7 @@ class SolverStats:
     return_status: str | None = None
     cases: CaseStats | None = None
     relaxation: RelaxationStats | None = None
+    multistart: Any = None  # optim.multistart.MultistartStats, when more than one start ran
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("name", "iterations", "evaluations", "wall_time_s",
@@ -98,6 +99,8 @@ class SolverStats:
         for part in (self.cases, self.relaxation):
             if part is not None:
                 out.update(_present(part))
+        if self.multistart is not None:
+            out["multistart"] = self.multistart.to_dict()
         return out
 
 

@@ -43,9 +43,11 @@ def relaxation_for(dp: DesignProblem, use: bool = True):
 
 
 def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
-                   progress: Callable | None = None) -> Solution:
-    """Solve the declared problem the way `mountopt solve` does (see the module docstring)."""
+                   progress: Callable | None = None, starts: int | None = None) -> Solution:
+    """Solve the declared problem the way `mountopt solve` does (see the module docstring).
+    starts: starts per side case (default optim.multistart.DEFAULT_STARTS)."""
     from mountopt.optim.case_driver import solve
+    from mountopt.optim.multistart import DEFAULT_STARTS
 
     relaxation = relaxation_for(dp, use_relaxation)
     if relaxation is not None and relaxation.certified_infeasible:
@@ -66,5 +68,6 @@ def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
             relaxation.max_margin_design is not None:
         start = relaxation.max_margin_design
         notes.append("IPOPT started from the relaxation's max-margin design")
-    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress)
+    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress,
+                   starts=DEFAULT_STARTS if starts is None else starts)
     return Solution(result, relaxation, tuple(notes))
