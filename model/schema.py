@@ -451,6 +451,9 @@ class DesignSpec(Strict):
         "deflections), rate_deviation (from the baseline rates), decoupling (1 − KEF)",
         json_schema_extra={"propertyNames": {"enum": list(OBJECTIVE_TERMS)}})
     solver: SolverSpec = Field(SolverSpec(), description="solver options")
+    robust: bool = Field(False, description="enforce the constraints over the whole "
+                         "`tolerances:` box of the rates, not only at the nominal rates "
+                         "(needs a tolerances section)")
 
     @field_validator("variables")
     @classmethod

@@ -167,6 +167,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "mode_tracking": tracking,
         "notes": notes,
     }
+    if result.robust is not None:
+        payload["robust"] = result.robust.to_dict()
     return payload if payload["design_returned"] else _without_design(payload)
 
 
@@ -451,7 +453,8 @@ def _constraint_lines(payload, tol: float | None = None) -> list[str]:
 def multistart_lines(result) -> list[str]:
     from mountopt.optim.multistart import report_lines
 
-    return report_lines(result.stats)
+    robust = result.robust.lines() if result.robust is not None else []
+    return report_lines(result.stats) + robust
 
 
 def _fmt(v) -> str:

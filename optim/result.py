@@ -122,6 +122,7 @@ class Result:
     terms: dict[str, float] = field(default_factory=dict)  # objective terms at the design
     terms_start: dict[str, float] = field(default_factory=dict)  # ... and at the start
     warm: dict[str, dict] = field(default_factory=dict)  # case → primal-dual point (warm starts)
+    robust: Any = None  # optim.robust.RobustReport of a robust solve (design.robust: true)
 
     @property
     def verified(self) -> bool:

@@ -129,8 +129,11 @@ class RobustReport:
     def lines(self) -> list[str]:
         out = [f"robust design over the tolerance box ({self._tol_words()}): corners "
                f"{'hold' if self.corners_hold else 'DO NOT hold'} after {self.rounds} round(s)"]
+        kinds: dict[str, int] = {}
         for t in self.treatments:
-            out.append(f"  {t['constraint']}: {t['treatment']}")
+            kinds[t["treatment"]] = kinds.get(t["treatment"], 0) + 1
+        for text, n in kinds.items():
+            out.append(f"  {n} constraint(s): {text}")
         failed = [c for c in self.corner_checks if not c.satisfied]
         for c in failed[:8]:
             out.append(f"  corner {c.corner}: {c.name}: {c.value:.4g} {c.unit} against "
@@ -168,7 +171,6 @@ def system_with_rates(dp: DesignProblem, r: np.ndarray, geometry=None):
 
 def sorted_frequencies(system) -> np.ndarray:
     import scipy.linalg
-
     from mountopt.model.system import rate_basis
 
     B = rate_basis(system)[0]
@@ -262,7 +264,28 @@ def _apply(constraints, limits: dict) -> list:
     return out
 
 
-def _retighten(dp, tol, k, constraints, limits: dict, rng_seed: int = SEED) -> dict:
+def _tighten_rates(dp, tol, k, seed: int = SEED) -> list[np.ndarray]:
+    """The soft corner and TIGHTEN_SAMPLES fixed uniform samples of the full rate vector."""
+    rng = np.random.default_rng(seed)
+    r0 = np.asarray(dp.rate_vector(k), dtype=float)
+    return [r0 * (1 - tol.rates)] + [r0 * (1 + tol.rates * rng.uniform(-1, 1, r0.shape))
+                                     for _ in range(TIGHTEN_SAMPLES)]
+
+
+def _worst_deflections(dp, tol, k, defl) -> dict[int, float]:
+    from mountopt.model.loads import element_deflections, static_solve
+
+    worst = {i: 0.0 for i, _ in defl}
+    for r in _tighten_rates(dp, tol, k):
+        s = system_with_rates(dp, r)
+        d = {case: element_deflections(s, u) for case, u in
+             static_solve(dataclasses.replace(dp.problem, system=s)).items()}
+        for i, c in defl:
+            worst[i] = max(worst[i], abs(d[c.load_case][c.element][c.axis]))
+    return worst
+
+
+def _retighten(dp, tol, k, constraints, limits: dict) -> dict:
     """Limits for the next round, from the ratios the corners (and, for deflections, a fixed
     sample) show at design k: never looser than the current ones."""
     from mountopt.model.loads import element_deflections, static_solve
@@ -293,19 +316,11 @@ def _retighten(dp, tol, k, constraints, limits: dict, rng_seed: int = SEED) -> d
                       min(hi, c.hi_hz * f_nom[j] / f_hi[j] * (1 - SAFETY)))
     defl = [(i, c) for i, c in enumerate(constraints) if isinstance(c, Deflection)]
     if defl:
-        rng = np.random.default_rng(rng_seed)
-        r0 = np.asarray(dp.rate_vector(k), dtype=float)
-        rates = [r0 * (1 - tol.rates)] + [r0 * (1 + tol.rates * rng.uniform(-1, 1, r0.shape))
-                                          for _ in range(TIGHTEN_SAMPLES)]
+        from mountopt.model.loads import element_deflections, static_solve
+
+        worst = _worst_deflections(dp, tol, k, defl)
         nominal_d = {case: element_deflections(nominal, u) for case, u in
                      static_solve(dataclasses.replace(dp.problem, system=nominal)).items()}
-        worst = {i: 0.0 for i, _ in defl}
-        for r in rates:
-            s = system_with_rates(dp, r)
-            d = {case: element_deflections(s, u) for case, u in
-                 static_solve(dataclasses.replace(dp.problem, system=s)).items()}
-            for i, c in defl:
-                worst[i] = max(worst[i], abs(d[c.load_case][c.element][c.axis]))
         for i, c in defl:
             nom = abs(nominal_d[c.load_case][c.element][c.axis])
             if worst[i] > 0 and nom > 0:
@@ -394,12 +409,13 @@ def _monte_carlo(dp, result, samples: int, seed: int) -> dict | None:
 
 
 def _mc_summary(run, seed) -> dict:
-    d = run.to_dict() if hasattr(run, "to_dict") else {}
-    y = d.get("yield", {})
-    return {"seed": seed, "yield": {"value": y.get("value"), "low": y.get("low"),
-                                    "high": y.get("high"), "samples": y.get("samples")},
-            "violation_probability": {c["name"]: c.get("violation_probability")
-                                      for c in d.get("constraints", [])}}
+    r = run.result
+    y = r.yield_estimate.to_dict()
+    return {"seed": seed, "samples": r.samples,
+            "yield": {"value": y["yield"], "low": y["wilson_95"][0], "high": y["wilson_95"][1],
+                      "samples": y["samples"]},
+            "violation_probability": {c.name: c.violation_probability for c in r.constraints},
+            "notes": list(r.notes)}
 
 
 def _robust_result(result: Result | None, report: RobustReport, dp) -> Result:

@@ -68,6 +68,13 @@ def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
             relaxation.max_margin_design is not None:
         start = relaxation.max_margin_design
         notes.append("IPOPT started from the relaxation's max-margin design")
-    result = solve(dp, lower=lower, upper=upper, start=start, progress=progress,
-                   starts=DEFAULT_STARTS if starts is None else starts)
+    starts = DEFAULT_STARTS if starts is None else starts
+    if dp.spec.robust:
+        from mountopt.optim.robust import solve_robust
+
+        result = solve_robust(dp, lower=lower, upper=upper, start=start, progress=progress,
+                              starts=starts)
+    else:
+        result = solve(dp, lower=lower, upper=upper, start=start, progress=progress,
+                       starts=starts)
     return Solution(result, relaxation, tuple(notes))
