@@ -265,8 +265,9 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers):
         if _verified_optimum(run) and (not _verified_optimum(chosen[run.case])
                                        or _better(run, chosen[run.case])):
             chosen[run.case] = run
-    found = [(r.objective, r.case, r.k) for r in runs + extra if _verified_optimum(r)]
-    optima = multistart.distinct_optima(found, dp.variables_n_per_mm)
+    found = [(r.objective, r.case, r.k, r.geometry) for r in runs + extra
+             if _verified_optimum(r)]
+    optima = multistart.distinct_optima(found, dp.variables_eng)
     stats = MultistartStats(n_starts, f"scrambled Sobol (seed {multistart.SEED}) in the log "
                             "rate box, after the start", len(runs) + len(extra), tuple(kept),
                             tuple(left), tuple(optima), time.perf_counter() - t0)

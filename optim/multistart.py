@@ -107,20 +107,22 @@ def promising(first: dict[str, float | None], incumbent: float | None,
     return kept, left
 
 
-def distinct_optima(found: list[tuple[float, str, np.ndarray]], names) -> list[LocalOptimum]:
-    """Cluster verified optima (objective, case, rates N/m) by objective and design distance
-    (max |Δ ln k|); best first. names(k) gives the rates by variable name in N/mm."""
+def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
+    """Cluster verified optima (objective, case, rates N/m, geometry) by objective and rate
+    distance (max |Δ ln k|); best first. names(k, geometry) gives the design's variables by
+    result name (N/mm, mm, deg)."""
     groups: list[list] = []
-    for value, case, k in sorted(found, key=lambda t: t[0]):
+    for item in sorted(found, key=lambda t: t[0]):
+        value, k = item[0], item[2]
         for g in groups:
-            v0, _, k0 = g[0]
+            v0, k0 = g[0][0], g[0][2]
             if abs(value - v0) <= SAME_OBJECTIVE_RTOL * max(abs(v0), 1e-300) and \
                     np.max(np.abs(np.log(k) - np.log(k0))) <= SAME_DESIGN_LOG:
-                g.append((value, case, k))
+                g.append(item)
                 break
         else:
-            groups.append([(value, case, k)])
-    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(g[0][2])) for g in groups]
+            groups.append([item])
+    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(*g[0][2:])) for g in groups]
 
 
 def report_lines(stats) -> list[str]:
