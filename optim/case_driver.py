@@ -253,7 +253,9 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers):
     t0 = time.perf_counter()
     by_case = {c.description: c for c in cases}
     first = {r.case: (r.objective if _verified_optimum(r) else None) for r in runs}
-    kept, left = multistart.promising(first, best.objective if best is not None else None)
+    limited = {r.case for r in runs if r.status == Status.LIMIT}
+    kept, left = multistart.promising(first, best.objective if best is not None else None,
+                                      limited=limited)
     # the most promising cases first: a good incumbent early
     kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
     points = multistart.starts(*box, n_starts - 1)

@@ -92,14 +92,21 @@ class MultistartStats:
                 "wall_time_s": self.wall_time_s}
 
 
+LIMITED = ("its first solve stopped at the iteration or time limit (design.solver.max_iter, "
+           "--max-iter): more starts would spend that budget again, so it keeps one start")
+
+
 def promising(first: dict[str, float | None], incumbent: float | None,
-              ratio: float = PROMISING) -> tuple[list[str], list[dict]]:
+              ratio: float = PROMISING, limited=()) -> tuple[list[str], list[dict]]:
     """Which cases get extra starts: those without a verified optimum yet (nothing is known
-    against them) and those whose first verified optimum is within ratio × the incumbent.
+    against them) and those whose first verified optimum is within ratio × the incumbent;
+    never those in `limited` (their first solve hit the iteration limit).
     first: case → its first verified objective (None: none). Returns (kept, left with reasons)."""
     kept, left = [], []
     for case, value in first.items():
-        if value is None or incumbent is None or value <= ratio * max(incumbent, 0.0) or \
+        if case in limited:
+            left.append({"case": case, "reason": LIMITED})
+        elif value is None or incumbent is None or value <= ratio * max(incumbent, 0.0) or \
                 incumbent <= 0 and value <= incumbent:
             kept.append(case)
         else:
@@ -144,7 +151,7 @@ def report_lines(stats) -> list[str]:
         out.append(f"  local optimum {o.objective:.6g} in '{o.case}' ({o.starts} start(s))")
     if len(m.local_optima) > 5:
         out.append(f"  ... {len(m.local_optima) - 5} more in result.json")
-    if m.single_start:
-        out.append(f"  one start only in {len(m.single_start)} case(s): "
-                   + HEURISTIC.format(ratio=PROMISING))
+    for reason in dict.fromkeys(x["reason"] for x in m.single_start):
+        n = sum(x["reason"] == reason for x in m.single_start)
+        out.append(f"  one start only in {n} case(s): {reason}")
     return out

@@ -351,6 +351,12 @@ def solve_robust(dp: DesignProblem, *, starts: int = 1, lower=None, upper=None, 
     t = float(np.max(tol.rates)) if tol.rates.size else 0.0
     limits = _initial_limits(declared, t)
     result, checks, messages, rounds = None, [], [], 0
+    if tol.varies_bodies:
+        messages.append("mass and inertia tolerances are not in the corner bound (it holds for "
+                        "the rates with M fixed): they are sampled by the Monte Carlo only")
+    if tol.correlation != "independent":
+        messages.append(f"correlation {tol.correlation}: the corners (every rate at its end) "
+                        "still bound every sorted frequency of any correlated draw")
     for rounds in range(1, ROUNDS + 1):
         try:
             tightened = _apply(declared, limits)

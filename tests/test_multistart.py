@@ -41,6 +41,8 @@ def test_extra_starts_go_to_promising_cases_and_the_rest_is_reported_as_a_heuris
     kept, left = multistart.promising({"a": 1.0, "b": 1.4, "c": 2.0, "d": None}, 1.0)
     assert kept == ["a", "b", "d"]  # d: no verified optimum yet, nothing known against it
     assert [x["case"] for x in left] == ["c"] and "heuristic" in left[0]["reason"]
+    kept, left = multistart.promising({"a": 1.0, "d": None}, 1.0, limited={"d"})
+    assert kept == ["a"] and "iteration" in left[0]["reason"]
 
 
 @pytest.fixture(scope="module")
