@@ -49,25 +49,31 @@ class Solved(NamedTuple):
 
 def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = None,
           print_level: int | None = None, relaxation: bool = True, convex_start: bool = False,
-          progress=None) -> SolveResult:
+          starts: int | None = None, progress=None) -> SolveResult:
     """The declared design problem (`mountopt solve`): the convex relaxation first (a
     certified infeasible problem is not handed to IPOPT; `relaxation=False` skips it), then
     IPOPT on every side case of the isolation band, each design re-verified by the numpy
-    model. `result.design` is the returned design, only when it passed that verification.
-    `progress(item)` is called once per IPOPT case."""
+    model. `starts`: starts per side case (multistart; default
+    `optim.multistart.DEFAULT_STARTS`). With `design.robust: true` the constraints hold over the
+    declared tolerance box (`result.robust` says how each was treated). `result.design` is
+    the returned design, only when it passed that verification. `progress(item)` is called
+    once per IPOPT case."""
+    if starts is not None:
+        check_options((("starts", starts, 1, None),))
     return solve_run(with_solver_options(as_problem(problem), tol=tol, max_iter=max_iter,
                                          print_level=print_level, relaxation=relaxation,
                                          convex_start=convex_start),
-                     relaxation=relaxation, progress=progress).result
+                     relaxation=relaxation, starts=starts, progress=progress).result
 
 
-def solve_run(problem: Problem, *, relaxation: bool = True, progress=None) -> Solved:
+def solve_run(problem: Problem, *, relaxation: bool = True, starts: int | None = None,
+              progress=None) -> Solved:
     """`solve` on a problem whose solver options are already applied."""
     from mountopt.optim.design import design_problem
     from mountopt.optim.solve_policy import solve_declared
 
     dp = design_problem(problem)
-    solution = solve_declared(dp, use_relaxation=relaxation, progress=progress)
+    solution = solve_declared(dp, use_relaxation=relaxation, progress=progress, starts=starts)
     if solution.infeasible_by_relaxation:
         payload = infeasible_payload(dp, solution.relaxation)
     else:
@@ -155,6 +161,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "mode_tracking": tracking,
         "notes": notes,
     }
+    if result.robust is not None:
+        payload["robust"] = result.robust.to_dict()
     return payload if payload["design_returned"] else _without_design(payload)
 
 

@@ -195,6 +195,7 @@ class SolveResult(_Payload):
     modes_optimum: list[dict] | None = _field()
     mode_tracking: str = _field()
     notes: list[str] = _field()
+    robust: dict = _field()  # design.robust: true: how each constraint held over the tolerances
     least_violating_point: dict[str, float] = _field()
 
     SHOWN = ("problem", "status", "verified", "objective")

@@ -75,6 +75,7 @@ class SolverStats:
     return_status: str | None = None
     cases: CaseStats | None = None
     relaxation: RelaxationStats | None = None
+    multistart: Any = None  # optim.multistart.MultistartStats, when more than one start ran
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("name", "iterations", "evaluations", "wall_time_s",
@@ -82,6 +83,8 @@ class SolverStats:
         for part in (self.cases, self.relaxation):
             if part is not None:
                 out.update(_present(part))
+        if self.multistart is not None:
+            out["multistart"] = self.multistart.to_dict()
         return out
 
 
@@ -103,6 +106,7 @@ class Result:
     terms: dict[str, float] = field(default_factory=dict)  # objective terms at the design
     terms_start: dict[str, float] = field(default_factory=dict)  # ... and at the start
     warm: dict[str, dict] = field(default_factory=dict)  # case → primal-dual point (warm starts)
+    robust: Any = None  # optim.robust.RobustReport of a robust solve (design.robust: true)
 
     @property
     def verified(self) -> bool:
