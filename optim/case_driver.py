@@ -64,7 +64,8 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
           extra_constraints: list[Constraint] | None = None,
           only_cases: list[str] | None = None, warm: dict | None = None,
           warm_fallback: bool = True,
-          case_starts: dict[str, np.ndarray] | None = None, starts: int = 1) -> Result:
+          case_starts: dict[str, np.ndarray] | None = None, starts: int = 1,
+          objective_bound: float | None = None) -> Result:
     """Solve every case, verify each design with numpy, return the best verified one.
 
     backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
@@ -80,6 +81,9 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     another objective found on the same sides (see case_start_rates).
     starts: starts per case (optim.multistart), the first being k0 (the declared start or the
     relaxation's); 1 solves each case once. IPOPT only (with a backend, one start).
+    objective_bound: a certified lower bound on the objective over the whole problem (the
+    convex relaxation's, where one exists): no extra start runs once a verified design meets
+    it.
     """
     t0 = time.perf_counter()
     form = formulation or IpoptFormulation(dp)
@@ -175,7 +179,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     extra_runs, multi = [], None
     if starts > 1 and backend is None:
         runs, extra_runs, multi = _multistart(dp, runs, cases, best, _box(dp, lower, upper),
-                                              starts, run_from, workers)
+                                              starts, run_from, workers, objective_bound)
         best = _best_of(runs)
     if best is None and backend is None and only_cases is None and not g_bounds:
         # no verified design: before giving up, every choice of which labelled modes go below
@@ -246,7 +250,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                   terms_start=start_terms, warm=_warm_points(runs, box, warm, pruned))
 
 
-def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers):
+def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=None):
     """More starts in the cases that may still hold a better design (optim.multistart):
     returns the runs with each case's best verified one in place of its first, the extra runs
     (for the totals) and what was done."""
@@ -256,6 +260,9 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers):
     limited = {r.case for r in runs if r.status == Status.LIMIT}
     kept, left = multistart.promising(first, best.objective if best is not None else None,
                                       limited=limited)
+    if bound is not None and best is not None and multistart.meets_bound(best.objective, bound):
+        left += [{"case": d, "reason": multistart.AT_BOUND.format(bound=bound)} for d in kept]
+        kept = []
     # the most promising cases first: a good incumbent early
     kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
     points = multistart.starts(*box, n_starts - 1)

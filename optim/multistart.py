@@ -92,6 +92,15 @@ class MultistartStats:
                 "wall_time_s": self.wall_time_s}
 
 
+AT_BOUND = ("the best verified objective already meets the convex lower bound {bound:.6g} "
+            "of the whole problem (certified): no start can beat it")
+BOUND_RTOL = 1e-6  # a verified design may sit below the bound by the verification tolerance
+
+
+def meets_bound(objective: float, bound: float) -> bool:
+    return objective <= bound + BOUND_RTOL * max(abs(bound), 1e-12)
+
+
 LIMITED = ("its first solve stopped at the iteration or time limit (design.solver.max_iter, "
            "--max-iter): more starts would spend that budget again, so it keeps one start")
 

@@ -69,6 +69,10 @@ def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
         start = relaxation.max_margin_design
         notes.append("IPOPT started from the relaxation's max-margin design")
     starts = DEFAULT_STARTS if starts is None else starts
+    bound = _objective_bound(dp, relaxation)
+    if bound is not None:
+        notes.append(f"convex lower bound on the objective {bound:.6g} (rate_deviation, "
+                     "rigorous relaxation): the multistart stops once a verified design meets it")
     if dp.spec.robust:
         from mountopt.optim.robust import solve_robust
 
@@ -76,5 +80,16 @@ def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
                               starts=starts)
     else:
         result = solve(dp, lower=lower, upper=upper, start=start, progress=progress,
-                       starts=starts)
+                       starts=starts, objective_bound=bound)
     return Solution(result, relaxation, tuple(notes))
+
+
+def _objective_bound(dp: DesignProblem, relaxation) -> float | None:
+    """A certified lower bound on the weighted objective over the declared problem, where one
+    exists (rate_deviation alone, rigorous relaxation: optim.compare.run_convex_bound)."""
+    if relaxation is None or not relaxation.feasible:
+        return None
+    from mountopt.optim.compare import run_convex_bound
+
+    row = run_convex_bound(dp, relaxation)
+    return None if row is None or row.get("objective") is None else float(row["objective"])

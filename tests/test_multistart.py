@@ -85,3 +85,28 @@ def test_cli_starts_option(tmp_path, capsys):
     assert payload["solver"]["multistart"]["starts_per_case"] == 2
     assert "multistart: 2 starts per case" in (
         tmp_path / "nvhteam_6dof" / "solve" / "report.md").read_text()
+
+
+def test_no_extra_start_runs_once_the_convex_lower_bound_is_met():
+    # one mass on one spring, f = √(k/m)/2π ≥ 10 Hz, rate deviation from 50 N/mm: closed form
+    # k* = m (2π·10)² = 394.78 N/mm, objective (k*/50 − 1)² = 47.55; the rigorous relaxation's
+    # bound is that value, so no start can beat the first design
+    from mountopt.model.problem import from_dict
+    from mountopt.optim.solve_policy import solve_declared
+
+    data = {
+        "bodies": {"engine": {"mass_kg": 100.0, "cg_mm": [0, 0, 0],
+                              "inertia_kg_m2": [1, 1, 1], "dofs": ["z"]}},
+        "elements": {"m": {"body": "engine", "point_mm": [0, 0, 0],
+                           "rates_n_per_mm": [50, 50, 50]}},
+        "design": {"variables": [{"element": "m", "axis": "w", "lower_n_per_mm": 10,
+                                  "upper_n_per_mm": 1000}],
+                   "constraints": {"windows": [{"mode": "engine.z", "lo_hz": 10.0}]},
+                   "objective": {"rate_deviation": 1.0}},
+    }
+    res = solve_declared(design_problem(from_dict(data)), starts=4).result
+    k_star = 100.0 * (2 * np.pi * 10.0) ** 2 / 1e3
+    assert res.objective == pytest.approx((k_star / 50 - 1) ** 2, rel=1e-6)
+    m = res.stats.multistart
+    assert m.solves == 1 and not m.multistarted
+    assert "convex lower bound" in m.single_start[0]["reason"]
