@@ -5,7 +5,8 @@ driver's seat-rail point, the damping options and the load cases (a force and mo
 load body's CG per case, combinations resolved) are converted from the problem file's units
 here, when the problem is loaded, and carried by `Problem.inputs`; the physics functions read
 them instead of re-reading the file's data on every evaluation. A design changes only the
-elements, so a problem at a new design keeps its inputs.
+elements, so a problem at a new design keeps its inputs; a problem with another spec or other
+bodies (a changed idle speed, a sampled engine mass) builds its own.
 
 An excitation that declares no forces (no engine data, no harmonics) is not an error of the
 file as such: `modes` and the load cases do not need them. Its error is kept and raised where
@@ -14,7 +15,7 @@ the forces are used, naming the file and the key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
@@ -72,6 +73,12 @@ class Inputs:
     seat_rail: SeatRail | None
     damping: Damping
     load_cases: LoadCases | None
+    # what they were built from: a problem with another spec or other bodies rebuilds them
+    spec: object = field(default=None, repr=False, compare=False)
+    bodies: tuple = field(default=(), repr=False, compare=False)
+
+    def built_from(self, spec, system) -> bool:
+        return self.spec is spec and self.bodies is system.bodies
 
 
 def build_inputs(spec, system, error) -> Inputs:
@@ -82,7 +89,7 @@ def build_inputs(spec, system, error) -> Inputs:
                                           d.direction)
     damping = Damping(float(spec.damping.modal_ratio or 0.0), spec.damping.method)
     return Inputs(_excitation(spec, system, error), seat, damping,
-                  _load_cases(spec, system, error))
+                  _load_cases(spec, system, error), spec, system.bodies)
 
 
 def _excitation(spec, system, error) -> Excitation | None:

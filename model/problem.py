@@ -590,7 +590,9 @@ class Problem:
     tolerances: Tolerances | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        if self.inputs is None:  # a new design keeps them (dataclasses.replace passes them on)
+        # a new design keeps them (dataclasses.replace passes them on); another spec or other
+        # bodies (the excitation, masses and load cases they hold) build their own
+        if self.inputs is None or not self.inputs.built_from(self.spec, self.system):
             object.__setattr__(self, "inputs", build_inputs(self.spec, self.system, self.error))
 
     @property

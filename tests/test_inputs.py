@@ -48,6 +48,22 @@ def test_a_problem_at_a_new_design_keeps_its_inputs():
         dsr_idle(fresh)["dsr_acceleration_mm_s2"], rel=1e-12)
 
 
+def test_a_problem_with_another_spec_or_other_bodies_builds_its_own_inputs():
+    import dataclasses
+
+    problem = load_problem(PROBLEMS / "paper_16dof.yaml")
+    ex = problem.spec.excitation.model_copy(update={"idle_rpm": 900.0})
+    faster = dataclasses.replace(problem, spec=problem.spec.model_copy(update={"excitation": ex}))
+    assert faster.inputs.excitation.idle_rpm == 900.0
+    heavier = [dataclasses.replace(b, mass=b.mass * 1.1) if b.name == "engine" else b
+               for b in problem.system.bodies]
+    system = dataclasses.replace(problem.system, bodies=tuple(heavier))
+    moved = dataclasses.replace(problem, system=system)
+    # the engine's inertial load grows with its mass: m·g per g of the 1 g case
+    assert moved.inputs.load_cases.wrenches["1g_down"][2] == pytest.approx(
+        1.1 * problem.inputs.load_cases.wrenches["1g_down"][2])
+
+
 def test_an_excitation_without_forces_is_an_error_where_they_are_used_not_at_load():
     data = yaml.safe_load((PROBLEMS / "paper_16dof.yaml").read_text())
     del data["excitation"]["engine"]
