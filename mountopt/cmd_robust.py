@@ -237,10 +237,15 @@ def plot_histograms(path, problem, dp, mc) -> None:
         for q, ls in ((spread.p5, ":"), (spread.p50, "-"), (spread.p95, ":")):
             ax.axvline(q, color="k", lw=1, ls=ls)
         ax.plot([], [], color="k", ls=":", label="p5 / p95")
-        lo = min([spread.low] + [b.lo_hz for b in bands]) if f.size else 0
-        hi = max([spread.high] + [min(b.hi_hz, 2 * spread.high) for b in bands]) \
-            if f.size else 1
-        pad = 0.05 * (hi - lo)
+        # the spread itself, widened to a band or window edge only where one is near it
+        span = max(spread.high - spread.low, 1e-3 * max(spread.high, 1.0)) if f.size else 1.0
+        lo, hi = (spread.low, spread.high) if f.size else (0.0, 1.0)
+        edges = [e for b in bands for e in (b.lo_hz, b.hi_hz)] + [
+            e for c in constraints if isinstance(c, Window) and c.label == label
+            for e in (c.lo_hz, c.hi_hz)]
+        near = [e for e in edges if lo - 2 * span <= e <= hi + 2 * span]
+        lo, hi = min([lo, *near]), max([hi, *near])
+        pad = 0.15 * (hi - lo)
         ax.set_xlim(lo - pad, hi + pad)
         ax.set_title(f"{label}: p50 {spread.p50:.2f} Hz (nominal {spread.nominal_hz:.2f})",
                      fontsize=9)

@@ -361,3 +361,29 @@ def test_cli_robust_needs_a_tolerances_section(tmp_path):
     proc = _cli(tmp_path, "robust", str(PROBLEMS / "paper_16dof.yaml"), "--serial")
     assert proc.returncode == 2
     assert "tolerances: '(missing)': expected a `tolerances:` section" in proc.stderr
+
+
+def test_cli_robust_reads_a_design_file_as_check_does(tmp_path):
+    data = _paper({"rates_percent": 15})
+    path = tmp_path / "paper_tol.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    design = copy.deepcopy(data)
+    design["elements"]["engine_mount_RH"]["rates_n_per_mm"][0] = 150.0  # a design variable
+    design_path = tmp_path / "design.yaml"
+    design_path.write_text(yaml.safe_dump(design, sort_keys=False))
+    proc = _cli(tmp_path, "robust", str(path), "--design", str(design_path), "--samples",
+                "50", "--serial", "--json", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    payload = json.loads(proc.stdout)
+    assert payload["design_source"] == str(design_path)
+    assert payload["design"]["engine_mount_RH.u"] == pytest.approx(150.0)
+    # the yaw mode is mostly engine_mount_RH.u (elasticity 0.43 at 178 N/mm): softer here
+    base = _cli(tmp_path, "robust", str(path), "--samples", "50", "--serial", "--json",
+                "--no-plots")
+    rz = [next(m for m in json.loads(p.stdout)["modes"] if m["label"] == "engine.rz")
+          for p in (proc, base)]
+    assert rz[0]["nominal_hz"] < rz[1]["nominal_hz"]
+    design["bodies"]["engine"]["mass_kg"] = 140  # not a design variable: refused as check does
+    design_path.write_text(yaml.safe_dump(design, sort_keys=False))
+    bad = _cli(tmp_path, "robust", str(path), "--design", str(design_path), "--serial")
+    assert bad.returncode == 2 and "bodies.engine.mass_kg" in bad.stderr

@@ -13,7 +13,7 @@ sweep, each against its peer in the same run.
 (b) 1e6 samples of the same problem on a distributed.LocalCluster (2 worker processes, 1
     thread each) against one process (Serial). 2 cores: 2× is the ceiling. The cluster runs
     twice: with the workers' malloc trim threshold raised, and with Dask's default worker
-    environment (MALLOC_TRIM_THRESHOLD_=65536, which slows the batched numpy work).
+    environment (MALLOC_TRIM_THRESHOLD_=65536, suspected of slowing the batched numpy work).
 (c) the sweep of 200 scales: `optim.tradeoff.sweep` (batched static and idle solves) against
     the sweep as it was before batching (optim/tradeoff.py of commit BEFORE, loaded from git).
 
@@ -116,8 +116,8 @@ def bench_b(samples: int = 1_000_000) -> None:
     import dask
 
     # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which also fixes glibc's
-    # mmap threshold at 128 kB: every temporary array of a batch is then a fresh mmap (page
-    # faults, system time). Measured both ways.
+    # mmap threshold at 128 kB (every temporary array of a batch a fresh mmap); single
+    # processes with it set ran chunks 1.0-2.8x slower, too noisy to be sure: measured both ways.
     for label, trim in (("raised trim threshold (256 MB)", 256 * 2**20),
                         ("Dask's default environment", None)):
         config = {} if trim is None else {
