@@ -9,7 +9,8 @@
     result.design.write("design.yaml", problem)            # your file, only the design changed
 
 Each function takes a Problem or anything `load` takes, does what its command does
-(`mountopt modes`, `respond`, `check`, `solve`, `compare`, `sweep`, `pareto`), with the same
+(`mountopt modes`, `respond`, `check`, `robust`, `solve`, `compare`, `sweep`, `pareto`), with
+the same
 policy and the same numpy verification, and returns a frozen dataclass whose `to_dict()` is
 the command's `--json` payload and whose `from_dict` reads one back. The physics is in
 `mountopt.model`, the solvers in `mountopt.optim`. Names are imported on first use, so
@@ -25,6 +26,7 @@ _EXPORTS = {
     "modes": "mountopt.analysis",
     "respond": "mountopt.analysis",
     "check": "mountopt.analysis",
+    "robust": "mountopt.analysis",
     "unit_warnings": "mountopt.analysis",
     "solve": "mountopt.design_search",
     "compare": "mountopt.design_search",
@@ -43,6 +45,7 @@ _EXPORTS = {
     "CompareResult": "mountopt.results",
     "SweepResult": "mountopt.results",
     "ParetoResult": "mountopt.results",
+    "RobustResult": "mountopt.results",
 }
 
 __all__ = sorted(_EXPORTS)

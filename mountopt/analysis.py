@@ -14,7 +14,7 @@ from typing import NamedTuple
 from mountopt import report
 from mountopt.cli import EXIT_INFEASIBLE, EXIT_NOT_MET, EXIT_OK
 from mountopt.model.problem import Problem, from_dict, load_problem, parse_yaml
-from mountopt.results import CheckResult, ModesResult, ResponseResult, plain
+from mountopt.results import CheckResult, ModesResult, ResponseResult, RobustResult, plain
 
 
 def load(source, file: str | None = None) -> Problem:
@@ -274,3 +274,71 @@ def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
         "notes": list(result.notes),
     }
     return Checked(CheckResult.from_dict(plain(payload)), dp, result)
+
+
+# ------------------------------------------------------------------------------ robust
+
+MAX_SAMPLES = 10_000_000
+SEED_LIMIT = 2**63
+
+
+class Robustness(NamedTuple):
+    """robust's result and the per-sample arrays behind it (histograms)."""
+
+    result: RobustResult
+    dp: object  # optim.design.DesignProblem
+    run: object  # optim.monte_carlo.MonteCarloRun
+
+
+def robust(problem, design=None, *, samples: int = 10_000, seed: int = 0,
+           half_width: float = 1.0, executor=None) -> RobustResult:
+    """A Monte Carlo of the baseline or of `design` (as for `check`) over the declared
+    `tolerances:` (`mountopt robust`): the yield with its 95 % Wilson interval, each
+    constraint's violation probability and worst corner, the engine modes' spread and the
+    elasticities. `executor` (mountopt.executor: Serial, LocalProcesses, Dask) runs the
+    chunks; every executor gives the same numbers from the same seed. `half_width`
+    (percentage points) sets the samples-needed estimate."""
+    problem = as_problem(problem)
+    check_robust_options(problem, samples, seed, half_width)
+    return robustness(check_input(problem, design), samples=samples, seed=seed,
+                      half_width=half_width, executor=executor).result
+
+
+def check_robust_options(problem: Problem, samples, seed, half_width,
+                         source: str = "(options)", name=lambda option: option) -> None:
+    from mountopt.model.problem import ProblemError
+
+    if not 1 <= samples <= MAX_SAMPLES:
+        raise ProblemError(source, name("samples"), samples,
+                           f"expected a whole number from 1 to {MAX_SAMPLES:g}")
+    if not 0 <= seed < SEED_LIMIT:
+        raise ProblemError(source, name("seed"), seed,
+                           "expected a whole number from 0 to 2^63 - 1")
+    if not 0 < half_width < 50:
+        raise ProblemError(source, name("half_width"), half_width,
+                           "expected percentage points between 0 and 50")
+    if problem.tolerances is None:
+        raise problem.error("tolerances", "(missing)",
+                            "expected a `tolerances:` section (rates_percent, elements, "
+                            "correlation, bodies, idle_rpm_band) for `mountopt robust`")
+
+
+def robustness(inp: CheckInput, *, samples: int, seed: int, half_width: float = 1.0,
+               executor=None, where: str | None = None) -> Robustness:
+    import time
+
+    from mountopt.optim.monte_carlo import run_monte_carlo
+
+    dp, k = inp.dp, inp.k
+    t0 = time.perf_counter()
+    mc = run_monte_carlo(dp, k, inp.geometry, samples=samples, seed=seed, executor=executor)
+    wall = time.perf_counter() - t0
+    result = mc.result
+    needed = result.yield_estimate.samples_needed(half_width / 100)
+    payload = {"problem": dp.problem.name, "file": str(dp.problem.path),
+               "design_source": inp.source, "design": dp.variables_n_per_mm(k),
+               "executor": where or ("serial" if executor is None else type(executor).__name__),
+               "wall_time_s": wall, **result.to_dict(),
+               "samples_needed": {"half_width_percent": half_width,
+                                  "at_yield": result.yield_estimate.value, "samples": needed}}
+    return Robustness(RobustResult.from_dict(plain(payload)), dp, mc)

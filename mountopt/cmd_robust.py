@@ -16,8 +16,6 @@ Exit codes: 0 the Monte Carlo ran (whatever the yield), 2 invalid input.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from mountopt import report
@@ -34,7 +32,6 @@ from mountopt.common import (
 OUTPUTS = ("robust.json", "constraints.csv", "modes.csv", "elasticities.csv",
            "mode_histograms.png", "elasticities.png")
 PLOTS = ("mode_histograms.png", "elasticities.png")
-MAX_SAMPLES = 10_000_000
 
 
 def add_arguments(parser):
@@ -73,45 +70,19 @@ def _executor(args):
 
 
 def run(args) -> int:
-    from mountopt.design import design_from_file
-    from mountopt.model.problem import ProblemError
-    from mountopt.optim.design import design_problem
-    from mountopt.optim.monte_carlo import run_monte_carlo
+    from mountopt.analysis import check_input, check_robust_options, robustness
 
     problem = load(args)
-    if not 1 <= args.samples <= MAX_SAMPLES:
-        raise ProblemError("(command line)", "--samples", args.samples,
-                           f"expected a whole number from 1 to {MAX_SAMPLES:g}")
-    if not 0 <= args.seed < 2**63:
-        raise ProblemError("(command line)", "--seed", args.seed,
-                           "expected a whole number from 0 to 2^63 - 1")
-    if not 0 < args.half_width < 50:
-        raise ProblemError("(command line)", "--half-width", args.half_width,
-                           "expected percentage points between 0 and 50")
-    if problem.tolerances is None:
-        raise problem.error("tolerances", "(missing)",
-                            "expected a `tolerances:` section (rates_percent, elements, "
-                            "correlation, bodies, idle_rpm_band) for `mountopt robust`")
-    dp = design_problem(problem)
-    if args.design:
-        k, geometry = design_from_file(dp, args.design)
-        source = str(args.design)
-    else:
-        k, geometry, source = dp.baseline, None, "baseline"
+    check_robust_options(problem, args.samples, args.seed, args.half_width, "(command line)",
+                         lambda option: f"--{option.replace('_', '-')}")
+    inp = check_input(problem, args.design)  # a design file is refused before any folder
     folder = results_dir(args, problem, "robust", outputs=OUTPUTS)
     executor, where = _executor(args)
-    t0 = time.perf_counter()
     with executor:
-        mc = run_monte_carlo(dp, k, geometry, samples=args.samples, seed=args.seed,
-                             executor=executor)
-    wall = time.perf_counter() - t0
+        out, dp, mc = robustness(inp, samples=args.samples, seed=args.seed,
+                                 half_width=args.half_width, executor=executor, where=where)
     result = mc.result
-    needed = result.yield_estimate.samples_needed(args.half_width / 100)
-    payload = {"problem": problem.name, "file": str(problem.path), "design_source": source,
-               "design": dp.variables_n_per_mm(k), "executor": where, "wall_time_s": wall,
-               **result.to_dict(),
-               "samples_needed": {"half_width_percent": args.half_width,
-                                  "at_yield": result.yield_estimate.value, "samples": needed}}
+    payload = out.to_dict()
     report.write_json(folder / "robust.json", payload)
     _write_csvs(folder, result)
     written = {"robust.json", "constraints.csv", "modes.csv", "elasticities.csv"}

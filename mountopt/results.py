@@ -60,19 +60,21 @@ class _Payload:
 
     SHOWN: ClassVar[tuple[str, ...]] = ("problem",)  # the fields the repr shows
     ENUMS: ClassVar[dict[str, type]] = {}  # field → StrEnum it is read back as
+    KEYS: ClassVar[dict[str, str]] = {}  # field → payload key, where the key is not a name
 
     def to_dict(self) -> dict:
-        return {f.name: plain(getattr(self, f.name)) for f in dataclasses.fields(self)
-                if getattr(self, f.name) is not ABSENT}
+        return {self.KEYS.get(f.name, f.name): plain(getattr(self, f.name))
+                for f in dataclasses.fields(self) if getattr(self, f.name) is not ABSENT}
 
     @classmethod
     def from_dict(cls, payload: dict):
         names = [f.name for f in dataclasses.fields(cls)]
-        unknown = [k for k in payload if k not in names]
+        keys = {cls.KEYS.get(n, n): n for n in names}
+        unknown = [k for k in payload if k not in keys]
         if unknown:
             raise ValueError(f"{cls.__name__}.from_dict: unknown key(s) {unknown}; expected "
-                             f"the keys of the command's --json payload: {names}")
-        values = {n: payload.get(n, ABSENT) for n in names}
+                             f"the keys of the command's --json payload: {list(keys)}")
+        values = {n: payload.get(k, ABSENT) for k, n in keys.items()}
         for name, kind in cls.ENUMS.items():
             if values[name] is not ABSENT and values[name] is not None:
                 values[name] = kind(values[name])
@@ -276,3 +278,35 @@ class ParetoResult(_Payload):
         from mountopt.design import Design
 
         return [Design.from_variables(p["variables"]) for p in self.points if p["verified"]]
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class RobustResult(_Payload):
+    """`mountopt robust`: a Monte Carlo of one design over the declared tolerances."""
+
+    problem: str
+    file: str
+    design_source: str
+    design: dict[str, float]
+    executor: str
+    wall_time_s: float
+    samples: int
+    seed: int
+    chunk_samples: int
+    speeds_rpm: list[float]
+    tolerances: dict
+    yield_: dict  # "yield" in the payload
+    constraints: list[dict]
+    modes: list[dict]
+    dsr_mm_s2: dict | None
+    mount_force_peak_n: dict | None
+    elasticities: dict
+    notes: list[str]
+    samples_needed: dict
+
+    SHOWN = ("problem", "design_source", "samples", "yield_percent")
+    KEYS = {"yield_": "yield"}
+
+    @property
+    def yield_percent(self) -> float:
+        return 100.0 * self.yield_["yield"]

@@ -162,3 +162,19 @@ def test_bad_keyword_options_name_the_option():
         mountopt.compare(problem, seed=-1)
     with pytest.raises(ProblemError, match="steps"):
         mountopt.sweep(problem, steps=1)
+
+
+def test_robust_to_dict_is_the_commands_json_payload(tmp_path):
+    data = yaml.safe_load((PROBLEMS / "nvhteam_6dof.yaml").read_text())
+    data["tolerances"] = {"rates_percent": 15}
+    path = tmp_path / "toleranced.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    cli = _cli_json(tmp_path, "robust", str(path), "--samples", "300", "--seed", "4",
+                    "--serial", "--no-plots")
+    result = mountopt.robust(path, samples=300, seed=4)
+    assert _untimed(json.loads(json.dumps(result.to_dict()))) == _untimed(cli)
+    assert result.yield_percent == pytest.approx(100 * cli["yield"]["yield"])
+    back = mountopt.RobustResult.from_dict(cli)
+    assert back.to_dict() == cli and "yield" in back.to_dict()
+    with pytest.raises(ProblemError, match=r"\(options\): samples"):
+        mountopt.robust(path, samples=0)
