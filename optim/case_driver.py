@@ -263,8 +263,7 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=N
     if bound is not None and best is not None and multistart.meets_bound(best.objective, bound):
         left += [{"case": d, "reason": multistart.AT_BOUND.format(bound=bound)} for d in kept]
         kept = []
-    # the most promising cases first: a good incumbent early
-    kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
+    # kept comes most promising first: a good incumbent early
     points = multistart.starts(*box, n_starts - 1)
     tasks = [(by_case[d], k) for d in kept for k in points]
     extra = list(parallel.ordered_map(lambda t: run_from(*t), tasks,

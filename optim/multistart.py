@@ -23,6 +23,8 @@ import numpy as np
 
 DEFAULT_STARTS = 16  # starts per case, the declared (or relaxation) start included
 PROMISING = 1.5  # extra starts for cases whose first optimum is within this × the incumbent
+MAX_CASES = 4  # ... and at most this many of them, most promising first (separations double
+# the cases, and sides that do not bind give many cases with the same first optimum)
 SEED = 0  # the scrambled Sobol sequence's seed: every solve runs the same starts
 SAME_OBJECTIVE_RTOL = 1e-5  # two verified optima are one local optimum when their objectives
 SAME_DESIGN_LOG = 1e-2  # and every log-rate agree to these (IPOPT's tolerance is far finer)
@@ -101,16 +103,30 @@ def meets_bound(objective: float, bound: float) -> bool:
     return objective <= bound + BOUND_RTOL * max(abs(bound), 1e-12)
 
 
+CAPPED = ("heuristic: only the {n} most promising cases (lowest first verified objective) get "
+          "extra starts; this one keeps its one start, which is no proof that it holds no better "
+          "design")
+
+
 LIMITED = ("its first solve stopped at the iteration or time limit (design.solver.max_iter, "
            "--max-iter): more starts would spend that budget again, so it keeps one start")
 
 
 def promising(first: dict[str, float | None], incumbent: float | None,
-              ratio: float = PROMISING, limited=()) -> tuple[list[str], list[dict]]:
-    """Which cases get extra starts: those without a verified optimum yet (nothing is known
-    against them) and those whose first verified optimum is within ratio × the incumbent;
-    never those in `limited` (their first solve hit the iteration limit).
+              ratio: float = PROMISING, limited=(), most: int = MAX_CASES
+              ) -> tuple[list[str], list[dict]]:
+    """Which cases get extra starts: those whose first verified optimum is within ratio × the
+    incumbent and those without a verified optimum yet (nothing is known against them), the
+    most promising `most` of them (lowest first objective, then those without one); never
+    those in `limited` (their first solve hit the iteration limit).
     first: case → its first verified objective (None: none). Returns (kept, left with reasons)."""
+    kept, left = _promising(first, incumbent, ratio, limited)
+    kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
+    left += [{"case": d, "reason": CAPPED.format(n=most)} for d in kept[most:]]
+    return kept[:most], left
+
+
+def _promising(first, incumbent, ratio, limited) -> tuple[list[str], list[dict]]:
     kept, left = [], []
     for case, value in first.items():
         if case in limited:

@@ -43,6 +43,9 @@ def test_extra_starts_go_to_promising_cases_and_the_rest_is_reported_as_a_heuris
     assert [x["case"] for x in left] == ["c"] and "heuristic" in left[0]["reason"]
     kept, left = multistart.promising({"a": 1.0, "d": None}, 1.0, limited={"d"})
     assert kept == ["a"] and "iteration" in left[0]["reason"]
+    kept, left = multistart.promising({"a": 1.2, "b": 1.0, "c": None, "d": 1.1}, 1.0, most=2)
+    assert kept == ["b", "d"] and [x["case"] for x in left] == ["a", "c"]
+    assert all("most promising" in x["reason"] for x in left)
 
 
 @pytest.fixture(scope="module")
