@@ -259,7 +259,8 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=N
     first = {r.case: (r.objective if _verified_optimum(r) else None) for r in runs}
     limited = {r.case for r in runs if r.status == Status.LIMIT}
     kept, left = multistart.promising(first, best.objective if best is not None else None,
-                                      limited=limited)
+                                      limited=limited,
+                                      designs={r.case: r.k for r in runs if _verified_optimum(r)})
     if bound is not None and best is not None and multistart.meets_bound(best.objective, bound):
         left += [{"case": d, "reason": multistart.AT_BOUND.format(bound=bound)} for d in kept]
         kept = []

@@ -113,15 +113,28 @@ LIMITED = ("its first solve stopped at the iteration or time limit (design.solve
 
 
 def promising(first: dict[str, float | None], incumbent: float | None,
-              ratio: float = PROMISING, limited=(), most: int = MAX_CASES
-              ) -> tuple[list[str], list[dict]]:
+              ratio: float = PROMISING, limited=(), most: int = MAX_CASES,
+              designs: dict[str, np.ndarray] | None = None) -> tuple[list[str], list[dict]]:
     """Which cases get extra starts: those whose first verified optimum is within ratio × the
     incumbent and those without a verified optimum yet (nothing is known against them), the
     most promising `most` of them (lowest first objective, then those without one); never
-    those in `limited` (their first solve hit the iteration limit).
+    those in `limited` (their first solve hit the iteration limit). designs: case → rates of
+    its first optimum; a case whose first optimum is the same design as a more promising
+    case's (a separation side that does not bind) comes after every distinct one.
     first: case → its first verified objective (None: none). Returns (kept, left with reasons)."""
     kept, left = _promising(first, incumbent, ratio, limited)
     kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
+    if designs:
+        seen: list[np.ndarray] = []
+        distinct, repeats = [], []
+        for d in kept:
+            k = designs.get(d)
+            same = k is not None and any(
+                np.max(np.abs(np.log(k) - np.log(s0))) <= SAME_DESIGN_LOG for s0 in seen)
+            (repeats if same else distinct).append(d)
+            if k is not None and not same:
+                seen.append(k)
+        kept = distinct + repeats
     left += [{"case": d, "reason": CAPPED.format(n=most)} for d in kept[most:]]
     return kept[:most], left
 

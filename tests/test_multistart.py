@@ -46,6 +46,11 @@ def test_extra_starts_go_to_promising_cases_and_the_rest_is_reported_as_a_heuris
     kept, left = multistart.promising({"a": 1.2, "b": 1.0, "c": None, "d": 1.1}, 1.0, most=2)
     assert kept == ["b", "d"] and [x["case"] for x in left] == ["a", "c"]
     assert all("most promising" in x["reason"] for x in left)
+    # a case whose first optimum repeats a more promising case's design goes after the others
+    k = np.array([1e5, 2e5])
+    kept, left = multistart.promising({"a": 1.0, "b": 1.0, "c": 1.1}, 1.0, most=2,
+                                      designs={"a": k, "b": k * (1 + 1e-6), "c": 2 * k})
+    assert kept == ["a", "c"] and left[0]["case"] == "b"
 
 
 @pytest.fixture(scope="module")
