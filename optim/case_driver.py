@@ -260,12 +260,12 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=N
     first = {r.case: (r.objective if _verified_optimum(r) else None) for r in runs}
     limited = {r.case for r in runs if r.status == Status.LIMIT}
     kept, left = multistart.promising(first, best.objective if best is not None else None,
-                                      limited=limited)
+                                      limited=limited,
+                                      designs={r.case: r.k for r in runs if _verified_optimum(r)})
     if bound is not None and best is not None and multistart.meets_bound(best.objective, bound):
         left += [{"case": d, "reason": multistart.AT_BOUND.format(bound=bound)} for d in kept]
         kept = []
-    # the most promising cases first: a good incumbent early
-    kept.sort(key=lambda d: (first[d] is None, first[d] or 0.0))
+    # kept comes most promising first: a good incumbent early
     points = multistart.starts(*box, n_starts - 1)
     tasks = [(by_case[d], k) for d in kept for k in points]
     extra = list(parallel.ordered_map(lambda t: run_from(*t), tasks,
