@@ -166,8 +166,9 @@ def print_text(payload, result, folder, written) -> None:
 
 def _tolerance_summary(tol) -> str:
     rates = tol.rates[tol.rates > 0]
-    text = (f"{len(rates)} rates at ±{100 * rates.min():g}-{100 * rates.max():g} %"
-            if rates.size else "no rate")
+    lo, hi = (100 * rates.min(), 100 * rates.max()) if rates.size else (0, 0)
+    spread = f"{lo:g} %" if lo == hi else f"{lo:g}-{hi:g} %"
+    text = f"{len(rates)} rates at ±{spread}" if rates.size else "no rate"
     text += f", {tol.correlation}"
     if tol.varies_bodies:
         text += ", body masses/inertias"
