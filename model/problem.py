@@ -657,12 +657,8 @@ def _with_design_data(problem: Problem, design) -> dict:
 
 def _with_links(spec: ProblemSpec, rates: dict[str, float]) -> dict[str, float]:
     """The rates with every rate linked to one of them (design.links, chains followed)."""
-    links = []
-    for link in (spec.design.links if spec.design is not None else ()):
-        if link.kind == "equal":
-            links += [(f"{link.a}.{ax}", f"{link.b}.{ax}", 1.0) for ax in "uvw"]
-        else:
-            links.append((link.a, link.b, link.ratio))
+    links = [p for link in (spec.design.links if spec.design is not None else ())
+             for p in link.pairs()]
     changed = True
     while changed:  # a chain a ← b ← c resolves in at most len(links) passes
         changed = False

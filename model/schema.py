@@ -331,6 +331,12 @@ class LinkSpec(Strict):
     b: str = Field(description="the rate it follows, written as a")
     ratio: Positive = Field(1.0, description="rate(a) / rate(b) of a ratio link")
 
+    def pairs(self) -> list[tuple[str, str, float]]:
+        """(target rate, source rate, ratio) per tied rate, each '<element>.<axis>'."""
+        if self.kind == "equal":
+            return [(f"{self.a}.{ax}", f"{self.b}.{ax}", 1.0) for ax in ("u", "v", "w")]
+        return [(self.a, self.b, self.ratio)]
+
 
 class PositionVarSpec(Strict):
     element: str = Field(description="the element whose attachment point is a variable "

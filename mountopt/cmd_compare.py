@@ -77,7 +77,6 @@ def run(args) -> int:
                                                  progress=bar.update)
     bar.close()
     payload = result.to_dict()
-    out = {"notes": method_notes}
     best = next((r for r in rows if r["best"]), None)
     if best is not None:
         header = (f"# Best verified design of `mountopt compare {problem.path}`: "
@@ -90,22 +89,22 @@ def run(args) -> int:
     report.write_json(folder / "compare.json", payload)
     table = [_cells(r) for r in rows]
     report.write_csv(folder / "compare.csv", HEADERS, [_csv_cells(r) for r in rows])
-    (folder / "compare.md").write_text(_markdown(problem.name, table, _notes(rows, out)))
+    (folder / "compare.md").write_text(_markdown(problem.name, table, _notes(rows, method_notes)))
     _bar_chart(folder / "compare.png", problem.name, rows)
     if args.json:
         print_json(payload)
     else:
         print(report.format_table(HEADERS, table, "llrlrrrrll"))
-        print("\nnotes:\n" + "\n".join(f"  {n}" for n in _notes(rows, out)))
+        print("\nnotes:\n" + "\n".join(f"  {n}" for n in _notes(rows, method_notes)))
         print(f"\nbest verified: {result.best or 'none'}")
         print(f"wrote {folder}/compare.json, compare.csv, compare.md, compare.png"
               + (", design.yaml" if best is not None else ""))
     return EXIT_OK if result.best else EXIT_NOT_MET
 
 
-def _notes(rows, out) -> list[str]:
+def _notes(rows, method_notes) -> list[str]:
     """Each row's note (what the method solved, where it started) and the table's notes."""
-    return [f"{r['method']}: {r['note']}" for r in rows if r["note"]] + out["notes"]
+    return [f"{r['method']}: {r['note']}" for r in rows if r["note"]] + list(method_notes)
 
 
 def _markdown(name, table, notes) -> str:

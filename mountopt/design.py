@@ -52,11 +52,6 @@ class Design:
                                                 ("angles", self.angles)) if v]
         return f"Design({', '.join(parts)})"
 
-    def __eq__(self, other) -> bool:
-        return isinstance(other, Design) and self.to_dict() == other.to_dict()
-
-    __hash__ = None  # mutable-looking mappings inside: compare, do not hash
-
     # ------------------------------------------------------------------ conversions
 
     @classmethod

@@ -282,8 +282,6 @@ def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str
                 if val not in elements:
                     raise problem.error(f"{path}.{key}", val,
                                         _no_element(val, elements, " for an 'equal' link"))
-            for ax in LOCAL_AXES:
-                out.append((f"{link.a}.{ax}", f"{link.b}.{ax}", 1.0, path))
         else:
             for key, val in (("a", link.a), ("b", link.b)):
                 el, _, ax = val.partition(".")
@@ -292,7 +290,7 @@ def _expand_links(problem, elements, var_col) -> list[tuple[str, str, float, str
                                         "expected '<element>.<axis>' with axis u, v or w")
                 if el not in elements:
                     raise problem.error(f"{path}.{key}", val, _no_element(el, elements))
-            out.append((link.a, link.b, link.ratio, path))
+        out += [(*pair, path) for pair in link.pairs()]
     return out
 
 
