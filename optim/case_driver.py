@@ -177,8 +177,16 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
             if progress:
                 progress(run)
             best = _best_of([best, run])
-    extra_runs, multi = [], None
-    if starts > 1 and backend is None:
+    extra_runs, multi, stage = [], None, None
+    at_bound = objective_bound is not None and best is not None and \
+        multistart.meets_bound(best.objective, objective_bound)
+    if starts > 1 and backend is None and only_cases is None and not g_bounds and not at_bound:
+        stage = _global_stage(dp, form, cases, constraints, refs, box, workers)
+        if stage.applicable:
+            runs, extra_runs = _polish(dp, form, runs, cases, stage, lower, upper, refs,
+                                       constraints, workers)
+            best = _best_of(runs)
+    if starts > 1 and backend is None and not (stage and stage.applicable):
         runs, extra_runs, multi = _multistart(dp, runs, cases, best, rate_box(dp, lower, upper),
                                               starts, run_from, workers, objective_bound)
         best = _best_of(runs)
@@ -236,6 +244,7 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
                           "wall_time_s": r.solve.wall,
                           "variables": dp.variables_n_per_mm(r.k)} for r in runs]),
         multistart=multi,
+        global_stage=stage,
     )
     message = "" if best else _no_optimum_message(chosen, solver_status)
     p1 = [r for r in runs if str(r.solve.return_status).startswith("Phase_One_Infeasible")]
@@ -282,6 +291,55 @@ def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=N
                             "rate box, after the start", len(runs) + len(extra), tuple(kept),
                             tuple(left), tuple(optima), time.perf_counter() - t0)
     return [chosen[r.case] for r in runs], extra, stats
+
+
+def _global_stage(dp, form, cases, constraints, refs, box, workers):
+    """The cheap global search on the numpy model (optim.global_search) over the cases left
+    after the screen, each end point judged by the numpy verification."""
+    from mountopt.optim import global_search
+
+    def verifier(k):
+        ver = verify(dp, k, constraints=constraints)
+        return ver.satisfied, weighted_objective(dp, objective_terms(dp, k), refs)
+
+    counts = global_search.band_counts(constraints, cases, form.f_ref)
+    return global_search.run(dp, constraints, refs, box, verifier, counts=counts,
+                             workers=workers)
+
+
+def _case_of(form, cases, k):
+    """The side case a design lies in: the one whose eigenvalue bounds hold at it (its
+    eigenpairs as IPOPT starts from there), else the one it misses least."""
+    x0 = form.start_point(k)
+
+    def miss(case):
+        out = 0.0
+        for j, (lo, hi) in case.mu_bounds.items():
+            mu = x0[form._mu_index(j)]
+            out += max(lo - mu, 0.0) + max(mu - hi, 0.0)
+        return out
+
+    return min(cases, key=miss) if cases else None
+
+
+def _polish(dp, form, runs, cases, stage, lower, upper, refs, constraints, workers):
+    """IPOPT from each case best of the global stage, in the side case it lies in: the runs
+    with each case's best verified one in place of its first, and the polishing runs."""
+    tasks = [(case, c.k) for c in stage.candidates
+             if (case := _case_of(form, cases, c.k)) is not None]
+
+    def polish(task):
+        case, k = task
+        return _solve_with_restarts(dp, form, case, form.start_point(k), lower, upper, refs,
+                                    None, constraints)
+
+    extra = list(parallel.ordered_map(polish, tasks, parallel.workers(len(tasks), workers)))
+    chosen = {r.case: r for r in runs}
+    for run in extra:
+        if _verified_optimum(run) and (run.case not in chosen or not _verified_optimum(
+                chosen[run.case]) or _better(run, chosen[run.case])):
+            chosen[run.case] = run
+    return [chosen[r.case] for r in runs], extra
 
 
 RETRY_STARTS = 4  # starts a locally infeasible case is retried from

@@ -152,10 +152,10 @@ def _promising(first, incumbent, ratio, limited) -> tuple[list[str], list[dict]]
     return kept, left
 
 
-def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
-    """Cluster verified optima (objective, case, rates N/m, geometry) by objective and rate
-    distance (max |Δ ln k|); best first. names(k, geometry) gives the design's variables by
-    result name (N/mm, mm, deg)."""
+def clusters(found: list[tuple]) -> list[list[tuple]]:
+    """Group verified optima (objective, case, rates N/m, ...) that are one local optimum: the
+    same objective and every log-rate within SAME_DESIGN_LOG; best group first, each group's
+    best item first."""
     groups: list[list] = []
     for item in sorted(found, key=lambda t: t[0]):
         value, k = item[0], item[2]
@@ -167,7 +167,15 @@ def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
                 break
         else:
             groups.append([item])
-    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(*g[0][2:])) for g in groups]
+    return groups
+
+
+def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
+    """Cluster verified optima (objective, case, rates N/m, geometry) by objective and rate
+    distance (max |Δ ln k|); best first. names(k, geometry) gives the design's variables by
+    result name (N/mm, mm, deg)."""
+    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(*g[0][2:]))
+            for g in clusters(found)]
 
 
 def report_lines(stats) -> list[str]:

@@ -76,6 +76,7 @@ class SolverStats:
     cases: CaseStats | None = None
     relaxation: RelaxationStats | None = None
     multistart: Any = None  # optim.multistart.MultistartStats, when more than one start ran
+    global_stage: Any = None  # optim.global_search.GlobalStage, when it was tried
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in ("name", "iterations", "evaluations", "wall_time_s",
@@ -85,6 +86,8 @@ class SolverStats:
                 out.update(_present(part))
         if self.multistart is not None:
             out["multistart"] = self.multistart.to_dict()
+        if self.global_stage is not None:
+            out["global_stage"] = self.global_stage.to_dict()
         return out
 
 

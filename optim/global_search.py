@@ -1,0 +1,471 @@
+"""The global stage of the search: many cheap local searches on the plain numpy model, whose best
+distinct designs seed IPOPT.
+
+Why (docs/search.md): inside one side case of the band the DSR objective has dozens of local
+optima (near-cancellations of the idle response), and IPOPT on the eigenpair formulation cannot
+leave the case it starts in, so a multistart of IPOPT per case spends its starts on the wrong
+cases. A local search on the sorted modes of the numpy model is not tied to a case: a mode may
+cross the band on the way (infeasible in between), as it did in the 30-start SLSQP that found
+the paper case's best design. This stage runs that search from many quasi-random starts with
+exact first derivatives instead of finite differences (one evaluation gives every gradient), so
+it costs a fraction of the yardstick's time; IPOPT then polishes each distinct design it finds
+in the side case that design lies in, and the numpy verification judges every result.
+
+Smooth model. With the positions fixed, K(k) = B diag(r(k)) Bᵀ with element rates r = r₀ + R k:
+- eigenvalues: ∂λⱼ/∂r_p = (b_pᵀφⱼ)² (φ mass-normalised), so every mode's gradient is one
+  product (Bᵀ Φ)²;
+- the idle response: Z x = F with Z = B diag(r(1 + iη)) Bᵀ − ω²M + iωC, s = rowᵀx, and
+  ∂s/∂r_p = −(1 + iη_p)(b_pᵀ y)(b_pᵀ x) with y = Z⁻¹ row (Z is complex symmetric), one extra
+  solve per order;
+- static deflections: K_s u = F with K_s = B diag(σ∘r) Bᵀ (σ the static ratios), d = Bᵀu and
+  ∂d/∂r_p = −σ_p (K_s⁻¹ b_p)(b_pᵀ u).
+The variables are x = ln k (rates span 20–480 N/mm; log scaling is what every start sees).
+
+Constraints, each a margin ≥ 0 relative to its limit like the verification's: the band as
+(f − lo)(f − hi)/(lo·hi) on every mode the excited body dominates (smooth across the band, the
+product is negative exactly inside it); a window on the mode identified as its label (KEF, as
+`verify`); deflection limits on ±d; compliance and the DSR limit on their values. Which modes
+the body dominates is decided at each evaluation, as `verify` decides it.
+
+What it does not cover (the stage is then skipped and says why): geometry variables, a modal
+damping ratio, decoupling/separation constraints, and objective terms other than dsr_idle and
+rate_deviation.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from mountopt.model import units
+from mountopt.model.modal import solve_modes
+from mountopt.optim.constraints import Band, Compliance, Constraint, Deflection, DsrMax, Window
+from mountopt.optim.design import DesignProblem, identify
+
+STARTS = 8  # Sobol starts per side case, after the 8 axis patterns
+HOPS = 12  # basin-hopping restarts from each case's best
+CHAIN_RATIO = 4.0  # cases whose best is within this × the best of all get the hops
+HOP = 0.3  # their perturbation, uniform in ln k (±35 % of each rate)
+PATTERN_END = 0.85  # an axis pattern puts each rate this far (in ln k) towards its chosen end
+SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box differently
+MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
+FTOL = 1e-8  # SLSQP's objective tolerance
+OBJECTIVE_TERMS = ("dsr_idle", "rate_deviation")
+SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax)
+
+
+def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
+    """Why the smooth model cannot represent this problem (None: it can)."""
+    if dp.geometry:
+        return "mount positions or angles are design variables"
+    if dp.problem.inputs.damping.modal_ratio:
+        return "a modal damping ratio is declared"
+    other = sorted({type(c).__name__ for c in constraints if not isinstance(c, SUPPORTED)})
+    if other:
+        return f"constraints of kind {', '.join(other)} have no smooth model here"
+    terms = sorted(t for t, w in dp.spec.objective.items() if w and t not in OBJECTIVE_TERMS)
+    if terms:
+        return f"objective terms {', '.join(terms)} have no smooth model here"
+    return None
+
+
+class SmoothModel:
+    """Objective and constraint margins of a design, with their gradients in x = ln k."""
+
+    def __init__(self, dp: DesignProblem, constraints: list[Constraint], refs: dict):
+        from mountopt.model.system import rate_basis
+
+        self.dp, self.constraints, self.refs = dp, constraints, refs
+        system = dp.system
+        self.system = system
+        self.basis, labels = rate_basis(system)
+        self.rate_map = np.asarray(dp.rate_map, dtype=float)
+        self.mass = system.mass_matrix()
+        self.body = dp.body
+        self.terms = {t: w for t, w in dp.spec.objective.items() if w}
+        self._idle = self._static = None
+        if "dsr_idle" in self.terms or any(isinstance(c, DsrMax) for c in constraints):
+            self._idle = _IdleTerms(dp)
+        if any(isinstance(c, (Deflection, Compliance)) for c in constraints):
+            from mountopt.model.loads import load_vectors, static_ratios
+
+            ratio = static_ratios(dp.problem)
+            self.static_ratio = np.array([ratio[e] for e, _ in labels], dtype=float)
+            self.loads = load_vectors(dp.problem)
+            self.columns = {lab: p for p, lab in enumerate(labels)}
+        # every deflection limit at once: (load case, rate column, limit mm) in arrays
+        limits = [c for c in constraints if isinstance(c, Deflection)]
+        self._deflections = limits and (
+            [c.load_case for c in limits],
+            np.array([self.columns[(c.element, c.axis)] for c in limits], dtype=int),
+            np.array([units.to_mm(c.limit_m) for c in limits]))
+        self._deflection_rows = {case: np.array([i for i, c in enumerate(limits)
+                                                 if c.load_case == case], dtype=int)
+                                 for case in dict.fromkeys(c.load_case for c in limits)}
+        self._cache: tuple | None = None
+        self.evaluations = 0
+        self.below: int | None = None  # the side case the band margins hold (local_search)
+
+    # the SLSQP callbacks: one evaluation serves all four
+    def fun(self, x):
+        return self._at(x)[0]
+
+    def jac(self, x):
+        return self._at(x)[1]
+
+    def cons(self, x):
+        return self._at(x)[2]
+
+    def cons_jac(self, x):
+        return self._at(x)[3]
+
+    def _at(self, x):
+        x = np.asarray(x, dtype=float)
+        if self._cache is None or self._cache[0] != self.below or \
+                not np.array_equal(self._cache[1], x):
+            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)))
+        return self._cache[2:]
+
+    def evaluate(self, k: np.ndarray):
+        """(objective, its gradient, margins, their Jacobian), gradients in ln k."""
+        self.evaluations += 1
+        r = self.dp.base_rates + self.rate_map @ k
+        dr_dx = self.rate_map * k  # ∂r/∂ln k
+        modes = _Modes(self, (self.basis * r) @ self.basis.T)
+        proj = self.basis.T @ modes.shapes  # b_pᵀ φⱼ
+        dlam = (proj**2).T @ dr_dx  # (modes, variables)
+        state = _State(self, k, r, dr_dx, modes, dlam)
+        f, df = self._objective(state)
+        rows = [self._margins(c, state) for c in self.constraints
+                if not isinstance(c, Deflection)]
+        if self._deflections:
+            rows.append(self._deflection_margins(state))
+        g = np.concatenate([v for v, _ in rows]) if rows else np.zeros(0)
+        dg = np.vstack([d for _, d in rows]) if rows else np.zeros((0, len(k)))
+        return f, df, g, dg
+
+    def _objective(self, s: _State):
+        total, grad = 0.0, np.zeros(len(s.k))
+        for term, w in self.terms.items():
+            if term == "dsr_idle":
+                a, da = s.dsr
+                ref = self.refs[term]
+                total, grad = total + w * a / ref, grad + w * da / ref
+            elif term == "rate_deviation":
+                base = self.dp.baseline
+                dev = (s.k - base) / base
+                n = max(len(base), 1)
+                total += w * float(dev @ dev) / n / self.refs[term]
+                grad = grad + w * 2 * dev * s.k / base / n / self.refs[term]
+        return total, grad
+
+    def _deflection_margins(self, s: _State):
+        """limit ∓ d ≥ 0 (mm, relative to the limit) for every deflection limit."""
+        cases, cols, lim = self._deflections
+        d = np.empty(len(cols))
+        dd = np.empty((len(cols), len(s.k)))
+        for case, rows in self._deflection_rows.items():
+            bu, dbu = s.deflections(case)
+            d[rows], dd[rows] = bu[cols[rows]], dbu[cols[rows]]
+        d, dd = units.to_mm(d), units.to_mm(dd)
+        scale = np.maximum(lim, 1e-3)
+        return (np.concatenate([(lim - d) / scale, (lim + d) / scale]),
+                np.vstack([-dd / scale[:, None], dd / scale[:, None]]))
+
+    def _margins(self, c: Constraint, s: _State):
+        if isinstance(c, Band):
+            engine = s.modes.of_body(c.body)
+            f, df = s.frequencies
+            lo, hi = c.lo_hz, c.hi_hz
+            if self.below is None:  # each mode on its nearer side, as the verification
+                below = f < 0.5 * (lo + hi)
+            else:  # the side case: the `below` lowest body modes below the band
+                below = np.zeros(len(f), dtype=bool)
+                below[np.flatnonzero(engine)[:self.below]] = True
+            g = np.where(below, (lo - f) / lo, (f - hi) / hi)
+            dg = np.where(below[:, None], -df / lo, df / hi)
+            return np.where(engine, g, 1.0), np.where(engine[:, None], dg, 0.0)
+        if isinstance(c, Window):
+            j = s.identity.get(c.label)
+            if j is None:  # unidentified: violated, as the verification counts it
+                return np.array([-1.0]), np.zeros((1, len(s.k)))
+            f, df = s.frequencies
+            out = [((f[j] - c.lo_hz) / max(c.lo_hz, 1.0), df[j] / max(c.lo_hz, 1.0))]
+            if np.isfinite(c.hi_hz):
+                out.append(((c.hi_hz - f[j]) / max(c.hi_hz, 1.0), -df[j] / max(c.hi_hz, 1.0)))
+            return np.array([v for v, _ in out]), np.vstack([d for _, d in out])
+        if isinstance(c, Compliance):
+            w, dw = s.work(c.load_case)
+            lim = units.to_n_mm(c.limit_j)
+            scale = max(abs(lim), 1.0)
+            return np.array([(lim - units.to_n_mm(w)) / scale]), -units.to_n_mm(dw)[None] / scale
+        if isinstance(c, DsrMax):
+            a, da = s.dsr
+            scale = max(c.limit_mm_s2, 1.0)
+            return np.array([(c.limit_mm_s2 - a) / scale]), -da[None] / scale
+        raise TypeError(f"no smooth model of {type(c).__name__}")
+
+
+class _Modes:
+    """Sorted eigenpairs (mass-normalised) and which body each mode's kinetic energy is mostly
+    in: what the band needs, without `model.modal`'s naming and canonical bases (the
+    verification recomputes those)."""
+
+    def __init__(self, model: SmoothModel, stiffness: np.ndarray):
+        import scipy.linalg
+
+        self.model, self.stiffness = model, stiffness
+        self.eigenvalues, self.shapes = scipy.linalg.eigh(stiffness, model.mass)
+
+    def of_body(self, body: str) -> np.ndarray:
+        """(modes,) bool: the modes whose largest body share of kinetic energy is `body`'s
+        (ties to the body declared first, as `model.modal`)."""
+        m = self.model
+        energy = self.shapes * (m.mass @ self.shapes)
+        shares = np.array([energy[s].sum(axis=0) for s in m.system.body_slices.values()])
+        names = list(m.system.body_slices)
+        top = shares.max(axis=0, keepdims=True)
+        dominant = np.argmax(shares >= top - 1e-9 * np.maximum(np.abs(top), 1.0), axis=0)
+        return dominant == names.index(body)
+
+
+class _State:
+    """One design's modes and what the margins ask of it, each computed on first use."""
+
+    def __init__(self, model: SmoothModel, k, r, dr_dx, modes, dlam):
+        self.model, self.k, self.r, self.dr_dx, self.modes, self.dlam = (
+            model, k, r, dr_dx, modes, dlam)
+        self._freq = self._dsr = self._static = self._ident = None
+
+    @property
+    def frequencies(self):
+        if self._freq is None:
+            lam = np.maximum(self.modes.eigenvalues, 1e-300)
+            f = np.sqrt(lam) / (2 * np.pi)
+            self._freq = (f, self.dlam / (8 * np.pi**2 * f)[:, None])
+        return self._freq
+
+    @property
+    def identity(self) -> dict[str, int]:
+        if self._ident is None:  # the verification's identification, on the full Modes
+            full = solve_modes(self.model.system, stiffness=self.modes.stiffness)
+            self._ident = identify(self.model.system, full, self.model.body)
+        return self._ident
+
+    @property
+    def dsr(self):
+        if self._dsr is None:
+            self._dsr = self.model._idle.dsr(self.r, self.dr_dx)
+        return self._dsr
+
+    def _solve_static(self):
+        """K_s⁻¹ of this design applied to every rate's map (BᵀK_s⁻¹B) and each case's u."""
+        if self._static is None:
+            m = self.model
+            ks = (m.basis * (m.static_ratio * self.r)) @ m.basis.T
+            cases = list(m.loads)
+            rhs = np.column_stack([m.basis] + [m.loads[c] for c in cases])
+            sol = np.linalg.solve(ks, rhs)
+            nb = m.basis.shape[1]
+            u = {c: sol[:, nb + i] for i, c in enumerate(cases)}
+            self._static = (m.basis.T @ sol[:, :nb], u, {})
+        return self._static
+
+    def deflections(self, case: str):
+        """(Bᵀu, ∂(Bᵀu)/∂ln k) of one load case: every element deflection and its gradient."""
+        m = self.model
+        btkb, u, done = self._solve_static()
+        if case not in done:
+            bu = m.basis.T @ u[case]
+            done[case] = (bu, (-btkb * (m.static_ratio * bu)[None, :]) @ self.dr_dx)
+        return done[case]
+
+    def work(self, case: str):
+        m = self.model
+        _, u, _ = self._solve_static()
+        bu = m.basis.T @ u[case]
+        return float(m.loads[case] @ u[case]), (-(m.static_ratio * bu**2)) @ self.dr_dx
+
+
+class _IdleTerms:
+    """The DSR acceleration at idle (mm/s², root-sum-square over the orders, direct solve as
+    `model.response.dsr_idle`) and its gradient in the element rates."""
+
+    def __init__(self, dp: DesignProblem):
+        from mountopt.model.batch_response import BatchIdle
+
+        self.b = BatchIdle(dp.problem, [dp.problem.spec.excitation.idle_rpm])
+        if self.b.row is None:
+            raise dp.problem.error("dsr", "(missing)", "a DSR objective or limit needs a `dsr` "
+                                   "section (body, point_mm, direction)")
+        self.basis = dp.basis
+
+    def dsr(self, r: np.ndarray, dr_dx: np.ndarray):
+        b = self.b
+        n = b.n
+        z0 = ((r * (1 + 1j * b.eta)) @ b.vec_basis).reshape(n, n)
+        total, grad = 0.0, np.zeros(len(r))
+        for w, f in b.terms[0]:
+            z = z0 - w * w * b.mass + 1j * w * b.viscous
+            xy = np.linalg.solve(z, np.column_stack([f, b.row]))
+            x, y = xy[:, 0], xy[:, 1]
+            s = b.row @ x
+            ds = -(1 + 1j * b.eta) * (self.basis.T @ y) * (self.basis.T @ x)
+            total += w**4 * abs(s) ** 2
+            grad += w**4 * 2 * np.real(np.conj(s) * ds)
+        a = np.sqrt(total)
+        da = grad / (2 * a) if a > 0 else grad * 0.0
+        return units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """The best verified design of one side case after its chain: rates (N/m), numpy objective,
+    the case (body modes below the band; None: no band case) and the hops that improved it."""
+
+    k: np.ndarray
+    objective: float
+    below: int | None = None
+    improvements: int | None = 0  # None: no hops (its case was too far behind)
+
+
+@dataclass(frozen=True)
+class GlobalStage:
+    """What the global stage did: local searches and how many ended at a verified design, the
+    basin-hopping restarts, model evaluations, the time, and each case's best (best first)."""
+
+    applicable: bool
+    reason: str = ""
+    starts: int = 0
+    verified: int = 0
+    hops: int = 0
+    evaluations: int = 0
+    wall_time_s: float = 0.0
+    candidates: tuple[Candidate, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict:
+        return {"applicable": self.applicable, "reason": self.reason,
+                "method": (f"SLSQP on the numpy model with exact gradients: per side case the "
+                           f"8 axis patterns and {STARTS} scrambled Sobol points (seed {SEED}), "
+                           f"the declared start, then {HOPS} basin-hopping restarts (±{HOP:g} "
+                           "in ln k) from each case's best" if self.applicable else "not run"),
+                "local_searches": self.starts, "verified": self.verified, "hops": self.hops,
+                "evaluations": self.evaluations, "wall_time_s": self.wall_time_s,
+                "case_bests": [{"below": c.below, "objective": c.objective,
+                                "improving_hops": c.improvements} for c in self.candidates],
+                "note": (f"basin hopping only in the cases whose best is within {CHAIN_RATIO:g} × "
+                         "the best of all (improving_hops null: none ran): a heuristic, not a "
+                         "proof that the others hold no better design")}
+
+
+def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 below: int | None = None):
+    """One SLSQP run from x0 in the log box (with `below` engine modes held below the band, or
+    each on its nearer side when None); returns its end point (clipped to the box)."""
+    from scipy.optimize import minimize
+
+    model.below = below
+    with np.errstate(all="ignore"):
+        res = minimize(model.fun, x0, jac=model.jac, method="SLSQP",
+                       bounds=list(zip(lo, hi, strict=True)),
+                       constraints=[{"type": "ineq", "fun": model.cons, "jac": model.cons_jac}],
+                       options={"maxiter": MAX_ITER, "ftol": FTOL})
+    return np.clip(res.x, lo, hi)
+
+
+def axis_patterns(dp: DesignProblem, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    """Starts (ln k) with every rate of one local axis near the soft or the stiff end of its
+    box, each of the 2³ choices: a mount system's best designs sit mostly on rate bounds, and
+    rates along the same axis tend to go the same way (the paper case's best design is stiff
+    fore-aft and soft laterally and vertically, a corner no Sobol point came near)."""
+    axes = [name.rsplit(".", 1)[-1] for name in dp.names]
+    out = []
+    for stiff in itertools.product((False, True), repeat=3):
+        side = dict(zip("uvw", stiff, strict=True))
+        u = np.array([PATTERN_END if side.get(a) else 1 - PATTERN_END for a in axes])
+        out.append(lo + u * (hi - lo))
+    return out
+
+
+def band_counts(constraints: list[Constraint], cases, f_ref: float) -> list[int | None]:
+    """The side cases as counts of body modes below the one band (each IPOPT case's bounds
+    that end at or below the band's lower edge); [None] without exactly one band."""
+    bands = [c for c in constraints if isinstance(c, Band)]
+    if len(bands) != 1 or not cases:
+        return [None]
+    edge = (bands[0].lo_hz / f_ref) ** 2 * (1 + 1e-12)
+    counts = {sum(1 for _, hi in c.mu_bounds.values() if hi <= edge) for c in cases}
+    return sorted(counts)
+
+
+def _worth_a_chain(value: float, top: float | None) -> bool:
+    return top is None or value <= CHAIN_RATIO * max(top, 0.0) or top <= 0 and value <= top
+
+
+def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verifier, *,
+        counts: list[int | None] = (None,), starts: int = STARTS, hops: int = HOPS,
+        workers: int = 1, seed: int = SEED) -> GlobalStage:
+    """The global stage over the rate box (lo, hi) in N/m: in every side case (`counts`: how
+    many body modes lie below the band), local searches from the axis patterns and `starts`
+    Sobol points, plus one from the declared start with each mode on its nearer side; then a
+    chain of `hops` perturbed restarts from each case's best (monotonic basin hopping).
+    verifier(k) -> (satisfied, objective): the numpy verification that decides which end
+    points count. Returns each case's best verified design, best first."""
+    from mountopt.optim import multistart, parallel
+
+    why = unsupported(dp, constraints)
+    if why:
+        return GlobalStage(False, why)
+    t0 = time.perf_counter()
+    model = SmoothModel(dp, constraints, refs)
+    lo, hi = np.log(box[0]), np.log(np.maximum(box[1], box[0]))
+    x_start = np.log(np.clip(dp.start, box[0], box[1]))
+    tasks = [(None, x_start)] + [
+        (m, x0) for i, m in enumerate(counts)
+        for x0 in axis_patterns(dp, lo, hi) + list(np.log(multistart.starts(
+            *box, starts, seed=seed + i)))]
+
+    def search(task):
+        m, x0 = task
+        before = model.evaluations
+        k = np.exp(local_search(model, x0, lo, hi, m))
+        ok, value = verifier(k)
+        return m, k, ok, value, model.evaluations - before
+
+    n = parallel.workers(len(tasks), workers)
+    ends = list(parallel.ordered_map(search, tasks, n))
+    best: dict = {}
+    for m, k, ok, value, _ in ends:
+        if ok and (m not in best or value < best[m][1]):
+            best[m] = (k, value)
+    rng = np.random.default_rng(seed)
+    top = min((v for _, v in best.values()), default=None)
+    chains = [(m, k, v, rng.integers(2**32)) for m, (k, v) in best.items()]
+    # hops only where a case's best is within CHAIN_RATIO × the best of all (a heuristic: a
+    # case that far behind after its 16 searches is left at its best, and the result says so)
+    chains = [c for c in chains if _worth_a_chain(c[2], top)]
+    left = {m: best[m] for m in best if m not in {c[0] for c in chains}}
+
+    def chain(item):
+        m, k, value, chain_seed = item
+        r = np.random.default_rng(chain_seed)
+        x, evals, improved = np.log(k), 0, 0
+        for _ in range(hops):
+            before = model.evaluations
+            trial = np.exp(local_search(model, np.clip(x + r.uniform(-HOP, HOP, len(x)), lo, hi),
+                                        lo, hi, m))
+            evals += model.evaluations - before
+            ok, v = verifier(trial)
+            if ok and v < value * (1 - 1e-9):
+                x, value, improved = np.log(trial), v, improved + 1
+        return m, np.exp(x), value, evals, improved
+
+    done = list(parallel.ordered_map(chain, chains, parallel.workers(len(chains), workers)))
+    done += [(m, k, v, 0, None) for m, (k, v) in left.items()]
+    candidates = tuple(sorted((Candidate(k, float(v), m, improved)
+                               for m, k, v, _, improved in done), key=lambda c: c.objective))
+    return GlobalStage(True, "", len(tasks), sum(1 for e in ends if e[2]), hops * len(chains),
+                       sum(e[4] for e in ends) + sum(d[3] for d in done),
+                       time.perf_counter() - t0, candidates)
