@@ -37,18 +37,27 @@ def _flow(values: list):
     return seq
 
 
+def _changed(old, new: float) -> bool:
+    """A value the design changed (beyond round-off): only those are written, so a number the
+    user wrote with more digits than design.yaml keeps stays exactly as written."""
+    return not np.isclose(float(old), float(new), rtol=1e-9, atol=0)
+
+
 def _set_vector(mapping, key: str, new: list[float]) -> bool:
-    """Replace a vector entry by entry (its flow style and comments stay); True if changed."""
+    """Replace the changed entries of a vector (its flow style and comments stay); True if
+    any changed."""
     old = mapping.get(key)
-    if old is not None and len(old) == len(new) and np.allclose(
-            [float(v) for v in old], new, rtol=1e-9, atol=0):
-        return False
     if old is not None and len(old) == len(new):
-        for i, v in enumerate(new):
-            old[i] = v
-    else:
-        mapping[key] = _flow(new)
+        hits = [i for i, v in enumerate(new) if _changed(old[i], v)]
+        for i in hits:
+            old[i] = _compact(new[i])
+        return bool(hits)
+    mapping[key] = _flow([_compact(v) for v in new])
     return True
+
+
+def _shown(vector) -> list:
+    return [_compact(v) for v in vector]
 
 
 def _compact(v: float):
@@ -114,7 +123,7 @@ def _design_vectors(doc, data: dict):
     for name, el in data["elements"].items():
         for key in ("rates_n_per_mm", "point_mm", "angles_deg"):
             if key in el:
-                yield name, key, doc["elements"][name], [_compact(v) for v in el[key]]
+                yield name, key, doc["elements"][name], [float(v) for v in el[key]]
 
 
 def _edits(doc, data: dict, lines: list[str]):
@@ -125,15 +134,17 @@ def _edits(doc, data: dict, lines: list[str]):
         old = target.get(key)
         if old is None or len(old) != len(new):
             return None, []
-        if np.allclose([float(v) for v in old], new, rtol=1e-9, atol=0):
+        hits = [i for i, v in enumerate(new) if _changed(old[i], v)]
+        if not hits:
             continue
-        for i, v in enumerate(new):
+        for i in hits:
             ln, col = old.lc.item(i)
             span = _token(lines, ln, col)
             if span is None:
                 return None, []
-            edits.append((ln, *span, _fmt(v)))
-        changes.append(f"elements.{name}.{key}: {[_compact(v) for v in old]} -> {new}")
+            edits.append((ln, *span, _fmt(new[i])))
+        changes.append(f"elements.{name}.{key}: {_shown(old)} -> "
+                       f"{_shown([new[i] if i in hits else old[i] for i in range(len(new))])}")
     for i, var in enumerate(data.get("design", {}).get("variables", [])):
         if "start_n_per_mm" not in var:
             continue
@@ -184,9 +195,9 @@ def _apply(doc, data: dict) -> list[str]:
     """Write the design of `data` into the round-trip document; returns what changed."""
     changes = []
     for name, key, target, new in _design_vectors(doc, data):
-        before = None if key not in target else [_compact(v) for v in target[key]]
+        before = None if key not in target else _shown(target[key])
         if _set_vector(target, key, new):
-            changes.append(f"elements.{name}.{key}: {before} -> {new}")
+            changes.append(f"elements.{name}.{key}: {before} -> {_shown(target[key])}")
     for i, var in enumerate(data.get("design", {}).get("variables", [])):
         if "start_n_per_mm" not in var:
             continue

@@ -1,24 +1,37 @@
 """The side-case driver: solve every case of a formulation, verify each design with numpy,
 keep the best verified one.
 
+The strategy, one step each (`solve`):
+
+1. enumerate the side cases of the formulation; the eigenvalue screen of the rate box
+   (`optim.cases.screen_box`) may prove the problem infeasible, and a case the Weyl bounds
+   rule out is skipped with that reason;
+2. bound and prune: with bounds from a previous solve over a box holding this one (warm
+   re-solves), a case already beaten there is not solved;
+3. one local solve per case from the declared start (phase 1 brings the start onto the case's
+   side); a locally infeasible case is retried from spread-out starts;
+4. more starts: the global stage on the numpy model (`optim.global_search`) and IPOPT from
+   each case's best design it finds, or, where that stage does not apply, the IPOPT multistart
+   per case (`optim.multistart`);
+5. without a verified design, every choice of which labelled modes go below the band;
+6. select: the best verified design (every run is verified by the numpy model as it ends),
+   with the distinct optima clustered and everything done reported.
+
 Backend-agnostic: IPOPT by default, or any NLP backend for the same formulation
-(`optim.scipy_nlp`). Before any case runs, the eigenvalue screen of the rate box
-(`optim.cases.screen_box`) may prove the problem infeasible; otherwise a case that the Weyl
-bounds rule out is skipped with that reason, a locally infeasible case is retried from
-spread-out starts, and without a verified design the answer is "no design found", never
-"infeasible".
+(`optim.scipy_nlp`, one start per case). Without a verified design the answer is "no design
+found", never "infeasible".
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from mountopt.model import units
 from mountopt.optim import multistart, parallel
-from mountopt.optim.cases import screen_box
+from mountopt.optim.cases import SideCase, screen_box
 from mountopt.optim.constraints import Constraint
 from mountopt.optim.design import DesignProblem, rate_box
 from mountopt.optim.ipopt import IpoptFormulation
@@ -59,162 +72,275 @@ class CaseRun:
         return self.solve.status
 
 
-def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
-          formulation: IpoptFormulation | None = None, progress=None, backend=None,
-          name: str = "ipopt", g_bounds: dict | None = None,
-          extra_constraints: list[Constraint] | None = None,
-          only_cases: list[str] | None = None, warm: dict | None = None,
-          warm_fallback: bool = True,
-          case_starts: dict[str, np.ndarray] | None = None, starts: int = 1,
-          objective_bound: float | None = None) -> Result:
-    """Solve every case, verify each design with numpy, return the best verified one.
+@dataclass(frozen=True)
+class SearchOptions:
+    """The options of one `solve` (its keyword arguments; an unknown one is a TypeError).
 
-    backend: another NLP solver for the same formulation (see optim.scipy_nlp); default IPOPT.
+    lower / upper / start: a tighter rate box (N/m) and another start than the declared ones.
+    formulation: an IpoptFormulation built before (its build time is then not counted).
+    progress: called with each case's first run.
+    backend / name: another NLP solver for the same formulation (optim.scipy_nlp) and its name.
     g_bounds / extra_constraints: bounds on named constraint blocks (e.g. the Pareto ε) and the
     matching constraints the numpy verification must check as well.
     only_cases: solve just these side cases (by description), e.g. a continuation that stays
     on the side the full enumeration chose.
-    warm: Result.warm of a previous solve with this formulation: each case it holds
-    starts from that primal-dual point with IPOPT's warm start; if that does not give a
-    verified optimum, the case is solved again from the cold start unless warm_fallback is
-    False (a continuation that would rather stop there).
-    case_starts: rates (N/m) to start given cases from, by description, e.g. the designs
-    another objective found on the same sides (see case_start_rates).
-    starts: starts per case (optim.multistart), the first being k0 (the declared start or the
-    relaxation's); 1 solves each case once. IPOPT only (with a backend, one start).
+    warm: Result.warm of a previous solve with this formulation: each case it holds starts from
+    that primal-dual point with IPOPT's warm start; if that does not give a verified optimum,
+    the case is solved again from the cold start unless warm_fallback is False.
+    case_starts: rates (N/m) to start given cases from, by description (case_start_rates).
+    starts: 1 solves each case once; more runs step 4 (the global stage, or the IPOPT
+    multistart with this many starts per case). IPOPT only.
     objective_bound: a certified lower bound on the objective over the whole problem (the
-    convex relaxation's, where one exists): no extra start runs once a verified design meets
-    it.
+    convex relaxation's, where one exists): no more starts once a verified design meets it.
     """
-    t0 = time.perf_counter()
-    form = formulation or IpoptFormulation(dp)
-    build = form.build_time_s if formulation is None else 0.0
-    k0 = dp.start if start is None else np.clip(start, dp.lower, dp.upper)
-    cases = form.cases()
-    if only_cases is not None:
-        cases = [c for c in cases if c.description in only_cases]
-    for case in cases:
-        case.g_bounds.update(g_bounds or {})
-    runs, best = [], None
-    refs = form.objective_refs() if dp is form.dp else objective_refs(dp)
-    proof = screen_box(dp, form.constraints, lower, upper)
-    if proof.infeasible:
-        return _proved_infeasible(dp, form, k0, proof, refs, name, build, t0)
-    screened = []
-    for case in cases:
-        reason = form.screen(case, lower, upper)
-        if reason:
-            screened.append({"case": case.description, "reason": reason})
-    cases = [c for c in cases if c.description not in {s["case"] for s in screened}]
-    constraints = form.constraints + list(extra_constraints or ())
 
-    def run_from(case, k):
-        if backend is None:  # cold cases start from a design on their side (phase 1)
-            p1 = form.phase_one_fit(case, k, lower, upper)
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    start: np.ndarray | None = None
+    formulation: IpoptFormulation | None = None
+    progress: object = None
+    backend: object = None
+    name: str = "ipopt"
+    g_bounds: dict | None = None
+    extra_constraints: list[Constraint] | None = None
+    only_cases: list[str] | None = None
+    warm: dict | None = None
+    warm_fallback: bool = True
+    case_starts: dict[str, np.ndarray] | None = None
+    starts: int = 1
+    objective_bound: float | None = None
+
+
+class CaseSolver:
+    """What every local solve of one `solve` shares (formulation, box, start, objective
+    normalisers, the constraints the verification checks) and the local solves themselves,
+    each verified by the numpy model as it ends."""
+
+    def __init__(self, dp: DesignProblem, form: IpoptFormulation, opts: SearchOptions):
+        self.dp, self.form, self.opts = dp, form, opts
+        self.lower, self.upper, self.backend = opts.lower, opts.upper, opts.backend
+        self.k0 = dp.start if opts.start is None else np.clip(opts.start, dp.lower, dp.upper)
+        self.refs = form.objective_refs() if dp is form.dp else objective_refs(dp)
+        self.constraints = form.constraints + list(opts.extra_constraints or ())
+        self.box = rate_box(dp, opts.lower, opts.upper)
+
+    def verified(self, case: SideCase, x0, warm=None) -> CaseRun:
+        """Solve a case from x0 (or IPOPT's warm start) and verify it. Solved but failing a
+        constraint on the numpy model means the tracked pairs drifted from the modes the
+        constraints name: re-identified there and solved again, up to MAX_RESTARTS times."""
+        start_x = x0
+        for attempt in range(1 + MAX_RESTARTS):
+            raw = self.form.solve_case(case, start_x, self.lower, self.upper, self.backend,
+                                       warm if attempt == 0 else None)
+            run = self.run_of(case, raw)
+            run.restarts = attempt
+            if run.verification.satisfied or run.status not in _SOLVED:
+                break
+            start_x = self.form.start_point(run.k)
+        return run
+
+    def run_of(self, case: SideCase, raw: CaseSolve) -> CaseRun:
+        """A backend's answer as a verified run."""
+        dp, form = self.dp, self.form
+        k, geometry = form.design_of(raw.x)
+        ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw.x),
+                     constraints=self.constraints)
+        terms = objective_terms(dp, k, geometry)
+        return CaseRun(case.description, raw, k, geometry, ver, terms,
+                       weighted_objective(dp, terms, self.refs))
+
+    def from_rates(self, case: SideCase, k) -> CaseRun:
+        """A case from rates k: phase 1 first brings k onto the case's side (IPOPT only)."""
+        if self.backend is None:
+            p1 = self.form.phase_one_fit(case, k, self.lower, self.upper)
             if p1.infeasible:
-                return _phase_one_infeasible(dp, form, case, p1, refs, constraints)
+                return self._phase_one_infeasible(case, p1)
             k = p1.k
-        return _solve_with_restarts(dp, form, case, form.start_point(k), lower, upper, refs,
-                                    backend, constraints)
+        return self.verified(case, self.form.start_point(k))
 
-    def cold_run(case):
-        if case_starts and case.description in case_starts:
-            x0 = form.start_point(np.clip(case_starts[case.description], dp.lower, dp.upper))
-            return _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend,
-                                        constraints)
-        run = run_from(case, k0)
-        # locally infeasible is no proof: the case is retried from spread-out starts before
-        # it is given up (a side that needs the modes to reorder is often far from k0)
-        for i, k in enumerate(retry_starts(dp, lower, upper)):
+    def cold(self, case: SideCase) -> CaseRun:
+        """A case without a warm start: from its given start, else from the declared start,
+        retried from spread-out starts while locally infeasible (no proof: a side that needs
+        the modes to reorder is often far from the start)."""
+        given = self.opts.case_starts or {}
+        if case.description in given:
+            k = np.clip(given[case.description], self.dp.lower, self.dp.upper)
+            return self.verified(case, self.form.start_point(k))
+        run = self.from_rates(case, self.k0)
+        for i, k in enumerate(retry_starts(self.dp, self.lower, self.upper)):
             if run.status != Status.LOCALLY_INFEASIBLE:
                 break
-            again = run_from(case, k)
-            again.solve.iterations = (again.solve.iterations or 0) + (
-                run.solve.iterations or 0)
+            again = self.from_rates(case, k)
+            again.solve.iterations = (again.solve.iterations or 0) + (run.solve.iterations or 0)
             again.retries = i + 1
             run = again
         return run
 
-    def run_case(case):
-        use = None if backend is not None else (warm or {}).get(case.description)
-        if use is not None and len(use["x"]) != form.X.shape[0]:
+    def first(self, case: SideCase) -> CaseRun:
+        """A case's first run: from its warm point when the previous solve has one, else cold
+        (and cold after a warm start that gives no verified optimum, unless warm_fallback is
+        off)."""
+        use = None if self.backend is not None else (self.opts.warm or {}).get(case.description)
+        if use is not None and len(use["x"]) != self.form.X.shape[0]:
             use = None  # from another formulation
         if use is None:
-            return cold_run(case)
-        run = _solve_with_restarts(dp, form, case, None, lower, upper, refs, backend,
-                                   constraints, use)
-        if not warm_fallback or _verified_optimum(run):
+            return self.cold(case)
+        run = self.verified(case, None, use)
+        if not self.opts.warm_fallback or _verified_optimum(run):
             return run
-        cold = cold_run(case)
-        cold.solve.iterations = (cold.solve.iterations or 0) + (
-            run.solve.iterations or 0)
+        cold = self.cold(case)
+        cold.solve.iterations = (cold.solve.iterations or 0) + (run.solve.iterations or 0)
         return cold
 
-    workers = 1 if backend is not None else parallel.workers(len(cases), dp.spec.solver.workers)
-    if backend is None and any(len(p["x"]) == form.X.shape[0] for p in (warm or {}).values()):
+    def _phase_one_infeasible(self, case: SideCase, p1: PhaseOne) -> CaseRun:
+        """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
+        raw = CaseSolve(self.form.start_point(p1.k), float("nan"), 0.0,
+                        f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
+                        f"{100 * math.expm1(p1.violation):.1f} % at a stationary point of the "
+                        "violation; IPOPT not run)", 0, Status.LOCALLY_INFEASIBLE, 0)
+        return self.run_of(case, raw)
+
+
+@dataclass
+class Search:
+    """What the steps of `solve` hand on: the cases left to solve, those screened out or
+    pruned, each case's run (its best verified one), the other runs (for the totals), what the
+    extra starts did, and the worker count."""
+
+    cases: list[SideCase]
+    screened: list[dict] = field(default_factory=list)
+    pruned: list[dict] = field(default_factory=list)
+    runs: list[CaseRun] = field(default_factory=list)
+    extra: list[CaseRun] = field(default_factory=list)
+    multistart: MultistartStats | None = None
+    stage: object = None  # optim.global_search.GlobalStage
+    workers: int = 1
+
+    @property
+    def best(self) -> CaseRun | None:
+        return _best_of(self.runs)
+
+
+def solve(dp: DesignProblem, **options) -> Result:
+    """Solve every case, verify each design with numpy, return the best verified one (the
+    options: SearchOptions)."""
+    opts = SearchOptions(**options)
+    t0 = time.perf_counter()
+    form = opts.formulation or IpoptFormulation(dp)
+    build = form.build_time_s if opts.formulation is None else 0.0
+    solver = CaseSolver(dp, form, opts)
+    proof = screen_box(dp, form.constraints, opts.lower, opts.upper)
+    if proof.infeasible:
+        return _proved_infeasible(dp, form, solver.k0, proof, solver.refs, opts.name, build, t0)
+    search = enumerate_cases(solver)
+    solve_each_case(solver, search)
+    more_starts(solver, search)
+    every_subset(solver, search)
+    return select(solver, search, proof, build, t0)
+
+
+def enumerate_cases(solver: CaseSolver) -> Search:
+    """Step 1: the formulation's side cases, less those the Weyl bounds of the box rule out."""
+    form, opts = solver.form, solver.opts
+    cases = form.cases()
+    if opts.only_cases is not None:
+        cases = [c for c in cases if c.description in opts.only_cases]
+    for case in cases:
+        case.g_bounds.update(opts.g_bounds or {})
+    screened = [{"case": c.description, "reason": reason} for c in cases
+                if (reason := form.screen(c, opts.lower, opts.upper))]
+    gone = {s["case"] for s in screened}
+    cases = [c for c in cases if c.description not in gone]
+    workers = 1 if opts.backend is not None else parallel.workers(
+        len(cases), solver.dp.spec.solver.workers)
+    return Search(cases, screened, workers=workers)
+
+
+def solve_each_case(solver: CaseSolver, search: Search) -> None:
+    """Steps 2 and 3: one run per case. With bounds from a previous solve over a box holding
+    this one, the cases that were best there go first, and a case whose optimum there is
+    already worse than the best found here is pruned: shrinking the box cannot lower a case's
+    optimum."""
+    form, opts = solver.form, solver.opts
+    if opts.backend is None and any(len(p["x"]) == form.X.shape[0]
+                                    for p in (opts.warm or {}).values()):
         _ = form.warm_solver  # build it here, once, not in every forked worker
-    box = rate_box(dp, lower, upper)
-    bounds = {} if backend is not None or g_bounds or extra_constraints or not PRUNE \
-        else _relaxation_bounds(warm, box)
-    # With bounds from a previous solve over a box holding this one, the cases that were best
-    # there go first; a case whose optimum there is already worse than the best found here is
-    # not solved: shrinking the box cannot lower a case's optimum.
-    waves = [_longest_first(cases, form.case_wall_s)]
+    bounds = {} if opts.backend is not None or opts.g_bounds or opts.extra_constraints \
+        or not PRUNE else _relaxation_bounds(opts.warm, solver.box)
+    waves = [_longest_first(search.cases, form.case_wall_s)]
     if bounds:
-        ranked = sorted(cases, key=lambda c: bounds.get(c.description, -np.inf))
-        waves = [ranked[:workers], ranked[workers:]]
-    pruned = []
+        ranked = sorted(search.cases, key=lambda c: bounds.get(c.description, -np.inf))
+        waves = [ranked[:search.workers], ranked[search.workers:]]
     for i, wave in enumerate(waves):
+        best = search.best
         if i and best is not None:
-            pruned = [{"case": c.description, "reason": (
-                f"optimum {bounds[c.description]:.6g} in the previous box, which holds this one, "
-                f"is above this solve's best {best.objective:.6g}: not solved")}
+            search.pruned = [{"case": c.description, "reason": (
+                f"optimum {bounds[c.description]:.6g} in the previous box, which holds this "
+                f"one, is above this solve's best {best.objective:.6g}: not solved")}
                 for c in wave if bounds.get(c.description, -np.inf) > best.objective]
-            wave = [c for c in wave if c.description not in {p["case"] for p in pruned}]
-        for run in parallel.ordered_map(run_case, wave, parallel.workers(len(wave), workers)):
-            runs.append(run)
+            gone = {p["case"] for p in search.pruned}
+            wave = [c for c in wave if c.description not in gone]
+        for run in parallel.ordered_map(solver.first, wave,
+                                        parallel.workers(len(wave), search.workers)):
+            search.runs.append(run)
             form.case_wall_s[run.case] = run.solve.wall
-            if progress:
-                progress(run)
-            best = _best_of([best, run])
-    extra_runs, multi, stage = [], None, None
-    at_bound = objective_bound is not None and best is not None and \
-        multistart.meets_bound(best.objective, objective_bound)
-    if starts > 1 and backend is None and only_cases is None and not g_bounds and not at_bound:
-        stage = _global_stage(dp, form, cases, constraints, refs, box, workers)
-        if stage.applicable:
-            runs, extra_runs = _polish(dp, form, runs, cases, stage, lower, upper, refs,
-                                       constraints, workers)
-            best = _best_of(runs)
-    if starts > 1 and backend is None and not (stage and stage.applicable):
-        runs, extra_runs, multi = _multistart(dp, runs, cases, best, rate_box(dp, lower, upper),
-                                              starts, run_from, workers, objective_bound)
-        best = _best_of(runs)
-    if best is None and backend is None and only_cases is None and not g_bounds:
-        # no verified design: before giving up, every choice of which labelled modes go below
-        # the band, each screened as above (the first pass tried only the lowest at the start)
-        tried = {c.description for c in cases} | {s["case"] for s in screened}
-        more = [c for c in form.cases(subsets=True) if c.description not in tried
-                and not form.screen(c, lower, upper)]
-        for case in more:
-            case.g_bounds.update(g_bounds or {})
-        for run in parallel.ordered_map(run_case, more, parallel.workers(len(more), workers)):
-            runs.append(run)
-            if progress:
-                progress(run)
-        cases = cases + more
-        best = _best_of(runs)
-    order = {c.description: i for i, c in enumerate(cases)}
-    runs.sort(key=lambda r: order[r.case])
-    best = _best_of(runs)  # ties go to the first case, whatever order they ran in
+            if opts.progress:
+                opts.progress(run)
+
+
+def more_starts(solver: CaseSolver, search: Search) -> None:
+    """Step 4: the global stage and IPOPT from its case bests; where it does not apply, the
+    IPOPT multistart. Nothing once a verified design meets the convex lower bound."""
+    opts = solver.opts
+    if opts.starts <= 1 or opts.backend is not None:
+        return
+    best = search.best
+    at_bound = opts.objective_bound is not None and best is not None and \
+        multistart.meets_bound(best.objective, opts.objective_bound)
+    if opts.only_cases is None and not opts.g_bounds and not at_bound:
+        search.stage = _global_stage(solver, search)
+        if search.stage.applicable:
+            _polish(solver, search)
+            return
+    _multistart(solver, search)
+
+
+def every_subset(solver: CaseSolver, search: Search) -> None:
+    """Step 5: no verified design yet: before giving up, every choice of which labelled modes
+    go below the band, each screened as in step 1 (the first pass tried only the lowest at the
+    start)."""
+    opts, form = solver.opts, solver.form
+    if search.best is not None or opts.backend is not None or opts.only_cases is not None \
+            or opts.g_bounds:
+        return
+    tried = {c.description for c in search.cases} | {s["case"] for s in search.screened}
+    more = [c for c in form.cases(subsets=True) if c.description not in tried
+            and not form.screen(c, opts.lower, opts.upper)]
+    for run in parallel.ordered_map(solver.first, more,
+                                    parallel.workers(len(more), search.workers)):
+        search.runs.append(run)
+        if opts.progress:
+            opts.progress(run)
+    search.cases = search.cases + more
+
+
+def select(solver: CaseSolver, search: Search, proof, build: float, t0: float) -> Result:
+    """Step 6: the best verified design (ties to the first case in enumeration order), or the
+    least violating run without one, with what every step did."""
+    dp, form, opts = solver.dp, solver.form, solver.opts
+    order = {c.description: i for i, c in enumerate(search.cases)}
+    runs = sorted(search.runs, key=lambda r: order[r.case])
+    best = _best_of(runs)
     wall = time.perf_counter() - t0
+    k0 = solver.k0
     start_terms = form.start_terms(k0) if dp is form.dp else objective_terms(dp, k0)
     if not runs:  # every case of the formulation ruled out, without a proof for the problem
-        ver = verify(dp, k0, constraints=form.constraints + list(extra_constraints or ()))
-        stats = SolverStats(name, iterations=0, evaluations=0, wall_time_s=wall,
+        ver = verify(dp, k0, constraints=solver.constraints)
+        stats = SolverStats(opts.name, iterations=0, evaluations=0, wall_time_s=wall,
                             build_time_s=build, return_status="not run",
-                            cases=CaseStats(0, screened, screen=proof.to_dict()))
-        value = weighted_objective(dp, start_terms, refs)
+                            cases=CaseStats(0, search.screened, screen=proof.to_dict()),
+                            global_stage=search.stage)
+        value = weighted_objective(dp, start_terms, solver.refs)
         return Result(Status.NO_DESIGN, Status.NO_DESIGN, dp.variables_n_per_mm(k0), value,
                       value, ver, stats, "no design found: every side case of the formulation "
                       "is ruled out by the eigenvalue bounds of the rate box, but the eigenvalue "
@@ -229,82 +355,111 @@ def solve(dp: DesignProblem, *, lower=None, upper=None, start=None,
     if best is None and status == Status.LOCALLY_INFEASIBLE and \
             not chosen.verification.satisfied:
         status = Status.NO_DESIGN  # only a proof makes the problem infeasible
+    everything = runs + search.extra
     stats = SolverStats(
-        name,
-        iterations=sum(r.solve.iterations or 0 for r in runs + extra_runs),
-        evaluations=sum(r.solve.evaluations or 0 for r in runs + extra_runs),
+        opts.name,
+        iterations=sum(r.solve.iterations or 0 for r in everything),
+        evaluations=sum(r.solve.evaluations or 0 for r in everything),
         wall_time_s=wall,
         build_time_s=build,
         return_status=chosen.solve.return_status,
-        cases=CaseStats(len(runs), screened, pruned, workers, proof.to_dict(), chosen.case,
+        cases=CaseStats(len(runs), search.screened, search.pruned, search.workers,
+                        proof.to_dict(), chosen.case,
                         [{"case": r.case, "status": str(r.status),
                           "return_status": r.solve.return_status,
                           "iterations": r.solve.iterations, "objective": r.objective,
                           "verified": r.verification.satisfied,
                           "wall_time_s": r.solve.wall,
                           "variables": dp.variables_n_per_mm(r.k)} for r in runs]),
-        multistart=multi,
-        global_stage=stage,
+        multistart=search.multistart,
+        global_stage=search.stage,
     )
-    message = "" if best else _no_optimum_message(chosen, solver_status)
-    p1 = [r for r in runs if str(r.solve.return_status).startswith("Phase_One_Infeasible")]
-    if not best and p1:
-        message += (f"; {len(p1)} of {len(runs)} case(s) locally infeasible by phase 1 (the "
-                    "eigenvalue bounds alone missed from the start, the declared start, the "
-                    f"box centre and {RETRY_STARTS} spread-out starts), IPOPT not run on them; "
-                    "locally infeasible is not a proof: no design found")
+    message = "" if best else _no_design_message(chosen, solver_status, everything, search)
     variables = dp.variables_eng(chosen.k, chosen.geometry)
     return Result(status, solver_status, variables, chosen.objective,
-                  weighted_objective(dp, start_terms, refs), chosen.verification, stats,
+                  weighted_objective(dp, start_terms, solver.refs), chosen.verification, stats,
                   message, k=chosen.k, geometry=chosen.geometry, terms=chosen.terms,
-                  terms_start=start_terms, warm=_warm_points(runs, box, warm, pruned))
+                  terms_start=start_terms,
+                  warm=_warm_points(runs, solver.box, opts.warm, search.pruned))
 
 
-def _multistart(dp, runs, cases, best, box, n_starts, run_from, workers, bound=None):
-    """More starts in the cases that may still hold a better design (optim.multistart):
-    returns the runs with each case's best verified one in place of its first, the extra runs
-    (for the totals) and what was done."""
+def _no_design_message(chosen, solver_status, everything, search) -> str:
+    """Why no design is returned, with the evidence: the least violation reached and every
+    start tried, so `no_design_found` never stands without them."""
+    message = _no_optimum_message(chosen, solver_status)
+    p1 = [r for r in everything if str(r.solve.return_status).startswith("Phase_One_Infeasible")]
+    if p1:
+        message += (f"; {len(p1)} of {len(everything)} local solve(s) locally infeasible by "
+                    "phase 1 (the eigenvalue bounds alone missed from the declared start and "
+                    f"{RETRY_STARTS} spread-out starts), IPOPT not run on them")
+    stage = search.stage
+    tried = len(everything) + (stage.starts + stage.hops if stage and stage.applicable else 0)
+    message += (f"; evidence: least relative violation {chosen.verification.max_violation:.3g} "
+                f"(case '{chosen.case}'), {tried} local searches tried in "
+                f"{len(search.cases)} case(s)")
+    if stage is not None and stage.applicable:
+        message += (f", of them {stage.starts + stage.hops} by the global stage on the numpy "
+                    "model, none verified")
+    return message + "; locally infeasible is not a proof: no design found"
+
+
+def _multistart(solver: CaseSolver, search: Search) -> None:
+    """More IPOPT starts in the cases that may still hold a better design (optim.multistart):
+    each case's best verified run takes the place of its first."""
     t0 = time.perf_counter()
-    by_case = {c.description: c for c in cases}
+    opts, dp = solver.opts, solver.dp
+    by_case = {c.description: c for c in search.cases}
+    runs, best = search.runs, search.best
     first = {r.case: (r.objective if _verified_optimum(r) else None) for r in runs}
     limited = {r.case for r in runs if r.status == Status.LIMIT}
     kept, left = multistart.promising(first, best.objective if best is not None else None,
                                       limited=limited,
                                       designs={r.case: r.k for r in runs if _verified_optimum(r)})
+    bound = opts.objective_bound
     if bound is not None and best is not None and multistart.meets_bound(best.objective, bound):
         left += [{"case": d, "reason": multistart.AT_BOUND.format(bound=bound)} for d in kept]
         kept = []
     # kept comes most promising first: a good incumbent early
-    points = multistart.starts(*box, n_starts - 1)
+    points = multistart.starts(*solver.box, opts.starts - 1)
     tasks = [(by_case[d], k) for d in kept for k in points]
-    extra = list(parallel.ordered_map(lambda t: run_from(*t), tasks,
-                                      parallel.workers(len(tasks), workers)))
-    chosen = {r.case: r for r in runs}
-    for run in extra:
-        if _verified_optimum(run) and (not _verified_optimum(chosen[run.case])
-                                       or _better(run, chosen[run.case])):
-            chosen[run.case] = run
+    extra = list(parallel.ordered_map(lambda t: solver.from_rates(*t), tasks,
+                                      parallel.workers(len(tasks), search.workers)))
+    _keep_better(search, extra)
     found = [(r.objective, r.case, r.k, r.geometry) for r in runs + extra
              if _verified_optimum(r)]
     optima = multistart.distinct_optima(found, dp.variables_eng)
-    stats = MultistartStats(n_starts, f"scrambled Sobol (seed {multistart.SEED}) in the log "
-                            "rate box, after the start", len(runs) + len(extra), tuple(kept),
-                            tuple(left), tuple(optima), time.perf_counter() - t0)
-    return [chosen[r.case] for r in runs], extra, stats
+    search.multistart = MultistartStats(
+        opts.starts, f"scrambled Sobol (seed {multistart.SEED}) in the log rate box, after the "
+        "start", len(runs) + len(extra), tuple(kept), tuple(left), tuple(optima),
+        time.perf_counter() - t0)
 
 
-def _global_stage(dp, form, cases, constraints, refs, box, workers):
+def _keep_better(search: Search, extra: list[CaseRun]) -> None:
+    """Each case keeps its best verified run (the first one unless an extra run beats it); the
+    extra runs are kept for the totals."""
+    chosen = {r.case: r for r in search.runs}
+    for run in extra:
+        if _verified_optimum(run) and (run.case not in chosen or not _verified_optimum(
+                chosen[run.case]) or _better(run, chosen[run.case])):
+            chosen[run.case] = run
+    search.runs = [chosen[r.case] for r in search.runs]
+    search.extra += extra
+
+
+def _global_stage(solver: CaseSolver, search: Search):
     """The cheap global search on the numpy model (optim.global_search) over the cases left
     after the screen, each end point judged by the numpy verification."""
     from mountopt.optim import global_search
+
+    dp, constraints, refs = solver.dp, solver.constraints, solver.refs
 
     def verifier(k):
         ver = verify(dp, k, constraints=constraints)
         return ver.satisfied, weighted_objective(dp, objective_terms(dp, k), refs)
 
-    counts = global_search.band_counts(constraints, cases, form.f_ref)
-    return global_search.run(dp, constraints, refs, box, verifier, counts=counts,
-                             workers=workers)
+    counts = global_search.band_counts(constraints, search.cases, solver.form.f_ref)
+    return global_search.run(dp, constraints, refs, solver.box, verifier, counts=counts,
+                             workers=search.workers)
 
 
 def _case_of(form, cases, k):
@@ -322,24 +477,14 @@ def _case_of(form, cases, k):
     return min(cases, key=miss) if cases else None
 
 
-def _polish(dp, form, runs, cases, stage, lower, upper, refs, constraints, workers):
-    """IPOPT from each case best of the global stage, in the side case it lies in: the runs
-    with each case's best verified one in place of its first, and the polishing runs."""
-    tasks = [(case, c.k) for c in stage.candidates
-             if (case := _case_of(form, cases, c.k)) is not None]
-
-    def polish(task):
-        case, k = task
-        return _solve_with_restarts(dp, form, case, form.start_point(k), lower, upper, refs,
-                                    None, constraints)
-
-    extra = list(parallel.ordered_map(polish, tasks, parallel.workers(len(tasks), workers)))
-    chosen = {r.case: r for r in runs}
-    for run in extra:
-        if _verified_optimum(run) and (run.case not in chosen or not _verified_optimum(
-                chosen[run.case]) or _better(run, chosen[run.case])):
-            chosen[run.case] = run
-    return [chosen[r.case] for r in runs], extra
+def _polish(solver: CaseSolver, search: Search) -> None:
+    """IPOPT from each case best of the global stage, in the side case it lies in."""
+    form = solver.form
+    tasks = [(case, c.k) for c in search.stage.candidates
+             if (case := _case_of(form, search.cases, c.k)) is not None]
+    extra = list(parallel.ordered_map(lambda t: solver.verified(t[0], form.start_point(t[1])),
+                                      tasks, parallel.workers(len(tasks), search.workers)))
+    _keep_better(search, extra)
 
 
 RETRY_STARTS = 4  # starts a locally infeasible case is retried from
@@ -416,45 +561,6 @@ MAX_RESTARTS = 2
 
 def _verified_optimum(run) -> bool:
     return run.status in _SOLVED and run.verification.satisfied
-
-
-def _solve_with_restarts(dp, form, case, x0, lower, upper, refs, backend, constraints,
-                         warm=None) -> dict:
-    start_x = x0
-    for attempt in range(1 + MAX_RESTARTS):
-        run = _solve_and_verify(dp, form, case, start_x, lower, upper, refs, backend,
-                                constraints, warm if attempt == 0 else None)
-        run.restarts = attempt
-        if run.verification.satisfied or run.status not in _SOLVED:
-            break
-        # Solved but a constraint fails on the numpy model: the tracked pairs drifted away
-        # from the modes the constraints name. Re-identify there and solve again.
-        start_x = form.start_point(run.k)
-    return run
-
-
-def _phase_one_infeasible(dp, form, case, p1: PhaseOne, refs, constraints) -> dict:
-    """The run of a case that phase 1 found locally infeasible: IPOPT is not run on it."""
-    raw = CaseSolve(form.start_point(p1.k), float("nan"), 0.0,
-                    f"Phase_One_Infeasible (eigenvalue bounds missed by up to "
-                    f"{100 * math.expm1(p1.violation):.1f} % at a stationary point of the "
-                    "violation; IPOPT not run)", 0, Status.LOCALLY_INFEASIBLE, 0)
-    return _verified_run(dp, form, case, raw, refs, constraints)
-
-
-def _solve_and_verify(dp, form, case, x0, lower, upper, refs, backend, constraints,
-                      warm=None) -> dict:
-    raw = form.solve_case(case, x0, lower, upper, backend, warm)
-    return _verified_run(dp, form, case, raw, refs, constraints)
-
-
-def _verified_run(dp, form, case, raw: CaseSolve, refs, constraints) -> CaseRun:
-    k, geometry = form.design_of(raw.x)
-    ver = verify(dp, k, geometry, tracked_shapes=form.tracked_shapes(raw.x),
-                 constraints=constraints)
-    terms = objective_terms(dp, k, geometry)
-    return CaseRun(case.description, raw, k, geometry, ver, terms,
-                   weighted_objective(dp, terms, refs))
 
 
 def _longest_first(cases, walls: dict[str, float]) -> list:
