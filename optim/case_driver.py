@@ -455,7 +455,8 @@ def _global_stage(solver: CaseSolver, search: Search):
 
     def verifier(k):
         ver = verify(dp, k, constraints=constraints)
-        return ver.satisfied, weighted_objective(dp, objective_terms(dp, k), refs)
+        return (ver.satisfied, weighted_objective(dp, objective_terms(dp, k), refs),
+                ver.max_violation)
 
     counts = global_search.band_counts(constraints, search.cases, solver.form.f_ref)
     return global_search.run(dp, constraints, refs, solver.box, verifier, counts=counts,

@@ -2,14 +2,13 @@
 distinct designs seed IPOPT.
 
 Why (docs/search.md): inside one side case of the band the DSR objective has dozens of local
-optima (near-cancellations of the idle response), and IPOPT on the eigenpair formulation cannot
-leave the case it starts in, so a multistart of IPOPT per case spends its starts on the wrong
-cases. A local search on the sorted modes of the numpy model is not tied to a case: a mode may
-cross the band on the way (infeasible in between), as it did in the 30-start SLSQP that found
-the paper case's best design. This stage runs that search from many quasi-random starts with
-exact first derivatives instead of finite differences (one evaluation gives every gradient), so
-it costs a fraction of the yardstick's time; IPOPT then polishes each distinct design it finds
-in the side case that design lies in, and the numpy verification judges every result.
+optima (near-cancellations of the idle response, with most rates on their bounds), and IPOPT on
+the eigenpair formulation cannot leave the case it starts in, so a multistart of IPOPT per case
+needs hundreds of solves. Here each case gets local searches from the 8 axis patterns and a few
+Sobol points, holding its modes on their sides in sorted order (so modes may cross on the way),
+then basin hopping from its best; with exact first derivatives one evaluation gives every
+gradient, so this costs a small fraction of a finite-difference multistart. IPOPT then polishes
+each case's best in the side case it lies in, and the numpy verification judges every result.
 
 Smooth model. With the positions fixed, K(k) = B diag(r(k)) Bᵀ with element rates r = r₀ + R k:
 - eigenvalues: ∂λⱼ/∂r_p = (b_pᵀφⱼ)² (φ mass-normalised), so every mode's gradient is one
@@ -21,15 +20,19 @@ Smooth model. With the positions fixed, K(k) = B diag(r(k)) Bᵀ with element ra
   ∂d/∂r_p = −σ_p (K_s⁻¹ b_p)(b_pᵀ u).
 The variables are x = ln k (rates span 20–480 N/mm; log scaling is what every start sees).
 
-Constraints, each a margin ≥ 0 relative to its limit like the verification's: the band as
-(f − lo)(f − hi)/(lo·hi) on every mode the excited body dominates (smooth across the band, the
-product is negative exactly inside it); a window on the mode identified as its label (KEF, as
-`verify`); deflection limits on ±d; compliance and the DSR limit on their values. Which modes
-the body dominates is decided at each evaluation, as `verify` decides it.
+Constraints, each a margin ≥ 0 relative to its limit as the verification's: the band on
+every mode the excited body dominates (decided at each evaluation, as `verify` decides it),
+as the distance beyond the nearer edge or, in a side case, beyond the edge of its side (the
+`below` lowest body modes below the band, the others above); a window on the mode identified
+as its label (KEF, as `verify`); deflection limits on ±d; compliance and the DSR limit on
+their values.
+
+Objective terms: dsr_idle, mount_force_sum (each mount's force amplitude, whose gradient has a
+direct part through the mount's own rate and one through the response: Bᵀ Z⁻¹ B, one solve
+with Bᵀ as right-hand sides), rate_deviation.
 
 What it does not cover (the stage is then skipped and says why): geometry variables, a modal
-damping ratio, decoupling/separation constraints, and objective terms other than dsr_idle and
-rate_deviation.
+damping ratio, decoupling/separation constraints, and the other objective terms.
 """
 
 from __future__ import annotations
@@ -52,7 +55,7 @@ PATTERN_END = 0.85  # an axis pattern puts each rate this far (in ln k) towards 
 SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box differently
 MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
 FTOL = 1e-8  # SLSQP's objective tolerance
-OBJECTIVE_TERMS = ("dsr_idle", "rate_deviation")
+OBJECTIVE_TERMS = ("dsr_idle", "mount_force_sum", "rate_deviation")
 SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax)
 
 
@@ -86,8 +89,9 @@ class SmoothModel:
         self.body = dp.body
         self.terms = {t: w for t, w in dp.spec.objective.items() if w}
         self._idle = self._static = None
-        if "dsr_idle" in self.terms or any(isinstance(c, DsrMax) for c in constraints):
-            self._idle = _IdleTerms(dp)
+        if {"dsr_idle", "mount_force_sum"} & set(self.terms) or any(
+                isinstance(c, DsrMax) for c in constraints):
+            self._idle = _IdleTerms(dp, forces="mount_force_sum" in self.terms)
         if any(isinstance(c, (Deflection, Compliance)) for c in constraints):
             from mountopt.model.loads import load_vectors, static_ratios
 
@@ -153,6 +157,10 @@ class SmoothModel:
                 a, da = s.dsr
                 ref = self.refs[term]
                 total, grad = total + w * a / ref, grad + w * da / ref
+            elif term == "mount_force_sum":
+                F, dF = s.idle["forces"]
+                total += w * float(F.sum()) / self.refs[term]
+                grad = grad + w * dF.sum(axis=0) / self.refs[term]
             elif term == "rate_deviation":
                 base = self.dp.baseline
                 dev = (s.k - base) / base
@@ -255,10 +263,18 @@ class _State:
         return self._ident
 
     @property
-    def dsr(self):
+    def idle(self) -> dict:
         if self._dsr is None:
-            self._dsr = self.model._idle.dsr(self.r, self.dr_dx)
+            self._dsr = self.model._idle.at(self.r, self.dr_dx)
         return self._dsr
+
+    @property
+    def dsr(self):
+        if "dsr" not in self.idle:
+            raise self.model.dp.problem.error(
+                "dsr", "(missing)", "a DSR objective or limit needs a `dsr` section (body, "
+                "point_mm, direction)")
+        return self.idle["dsr"]
 
     def _solve_static(self):
         """K_s⁻¹ of this design applied to every rate's map (BᵀK_s⁻¹B) and each case's u."""
@@ -290,34 +306,65 @@ class _State:
 
 
 class _IdleTerms:
-    """The DSR acceleration at idle (mm/s², root-sum-square over the orders, direct solve as
-    `model.response.dsr_idle`) and its gradient in the element rates."""
+    """The idle response's DSR acceleration (mm/s², root-sum-square over the orders, direct
+    solve as `model.response.dsr_idle`) and mount force amplitudes (N per mount, over its axes
+    and the orders, as `optim.objective`), with their gradients in the element rates."""
 
-    def __init__(self, dp: DesignProblem):
+    def __init__(self, dp: DesignProblem, forces: bool):
         from mountopt.model.batch_response import BatchIdle
 
         self.b = BatchIdle(dp.problem, [dp.problem.spec.excitation.idle_rpm])
-        if self.b.row is None:
-            raise dp.problem.error("dsr", "(missing)", "a DSR objective or limit needs a `dsr` "
-                                   "section (body, point_mm, direction)")
         self.basis = dp.basis
+        self.forces = forces
+        cols = self.b.mount_columns
+        self.mount_of = np.array([self.b.mounts.index(self.b.labels[p][0]) for p in cols])
 
-    def dsr(self, r: np.ndarray, dr_dx: np.ndarray):
-        b = self.b
+    def at(self, r: np.ndarray, dr_dx: np.ndarray) -> dict:
+        """{"dsr": (a, ∂a/∂ln k)} with a `dsr` point, {"forces": (F (mounts,), ∂F/∂ln k)}
+        when asked for."""
+        b, basis = self.b, self.basis
         n = b.n
-        z0 = ((r * (1 + 1j * b.eta)) @ b.vec_basis).reshape(n, n)
-        total, grad = 0.0, np.zeros(len(r))
+        complex_rates = r * (1 + 1j * b.eta)
+        z0 = (complex_rates @ b.vec_basis).reshape(n, n)
+        cols = b.mount_columns
+        a2, da2 = 0.0, np.zeros(len(r))
+        f2 = np.zeros(len(b.mounts))
+        df2 = np.zeros((len(b.mounts), len(r)))
         for w, f in b.terms[0]:
             z = z0 - w * w * b.mass + 1j * w * b.viscous
-            xy = np.linalg.solve(z, np.column_stack([f, b.row]))
-            x, y = xy[:, 0], xy[:, 1]
-            s = b.row @ x
-            ds = -(1 + 1j * b.eta) * (self.basis.T @ y) * (self.basis.T @ x)
-            total += w**4 * abs(s) ** 2
-            grad += w**4 * 2 * np.real(np.conj(s) * ds)
-        a = np.sqrt(total)
-        da = grad / (2 * a) if a > 0 else grad * 0.0
-        return units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx)
+            rhs = [f[:, None]]
+            if b.row is not None:
+                rhs.append(b.row[:, None])
+            if self.forces:
+                rhs.append(basis)
+            sol = np.linalg.solve(z, np.hstack(rhs))
+            x = sol[:, 0]
+            bx = basis.T @ x  # every element deflection b_pᵀx
+            dx_factor = (1 + 1j * b.eta) * bx  # ∂x/∂r_q = −Z⁻¹ b_q · this_q
+            if b.row is not None:
+                s_ = b.row @ x
+                ds = -(basis.T @ sol[:, 1]) * dx_factor
+                a2 += w**4 * abs(s_) ** 2
+                da2 += w**4 * 2 * np.real(np.conj(s_) * ds)
+            if self.forces:
+                zinv_b = sol[:, -basis.shape[1]:]
+                g = basis[:, cols].T @ zinv_b  # b_pᵀ Z⁻¹ b_q, p a mount rate
+                stiff = complex_rates[cols] + 1j * w * b.dampers[cols]
+                fp = stiff * bx[cols]
+                dfp = -(stiff[:, None] * g) * dx_factor[None, :]
+                dfp[np.arange(len(cols)), cols] += (1 + 1j * b.eta[cols]) * bx[cols]
+                np.add.at(f2, self.mount_of, np.abs(fp) ** 2)
+                np.add.at(df2, self.mount_of, 2 * np.real(np.conj(fp)[:, None] * dfp))
+        out = {}
+        if b.row is not None:
+            a = np.sqrt(a2)
+            da = da2 / (2 * a) if a > 0 else da2 * 0.0
+            out["dsr"] = (units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx))
+        if self.forces:
+            F = np.sqrt(f2)
+            dF = df2 / (2 * np.maximum(F, 1e-300))[:, None]
+            out["forces"] = (F, dF @ dr_dx)
+        return out
 
 
 @dataclass(frozen=True)
@@ -329,6 +376,7 @@ class Candidate:
     objective: float
     below: int | None = None
     improvements: int | None = 0  # None: no hops (its case was too far behind)
+    verified: bool = True  # False: no search in its case ended verified; the least violating
 
 
 @dataclass(frozen=True)
@@ -354,7 +402,8 @@ class GlobalStage:
                 "local_searches": self.starts, "verified": self.verified, "hops": self.hops,
                 "evaluations": self.evaluations, "wall_time_s": self.wall_time_s,
                 "case_bests": [{"below": c.below, "objective": c.objective,
-                                "improving_hops": c.improvements} for c in self.candidates],
+                                "verified": c.verified, "improving_hops": c.improvements}
+                               for c in self.candidates],
                 "note": (f"basin hopping only in the cases whose best is within {CHAIN_RATIO:g} × "
                          "the best of all (improving_hops null: none ran): a heuristic, not a "
                          "proof that the others hold no better design")}
@@ -411,8 +460,8 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
     many body modes lie below the band), local searches from the axis patterns and `starts`
     Sobol points, plus one from the declared start with each mode on its nearer side; then a
     chain of `hops` perturbed restarts from each case's best (monotonic basin hopping).
-    verifier(k) -> (satisfied, objective): the numpy verification that decides which end
-    points count. Returns each case's best verified design, best first."""
+    verifier(k) -> (satisfied, objective, relative violation): the numpy verification that
+    decides which end points count. Returns each case's best verified design, best first."""
     from mountopt.optim import multistart, parallel
 
     why = unsupported(dp, constraints)
@@ -431,15 +480,21 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
         m, x0 = task
         before = model.evaluations
         k = np.exp(local_search(model, x0, lo, hi, m))
-        ok, value = verifier(k)
-        return m, k, ok, value, model.evaluations - before
+        ok, value, violation = verifier(k)
+        return m, k, ok, value, violation, model.evaluations - before
 
     n = parallel.workers(len(tasks), workers)
     ends = list(parallel.ordered_map(search, tasks, n))
     best: dict = {}
-    for m, k, ok, value, _ in ends:
+    for m, k, ok, value, _, _ in ends:
         if ok and (m not in best or value < best[m][1]):
             best[m] = (k, value)
+    # a case where no search ended verified still hands IPOPT its least violating end (IPOPT's
+    # phase of restoring feasibility is better at the last small violations than SLSQP)
+    closest: dict = {}
+    for m, k, _ok, value, violation, _ in ends:
+        if m not in best and (m not in closest or violation < closest[m][2]):
+            closest[m] = (k, value, violation)
     rng = np.random.default_rng(seed)
     top = min((v for _, v in best.values()), default=None)
     chains = [(m, k, v, rng.integers(2**32)) for m, (k, v) in best.items()]
@@ -457,15 +512,16 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
             trial = np.exp(local_search(model, np.clip(x + r.uniform(-HOP, HOP, len(x)), lo, hi),
                                         lo, hi, m))
             evals += model.evaluations - before
-            ok, v = verifier(trial)
+            ok, v, _ = verifier(trial)
             if ok and v < value * (1 - 1e-9):
                 x, value, improved = np.log(trial), v, improved + 1
         return m, np.exp(x), value, evals, improved
 
     done = list(parallel.ordered_map(chain, chains, parallel.workers(len(chains), workers)))
     done += [(m, k, v, 0, None) for m, (k, v) in left.items()]
-    candidates = tuple(sorted((Candidate(k, float(v), m, improved)
-                               for m, k, v, _, improved in done), key=lambda c: c.objective))
+    candidates = sorted((Candidate(k, float(v), m, improved)
+                         for m, k, v, _, improved in done), key=lambda c: c.objective)
+    candidates += [Candidate(k, float(v), m, None, False) for m, (k, v, _) in closest.items()]
     return GlobalStage(True, "", len(tasks), sum(1 for e in ends if e[2]), hops * len(chains),
-                       sum(e[4] for e in ends) + sum(d[3] for d in done),
-                       time.perf_counter() - t0, candidates)
+                       sum(e[5] for e in ends) + sum(d[3] for d in done),
+                       time.perf_counter() - t0, tuple(candidates))

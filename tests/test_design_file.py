@@ -86,3 +86,23 @@ def test_a_problem_without_a_file_is_written_with_vectors_on_one_line(tmp_path):
     assert yaml.safe_load(text) == yaml.safe_load(yaml.safe_dump(data))
     assert any(ln.strip().startswith("rates_n_per_mm: [") for ln in text.splitlines())
     assert any(ln.strip().startswith("inertia_kg_m2: [[") for ln in text.splitlines())
+
+
+def test_check_reads_back_a_design_whatever_precision_the_users_file_has(tmp_path):
+    # issue 23: a point written with 12 significant digits was rounded to 6 decimals in
+    # design.yaml, and check then refused solve's own design (the point "differs")
+    from mountopt.design import design_from_file
+
+    text = (PROBLEMS / "paper_16dof.yaml").read_text(encoding="utf-8").replace(
+        "point_mm: [0, 650, 485]", "point_mm: [0.123456789012, 650.123456789012, 485.0000001]")
+    problem_path = tmp_path / "long.yaml"
+    problem_path.write_text(text, encoding="utf-8")
+    dp = design_problem(load_problem(problem_path))
+    k = dp.start * np.linspace(0.7, 1.3, len(dp.start))  # every rate changed
+    written = tmp_path / "design.yaml"
+    Design.of(dp, k).write(written, dp.problem)
+    assert "650.123456789012" in written.read_text(encoding="utf-8")  # as the user wrote it
+    k_back, _ = design_from_file(dp, written)  # refused before (ProblemError)
+    # the rates come back to the 6 decimals (N/mm) design.yaml writes
+    assert np.allclose(units.to_n_per_mm(k_back), np.round(units.to_n_per_mm(k), 6),
+                       rtol=0, atol=1e-9)
