@@ -23,9 +23,12 @@ The variables are x = ln k (rates span 20–480 N/mm; log scaling is what every 
 Constraints, each a margin ≥ 0 relative to its limit as the verification's: the band on
 every mode the excited body dominates (decided at each evaluation, as `verify` decides it),
 as the distance beyond the nearer edge or, in a side case, beyond the edge of its side (the
-`below` lowest body modes below the band, the others above); a window on the mode identified
-as its label (KEF, as `verify`); deflection limits on ±d; compliance and the DSR limit on
-their values.
+`below` lowest body modes below the band, the others above); a window on the mode that
+carries its label, decided by kinetic energy at the start of each local search (as `verify`
+decides it) and then followed by shape from accepted iterate to accepted iterate
+(`optim.mode_tracking`), so a near-tie of KEF between two coupled modes cannot hand the label
+over between two evaluations; deflection limits on ±d; compliance and the DSR limit on their
+values.
 
 Objective terms: dsr_idle, mount_force_sum (each mount's force amplitude, whose gradient has a
 direct part through the mount's own rate and one through the response: Bᵀ Z⁻¹ B, one solve
@@ -46,6 +49,7 @@ from mountopt.model import units
 from mountopt.model.modal import solve_modes
 from mountopt.optim.constraints import Band, Compliance, Constraint, Deflection, DsrMax, Window
 from mountopt.optim.design import DesignProblem, identify
+from mountopt.optim.mode_tracking import ModeTracker
 
 STARTS = 8  # Sobol starts per side case, after the 8 axis patterns
 HOPS = 12  # basin-hopping restarts from each case's best
@@ -111,6 +115,9 @@ class SmoothModel:
         self._cache: tuple | None = None
         self.evaluations = 0
         self.below: int | None = None  # the side case the band margins hold (local_search)
+        labelled = any(isinstance(c, Window) for c in constraints)
+        self.tracker = ModeTracker(system, self.body) if labelled else None
+        self._state = None
 
     # the SLSQP callbacks: one evaluation serves all four
     def fun(self, x):
@@ -129,8 +136,21 @@ class SmoothModel:
         x = np.asarray(x, dtype=float)
         if self._cache is None or self._cache[0] != self.below or \
                 not np.array_equal(self._cache[1], x):
-            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)))
-        return self._cache[2:]
+            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)), self._state)
+        return self._cache[2:6]
+
+    def start_tracking(self, k) -> None:
+        """A local search begins at k: the window labels are decided there by kinetic energy
+        (as the verification decides them), then followed by shape."""
+        if self.tracker is not None:
+            self.tracker.start(solve_modes(self.system, stiffness=self.dp.stiffness(k)))
+
+    def accept(self, x) -> None:
+        """SLSQP accepted the iterate x: its labelled mode shapes become the references."""
+        if self.tracker is not None:
+            self._at(x)
+            state = self._cache[6]
+            self.tracker.accept(state.modes.shapes, state.identity)
 
     def evaluate(self, k: np.ndarray):
         """(objective, its gradient, margins, their Jacobian), gradients in ln k."""
@@ -140,7 +160,7 @@ class SmoothModel:
         modes = _Modes(self, (self.basis * r) @ self.basis.T)
         proj = self.basis.T @ modes.shapes  # b_pᵀ φⱼ
         dlam = (proj**2).T @ dr_dx  # (modes, variables)
-        state = _State(self, k, r, dr_dx, modes, dlam)
+        state = self._state = _State(self, k, r, dr_dx, modes, dlam)
         f, df = self._objective(state)
         rows = [self._margins(c, state) for c in self.constraints
                 if not isinstance(c, Deflection)]
@@ -257,9 +277,16 @@ class _State:
 
     @property
     def identity(self) -> dict[str, int]:
-        if self._ident is None:  # the verification's identification, on the full Modes
-            full = solve_modes(self.model.system, stiffness=self.modes.stiffness)
-            self._ident = identify(self.model.system, full, self.model.body)
+        """label → mode: followed by shape from the last accepted iterate (optim.mode_tracking),
+        or by kinetic energy when no search is under way."""
+        if self._ident is None:
+            m = self.model
+            if m.tracker is not None and m.tracker.reference:
+                self._ident = m.tracker.match(self.modes.shapes,
+                                              np.flatnonzero(self.modes.of_body(m.body)))
+            else:
+                full = solve_modes(m.system, stiffness=self.modes.stiffness)
+                self._ident = identify(m.system, full, m.body)
         return self._ident
 
     @property
@@ -416,11 +443,12 @@ def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndar
     from scipy.optimize import minimize
 
     model.below = below
+    model.start_tracking(np.exp(x0))
     with np.errstate(all="ignore"):
         res = minimize(model.fun, x0, jac=model.jac, method="SLSQP",
                        bounds=list(zip(lo, hi, strict=True)),
                        constraints=[{"type": "ineq", "fun": model.cons, "jac": model.cons_jac}],
-                       options={"maxiter": MAX_ITER, "ftol": FTOL})
+                       options={"maxiter": MAX_ITER, "ftol": FTOL}, callback=model.accept)
     return np.clip(res.x, lo, hi)
 
 
