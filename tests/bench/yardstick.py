@@ -87,6 +87,7 @@ class YardstickResult:
     starts: int
     start_objectives: list[float | None]
     wall_s: float
+    cpu_s: float  # process CPU time (less sensitive to the other load on a shared machine)
     evaluations: int  # distinct model evaluations (the finite differences included)
     calls: int  # objective + constraint calls SLSQP made (cached by point)
     seed: int
@@ -315,6 +316,12 @@ class ReleaseStatement:
                 "largest_rotation_deg": max(rot, default=0.0), "load_cases": self.cases}
 
 
+def cpu_time() -> float:
+    """CPU seconds of this process and its waited-for children."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def rpm_grid(band: tuple[float, float], step: float) -> np.ndarray:
     n = int(math.ceil((band[1] - band[0]) / step)) + 1
     return np.linspace(band[0], band[1], n)  # spacing ≤ step, both ends included
@@ -340,7 +347,7 @@ def run(problem, *, starts: int = DEFAULT_STARTS, seed: int = DEFAULT_SEED,
 
     import mountopt
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_time()
     problem = problem if isinstance(problem, mountopt.Problem) else mountopt.load(problem)
     dp = design_problem(problem)
     ev = Evaluator(dp, statement)
@@ -361,7 +368,7 @@ def run(problem, *, starts: int = DEFAULT_STARTS, seed: int = DEFAULT_SEED,
                                      str(res.message), int(res.nit)))
         if obj is not None and (best is None or obj < best):
             best, best_k = obj, k
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, cpu_time() - c0
     details = {"geometry_variables_at_baseline": [g.name for g in dp.geometry],
                "slsqp_options": options or SLSQP_OPTIONS,
                "per_start": [asdict(s) for s in per_start]}
@@ -373,7 +380,7 @@ def run(problem, *, starts: int = DEFAULT_STARTS, seed: int = DEFAULT_SEED,
         problem=name or problem.spec.name, statement=statement, objective=best,
         rates_n_per_mm=dp.variables_n_per_mm(best_k) if best_k is not None else {},
         feasible_starts=sum(s.verified for s in per_start), starts=len(per_start),
-        start_objectives=[s.objective for s in per_start], wall_s=wall,
+        start_objectives=[s.objective for s in per_start], wall_s=wall, cpu_s=cpu,
         evaluations=ev.evaluations, calls=ev.calls, seed=seed, details=details, k=best_k)
 
 
@@ -407,7 +414,7 @@ def print_result(r: YardstickResult) -> None:
         return
     objs = sorted(o for o in r.start_objectives if o is not None)
     print(f"  best verified objective {r.objective:.7g}   feasible starts {r.feasible_starts}/"
-          f"{r.starts}   wall {r.wall_s:.1f} s   evaluations {r.evaluations} "
+          f"{r.starts}   wall {r.wall_s:.1f} s (CPU {r.cpu_s:.1f} s)   evaluations {r.evaluations} "
           f"(calls {r.calls})")
     print("  verified start objectives (sorted): " + ", ".join(f"{o:.5g}" for o in objs))
     within = sum(o <= r.objective * 1.01 for o in objs)

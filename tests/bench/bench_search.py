@@ -1,0 +1,244 @@
+"""Benchmark: `mountopt.solve` against the independent yardstick, on the generated problems.
+
+    python tests/bench/bench_search.py [--family F] [--count N] [--starts 30] [--seed 0]
+                                       [--quick] [--json OUT] [--solve-workers 1]
+
+For every problem of tests/bench/problem_families.py (seeded; 14 per family by default), in
+the same run and one after the other on one process each:
+  (i)  the yardstick (tests/bench/yardstick.py: multistart SLSQP, 30 starts, log rates);
+  (ii) `mountopt.solve(problem)`, the package's search through the public API, whatever it is
+       at the time (`design.solver.workers` set to --solve-workers, default 1, so both use
+       one process: a fair wall-time ratio).
+Each design is re-verified here with the numpy model (`optim.verify.verify` + the box) and its
+objective recomputed (`optim.objective`); solve's own `verified` flag is not trusted alone.
+
+Prints a row per problem, then per family and overall: the fraction of problems where solve
+is within 1 % of the best verified objective either method found (of those where one found a
+feasible design), median and worst ratio solve / best, the wall-time ratio solve / yardstick
+(median and range), and the count of problems where solve found nothing verified but the
+yardstick found a feasible design. Machine load (os.getloadavg) at start and end: the machine
+is shared, every time is noisy. --quick: 3 problems per family. Not collected by pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # as the CLI: small matrices, no BLAS threads
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import numpy as np  # noqa: E402  (after the BLAS thread settings)
+import problem_families  # noqa: E402
+import yardstick  # noqa: E402
+
+WITHIN = 0.01  # "within 1 %" of the best
+ABS_FLOOR = 1e-9  # objectives this close to 0 (rate_deviation at a feasible baseline) are 0
+QUICK_COUNT = 3
+
+
+@dataclass
+class Row:
+    name: str
+    family: str
+    kind: str
+    yard_objective: float | None
+    yard_feasible_starts: int
+    yard_starts: int
+    yard_wall_s: float
+    yard_cpu_s: float
+    solve_status: str
+    solve_reported_objective: float | None
+    solve_objective: float | None  # re-verified here; None if no design or it fails
+    solve_wall_s: float
+    solve_cpu_s: float
+    solve_note: str
+    best: float | None
+    ratio: float | None  # solve / best
+    within: bool | None  # None: neither found a design
+    time_ratio: float  # wall solve / yardstick
+    cpu_ratio: float  # CPU time solve / yardstick (this process; solve_workers 1)
+
+
+def reverify(dp, variables: dict | None) -> tuple[float | None, str]:
+    """A design's verified objective from its N/mm rates, or None with the reason."""
+    from mountopt.model import units
+    from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
+    from mountopt.optim.verify import bound_checks, verify
+
+    if not variables:
+        return None, "no design returned"
+    missing = [n for n in dp.names if n not in variables]
+    if missing:
+        return None, f"design lacks {missing[0]}"
+    k = np.array([units.rate(variables[n]) for n in dp.names])
+    v = verify(dp, k)
+    bounds_ok = all(c.satisfied for c in bound_checks(dp, k))
+    if not (v.satisfied and bounds_ok):
+        return None, f"fails re-verification (max violation {v.max_violation:.3g})"
+    return weighted_objective(dp, objective_terms(dp, k), objective_refs(dp)), ""
+
+
+def ratio_of(a: float, best: float) -> float:
+    if abs(best) <= ABS_FLOOR:
+        return 1.0 if abs(a) <= ABS_FLOOR else math.inf
+    return a / best
+
+
+def within(a: float, best: float) -> bool:
+    return a <= best + WITHIN * abs(best) + ABS_FLOOR
+
+
+def bench_one(p, starts: int, seed: int, solve_workers: int | None) -> Row:
+    from mountopt.optim.design import design_problem
+
+    import mountopt
+
+    problem = p.load()
+    yard = yardstick.run(problem, starts=starts, seed=seed, name=p.name)
+    data = copy.deepcopy(p.data)
+    if solve_workers is not None:
+        data["design"].setdefault("solver", {})["workers"] = solve_workers
+    solve_problem = mountopt.load(data, file=p.name)
+    t0, c0 = time.perf_counter(), cpu_time()
+    try:
+        res = mountopt.solve(solve_problem)
+        status, reported = str(getattr(res.status, "value", res.status)), res.objective
+        variables = res.variables if res.design_returned else None
+    except Exception as exc:  # a crash is a result of the search, recorded, not fatal
+        status, reported, variables = f"error: {type(exc).__name__}: {exc}"[:120], None, None
+    wall, cpu = time.perf_counter() - t0, cpu_time() - c0
+    sobj, note = reverify(design_problem(problem), variables)
+    found = [x for x in (yard.objective, sobj) if x is not None]
+    best = min(found) if found else None
+    r = ratio_of(sobj, best) if sobj is not None else None
+    w = within(sobj, best) if sobj is not None else (False if best is not None else None)
+    return Row(p.name, p.family, p.kind, yard.objective, yard.feasible_starts, yard.starts,
+               yard.wall_s, yard.cpu_s, status, reported, sobj, wall, cpu, note, best, r, w,
+               wall / yard.wall_s if yard.wall_s > 0 else math.inf,
+               cpu / yard.cpu_s if yard.cpu_s > 0 else math.inf)
+
+
+def fmt(x, spec=".6g") -> str:
+    return "-" if x is None else (f"{x:{spec}}" if math.isfinite(x) else "inf")
+
+
+HEADER = (f"{'problem':18} {'yardstick':>11} {'feas':>5} {'yard s':>7} {'solve status':>18} "
+          f"{'solve obj':>11} {'solve s':>7} {'solve/best':>10} {'≤1%':>4} {'t ratio':>7} "
+          f"{'cpu ratio':>9}")
+
+
+def print_row(r: Row) -> None:
+    print(f"{r.name:18} {fmt(r.yard_objective):>11} {r.yard_feasible_starts:>2}/{r.yard_starts:<2} "
+          f"{r.yard_wall_s:>7.1f} {r.solve_status[:18]:>18} {fmt(r.solve_objective):>11} "
+          f"{r.solve_wall_s:>7.1f} {fmt(r.ratio, '.4f'):>10} "
+          f"{'-' if r.within is None else ('yes' if r.within else 'NO'):>4} "
+          f"{r.time_ratio:>7.3f} {r.cpu_ratio:>9.3f}"
+          + (f"  ({r.solve_note})" if r.solve_note else ""), flush=True)
+
+
+def summary(rows: list[Row]) -> dict:
+    judged = [r for r in rows if r.within is not None]
+    ratios = [r.ratio for r in judged if r.ratio is not None]
+    times = [r.time_ratio for r in rows]
+    cpus = [r.cpu_ratio for r in rows]
+    return {
+        "problems": len(rows),
+        "judged": len(judged),  # one method at least found a verified design
+        "within_1pct": sum(bool(r.within) for r in judged),
+        "fraction_within_1pct": (sum(bool(r.within) for r in judged) / len(judged)
+                                 if judged else None),
+        "median_ratio": float(np.median(ratios)) if ratios else None,
+        "worst_ratio": float(max(ratios)) if ratios else None,
+        "time_ratio_median": float(np.median(times)) if times else None,
+        "time_ratio_min": float(min(times)) if times else None,
+        "time_ratio_max": float(max(times)) if times else None,
+        "cpu_ratio_median": float(np.median(cpus)) if cpus else None,
+        "cpu_ratio_min": float(min(cpus)) if cpus else None,
+        "cpu_ratio_max": float(max(cpus)) if cpus else None,
+        "solve_none_yardstick_feasible": sum(r.solve_objective is None
+                                             and r.yard_objective is not None for r in rows),
+        "yardstick_none_solve_feasible": sum(r.yard_objective is None
+                                             and r.solve_objective is not None for r in rows),
+        "neither": sum(r.within is None for r in rows),
+        "yard_wall_s": float(sum(r.yard_wall_s for r in rows)),
+        "solve_wall_s": float(sum(r.solve_wall_s for r in rows)),
+    }
+
+
+def print_summary(label: str, s: dict) -> None:
+    frac = "-" if s["fraction_within_1pct"] is None else f"{100 * s['fraction_within_1pct']:.0f} %"
+    print(f"{label:15} {s['within_1pct']}/{s['judged']} within 1 % ({frac}); "
+          f"solve/best median {fmt(s['median_ratio'], '.4f')}, worst "
+          f"{fmt(s['worst_ratio'], '.4f')}; time solve/yardstick median "
+          f"{fmt(s['time_ratio_median'], '.3f')} (range {fmt(s['time_ratio_min'], '.3f')}–"
+          f"{fmt(s['time_ratio_max'], '.3f')}), CPU median {fmt(s['cpu_ratio_median'], '.3f')} "
+          f"(range {fmt(s['cpu_ratio_min'], '.3f')}–{fmt(s['cpu_ratio_max'], '.3f')}); "
+          f"solve none but yardstick feasible: "
+          f"{s['solve_none_yardstick_feasible']}; yardstick none but solve feasible: "
+          f"{s['yardstick_none_solve_feasible']}; neither: {s['neither']}; total s "
+          f"yardstick {s['yard_wall_s']:.0f}, solve {s['solve_wall_s']:.0f}")
+
+
+def cpu_time() -> float:
+    """CPU seconds of this process and its waited-for children (forked solver workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def loadavg() -> str:
+    a = os.getloadavg()
+    return f"{a[0]:.2f} {a[1]:.2f} {a[2]:.2f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", choices=problem_families.FAMILIES, action="append")
+    ap.add_argument("--count", type=int, help="problems per family (default 14)")
+    ap.add_argument("--starts", type=int, default=yardstick.DEFAULT_STARTS)
+    ap.add_argument("--seed", type=int, default=0, help="generator and yardstick seed")
+    ap.add_argument("--quick", action="store_true", help=f"{QUICK_COUNT} problems per family")
+    ap.add_argument("--solve-workers", type=int, default=1,
+                    help="design.solver.workers for solve (0: leave the problem's)")
+    ap.add_argument("--json", metavar="OUT")
+    args = ap.parse_args(argv)
+    families = tuple(args.family or problem_families.FAMILIES)
+    count = args.count or (QUICK_COUNT if args.quick else None)
+    counts = {f: count for f in families} if count else None
+    problems = problem_families.generate(args.seed, families, counts)
+    workers = args.solve_workers or None
+    print(f"load average {loadavg()} (1, 5, 15 min) at start; {len(problems)} problems, "
+          f"seed {args.seed}, yardstick {args.starts} starts, solve workers "
+          f"{workers or '(problem default)'}", flush=True)
+    print(HEADER, flush=True)
+    rows = []
+    t0 = time.perf_counter()
+    for p in problems:
+        rows.append(bench_one(p, args.starts, args.seed, workers))
+        print_row(rows[-1])
+    print()
+    sums = {f: summary([r for r in rows if r.family == f]) for f in families}
+    for f in families:
+        print_summary(f, sums[f])
+    sums["all"] = summary(rows)
+    print_summary("all", sums["all"])
+    print(f"load average {loadavg()} (1, 5, 15 min) at end; bench wall "
+          f"{time.perf_counter() - t0:.0f} s")
+    if args.json:
+        Path(args.json).write_text(json.dumps(
+            {"seed": args.seed, "starts": args.starts, "solve_workers": workers,
+             "rows": [asdict(r) for r in rows], "summary": sums}, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
