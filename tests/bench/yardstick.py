@@ -393,7 +393,7 @@ def mode_sides(dp, k) -> dict:
     v = verify(dp, k)
     f = v.modes.frequencies_hz
     js = body_modes(v.modes, dp.body)
-    out = {"body_modes": {v.modes.names[j]: float(f[j]) for j in js}, "bands": []}
+    out = {"body_modes": [[j + 1, v.modes.names[j], float(f[j])] for j in js], "bands": []}
     for b in (c for c in declared_constraints(dp) if isinstance(c, Band)):
         mid = 0.5 * (b.lo_hz + b.hi_hz)  # the side a mode is on (it may sit on an edge)
         out["bands"].append({"band_hz": [b.lo_hz, b.hi_hz],
@@ -421,8 +421,8 @@ def print_result(r: YardstickResult) -> None:
     print(f"  starts within 1 % of the best: {within}")
     print("  rates N/mm: " + ", ".join(f"{n} {v:.4g}" for n, v in r.rates_n_per_mm.items()))
     modes = r.details.get("modes", {})
-    print("  body modes Hz: " + ", ".join(f"{n} {f:.3f}"
-                                         for n, f in modes.get("body_modes", {}).items()))
+    print("  body modes Hz: " + ", ".join(f"{j} {n} {f:.3f}"
+                                         for j, n, f in modes.get("body_modes", [])))
     for b in modes.get("bands", []):
         print(f"  band ({b['band_hz'][0]:.3f}, {b['band_hz'][1]:.3f}) Hz: {b['below']} below, "
               f"{b['above']} above")
@@ -447,11 +447,14 @@ def main(argv=None) -> int:
     ap.add_argument("--release", action="store_true", help="issue 28's release statement")
     ap.add_argument("--starts", type=int, default=DEFAULT_STARTS)
     ap.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    ap.add_argument("--maxiter", type=int, default=SLSQP_OPTIONS["maxiter"],
+                    help="SLSQP iterations per start")
     ap.add_argument("--json", metavar="OUT", help="write the result as JSON")
     args = ap.parse_args(argv)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at start")
     r = run(args.file, starts=args.starts, seed=args.seed,
-            statement="release" if args.release else "declared", name=args.file)
+            statement="release" if args.release else "declared", name=args.file,
+            options={**SLSQP_OPTIONS, "maxiter": args.maxiter})
     print_result(r)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at end")
     if args.json:
