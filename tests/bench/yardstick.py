@@ -441,6 +441,17 @@ def print_result(r: YardstickResult) -> None:
               + ", ".join(r.details["geometry_variables_at_baseline"]))
 
 
+def write_design(file, k, out) -> None:
+    """The problem file with only the rates changed to k (N/m), by the package's writer."""
+    from mountopt.optim.design import design_problem
+
+    import mountopt
+
+    problem = mountopt.load(file)
+    mountopt.Design.of(design_problem(problem), k).write(out, problem,
+                                                         header="yardstick.py best design")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("file")
@@ -450,6 +461,9 @@ def main(argv=None) -> int:
     ap.add_argument("--maxiter", type=int, default=SLSQP_OPTIONS["maxiter"],
                     help="SLSQP iterations per start")
     ap.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    ap.add_argument("--design-out", metavar="FILE",
+                    help="write the best design as a problem file (for `mountopt check "
+                         "--design FILE`)")
     args = ap.parse_args(argv)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at start")
     r = run(args.file, starts=args.starts, seed=args.seed,
@@ -457,6 +471,8 @@ def main(argv=None) -> int:
             options={**SLSQP_OPTIONS, "maxiter": args.maxiter})
     print_result(r)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at end")
+    if args.design_out and r.k is not None:
+        write_design(args.file, r.k, args.design_out)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(r.to_dict(), fh, indent=1, default=float)
