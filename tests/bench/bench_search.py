@@ -12,12 +12,14 @@ the same run and one after the other on one process each:
 Each design is re-verified here with the numpy model (`optim.verify.verify` + the box) and its
 objective recomputed (`optim.objective`); solve's own `verified` flag is not trusted alone.
 
-Prints a row per problem, then per family and overall: the fraction of problems where solve
-is within 1 % of the best verified objective either method found (of those where one found a
-feasible design), median and worst ratio solve / best, the wall-time ratio solve / yardstick
-(median and range), and the count of problems where solve found nothing verified but the
-yardstick found a feasible design. Machine load (os.getloadavg) at start and end: the machine
-is shared, every time is noisy. --quick: 3 problems per family. Not collected by pytest.
+Prints a row per problem (with, per band, how many body modes lie below/above it at the
+yardstick's best and at solve's design), then per family and overall: the fraction of
+problems where solve is within 1 % of the best verified objective either method found (of
+those where one found a feasible design), median and worst ratio solve / best, the wall-time
+and CPU-time ratios solve / yardstick (median and range), and the count of problems where
+solve found nothing verified but the yardstick found a feasible design. Machine load
+(os.getloadavg) at start and end: the machine is shared, every time is noisy. --quick: 3
+problems per family. Not collected by pytest.
 """
 
 from __future__ import annotations
@@ -67,6 +69,18 @@ class Row:
     within: bool | None  # None: neither found a design
     time_ratio: float  # wall solve / yardstick
     cpu_ratio: float  # CPU time solve / yardstick (this process; solve_workers 1)
+    yard_sides: str  # body modes below/above each band at the yardstick's best, e.g. "4/2"
+    solve_sides: str
+    yard_rates_n_per_mm: dict
+    solve_rates_n_per_mm: dict | None
+
+
+def sides(dp, k) -> str:
+    """'below/above' per declared band at design k (N/m), '' without a band."""
+    if k is None:
+        return ""
+    bands = yardstick.mode_sides(dp, k)["bands"]
+    return " ".join(f"{b['below']}/{b['above']}" for b in bands)
 
 
 def reverify(dp, variables: dict | None) -> tuple[float | None, str]:
@@ -99,6 +113,7 @@ def within(a: float, best: float) -> bool:
 
 
 def bench_one(p, starts: int, seed: int, solve_workers: int | None) -> Row:
+    from mountopt.model import units
     from mountopt.optim.design import design_problem
 
     import mountopt
@@ -117,7 +132,9 @@ def bench_one(p, starts: int, seed: int, solve_workers: int | None) -> Row:
     except Exception as exc:  # a crash is a result of the search, recorded, not fatal
         status, reported, variables = f"error: {type(exc).__name__}: {exc}"[:120], None, None
     wall, cpu = time.perf_counter() - t0, cpu_time() - c0
-    sobj, note = reverify(design_problem(problem), variables)
+    dp = design_problem(problem)
+    sobj, note = reverify(dp, variables)
+    sk = None if sobj is None else np.array([units.rate(variables[n]) for n in dp.names])
     found = [x for x in (yard.objective, sobj) if x is not None]
     best = min(found) if found else None
     r = ratio_of(sobj, best) if sobj is not None else None
@@ -125,7 +142,9 @@ def bench_one(p, starts: int, seed: int, solve_workers: int | None) -> Row:
     return Row(p.name, p.family, p.kind, yard.objective, yard.feasible_starts, yard.starts,
                yard.wall_s, yard.cpu_s, status, reported, sobj, wall, cpu, note, best, r, w,
                wall / yard.wall_s if yard.wall_s > 0 else math.inf,
-               cpu / yard.cpu_s if yard.cpu_s > 0 else math.inf)
+               cpu / yard.cpu_s if yard.cpu_s > 0 else math.inf,
+               sides(dp, yard.k), sides(dp, sk), yard.rates_n_per_mm,
+               None if sobj is None else {n: variables[n] for n in dp.names})
 
 
 def fmt(x, spec=".6g") -> str:
@@ -134,7 +153,7 @@ def fmt(x, spec=".6g") -> str:
 
 HEADER = (f"{'problem':18} {'yardstick':>11} {'feas':>5} {'yard s':>7} {'solve status':>18} "
           f"{'solve obj':>11} {'solve s':>7} {'solve/best':>10} {'≤1%':>4} {'t ratio':>7} "
-          f"{'cpu ratio':>9}")
+          f"{'cpu ratio':>9} {'sides y/s':>9}")
 
 
 def print_row(r: Row) -> None:
@@ -142,7 +161,8 @@ def print_row(r: Row) -> None:
           f"{r.yard_wall_s:>7.1f} {r.solve_status[:18]:>18} {fmt(r.solve_objective):>11} "
           f"{r.solve_wall_s:>7.1f} {fmt(r.ratio, '.4f'):>10} "
           f"{'-' if r.within is None else ('yes' if r.within else 'NO'):>4} "
-          f"{r.time_ratio:>7.3f} {r.cpu_ratio:>9.3f}"
+          f"{r.time_ratio:>7.3f} {r.cpu_ratio:>9.3f} "
+          f"{(r.yard_sides or '-') + ' ' + (r.solve_sides or '-'):>9}"
           + (f"  ({r.solve_note})" if r.solve_note else ""), flush=True)
 
 
