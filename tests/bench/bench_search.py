@@ -119,7 +119,12 @@ def bench_one(p, starts: int, seed: int, solve_workers: int | None) -> Row:
     import mountopt
 
     problem = p.load()
-    yard = yardstick.run(problem, starts=starts, seed=seed, name=p.name)
+    try:
+        yard = yardstick.run(problem, starts=starts, seed=seed, name=p.name)
+    except Exception as exc:  # recorded in the row, the other problems still run
+        print(f"{p.name}: yardstick failed: {type(exc).__name__}: {exc}", flush=True)
+        yard = yardstick.YardstickResult(p.name, "declared", None, {}, 0, starts, [], 0.0,
+                                         0.0, 0, 0, seed, {"error": str(exc)})
     data = copy.deepcopy(p.data)
     if solve_workers is not None:
         data["design"].setdefault("solver", {})["workers"] = solve_workers

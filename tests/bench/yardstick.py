@@ -135,8 +135,7 @@ class Evaluator:
         constraints = declared_constraints(dp)
         self.bands = [c for c in constraints if isinstance(c, Band)]
         self.others = [c for c in constraints if not isinstance(c, Band)]
-        self.band_width = sum(1 for lab in dp.system.dof_labels
-                              if lab.split(".")[0] == dp.body)
+        self.n_modes = dp.system.n
         self.tol = dp.spec.solver.verify_tol
         self.cache: dict[bytes, Point] = {}
         self.calls = 0
@@ -182,7 +181,7 @@ class Evaluator:
             raise RuntimeError(f"the declared constraints gave {len(margins)} checks here and "
                                f"{self.n_other} at the first point: the yardstick needs one "
                                "check per non-band constraint")
-        margins += self._band_margins(bands.checks)
+        margins += self._band_margins(bands)
         satisfied = others.satisfied and bands.satisfied
         if self.statement == "declared":
             from mountopt.optim.objective import objective_terms, weighted_objective
@@ -195,13 +194,23 @@ class Evaluator:
             value = self.release.objective(k)
         return Point(float(value), np.array(margins), bool(satisfied))
 
-    def _band_margins(self, checks) -> list[float]:
-        """One margin per mode of the body, per band, padded to the body's DOF count: a mode
-        that is no longer mostly the body's has no band check, as in verify."""
-        out, per_band = [], len(checks) // max(len(self.bands), 1)
+    def _band_margins(self, verification) -> list[float]:
+        """Per band, one margin per mode index (modes sorted by frequency): the band's check
+        for a mode of the body, BAND_PAD_MARGIN for any other mode (verify checks only the
+        body's modes). A fixed length, whichever modes are the body's at this design."""
+        from mountopt.optim.design import body_modes
+
+        js = body_modes(verification.modes, self.dp.body)
+        checks, n = verification.checks, self.n_modes
+        if len(checks) != len(js) * len(self.bands):
+            raise RuntimeError(f"{len(checks)} band checks for {len(js)} body modes and "
+                               f"{len(self.bands)} bands: expected one per body mode and band")
+        out = []
         for b in range(len(self.bands)):
-            own = [scaled(c) for c in checks[b * per_band:(b + 1) * per_band]]
-            out += own + [BAND_PAD_MARGIN] * (self.band_width - len(own))
+            row = [BAND_PAD_MARGIN] * n
+            for j, c in zip(js, checks[b * len(js):(b + 1) * len(js)], strict=True):
+                row[j] = scaled(c)
+            out += row
         return out
 
     def verified_objective(self, k) -> float | None:
