@@ -234,12 +234,16 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help=f"{QUICK_COUNT} problems per family")
     ap.add_argument("--solve-workers", type=int, default=1,
                     help="design.solver.workers for solve (0: leave the problem's)")
+    ap.add_argument("--names", nargs="+", metavar="NAME",
+                    help="only these generated problems (e.g. rigid6_00 limits_windows_01)")
     ap.add_argument("--json", metavar="OUT")
     args = ap.parse_args(argv)
     families = tuple(args.family or problem_families.FAMILIES)
     count = args.count or (QUICK_COUNT if args.quick else None)
     counts = {f: count for f in families} if count else None
     problems = problem_families.generate(args.seed, families, counts)
+    if args.names:
+        problems = [p for p in problems if p.name in set(args.names)]
     workers = args.solve_workers or None
     print(f"load average {loadavg()} (1, 5, 15 min) at start; {len(problems)} problems, "
           f"seed {args.seed}, yardstick {args.starts} starts, solve workers "
