@@ -420,6 +420,21 @@ class GlobalStage:
     wall_time_s: float = 0.0
     candidates: tuple[Candidate, ...] = field(default_factory=tuple)
 
+    def report_lines(self) -> list[str]:
+        """Plain lines for the printed and written reports."""
+        if not self.applicable:
+            return [f"global stage not run: {self.reason} (the IPOPT multistart runs instead)"]
+        out = [f"global stage: {self.starts} local searches on the numpy model ({self.verified} "
+               f"ended verified), {self.hops} basin-hopping restarts, {self.wall_time_s:.1f} s; "
+               "each case's best polished by IPOPT"]
+        for c in self.candidates:
+            case = "nearer sides" if c.below is None else f"{c.below} below the band"
+            hops = ("no hops (too far behind)" if c.improvements is None
+                    else f"{c.improvements} improving hop(s)")
+            state = "" if c.verified else ", not verified (least violating end)"
+            out.append(f"  {case}: {c.objective:.6g}, {hops}{state}")
+        return out
+
     def to_dict(self) -> dict:
         return {"applicable": self.applicable, "reason": self.reason,
                 "method": (f"SLSQP on the numpy model with exact gradients: per side case the "

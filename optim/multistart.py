@@ -185,6 +185,9 @@ def report_lines(stats) -> list[str]:
     cases = stats.cases if stats is not None else None
     for p in (cases.cases_pruned or []) if cases is not None else []:
         out.append(f"pruned case '{p['case']}': {p['reason']}")
+    stage = stats.global_stage if stats is not None else None
+    if stage is not None:
+        out += stage.report_lines()
     m = stats.multistart if stats is not None else None
     if m is None:
         return out
