@@ -479,13 +479,34 @@ def _case_of(form, cases, k):
 
 
 def _polish(solver: CaseSolver, search: Search) -> None:
-    """IPOPT from each case best of the global stage, in the side case it lies in."""
+    """IPOPT from each case best of the global stage, in the side case it lies in. Where
+    IPOPT's polish ends more than SLSQP_MARGIN worse than the (verified) case best it started
+    from, that design stands as SLSQP's: `optimal` if SLSQP converged there, else
+    `optimal_inaccurate` (verified, no KKT point confirmed)."""
     form = solver.form
-    tasks = [(case, c.k) for c in search.stage.candidates
+    tasks = [(case, c) for c in search.stage.candidates
              if (case := _case_of(form, search.cases, c.k)) is not None]
-    extra = list(parallel.ordered_map(lambda t: solver.verified(t[0], form.start_point(t[1])),
+    extra = list(parallel.ordered_map(lambda t: solver.verified(t[0], form.start_point(t[1].k)),
                                       tasks, parallel.workers(len(tasks), search.workers)))
     _keep_better(search, extra)
+    current = {r.case: r for r in search.runs}
+    slsqp = [_slsqp_run(solver, case, c) for case, c in tasks if c.verified and (
+        not _verified_optimum(current[case.description])
+        or c.objective < current[case.description].objective * (1 - SLSQP_MARGIN))]
+    _keep_better(search, slsqp)
+
+
+SLSQP_MARGIN = 1e-4  # IPOPT's polish stands unless SLSQP's design is this much better
+
+
+def _slsqp_run(solver: CaseSolver, case: SideCase, candidate) -> CaseRun:
+    """A global-stage design as a run of its case (verified afresh)."""
+    end = candidate.slsqp
+    status = Status.OPTIMAL if end.converged else Status.OPTIMAL_INACCURATE
+    raw = CaseSolve(solver.form.start_point(candidate.k), float("nan"), 0.0,
+                    f"SLSQP on the numpy model (global stage): {end.message}",
+                    end.iterations, status, None)
+    return solver.run_of(case, raw)
 
 
 RETRY_STARTS = 4  # starts a locally infeasible case is retried from

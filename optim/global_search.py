@@ -24,11 +24,10 @@ Constraints, each a margin ≥ 0 relative to its limit as the verification's: th
 every mode the excited body dominates (decided at each evaluation, as `verify` decides it),
 as the distance beyond the nearer edge or, in a side case, beyond the edge of its side (the
 `below` lowest body modes below the band, the others above); a window on the mode that
-carries its label, decided by kinetic energy at the start of each local search (as `verify`
-decides it) and then followed by shape from accepted iterate to accepted iterate
-(`optim.mode_tracking`), so a near-tie of KEF between two coupled modes cannot hand the label
-over between two evaluations; deflection limits on ±d; compliance and the DSR limit on their
-values.
+carries its label by kinetic energy (as `verify` decides it), followed by shape from accepted
+iterate to accepted iterate through near-ties of KEF (`optim.mode_tracking`), so two coupled
+modes cannot hand a label back and forth between two evaluations; deflection limits on ±d;
+compliance and the DSR limit on their values.
 
 Objective terms: dsr_idle, mount_force_sum (each mount's force amplitude, whose gradient has a
 direct part through the mount's own rate and one through the response: Bᵀ Z⁻¹ B, one solve
@@ -51,7 +50,8 @@ from mountopt.optim.constraints import Band, Compliance, Constraint, Deflection,
 from mountopt.optim.design import DesignProblem, identify
 from mountopt.optim.mode_tracking import ModeTracker
 
-STARTS = 8  # Sobol starts per side case, after the 8 axis patterns
+STARTS = 48  # Sobol starts over all side cases (at least MIN_STARTS per case), after the
+MIN_STARTS = 8  # 8 axis patterns of each case
 HOPS = 12  # basin-hopping restarts from each case's best
 CHAIN_RATIO = 4.0  # cases whose best is within this × the best of all get the hops
 HOP = 0.3  # their perturbation, uniform in ln k (±35 % of each rate)
@@ -59,6 +59,7 @@ PATTERN_END = 0.85  # an axis pattern puts each rate this far (in ln k) towards 
 SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box differently
 MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
 FTOL = 1e-8  # SLSQP's objective tolerance
+CONFIRM_ITER = 500  # ... and its iterations for the last run from each case's best
 OBJECTIVE_TERMS = ("dsr_idle", "mount_force_sum", "rate_deviation")
 SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax)
 
@@ -282,8 +283,10 @@ class _State:
         if self._ident is None:
             m = self.model
             if m.tracker is not None and m.tracker.reference:
-                self._ident = m.tracker.match(self.modes.shapes,
-                                              np.flatnonzero(self.modes.of_body(m.body)))
+                shapes = self.modes.shapes
+                kef = 100 * shapes * (m.mass @ shapes)
+                self._ident = m.tracker.labels(kef, shapes,
+                                               np.flatnonzero(self.modes.of_body(m.body)))
             else:
                 full = solve_modes(m.system, stiffness=self.modes.stiffness)
                 self._ident = identify(m.system, full, m.body)
@@ -395,6 +398,16 @@ class _IdleTerms:
 
 
 @dataclass(frozen=True)
+class SlsqpEnd:
+    """SLSQP's last word on a candidate: converged to a KKT point (and verified), its message
+    and iterations."""
+
+    converged: bool
+    message: str
+    iterations: int
+
+
+@dataclass(frozen=True)
 class Candidate:
     """The best verified design of one side case after its chain: rates (N/m), numpy objective,
     the case (body modes below the band; None: no band case) and the hops that improved it."""
@@ -404,6 +417,7 @@ class Candidate:
     below: int | None = None
     improvements: int | None = 0  # None: no hops (its case was too far behind)
     verified: bool = True  # False: no search in its case ended verified; the least violating
+    slsqp: SlsqpEnd | None = None  # how SLSQP ended at it (verified candidates)
 
 
 @dataclass(frozen=True)
@@ -438,13 +452,17 @@ class GlobalStage:
     def to_dict(self) -> dict:
         return {"applicable": self.applicable, "reason": self.reason,
                 "method": (f"SLSQP on the numpy model with exact gradients: per side case the "
-                           f"8 axis patterns and {STARTS} scrambled Sobol points (seed {SEED}), "
+                           f"8 axis patterns and {STARTS} scrambled Sobol points (seed {SEED}; "
+                           f"at least {MIN_STARTS} per case), "
                            f"the declared start, then {HOPS} basin-hopping restarts (±{HOP:g} "
                            "in ln k) from each case's best" if self.applicable else "not run"),
                 "local_searches": self.starts, "verified": self.verified, "hops": self.hops,
                 "evaluations": self.evaluations, "wall_time_s": self.wall_time_s,
                 "case_bests": [{"below": c.below, "objective": c.objective,
-                                "verified": c.verified, "improving_hops": c.improvements}
+                                "verified": c.verified, "improving_hops": c.improvements,
+                                "slsqp": None if c.slsqp is None else {
+                                    "converged": c.slsqp.converged, "message": c.slsqp.message,
+                                    "iterations": c.slsqp.iterations}}
                                for c in self.candidates],
                 "note": (f"basin hopping only in the cases whose best is within {CHAIN_RATIO:g} × "
                          "the best of all (improving_hops null: none ran): a heuristic, not a "
@@ -452,9 +470,11 @@ class GlobalStage:
 
 
 def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 below: int | None = None):
+                 below: int | None = None, *, result: bool = False,
+                 max_iter: int | None = None):
     """One SLSQP run from x0 in the log box (with `below` engine modes held below the band, or
-    each on its nearer side when None); returns its end point (clipped to the box)."""
+    each on its nearer side when None); returns its end point (clipped to the box), with
+    result=True also scipy's OptimizeResult."""
     from scipy.optimize import minimize
 
     model.below = below
@@ -463,8 +483,10 @@ def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndar
         res = minimize(model.fun, x0, jac=model.jac, method="SLSQP",
                        bounds=list(zip(lo, hi, strict=True)),
                        constraints=[{"type": "ineq", "fun": model.cons, "jac": model.cons_jac}],
-                       options={"maxiter": MAX_ITER, "ftol": FTOL}, callback=model.accept)
-    return np.clip(res.x, lo, hi)
+                       options={"maxiter": max_iter or MAX_ITER, "ftol": FTOL},
+                       callback=model.accept)
+    x = np.clip(res.x, lo, hi)
+    return (x, res) if result else x
 
 
 def axis_patterns(dp: DesignProblem, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
@@ -500,9 +522,10 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
         counts: list[int | None] = (None,), starts: int = STARTS, hops: int = HOPS,
         workers: int = 1, seed: int = SEED) -> GlobalStage:
     """The global stage over the rate box (lo, hi) in N/m: in every side case (`counts`: how
-    many body modes lie below the band), local searches from the axis patterns and `starts`
-    Sobol points, plus one from the declared start with each mode on its nearer side; then a
-    chain of `hops` perturbed restarts from each case's best (monotonic basin hopping).
+    many body modes lie below the band), local searches from the axis patterns and
+    max(MIN_STARTS, starts / cases) Sobol points, plus one from the declared start with each
+    mode on its nearer side; then a chain of `hops` perturbed restarts from each case's best
+    (monotonic basin hopping).
     verifier(k) -> (satisfied, objective, relative violation): the numpy verification that
     decides which end points count. Returns each case's best verified design, best first."""
     from mountopt.optim import multistart, parallel
@@ -514,10 +537,11 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
     model = SmoothModel(dp, constraints, refs)
     lo, hi = np.log(box[0]), np.log(np.maximum(box[1], box[0]))
     x_start = np.log(np.clip(dp.start, box[0], box[1]))
+    per_case = max(MIN_STARTS, -(-starts // len(counts)))  # ceil: every case the same
     tasks = [(None, x_start)] + [
         (m, x0) for i, m in enumerate(counts)
         for x0 in axis_patterns(dp, lo, hi) + list(np.log(multistart.starts(
-            *box, starts, seed=seed + i)))]
+            *box, per_case, seed=seed + i)))]
 
     def search(task):
         m, x0 = task
@@ -562,8 +586,21 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
 
     done = list(parallel.ordered_map(chain, chains, parallel.workers(len(chains), workers)))
     done += [(m, k, v, 0, None) for m, (k, v) in left.items()]
-    candidates = sorted((Candidate(k, float(v), m, improved)
-                         for m, k, v, _, improved in done), key=lambda c: c.objective)
+
+    def confirm(item):
+        """SLSQP once more from a case's best: its own word on whether that is a KKT point
+        (the candidate then stands as a solver's optimum if IPOPT's polish does not beat it)."""
+        m, k, value, evals, improved = item
+        x, res = local_search(model, np.log(k), lo, hi, m, result=True,
+                              max_iter=CONFIRM_ITER)
+        ok, v, _ = verifier(np.exp(x))
+        if ok and v <= value * (1 + 1e-9):
+            k, value = np.exp(x), v
+        return Candidate(k, float(value), m, improved, True,
+                         SlsqpEnd(bool(res.success and ok), str(res.message), int(res.nit)))
+
+    candidates = sorted(parallel.ordered_map(confirm, done, parallel.workers(len(done), workers)),
+                        key=lambda c: c.objective)
     candidates += [Candidate(k, float(v), m, None, False) for m, (k, v, _) in closest.items()]
     return GlobalStage(True, "", len(tasks), sum(1 for e in ends if e[2]), hops * len(chains),
                        sum(e[5] for e in ends) + sum(d[3] for d in done),

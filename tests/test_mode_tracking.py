@@ -51,3 +51,5 @@ def test_a_label_stays_with_its_mode_through_a_kef_tie():
     start = tracker.start(m0)
     tracker.accept(m0.shapes, start)
     assert tracker.match(m1.shapes, range(2)) == start  # each label keeps its mode
+    # ... and the sticky assignment too: at the tie both assignments hold the same energy
+    assert tracker.labels(m1.kef, m1.shapes, range(2)) == start
