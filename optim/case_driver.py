@@ -11,8 +11,8 @@ The strategy, one step each (`solve`):
 3. one local solve per case from the declared start (phase 1 brings the start onto the case's
    side); a locally infeasible case is retried from spread-out starts;
 4. more starts: the global stage on the numpy model (`optim.global_search`) and IPOPT from
-   each case's best design it finds, or, where that stage does not apply, the IPOPT multistart
-   per case (`optim.multistart`);
+   each case's best design it finds (where that stage applies), then the IPOPT multistart in
+   the cases still promising (`optim.multistart`);
 5. without a verified design, every choice of which labelled modes go below the band;
 6. select: the best verified design (every run is verified by the numpy model as it ends),
    with the distinct optima clustered and everything done reported.
@@ -289,8 +289,9 @@ def solve_each_case(solver: CaseSolver, search: Search) -> None:
 
 
 def more_starts(solver: CaseSolver, search: Search) -> None:
-    """Step 4: the global stage and IPOPT from its case bests; where it does not apply, the
-    IPOPT multistart. Nothing once a verified design meets the convex lower bound."""
+    """Step 4: the global stage and IPOPT from its case bests (where it applies), then the
+    IPOPT multistart in the cases still promising. No global stage once a verified design
+    meets the convex lower bound (the multistart then says so)."""
     opts = solver.opts
     if opts.starts <= 1 or opts.backend is not None:
         return
@@ -301,8 +302,7 @@ def more_starts(solver: CaseSolver, search: Search) -> None:
         search.stage = _global_stage(solver, search)
         if search.stage.applicable:
             _polish(solver, search)
-            return
-    _multistart(solver, search)
+    _multistart(solver, search)  # then IPOPT's own starts in the cases still promising
 
 
 def every_subset(solver: CaseSolver, search: Search) -> None:
