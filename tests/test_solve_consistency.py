@@ -115,13 +115,14 @@ def test_no_design_is_written_when_no_case_gives_one(tmp_path, capsys):
 def test_an_unconverged_verified_design_is_labelled_as_such(tmp_path, capsys):
     # 3 IPOPT iterations per case: every case stops at the limit. The least-violating point
     # meets every constraint, so it is returned, but as "returned", not "optimum", and the
-    # message says why, instead of "no case gave a design that passed verification".
+    # message says why, instead of "no case gave a design that passed verification". One start
+    # per case: no global stage, whose SLSQP would find a converged design by itself.
     from mountopt.cli import main
 
     data = copy.deepcopy(read_yaml(PROBLEMS / "paper_16dof.yaml"))
     data["design"]["solver"] = {"workers": 1, "max_iter": 3}
     path = _write(tmp_path, data, "three_iterations")
-    code = main(["solve", str(path), "--json", "--out", str(tmp_path)])
+    code = main(["solve", str(path), "--starts", "1", "--json", "--out", str(tmp_path)])
     payload = __import__("json").loads(capsys.readouterr().out)
     assert code == 1
     assert payload["status"] == "limit" and payload["solver_status"] == "limit"
