@@ -20,6 +20,37 @@ the command's `--json` payload and whose `from_dict` reads one back. The physics
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
+
+
+def _checkout_root() -> Path | None:
+    """The repository root when this package is the checkout's mountopt/ folder, else None.
+
+    The checkout keeps model/ and optim/ beside mountopt/ (installed as mountopt.model and
+    mountopt.optim via package-dir). Python run from the repository root (`python -c`, `-m`,
+    the service's workers) finds this folder before the installed package, and without this
+    mountopt.model would not exist. The installed package has model/ inside it, so nothing
+    changes there; a folder with a stray model/ beside a mountopt/ is not a checkout unless
+    its pyproject.toml names this project.
+    """
+    here = Path(__file__).resolve().parent
+    root = here.parent
+    if (here / "model").is_dir():
+        return None
+    if not all((root / name / "__init__.py").is_file() for name in ("model", "optim")):
+        return None
+    try:
+        project = (root / "pyproject.toml").read_text(encoding="utf-8")
+    except OSError:
+        return None
+    return root if 'name = "mountopt"' in project else None
+
+
+_ROOT = _checkout_root()
+if _ROOT is not None:
+    # After this folder: mountopt.X is mountopt/X first, so only model and optim (which
+    # mountopt/ does not have) resolve in the root.
+    __path__.append(str(_ROOT))  # noqa: F821 - set by the import system for a package
 
 _EXPORTS = {
     "load": "mountopt.analysis",

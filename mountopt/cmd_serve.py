@@ -162,14 +162,27 @@ def _url_host(host: str) -> str:
 
 
 class Supervisor:
-    """Keeps n worker processes running: one that dies (killed, crashed) is started again."""
+    """Keeps n worker processes running: one that dies (killed, crashed) is started again.
+
+    A worker says `worker ... ready` on stderr once it can take jobs; the supervisor forwards
+    each worker's stderr to its own and watches for that line. A slot whose worker died
+    CRASH_LOOP times in a row before it was ready is crash-looping (an import error, a bad
+    data folder): `health()` then says so, with the worker's last stderr line, and /healthz
+    answers 503.
+    """
 
     RESTART_GAP_S = 1.0  # a worker that keeps dying at start must not spin
+    CRASH_LOOP = 3  # deaths before ready, in a row, that make a slot unhealthy
 
     def __init__(self, argv: list[str], n: int):
         self.argv, self.n = argv, n
         self.procs: list[subprocess.Popen | None] = [None] * n
         self._started = [0.0] * n
+        self._ready = [False] * n
+        self._early_deaths = [0] * n  # consecutive deaths before ready, per slot
+        self._restarts = 0
+        self._last_exit: list[tuple[int, str] | None] = [None] * n  # (code, last stderr line)
+        self._last_line = [""] * n
         self._halt = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="worker-supervisor", daemon=True)
         self._lock = threading.Lock()
@@ -181,19 +194,72 @@ class Supervisor:
         with self._lock:
             return [p.pid for p in self.procs if p is not None and p.poll() is None]
 
+    def health(self) -> dict:
+        """{healthy, ready, restarts, problem}: problem is None or why the workers are not
+        able to run jobs."""
+        with self._lock:
+            ready = sum(1 for i, p in enumerate(self.procs)
+                        if p is not None and p.poll() is None and self._ready[i])
+            looping = [i for i in range(self.n) if self._early_deaths[i] >= self.CRASH_LOOP]
+            problem = None
+            if looping:
+                i = looping[0]
+                code, line = self._last_exit[i] or (None, "")
+                problem = (f"{len(looping)} of {self.n} worker(s) cannot start: worker {i} "
+                           f"exited {self._early_deaths[i]} times in a row before it was ready "
+                           f"(last exit code {code}{': ' + line if line else ''}); see the "
+                           "server's stderr")
+            return {"healthy": problem is None, "ready": ready, "restarts": self._restarts,
+                    "problem": problem}
+
     def _loop(self) -> None:
         # workers are started from this thread, which lives as long as the server: their
         # PR_SET_PDEATHSIG fires when it (the server) goes
         while not self._halt.is_set():
             with self._lock:
                 for i, proc in enumerate(self.procs):
+                    if proc is not None and proc.poll() is not None and \
+                            self._last_exit[i] is None:
+                        self._record_exit(i, proc)
                     if (proc is None or proc.poll() is not None) and \
                             time.monotonic() - self._started[i] > self.RESTART_GAP_S:
-                        self.procs[i] = subprocess.Popen(self.argv, preexec_fn=_die_with_parent,
-                                                         stdin=subprocess.DEVNULL,
-                                                         env=_worker_env())
-                        self._started[i] = time.monotonic()
+                        self._restarts += proc is not None
+                        self._spawn(i)
             self._halt.wait(0.2)
+
+    def _spawn(self, i: int) -> None:
+        proc = subprocess.Popen(self.argv, preexec_fn=_die_with_parent,
+                                stdin=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                env=_worker_env())
+        self.procs[i], self._started[i] = proc, time.monotonic()
+        self._ready[i], self._last_exit[i], self._last_line[i] = False, None, ""
+        threading.Thread(target=self._forward, args=(i, proc), daemon=True,
+                         name=f"worker-{i}-stderr").start()
+
+    def _record_exit(self, i: int, proc: subprocess.Popen) -> None:
+        # the stderr thread may still be reading the last lines: give it a moment
+        deadline = time.monotonic() + 0.5
+        while proc.stderr is not None and not proc.stderr.closed and \
+                time.monotonic() < deadline:
+            time.sleep(0.02)
+        self._last_exit[i] = (proc.returncode, self._last_line[i])
+        self._early_deaths[i] = 0 if self._ready[i] else self._early_deaths[i] + 1
+
+    def _forward(self, i: int, proc: subprocess.Popen) -> None:
+        """Copy a worker's stderr to the server's, noting its `ready` line and its last line."""
+        with contextlib.suppress(OSError, ValueError):
+            for raw in proc.stderr:
+                line = raw.decode(errors="replace")
+                sys.stderr.write(line)
+                sys.stderr.flush()
+                text = line.strip()
+                if text:
+                    self._last_line[i] = text[:300]
+                    if text.startswith("worker ") and text.endswith(" ready"):
+                        self._ready[i] = True
+                        self._early_deaths[i] = 0
+        with contextlib.suppress(OSError):
+            proc.stderr.close()
 
     def stop(self, grace_s: float = 10.0) -> None:
         self._halt.set()

@@ -64,10 +64,17 @@ def create_app(settings: Settings) -> FastAPI:
 
     @app.get("/healthz", tags=["service"])
     def healthz():
+        """200 when the service can run jobs; 503 with `problem` when its workers cannot
+        start (they die before they are ready, again and again)."""
         supervisor = getattr(app.state, "supervisor", None)
-        return {"status": "ok", "jobs": store.counts(), "workers": settings.workers,
+        health = supervisor.health() if supervisor else {"healthy": True, "problem": None}
+        body = {"status": "ok" if health["healthy"] else "unhealthy",
+                "problem": health["problem"], "jobs": store.counts(),
+                "workers": settings.workers,
+                "workers_ready": health.get("ready"), "worker_restarts": health.get("restarts"),
                 "worker_pids": supervisor.pids() if supervisor else [],
                 "executor": "dask" if settings.dask_scheduler else "local processes"}
+        return JSONResponse(body, status_code=200 if health["healthy"] else 503)
 
     @v1.get("/schema", tags=["problems"])
     def schema():
