@@ -21,14 +21,18 @@ MAX_LOAD_G = 8.0  # durability load cases reach 3–5 g; 9.81 is m/s² written a
 IDLE_RPM = (300.0, 3000.0)
 CRANK_RADIUS_MM = (5.0, 200.0)
 RADIAN_TOL = 5e-4  # |angle − kπ/4| below this: a radian value written as degrees
+MAX_FIRST_MODE_HZ = 60.0  # mount-system rigid-body modes are 5–25 Hz; ×31.6 for N/m
+MAX_MASS_KG = 20_000.0  # a heavy truck's frame; a 150 kg engine in grams is 150 000
+MAX_RATIO = 10.0  # static/dynamic rates are 0.5–1, rate links and isolation bands √2–3
+FAR_MM = 10 * MIN_POINT_SPREAD_MM  # attachments this far out: the file is in mm
 
 
 def unit_warnings(problem) -> list[str]:
     """Every warning for the problem, each "file: key: value: what looks wrong"."""
     spec, where = problem.spec, str(problem.path)
-    found = (_point_spread(spec) + _dsr_point(spec) + _loss_factors(spec) + _load_factors(spec)
-             + _excitation(spec) + _radian_angles(spec) + _inertias(spec)
-             + _lowest_frequency(problem))
+    found = (_point_spread(spec) + _metre_points(spec) + _dsr_point(spec) + _loss_factors(spec)
+             + _load_factors(spec) + _excitation(spec) + _radian_angles(spec) + _inertias(spec)
+             + _masses(spec) + _ratios(spec) + _lowest_frequency(problem))
     return [f"{where}: {key}: {value}: {why}" for key, value, why in found]
 
 
@@ -47,6 +51,56 @@ def _point_spread(spec) -> list[tuple]:
                         f"{spread:.3g} mm of each other; point_mm is in mm (metres, e.g. 0.45 "
                         "for 450 mm, give near-0 Hz modes)"))
     return out
+
+
+def _near_origin(point) -> bool:
+    """Every coordinate within MIN_POINT_SPREAD_MM of the origin, and not the origin itself
+    (a frame whose origin is the point is a choice, not a slip)."""
+    return any(point) and max(abs(v) for v in point) < MIN_POINT_SPREAD_MM
+
+
+def _metre_points(spec) -> list[tuple]:
+    """One CG or attachment point written in metres among a body's points in mm: it lies
+    within a few mm of the origin while the body's other points are far from it."""
+    out = []
+    for body_name, body in spec.bodies.items():
+        points = [(f"elements.{n}.point_mm", el.point_mm) for n, el in spec.elements.items()
+                  if body_name in (el.body, el.to)]
+        points.append((f"bodies.{body_name}.cg_mm", body.cg_mm))
+        for key, point in points:
+            others = [math.dist(q, (0, 0, 0)) for k, q in points if k != key]
+            if _near_origin(point) and others and min(others) > FAR_MM:
+                out.append((key, list(point),
+                            f"every coordinate within {MIN_POINT_SPREAD_MM:g} mm of the origin "
+                            f"while the other points of body '{body_name}' are at least "
+                            f"{min(others):.0f} mm from it: {key.rsplit('.', 1)[1]} is in mm, "
+                            "not metres"))
+    return out
+
+
+def _masses(spec) -> list[tuple]:
+    return [(f"bodies.{n}.mass_kg", b.mass_kg,
+             f"above {MAX_MASS_KG:g} kg: mass_kg is in kg (grams?)")
+            for n, b in spec.bodies.items() if b.mass_kg > MAX_MASS_KG]
+
+
+def _ratios(spec) -> list[tuple]:
+    """Ratios far from 1: a percentage (static_ratio: 70) or a misplaced factor."""
+    found = [(f"elements.{n}.static_ratio", el.static_ratio, "static / dynamic rate")
+             for n, el in spec.elements.items() if el.static_ratio is not None]
+    if spec.load_cases is not None:
+        found.append(("load_cases.static_ratio", spec.load_cases.static_ratio,
+                      "static / dynamic rate"))
+    design = spec.design
+    if design is not None:
+        found += [(f"design.links[{i}].ratio", link.ratio, "rate(a) / rate(b)")
+                  for i, link in enumerate(design.links) if link.kind == "ratio"]
+        iso = design.constraints.isolation
+        if iso is not None:
+            found.append(("design.constraints.isolation.ratio", iso.ratio,
+                          "the band's frequency ratio"))
+    return [(key, v, f"above {MAX_RATIO:g}: {what} is a ratio, not a percentage "
+             "(0.67 for 67 %)") for key, v, what in found if v > MAX_RATIO]
 
 
 def _dsr_point(spec) -> list[tuple]:
@@ -142,8 +196,12 @@ def _lowest_frequency(problem) -> list[tuple]:
     if lam[0] <= 1e-10 * lam[-1]:
         return []  # a DOF held by no spring: that check names it
     f = math.sqrt(float(lam[0])) / (2 * math.pi)
-    if f >= MIN_FREQUENCY_HZ:
-        return []
-    return [("elements", f"first mode {f:.3g} Hz",
-             f"below {MIN_FREQUENCY_HZ:g} Hz: rates are in N/mm (not kN/mm), lengths in mm, "
-             "masses in kg")]
+    if f < MIN_FREQUENCY_HZ:
+        return [("elements", f"first mode {f:.3g} Hz",
+                 f"below {MIN_FREQUENCY_HZ:g} Hz: rates are in N/mm (not kN/mm), lengths in "
+                 "mm, masses in kg")]
+    if f > MAX_FIRST_MODE_HZ:
+        return [("elements", f"first mode {f:.3g} Hz",
+                 f"above {MAX_FIRST_MODE_HZ:g} Hz, where no mount system's rigid-body modes "
+                 "are: rates are in N/mm (not N/m), masses in kg (not tonnes)")]
+    return []

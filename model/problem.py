@@ -120,9 +120,16 @@ _FLOAT = re.compile(r"""^(?:[-+]?(?:\.[0-9]+|[0-9]+\.[0-9]*)(?:[eE][-+]?[0-9]+)?
     |[-+]?[0-9]+[eE][-+]?[0-9]+
     |[-+]?\.(?:inf|Inf|INF)
     |\.(?:nan|NaN|NAN))$""", re.X)
-# the number resolvers replaced in place: the other implicit types, and their order, unchanged
+_BOOL_TAG = "tag:yaml.org,2002:bool"
+# YAML 1.2 core booleans: true and false only. YAML 1.1 also reads yes/no/on/off (and y/n in
+# some readers) as booleans, so `name: no` became False; here they are text, and a key that
+# wants a boolean refuses them by name (model.schema.Flag).
+_BOOL = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
+# the number and boolean resolvers replaced in place: the other implicit types, and their
+# order, unchanged
 _UniqueKeyLoader.yaml_implicit_resolvers = {
-    first: [(tag, {_FLOAT_TAG: _FLOAT, _INT_TAG: _INT}.get(tag, rx)) for tag, rx in resolvers]
+    first: [(tag, {_FLOAT_TAG: _FLOAT, _INT_TAG: _INT, _BOOL_TAG: _BOOL}.get(tag, rx))
+            for tag, rx in resolvers]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
 for _first in "0123456789-+.":  # a first character 1.1 resolved differently (".5", "-.5")
@@ -333,7 +340,31 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
         errs += _element_errors(file, f"elements.{name}", e, spec)
     errs += _reference_errors(file, spec)
     errs += _variable_rate_errors(file, spec)
+    errs += _objective_errors(file, spec)
     errs += _tolerance_errors(file, spec)
+    return errs
+
+
+# what each objective term is computed from (every declared term is, whatever its weight)
+_OBJECTIVE_NEEDS = {"dsr_idle": ("dsr", "excitation"), "mount_force_peak": ("excitation",),
+                    "mount_force_sum": ("excitation",), "deflection_total": ("load_cases",),
+                    "deflection_max": ("load_cases",)}
+
+
+def _objective_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    """An objective term needs the sections it is computed from (a dsr_idle objective without
+    a `dsr:` point would fail inside the solver)."""
+    if spec.design is None:
+        return []
+    errs = []
+    for term in spec.design.objective:
+        missing = [s for s in _OBJECTIVE_NEEDS.get(term, ()) if getattr(spec, s) is None]
+        if missing:
+            errs.append(ProblemError(file, f"design.objective.{term}",
+                                     spec.design.objective[term],
+                                     f"needs a `{'`, `'.join(f'{m}:' for m in missing)}` "
+                                     f"section (the term is computed from it); declare it or "
+                                     "use another term"))
     return errs
 
 
@@ -625,8 +656,11 @@ def _with_design_data(problem: Problem, design) -> dict:
 
     from mountopt.model.system import LOCAL_AXES
 
+    design = _as_design(design)
     data = copy.deepcopy(problem.raw)
     elements = data["elements"]
+    for key, value in design.rates.items():
+        _check_rate(problem, key, value)
     rates = _with_links(problem.spec, dict(design.rates))
     new: dict[str, list] = {}
     for key, value in rates.items():
@@ -653,6 +687,37 @@ def _with_design_data(problem: Problem, design) -> dict:
                         var["upper_n_per_mm"])
             var["start_n_per_mm"] = round(value, DESIGN_DECIMALS)
     return data
+
+
+class _Rates:
+    """A plain mapping given to `with_design`: its rates, no geometry."""
+
+    def __init__(self, rates):
+        self.rates, self.positions, self.angles = dict(rates), {}, {}
+
+
+def _as_design(design):
+    """A design (anything with `rates`, optionally `positions`/`angles`), or a plain mapping
+    '<element>.<axis>' → N/mm taken as its rates; anything else is a TypeError."""
+    from collections.abc import Mapping
+
+    if isinstance(design, Mapping):
+        return _Rates(design)
+    if not isinstance(getattr(design, "rates", None), Mapping):
+        raise TypeError(f"with_design: design is a {type(design).__name__}; expected a "
+                        "mountopt.Design or a mapping '<element>.<axis>' → rate (N/mm)")
+    return design
+
+
+def _check_rate(problem, key, value) -> None:
+    if not isinstance(key, str):
+        raise TypeError(f"with_design: design.rates key {key!r} is a {type(key).__name__}; "
+                        "expected '<element>.<axis>' (str)")
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"with_design: design.rates[{key!r}] = {value!r} is a "
+                        f"{type(value).__name__}; expected a rate in N/mm (a number)")
+    if not (math.isfinite(value) and value > 0):
+        raise problem.error(f"design.rates.{key}", value, "expected a rate in N/mm > 0")
 
 
 def _with_links(spec: ProblemSpec, rates: dict[str, float]) -> dict[str, float]:

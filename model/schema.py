@@ -61,6 +61,20 @@ def _integer(v):
     return v
 
 
+YAML_11_BOOLEANS = {"yes", "no", "on", "off", "y", "n"}
+
+
+def _flag(v):
+    """true or false. pydantic would read 'yes', 'on', 1 as true; YAML 1.2 reads yes/no/on/off
+    as text, so a file written for a YAML 1.1 reader is told what to write."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.lower() in YAML_11_BOOLEANS:
+        raise ValueError(f"true or false, got text {v!r} (YAML 1.1 would read it as a "
+                         "boolean; problem files use YAML 1.2: write true or false)")
+    raise ValueError(f"true or false, got {type(v).__name__} {v!r}")
+
+
 def closest_name(word, names) -> str | None:
     """The name `word` was probably meant as: a near spelling (difflib), else the one name it
     begins (`lower` for lower_n_per_mm, `dsr` for dsr_idle: the unit or qualifier dropped)."""
@@ -89,6 +103,7 @@ Fraction = number(gt=0, le=1)
 Percent = number(gt=0, le=100)
 AboveOne = number(gt=1)
 VerifyTol = number(gt=0, le=0.01)
+Flag = Annotated[bool, BeforeValidator(_flag)]
 Count = integer(ge=1)
 MAX_SWEEP_POINTS = 100_000
 SweepPoints = integer(ge=2, le=MAX_SWEEP_POINTS)
@@ -131,7 +146,7 @@ class BodySpec(Strict):
     dofs: tuple[AxisName, ...] = Field(
         ALL_AXES, description="the DOFs the body moves in: translations x, y, z of the CG and "
         "small rotations rx, ry, rz about the global axes (a wheel: [z])")
-    free: bool = Field(False, description="allow rigid-body (0 Hz) modes of this body")
+    free: Flag = Field(False, description="allow rigid-body (0 Hz) modes of this body")
     crank_axis: Vec3 | None = Field(
         None, description=f"crankshaft direction {VEC_GLOBAL} (engine only; the crank turns "
         "right-handedly about it): for the torque-roll axis, torque load cases and "
@@ -403,7 +418,7 @@ class ConstraintsSpec(Strict):
     decoupling: tuple[DecouplingSpec, ...] = Field((), description="least KEF of modes")
     separation: tuple[SeparationSpec, ...] = Field(
         (), description="least frequency gap between a mode and the modes of a body or DOF")
-    deflection_limits: bool = Field(True, description="enforce load_cases.limits")
+    deflection_limits: Flag = Field(True, description="enforce load_cases.limits")
     compliance: tuple[ComplianceSpec, ...] = Field(
         (), description="largest static work per load case")
     dsr_max_mm_s2: Positive | None = Field(
@@ -427,8 +442,8 @@ class SolverSpec(Strict):
                           "default, failed in the line search at degenerate optima)")
     max_iter: Count = Field(500, description="IPOPT iteration limit per case")
     print_level: PrintLevel = Field(0, description="IPOPT log detail, 0 (none) to 12")
-    relaxed_bounds: bool = Field(True, description="use the convex relaxation's bounds as box")
-    convex_start: bool = Field(False, description="start from the convex max-margin design")
+    relaxed_bounds: Flag = Field(True, description="use the convex relaxation's bounds as box")
+    convex_start: Flag = Field(False, description="start from the convex max-margin design")
     verify_tol: VerifyTol = Field(
         1e-4, description="relative tolerance of the verification (at most 1 %: a looser one "
         "would pass designs that violate their constraints)")
@@ -457,7 +472,7 @@ class DesignSpec(Strict):
         "deflections), rate_deviation (from the baseline rates), decoupling (1 − KEF)",
         json_schema_extra={"propertyNames": {"enum": list(OBJECTIVE_TERMS)}})
     solver: SolverSpec = Field(SolverSpec(), description="solver options")
-    robust: bool = Field(False, description="enforce the constraints over the whole "
+    robust: Flag = Field(False, description="enforce the constraints over the whole "
                          "`tolerances:` box of the rates, not only at the nominal rates "
                          "(needs a tolerances section)")
 

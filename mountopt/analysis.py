@@ -278,7 +278,7 @@ def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
 
 # ------------------------------------------------------------------------------ robust
 
-MAX_SAMPLES = 10_000_000
+MAX_SAMPLES = 1_000_000  # 1e6 samples: about 2 min on one process (README, benchmarks)
 SEED_LIMIT = 2**63
 
 
@@ -306,8 +306,12 @@ def robust(problem, design=None, *, samples: int = 10_000, seed: int = 0,
 
 def check_robust_options(problem: Problem, samples, seed, half_width,
                          source: str = "(options)", name=lambda option: option) -> None:
+    from mountopt import arguments
     from mountopt.model.problem import ProblemError
 
+    for key, value in (("samples", samples), ("seed", seed)):
+        arguments.whole(name(key), value)
+    arguments.real(name("half_width"), half_width)
     if not 1 <= samples <= MAX_SAMPLES:
         raise ProblemError(source, name("samples"), samples,
                            f"expected a whole number from 1 to {MAX_SAMPLES:g}")

@@ -31,7 +31,7 @@ def add_arguments(parser):
                         help=f"differential_evolution seed, 0 to {SEED_MAX} (default 0)")
 
 
-def check_arguments(args) -> None:
+def check_arguments(args, problem=None) -> None:
     """The differential_evolution options, checked before any solve (scipy would reject a
     seed outside numpy's range with a traceback, and run with maxiter 0 or popsize 0)."""
     from mountopt.design_search import check_options, compare_options

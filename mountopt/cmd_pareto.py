@@ -23,14 +23,20 @@ def add_arguments(parser):
                         help="do not draw the soft-to-hard sweep on the plot")
 
 
+def check_arguments(args, problem) -> None:
+    """The options checked before any work (also by the service, at submit)."""
+    from mountopt.design_search import check_points
+
+    check_points(problem, args.points, "--points")
+
+
 def run(args) -> int:
     from mountopt.design_search import pareto
     from mountopt.optim.design import design_problem
     from mountopt.optim.tradeoff import sweep
 
     problem = load(args)
-    if args.points < 2:
-        raise problem.error("--points", args.points, "expected at least 2 points")
+    check_arguments(args, problem)
     dp = design_problem(problem)
     folder = results_dir(args, problem, "pareto", outputs=(  # refused before any solve
         "pareto.json", "pareto.csv", "pareto.png", "designs/point_*.yaml"))

@@ -63,10 +63,21 @@ def solver_overrides(problem, args):
                                name=lambda key: f"--{key.replace('_', '-')}")
 
 
+def check_arguments(args, problem):
+    """The options checked before any work (also by the service, at submit): the problem
+    with the solver options applied."""
+    from mountopt.arguments import MAX_STARTS
+    from mountopt.design_search import check_options
+
+    if args.starts is not None:
+        check_options((("--starts", args.starts, 1, MAX_STARTS),), "(command line)")
+    return solver_overrides(problem, args)
+
+
 def run(args) -> int:
     from mountopt.design_search import solve_run
 
-    problem = solver_overrides(load(args), args)
+    problem = check_arguments(args, load(args))
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     progress = progress_bar("IPOPT cases")
     solved, dp, solution = solve_run(problem, relaxation=not args.no_relaxation,

@@ -44,11 +44,17 @@ def run(args) -> int:
     except (OSError, UnicodeDecodeError) as exc:
         raise ProblemError(str(path), "(file)", str(path),
                            f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        options = shlex.split(args.options)
+    except ValueError as exc:  # an unclosed quote
+        raise ProblemError("(command line)", "--options", args.options,
+                           f"cannot be split into options ({exc}); expected the command's "
+                           "options as on its command line, e.g. '--max-iter 200'") from None
     import httpx
 
     try:
         with Client(args.server, token) as client:
-            job = client.submit(text, args.job_command, shlex.split(args.options))
+            job = client.submit(text, args.job_command, options)
             if not args.wait:
                 print(f"{job['id']} {job['status']} {args.server.rstrip('/')}"
                       f"{job['links']['self']}")

@@ -18,13 +18,20 @@ def add_arguments(parser):
                         "(default: every design variable)")
 
 
+def check_arguments(args, problem) -> None:
+    """The options checked before any work (also by the service, at submit)."""
+    from mountopt.design_search import check_sweep
+
+    check_sweep(problem, args.lo, args.hi, args.steps, "(command line)",
+                ("--steps", "--from/--to/--steps"))
+
+
 def run(args) -> int:
-    from mountopt.design_search import check_sweep, sweep_run
+    from mountopt.design_search import sweep_run
     from mountopt.optim.design import design_problem
 
     problem = load(args)
-    check_sweep(problem, args.lo, args.hi, args.steps, "(command line)",
-                ("--steps", "--from/--to/--steps"))
+    check_arguments(args, problem)
     dp = design_problem(problem)
     # refused before any work when an output would replace an input
     folder = results_dir(args, problem, "sweep", outputs=("sweep.json", "sweep.csv", "sweep.png"))

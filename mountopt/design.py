@@ -23,12 +23,29 @@ GEOMETRY_ENTRY = re.compile(r"(?P<element>.+)\.(?P<kind>position|angles)\[(?P<i>
 KINDS = {"position": "positions", "angles": "angles"}
 
 
-def _frozen(mapping, convert=float):
-    return MappingProxyType({k: convert(v) for k, v in dict(mapping).items()})
+def _number(v) -> float:
+    if isinstance(v, (bool, str, bytes)):  # float() would take True as 1 and '91' as 91
+        raise TypeError(f"a {type(v).__name__}")
+    return float(v)
+
+
+def _frozen(mapping, convert=_number, kind: str = "rates"):
+    out = {}
+    for k, v in dict(mapping).items():
+        try:
+            out[k] = convert(v)
+        except (TypeError, ValueError) as exc:
+            expected = "a rate in N/mm" if kind == "rates" else "three numbers"
+            raise TypeError(f"Design: {kind}[{k!r}] = {v!r}: expected {expected} "
+                            f"({exc})") from None
+    return MappingProxyType(out)
 
 
 def _vector(values) -> tuple[float, ...]:
-    return tuple(float(v) for v in values)
+    out = tuple(_number(v) for v in values)
+    if len(out) != 3:
+        raise ValueError(f"{len(out)} values")
+    return out
 
 
 @dataclass(frozen=True)
@@ -43,8 +60,8 @@ class Design:
 
     def __post_init__(self):
         object.__setattr__(self, "rates", _frozen(self.rates))
-        object.__setattr__(self, "positions", _frozen(self.positions, _vector))
-        object.__setattr__(self, "angles", _frozen(self.angles, _vector))
+        object.__setattr__(self, "positions", _frozen(self.positions, _vector, "positions"))
+        object.__setattr__(self, "angles", _frozen(self.angles, _vector, "angles"))
 
     def __repr__(self) -> str:
         parts = [f"{len(self.rates)} rates"]

@@ -13,13 +13,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from mountopt import report
+from mountopt import arguments, report
 from mountopt.analysis import as_problem
+from mountopt.arguments import API_OPTIONS
 from mountopt.model import units
 from mountopt.model.problem import Problem, ProblemError
 from mountopt.results import CompareResult, ParetoResult, SolveResult, SweepResult, plain
-
-API_OPTIONS = "(options)"  # the source an invalid keyword argument is reported against
 
 
 def _keyword(name: str) -> str:
@@ -28,12 +27,10 @@ def _keyword(name: str) -> str:
 
 def check_options(checks, source: str = API_OPTIONS, name=_keyword) -> None:
     """Integer options within their ranges: (option, value, lo, hi or None) each; a value out
-    of range raises ProblemError naming the option (`name(option)`) and the range."""
+    of range raises ProblemError naming the option (`name(option)`) and the range, a value
+    that is not a whole number a TypeError naming it."""
     for option, value, lo, hi in checks:
-        if value < lo or (hi is not None and value > hi):
-            expected = (f"expected an integer from {lo} to {hi}" if hi is not None
-                        else f"expected an integer >= {lo}")
-            raise ProblemError(source, name(option), value, expected)
+        arguments.whole(name(option), value, lo, hi, source=source)
 
 
 # ------------------------------------------------------------------------------- solve
@@ -58,8 +55,10 @@ def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = 
     declared tolerance box (`result.robust` says how each was treated). `result.design` is
     the returned design, only when it passed that verification. `progress(item)` is called
     once per IPOPT case."""
+    arguments.flag("relaxation", relaxation)
+    arguments.flag("convex_start", convex_start)
     if starts is not None:
-        check_options((("starts", starts, 1, None),))
+        check_options((("starts", starts, 1, arguments.MAX_STARTS),))
     return solve_run(with_solver_options(as_problem(problem), tol=tol, max_iter=max_iter,
                                          print_level=print_level, relaxation=relaxation,
                                          convex_start=convex_start),
@@ -257,8 +256,8 @@ def compare(problem: Problem, *, de_maxiter: int = 50, de_popsize: int = 10, see
 
 def compare_options(de_maxiter: int, de_popsize: int, seed: int):
     """compare's integer options and their ranges, for `check_options`."""
-    return (("de_maxiter", de_maxiter, 1, None), ("de_popsize", de_popsize, 1, None),
-            ("seed", seed, 0, SEED_MAX))
+    return (("de_maxiter", de_maxiter, 1, arguments.MAX_DE_MAXITER),
+            ("de_popsize", de_popsize, 1, arguments.MAX_DE_POPSIZE), ("seed", seed, 0, SEED_MAX))
 
 
 def compare_run(problem: Problem, *, de_maxiter: int = 50, de_popsize: int = 10,
@@ -291,6 +290,8 @@ def sweep(problem: Problem, *, lo: float = 0.3, hi: float = 3.0, steps: int = 50
     log-spaced scales s from `lo` to `hi` (`mountopt sweep`): where each constraint starts or
     stops holding and the recommended scale."""
     problem = as_problem(problem)
+    lo, hi = arguments.real("lo", lo), arguments.real("hi", hi)
+    steps, rates = arguments.whole("steps", steps), arguments.names("rates", rates)
     check_sweep(problem, lo, hi, steps)
     return sweep_run(problem, lo=lo, hi=hi, steps=steps, rates=rates, progress=progress)
 
@@ -306,6 +307,13 @@ def check_sweep(problem: Problem, lo, hi, steps, source: str = API_OPTIONS,
     if not (0 < lo < hi) or steps < 2:
         raise problem.error(names[1], [lo, hi, steps],
                             "expected 0 < from < to and at least 2 steps")
+
+
+def check_points(problem: Problem, points: int, name: str = "points") -> None:
+    """pareto's number of points: 2 to MAX_PARETO_POINTS (two IPOPT solves each)."""
+    if not 2 <= points <= arguments.MAX_PARETO_POINTS:
+        raise problem.error(name, points, f"expected 2 to {arguments.MAX_PARETO_POINTS} points "
+                            "(two IPOPT solves each)")
 
 
 def sweep_run(problem: Problem, *, lo, hi, steps, rates=None, progress=None) -> SweepResult:
@@ -325,7 +333,6 @@ def pareto(problem: Problem, *, points: int = 30, progress=None) -> ParetoResult
     from mountopt.optim.tradeoff import pareto as front
 
     problem = as_problem(problem)
-    if points < 2:
-        raise problem.error("points", points, "expected at least 2 points")
+    check_points(problem, arguments.whole("points", points))
     return ParetoResult.from_dict(plain(front(design_problem(problem), points,
                                               progress=progress)))

@@ -57,6 +57,22 @@ def _m_s2(d):
     next(iter(d["load_cases"]["cases"].values()))["accel_g"] = [0, 0, -9.81]
 
 
+def _cg_metres(d):
+    d["bodies"]["engine"]["cg_mm"] = [v / 1000 for v in d["bodies"]["engine"]["cg_mm"]]
+
+
+def _one_point_metres(d):
+    el = d["elements"]["mount_1"]
+    el["point_mm"] = [v / 1000 for v in el["point_mm"]]
+
+
+def _tonnes(d):
+    # mass in t and inertia in t·m²: every frequency √1000 = 31.6× too high (5–15 Hz → 160+)
+    engine = d["bodies"]["engine"]
+    engine["mass_kg"] /= 1000
+    engine["inertia_kg_m2"] = [[v / 1000 for v in row] for row in engine["inertia_kg_m2"]]
+
+
 def _dsr_metres(d):
     d["dsr"]["point_mm"] = [v / 1000 for v in d["dsr"]["point_mm"]]
 
@@ -80,6 +96,15 @@ def test_a_seat_rail_point_in_metres_is_named():
     (_m_s2, "accel_g", "in g"),
     (lambda d: d.update(damping={"loss_factor": 8}), "damping.loss_factor", "fraction"),
     (lambda d: d["excitation"].update(idle_rpm=85000), "idle_rpm", "idle speeds"),
+    # issue 26: a CG or one point in metres, a mass in grams, a ratio written as a percentage
+    (_cg_metres, "bodies.engine.cg_mm", "not metres"),
+    (_one_point_metres, "elements.mount_1.point_mm", "not metres"),
+    (lambda d: d["bodies"]["engine"].update(mass_kg=122922), "bodies.engine.mass_kg", "grams"),
+    (lambda d: d["load_cases"].update(static_ratio=70), "load_cases.static_ratio",
+     "not a percentage"),
+    (lambda d: d["elements"]["mount_2"].update(static_ratio=66.7),
+     "elements.mount_2.static_ratio", "not a percentage"),
+    (_tonnes, "elements", "not tonnes"),
 ])
 def test_each_slip_is_named(slip, key, words):
     data = _nvhteam()
@@ -88,6 +113,13 @@ def test_each_slip_is_named(slip, key, words):
     found = _warnings(data)
     assert any(key in w and words in w for w in found), found
     assert all(w.startswith("slip.yaml: ") for w in found)
+
+
+def test_ratios_in_the_design_block_are_named():
+    data = copy.deepcopy(read_yaml(PROBLEMS / "paper_16dof.yaml"))
+    data["design"]["constraints"]["isolation"] = {"ratio": 41}
+    found = unit_warnings(from_dict(data, "slip.yaml"))
+    assert any("design.constraints.isolation.ratio: 41" in w for w in found), found
 
 
 def test_metres_give_the_low_mode_that_the_warning_explains():

@@ -108,12 +108,13 @@ def create_app(settings: Settings) -> FastAPI:
     def _submit(raw, key: str | None):
         body = _model(JobRequest, raw)
         text = jobspec.problem_text(body.problem)
-        jobspec.check_problem(text)
+        problem, _ = jobspec.check_problem(text)
         inputs = {}
         if body.design is not None:
             inputs[jobspec.DESIGN_NAME] = jobspec.problem_text(body.design)
             jobspec.check_problem(inputs[jobspec.DESIGN_NAME], jobspec.DESIGN_NAME)
-        argv = jobspec.options_argv(body.command, body.options, body.design is not None)
+        argv = jobspec.options_argv(body.command, body.options, body.design is not None,
+                                    problem)
         limit = min(body.time_limit_s or settings.time_limit_s, settings.time_limit_s)
         digest = hashlib.sha256(json.dumps(raw, sort_keys=True).encode()).hexdigest()
         try:

@@ -105,9 +105,12 @@ def _problem_error(e) -> dict:
     return {"path": e.path, "message": str(e)}
 
 
-def options_argv(command: str, options: Options, has_design: bool) -> list[str]:
+def options_argv(command: str, options: Options, has_design: bool,
+                 problem=None) -> list[str]:
     """The options as command-line arguments, parsed by the command's own parser (so the
-    same rules and the same messages); check's design becomes `--design design.yaml`."""
+    same rules and the same messages); check's design becomes `--design design.yaml`. With
+    the problem, each option's value is checked as the command checks it before any work
+    (`print-level 99`, `points 100000` are refused here, not when the job runs)."""
     argv = _to_argv(options)
     for arg in argv:
         key = arg.split("=", 1)[0]
@@ -120,8 +123,26 @@ def options_argv(command: str, options: Options, has_design: bool) -> list[str]:
         if command != "check":
             raise RequestError(f"design: only `check` takes a design, not `{command}`")
         argv += ["--design", DESIGN_NAME]
-    _parse(command, argv)
+    ns, module = _parse(command, argv)
+    if problem is not None:
+        _check_values(module, ns, problem)
     return argv
+
+
+def _check_values(module, ns, problem) -> None:
+    """The command's own checks of its option values (`check_arguments`), as a 422."""
+    from mountopt.model.problem import ProblemError
+
+    check = getattr(module, "check_arguments", None)
+    if check is None:
+        return
+    try:
+        check(ns, problem)
+    except ProblemError as exc:
+        option = exc.path.replace("--", "")
+        message = f"options: {option}: {exc.value!r}: {exc.expected}"
+        raise RequestError(message, [{"path": f"options.{option}", "message": message}]) \
+            from None
 
 
 def _to_argv(options: Options) -> list[str]:
@@ -147,12 +168,14 @@ def _raise(message: str):
     raise _ArgumentError(message)
 
 
-def _parse(command: str, argv: list[str]) -> None:
+def _parse(command: str, argv: list[str]) -> tuple:
+    """(the parsed namespace, the command's module)"""
     import importlib
 
     from mountopt import cli
 
-    parser = cli.build_parser(command, importlib.import_module(cli._module_name(command)))
+    module = importlib.import_module(cli._module_name(command))
+    parser = cli.build_parser(command, module)
     parser.error = _raise
     for action in parser._subparsers._group_actions:  # the subcommands' parsers
         for sub in action.choices.values():
@@ -168,3 +191,4 @@ def _parse(command: str, argv: list[str]) -> None:
             or getattr(ns, "json", False):
         raise RequestError("options: the job's files and output are set by the service "
                            "(--out, --json, --design are not options of a job)")
+    return ns, module
