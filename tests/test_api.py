@@ -31,6 +31,7 @@ def _readme_example() -> str:
     return section.split("```python\n", 1)[1].split("```", 1)[0]
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_the_readme_example_runs(tmp_path, monkeypatch, capsys):
     shutil.copytree(PROBLEMS, tmp_path / "problems")
     monkeypatch.chdir(tmp_path)
@@ -63,7 +64,7 @@ def _cli_json(tmp_path, *argv) -> dict:
     ("modes", mountopt.modes, ("--no-plots",)),
     ("respond", mountopt.respond, ("--no-plots",)),
     ("check", mountopt.check, ()),
-    ("solve", mountopt.solve, ()),
+    pytest.param("solve", mountopt.solve, (), marks=pytest.mark.slow),  # ~15 s
 ])
 def test_to_dict_is_the_commands_json_payload(tmp_path, command, function, extra):
     path = PROBLEMS / "nvhteam_6dof.yaml"

@@ -157,6 +157,7 @@ def test_declared_rates_contradicting_the_links_are_invalid_input(tmp_path, caps
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_rates_obeying_the_links_give_one_baseline(tmp_path, capsys):
     path = links_problem(tmp_path, 77.5)
     assert main(["modes", str(path), "--out", str(tmp_path), "--json"]) == 0

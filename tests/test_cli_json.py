@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -16,6 +18,7 @@ def _run(*argv, cwd):
                           timeout=300)
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_solve_json_with_ipopt_log_is_json(tmp_path):
     proc = _run("-m", "mountopt.cli", "solve", str(PROBLEMS / "nvhteam_6dof.yaml"), "--json",
                 "--print-level", "5", "--out", str(tmp_path), cwd=tmp_path)
@@ -46,6 +49,7 @@ def test_json_stdout_sends_python_and_c_output_to_stderr(tmp_path):
         assert line in proc.stderr
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_every_command_json_is_on_stdout(tmp_path):
     # schema prints its JSON itself: it must use the JSON channel too, not a plain print
     # (under --json, plain prints go to stderr)

@@ -94,6 +94,7 @@ def _ratio_2_problem(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_the_declared_isolation_ratio_is_the_band_marked(tmp_path, capsys, monkeypatch):
     """paper_16dof with `isolation: {ratio: 2}`: the band is (f/2, 2f) around f = 850 rpm ×
     order 1 / 60 s = 14.17 Hz, not the √2 band, and the mode map draws that band."""

@@ -42,8 +42,8 @@ def test_bad_de_options_are_input_errors_before_any_solve(tmp_path, capsys, flag
     err = capsys.readouterr().err.strip()
     assert rc == 2
     assert len(err.splitlines()) == 1 and flag in err and value in err
-    # the valid range is named: numpy's seeds are 0 … 2**32 − 1, the DE sizes at least 1
-    assert ("0 to 4294967295" in err) if flag == "--seed" else (">= 1" in err)
+    # the valid range is named: numpy's seeds are 0 … 2**32 − 1, the DE sizes 1 to their caps
+    assert ("0 to 4294967295" in err) if flag == "--seed" else ("from 1 to " in err)
     assert not (tmp_path / "infeasible_window").exists()  # nothing solved, nothing written
 
 

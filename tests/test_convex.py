@@ -330,6 +330,7 @@ def shipped_design_problems():
 SCS_NOT_CONVERGING: set[str] = set()
 
 
+@pytest.mark.slow  # over ~5 s in the default run's measurements
 def test_clarabel_and_scs_agree():
     problems = shipped_design_problems() + [("dataset_a 8-26 Hz", dataset_a(8.0, 26.0))]
     assert len(problems) >= 2

@@ -45,6 +45,7 @@ def cluster():
         yield lc
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_serial_local_processes_and_dask_give_the_same_results(cluster):
     serial = executor.run_batch(runner.execute, _specs(), executor=executor.Serial())
     local = executor.run_batch(runner.execute, _specs())
@@ -90,6 +91,7 @@ def test_a_running_task_is_cancelled_and_a_dead_one_says_so():
     assert ok.result(timeout=30) == 3
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_serve_runs_jobs_on_a_dask_cluster(cluster, tmp_path):
     server = Server(tmp_path / "data", "--dask-scheduler", cluster.scheduler_address,
                     workers=1)

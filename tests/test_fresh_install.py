@@ -18,7 +18,7 @@ from service_helpers import _killpg, wait_final, wait_for
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "problems" / "paper_16dof.yaml"
 
-pytestmark = pytest.mark.slow  # builds and installs the package: 1.5-3 min
+pytestmark = pytest.mark.slow  # builds and installs the package: about 1-3 min
 
 
 def _readme_example() -> str:

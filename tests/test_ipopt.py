@@ -66,6 +66,7 @@ def two_mass_problem():
     }
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_two_variables_against_dense_grid():
     # independent computation: every point of a 121 × 121 log grid evaluated by the numpy
     # verification; the best feasible grid value bounds IPOPT's verified optimum from above

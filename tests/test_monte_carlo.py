@@ -157,6 +157,7 @@ def test_batched_modes_with_their_own_masses_equal_solve_modes():
 # ------------------------------------------------------------------- yield = verify loop
 
 
+@pytest.mark.slow  # over ~5 s in the default run's measurements
 def test_monte_carlo_pass_fail_equals_verify_per_sample(mixed):
     n, chunk, seed = 200, 80, 11
     run = mc.run_monte_carlo(mixed, mixed.baseline, samples=n, seed=seed, chunk_samples=chunk)
@@ -191,6 +192,7 @@ def test_per_constraint_violations_equal_verify_per_sample(mixed):
     assert 0 < batch.satisfied[:, picked].sum() < batch.satisfied[:, picked].size
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_serial_local_processes_and_dask_give_identical_results(mixed):
     from distributed import LocalCluster
 
@@ -316,6 +318,7 @@ def _cli(tmp_path, *argv):
                           text=True, cwd=tmp_path, timeout=300)
 
 
+@pytest.mark.slow  # over ~5 s in the default run's measurements
 def test_cli_robust_writes_its_outputs_and_json(tmp_path):
     path = tmp_path / "paper_tol.yaml"
     path.write_text(yaml.safe_dump(_paper({"rates_percent": 15}), sort_keys=False))

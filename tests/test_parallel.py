@@ -230,6 +230,7 @@ def test_phase_one_verdict_of_a_locally_infeasible_case_agrees_with_ipopt(paper_
     assert np.allclose(again.start, np.clip(dp.start, lower, dp.upper))
 
 
+@pytest.mark.slow  # over ~5 s in the default run's measurements
 def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     """The shipped infeasible window (out of reach of the rate box): every phase-1 start stops
     short (the declared one and the retries), so the case is reported locally infeasible with
@@ -252,6 +253,7 @@ def test_a_case_phase_one_cannot_reach_from_any_start_is_reported_not_solved():
     assert row["return_status"].startswith("Phase_One_Infeasible") and not row["verified"]
 
 
+@pytest.mark.slow  # over ~5 s in the default run's measurements
 def test_warm_solve_in_a_smaller_box_skips_cases_already_beaten(paper_form):
     """A warm re-solve in a box inside the previous one solves the previous best cases first
     and skips a case whose previous optimum (a relaxation: same problem, larger box) is above

@@ -88,6 +88,7 @@ def _engine_modes_at_scale(problem, design_rates: dict, scale: float):
             if b == "engine"]
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_paper_robust_design_keeps_every_engine_mode_outside_the_band_at_both_corners(
         tmp_path, capsys):
     path = PROBLEMS / "paper_16dof_robust.yaml"

@@ -265,6 +265,7 @@ def test_the_listening_socket_is_tcp_with_nodelay():
         sock.close()
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_serve_refuses_a_dask_scheduler_it_cannot_reach(tmp_path):
     import subprocess
     import sys

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from service_helpers import PAPER, Server, assert_nothing_left, job_body, wait_final, wait_for
 
 
@@ -18,6 +19,7 @@ def _events(http, job_id):
     return [e["event"] for e in http.get(f"/v1/jobs/{job_id}/events").json()["events"]]
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_kill9_worker_requeues_and_restart_keeps_everything(tmp_path):
     # the reference: the command line itself, on the same file, in its own process
     ref = subprocess.Popen([sys.executable, "-m", "mountopt", "solve", str(PAPER), "--json",

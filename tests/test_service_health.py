@@ -10,6 +10,7 @@ import sys
 import time
 
 import httpx
+import pytest
 from service_helpers import Server, _killpg, assert_nothing_left, wait_for
 
 # Breaks the worker's start the way a broken install does (an import that fails), in the
@@ -21,6 +22,7 @@ if "mountopt.service.worker" in getattr(sys, "orig_argv", []):
 """
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_healthz_is_ok_with_ready_workers(tmp_path):
     with Server(tmp_path / "data", workers=1) as srv, srv.client() as http:
         r = http.get("/healthz")

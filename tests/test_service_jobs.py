@@ -107,6 +107,7 @@ def test_cancel_stops_a_running_job(server):
         assert http.get(f"/v1/jobs/{jid}/result").status_code == 404
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_submit_command_prints_the_payload_and_exits_with_its_code(server, tmp_path):
     code, reference, _ = _cli_json(tmp_path, "check", PAPER)
     p = subprocess.run([sys.executable, "-m", "mountopt", "submit", str(PAPER), "--server",

@@ -1,6 +1,7 @@
 """The results page in a real browser: Debian's chromium, headless, driven by selenium through
-chromium-driver (both installed by .ci/run). It uploads the paper case, submits `check`, waits
-for the result and reads the constraint table off the rendered page."""
+chromium-driver (both installed by .ci/run; without them these tests skip with the reason).
+It uploads the paper case, submits `check`, waits for the result and reads the constraint
+table off the rendered page."""
 
 from __future__ import annotations
 
@@ -9,28 +10,53 @@ import shutil
 from pathlib import Path
 
 import pytest
-from selenium import webdriver
-from selenium.webdriver.chrome.options import Options
-from selenium.webdriver.chrome.service import Service
-from selenium.webdriver.common.by import By
-from selenium.webdriver.support import expected_conditions as ec
-from selenium.webdriver.support.ui import Select, WebDriverWait
 from service_helpers import PAPER, Server, assert_nothing_left
 
-CHROMIUM, DRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
+# Without a browser these tests skip, and say why in the summary (`-rs` in pyproject's
+# addopts); .ci/run sets MOUNTOPT_REQUIRE_BROWSER=1, so there a missing browser is a failure.
+INSTALL = ("Debian/Ubuntu: `apt-get install chromium chromium-driver` (.ci/run does), and "
+           "selenium: `pip install '.[dev]'`")
+REQUIRED = os.environ.get("MOUNTOPT_REQUIRE_BROWSER") == "1"
+
+
+def _unavailable(reason: str):
+    if REQUIRED:
+        pytest.fail(f"{reason} (MOUNTOPT_REQUIRE_BROWSER=1): {INSTALL}")
+    pytest.skip(f"{reason}: {INSTALL}")
+
+
+try:
+    from selenium import webdriver
+    from selenium.webdriver.chrome.options import Options
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support import expected_conditions as ec
+    from selenium.webdriver.support.ui import Select, WebDriverWait
+except ImportError:  # pragma: no cover - depends on the machine
+    webdriver = None
+
+
+def _find(*names: str) -> str | None:
+    return next((path for name in names if (path := shutil.which(name))), None)
 
 
 @pytest.fixture
 def browser():
-    missing = [p for p in (CHROMIUM, DRIVER) if not shutil.which(p)]
-    assert not missing, f"{missing} missing: `apt-get install -y chromium chromium-driver` " \
-        "(.ci/run does)"
+    if webdriver is None:
+        _unavailable("selenium is not installed")
+    chromium = _find("chromium", "chromium-browser", "google-chrome")
+    driver_path = _find("chromedriver")
+    if chromium is None or driver_path is None:
+        missing = [n for n, p in (("chromium", chromium), ("chromedriver", driver_path))
+                   if p is None]
+        _unavailable(f"no headless browser for the results page ({', '.join(missing)} not on "
+                     "PATH)")
     opts = Options()
-    opts.binary_location = CHROMIUM
+    opts.binary_location = chromium
     for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--disable-gpu",
                 "--window-size=1280,1800"):
         opts.add_argument(arg)
-    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver = webdriver.Chrome(service=Service(driver_path), options=opts)
     driver.set_page_load_timeout(30)
     try:
         yield driver

@@ -41,6 +41,7 @@ def test_paper_case_is_the_16_dof_vehicle_with_six_engine_mounts():
 
 
 @pytest.mark.parametrize("name", ["nvhteam_6dof", "paper_16dof"])
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_solve_is_optimal_verified_and_design_yaml_reproduces_it(name, tmp_path, capsys):
     code = main(["solve", str(PROBLEMS / f"{name}.yaml"), "--json", "--out", str(tmp_path)])
     payload = json.loads(capsys.readouterr().out)

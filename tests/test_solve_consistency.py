@@ -112,6 +112,7 @@ def test_no_design_is_written_when_no_case_gives_one(tmp_path, capsys):
     assert set(payload["least_violating_point"]) == {"engine_mount_RH.w"}
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_an_unconverged_verified_design_is_labelled_as_such(tmp_path, capsys):
     # 3 IPOPT iterations per case: every case stops at the limit. The least-violating point
     # meets every constraint, so it is returned, but as "returned", not "optimum", and the

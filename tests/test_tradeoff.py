@@ -228,6 +228,7 @@ def test_pareto_points_are_monotone_non_dominated_and_within_epsilon(dp):
             assert not dominated
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_cli_compare_sweep_pareto_write_outputs(tmp_path, capsys, small_problem):
     import yaml
 
