@@ -83,18 +83,23 @@ def _print_table(problem, rep, ratio, source) -> None:
 def write_mode_figures(out, problem, rep: dict, body: str | None) -> list[str]:
     """A mode-shape figure per mode of `body` (mode_shapes/mode_NN.png); older ones of the
     same folder that this run did not write are removed. Returns the names written."""
-    from mountopt.mode_figure import plot_mode_shape
+    from mountopt.mode_figure import ModeShapeFigure
 
     folder = out / "mode_shapes"
     written = []
     if body is not None and len(problem.system.body(body).dofs) == 6:
-        for m in rep["modes"]:
-            if max(m["body_energy"], key=m["body_energy"].get) != body:
-                continue  # a mode of another body (most kinetic energy elsewhere)
-            name = f"mode_{m['number']:02d}.png"
-            plot_mode_shape(folder / name, problem.system, m, body, rep.get("axes"),
-                            problem.name)
-            written.append(name)
+        # a mode of another body (most kinetic energy elsewhere) gets no figure
+        own = [m for m in rep["modes"] if max(m["body_energy"], key=m["body_energy"].get) == body]
+        figure = ModeShapeFigure(problem.system, body, rep.get("axes"), problem.name) \
+            if own else None
+        try:
+            for m in own:  # one figure, its background drawn once
+                name = f"mode_{m['number']:02d}.png"
+                figure.save(folder / name, m)
+                written.append(name)
+        finally:
+            if figure is not None:
+                figure.close()
     if folder.is_dir():
         clear_stale(folder, tuple(p.name for p in folder.glob("mode_*.png")), set(written))
     return written

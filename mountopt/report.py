@@ -375,10 +375,19 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
                             color="white" if kef[i, j] < 60 else "black")
     fig.colorbar(im, ax=ax, label="KEF %")
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+    # fixed margins (inches; the DOF labels' length on the left, the colour bar's labels on the
+    # right), as tight_layout chose them: it lays every text out once more, a third of the time
+    fixed_margins(fig, left=0.3 + 0.062 * max(len(d) for d in dofs), right=0.75,
+                  bottom=0.7, top=0.36)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def fixed_margins(fig, *, left: float, right: float, bottom: float, top: float) -> None:
+    """The axes area of `fig` with these margins in inches."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h)
 
 
 def spread_labels(ys: Sequence[float], gap: float) -> list[float]:
@@ -467,7 +476,7 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
+    fixed_margins(fig, left=0.65, right=0.15, bottom=0.4, top=0.36)  # as tight_layout chose
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -91,3 +91,36 @@ def test_figure_motion_is_the_shape_at_the_outline():
     # the box encloses every mount point and the CG
     pts = np.array([e.point for e in system.elements] + [cg])
     assert (pts >= corners.min(axis=0)).all() and (pts <= corners.max(axis=0)).all()
+
+
+def test_a_figure_drawn_after_another_mode_is_the_figure_drawn_alone(modes_run, tmp_path):
+    """`modes` draws every mode over one background (blitting): the file of a mode drawn after
+    another is pixel for pixel the file of the same mode drawn on a fresh figure, so nothing of
+    the previous mode is left in it, and the moved artists lie inside the fixed view limits."""
+    from PIL import Image
+
+    from mountopt.mode_figure import ModeShapeFigure
+
+    problem = load_problem(PROBLEMS / "nvhteam_6dof.yaml")
+    rep = json.loads((modes_run / "modes.json").read_text())
+    first, later = rep["modes"][0], rep["modes"][4]
+    shared = ModeShapeFigure(problem.system, "engine", rep["axes"], problem.name)
+    try:
+        shared.save(tmp_path / "first.png", first)
+        shared.save(tmp_path / "after.png", later)
+    finally:
+        shared.close()
+    alone = ModeShapeFigure(problem.system, "engine", rep["axes"], problem.name)
+    try:
+        alone.save(tmp_path / "alone.png", later)
+        for ax, line in zip(alone.axs, alone.deformed, strict=True):
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+            ok = ~np.isnan(x)
+            assert (x[ok] > x0).all() and (x[ok] < x1).all()
+            assert (y[ok] > y0).all() and (y[ok] < y1).all()
+    finally:
+        alone.close()
+    pixels = [np.asarray(Image.open(tmp_path / f"{n}.png")) for n in ("first", "after", "alone")]
+    np.testing.assert_array_equal(pixels[1], pixels[2])
+    assert not np.array_equal(pixels[0], pixels[1])  # another mode is another picture
