@@ -8,8 +8,11 @@ optimal and verified.
 
 from __future__ import annotations
 
+import math
 import textwrap
 from pathlib import Path
+
+import numpy as np
 
 from mountopt import report
 from mountopt.cli import EXIT_NOT_MET, EXIT_OK
@@ -174,10 +177,12 @@ def write_outputs(out, dp, result, payload) -> set[str]:
                          f"{dp.problem.name}: modes before / after",
                          report.declared_windows(dp.problem.spec))
     written = {"result.json", "design.yaml", "report.md", "report.html", "mode_map.png"}
+    curves = None
     if _has_dsr(dp):
-        _plot_dsr(out / "dsr_vs_rpm.png", dp, result)
+        curves = _dsr_curves(dp, result)
+        _plot_dsr(out / "dsr_vs_rpm.png", dp, curves)
         written.add("dsr_vs_rpm.png")
-    write_reports(out, dp, report_md(dp, result, payload))  # after the plots it embeds
+    write_reports(out, dp, report_md(dp, result, payload, curves))  # after the plots
     return written
 
 
@@ -204,13 +209,16 @@ def _band(dp):
     return report.isolation_band(dp.f_exc, report.isolation_ratio(dp.problem.spec)[0])
 
 
-def _plot_dsr(path, dp, result) -> None:
+def _dsr_curves(dp, result) -> dict:
+    """The DSR rpm sweep at the start and at the design, by label."""
     from mountopt.model.response import sweep
     from mountopt.optim.verify import design_problem_at
 
-    curves = {"start": sweep(design_problem_at(dp, dp.start)),
-              _label(result): sweep(design_problem_at(dp, result.k,
-                                                      result.geometry))}
+    return {"start": sweep(design_problem_at(dp, dp.start)),
+            _label(result): sweep(design_problem_at(dp, result.k, result.geometry))}
+
+
+def _plot_dsr(path, dp, curves: dict) -> None:
     plt = report.pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for label, sw in curves.items():
@@ -226,38 +234,52 @@ def _plot_dsr(path, dp, result) -> None:
     plt.close(fig)
 
 
-def report_md(dp, result, payload) -> str:
-    lines = [f"# {dp.problem.name}: mount-rate optimisation", "",
+def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
+    """The report: the answer first (status, objective, the rates with their change from the
+    baseline, every constraint's margin, the worst DSR over the rpm sweep, the warnings), then
+    the modes and plots, and the solver's own details under a heading of their own."""
+    lines = [f"# {dp.problem.name}: mount-rate optimisation", "", "## The answer", "",
              f"- status: **{result.status}** ({_solver_phrase(result)}, verified by the "
              f"numpy model: {result.verified})"]
     if result.message:
         lines.append(f"- {result.message}")
-    s = payload["solver"]
-    lines.append(f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
-                 f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s")
-    lines += [f"- {n}" for n in payload["notes"]]
-    lines += [f"- {n}" for n in multistart_lines(result)]
     if not design_returned(result):
         lines += ["- **no design returned** (no design.yaml, no plots). The constraints below are "
-                  "those of the least-violating point the cases reached, for diagnosis.", ""]
+                  "those of the least-violating point the cases reached, for diagnosis."]
+        lines += _warning_lines(dp) + [""]
         lines += _constraint_lines(payload, dp.spec.solver.verify_tol)
-        return "\n".join(lines + [""])
+        return "\n".join(lines + ["", *_solver_lines(result, payload), ""])
     label = _label(result)
-    lines.append(f"- objective (weighted, baseline-normalised): {payload['objective_start']:.6g}"
-                 f" → {payload['objective']:.6g}")
-    lines += ["", "## Objective terms", "", f"| term | start | {label} | unit | weight |",
-              "|---|---|---|---|---|"]
-    for t, v in payload["objective_terms"].items():
-        lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {v['unit']} | "
-                     f"{v['weight']:g} |")
-    lines += ["", "## Variables", "", f"| variable | start | {label} | bounds | unit |",
-              "|---|---|---|---|---|"]
+    start, end = payload["objective_start"], payload["objective"]
+    lines.append(f"- objective (weighted, baseline-normalised): {start:.6g} → {end:.6g}"
+                 + (f" ({_change(end, start)})" if start else ""))
+    lines.append(f"- constraints: {_constraint_summary(payload['constraints'])}")
+    if dsr_curves:
+        lines.append(f"- {_dsr_worst_line(dp, dsr_curves)}")
+    lines += _warning_lines(dp)
+    lines += ["", f"### Rates: baseline → {label}", "",
+              f"| variable | baseline | {label} | change | bounds | unit |",
+              "|---|---|---|---|---|---|"]
     unit = dp.variable_units()
+    baseline = dp.variables_n_per_mm(dp.baseline)
     for name, value in payload["variables"].items():
         b = payload["bounds"].get(name)
-        lines.append(f"| {name} | {_fmt(payload['variables_start'].get(name))} | {value:.3f} | "
+        base = baseline.get(name)
+        at = "" if b is None else (" (lower bound)" if math.isclose(value, b[0], rel_tol=1e-4)
+                                   else " (upper bound)" if math.isclose(value, b[1],
+                                                                         rel_tol=1e-4)
+                                   else "")
+        lines.append(f"| {name} | {_fmt(base)} | {value:.3f}{at} | "
+                     f"{_change(value, base) if base else '–'} | "
                      f"{'' if b is None else f'{b[0]:g}–{b[1]:g}'} | {unit[name]} |")
-    lines += ["", *_constraint_lines(payload, dp.spec.solver.verify_tol)]
+    lines += ["", "### Objective terms", "", f"| term | baseline | {label} | change | unit | "
+              "weight |", "|---|---|---|---|---|---|"]
+    for t, v in payload["objective_terms"].items():
+        change = _change(v["optimum"], v["start"]) if v["start"] and v["optimum"] is not None \
+            else "–"
+        lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {change} | "
+                     f"{v['unit']} | {v['weight']:g} |")
+    lines += ["", *_constraint_lines(payload, dp.spec.solver.verify_tol, level="###")]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
               f"{label} Hz | {label} mode | tracked as | KEF % |",
               "|---|---|---|---|---|---|---|---|"]
@@ -270,7 +292,53 @@ def report_md(dp, result, payload) -> str:
     if _has_dsr(dp):
         lines += ["![DSR acceleration against engine speed, start and design](dsr_vs_rpm.png)",
                   ""]
-    return "\n".join(lines)
+    return "\n".join(lines + _solver_lines(result, payload) + [""])
+
+
+def _change(value: float, base: float) -> str:
+    """The change from `base` as a signed percentage."""
+    return f"{100 * (value - base) / base:+.1f} %"
+
+
+def _constraint_summary(constraints: list[dict]) -> str:
+    """'N of N met; tightest: …' (the smallest margin relative to its limit)."""
+    if not constraints:
+        return "none declared"
+    met = sum(bool(c["satisfied"]) for c in constraints)
+    tightest = report.worst_first(constraints, report.relative_margin, 1)[0][0]
+    row = report.constraint_rows([tightest])[0]
+    return (f"{met} of {len(constraints)} met"
+            + ("" if met == len(constraints) else f", **{len(constraints) - met} violated**")
+            + f"; tightest: {row[0]}, margin {row[3]}")
+
+
+def _dsr_worst_line(dp, curves: dict) -> str:
+    """The largest DSR acceleration over the declared rpm sweep, before and after."""
+    parts = []
+    for label, sw in curves.items():
+        a = np.asarray(sw["dsr_acceleration_mm_s2"])
+        i = int(np.argmax(a))
+        parts.append(f"{label} {a[i]:.4g} mm/s² at {sw['rpm'][i]:.0f} rpm")
+    lo, hi = dp.problem.spec.excitation.sweep_rpm
+    return f"worst DSR acceleration over {lo:g}–{hi:g} rpm: " + " → ".join(parts)
+
+
+def _warning_lines(dp) -> list[str]:
+    from mountopt.model.plausibility import unit_warnings
+
+    found = unit_warnings(dp.problem)
+    return [f"- warning: {w}" for w in found] if found else ["- warnings: none"]
+
+
+def _solver_lines(result, payload) -> list[str]:
+    """The solver's own account (cases, iterations, multistart, notes): after the answer."""
+    s = payload["solver"]
+    lines = ["## Solver details", "",
+             f"- IPOPT: {s.get('cases_run')} case(s), {s.get('iterations')} iterations, "
+             f"build {s.get('build_time_s', 0):.3f} s, wall {s.get('wall_time_s', 0):.3f} s"]
+    lines += [f"- {n}" for n in payload["notes"]]
+    lines += [f"- {n}" for n in multistart_lines(result)]
+    return lines
 
 
 def _tracking_note(dp, payload, label: str, width: int | None = None) -> str:
@@ -278,8 +346,8 @@ def _tracking_note(dp, payload, label: str, width: int | None = None) -> str:
     return textwrap.fill(text, width) if width else text
 
 
-def _constraint_lines(payload, tol: float | None = None) -> list[str]:
-    lines = ["## Constraints (numpy verification)", "",
+def _constraint_lines(payload, tol: float | None = None, level: str = "##") -> list[str]:
+    lines = [f"{level} Constraints (numpy verification): value, limit and margin of each", "",
              "| constraint | value | limit | margin | ok |", "|---|---|---|---|---|"]
     rows = report.constraint_rows(payload["constraints"])
     for row, c in zip(rows, payload["constraints"], strict=True):

@@ -131,4 +131,5 @@ def test_an_unconverged_verified_design_is_labelled_as_such(tmp_path, capsys):
     assert "passed verification" not in payload["message"]
     folder = tmp_path / "three_iterations" / "solve"
     assert "NOT a converged optimum" in (folder / "design.yaml").read_text()
-    assert "| variable | start | returned | bounds | unit |" in (folder / "report.md").read_text()
+    assert "| variable | baseline | returned | change | bounds | unit |" in \
+        (folder / "report.md").read_text()

@@ -1,0 +1,54 @@
+"""solve's report opens with the answer (issue 26): status, objective before/after, the rates
+with their change from the baseline, each constraint's margin, the worst DSR over the rpm
+sweep and the warnings; the solver's own details (cases, iterations, multistart) come last,
+under a heading of their own."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import yaml
+from mountopt.model.problem import from_dict
+from mountopt.model.response import sweep
+
+from mountopt.cli import main
+
+
+def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem):
+    data = small_problem()
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code = main(["solve", str(path), "--starts", "2", "--json", "--out", str(tmp_path)])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 0 and payload["status"] == "optimal" and payload["verified"]
+    md = (tmp_path / "small" / "solve" / "report.md").read_text()
+    headings = [ln for ln in md.splitlines() if ln.startswith("#")]
+    assert headings[:6] == ["# small: mount-rate optimisation", "## The answer",
+                            "### Rates: baseline → optimum", "### Objective terms",
+                            "### Constraints (numpy verification): value, limit and margin of "
+                            "each", "## Modes before → after"]
+    assert headings[-1] == "## Solver details"
+    answer, details = md.split("## Modes before → after")[0], md.split("## Solver details")[1]
+    assert "IPOPT:" in details and "IPOPT:" not in answer and "multistart" not in answer
+    # the rates' change from the baseline: the file declares 100 N/mm for both
+    for name, value in payload["variables"].items():
+        row = next(ln for ln in answer.splitlines() if ln.startswith(f"| {name} |"))
+        assert row.split(" | ")[1] == "100"
+        assert row.split(" | ")[3] == f"{value - 100:+.1f} %"
+    # objective before / after, every constraint with its margin, the warnings
+    assert f"{payload['objective_start']:.6g} → {payload['objective']:.6g}" in answer
+    n = len(payload["constraints"])
+    assert f"- constraints: {n} of {n} met; tightest: " in answer
+    table = answer.split("### Constraints")[1].split("\n\n")[1].splitlines()[2:]
+    assert len(table) == n  # every constraint, each with value, limit, margin and ok
+    assert all(len(row.split(" | ")) == 5 and row.endswith("| yes |") for row in table)
+    assert "- warnings: none" in answer
+    # the worst DSR over the declared sweep, from the model at the baseline and at the optimum
+    problem = from_dict(data, str(path))
+    base = sweep(problem)["dsr_acceleration_mm_s2"]
+    tuned = problem.with_design(payload["variables"])
+    best = sweep(tuned)["dsr_acceleration_mm_s2"]
+    worst_line = next(ln for ln in answer.splitlines() if "worst DSR acceleration" in ln)
+    assert f"start {np.max(base):.4g} mm/s²" in worst_line
+    assert f"optimum {np.max(best):.4g} mm/s²" in worst_line
