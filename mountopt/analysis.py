@@ -169,6 +169,8 @@ def order_key(order: float) -> str:
 
 
 def _harmonic_payload(idle, sw, res) -> dict:
+    if idle["dsr"] is not None:
+        idle = {**idle, "iso2631": iso2631_idle(idle)}
     return {
         "idle": idle,
         "sweep": {
@@ -179,12 +181,52 @@ def _harmonic_payload(idle, sw, res) -> dict:
             "per_order": {order_key(o): v for o, v in sw["per_order"].items()},
             **({"direct_dsr_acceleration_mm_s2": sw["direct_dsr_acceleration_mm_s2"]}
                if "direct_dsr_acceleration_mm_s2" in sw else {}),
+            **({"iso2631_weighted_m_s2": iso2631_sweep(sw, idle["dsr"]["direction"])}
+               if idle["dsr"] is not None else {}),
             "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
                               for m, v in sw["mount_force_n"].items()},
             "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
         },
         "resonances": res,
     }
+
+
+def iso2631_idle(idle: dict) -> dict:
+    """The DSR at idle as ISO 2631-1 weighted r.m.s. acceleration (W_k vertical, W_d
+    horizontal), with the comfort reaction it falls in (model.iso2631)."""
+    from mountopt.model import iso2631
+
+    name = iso2631.axis_weighting(idle["dsr"]["direction"])
+    orders = idle["per_order"]
+    amplitude = [reference_order_mm_s2(e) for e in orders]
+    frequency = [e["frequency_hz"] for e in orders]
+    a_w = float(iso2631.weighted_rms_m_s2(amplitude, frequency, name))
+    return {"weighting": name, "weighted_rms_m_s2": a_w, "comfort": iso2631.comfort(a_w),
+            "per_order": [{"order": e["order"], "frequency_hz": f,
+                           "weighting_factor": float(iso2631.weighting(f, name))}
+                          for e, f in zip(orders, frequency, strict=True)],
+            "definition": "r.m.s. of the seat-rail acceleration weighted by ISO 2631-1 "
+                          f"{name} ({'vertical' if name == 'W_k' else 'horizontal'}): "
+                          "√Σ (W(f)·A/√2)² over the orders, A each order's amplitude"}
+
+
+def reference_order_mm_s2(entry: dict) -> float:
+    """An order's DSR amplitude at idle: the direct solve's when both were computed."""
+    return entry.get("direct_dsr_acceleration_mm_s2", entry["dsr_acceleration_mm_s2"])
+
+
+def iso2631_sweep(sw: dict, direction: str):
+    """ISO 2631-1 weighted r.m.s. DSR acceleration (m/s²) at each rpm of the sweep."""
+    import numpy as np
+
+    from mountopt.model import iso2631, units
+
+    name = iso2631.axis_weighting(direction)
+    per_order = sw.get("direct_per_order") or sw["per_order"]
+    orders = list(per_order)
+    amplitude = np.array([per_order[o] for o in orders])
+    frequency = np.array([units.rpm_to_hz(sw["rpm"], o) for o in orders])
+    return iso2631.weighted_rms_m_s2(amplitude, frequency, name)
 
 
 def _harmonic_notes(idle) -> list[str]:

@@ -25,7 +25,8 @@ from mountopt.common import (
 
 TOP_MODES = 5
 SHOWN_LIMITS = 12  # a longer deflection-limit table prints its smallest margins first
-OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "mount_forces_vs_rpm.png",
+OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "dsr_iso2631.png",
+           "mount_forces_vs_rpm.png",
            "transmissibility.csv", "transmissibility.png", "dsr_frf.png", "load_cases.csv",
            "load_cases.png")
 
@@ -122,6 +123,14 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
     if idle["dsr"] is not None:
         rp.plot_dsr_frf(out / "dsr_frf.png", tr, problem, band)
         written.append("dsr_frf.png")
+        from mountopt.analysis import iso2631_idle, iso2631_sweep
+
+        iso = iso2631_idle(idle)
+        rp.plot_dsr_iso2631(out / "dsr_iso2631.png", sw["rpm"],
+                            iso2631_sweep(sw, idle["dsr"]["direction"]), idle, iso,
+                            f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration, "
+                            f"ISO 2631-1 {iso['weighting']} weighted, and the comfort reactions")
+        written.append("dsr_iso2631.png")
     return written
 
 
@@ -163,6 +172,11 @@ def _print_harmonic(problem, idle, sw, res) -> None:
                 f"{idle['direct_dsr_acceleration_mm_s2']:.2f} mm/s²"
     print(line)
     print(f"  = {idle['definition']}")
+    from mountopt.analysis import iso2631_idle
+
+    iso = iso2631_idle(idle)
+    print(f"ISO 2631-1 {iso['weighting']} weighted at idle: {iso['weighted_rms_m_s2']:.4g} m/s² "
+          f"r.m.s.: {iso['comfort']} (ISO 2631-1 Annex C)")
     if idle["damping"]["undamped"]:
         print("  note: no damping declared; the response is unbounded at resonance")
     rows = [[order_key(e["order"]), f"{e['frequency_hz']:.2f}",

@@ -168,3 +168,40 @@ def transmissibility_csv(path: Path, tr: dict) -> None:
             headers.append(f"{key}_dsr_mm_s2_per_{d['unit'].replace('·', '_').lower()}")
             cols.append(d["dsr_acceleration_mm_s2"])
     report.write_csv(path, headers, np.column_stack(cols).tolist())
+
+
+def plot_dsr_iso2631(path: Path, rpm, a_w, idle: dict, iso: dict, title: str) -> None:
+    """The ISO 2631-1 weighted r.m.s. DSR acceleration against rpm, the idle point and the
+    standard's comfort reactions (Annex C) drawn as bands from the lower limit of each."""
+    from mountopt.model.iso2631 import COMFORT
+
+    plt = report.pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.6))
+    rpm, a_w = np.asarray(rpm, dtype=float), np.asarray(a_w, dtype=float)
+    top = max(3.2, 1.5 * float(np.nanmax(a_w)))
+    bottom = min(0.1, 0.5 * float(np.nanmin(a_w[a_w > 0])) if (a_w > 0).any() else 0.1)
+    shades = plt.get_cmap("OrRd")(np.linspace(0.05, 0.75, len(COMFORT)))
+    for (lo, _, label), color in zip(COMFORT, shades, strict=True):
+        ax.axhspan(max(lo, bottom), top, color=color, alpha=0.35, lw=0, zorder=0)
+        if lo > 0:
+            ax.axhline(lo, color="0.45", lw=0.6, ls=":", zorder=1)
+        text = f"from {lo:g} m/s²: {label}" if lo > 0 else \
+            f"below {COMFORT[1][0]:g} m/s²: {label}"
+        ax.text(rpm[-1], max(lo, bottom) * 1.04, text + "  ", fontsize=7, ha="right",
+                va="bottom", color="0.2", zorder=4)
+    ax.semilogy(rpm, a_w, color="tab:blue", lw=1.5, zorder=3,
+                label=f"DSR, {iso['weighting']} weighted (r.m.s. over the orders)")
+    ax.plot([idle["rpm"]], [iso["weighted_rms_m_s2"]], "o", color="tab:red", zorder=5,
+            label=f"idle {idle['rpm']:g} rpm: {iso['weighted_rms_m_s2']:.3g} m/s², "
+                  f"{iso['comfort']}")
+    ax.set_ylim(bottom, top)
+    ax.set_xlim(rpm[0], rpm[-1])
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel(f"a_w, {iso['weighting']} weighted (m/s² r.m.s.)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3, zorder=2)
+    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.12, top=0.92)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
