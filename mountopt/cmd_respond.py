@@ -25,7 +25,7 @@ from mountopt.common import (
 
 TOP_MODES = 5
 SHOWN_LIMITS = 12  # a longer deflection-limit table prints its smallest margins first
-OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "dsr_iso2631.png",
+OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "dsr_iso2631.png", "campbell.png",
            "mount_forces_vs_rpm.png",
            "transmissibility.csv", "transmissibility.png", "dsr_frf.png", "load_cases.csv",
            "load_cases.png")
@@ -119,7 +119,10 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
                              f"speed (all orders; {sw['mount_force_method']} solve)")
     band = report.isolation_band(problem.excitation_hz, report.isolation_ratio(problem.spec)[0])
     rp.plot_transmissibility(out / "transmissibility.png", tr, problem, band)
-    written += ["mount_forces_vs_rpm.png", "transmissibility.png"]
+    from mountopt.model.modal import solve_modes
+
+    rp.plot_campbell(out / "campbell.png", problem, solve_modes(problem.system), res, band)
+    written += ["mount_forces_vs_rpm.png", "transmissibility.png", "campbell.png"]
     if idle["dsr"] is not None:
         rp.plot_dsr_frf(out / "dsr_frf.png", tr, problem, band)
         written.append("dsr_frf.png")

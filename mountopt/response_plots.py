@@ -205,3 +205,70 @@ def plot_dsr_iso2631(path: Path, rpm, a_w, idle: dict, iso: dict, title: str) ->
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) -> None:
+    """Campbell diagram: the natural frequencies against engine speed with a line f = order ×
+    rpm / 60 per declared order; a crossing inside the sweep is a resonance (marked and
+    numbered as in the rpm plots). The model's rates do not depend on frequency, so every
+    mode is a horizontal line (no self-consistent frequency to iterate); the excited body's
+    modes are drawn solid, the other bodies' dotted."""
+    from mountopt.model.excitation import orders
+
+    plt = report.pyplot()
+    ex = problem.spec.excitation
+    lo, hi = ex.sweep_rpm
+    rpm = np.array([lo, hi], dtype=float)
+    fig, ax = plt.subplots(figsize=(9, 5.2))
+    # up to a little above the modes and the band: the order lines leave through the top; the
+    # speeds shown end a little after the lowest order has left (no crossing above)
+    top = 1.3 * max(float(np.max(modes.frequencies_hz)), band[1] if band is not None else 0.0)
+    hi = min(hi, max(1.15 * units.hz_to_rpm(top, min(orders(problem))), ex.idle_rpm * 1.2))
+    rpm = np.array([lo, hi], dtype=float)
+    if band is not None:
+        ax.axhspan(*band, color="tab:red", alpha=0.08,
+                   label=f"isolation band {band[0]:.2f}–{band[1]:.2f} Hz at idle")
+    ax.axvline(ex.idle_rpm, color="tab:red", lw=1.0, ls="--", label=f"idle {ex.idle_rpm:g} rpm")
+    own = []
+    for f, body, name in zip(modes.frequencies_hz, modes.dominant_bodies, modes.names,
+                             strict=True):
+        mine = body == ex.body
+        ax.plot(rpm, [f, f], color="tab:blue" if mine else "0.6", lw=1.2 if mine else 0.8,
+                ls="-" if mine else ":", zorder=2)
+        if mine:
+            own.append((float(f), name.split(" ", 1)[1]))
+    for (f, name), y in zip(own, report.spread_labels([f for f, _ in own], 0.035 * top),
+                            strict=True):  # names at the right, spread so none overlap
+        ax.annotate(f"{name} {f:.1f} Hz", (hi, f), xytext=(hi + 0.03 * (hi - lo), y),
+                    fontsize=6.5, va="center", ha="left", color="tab:blue",
+                    annotation_clip=False,
+                    arrowprops={"arrowstyle": "-", "color": "tab:blue", "lw": 0.4})
+    for order in orders(problem):
+        ax.plot(rpm, units.rpm_to_hz(rpm, order), color="black", lw=1.1, zorder=3)
+        r_end = min(hi, units.hz_to_rpm(top, order))
+        ax.text(r_end, 0.985 * min(units.rpm_to_hz(r_end, order), top), f"order {order:g} ",
+                fontsize=7, ha="right", va="top")
+    for i, r in enumerate(resonances, 1):
+        ax.plot([r["rpm"]], [r["frequency_hz"]], "o", ms=5, mfc="white", color="tab:red",
+                zorder=4)
+        ax.annotate(str(i), (r["rpm"], r["frequency_hz"]), xytext=(3, 3),
+                    textcoords="offset points", fontsize=6.5, color="tab:red")
+    ax.plot([], [], color="tab:blue", label=f"{ex.body} modes")
+    ax.plot([], [], color="0.6", ls=":", label="other bodies' modes")
+    ax.plot([], [], "o", mfc="white", color="tab:red",
+            label="resonance: an order meets a mode (numbered as in the rpm plots)")
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(0, top)
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("frequency (Hz)")
+    shown = "" if hi >= ex.sweep_rpm[1] else \
+        f"\nshown to {hi:.0f} rpm: no order meets a mode above it (sweep to " \
+        f"{ex.sweep_rpm[1]:g} rpm)"
+    ax.set_title(f"{problem.name}: Campbell diagram, natural frequencies and engine "
+                 f"orders{shown}", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right", framealpha=0.9)
+    fig.subplots_adjust(left=0.08, right=0.82, bottom=0.11, top=0.9)  # mode names at right
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -208,8 +208,9 @@ def test_file_supporting_neither_part_exits_2_naming_the_key(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-HARMONIC_FILES = ["dsr_frf.png", "dsr_iso2631.png", "dsr_sweep.png", "mount_forces_vs_rpm.png",
-                  "sweep.csv", "transmissibility.csv", "transmissibility.png"]
+HARMONIC_FILES = ["campbell.png", "dsr_frf.png", "dsr_iso2631.png", "dsr_sweep.png",
+                  "mount_forces_vs_rpm.png", "sweep.csv", "transmissibility.csv",
+                  "transmissibility.png"]
 
 
 def test_rigid_base_without_dsr_gives_the_mount_forces(tmp_path, capsys):
