@@ -73,6 +73,7 @@ def test_to_dict_is_the_commands_json_payload(tmp_path, command, function, extra
     assert _untimed(api) == _untimed(cli)
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_results_read_back_with_from_dict():
     problem = mountopt.load(PROBLEMS / "nvhteam_6dof.yaml")
     for result in (mountopt.modes(problem), mountopt.respond(problem),
@@ -87,6 +88,7 @@ def test_results_read_back_with_from_dict():
         mountopt.ModesResult.from_dict({**mountopt.modes(problem).to_dict(), "typo": 1})
 
 
+@pytest.mark.slow  # over ~6 s in the default run's measurements
 def test_a_solved_design_applied_is_the_design_the_solver_verified(tmp_path):
     problem = mountopt.load(PROBLEMS / "nvhteam_6dof.yaml")
     result = mountopt.solve(problem)
