@@ -269,6 +269,9 @@ def check(problem: Problem, design=None, *, solver: str = "clarabel") -> CheckRe
     a problem file that is this problem with only its design changed, as `check --design`),
     the eigenvalue screen and the convex relaxation's verdict (`mountopt check`). The
     verdict is a proof only when `result.verdict` is `Verdict.INFEASIBLE`."""
+    if not isinstance(solver, str):
+        raise TypeError(f"solver={solver!r}: expected 'clarabel' or 'scs' (str), got "
+                        f"{type(solver).__name__}")
     return checked(check_input(as_problem(problem), design), solver=solver).result
 
 
