@@ -253,7 +253,7 @@ class Supervisor:
                 sys.stderr.write(line)
                 sys.stderr.flush()
                 text = line.strip()
-                if text:
+                if text and self.procs[i] is proc:  # not a replaced worker's last job
                     self._last_line[i] = text[:300]
                     if text.startswith("worker ") and text.endswith(" ready"):
                         self._ready[i] = True
