@@ -21,6 +21,7 @@ MAX_PARETO_POINTS = 200  # two IPOPT solves per point
 MAX_STARTS = 256  # starts per side case, in up to 4 cases
 MAX_DE_MAXITER = 10_000  # differential evolution generations
 MAX_DE_POPSIZE = 200  # × the number of variables, per generation
+MAX_SWEEP_STEPS = 10_000  # ~3 ms of CPU each on the paper case: 10 000 is half a minute
 
 
 def whole(name: str, value, lo: int | None = None, hi: int | None = None, *,

@@ -298,12 +298,10 @@ def sweep(problem: Problem, *, lo: float = 0.3, hi: float = 3.0, steps: int = 50
 
 def check_sweep(problem: Problem, lo, hi, steps, source: str = API_OPTIONS,
                 names=("steps", "lo/hi/steps")) -> None:
-    from mountopt.model.schema import MAX_SWEEP_POINTS
-
-    if steps > MAX_SWEEP_POINTS:  # the cap of excitation.sweep_points
+    if steps > arguments.MAX_SWEEP_STEPS:  # each scale is a full evaluation of the model
         raise ProblemError(source, names[0], steps,
-                           f"expected at most {MAX_SWEEP_POINTS} scales (the limit of "
-                           "excitation.sweep_points)")
+                           f"expected at most {arguments.MAX_SWEEP_STEPS} scales (each is a "
+                           "full evaluation of the model, about 3 ms on the paper case)")
     if not (0 < lo < hi) or steps < 2:
         raise problem.error(names[1], [lo, hi, steps],
                             "expected 0 < from < to and at least 2 steps")

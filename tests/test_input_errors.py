@@ -465,14 +465,15 @@ def test_dash_reads_the_problem_from_standard_input(tmp_path, capsys, monkeypatc
     assert capsys.readouterr().err.startswith("error: <stdin>: bodies: 3: expected a mapping")
 
 
-def test_sweep_steps_are_capped_like_sweep_points(tmp_path, capsys):
-    from mountopt.model.schema import MAX_SWEEP_POINTS
+def test_sweep_steps_are_capped(tmp_path, capsys):
+    from mountopt.arguments import MAX_SWEEP_STEPS
 
     code = main(["sweep", str(PROBLEMS / "nvhteam_6dof.yaml"), "--steps", "1000000",
                  "--out", str(tmp_path)])
     assert (code, capsys.readouterr().err) == (
         EXIT_INPUT, "error: (command line): --steps: 1000000: expected at most "
-        f"{MAX_SWEEP_POINTS} scales (the limit of excitation.sweep_points)\n")
+        f"{MAX_SWEEP_STEPS} scales (each is a full evaluation of the model, about 3 ms on the "
+        "paper case)\n")
     assert not any(tmp_path.rglob("*.json"))
 
 
