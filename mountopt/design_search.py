@@ -293,7 +293,12 @@ def sweep(problem: Problem, *, lo: float = 0.3, hi: float = 3.0, steps: int = 50
     lo, hi = arguments.real("lo", lo), arguments.real("hi", hi)
     steps, rates = arguments.whole("steps", steps), arguments.names("rates", rates)
     check_sweep(problem, lo, hi, steps)
-    return sweep_run(problem, lo=lo, hi=hi, steps=steps, rates=rates, progress=progress)
+    try:
+        return sweep_run(problem, lo=lo, hi=hi, steps=steps, rates=rates, progress=progress)
+    except ProblemError as exc:  # the selection is checked where it is used: name the argument
+        if exc.path != "--rates":
+            raise
+        raise ProblemError(exc.file, "rates", exc.value, exc.expected) from None
 
 
 def check_sweep(problem: Problem, lo, hi, steps, source: str = API_OPTIONS,

@@ -159,7 +159,7 @@ API_ERRORS = [
     ("sweep-steps-str", lambda p, r: mountopt.sweep(p, steps="50"), TypeError, ["steps='50'"]),
     ("sweep-lo-str", lambda p, r: mountopt.sweep(p, lo="a"), TypeError, ["lo='a'"]),
     ("sweep-rates-unknown", lambda p, r: mountopt.sweep(p, rates=["nope.u"], steps=2),
-     ProblemError, ["rates", "'nope.u'", "mount_1.u"]),
+     ProblemError, [": rates: 'nope.u'", "mount_1.u"]),
     ("sweep-rates-int", lambda p, r: mountopt.sweep(p, rates=3), TypeError, ["rates=3"]),
     ("sweep-steps-runaway", lambda p, r: mountopt.sweep(p, steps=10**5), ProblemError,
      ["steps", "at most 10000"]),
