@@ -152,10 +152,10 @@ def _promising(first, incumbent, ratio, limited) -> tuple[list[str], list[dict]]
     return kept, left
 
 
-def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
-    """Cluster verified optima (objective, case, rates N/m, geometry) by objective and rate
-    distance (max |Δ ln k|); best first. names(k, geometry) gives the design's variables by
-    result name (N/mm, mm, deg)."""
+def clusters(found: list[tuple]) -> list[list[tuple]]:
+    """Group verified optima (objective, case, rates N/m, ...) that are one local optimum: the
+    same objective and every log-rate within SAME_DESIGN_LOG; best group first, each group's
+    best item first."""
     groups: list[list] = []
     for item in sorted(found, key=lambda t: t[0]):
         value, k = item[0], item[2]
@@ -167,7 +167,15 @@ def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
                 break
         else:
             groups.append([item])
-    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(*g[0][2:])) for g in groups]
+    return groups
+
+
+def distinct_optima(found: list[tuple], names) -> list[LocalOptimum]:
+    """Cluster verified optima (objective, case, rates N/m, geometry) by objective and rate
+    distance (max |Δ ln k|); best first. names(k, geometry) gives the design's variables by
+    result name (N/mm, mm, deg)."""
+    return [LocalOptimum(float(g[0][0]), g[0][1], len(g), names(*g[0][2:]))
+            for g in clusters(found)]
 
 
 def report_lines(stats) -> list[str]:
@@ -177,6 +185,9 @@ def report_lines(stats) -> list[str]:
     cases = stats.cases if stats is not None else None
     for p in (cases.cases_pruned or []) if cases is not None else []:
         out.append(f"pruned case '{p['case']}': {p['reason']}")
+    stage = stats.global_stage if stats is not None else None
+    if stage is not None:
+        out += stage.report_lines()
     m = stats.multistart if stats is not None else None
     if m is None:
         return out
