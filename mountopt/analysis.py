@@ -169,6 +169,8 @@ def order_key(order: float) -> str:
 
 
 def _harmonic_payload(idle, sw, res) -> dict:
+    if idle["dsr"] is not None:
+        idle = {**idle, "iso2631": iso2631_idle(idle)}
     return {
         "idle": idle,
         "sweep": {
@@ -179,12 +181,52 @@ def _harmonic_payload(idle, sw, res) -> dict:
             "per_order": {order_key(o): v for o, v in sw["per_order"].items()},
             **({"direct_dsr_acceleration_mm_s2": sw["direct_dsr_acceleration_mm_s2"]}
                if "direct_dsr_acceleration_mm_s2" in sw else {}),
+            **({"iso2631_weighted_m_s2": iso2631_sweep(sw, idle["dsr"]["direction"])}
+               if idle["dsr"] is not None else {}),
             "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
                               for m, v in sw["mount_force_n"].items()},
             "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
         },
         "resonances": res,
     }
+
+
+def iso2631_idle(idle: dict) -> dict:
+    """The DSR at idle as ISO 2631-1 weighted r.m.s. acceleration (W_k vertical, W_d
+    horizontal), with the comfort reaction it falls in (model.iso2631)."""
+    from mountopt.model import iso2631
+
+    name = iso2631.axis_weighting(idle["dsr"]["direction"])
+    orders = idle["per_order"]
+    amplitude = [reference_order_mm_s2(e) for e in orders]
+    frequency = [e["frequency_hz"] for e in orders]
+    a_w = float(iso2631.weighted_rms_m_s2(amplitude, frequency, name))
+    return {"weighting": name, "weighted_rms_m_s2": a_w, "comfort": iso2631.comfort(a_w),
+            "per_order": [{"order": e["order"], "frequency_hz": f,
+                           "weighting_factor": float(iso2631.weighting(f, name))}
+                          for e, f in zip(orders, frequency, strict=True)],
+            "definition": "r.m.s. of the seat-rail acceleration weighted by ISO 2631-1 "
+                          f"{name} ({'vertical' if name == 'W_k' else 'horizontal'}): "
+                          "√Σ (W(f)·A/√2)² over the orders, A each order's amplitude"}
+
+
+def reference_order_mm_s2(entry: dict) -> float:
+    """An order's DSR amplitude at idle: the direct solve's when both were computed."""
+    return entry.get("direct_dsr_acceleration_mm_s2", entry["dsr_acceleration_mm_s2"])
+
+
+def iso2631_sweep(sw: dict, direction: str):
+    """ISO 2631-1 weighted r.m.s. DSR acceleration (m/s²) at each rpm of the sweep."""
+    import numpy as np
+
+    from mountopt.model import iso2631, units
+
+    name = iso2631.axis_weighting(direction)
+    per_order = sw.get("direct_per_order") or sw["per_order"]
+    orders = list(per_order)
+    amplitude = np.array([per_order[o] for o in orders])
+    frequency = np.array([units.rpm_to_hz(sw["rpm"], o) for o in orders])
+    return iso2631.weighted_rms_m_s2(amplitude, frequency, name)
 
 
 def _harmonic_notes(idle) -> list[str]:
@@ -227,6 +269,9 @@ def check(problem: Problem, design=None, *, solver: str = "clarabel") -> CheckRe
     a problem file that is this problem with only its design changed, as `check --design`),
     the eigenvalue screen and the convex relaxation's verdict (`mountopt check`). The
     verdict is a proof only when `result.verdict` is `Verdict.INFEASIBLE`."""
+    if not isinstance(solver, str):
+        raise TypeError(f"solver={solver!r}: expected 'clarabel' or 'scs' (str), got "
+                        f"{type(solver).__name__}")
     return checked(check_input(as_problem(problem), design), solver=solver).result
 
 
@@ -278,7 +323,7 @@ def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
 
 # ------------------------------------------------------------------------------ robust
 
-MAX_SAMPLES = 10_000_000
+MAX_SAMPLES = 1_000_000  # 1e6 samples: about 2 min on one process (README, benchmarks)
 SEED_LIMIT = 2**63
 
 
@@ -306,8 +351,12 @@ def robust(problem, design=None, *, samples: int = 10_000, seed: int = 0,
 
 def check_robust_options(problem: Problem, samples, seed, half_width,
                          source: str = "(options)", name=lambda option: option) -> None:
+    from mountopt import arguments
     from mountopt.model.problem import ProblemError
 
+    for key, value in (("samples", samples), ("seed", seed)):
+        arguments.whole(name(key), value)
+    arguments.real(name("half_width"), half_width)
     if not 1 <= samples <= MAX_SAMPLES:
         raise ProblemError(source, name("samples"), samples,
                            f"expected a whole number from 1 to {MAX_SAMPLES:g}")
