@@ -349,8 +349,9 @@ def log_starts(dp, n: int, seed: int) -> np.ndarray:
 
 def run(problem, *, starts: int = DEFAULT_STARTS, seed: int = DEFAULT_SEED,
         statement: str = "declared", name: str | None = None,
-        options: dict | None = None) -> YardstickResult:
-    """Multistart SLSQP on `problem` (a Problem or anything `mountopt.load` takes)."""
+        options: dict | None = None, progress=None) -> YardstickResult:
+    """Multistart SLSQP on `problem` (a Problem or anything `mountopt.load` takes).
+    progress(start_result, elapsed_s, best) is called after each start."""
     from mountopt.optim.design import design_problem
     from scipy.optimize import minimize
 
@@ -377,6 +378,8 @@ def run(problem, *, starts: int = DEFAULT_STARTS, seed: int = DEFAULT_SEED,
                                      str(res.message), int(res.nit)))
         if obj is not None and (best is None or obj < best):
             best, best_k = obj, k
+        if progress is not None:
+            progress(per_start[-1], time.perf_counter() - t0, best)
     wall, cpu = time.perf_counter() - t0, cpu_time() - c0
     details = {"geometry_variables_at_baseline": [g.name for g in dp.geometry],
                "slsqp_options": options or SLSQP_OPTIONS,
@@ -412,6 +415,13 @@ def mode_sides(dp, k) -> dict:
 
 
 # --------------------------------------------------------------------------------- CLI
+
+
+def print_progress(s: StartResult, elapsed: float, best: float | None) -> None:
+    obj = "-" if s.objective is None else f"{s.objective:.7g}"
+    print(f"  start {s.index:2}: verified objective {obj}  ({s.slsqp_message}, "
+          f"{s.iterations} it)  best so far {'-' if best is None else f'{best:.7g}'}  "
+          f"{elapsed:.0f} s", flush=True)
 
 
 def print_result(r: YardstickResult) -> None:
@@ -477,7 +487,7 @@ def main(argv=None) -> int:
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at start")
     r = run(args.file, starts=args.starts, seed=args.seed,
             statement="release" if args.release else "declared", name=args.file,
-            options={**SLSQP_OPTIONS, "maxiter": args.maxiter})
+            options={**SLSQP_OPTIONS, "maxiter": args.maxiter}, progress=print_progress)
     print_result(r)
     print(f"load {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min) at end")
     if args.design_out and r.k is not None:
