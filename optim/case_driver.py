@@ -124,14 +124,14 @@ class CaseSolver:
         self.constraints = form.constraints + list(opts.extra_constraints or ())
         self.box = rate_box(dp, opts.lower, opts.upper)
 
-    def verified(self, case: SideCase, x0, warm=None) -> CaseRun:
+    def verified(self, case: SideCase, x0, warm=None, polish: bool = False) -> CaseRun:
         """Solve a case from x0 (or IPOPT's warm start) and verify it. Solved but failing a
         constraint on the numpy model means the tracked pairs drifted from the modes the
         constraints name: re-identified there and solved again, up to MAX_RESTARTS times."""
         start_x = x0
         for attempt in range(1 + MAX_RESTARTS):
             raw = self.form.solve_case(case, start_x, self.lower, self.upper, self.backend,
-                                       warm if attempt == 0 else None)
+                                       warm if attempt == 0 else None, polish)
             run = self.run_of(case, raw)
             run.restarts = attempt
             if run.verification.satisfied or run.status not in _SOLVED:
@@ -486,8 +486,11 @@ def _polish(solver: CaseSolver, search: Search) -> None:
     form = solver.form
     tasks = [(case, c) for c in search.stage.candidates
              if (case := _case_of(form, search.cases, c.k)) is not None]
-    extra = list(parallel.ordered_map(lambda t: solver.verified(t[0], form.start_point(t[1].k)),
-                                      tasks, parallel.workers(len(tasks), search.workers)))
+    for _, c in tasks:  # build the scaled solvers here, once, not in every forked worker
+        form.polish_solver(np.clip(form.start_point(c.k), form.lbx, form.ubx))
+    extra = list(parallel.ordered_map(
+        lambda t: solver.verified(t[0], form.start_point(t[1].k), polish=True),
+        tasks, parallel.workers(len(tasks), search.workers)))
     _keep_better(search, extra)
     current = {r.case: r for r in search.runs}
     slsqp = [_slsqp_run(solver, case, c) for case, c in tasks if c.verified and (

@@ -299,6 +299,30 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         return self.ca.nlpsol("mounts_warm", "ipopt", self._nlp, options)
 
 
+    def polish_solver(self, x0: np.ndarray):
+        """The cold solver with the objective scaled to about 1 at x0: IPOPT's tol is absolute
+        on the scaled NLP, and at a DSR notch the objective is 1e-5 (its square), so the
+        unscaled solver stops 1e-4 short of the optimum it polishes. Built once per power of
+        ten, from the cold solver's derivative functions (not differentiated again)."""
+        f0 = float(self._f_function(x0))
+        exponent = int(np.clip(-np.floor(np.log10(max(abs(f0), 1e-300))), 0, 12))
+        if exponent == 0:
+            return self.solver
+        cache = self.__dict__.setdefault("_polish_solvers", {})
+        if exponent not in cache:
+            derivatives = {opt: self.solver.get_function(fn) for opt, fn in
+                           (("hess_lag", "nlp_hess_l"), ("jac_g", "nlp_jac_g"),
+                            ("grad_f", "nlp_grad_f"))}
+            options = dict(self._options, **derivatives,
+                           **{"ipopt.obj_scaling_factor": 10.0**exponent})
+            cache[exponent] = self.ca.nlpsol(f"mounts_polish_{exponent}", "ipopt", self._nlp,
+                                             options)
+        return cache[exponent]
+
+    @cached_property
+    def _f_function(self):
+        return self.ca.Function("f", [self.X], [self.objective_expr])
+
     def _eigen_form(self, eig, harmonic, zeta) -> str:
         """'square' (all n pairs, ΦᵀKΦ = Λ, ΦᵀMΦ = I) or 'subset' (tracked pairs only).
 
@@ -764,16 +788,17 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         return lbx, ubx, lbg, ubg
 
     def solve_case(self, case: SideCase, x0: np.ndarray, lower=None, upper=None,
-                   backend=None, warm: dict | None = None) -> CaseSolve:
+                   backend=None, warm: dict | None = None, polish: bool = False) -> CaseSolve:
         """Solve one case with IPOPT (or `backend(form, x0, bounds) -> CaseSolve`).
 
         warm: {"x", "lam_x", "lam_g"} of a previous solution of this case: IPOPT warm start.
+        polish: x0 is near an optimum: the objective scaled to about 1 there (polish_solver).
         """
         lbx, ubx, lbg, ubg = bounds = self.case_bounds(case, lower, upper)
         x0 = None if x0 is None else np.clip(x0, lbx, ubx)  # None: warm start only
         if backend is not None:
             return _inside_box(backend(self, x0, bounds), lbx, ubx)
-        solver, extra = self.solver, {}
+        solver, extra = (self.polish_solver(x0) if polish else self.solver), {}
         if warm is not None:
             solver, x0 = self.warm_solver, self._warm_primal(warm["x"], lbx, ubx, case, lower,
                                                              upper)

@@ -14,10 +14,11 @@ from mountopt.cli import main
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 SHIPPED = ["nvhteam_6dof", "nvhteam_13dof", "nvhcalc_6dof", "paper_16dof", "infeasible_window",
            "paper_16dof_robust"]
-# issue 16: SLSQP from 30 random starts in the declared box found a verified design at
-# objective 0.00484 (reproduced: 0.0048364, five engine modes below the band, fore-aft above at
-# 20.44 Hz); the default multistart must find it or better
-PAPER_BEST_KNOWN = 0.0048364
+# issue 23: a 30-start SLSQP in the declared box found a verified design at objective
+# 0.0027743 (four engine modes below the band, yaw and fore-aft above); basin-hopping SLSQP
+# outside the package reached the same basin at 0.0027742966 (docs/search.md, section 1). The
+# default search must find it or better.
+PAPER_BEST_KNOWN = 0.0027743
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -48,7 +49,7 @@ def test_solve_is_optimal_verified_and_design_yaml_reproduces_it(name, tmp_path,
     assert code == 0 and payload["status"] == "optimal" and payload["verified"]
     assert all(c["satisfied"] for c in payload["constraints"])
     if name == "paper_16dof":
-        assert payload["objective"] <= PAPER_BEST_KNOWN * (1 + 1e-4)
+        assert payload["objective"] <= PAPER_BEST_KNOWN
         multi = payload["solver"]["multistart"]
         assert multi["best_objective"] == pytest.approx(payload["objective"], rel=1e-12)
     folder = tmp_path / name / "solve"
