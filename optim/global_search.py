@@ -514,10 +514,6 @@ def band_counts(constraints: list[Constraint], cases, f_ref: float) -> list[int 
     return sorted(counts)
 
 
-NO_CASES = ("no single band to give side cases: without them the local searches have no "
-            "case to hold, and on window problems IPOPT's multistart did better (docs/search.md)")
-
-
 def _worth_a_chain(value: float, top: float | None) -> bool:
     return top is None or value <= CHAIN_RATIO * max(top, 0.0) or top <= 0 and value <= top
 
@@ -535,8 +531,6 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
     from mountopt.optim import multistart, parallel
 
     why = unsupported(dp, constraints)
-    if why is None and list(counts) == [None]:
-        why = NO_CASES
     if why:
         return GlobalStage(False, why)
     t0 = time.perf_counter()
