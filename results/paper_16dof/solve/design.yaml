@@ -1,12 +1,12 @@
 # Design written by `mountopt solve problems/paper_16dof.yaml`: status optimal, verified True.
 # The original problem file is unchanged; this copy has the optimal rates filled in.
 # Changed from problems/paper_16dof.yaml:
-#   elements.engine_mount_RH.rates_n_per_mm: [178, 26, 80] -> [61.216489, 20.001164, 20.000017]
-#   elements.trans_mount_LH.rates_n_per_mm: [32, 26, 80] -> [409.70702, 30.042134, 20.000033]
-#   elements.gearbox_mount.rates_n_per_mm: [26, 26, 30] -> [200.587341, 20.000196, 93.455201]
-#   elements.torque_rod_front.rates_n_per_mm: [36, 30, 26] -> [408.675371, 33.95916, 139.71409]
-#   elements.torque_rod_rear.rates_n_per_mm: [46, 26, 26] -> [479.997331, 20.000114, 33.93787]
-#   elements.engine_mount_lower.rates_n_per_mm: [26, 26, 90] -> [479.99416, 20.000444, 20.000059]
+#   elements.engine_mount_RH.rates_n_per_mm: [178, 26, 80] -> [61.638039, 20, 20]
+#   elements.trans_mount_LH.rates_n_per_mm: [32, 26, 80] -> [412.816866, 30.022707, 20]
+#   elements.gearbox_mount.rates_n_per_mm: [26, 26, 30] -> [194.528893, 20, 93.449084]
+#   elements.torque_rod_front.rates_n_per_mm: [36, 30, 26] -> [407.706361, 33.993308, 139.704193]
+#   elements.torque_rod_rear.rates_n_per_mm: [46, 26, 26] -> [480, 20, 34.021705]
+#   elements.engine_mount_lower.rates_n_per_mm: [26, 26, 90] -> [480, 20, 20]
 #   design.variables: start_n_per_mm = the design's rate (a re-solve starts there)
 #   name: paper_16dof_design (its results go to their own folder)
 
@@ -125,34 +125,34 @@ elements:
     body: engine
     to: chassis
     point_mm: [120, -430, 630]     # CG + (0, −400, +110)
-    rates_n_per_mm: [61.216489, 20.001164, 20.000017]
+    rates_n_per_mm: [61.638039, 20, 20]
   trans_mount_LH:                  # upper, transaxle side, left side member
     body: engine
     to: chassis
     point_mm: [110, 330, 620]      # CG + (−10, +360, +100)
-    rates_n_per_mm: [409.70702, 30.042134, 20.000033]
+    rates_n_per_mm: [412.816866, 30.022707, 20]
   gearbox_mount:                   # lower transaxle mount on the subframe
     body: engine
     to: chassis
     point_mm: [0, 190, 420]        # CG + (−120, +220, −100)
-    rates_n_per_mm: [200.587341, 20.000196, 93.455201]
+    rates_n_per_mm: [194.528893, 20, 93.449084]
   torque_rod_front:                # lower front roll restrictor to the front crossmember
     body: engine
     to: chassis
     point_mm: [300, -70, 410]      # CG + (+180, −40, −110)
-    rates_n_per_mm: [408.675371, 33.95916, 139.71409]   # u along the rod
+    rates_n_per_mm: [407.706361, 33.993308, 139.704193]   # u along the rod
     angles_deg: [0, 10, 0]         # rod runs forward and 10° down
   torque_rod_rear:                 # lower rear torque rod to the subframe rear crossmember
     body: engine
     to: chassis
     point_mm: [-80, -10, 400]      # CG + (−200, +20, −120)
-    rates_n_per_mm: [479.997331, 20.000114, 33.93787]   # u along the rod
+    rates_n_per_mm: [480, 20, 34.021705]   # u along the rod
     angles_deg: [0, -10, 0]        # rod runs rearward and 10° down
   engine_mount_lower:              # sixth mount: small lower engine-side mount on the subframe
     body: engine
     to: chassis
     point_mm: [210, -290, 400]     # CG + (+90, −260, −120)
-    rates_n_per_mm: [479.99416, 20.000444, 20.000059]
+    rates_n_per_mm: [480, 20, 20]
 
   # ------------------------------------------------------------ suspension: chassis → wheel
   # w: vertical wheel rate; u, v: horizontal compliance chassis → ground (wheels are z only);
@@ -342,24 +342,24 @@ load_cases:
 # the load-case limits above hold, and the objective is the DSR acceleration at idle.
 design:
   variables:
-    - {element: engine_mount_RH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 61.216489}
-    - {element: engine_mount_RH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.001164}
-    - {element: engine_mount_RH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000017}
-    - {element: trans_mount_LH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 409.70702}
-    - {element: trans_mount_LH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 30.042134}
-    - {element: trans_mount_LH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000033}
-    - {element: gearbox_mount, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 200.587341}
-    - {element: gearbox_mount, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000196}
-    - {element: gearbox_mount, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 93.455201}
-    - {element: torque_rod_front, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 408.675371}
-    - {element: torque_rod_front, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 33.95916}
-    - {element: torque_rod_front, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 139.71409}
-    - {element: torque_rod_rear, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 479.997331}
-    - {element: torque_rod_rear, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000114}
-    - {element: torque_rod_rear, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 33.93787}
-    - {element: engine_mount_lower, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 479.99416}
-    - {element: engine_mount_lower, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000444}
-    - {element: engine_mount_lower, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20.000059}
+    - {element: engine_mount_RH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 61.638039}
+    - {element: engine_mount_RH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: engine_mount_RH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: trans_mount_LH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 412.816866}
+    - {element: trans_mount_LH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 30.022707}
+    - {element: trans_mount_LH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: gearbox_mount, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 194.528893}
+    - {element: gearbox_mount, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: gearbox_mount, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 93.449084}
+    - {element: torque_rod_front, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 407.706361}
+    - {element: torque_rod_front, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 33.993308}
+    - {element: torque_rod_front, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 139.704193}
+    - {element: torque_rod_rear, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 480}
+    - {element: torque_rod_rear, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: torque_rod_rear, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 34.021705}
+    - {element: engine_mount_lower, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 480}
+    - {element: engine_mount_lower, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
+    - {element: engine_mount_lower, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480, start_n_per_mm: 20}
   constraints:
     isolation: {ratio: 1.4142135623730951}
   objective: {dsr_idle: 1.0}
