@@ -365,6 +365,10 @@ class IsolationSpec(Strict):
     ratio: AboveOne = Field(
         math.sqrt(2.0), description="r > 1: no mode of the body in (f/r, f·r), f the "
         "excitation frequency at idle (order × idle_rpm / 60 Hz)")
+    margin_hz: NonNegative = Field(
+        0.0, description="Δ ≥ 0 (Hz): the band is widened to (f/r − Δ, f·r + Δ) for the solver "
+        "and for the verification alike, so a design meeting it keeps Δ from the edges of "
+        "(f/r, f·r)")
 
 
 class ExclusionSpec(Strict):
@@ -393,6 +397,58 @@ class ComplianceSpec(Strict):
     max_n_mm: Positive = Field(description="largest static work fᵀu of that case (N·mm = mJ)")
 
 
+RatioLimit = number(ge=1)
+
+
+class RateRatioSpec(Strict):
+    """Buildable elastomer parts: the largest over the smallest of an element's three rates."""
+
+    max: RatioLimit | None = Field(
+        None, description="largest ratio max/min of the three rates of every mount or bushing "
+        "with design variables on two or more local axes (typical rubber parts: 5, at most 10 "
+        "with voids or plates). Every pair of the element's rates with at least one design "
+        "rate is limited both ways (rate_i ≤ max × rate_j); a rate that is no variable counts "
+        "at its declared (or linked) value. Omitted: only the elements listed under elements")
+    elements: dict[str, RatioLimit] = Field(
+        {}, description="element name → its own limit (overrides max; applies to a listed "
+        "element of any kind with at least one design rate)")
+
+    @model_validator(mode="after")
+    def _some_limit(self):
+        if self.max is None and not self.elements:
+            raise ValueError("a limit: `max` (every mount) or `elements` (element → limit)")
+        return self
+
+
+def _linear_range(v):
+    """`true` for the defaults, `false` for none."""
+    if v is True:
+        return {}
+    if v is False:
+        return None
+    return v
+
+
+class LinearRangeSpec(Strict):
+    """Load cases inside the linear, small-angle model (the limits `respond` warns about)."""
+
+    load_cases: tuple[str, ...] | None = Field(
+        None, description="the load cases held inside the linear model; default every load "
+        "case")
+    rotation_deg: Positive = Field(
+        5.0, description="largest rotation of every body (the norm of its rotation vector, "
+        "degrees) in those cases: the small-angle model holds to about 5°")
+    deflections: bool = Field(
+        True, description="also limit every element with a linear range (linear_range_mm, "
+        "default 15 mm for a mount or bushing) to it on each local axis in those cases")
+
+
+LinearRange = Annotated[
+    LinearRangeSpec | None, BeforeValidator(_linear_range),
+    WithJsonSchema({"anyOf": [{"type": "boolean"}, LinearRangeSpec.model_json_schema(),
+                              {"type": "null"}]})]
+
+
 class ConstraintsSpec(Strict):
     windows: tuple[WindowSpec, ...] = Field((), description="a frequency range per mode")
     isolation: IsolationSpec | None = Field(
@@ -409,6 +465,13 @@ class ConstraintsSpec(Strict):
     dsr_max_mm_s2: Positive | None = Field(
         None, description="largest DSR acceleration at idle, root-sum-square over the orders "
         "(mm/s²); needs dsr: and excitation:")
+    rate_ratio: RateRatioSpec | None = Field(
+        None, description="buildable parts: limit the ratio of each mount's largest to its "
+        "smallest rate, e.g. {max: 10} or {max: 10, elements: {engine_mount_RH: 6}}")
+    linear_range: LinearRange = Field(
+        None, description="a design whose load cases leave the linear, small-angle model is "
+        "infeasible: `true` (every case, rotations ≤ 5°, elements within linear_range_mm) or "
+        "{load_cases, rotation_deg, deflections}")
 
 
 OBJECTIVE_TERMS = (

@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from mountopt.optim.rigid_base import ComplianceLMI, RigidBaseModel
+from mountopt.optim.rigid_base import ComplianceLMI, LinearRates, RigidBaseModel
 
 CHECK_RTOL = 1e-9  # certificate value must be below −CHECK_RTOL × its magnitude scale
 
@@ -30,6 +30,7 @@ class Checker:
     0 ⪯ Y ⪯ ν I, tr Y = m ν (eigenvalues clipped at 0, then + εI), φ = tr(G K(k)) − ν t ≥ 0,
     because tr(G K) = tr(Y L⁻¹ K L⁻ᵀ) ≥ ν·(sum of the m lowest ω²) (Ky Fan). Upper: φ =
     ν t − tr(G K(k)). Compliance: Z ⪰ 0 (clipped), φ = tr(Z [[K_s(k), f], [fᵀ, t]]) ≥ 0.
+    Linear (a rate-ratio row c + g·k ≥ 0): λ ≥ 0 (clipped), φ = λ (c + g·k) ≥ 0.
     """
 
     def __init__(self, model: RigidBaseModel):
@@ -45,6 +46,8 @@ class Checker:
 
     def repaired(self, statement, mat):
         mat = 0.5 * (np.asarray(mat, dtype=float) + np.asarray(mat, dtype=float).T)
+        if isinstance(statement, LinearRates):
+            return np.clip(mat, 0.0, None), None
         if isinstance(statement, ComplianceLMI):
             w, v = np.linalg.eigh(mat)
             return (v * np.clip(w, 0.0, None)) @ v.T, None
@@ -67,6 +70,9 @@ class Checker:
     def term(self, statement, mat) -> tuple[float, np.ndarray, float]:
         """φ_b(k) = c0 + g·k for the repaired dual, and a magnitude scale of its parts."""
         mat, nu = self.repaired(statement, mat)
+        if isinstance(statement, LinearRates):
+            lam = float(mat.reshape(-1)[0])
+            return lam * statement.c, lam * statement.g, abs(lam * statement.c)
         if isinstance(statement, ComplianceLMI):
             s0, sd = self._static()
             n = self.model.n

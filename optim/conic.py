@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 from mountopt.optim.certificate import Certificate, Checker
 from mountopt.optim.result import Status
-from mountopt.optim.rigid_base import ComplianceLMI, RigidBaseModel, _symmetric
+from mountopt.optim.rigid_base import ComplianceLMI, LinearRates, RigidBaseModel, _symmetric
 
 SOLVERS = ("CLARABEL", "SCS")
 SCS_OPTIONS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200_000}
@@ -39,6 +39,10 @@ class _Lmis:
         for s in statements:
             if isinstance(s, ComplianceLMI):
                 h = self._compliance(s, x, margin, cp)
+            elif isinstance(s, LinearRates):  # (c + g·k)/‖g∘k_nom‖ ≥ margin: distance in x
+                gx = s.g * model.nominal
+                scale = float(np.linalg.norm(gx)) or 1.0
+                h = ("linear", [(s.c + gx @ x) / scale >= margin], scale)
             else:
                 tmu = s.t / model.w_ref2
                 if s.m == s.n:
@@ -90,13 +94,17 @@ class _Lmis:
     def certificate(self) -> Certificate | None:
         model = self.model
         mats = []
-        for s, (kind, cons) in zip(self.statements, self.handles, strict=True):
+        for s, (kind, cons, *rest) in zip(self.statements, self.handles, strict=True):
+            scale = rest[0] if rest else 1.0
             dual = cons[0].dual_value
             if dual is None:
                 return None
             if kind == "compliance":
                 t = self._tmat[s.load_case]
                 mats.append(t @ np.asarray(dual) @ t.T)
+            elif kind == "linear":  # the multiplier of (c + g·k) itself (1/(N/m))
+                lam = float(np.asarray(dual).reshape(-1)[0])
+                mats.append(np.array([[lam / scale]]))
             elif kind == "trace":
                 nu = float(np.asarray(dual).reshape(-1)[0])
                 mats.append(nu * model.R @ model.R.T / model.w_ref2)

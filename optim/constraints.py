@@ -15,6 +15,11 @@ IPOPT formulation's symbolic rows are built in `optim.ipopt`.
 - Deflection(case, element, axis, limit): |static deflection| ≤ limit (m), K_static u = F.
 - Compliance(case, t): static work fᵀK_static⁻¹f ≤ t (J); convex (a Schur complement LMI).
 - DsrMax(limit): DSR acceleration at idle (RSS over orders) ≤ limit (mm/s²).
+- RateRatio(element, max, pairs): rate_i ≤ max × rate_j for each pair (i, j) of the element's
+  local axes (both orders of every pair with a design rate), i.e. max/min of its rates ≤ max.
+  Linear in the rates (and in ln k): exact in the convex relaxation and its certificate.
+- Rotation(case, body, limit): the norm of the body's static rotation vector ≤ limit (rad), the
+  small-angle test `respond` warns by; quadratic in u (θᵀθ ≤ limit²) for the solvers.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import numpy as np
 from mountopt.model import units
 from mountopt.model.excitation import isolation_band_hz
 from mountopt.optim.design import DesignProblem, body_modes, mode_label
@@ -34,7 +40,8 @@ if TYPE_CHECKING:
 MODES, STATIC, RESPONSE = "modes", "static", "response"
 # each class's `convex` says how the relaxation (optim.convex) reads it: "window" (implied
 # spectral statements), "band" (its convex one-sided cases), "lmi" (a Schur complement LMI),
-# "per-axis" (listed as not convex, grouped), None (not convex in the rates)
+# "per-axis" / "rotation" (listed as not convex, grouped), "linear" (exact linear rows in the
+# rates), None (not convex in the rates)
 
 
 @dataclass(frozen=True)
@@ -186,13 +193,15 @@ class Deflection:
     element: str
     axis: int
     limit_m: float
+    source: str = "limit"  # "limit" (load_cases.limits) | "linear range" (linear_range)
 
     needs = frozenset({STATIC})
     convex = "per-axis"
 
     @property
     def name(self) -> str:
-        return f"deflection {self.load_case} {self.element}.{'uvw'[self.axis]}"
+        what = "deflection" if self.source == "limit" else self.source
+        return f"{what} {self.load_case} {self.element}.{'uvw'[self.axis]}"
 
     def evaluate(self, state: DesignState) -> list[Check]:
         d = abs(state.deflections[self.load_case][self.element][self.axis])
@@ -248,7 +257,59 @@ class DsrMax:
         return replace(self, limit_mm_s2=limit + tol * tolerance_scale(limit, "mm/s^2"))
 
 
-Constraint = Window | Band | Decoupling | Separation | Deflection | Compliance | DsrMax
+@dataclass(frozen=True)
+class RateRatio:
+    element: str
+    max_ratio: float
+    pairs: tuple[tuple[int, int], ...]  # (i, j): rate i ≤ max_ratio × rate j (local axes)
+
+    needs = frozenset()
+    convex = "linear"
+
+    @property
+    def name(self) -> str:
+        return f"rate ratio {self.element} max/min <= {self.max_ratio:g}"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        r = state.system.element(self.element).rates
+        value = max(r[i] / r[j] for i, j in self.pairs)
+        return [_check(self.name, value, self.max_ratio, self.max_ratio - value, state, "")]
+
+    def widened(self, tol: float) -> RateRatio:
+        limit = self.max_ratio
+        return replace(self, max_ratio=limit + tol * tolerance_scale(limit, ""))
+
+    def rows(self, dp: DesignProblem) -> list[tuple[int, int]]:
+        """(a, b) indices into the rate vector r (dp.rate_vector) of each rᵃ ≤ max·rᵇ."""
+        e = [el.name for el in dp.system.elements].index(self.element)
+        return [(3 * e + i, 3 * e + j) for i, j in self.pairs]
+
+
+@dataclass(frozen=True)
+class Rotation:
+    load_case: str
+    body: str
+    limit_rad: float
+
+    needs = frozenset({STATIC})
+    convex = "rotation"  # not convex in the rates (listed, grouped)
+
+    @property
+    def name(self) -> str:
+        return f"rotation {self.load_case} {self.body} <= {units.to_deg(self.limit_rad):g} deg"
+
+    def evaluate(self, state: DesignState) -> list[Check]:
+        theta = state.system.placement[self.body][3:] @ state.static[self.load_case]
+        angle, limit = units.to_deg(float(np.linalg.norm(theta))), units.to_deg(self.limit_rad)
+        return [_check(self.name, angle, limit, limit - angle, state, "deg")]
+
+    def widened(self, tol: float) -> Rotation:
+        limit = units.to_deg(self.limit_rad)
+        return replace(self, limit_rad=units.rad(limit + tol * tolerance_scale(limit, "deg")))
+
+
+Constraint = (Window | Band | Decoupling | Separation | Deflection | Compliance | DsrMax
+              | RateRatio | Rotation)
 
 
 def tolerance_scale(limit: float, unit: str) -> float:
@@ -314,6 +375,8 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
                                 f"expected the excited body {body!r}")
         lo, hi = (isolation_band_hz(f_exc, c.ratio) if key == "isolation"
                   else (f_exc - c.delta_hz, f_exc + c.delta_hz))
+        if key == "isolation":  # the margin widens the band the solver and verify both use
+            lo, hi = lo - c.margin_hz, hi + c.margin_hz
         out.append(Band(body, max(lo, 0.0), hi, key))
     for j, d in enumerate(spec.decoupling):
         path = f"design.constraints.decoupling[{j}].mode"
@@ -343,6 +406,73 @@ def declared_constraints(dp: DesignProblem) -> list[Constraint]:
             raise problem.error("design.constraints.dsr_max_mm_s2", spec.dsr_max_mm_s2,
                                 "needs `dsr:` and `excitation:` sections")
         out.append(DsrMax(spec.dsr_max_mm_s2))
+    if spec.rate_ratio is not None:
+        out += rate_ratios(dp, spec.rate_ratio)
+    if spec.linear_range is not None:
+        out += linear_range(dp, spec.linear_range, out)
+    return out
+
+
+def rate_ratios(dp: DesignProblem, spec) -> list[RateRatio]:
+    """One RateRatio per constrained element: every mount or bushing with design rates on two
+    or more local axes (spec.max), and each element listed under spec.elements (its own
+    limit). Pairs: both orders of every pair of axes of which at least one rate moves with
+    the design (a variable or linked to one); two constant rates are no design choice."""
+    from mountopt.model.schema import ELASTOMER_KINDS
+
+    problem, key = dp.problem, "design.constraints.rate_ratio"
+    names = [e.name for e in dp.system.elements]
+    for name in spec.elements:
+        if name not in names:
+            raise problem.error(f"{key}.elements.{name}", name,
+                                f"expected an element name ({', '.join(names)})")
+    moves = np.abs(np.asarray(dp.rate_map)).sum(axis=1) > 0
+    out = []
+    for e, name in enumerate(names):
+        free = [a for a in range(3) if moves[3 * e + a]]
+        if name in spec.elements:
+            if not free:
+                raise problem.error(f"{key}.elements.{name}", spec.elements[name],
+                                    "expected an element with a design rate (a variable, or "
+                                    "linked to one): this element's rates are all fixed")
+            limit = spec.elements[name]
+        elif spec.max is not None and len(free) >= 2 and \
+                problem.spec.elements[name].kind in ELASTOMER_KINDS:
+            limit = spec.max
+        else:
+            continue
+        pairs = tuple((i, j) for i in range(3) for j in range(3)
+                      if i != j and (i in free or j in free))
+        out.append(RateRatio(name, float(limit), pairs))
+    return out
+
+
+def linear_range(dp: DesignProblem, spec, declared: list[Constraint]) -> list[Constraint]:
+    """The load cases inside the linear model: a Rotation per case and body that can rotate,
+    and (spec.deflections) a Deflection per case, element with a linear range and local axis,
+    unless a declared limit on it is at least as tight."""
+    from mountopt.model.loads import linear_ranges_mm
+
+    problem, key = dp.problem, "design.constraints.linear_range"
+    lc = problem.spec.load_cases
+    if lc is None or not lc.cases:
+        raise problem.error(key, "(set)", "needs a `load_cases:` section with cases")
+    cases = tuple(lc.cases) if spec.load_cases is None else spec.load_cases
+    for j, case in enumerate(cases):
+        if case not in lc.cases:
+            raise problem.error(f"{key}.load_cases[{j}]", case,
+                                f"expected a load case ({', '.join(lc.cases)})")
+    out: list[Constraint] = [Rotation(case, body, units.rad(spec.rotation_deg))
+                             for case in cases
+                             for body, g in dp.system.placement.items() if np.any(g[3:])]
+    if spec.deflections:
+        tight = {(c.load_case, c.element, c.axis): c.limit_m for c in declared
+                 if isinstance(c, Deflection)}
+        for name, mm in linear_ranges_mm(problem).items():
+            for case in cases:
+                for axis in range(3):
+                    if tight.get((case, name, axis), math.inf) > units.mm(mm):
+                        out.append(Deflection(case, name, axis, units.mm(mm), "linear range"))
     return out
 
 

@@ -38,6 +38,8 @@ What the declared constraints imply (convex statements used):
   survives is NOT covered, and then infeasibility of all convex cases certifies nothing: the
   answer is `unknown` unless the windows-only relaxation (valid for every case) is infeasible.
 - Compliance fᵀK_s⁻¹f ≤ t (static stiffness: rates × static ratio): [[K_s, f], [fᵀ, t]] ⪰ 0.
+- Rate ratios rᵃ ≤ max·rᵇ: linear in the rates, so exact (and exact for the declared coupled
+  model too, being about the rates alone); in every case, with the compliance statements.
 - Links and box bounds: exact (affine rate map).
 Not covered: decoupling (KEF), separation, per-axis deflection limits, DSR, band spreads
 (mixed cases) that survive elimination, mount positions and angles (fixed at the declared
@@ -77,9 +79,11 @@ from mountopt.optim.design import DesignProblem
 from mountopt.optim.result import RelaxationStats, SolverStats, Status
 from mountopt.optim.rigid_base import (
     ComplianceLMI,
+    LinearRates,
     RigidBaseModel,
     Spectral,
     Statement,
+    ratio_rows,
     spectral_statements,
 )
 from scipy.optimize import linear_sum_assignment
@@ -392,7 +396,8 @@ class _Scope:
 
 
 def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[ComplianceLMI]:
-    """Sort the constraints into covered / not covered; the compliance statements."""
+    """Sort the constraints into covered / not covered; the compliance and rate-ratio
+    statements (every case holds them)."""
     body = dp.body
     if not model.declared_is_rigid_base:
         scope.not_covered.append(
@@ -420,14 +425,22 @@ def _scope_of(dp, model: RigidBaseModel, constraints, scope: _Scope) -> list[Com
             scope.covers.append(f"{c.name}: the convex cases 'every {body} mode below "
                                 f"{c.lo_hz:.3f} Hz' and 'every {body} mode above "
                                 f"{c.hi_hz:.3f} Hz'")
-        elif c.convex == "per-axis":
+        elif c.convex == "linear":  # a rate-ratio limit: linear rows in the rates, exact
+            rows = ratio_rows(dp, c)
+            compliance += rows
+            scope.covers.append(f"{c.name}: {len(rows)} linear rows rate_i <= max x rate_j "
+                                "(exact: a statement about the rates alone)")
+        elif c.convex in ("per-axis", "rotation"):
             deflections.append(c)
         elif c.convex is None:
             scope.not_covered.append(f"{c.name} (not convex in the rates)")
-    if deflections:
-        cases = sorted({c.load_case for c in deflections})
-        scope.not_covered.append(f"per-axis static deflection limits ({len(deflections)} rows, "
-                                 f"load cases {', '.join(cases)}): not convex in the rates")
+    for kind, what in (("per-axis", "per-axis static deflection limits"),
+                       ("rotation", "static body rotation limits")):
+        rows = [c for c in deflections if c.convex == kind]
+        if rows:
+            cases = sorted({c.load_case for c in rows})
+            scope.not_covered.append(f"{what} ({len(rows)} rows, load cases "
+                                     f"{', '.join(cases)}): not convex in the rates")
     iv, _ = _window_intervals(model, constraints)
     windowed = {c.label for c in constraints if isinstance(c, Window)}
     if windowed and not (len(set(iv)) == 1 and windowed >= set(model.system.dof_labels)):
@@ -668,6 +681,9 @@ def _statement_dict(s: Statement, matrix) -> dict:
     if isinstance(s, Spectral):
         return {"statement": s.statement, "kind": "spectral", "side": s.side, "m": s.m,
                 "threshold_rad2_s2": s.t, "matrix": np.asarray(matrix).tolist()}
+    if isinstance(s, LinearRates):
+        return {"statement": s.statement, "kind": "linear", "g": s.g.tolist(),
+                "c_n_per_m": s.c, "multiplier": float(np.asarray(matrix).reshape(-1)[0])}
     return {"statement": s.statement, "kind": "compliance", "load_case": s.load_case,
             "load": s.f.tolist(), "limit_j": s.t, "matrix": np.asarray(matrix).tolist()}
 

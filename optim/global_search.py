@@ -27,6 +27,9 @@ product is negative exactly inside it); a window on the mode identified as its l
 `verify`); deflection limits on ±d; compliance and the DSR limit on their values. Which modes
 the body dominates is decided at each evaluation, as `verify` decides it.
 
+Rate-ratio limits as ln max − ln rᵃ + ln rᵇ (linear in ln r); body rotations of a load case
+as (limit² − θᵀθ)/limit², θ = G u.
+
 What it does not cover (the stage is then skipped and says why): geometry variables, a modal
 damping ratio, decoupling/separation constraints, and objective terms other than dsr_idle and
 rate_deviation.
@@ -41,7 +44,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from mountopt.model import units
 from mountopt.model.modal import solve_modes
-from mountopt.optim.constraints import Band, Compliance, Constraint, Deflection, DsrMax, Window
+from mountopt.optim.constraints import (
+    Band,
+    Compliance,
+    Constraint,
+    Deflection,
+    DsrMax,
+    RateRatio,
+    Rotation,
+    Window,
+)
 from mountopt.optim.design import DesignProblem, identify
 
 STARTS = 8  # Sobol starts per side case, after the 8 axis patterns
@@ -53,7 +65,7 @@ SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box diffe
 MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
 FTOL = 1e-8  # SLSQP's objective tolerance
 OBJECTIVE_TERMS = ("dsr_idle", "rate_deviation")
-SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax)
+SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax, RateRatio, Rotation)
 
 
 def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
@@ -88,7 +100,7 @@ class SmoothModel:
         self._idle = self._static = None
         if "dsr_idle" in self.terms or any(isinstance(c, DsrMax) for c in constraints):
             self._idle = _IdleTerms(dp)
-        if any(isinstance(c, (Deflection, Compliance)) for c in constraints):
+        if any(isinstance(c, (Deflection, Compliance, Rotation)) for c in constraints):
             from mountopt.model.loads import load_vectors, static_ratios
 
             ratio = static_ratios(dp.problem)
@@ -205,6 +217,15 @@ class SmoothModel:
             a, da = s.dsr
             scale = max(c.limit_mm_s2, 1.0)
             return np.array([(c.limit_mm_s2 - a) / scale]), -da[None] / scale
+        if isinstance(c, RateRatio):  # ln max − ln rᵃ + ln rᵇ ≥ 0: linear in ln r
+            a, b = np.array(c.rows(self.dp)).T
+            r, dr = s.r, s.dr_dx
+            return (np.log(c.max_ratio) - np.log(r[a]) + np.log(r[b]),
+                    -dr[a] / r[a][:, None] + dr[b] / r[b][:, None])
+        if isinstance(c, Rotation):  # (limit² − θᵀθ) / limit²
+            theta, dtheta = s.rotation(c.load_case, c.body)
+            lim2 = c.limit_rad**2
+            return np.array([(lim2 - theta @ theta) / lim2]), (-2 * theta @ dtheta / lim2)[None]
         raise TypeError(f"no smooth model of {type(c).__name__}")
 
 
@@ -281,6 +302,17 @@ class _State:
             bu = m.basis.T @ u[case]
             done[case] = (bu, (-btkb * (m.static_ratio * bu)[None, :]) @ self.dr_dx)
         return done[case]
+
+    def rotation(self, case: str, body: str):
+        """(θ, ∂θ/∂ln k) of a body in one load case: θ = G u (G its rotation rows of the
+        placement), ∂θ/∂r_p = −σ_p (G K_s⁻¹ b_p)(b_pᵀ u), with G K_s⁻¹ from one solve."""
+        m = self.model
+        _, u, _ = self._solve_static()
+        g = m.system.placement[body][3:]
+        ks = (m.basis * (m.static_ratio * self.r)) @ m.basis.T
+        gkb = np.linalg.solve(ks, g.T).T @ m.basis  # K_s symmetric: (K_s⁻¹Gᵀ)ᵀ = G K_s⁻¹
+        bu = m.basis.T @ u[case]
+        return g @ u[case], (-gkb * (m.static_ratio * bu)[None, :]) @ self.dr_dx
 
     def work(self, case: str):
         m = self.model

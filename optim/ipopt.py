@@ -38,6 +38,8 @@ from mountopt.optim.constraints import (
     Decoupling,
     Deflection,
     DsrMax,
+    RateRatio,
+    Rotation,
     Separation,
     Window,
     declared_constraints,
@@ -202,6 +204,7 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         x = self._var("rates", nv, dp.lower / self.nominal, dp.upper / self.nominal)
         k = self.nominal * x
         r = dp.rate_vector(k)
+        self.rate_vector_expr = r  # the ratio limits are linear rows in it
         rates = {e.name: r[3 * i: 3 * i + 3] for i, e in enumerate(self.system.elements)}
         self.points, self.angles = {}, {}
         for gv in dp.geometry:
@@ -424,7 +427,8 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
     def _used_load_cases(self) -> set[str]:
         """Load cases some constraint or objective term reads: only they get static states
         (a case declared for `respond` alone would add n variables and n equations)."""
-        used = {c.load_case for c in self.constraints if isinstance(c, (Deflection, Compliance))}
+        used = {c.load_case for c in self.constraints
+                if isinstance(c, (Deflection, Compliance, Rotation))}
         if self.envelope or any(t in self.terms for t in ("deflection_total", "deflection_max")):
             used |= set(durability_cases(self.dp.problem))
         return used
@@ -511,6 +515,14 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             elif isinstance(c, DsrMax):
                 a2 = self._dsr_squared(sym)
                 self._con(c.name, a2 / c.limit_mm_s2**2, -np.inf, 1.0)
+            elif isinstance(c, RateRatio):  # rᵃ − max·rᵇ ≤ 0, linear in the rates
+                r, scale = self.rate_vector_expr, self.dp.rate_vector(self.nominal)
+                rows = [(r[a] - c.max_ratio * r[b]) / (c.max_ratio * scale[b])
+                        for a, b in c.rows(self.dp)]
+                self._con(c.name, ca.vertcat(*rows), -np.inf, 0.0)
+            elif isinstance(c, Rotation):  # θᵀθ ≤ limit², θ the body's rotation (rad)
+                theta = self.system.placement[c.body][3:] @ sym["static"][c.load_case]
+                self._con(c.name, ca.dot(theta, theta) / c.limit_rad**2, -np.inf, 1.0)
 
     def _pair(self, label: str) -> int:
         if label not in self.tracked:

@@ -46,6 +46,8 @@ from mountopt.optim.constraints import (
     Decoupling,
     Deflection,
     DsrMax,
+    RateRatio,
+    Rotation,
     Separation,
     Window,
     declared_constraints,
@@ -136,7 +138,8 @@ class SampleEvaluator:
         ex = self.problem.spec.excitation
         self.rpm = () if ex is None else tuple(
             float(r) for r in np.atleast_1d(ex.idle_rpm if rpm is None else rpm))
-        needs_loads = any(isinstance(c, (Deflection, Compliance)) for c in self.constraints)
+        needs_loads = any(isinstance(c, (Deflection, Compliance, Rotation))
+                          for c in self.constraints)
         self.static = None
         if needs_loads:
             from mountopt.model.batch_static import BatchStatic
@@ -329,6 +332,15 @@ def _evaluate(con, s: _State) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(con, DsrMax):
         a = s.idle[0]
         return _holds(con.limit_mm_s2 - a, con.limit_mm_s2, tol, "mm/s^2")
+    if isinstance(con, RateRatio):  # each sample's own rates: the part as built
+        a, b = np.array(con.rows(s.ev.dp)).T
+        ratio = (s.draws.rates[:, a] / s.draws.rates[:, b]).max(axis=1)
+        return _holds(con.max_ratio - ratio, con.max_ratio, tol, "")
+    if isinstance(con, Rotation):
+        u = s.displacements[:, s.ev.static.cases.index(con.load_case)]
+        theta = u @ s.ev.system.placement[con.body][3:].T
+        angle, limit = units.to_deg(np.linalg.norm(theta, axis=1)), units.to_deg(con.limit_rad)
+        return _holds(limit - angle, limit, tol, "deg")
     raise TypeError(f"no batched evaluation of {type(con).__name__}")
 
 

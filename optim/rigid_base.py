@@ -60,7 +60,37 @@ class ComplianceLMI:
                 "(Schur complement LMI)")
 
 
-Statement = Spectral | ComplianceLMI
+@dataclass(frozen=True)
+class LinearRates:
+    """c + g·k ≥ 0 in the variables k (N/m): a rate-ratio row max·rᵇ − rᵃ with r = r₀ + P k,
+    so g = max·Pᵇ − Pᵃ, c = max·r₀ᵇ − r₀ᵃ. Exact for the declared problem (no rigid-base
+    approximation: it is a statement about the rates alone)."""
+
+    label: str
+    g: np.ndarray  # (nv,)
+    c: float  # N/m
+
+    @property
+    def statement(self) -> str:
+        return f"{self.label} (linear in the rates)"
+
+    def value(self, k) -> float:
+        return float(self.c + self.g @ np.asarray(k, dtype=float))
+
+
+def ratio_rows(dp: DesignProblem, c) -> list[LinearRates]:
+    """The rows of a RateRatio constraint as LinearRates."""
+    p, r0 = np.asarray(dp.rate_map, dtype=float), np.asarray(dp.base_rates, dtype=float)
+    names = dp.system.elements
+    out = []
+    for a, b in c.rows(dp):
+        ea, eb = names[a // 3].name, names[b // 3].name
+        out.append(LinearRates(f"{ea}.{'uvw'[a % 3]} <= {c.max_ratio:g} x {eb}.{'uvw'[b % 3]}",
+                               c.max_ratio * p[b] - p[a], float(c.max_ratio * r0[b] - r0[a])))
+    return out
+
+
+Statement = Spectral | ComplianceLMI | LinearRates
 
 
 def spectral_statements(lo_hz, hi_hz, body: str = "engine") -> list[Spectral]:
@@ -200,10 +230,14 @@ class RigidBaseModel:
             if isinstance(s, Spectral):
                 v = float(lam[: s.m].sum() if s.side == "lower" else lam[::-1][: s.m].sum())
                 good = v >= s.t * (1 - rtol) if s.side == "lower" else v <= s.t * (1 + rtol)
+            elif isinstance(s, LinearRates):
+                v = s.value(k)
+                good = v >= -rtol * (abs(s.c) + float(np.abs(s.g) @ np.abs(k)))
             else:
                 ks = self.k_matrix(k, static=True)
                 v = float(s.f @ np.linalg.solve(ks, s.f))
                 good = v <= s.t * (1 + rtol)
-            rows.append({"statement": s.statement, "value": v, "limit": s.t, "met": bool(good)})
+            limit = 0.0 if isinstance(s, LinearRates) else s.t
+            rows.append({"statement": s.statement, "value": v, "limit": limit, "met": bool(good)})
             ok = ok and good
         return ok, rows

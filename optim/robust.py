@@ -40,6 +40,8 @@ from mountopt.optim.constraints import (
     Decoupling,
     Deflection,
     DsrMax,
+    RateRatio,
+    Rotation,
     Separation,
     Window,
     declared_constraints,
@@ -73,13 +75,18 @@ TREATMENTS = {
                   "Carlo sample, not enforced over the box",
     "dsr_max": "sampled: the response is not monotone in the rates; checked on the Monte "
                "Carlo sample, not enforced over the box",
+    "rate_ratio": "exact over the box for independent tolerances: the worst ratio is "
+                  "rate_i(1+t_i) / (rate_j(1-t_j)); the nominal limit is tightened to it",
+    "rotation": "sampled: the static rotation is not monotone in the rates; checked at the "
+                "soft corner and on the Monte Carlo sample, not enforced over the box",
 }
 
 
 def treatment_of(c) -> str:
     for kind, cls in (("band", Band), ("window", Window), ("compliance", Compliance),
                       ("deflection", Deflection), ("decoupling", Decoupling),
-                      ("separation", Separation), ("dsr_max", DsrMax)):
+                      ("separation", Separation), ("dsr_max", DsrMax),
+                      ("rate_ratio", RateRatio), ("rotation", Rotation)):
         if isinstance(c, cls):
             return kind
     return "dsr_max"
@@ -223,7 +230,7 @@ def corner_checks(dp: DesignProblem, tol, k, constraints) -> list[CornerCheck]:
                         identify(systems["low"], corner_modes["low"], dp.body),
                         dp.spec.solver.verify_tol)
     for c in constraints:
-        if isinstance(c, (Deflection, Compliance)):
+        if isinstance(c, (Deflection, Compliance, Rotation)):
             for chk in c.evaluate(state):
                 out.append(CornerCheck(chk.name, "low", chk.value, chk.limit, chk.satisfied,
                                        chk.unit))
@@ -246,6 +253,8 @@ def _initial_limits(constraints, t: float) -> dict:
             out[i] = c.limit_m * (1 - t)
         elif isinstance(c, Compliance):
             out[i] = c.limit_j * (1 - t)
+        elif isinstance(c, RateRatio):  # rate_i(1+t) ≤ max·rate_j(1−t) at every corner
+            out[i] = c.max_ratio * (1 - t) / (1 + t)
     return out
 
 
@@ -261,6 +270,8 @@ def _apply(constraints, limits: dict) -> list:
             out.append(dataclasses.replace(c, limit_m=float(limits[i])))
         elif isinstance(c, Compliance):
             out.append(dataclasses.replace(c, limit_j=float(limits[i])))
+        elif isinstance(c, RateRatio):
+            out.append(dataclasses.replace(c, max_ratio=float(limits[i])))
     return out
 
 
@@ -403,6 +414,9 @@ def _tightened_rows(declared, limits) -> tuple[dict, ...]:
         elif isinstance(c, Compliance):
             rows.append({"constraint": c.name, "declared": c.limit_j,
                          "enforced_nominally": float(limits[i]), "unit": "J"})
+        elif isinstance(c, RateRatio):
+            rows.append({"constraint": c.name, "declared": c.max_ratio,
+                         "enforced_nominally": float(limits[i]), "unit": ""})
     return tuple(rows)
 
 
