@@ -255,11 +255,37 @@ def report_md(dp, result, payload) -> str:
                      f"{a.get('label', '')} | {b['frequency_hz']:.3f} | {b['name']} | "
                      f"{b.get('tracked_as', '')} | {b['decoupling_percent']:.1f} |")
     lines += ["", _tracking_note(dp, payload, label)]
+    lines += _separation_md(dp, payload)
     lines += ["", "## Plots", "", "![modes at the start and at the design](mode_map.png)", ""]
     if _has_dsr(dp):
         lines += ["![DSR acceleration against engine speed, start and design](dsr_vs_rpm.png)",
                   ""]
     return "\n".join(lines)
+
+
+def separation_note(dp) -> str:
+    """What the separation table measures against, and the margin the problem asks for."""
+    lo, hi = _band(dp)
+    ratio, where = report.isolation_ratio(dp.problem.spec)
+    iso = dp.spec.constraints.isolation
+    text = (f"distance of each {dp.body} mode from the nearer edge of the isolation band "
+            f"({lo:.3f}, {hi:.3f}) Hz, ratio {report.ratio_label(ratio)} ({where}); positive "
+            "outside the band")
+    if iso is not None and iso.margin_hz:
+        text += (f"; margin_hz {iso.margin_hz:g}: the solver and the verification keep every "
+                 f"mode at least {iso.margin_hz:g} Hz outside it")
+    return text
+
+
+def _separation_md(dp, payload) -> list[str]:
+    rows = payload.get("separation_margins") or []
+    if not rows:
+        return []
+    out = ["", "## Frequency separation from the isolation band", "",
+           "| " + " | ".join(report.SEPARATION_HEADERS) + " |",
+           "|" + "---|" * len(report.SEPARATION_HEADERS)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in report.separation_rows(rows)]
+    return out + ["", separation_note(dp) + "."]
 
 
 def _tracking_note(dp, payload, label: str, width: int | None = None) -> str:
@@ -361,3 +387,9 @@ def _print_design(dp, result, payload, constraints: str) -> None:
     print(report.format_table(["#", "start Hz", "start mode", "label", f"{short} Hz",
                                f"{short} mode", "tracked as", "KEF %"], rows, "rrllrllr"))
     print(_tracking_note(dp, payload, label, width=100))
+    rows = payload.get("separation_margins") or []
+    if rows:
+        print()
+        print(report.format_table(report.SEPARATION_HEADERS, report.separation_rows(rows),
+                                  "rlrrrr"))
+        print(textwrap.fill(separation_note(dp), report.TERMINAL_WIDTH))

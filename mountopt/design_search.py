@@ -159,6 +159,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "modes_start": before["modes"],
         "modes_optimum": after["modes"],
         "mode_tracking": tracking,
+        "separation_margins": report.separation_margins(
+            after["modes"], report.isolation_band(dp.f_exc, ratio), dp.body),
         "notes": notes,
     }
     if result.robust is not None:
@@ -169,7 +171,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
 def _without_design(payload: dict) -> dict:
     """No design is returned: the design fields are empty, not filled with the start or an
     unverified point; that point's rates and constraints stay for diagnosis, named as such."""
-    return dict(payload, objective=None, variables={}, modes_optimum=None,
+    return dict(payload, objective=None, variables={}, modes_optimum=None, separation_margins=[],
                 objective_terms={t: dict(v, optimum=None)
                                  for t, v in payload["objective_terms"].items()},
                 least_violating_point=payload["variables"])

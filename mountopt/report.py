@@ -64,6 +64,38 @@ def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATIO
     return not holds(margin, limit, verify_tol() if tol is None else tol, "Hz")
 
 
+def separation_margins(modes: Sequence[dict], band: Sequence[float] | None,
+                       body: str) -> list[dict]:
+    """Per mode of the excited `body` (the body with most of its kinetic energy): how far it
+    lies from the nearer edge of the band (lo, hi), in Hz (positive outside the band, negative
+    inside) and in percent of that edge."""
+    from mountopt.optim.constraints import band_margin
+
+    if band is None:
+        return []
+    lo, hi = max(band[0], 0.0), band[1]
+    out = []
+    for m in modes:
+        energy = m["body_energy"]
+        if max(energy, key=energy.get) != body:
+            continue
+        margin, edge = band_margin(m["frequency_hz"], lo, hi)
+        out.append({"number": m["number"], "name": m["name"], "frequency_hz": m["frequency_hz"],
+                    "edge": "lower" if edge == lo else "upper", "edge_hz": edge,
+                    "margin_hz": margin, "margin_percent": 100.0 * margin / edge if edge else None})
+    return out
+
+
+def separation_rows(rows: Sequence[dict]) -> list[list[str]]:
+    return [[r["number"], r["name"], f"{r['frequency_hz']:.3f}",
+             f"{r['edge']} {r['edge_hz']:.3f}", f"{r['margin_hz']:+.3f}",
+             "–" if r["margin_percent"] is None else f"{r['margin_percent']:+.1f}"]
+            for r in rows]
+
+
+SEPARATION_HEADERS = ("#", "mode", "Hz", "nearer band edge Hz", "margin Hz", "margin %")
+
+
 SHAPE_NOTE = (
     "shape: the mass-normalised mode shape (φᵀMφ = 1) per DOF, translations in 1/√kg, "
     "rotations in rad/(m·√kg) (SI: multiply by a modal amplitude in √kg·m); at_elements: in "

@@ -196,6 +196,7 @@ class SolveResult(_Payload):
     modes_start: list[dict] = _field()
     modes_optimum: list[dict] | None = _field()
     mode_tracking: str = _field()
+    separation_margins: list[dict] = _field()  # per engine mode: distance to the band edge
     notes: list[str] = _field()
     robust: dict = _field()  # design.robust: true: how each constraint held over the tolerances
     least_violating_point: dict[str, float] = _field()

@@ -99,7 +99,8 @@ def test_smooth_margins_have_exact_gradients():
                            - model.evaluate(np.exp(x - h * e))[2]) / (2 * h)
                           for e in np.eye(len(x))])
     assert np.allclose(dg, fd, rtol=1e-6, atol=1e-8)
-    # the ratio rows (declared first) are ln 3 − ln(r_i / r_j): u = 60 and w = 120 N/mm of m0, v = 100 fixed
+    # the ratio rows (declared first) are ln 3 − ln(r_i / r_j); m0: u = 60, w = 120 N/mm and
+    # v = 100 fixed, so the smallest is ln 3 − ln 2
     assert np.log(3.0) - np.log(120 / 60) == pytest.approx(g[:6].min(), rel=1e-12)
 
 
