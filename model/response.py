@@ -26,7 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.excitation import crank_speed, excitation_sweep, orders
+from mountopt.model.excitation import (
+    crank_speed,
+    excitation_sweep,
+    isolation_band_hz,
+    orders,
+)
 from mountopt.model.modal import Modes, solve_modes
 from mountopt.model.system import (
     AXES,
@@ -446,6 +451,57 @@ def reference_dsr_mm_s2(idle: dict) -> float:
     """The DSR value at idle that objectives and limits use: the direct solve's when a modal
     method on non-proportional damping also gave its approximation, else the headline value."""
     return idle.get("direct_dsr_acceleration_mm_s2", idle["dsr_acceleration_mm_s2"])
+
+
+BAND_RPM_STEP = 5.0  # respond's sweep has a point at least every 5 rpm inside a declared band
+
+
+@dataclass(frozen=True)
+class RpmBand:
+    """A speed range the problem declares (rpm), for the sweep to resolve and the plot to
+    shade."""
+
+    label: str
+    lo: float
+    hi: float
+
+    def to_dict(self) -> dict:
+        return {"label": self.label, "rpm": [self.lo, self.hi]}
+
+
+def declared_rpm_bands(problem) -> list[RpmBand]:
+    """The idle band (excitation.idle_rpm ± tolerances.idle_rpm_band) and the speeds at which
+    excitation.order excites the isolation band (design.constraints.isolation, widened by its
+    margin_hz): 60·(f/r − Δ)/order to 60·(f·r + Δ)/order rpm."""
+    ex = problem.spec.excitation
+    if ex is None:
+        return []
+    out = []
+    tol = problem.spec.tolerances
+    if tol is not None and tol.idle_rpm_band > 0:
+        out.append(RpmBand("idle band", ex.idle_rpm - tol.idle_rpm_band,
+                           ex.idle_rpm + tol.idle_rpm_band))
+    design = problem.spec.design
+    iso = design.constraints.isolation if design is not None else None
+    if iso is not None:
+        lo, hi = isolation_band_hz(problem.excitation_hz, iso.ratio)
+        lo, hi = max(lo - iso.margin_hz, 0.0), hi + iso.margin_hz
+        out.append(RpmBand(f"isolation band at order {ex.order:g}", 60 * lo / ex.order,
+                           60 * hi / ex.order))
+    return out
+
+
+def band_resolved_rpm(problem, step: float = BAND_RPM_STEP) -> np.ndarray:
+    """The sweep speeds (excitation.sweep_rpm, sweep_points) with, inside every declared band,
+    evenly spaced points at most `step` rpm apart (both band ends included), so that no notch
+    or peak of the band hides between two points."""
+    ex = _excitation(problem)
+    parts = [np.linspace(*ex.sweep_rpm, ex.sweep_points)]
+    for band in declared_rpm_bands(problem):
+        lo = max(band.lo, step)  # 0 rpm excites nothing
+        if band.hi > lo:
+            parts.append(np.linspace(lo, band.hi, int(np.ceil((band.hi - lo) / step)) + 1))
+    return np.unique(np.concatenate(parts))
 
 
 def sweep(problem, rpm=None, stiffness=None, rates: Mapping | None = None, hysteretic=None,

@@ -157,11 +157,32 @@ def _nothing_to_run(problem):
 
 def _run_harmonic(problem, method):
     from mountopt.model.modal import solve_modes
-    from mountopt.model.response import dsr_idle, resonances, sweep
+    from mountopt.model.response import (
+        band_resolved_rpm,
+        declared_rpm_bands,
+        dsr_idle,
+        resonances,
+        sweep,
+    )
 
     idle = dsr_idle(problem, method=method)
-    sw = sweep(problem, method=method)
+    sw = sweep(problem, rpm=band_resolved_rpm(problem), method=method)
+    sw["bands"] = [_band_worst(b, sw) for b in declared_rpm_bands(problem)]
     return idle, sw, resonances(problem, solve_modes(problem.system))
+
+
+def _band_worst(band, sw) -> dict:
+    """A declared band with its sweep points and, with a DSR point, the worst DSR in it."""
+    import numpy as np
+
+    rpm = np.asarray(sw["rpm"])
+    inside = (rpm >= band.lo) & (rpm <= band.hi)
+    out = band.to_dict() | {"points": int(inside.sum())}
+    dsr = sw["dsr_acceleration_mm_s2"]
+    if dsr is not None and inside.any():
+        j = int(np.flatnonzero(inside)[np.argmax(np.asarray(dsr)[inside])])
+        out.update(worst_dsr_mm_s2=float(dsr[j]), worst_rpm=float(rpm[j]))
+    return out
 
 
 def order_key(order: float) -> str:
@@ -182,6 +203,7 @@ def _harmonic_payload(idle, sw, res) -> dict:
             "mount_force_n": {m: (v**2).sum(axis=1) ** 0.5
                               for m, v in sw["mount_force_n"].items()},
             "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
+            "bands": sw["bands"],
         },
         "resonances": res,
     }

@@ -3,7 +3,9 @@
 Runs the parts the file supports. The harmonic part (needs `excitation` and `dsr`): the
 excitation frequency at idle, the DSR acceleration at idle (mm/s², root-sum-square over the
 declared orders, each order listed), the modes contributing most at idle, the mount forces and
-the rpm sweep; it writes sweep.csv and dsr_sweep.png. The load-case part (needs `load_cases`):
+the rpm sweep (at least one point per 5 rpm inside every declared speed band: the idle band
+of tolerances.idle_rpm_band, the speeds exciting the isolation band, each with its worst DSR,
+shaded in the plot); it writes sweep.csv and dsr_sweep.png. The load-case part (needs `load_cases`):
 the static load-case table with pass/fail per declared limit; it writes load_cases.csv and
 load_cases.png. response.json says which parts ran (`parts`) and why one did not (`notes`).
 Exit 0 (the limit verdicts are reported, not judged); 2 on invalid input, or when the file
@@ -148,6 +150,8 @@ def _write_load_cases(out, problem, cases, limits, plots=True) -> None:
 
 
 def _print_harmonic(problem, idle, sw, res) -> None:
+    from mountopt.model.response import BAND_RPM_STEP
+
     spec = problem.spec
     ex, d = spec.excitation, spec.dsr
     print(f"{problem.name}: {problem.system.n} DOF, excitation on {ex.body}, method "
@@ -163,6 +167,12 @@ def _print_harmonic(problem, idle, sw, res) -> None:
                 f"{idle['direct_dsr_acceleration_mm_s2']:.2f} mm/s²"
     print(line)
     print(f"  = {idle['definition']}")
+    for band in sw.get("bands", []):
+        lo, hi = band["rpm"]
+        if "worst_dsr_mm_s2" in band:
+            print(f"  worst over the {band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} "
+                  f"sweep points, at most {BAND_RPM_STEP:g} rpm apart): "
+                  f"{band['worst_dsr_mm_s2']:.3f} mm/s² at {band['worst_rpm']:.0f} rpm")
     if idle["damping"]["undamped"]:
         print("  note: no damping declared; the response is unbounded at resonance")
     rows = [[order_key(e["order"]), f"{e['frequency_hz']:.2f}",

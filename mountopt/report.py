@@ -508,15 +508,30 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
 # -------------------------------------------------------------- forced response (respond)
 
 
+BAND_COLOURS = ("gold", "tab:purple", "tab:cyan")  # not among the order lines' colours
+
+
 def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dict],
                    title: str) -> None:
     """DSR acceleration (mm/s²) against rpm, total and per order, with the idle point and the
     rpm of each resonance of an excited-body mode with an order, numbered at the top and
-    listed beside the plot (like the paper's Fig. 4). `sweep` holds numpy arrays
-    (model.response.sweep)."""
+    listed beside the plot (like the paper's Fig. 4), and each declared speed band shaded
+    with its worst DSR (sweep["bands"]). `sweep` holds numpy arrays (model.response.sweep)."""
     plt = pyplot()
     rpm = np.asarray(sweep["rpm"])
-    fig, ax = plt.subplots(figsize=(11, 4.8))
+    bands = list(zip(sweep.get("bands", []), BAND_COLOURS, strict=False))
+    if bands:  # a second panel: the narrowest band, every sweep point in it
+        fig, (ax, zoom) = plt.subplots(2, 1, figsize=(11, 7.4),
+                                       gridspec_kw={"height_ratios": [3.0, 1.6]})
+    else:
+        fig, ax = plt.subplots(figsize=(11, 4.8))
+    for band, colour in bands:
+        lo, hi = band["rpm"]
+        text = f"{band['label']} {lo:.0f}–{hi:.0f} rpm"
+        if "worst_dsr_mm_s2" in band:
+            text += (f"\n  worst {band['worst_dsr_mm_s2']:.3g} mm/s² at "
+                     f"{band['worst_rpm']:.0f} rpm")
+        ax.axvspan(lo, hi, color=colour, alpha=0.18, zorder=0, label=text)
     total = np.asarray(sweep["dsr_acceleration_mm_s2"])
     # the total underneath, wide and pale: an order that makes up most of it stays visible
     if len(sweep["per_order"]) == 1:
@@ -549,10 +564,37 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0), framealpha=0.9)
-    fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
+    if bands:
+        _band_zoom(zoom, rpm, total, min(bands, key=lambda b: b[0]["rpm"][1] - b[0]["rpm"][0]))
+        fig.subplots_adjust(left=0.07, right=0.7, bottom=0.07, top=0.95, hspace=0.3)
+    else:
+        fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
+    """The narrowest declared band and half its width each side: the total DSR at every
+    sweep point, so the spacing and the band's worst point can be seen."""
+    band, colour = band_colour
+    lo, hi = band["rpm"]
+    pad = 0.5 * (hi - lo)
+    near = (rpm >= lo - pad) & (rpm <= hi + pad)
+    ax.axvspan(lo, hi, color=colour, alpha=0.18)
+    ax.semilogy(rpm[near], total[near], ".-", color="black", lw=0.8, ms=3,
+                label="root-sum-square at each sweep point")
+    if "worst_dsr_mm_s2" in band:
+        ax.plot([band["worst_rpm"]], [band["worst_dsr_mm_s2"]], "v", color="tab:red", ms=6,
+                label=f"band worst {band['worst_dsr_mm_s2']:.3g} mm/s² at "
+                f"{band['worst_rpm']:.0f} rpm")
+    ax.set_xlim(lo - pad, hi + pad)
+    ax.set_title(f"{band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} sweep points in "
+                 "it)", fontsize=9)
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("mm/s²")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
 
 
 def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], title: str
