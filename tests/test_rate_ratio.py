@@ -170,3 +170,17 @@ def test_monte_carlo_checks_each_sampled_part():
     assert batch.satisfied[:, col].tolist() == [True, False]
     expected = (2.5 - 240 / 91) / 2.5  # margin relative to the limit (tolerance_scale)
     assert batch.margin[1, col] == pytest.approx(expected, rel=1e-9)
+
+
+def test_robust_tightens_the_ratio_to_its_exact_box_worst():
+    """Over independent ± t tolerances the worst ratio of a nominal r_i/r_j is
+    r_i(1+t)/(r_j(1−t)); so r_i/r_j ≤ max(1−t)/(1+t) is exactly what the whole box needs."""
+    from mountopt.optim import robust
+
+    c = RateRatio("mount_1", 10.0, ((0, 1),))
+    t = 0.15
+    limits = robust._initial_limits([c], t)
+    assert limits[0] == pytest.approx(10.0 * 0.85 / 1.15, rel=1e-12)
+    tight = robust._apply([c], limits)[0]
+    nominal = tight.max_ratio  # a design on the tightened limit ...
+    assert nominal * (1 + t) / (1 - t) == pytest.approx(10.0, rel=1e-12)  # ... meets 10 at worst

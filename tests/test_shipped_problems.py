@@ -13,7 +13,7 @@ from mountopt.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 SHIPPED = ["nvhteam_6dof", "nvhteam_13dof", "nvhcalc_6dof", "paper_16dof", "infeasible_window",
-           "paper_16dof_robust"]
+           "paper_16dof_robust", "paper_16dof_release"]
 # issue 16: SLSQP from 30 random starts in the declared box found a verified design at
 # objective 0.00484 (reproduced: 0.0048364, five engine modes below the band, fore-aft above at
 # 20.44 Hz); the default multistart must find it or better
@@ -93,3 +93,23 @@ def test_baseline_of_paper_case_violates_isolation_as_table_ii_suggests():
     ver = verify(dp, dp.baseline)
     band = [c for c in ver.checks if c.name.startswith("isolation")]
     assert band and not all(c.satisfied for c in band)
+
+
+def test_release_statement_covers_every_rubber_mount_and_load_case():
+    """paper_16dof_release: a 10:1 ratio on each of the six rubber mounts, a 5° rotation limit
+    on the engine and the chassis in every load case (wheels move in z only), and the paper's
+    baseline outside it (the 1st-gear torque turns the engine 17°: not a release design)."""
+    from mountopt.optim.constraints import RateRatio, Rotation, declared_constraints
+    from mountopt.optim.verify import verify
+
+    dp = design_problem(load_problem(PROBLEMS / "paper_16dof_release.yaml"))
+    cons = declared_constraints(dp)
+    mounts = [e.name for e in dp.system.elements if e.kind == "mount"]
+    assert sorted(c.element for c in cons if isinstance(c, RateRatio)) == sorted(mounts)
+    assert all(c.max_ratio == 10 for c in cons if isinstance(c, RateRatio))
+    cases = list(dp.problem.spec.load_cases.cases)
+    assert {(c.load_case, c.body) for c in cons if isinstance(c, Rotation)} == {
+        (case, body) for case in cases for body in ("engine", "chassis")}
+    checks = {c.name: c for c in verify(dp, dp.start).checks}
+    torque = checks["rotation torque_1st_gear engine <= 5 deg"]
+    assert torque.value > 15 and not torque.satisfied
