@@ -8,19 +8,21 @@
 # - rate_ratio {max: 10}: every one of the six rubber mounts (all have design rates on three
 #   axes) keeps its largest rate within 10 × its smallest (typical rubber parts span 1:5, at
 #   most 1:10 with voids or plates);
-# - linear_range: true: in EVERY load case each body turns at most 5° (the small-angle limit)
+# - linear_range: true: in every load case each body turns at most 5° (the small-angle limit)
 #   and every mount deflects at most its linear range (15 mm, the default for a mount) on each
 #   local axis, so `mountopt respond` on the design has nothing to warn about.
-# torque_1st_gear, stated honestly: the full 1st-gear reaction (90 N·m × 13 × 0.9 = 1053 N·m
-# about the crank axis, with the weight) is kept as a load case and held INSIDE the linear
-# model: the linear rates alone must carry it within 5° and 15 mm. That is conservative: in the
-# car the snubbers stiffen the mounts progressively past their linear range, which this model
-# does not represent, so it cannot credit them; a design meeting it needs no snubber contact to
-# be inside the model. (Leaving the case out would leave respond's warning standing; keeping it
-# unconstrained would report a linear answer to a load the linear model cannot carry: the
-# baseline turns the engine 17° under it.) The declared deflection limits of the paper file
-# (12 mm u/v, 10 mm w in the 1 g cases, 20 mm w in bump) stay; where a limit is looser than the
-# linear range (bump w 20 mm) the 15 mm linear range is the one that binds.
+# torque_1st_gear, stated honestly: it is NOT in this file. The full 1st-gear reaction (90 N·m
+# × 13 × 0.9 = 1053 N·m about the crank axis) is carried in the car by the snubbers, which
+# stiffen the mounts progressively beyond their linear range; this linear model cannot represent
+# them, so any answer it gave for that case would be outside the model (the baseline turns the
+# engine 17° under it, the paper statement's optimum 10.8°). Check that case with a nonlinear
+# (snubber) model. Measured (mountopt solve, this file with the torque case kept and held inside
+# the linear model too): feasible, but only with the linear rates carrying the whole torque
+# (engine 3.6°, mounts ≤ 10.5 mm), at a DSR at idle of 44.1 mm/s² against 31.9 for the baseline
+# and 0.27 for the same statement without the case: it would ask the linear rates to do the
+# snubbers' work. The paper file's other six load cases and their deflection limits (12 mm u/v,
+# 10 mm w in the 1 g cases, 20 mm w in bump) stay; where a limit is looser than the linear
+# range (bump w 20 mm) the 15 mm linear range is the one that binds.
 # tolerances.idle_rpm_band 50: the idle drifts 800–900 rpm (temperature, AC load, gear);
 # `respond` resolves that band (a point every 5 rpm at least) and reports its worst DSR. The
 # objective stays the paper's DSR at exactly 850 rpm (dsr_idle); a band objective is a
@@ -99,8 +101,9 @@
 name: paper_16dof_release
 description: >-
   The paper's 3-cylinder small car, 16 DOF, six engine mounts, stated for release: the √2
-  isolation rule, every rubber mount's rates within 10:1, every load case (1st-gear torque
-  included) inside the linear small-angle model. Idle 850 rpm ± 50, 1st order 14.17 Hz.
+  isolation rule, every rubber mount's rates within 10:1, every load case inside the linear
+  small-angle model (the 1st-gear torque, a snubber case, left to a nonlinear model). Idle
+  850 rpm ± 50, 1st order 14.17 Hz.
 
 bodies:
   engine:
@@ -301,20 +304,12 @@ load_cases:
       accel_g: [0, 0.8, -1]
     bump_2.5g:
       accel_g: [0, 0, -2.5]
-    torque_1st_gear:
-      accel_g: [0, 0, -1]
-      torque_n_m: 90
-      gear_ratio: 13
-      efficiency: 0.9
+    # torque_1st_gear: not a linear-model case (see the top of the file)
   # Limits (ASSUMED: free travel before the snubbers) per mount and local axis:
   # u, v 12 mm in every case but the torque reaction; w 10 mm in the 1 g based cases; w 20 mm
   # in bump_2.5g: with the paper's soft vertical mode (8.4 Hz) the CG alone sinks
   # 2.5·g/(0.7·ω²) ≈ 12.6 mm, so no 10 mm limit can hold there in a linear model.
-  # LIMITATION: torque_1st_gear carries no limits. In a linear model whose pitch (torque-roll)
-  # mode is at 5.71 Hz, ~1050 N·m turns the powertrain ≈ 0.2 rad and the torque rods and the
-  # lower mounts deflect 40–60 mm: real roll restrictors are progressive (soft around idle, a
-  # stiff snubber beyond a few mm), which one static_ratio per element cannot describe. The
-  # case is kept for the deflection report.
+  # (the paper file's torque_1st_gear case is left out here: see the top of the file)
   # Baseline (K_static = 0.7 K, scratch check): largest |w| 8.1 mm in the 1 g cases
   # (trans_mount_LH, cornering_right_0.8g), |v| 10.3 mm (cornering_right_0.8g), |u| 9.9 mm
   # (trans_mount_LH, braking_0.8g), bump_2.5g w 18.1 mm (trans_mount_LH, nearest its limit).

@@ -97,19 +97,22 @@ def test_baseline_of_paper_case_violates_isolation_as_table_ii_suggests():
 
 def test_release_statement_covers_every_rubber_mount_and_load_case():
     """paper_16dof_release: a 10:1 ratio on each of the six rubber mounts, a 5° rotation limit
-    on the engine and the chassis in every load case (wheels move in z only), and the paper's
-    baseline outside it (the 1st-gear torque turns the engine 17°: not a release design)."""
+    on the engine and the chassis in every load case (wheels move in z only), the 1st-gear
+    torque left out (a snubber case), and the paper's baseline outside the linear model in
+    bump (trans_mount_LH w 18.1 mm > 15 mm, the paper file's own baseline note)."""
     from mountopt.optim.constraints import RateRatio, Rotation, declared_constraints
     from mountopt.optim.verify import verify
 
     dp = design_problem(load_problem(PROBLEMS / "paper_16dof_release.yaml"))
     cons = declared_constraints(dp)
     mounts = [e.name for e in dp.system.elements if e.kind == "mount"]
+    assert len(mounts) == 6
     assert sorted(c.element for c in cons if isinstance(c, RateRatio)) == sorted(mounts)
     assert all(c.max_ratio == 10 for c in cons if isinstance(c, RateRatio))
     cases = list(dp.problem.spec.load_cases.cases)
+    assert "torque_1st_gear" not in cases and len(cases) == 6
     assert {(c.load_case, c.body) for c in cons if isinstance(c, Rotation)} == {
         (case, body) for case in cases for body in ("engine", "chassis")}
     checks = {c.name: c for c in verify(dp, dp.start).checks}
-    torque = checks["rotation torque_1st_gear engine <= 5 deg"]
-    assert torque.value > 15 and not torque.satisfied
+    bump = checks["linear range bump_2.5g trans_mount_LH.w"]
+    assert bump.value == pytest.approx(18.1, abs=0.05) and not bump.satisfied
