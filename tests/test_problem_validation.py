@@ -375,7 +375,8 @@ def test_an_unknown_key_at_any_depth_lists_the_allowed_keys():
      "cases, limits"),
     ("design", "objectve", "did you mean 'objective'? allowed keys: variables, links, "
      "positions, angles, constraints, objective, solver, robust"),
-    ("design.constraints.isolation", "ration", "did you mean 'ratio'? allowed keys: body, ratio"),
+    ("design.constraints.isolation", "ration",
+     "did you mean 'ratio'? allowed keys: body, ratio, margin_hz"),
     ("excitation.engine", "cylinder", "did you mean 'cylinders'? allowed keys: cylinders, "
      "reciprocating_mass_kg, crank_radius_mm, conrod_length_mm, cylinder_spacing_mm, "
      "mean_torque_n_m, torque_fluctuation_n_m, cylinder_axis"),
