@@ -589,6 +589,11 @@ def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
                 label=f"band worst {band['worst_dsr_mm_s2']:.3g} mm/s² at "
                 f"{band['worst_rpm']:.0f} rpm")
     ax.set_xlim(lo - pad, hi + pad)
+    from matplotlib.ticker import FormatStrFormatter
+
+    for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+        axis(FormatStrFormatter("%.3g"))  # plain numbers: a narrow range in log scale
+    ax.tick_params(axis="y", which="both", labelsize=7)
     ax.set_title(f"{band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} sweep points in "
                  "it)", fontsize=9)
     ax.set_xlabel("engine speed (rpm)")
