@@ -2,14 +2,13 @@
 distinct designs seed IPOPT.
 
 Why (docs/search.md): inside one side case of the band the DSR objective has dozens of local
-optima (near-cancellations of the idle response), and IPOPT on the eigenpair formulation cannot
-leave the case it starts in, so a multistart of IPOPT per case spends its starts on the wrong
-cases. A local search on the sorted modes of the numpy model is not tied to a case: a mode may
-cross the band on the way (infeasible in between), as it did in the 30-start SLSQP that found
-the paper case's best design. This stage runs that search from many quasi-random starts with
-exact first derivatives instead of finite differences (one evaluation gives every gradient), so
-it costs a fraction of the yardstick's time; IPOPT then polishes each distinct design it finds
-in the side case that design lies in, and the numpy verification judges every result.
+optima (near-cancellations of the idle response, with most rates on their bounds), and IPOPT on
+the eigenpair formulation cannot leave the case it starts in, so a multistart of IPOPT per case
+needs hundreds of solves. Here each case gets local searches from the 8 axis patterns and a few
+Sobol points, holding its modes on their sides in sorted order (so modes may cross on the way),
+then basin hopping from its best; with exact first derivatives one evaluation gives every
+gradient, so this costs a small fraction of a finite-difference multistart. IPOPT then polishes
+each case's best in the side case it lies in, and the numpy verification judges every result.
 
 Smooth model. With the positions fixed, K(k) = B diag(r(k)) Bᵀ with element rates r = r₀ + R k:
 - eigenvalues: ∂λⱼ/∂r_p = (b_pᵀφⱼ)² (φ mass-normalised), so every mode's gradient is one
@@ -21,18 +20,24 @@ Smooth model. With the positions fixed, K(k) = B diag(r(k)) Bᵀ with element ra
   ∂d/∂r_p = −σ_p (K_s⁻¹ b_p)(b_pᵀ u).
 The variables are x = ln k (rates span 20–480 N/mm; log scaling is what every start sees).
 
-Constraints, each a margin ≥ 0 relative to its limit like the verification's: the band as
-(f − lo)(f − hi)/(lo·hi) on every mode the excited body dominates (smooth across the band, the
-product is negative exactly inside it); a window on the mode identified as its label (KEF, as
-`verify`); deflection limits on ±d; compliance and the DSR limit on their values. Which modes
-the body dominates is decided at each evaluation, as `verify` decides it.
+Constraints, each a margin ≥ 0 relative to its limit as the verification's: the band on
+every mode the excited body dominates (decided at each evaluation, as `verify` decides it),
+as the distance beyond the nearer edge or, in a side case, beyond the edge of its side (the
+`below` lowest body modes below the band, the others above); a window on the mode that
+carries its label by kinetic energy (as `verify` decides it), followed by shape from accepted
+iterate to accepted iterate through near-ties of KEF (`optim.mode_tracking`), so two coupled
+modes cannot hand a label back and forth between two evaluations; deflection limits on ±d;
+compliance and the DSR limit on their values.
+
+Objective terms: dsr_idle, mount_force_sum (each mount's force amplitude, whose gradient has a
+direct part through the mount's own rate and one through the response: Bᵀ Z⁻¹ B, one solve
+with Bᵀ as right-hand sides), rate_deviation.
 
 Rate-ratio limits as ln max − ln rᵃ + ln rᵇ (linear in ln r); body rotations of a load case
 as (limit² − θᵀθ)/limit², θ = G u.
 
 What it does not cover (the stage is then skipped and says why): geometry variables, a modal
-damping ratio, decoupling/separation constraints, and objective terms other than dsr_idle and
-rate_deviation.
+damping ratio, decoupling/separation constraints, and the other objective terms.
 """
 
 from __future__ import annotations
@@ -55,8 +60,10 @@ from mountopt.optim.constraints import (
     Window,
 )
 from mountopt.optim.design import DesignProblem, identify
+from mountopt.optim.mode_tracking import ModeTracker
 
-STARTS = 8  # Sobol starts per side case, after the 8 axis patterns
+STARTS = 48  # Sobol starts over all side cases (at least MIN_STARTS per case), after the
+MIN_STARTS = 8  # 8 axis patterns of each case
 HOPS = 12  # basin-hopping restarts from each case's best
 CHAIN_RATIO = 4.0  # cases whose best is within this × the best of all get the hops
 HOP = 0.3  # their perturbation, uniform in ln k (±35 % of each rate)
@@ -64,7 +71,8 @@ PATTERN_END = 0.85  # an axis pattern puts each rate this far (in ln k) towards 
 SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box differently
 MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
 FTOL = 1e-8  # SLSQP's objective tolerance
-OBJECTIVE_TERMS = ("dsr_idle", "rate_deviation")
+CONFIRM_ITER = 500  # ... and its iterations for the last run from each case's best
+OBJECTIVE_TERMS = ("dsr_idle", "mount_force_sum", "rate_deviation")
 SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax, RateRatio, Rotation)
 
 
@@ -98,8 +106,9 @@ class SmoothModel:
         self.body = dp.body
         self.terms = {t: w for t, w in dp.spec.objective.items() if w}
         self._idle = self._static = None
-        if "dsr_idle" in self.terms or any(isinstance(c, DsrMax) for c in constraints):
-            self._idle = _IdleTerms(dp)
+        if {"dsr_idle", "mount_force_sum"} & set(self.terms) or any(
+                isinstance(c, DsrMax) for c in constraints):
+            self._idle = _IdleTerms(dp, forces="mount_force_sum" in self.terms)
         if any(isinstance(c, (Deflection, Compliance, Rotation)) for c in constraints):
             from mountopt.model.loads import load_vectors, static_ratios
 
@@ -119,6 +128,9 @@ class SmoothModel:
         self._cache: tuple | None = None
         self.evaluations = 0
         self.below: int | None = None  # the side case the band margins hold (local_search)
+        labelled = any(isinstance(c, Window) for c in constraints)
+        self.tracker = ModeTracker(system, self.body) if labelled else None
+        self._state = None
 
     # the SLSQP callbacks: one evaluation serves all four
     def fun(self, x):
@@ -137,8 +149,21 @@ class SmoothModel:
         x = np.asarray(x, dtype=float)
         if self._cache is None or self._cache[0] != self.below or \
                 not np.array_equal(self._cache[1], x):
-            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)))
-        return self._cache[2:]
+            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)), self._state)
+        return self._cache[2:6]
+
+    def start_tracking(self, k) -> None:
+        """A local search begins at k: the window labels are decided there by kinetic energy
+        (as the verification decides them), then followed by shape."""
+        if self.tracker is not None:
+            self.tracker.start(solve_modes(self.system, stiffness=self.dp.stiffness(k)))
+
+    def accept(self, x) -> None:
+        """SLSQP accepted the iterate x: its labelled mode shapes become the references."""
+        if self.tracker is not None:
+            self._at(x)
+            state = self._cache[6]
+            self.tracker.accept(state.modes.shapes, state.identity)
 
     def evaluate(self, k: np.ndarray):
         """(objective, its gradient, margins, their Jacobian), gradients in ln k."""
@@ -148,7 +173,7 @@ class SmoothModel:
         modes = _Modes(self, (self.basis * r) @ self.basis.T)
         proj = self.basis.T @ modes.shapes  # b_pᵀ φⱼ
         dlam = (proj**2).T @ dr_dx  # (modes, variables)
-        state = _State(self, k, r, dr_dx, modes, dlam)
+        state = self._state = _State(self, k, r, dr_dx, modes, dlam)
         f, df = self._objective(state)
         rows = [self._margins(c, state) for c in self.constraints
                 if not isinstance(c, Deflection)]
@@ -165,6 +190,10 @@ class SmoothModel:
                 a, da = s.dsr
                 ref = self.refs[term]
                 total, grad = total + w * a / ref, grad + w * da / ref
+            elif term == "mount_force_sum":
+                F, dF = s.idle["forces"]
+                total += w * float(F.sum()) / self.refs[term]
+                grad = grad + w * dF.sum(axis=0) / self.refs[term]
             elif term == "rate_deviation":
                 base = self.dp.baseline
                 dev = (s.k - base) / base
@@ -270,16 +299,33 @@ class _State:
 
     @property
     def identity(self) -> dict[str, int]:
-        if self._ident is None:  # the verification's identification, on the full Modes
-            full = solve_modes(self.model.system, stiffness=self.modes.stiffness)
-            self._ident = identify(self.model.system, full, self.model.body)
+        """label → mode: followed by shape from the last accepted iterate (optim.mode_tracking),
+        or by kinetic energy when no search is under way."""
+        if self._ident is None:
+            m = self.model
+            if m.tracker is not None and m.tracker.reference:
+                shapes = self.modes.shapes
+                kef = 100 * shapes * (m.mass @ shapes)
+                self._ident = m.tracker.labels(kef, shapes,
+                                               np.flatnonzero(self.modes.of_body(m.body)))
+            else:
+                full = solve_modes(m.system, stiffness=self.modes.stiffness)
+                self._ident = identify(m.system, full, m.body)
         return self._ident
 
     @property
-    def dsr(self):
+    def idle(self) -> dict:
         if self._dsr is None:
-            self._dsr = self.model._idle.dsr(self.r, self.dr_dx)
+            self._dsr = self.model._idle.at(self.r, self.dr_dx)
         return self._dsr
+
+    @property
+    def dsr(self):
+        if "dsr" not in self.idle:
+            raise self.model.dp.problem.error(
+                "dsr", "(missing)", "a DSR objective or limit needs a `dsr` section (body, "
+                "point_mm, direction)")
+        return self.idle["dsr"]
 
     def _solve_static(self):
         """K_s⁻¹ of this design applied to every rate's map (BᵀK_s⁻¹B) and each case's u."""
@@ -322,34 +368,75 @@ class _State:
 
 
 class _IdleTerms:
-    """The DSR acceleration at idle (mm/s², root-sum-square over the orders, direct solve as
-    `model.response.dsr_idle`) and its gradient in the element rates."""
+    """The idle response's DSR acceleration (mm/s², root-sum-square over the orders, direct
+    solve as `model.response.dsr_idle`) and mount force amplitudes (N per mount, over its axes
+    and the orders, as `optim.objective`), with their gradients in the element rates."""
 
-    def __init__(self, dp: DesignProblem):
+    def __init__(self, dp: DesignProblem, forces: bool):
         from mountopt.model.batch_response import BatchIdle
 
         self.b = BatchIdle(dp.problem, [dp.problem.spec.excitation.idle_rpm])
-        if self.b.row is None:
-            raise dp.problem.error("dsr", "(missing)", "a DSR objective or limit needs a `dsr` "
-                                   "section (body, point_mm, direction)")
         self.basis = dp.basis
+        self.forces = forces
+        cols = self.b.mount_columns
+        self.mount_of = np.array([self.b.mounts.index(self.b.labels[p][0]) for p in cols])
 
-    def dsr(self, r: np.ndarray, dr_dx: np.ndarray):
-        b = self.b
+    def at(self, r: np.ndarray, dr_dx: np.ndarray) -> dict:
+        """{"dsr": (a, ∂a/∂ln k)} with a `dsr` point, {"forces": (F (mounts,), ∂F/∂ln k)}
+        when asked for."""
+        b, basis = self.b, self.basis
         n = b.n
-        z0 = ((r * (1 + 1j * b.eta)) @ b.vec_basis).reshape(n, n)
-        total, grad = 0.0, np.zeros(len(r))
+        complex_rates = r * (1 + 1j * b.eta)
+        z0 = (complex_rates @ b.vec_basis).reshape(n, n)
+        cols = b.mount_columns
+        a2, da2 = 0.0, np.zeros(len(r))
+        f2 = np.zeros(len(b.mounts))
+        df2 = np.zeros((len(b.mounts), len(r)))
         for w, f in b.terms[0]:
             z = z0 - w * w * b.mass + 1j * w * b.viscous
-            xy = np.linalg.solve(z, np.column_stack([f, b.row]))
-            x, y = xy[:, 0], xy[:, 1]
-            s = b.row @ x
-            ds = -(1 + 1j * b.eta) * (self.basis.T @ y) * (self.basis.T @ x)
-            total += w**4 * abs(s) ** 2
-            grad += w**4 * 2 * np.real(np.conj(s) * ds)
-        a = np.sqrt(total)
-        da = grad / (2 * a) if a > 0 else grad * 0.0
-        return units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx)
+            rhs = [f[:, None]]
+            if b.row is not None:
+                rhs.append(b.row[:, None])
+            if self.forces:
+                rhs.append(basis)
+            sol = np.linalg.solve(z, np.hstack(rhs))
+            x = sol[:, 0]
+            bx = basis.T @ x  # every element deflection b_pᵀx
+            dx_factor = (1 + 1j * b.eta) * bx  # ∂x/∂r_q = −Z⁻¹ b_q · this_q
+            if b.row is not None:
+                s_ = b.row @ x
+                ds = -(basis.T @ sol[:, 1]) * dx_factor
+                a2 += w**4 * abs(s_) ** 2
+                da2 += w**4 * 2 * np.real(np.conj(s_) * ds)
+            if self.forces:
+                zinv_b = sol[:, -basis.shape[1]:]
+                g = basis[:, cols].T @ zinv_b  # b_pᵀ Z⁻¹ b_q, p a mount rate
+                stiff = complex_rates[cols] + 1j * w * b.dampers[cols]
+                fp = stiff * bx[cols]
+                dfp = -(stiff[:, None] * g) * dx_factor[None, :]
+                dfp[np.arange(len(cols)), cols] += (1 + 1j * b.eta[cols]) * bx[cols]
+                np.add.at(f2, self.mount_of, np.abs(fp) ** 2)
+                np.add.at(df2, self.mount_of, 2 * np.real(np.conj(fp)[:, None] * dfp))
+        out = {}
+        if b.row is not None:
+            a = np.sqrt(a2)
+            da = da2 / (2 * a) if a > 0 else da2 * 0.0
+            out["dsr"] = (units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx))
+        if self.forces:
+            F = np.sqrt(f2)
+            dF = df2 / (2 * np.maximum(F, 1e-300))[:, None]
+            out["forces"] = (F, dF @ dr_dx)
+        return out
+
+
+@dataclass(frozen=True)
+class SlsqpEnd:
+    """SLSQP's last word on a candidate: converged to a KKT point (and verified), its message
+    and iterations."""
+
+    converged: bool
+    message: str
+    iterations: int
 
 
 @dataclass(frozen=True)
@@ -361,6 +448,8 @@ class Candidate:
     objective: float
     below: int | None = None
     improvements: int | None = 0  # None: no hops (its case was too far behind)
+    verified: bool = True  # False: no search in its case ended verified; the least violating
+    slsqp: SlsqpEnd | None = None  # how SLSQP ended at it (verified candidates)
 
 
 @dataclass(frozen=True)
@@ -377,34 +466,59 @@ class GlobalStage:
     wall_time_s: float = 0.0
     candidates: tuple[Candidate, ...] = field(default_factory=tuple)
 
+    def report_lines(self) -> list[str]:
+        """Plain lines for the printed and written reports."""
+        if not self.applicable:
+            return [f"global stage not run: {self.reason} (the IPOPT multistart runs instead)"]
+        out = [f"global stage: {self.starts} local searches on the numpy model ({self.verified} "
+               f"ended verified), {self.hops} basin-hopping restarts, {self.wall_time_s:.1f} s; "
+               "each case's best polished by IPOPT"]
+        for c in self.candidates:
+            case = "nearer sides" if c.below is None else f"{c.below} below the band"
+            hops = ("no hops (too far behind)" if c.improvements is None
+                    else f"{c.improvements} improving hop(s)")
+            state = "" if c.verified else ", not verified (least violating end)"
+            out.append(f"  {case}: {c.objective:.6g}, {hops}{state}")
+        return out
+
     def to_dict(self) -> dict:
         return {"applicable": self.applicable, "reason": self.reason,
                 "method": (f"SLSQP on the numpy model with exact gradients: per side case the "
-                           f"8 axis patterns and {STARTS} scrambled Sobol points (seed {SEED}), "
+                           f"8 axis patterns and {STARTS} scrambled Sobol points (seed {SEED}; "
+                           f"at least {MIN_STARTS} per case), "
                            f"the declared start, then {HOPS} basin-hopping restarts (±{HOP:g} "
                            "in ln k) from each case's best" if self.applicable else "not run"),
                 "local_searches": self.starts, "verified": self.verified, "hops": self.hops,
                 "evaluations": self.evaluations, "wall_time_s": self.wall_time_s,
                 "case_bests": [{"below": c.below, "objective": c.objective,
-                                "improving_hops": c.improvements} for c in self.candidates],
+                                "verified": c.verified, "improving_hops": c.improvements,
+                                "slsqp": None if c.slsqp is None else {
+                                    "converged": c.slsqp.converged, "message": c.slsqp.message,
+                                    "iterations": c.slsqp.iterations}}
+                               for c in self.candidates],
                 "note": (f"basin hopping only in the cases whose best is within {CHAIN_RATIO:g} × "
                          "the best of all (improving_hops null: none ran): a heuristic, not a "
                          "proof that the others hold no better design")}
 
 
 def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 below: int | None = None):
+                 below: int | None = None, *, result: bool = False,
+                 max_iter: int | None = None):
     """One SLSQP run from x0 in the log box (with `below` engine modes held below the band, or
-    each on its nearer side when None); returns its end point (clipped to the box)."""
+    each on its nearer side when None); returns its end point (clipped to the box), with
+    result=True also scipy's OptimizeResult."""
     from scipy.optimize import minimize
 
     model.below = below
+    model.start_tracking(np.exp(x0))
     with np.errstate(all="ignore"):
         res = minimize(model.fun, x0, jac=model.jac, method="SLSQP",
                        bounds=list(zip(lo, hi, strict=True)),
                        constraints=[{"type": "ineq", "fun": model.cons, "jac": model.cons_jac}],
-                       options={"maxiter": MAX_ITER, "ftol": FTOL})
-    return np.clip(res.x, lo, hi)
+                       options={"maxiter": max_iter or MAX_ITER, "ftol": FTOL},
+                       callback=model.accept)
+    x = np.clip(res.x, lo, hi)
+    return (x, res) if result else x
 
 
 def axis_patterns(dp: DesignProblem, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
@@ -440,11 +554,12 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
         counts: list[int | None] = (None,), starts: int = STARTS, hops: int = HOPS,
         workers: int = 1, seed: int = SEED) -> GlobalStage:
     """The global stage over the rate box (lo, hi) in N/m: in every side case (`counts`: how
-    many body modes lie below the band), local searches from the axis patterns and `starts`
-    Sobol points, plus one from the declared start with each mode on its nearer side; then a
-    chain of `hops` perturbed restarts from each case's best (monotonic basin hopping).
-    verifier(k) -> (satisfied, objective): the numpy verification that decides which end
-    points count. Returns each case's best verified design, best first."""
+    many body modes lie below the band), local searches from the axis patterns and
+    max(MIN_STARTS, starts / cases) Sobol points, plus one from the declared start with each
+    mode on its nearer side; then a chain of `hops` perturbed restarts from each case's best
+    (monotonic basin hopping).
+    verifier(k) -> (satisfied, objective, relative violation): the numpy verification that
+    decides which end points count. Returns each case's best verified design, best first."""
     from mountopt.optim import multistart, parallel
 
     why = unsupported(dp, constraints)
@@ -454,24 +569,31 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
     model = SmoothModel(dp, constraints, refs)
     lo, hi = np.log(box[0]), np.log(np.maximum(box[1], box[0]))
     x_start = np.log(np.clip(dp.start, box[0], box[1]))
+    per_case = max(MIN_STARTS, -(-starts // len(counts)))  # ceil: every case the same
     tasks = [(None, x_start)] + [
         (m, x0) for i, m in enumerate(counts)
         for x0 in axis_patterns(dp, lo, hi) + list(np.log(multistart.starts(
-            *box, starts, seed=seed + i)))]
+            *box, per_case, seed=seed + i)))]
 
     def search(task):
         m, x0 = task
         before = model.evaluations
         k = np.exp(local_search(model, x0, lo, hi, m))
-        ok, value = verifier(k)
-        return m, k, ok, value, model.evaluations - before
+        ok, value, violation = verifier(k)
+        return m, k, ok, value, violation, model.evaluations - before
 
     n = parallel.workers(len(tasks), workers)
     ends = list(parallel.ordered_map(search, tasks, n))
     best: dict = {}
-    for m, k, ok, value, _ in ends:
+    for m, k, ok, value, _, _ in ends:
         if ok and (m not in best or value < best[m][1]):
             best[m] = (k, value)
+    # a case where no search ended verified still hands IPOPT its least violating end (IPOPT's
+    # phase of restoring feasibility is better at the last small violations than SLSQP)
+    closest: dict = {}
+    for m, k, _ok, value, violation, _ in ends:
+        if m not in best and (m not in closest or violation < closest[m][2]):
+            closest[m] = (k, value, violation)
     rng = np.random.default_rng(seed)
     top = min((v for _, v in best.values()), default=None)
     chains = [(m, k, v, rng.integers(2**32)) for m, (k, v) in best.items()]
@@ -489,15 +611,29 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
             trial = np.exp(local_search(model, np.clip(x + r.uniform(-HOP, HOP, len(x)), lo, hi),
                                         lo, hi, m))
             evals += model.evaluations - before
-            ok, v = verifier(trial)
+            ok, v, _ = verifier(trial)
             if ok and v < value * (1 - 1e-9):
                 x, value, improved = np.log(trial), v, improved + 1
         return m, np.exp(x), value, evals, improved
 
     done = list(parallel.ordered_map(chain, chains, parallel.workers(len(chains), workers)))
     done += [(m, k, v, 0, None) for m, (k, v) in left.items()]
-    candidates = tuple(sorted((Candidate(k, float(v), m, improved)
-                               for m, k, v, _, improved in done), key=lambda c: c.objective))
+
+    def confirm(item):
+        """SLSQP once more from a case's best: its own word on whether that is a KKT point
+        (the candidate then stands as a solver's optimum if IPOPT's polish does not beat it)."""
+        m, k, value, evals, improved = item
+        x, res = local_search(model, np.log(k), lo, hi, m, result=True,
+                              max_iter=CONFIRM_ITER)
+        ok, v, _ = verifier(np.exp(x))
+        if ok and v <= value * (1 + 1e-9):
+            k, value = np.exp(x), v
+        return Candidate(k, float(value), m, improved, True,
+                         SlsqpEnd(bool(res.success and ok), str(res.message), int(res.nit)))
+
+    candidates = sorted(parallel.ordered_map(confirm, done, parallel.workers(len(done), workers)),
+                        key=lambda c: c.objective)
+    candidates += [Candidate(k, float(v), m, None, False) for m, (k, v, _) in closest.items()]
     return GlobalStage(True, "", len(tasks), sum(1 for e in ends if e[2]), hops * len(chains),
-                       sum(e[4] for e in ends) + sum(d[3] for d in done),
-                       time.perf_counter() - t0, candidates)
+                       sum(e[5] for e in ends) + sum(d[3] for d in done),
+                       time.perf_counter() - t0, tuple(candidates))
