@@ -11,8 +11,8 @@ The strategy, one step each (`solve`):
 3. one local solve per case from the declared start (phase 1 brings the start onto the case's
    side); a locally infeasible case is retried from spread-out starts;
 4. more starts: the global stage on the numpy model (`optim.global_search`) and IPOPT from
-   each case's best design it finds, or, where that stage does not apply, the IPOPT multistart
-   per case (`optim.multistart`);
+   each case's best design it finds (where that stage applies), then the IPOPT multistart in
+   the cases still promising (`optim.multistart`);
 5. without a verified design, every choice of which labelled modes go below the band;
 6. select: the best verified design (every run is verified by the numpy model as it ends),
    with the distinct optima clustered and everything done reported.
@@ -124,14 +124,14 @@ class CaseSolver:
         self.constraints = form.constraints + list(opts.extra_constraints or ())
         self.box = rate_box(dp, opts.lower, opts.upper)
 
-    def verified(self, case: SideCase, x0, warm=None) -> CaseRun:
+    def verified(self, case: SideCase, x0, warm=None, polish: bool = False) -> CaseRun:
         """Solve a case from x0 (or IPOPT's warm start) and verify it. Solved but failing a
         constraint on the numpy model means the tracked pairs drifted from the modes the
         constraints name: re-identified there and solved again, up to MAX_RESTARTS times."""
         start_x = x0
         for attempt in range(1 + MAX_RESTARTS):
             raw = self.form.solve_case(case, start_x, self.lower, self.upper, self.backend,
-                                       warm if attempt == 0 else None)
+                                       warm if attempt == 0 else None, polish)
             run = self.run_of(case, raw)
             run.restarts = attempt
             if run.verification.satisfied or run.status not in _SOLVED:
@@ -289,8 +289,9 @@ def solve_each_case(solver: CaseSolver, search: Search) -> None:
 
 
 def more_starts(solver: CaseSolver, search: Search) -> None:
-    """Step 4: the global stage and IPOPT from its case bests; where it does not apply, the
-    IPOPT multistart. Nothing once a verified design meets the convex lower bound."""
+    """Step 4: the global stage and IPOPT from its case bests (where it applies), then the
+    IPOPT multistart in the cases still promising. No global stage once a verified design
+    meets the convex lower bound (the multistart then says so)."""
     opts = solver.opts
     if opts.starts <= 1 or opts.backend is not None:
         return
@@ -301,8 +302,7 @@ def more_starts(solver: CaseSolver, search: Search) -> None:
         search.stage = _global_stage(solver, search)
         if search.stage.applicable:
             _polish(solver, search)
-            return
-    _multistart(solver, search)
+    _multistart(solver, search)  # then IPOPT's own starts in the cases still promising
 
 
 def every_subset(solver: CaseSolver, search: Search) -> None:
@@ -486,8 +486,11 @@ def _polish(solver: CaseSolver, search: Search) -> None:
     form = solver.form
     tasks = [(case, c) for c in search.stage.candidates
              if (case := _case_of(form, search.cases, c.k)) is not None]
-    extra = list(parallel.ordered_map(lambda t: solver.verified(t[0], form.start_point(t[1].k)),
-                                      tasks, parallel.workers(len(tasks), search.workers)))
+    for _, c in tasks:  # build the scaled solvers here, once, not in every forked worker
+        form.polish_solver(np.clip(form.start_point(c.k), form.lbx, form.ubx))
+    extra = list(parallel.ordered_map(
+        lambda t: solver.verified(t[0], form.start_point(t[1].k), polish=True),
+        tasks, parallel.workers(len(tasks), search.workers)))
     _keep_better(search, extra)
     current = {r.case: r for r in search.runs}
     slsqp = [_slsqp_run(solver, case, c) for case, c in tasks if c.verified and (

@@ -64,10 +64,17 @@ def create_app(settings: Settings) -> FastAPI:
 
     @app.get("/healthz", tags=["service"])
     def healthz():
+        """200 when the service can run jobs; 503 with `problem` when its workers cannot
+        start (they die before they are ready, again and again)."""
         supervisor = getattr(app.state, "supervisor", None)
-        return {"status": "ok", "jobs": store.counts(), "workers": settings.workers,
+        health = supervisor.health() if supervisor else {"healthy": True, "problem": None}
+        body = {"status": "ok" if health["healthy"] else "unhealthy",
+                "problem": health["problem"], "jobs": store.counts(),
+                "workers": settings.workers,
+                "workers_ready": health.get("ready"), "worker_restarts": health.get("restarts"),
                 "worker_pids": supervisor.pids() if supervisor else [],
                 "executor": "dask" if settings.dask_scheduler else "local processes"}
+        return JSONResponse(body, status_code=200 if health["healthy"] else 503)
 
     @v1.get("/schema", tags=["problems"])
     def schema():
@@ -101,12 +108,13 @@ def create_app(settings: Settings) -> FastAPI:
     def _submit(raw, key: str | None):
         body = _model(JobRequest, raw)
         text = jobspec.problem_text(body.problem)
-        jobspec.check_problem(text)
+        problem, _ = jobspec.check_problem(text)
         inputs = {}
         if body.design is not None:
             inputs[jobspec.DESIGN_NAME] = jobspec.problem_text(body.design)
             jobspec.check_problem(inputs[jobspec.DESIGN_NAME], jobspec.DESIGN_NAME)
-        argv = jobspec.options_argv(body.command, body.options, body.design is not None)
+        argv = jobspec.options_argv(body.command, body.options, body.design is not None,
+                                    problem)
         limit = min(body.time_limit_s or settings.time_limit_s, settings.time_limit_s)
         digest = hashlib.sha256(json.dumps(raw, sort_keys=True).encode()).hexdigest()
         try:
