@@ -26,7 +26,10 @@
 # tolerances.idle_rpm_band 50: the idle drifts 800–900 rpm (temperature, AC load, gear);
 # `respond` resolves that band (a point every 5 rpm at least) and reports its worst DSR. The
 # objective stays the paper's DSR at exactly 850 rpm (dsr_idle); a band objective is a
-# separate change.
+# separate change. Measured (mountopt solve, then mountopt respond on its design.yaml):
+# optimal, verified, DSR 0.268 mm/s² at 850 rpm but 5.29 at 800 rpm (the band's worst, a
+# notch at idle), three mounts on the 10:1 ratio, bump_2.5g at the 15 mm linear range, no
+# linear-range warning.
 #
 # The paper statement's notes follow.
 #
