@@ -64,6 +64,38 @@ def near_excitation(freq_hz: float, f_exc: float | None, ratio: float = ISOLATIO
     return not holds(margin, limit, verify_tol() if tol is None else tol, "Hz")
 
 
+def separation_margins(modes: Sequence[dict], band: Sequence[float] | None,
+                       body: str) -> list[dict]:
+    """Per mode of the excited `body` (the body with most of its kinetic energy): how far it
+    lies from the nearer edge of the band (lo, hi), in Hz (positive outside the band, negative
+    inside) and in percent of that edge."""
+    from mountopt.optim.constraints import band_margin
+
+    if band is None:
+        return []
+    lo, hi = max(band[0], 0.0), band[1]
+    out = []
+    for m in modes:
+        energy = m["body_energy"]
+        if max(energy, key=energy.get) != body:
+            continue
+        margin, edge = band_margin(m["frequency_hz"], lo, hi)
+        out.append({"number": m["number"], "name": m["name"], "frequency_hz": m["frequency_hz"],
+                    "edge": "lower" if edge == lo else "upper", "edge_hz": edge,
+                    "margin_hz": margin, "margin_percent": 100.0 * margin / edge if edge else None})
+    return out
+
+
+def separation_rows(rows: Sequence[dict]) -> list[list[str]]:
+    return [[r["number"], r["name"], f"{r['frequency_hz']:.3f}",
+             f"{r['edge']} {r['edge_hz']:.3f}", f"{r['margin_hz']:+.3f}",
+             "–" if r["margin_percent"] is None else f"{r['margin_percent']:+.1f}"]
+            for r in rows]
+
+
+SEPARATION_HEADERS = ("#", "mode", "Hz", "nearer band edge Hz", "margin Hz", "margin %")
+
+
 SHAPE_NOTE = (
     "shape: the mass-normalised mode shape (φᵀMφ = 1) per DOF, translations in 1/√kg, "
     "rotations in rad/(m·√kg) (SI: multiply by a modal amplitude in √kg·m); at_elements: in "
@@ -485,15 +517,30 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
 # -------------------------------------------------------------- forced response (respond)
 
 
+BAND_COLOURS = ("gold", "tab:purple", "tab:cyan")  # not among the order lines' colours
+
+
 def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dict],
                    title: str) -> None:
     """DSR acceleration (mm/s²) against rpm, total and per order, with the idle point and the
     rpm of each resonance of an excited-body mode with an order, numbered at the top and
-    listed beside the plot (like the paper's Fig. 4). `sweep` holds numpy arrays
-    (model.response.sweep)."""
+    listed beside the plot (like the paper's Fig. 4), and each declared speed band shaded
+    with its worst DSR (sweep["bands"]). `sweep` holds numpy arrays (model.response.sweep)."""
     plt = pyplot()
     rpm = np.asarray(sweep["rpm"])
-    fig, ax = plt.subplots(figsize=(11, 4.8))
+    bands = list(zip(sweep.get("bands", []), BAND_COLOURS, strict=False))
+    if bands:  # a second panel: the narrowest band, every sweep point in it
+        fig, (ax, zoom) = plt.subplots(2, 1, figsize=(11, 7.4),
+                                       gridspec_kw={"height_ratios": [3.0, 1.6]})
+    else:
+        fig, ax = plt.subplots(figsize=(11, 4.8))
+    for band, colour in bands:
+        lo, hi = band["rpm"]
+        text = f"{band['label']} {lo:.0f}–{hi:.0f} rpm"
+        if "worst_dsr_mm_s2" in band:
+            text += (f"\n  worst {band['worst_dsr_mm_s2']:.3g} mm/s² at "
+                     f"{band['worst_rpm']:.0f} rpm")
+        ax.axvspan(lo, hi, color=colour, alpha=0.18, zorder=0, label=text)
     total = np.asarray(sweep["dsr_acceleration_mm_s2"])
     # the total underneath, wide and pale: an order that makes up most of it stays visible
     if len(sweep["per_order"]) == 1:
@@ -526,10 +573,42 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
     ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0), framealpha=0.9)
-    fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
+    if bands:
+        _band_zoom(zoom, rpm, total, min(bands, key=lambda b: b[0]["rpm"][1] - b[0]["rpm"][0]))
+        fig.subplots_adjust(left=0.07, right=0.7, bottom=0.07, top=0.95, hspace=0.3)
+    else:
+        fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
+    """The narrowest declared band and half its width each side: the total DSR at every
+    sweep point, so the spacing and the band's worst point can be seen."""
+    band, colour = band_colour
+    lo, hi = band["rpm"]
+    pad = 0.5 * (hi - lo)
+    near = (rpm >= lo - pad) & (rpm <= hi + pad)
+    ax.axvspan(lo, hi, color=colour, alpha=0.18)
+    ax.semilogy(rpm[near], total[near], ".-", color="black", lw=0.8, ms=3,
+                label="root-sum-square at each sweep point")
+    if "worst_dsr_mm_s2" in band:
+        ax.plot([band["worst_rpm"]], [band["worst_dsr_mm_s2"]], "v", color="tab:red", ms=6,
+                label=f"band worst {band['worst_dsr_mm_s2']:.3g} mm/s² at "
+                f"{band['worst_rpm']:.0f} rpm")
+    ax.set_xlim(lo - pad, hi + pad)
+    from matplotlib.ticker import FormatStrFormatter
+
+    for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+        axis(FormatStrFormatter("%.3g"))  # plain numbers: a narrow range in log scale
+    ax.tick_params(axis="y", which="both", labelsize=7)
+    ax.set_title(f"{band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} sweep points in "
+                 "it)", fontsize=9)
+    ax.set_xlabel("engine speed (rpm)")
+    ax.set_ylabel("mm/s²")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), framealpha=0.9)
 
 
 def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], title: str

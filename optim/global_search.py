@@ -33,6 +33,9 @@ Objective terms: dsr_idle, mount_force_sum (each mount's force amplitude, whose 
 direct part through the mount's own rate and one through the response: Bᵀ Z⁻¹ B, one solve
 with Bᵀ as right-hand sides), rate_deviation.
 
+Rate-ratio limits as ln max − ln rᵃ + ln rᵇ (linear in ln r); body rotations of a load case
+as (limit² − θᵀθ)/limit², θ = G u.
+
 What it does not cover (the stage is then skipped and says why): geometry variables, a modal
 damping ratio, decoupling/separation constraints, and the other objective terms.
 """
@@ -46,7 +49,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from mountopt.model import units
 from mountopt.model.modal import solve_modes
-from mountopt.optim.constraints import Band, Compliance, Constraint, Deflection, DsrMax, Window
+from mountopt.optim.constraints import (
+    Band,
+    Compliance,
+    Constraint,
+    Deflection,
+    DsrMax,
+    RateRatio,
+    Rotation,
+    Window,
+)
 from mountopt.optim.design import DesignProblem, identify
 from mountopt.optim.mode_tracking import ModeTracker
 
@@ -61,7 +73,7 @@ MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends
 FTOL = 1e-8  # SLSQP's objective tolerance
 CONFIRM_ITER = 500  # ... and its iterations for the last run from each case's best
 OBJECTIVE_TERMS = ("dsr_idle", "mount_force_sum", "rate_deviation")
-SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax)
+SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax, RateRatio, Rotation)
 
 
 def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
@@ -97,7 +109,7 @@ class SmoothModel:
         if {"dsr_idle", "mount_force_sum"} & set(self.terms) or any(
                 isinstance(c, DsrMax) for c in constraints):
             self._idle = _IdleTerms(dp, forces="mount_force_sum" in self.terms)
-        if any(isinstance(c, (Deflection, Compliance)) for c in constraints):
+        if any(isinstance(c, (Deflection, Compliance, Rotation)) for c in constraints):
             from mountopt.model.loads import load_vectors, static_ratios
 
             ratio = static_ratios(dp.problem)
@@ -234,6 +246,15 @@ class SmoothModel:
             a, da = s.dsr
             scale = max(c.limit_mm_s2, 1.0)
             return np.array([(c.limit_mm_s2 - a) / scale]), -da[None] / scale
+        if isinstance(c, RateRatio):  # ln max − ln rᵃ + ln rᵇ ≥ 0: linear in ln r
+            a, b = np.array(c.rows(self.dp)).T
+            r, dr = s.r, s.dr_dx
+            return (np.log(c.max_ratio) - np.log(r[a]) + np.log(r[b]),
+                    -dr[a] / r[a][:, None] + dr[b] / r[b][:, None])
+        if isinstance(c, Rotation):  # (limit² − θᵀθ) / limit²
+            theta, dtheta = s.rotation(c.load_case, c.body)
+            lim2 = c.limit_rad**2
+            return np.array([(lim2 - theta @ theta) / lim2]), (-2 * theta @ dtheta / lim2)[None]
         raise TypeError(f"no smooth model of {type(c).__name__}")
 
 
@@ -327,6 +348,17 @@ class _State:
             bu = m.basis.T @ u[case]
             done[case] = (bu, (-btkb * (m.static_ratio * bu)[None, :]) @ self.dr_dx)
         return done[case]
+
+    def rotation(self, case: str, body: str):
+        """(θ, ∂θ/∂ln k) of a body in one load case: θ = G u (G its rotation rows of the
+        placement), ∂θ/∂r_p = −σ_p (G K_s⁻¹ b_p)(b_pᵀ u), with G K_s⁻¹ from one solve."""
+        m = self.model
+        _, u, _ = self._solve_static()
+        g = m.system.placement[body][3:]
+        ks = (m.basis * (m.static_ratio * self.r)) @ m.basis.T
+        gkb = np.linalg.solve(ks, g.T).T @ m.basis  # K_s symmetric: (K_s⁻¹Gᵀ)ᵀ = G K_s⁻¹
+        bu = m.basis.T @ u[case]
+        return g @ u[case], (-gkb * (m.static_ratio * bu)[None, :]) @ self.dr_dx
 
     def work(self, case: str):
         m = self.model
