@@ -67,24 +67,32 @@ class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
 
 
 def _check_tree(loader, root) -> None:
-    """Nesting bounded (a 5000-deep [[[...]]] would exhaust Python's recursion limit when the
-    data is used) and no duplicate key among a mapping's own keys (PyYAML silently keeps the
-    last one); a key set over a merged one (`<<: *anchor`) is an override, not a duplicate.
-    Iterative, so any depth is judged without recursion."""
-    stack, seen_nodes = [(root, 1)], set()
-    while stack:
-        node, depth = stack.pop()
-        if id(node) in seen_nodes or not isinstance(node.value, list):
-            continue
-        seen_nodes.add(id(node))
-        if depth > MAX_DEPTH:
-            raise yaml.composer.ComposerError(
-                None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs "
-                "about 5)", node.start_mark)
+    """The composed tree judged before anything is built from it: nesting bounded (a 5000-deep
+    [[[...]]] would exhaust Python's recursion limit when the data is used), aliases bounded (a
+    400-byte `&a [*a, *a, ...]` "billion laughs" file expands to 10^9 nodes when the data is
+    walked; `&a [*a]` to an endless one) and no duplicate key among a mapping's own keys
+    (PyYAML silently keeps the last one); a key set over a merged one (`<<: *anchor`) is an
+    override, not a duplicate. Iterative and linear in the nodes written, so any file is judged
+    in the time it takes to read it."""
+    written, sizes = _tree_sizes(root)
+    expanded, height = sizes[id(root)] if sizes else (math.inf, math.inf)
+    if math.isinf(expanded):
+        raise yaml.composer.ComposerError(
+            None, None, "an alias (*name) inside the node it names (&name) makes it endless",
+            root.start_mark)
+    if height > MAX_DEPTH:
+        raise yaml.composer.ComposerError(
+            None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs about 5)",
+            _node_at_depth(root, sizes, MAX_DEPTH + 1).start_mark)
+    if expanded - written > MAX_ALIAS_NODES:
+        raise yaml.composer.ComposerError(
+            None, None, f"its aliases (*name) expand to {expanded - written:.3g} more nodes "
+            f"than are written; at most {MAX_ALIAS_NODES} are accepted (a problem file's "
+            "anchors repeat a list or a mapping a few times)", root.start_mark)
+    for node in _written_nodes(root):
         if isinstance(node, yaml.MappingNode):
             keys = {}
-            for key_node, value in node.value:
-                stack.append((value, depth + 1))
+            for key_node, _value in node.value:
                 if key_node.tag == "tag:yaml.org,2002:merge":
                     continue
                 key = loader.construct_object(key_node, deep=True)
@@ -93,8 +101,63 @@ def _check_tree(loader, root) -> None:
                         None, None, f"duplicate key {key!r} (first at line {keys[key] + 1})",
                         key_node.start_mark)
                 keys[key] = key_node.start_mark.line
-        else:
-            stack.extend((item, depth + 1) for item in node.value)
+
+
+MAX_ALIAS_NODES = 10_000  # nodes aliases may add to those written; a problem file adds ~50
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return node.value if isinstance(node, yaml.SequenceNode) else []
+
+
+def _written_nodes(root) -> list:
+    """Every distinct node of the tree once (an alias is the node it names)."""
+    out, seen, stack = [], set(), [root]
+    while stack:
+        node = stack.pop()
+        if id(node) not in seen:
+            seen.add(id(node))
+            out.append(node)
+            stack.extend(_children(node))
+    return out
+
+
+def _tree_sizes(root) -> tuple[int, dict[int, tuple[float, float]]]:
+    """(distinct nodes, {id(node): (nodes once every alias is expanded, height)}), by one
+    post-order walk that sizes each distinct node once; an alias inside the node it names
+    (`&a [*a]`) makes the expansion endless: then the dict is empty."""
+    size: dict[int, tuple[float, float]] = {}
+    open_nodes: set[int] = set()  # the nodes on the path being walked
+    stack = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            kids = [size[id(c)] for c in _children(node)]
+            level = 0 if isinstance(node, yaml.ScalarNode) else 1  # collections nest
+            size[key] = (1 + sum(k[0] for k in kids),
+                         level + max((k[1] for k in kids), default=0))
+            open_nodes.discard(key)
+        elif key in open_nodes:  # reached again below itself: an endless structure
+            return len(size) + len(open_nodes), {}
+        elif key not in size:
+            open_nodes.add(key)
+            stack.append((node, True))
+            stack.extend((c, False) for c in _children(node) if id(c) not in size)
+    return len(size), size
+
+
+def _node_at_depth(root, sizes: dict, depth: int):
+    """The node `depth` levels down the tallest branch (where a message points)."""
+    node = root
+    for _ in range(depth - 1):
+        kids = _children(node)
+        if not kids:
+            break
+        node = max(kids, key=lambda c: sizes[id(c)][1])
+    return node
 
 
 def _load_text(text: str):

@@ -40,6 +40,10 @@ def add_arguments(parser):
     parser.add_argument("--lease", type=float, default=30.0, metavar="SECONDS",
                         help="a worker's lease on its job, renewed every third of it; a killed "
                         "worker's job is requeued once it runs out (default 30)")
+    parser.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
+                        help="a name this server answers to in a request's Host and Origin, "
+                        "besides the bound address and localhost (repeatable; `*`: any); "
+                        "requests naming another host are refused (DNS rebinding)")
     parser.add_argument("--dask-scheduler", metavar="ADDRESS",
                         help="run jobs on this Dask distributed cluster (tcp://host:8786)")
 
@@ -57,10 +61,12 @@ def run(args) -> int:
     import uvicorn
 
     from mountopt.service.app import Settings, create_app
+    from mountopt.service.hosts import default_allowed
 
     settings = Settings(data=data, token=token, queue_limit=args.queue_limit,
                         max_request_bytes=args.max_request_bytes, time_limit_s=args.time_limit,
-                        workers=workers, dask_scheduler=args.dask_scheduler)
+                        workers=workers, dask_scheduler=args.dask_scheduler,
+                        allowed_hosts=(*default_allowed(args.host), *args.allowed_host))
     app = create_app(settings)
     worker_argv = [sys.executable, "-m", "mountopt.service.worker", "--data", str(data),
                    "--lease", str(args.lease), "--parent-pid", str(os.getpid())]

@@ -19,7 +19,8 @@ from mountopt.service.store import Store
 @pytest.fixture
 def api(tmp_path):
     def make(**kw):
-        return TestClient(create_app(Settings(data=tmp_path / "data", **kw)))
+        return TestClient(create_app(Settings(data=tmp_path / "data", **kw)),
+                          base_url="http://127.0.0.1")
     return make
 
 

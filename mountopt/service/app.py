@@ -23,6 +23,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException
 
 from mountopt.service import jobspec, page
+from mountopt.service.hosts import LOOPBACK_NAMES, HostCheck
 from mountopt.service.jobspec import JobRequest, RequestError, ValidateRequest
 from mountopt.service.notify import FinishWatch
 from mountopt.service.store import FINAL, STATUSES, IdempotencyConflict, Job, QueueFull, Store
@@ -39,6 +40,7 @@ class Settings:
     time_limit_s: float = 900.0
     workers: int = 1
     dask_scheduler: str | None = None
+    allowed_hosts: tuple[str, ...] = LOOPBACK_NAMES  # Host/Origin names served (hosts.py)
 
 
 def create_app(settings: Settings) -> FastAPI:
@@ -48,6 +50,7 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.store, app.state.settings = store, settings
     _install_error_handlers(app)
     app.add_middleware(_ContentLengthLimit, limit=settings.max_request_bytes)
+    app.add_middleware(HostCheck, allowed=settings.allowed_hosts)  # outermost: first
 
     def authorised(request: Request) -> None:
         if settings.token is None:
@@ -301,7 +304,7 @@ async def _json_body(request: Request, settings: Settings):
         if len(raw) > limit:
             raise RequestError(f"request body: larger than the limit of {limit} bytes",
                                status=413)
-    return jobspec.parse_json_body(bytes(raw))
+    return await run_in_threadpool(jobspec.parse_json_body, bytes(raw))  # off the event loop
 
 
 def _model(model, raw):

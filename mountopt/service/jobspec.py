@@ -58,17 +58,68 @@ def pydantic_errors(exc) -> RequestError:
     return RequestError(f"request body: {first['path']}: {first['message']}{more}", errors)
 
 
+MAX_JSON_DEPTH = 40  # nesting of a request body: a problem needs about 7, the request 2 more
+MAX_NUMBER_CHARS = 100  # as in problem files (model.problem.MAX_NUMBER_CHARS)
+
+
 def parse_json_body(raw: bytes) -> Any:
+    """The request body as JSON, refused (400) before any work if it is not plain JSON of a
+    bounded shape: nesting, numbers' length, no NaN/Infinity."""
     try:
-        return json.loads(raw)
+        data = json.loads(raw, parse_int=_json_int, parse_float=_json_float,
+                          parse_constant=_json_constant)
     except UnicodeDecodeError as exc:
         raise RequestError(f"request body: byte {exc.start}: expected UTF-8 JSON",
                            status=400) from None
     except RecursionError:
-        raise RequestError("request body: JSON nested too deeply", status=400) from None
+        raise RequestError(f"request body: JSON nested deeper than {MAX_JSON_DEPTH} levels",
+                           status=400) from None
     except json.JSONDecodeError as exc:
         raise RequestError(f"request body: line {exc.lineno}, column {exc.colno}: not valid "
                            f"JSON: {exc.msg}", status=400) from None
+    path = _too_deep(data)
+    if path is not None:
+        raise RequestError(f"request body: {path}: JSON nested deeper than {MAX_JSON_DEPTH} "
+                           "levels (a problem needs about 7)", status=400)
+    return data
+
+
+def _json_number(text: str) -> str:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise RequestError(f"request body: a number written with {len(text)} characters: "
+                           f"expected at most {MAX_NUMBER_CHARS}", status=400)
+    return text
+
+
+def _json_int(text: str) -> int:
+    return int(_json_number(text))
+
+
+def _json_float(text: str) -> float:
+    return float(_json_number(text))
+
+
+def _json_constant(name: str):
+    raise RequestError(f"request body: {name}: not JSON (write a number, or a string)",
+                       status=400)
+
+
+def _too_deep(data) -> str | None:
+    """The key path of the first value nested deeper than MAX_JSON_DEPTH, or None (iterative:
+    any depth is judged without recursion)."""
+    stack = [(data, "(body)", 1)]
+    while stack:
+        value, path, depth = stack.pop()
+        items = value.items() if isinstance(value, dict) else enumerate(value) \
+            if isinstance(value, list) else ()
+        for key, child in items:
+            if isinstance(child, (dict, list)):
+                where = f"{path}[{key}]" if isinstance(key, int) else \
+                    (key if path == "(body)" else f"{path}.{key}")
+                if depth + 1 > MAX_JSON_DEPTH:
+                    return where[:120]
+                stack.append((child, where, depth + 1))
+    return None
 
 
 def problem_text(problem: Problem) -> str:
