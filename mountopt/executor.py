@@ -53,13 +53,14 @@ class _Closing:
 
 
 class TaskDied(RuntimeError):
-    """The process running a task ended without a result (killed, or a crash in native code)."""
+    """The process running a task ended without a result (killed, or a crash in native code),
+    or, on Dask, the worker or scheduler running it was lost."""
 
-    def __init__(self, exitcode: int | None):
+    def __init__(self, exitcode: int | None, message: str | None = None):
         self.exitcode = exitcode
         how = f"signal {-exitcode}" if exitcode is not None and exitcode < 0 else \
             f"exit code {exitcode}"
-        super().__init__(f"the task's process ended without a result ({how})")
+        super().__init__(message or f"the task's process ended without a result ({how})")
 
 
 class TaskCancelled(RuntimeError):
@@ -276,21 +277,127 @@ class Dask(_Closing):
 
     remote = True
 
-    def __init__(self, address_or_client):
+    def __init__(self, address_or_client, warm_up: bool = False):
         from distributed import Client
 
         if isinstance(address_or_client, Client):
             self.client, self._owned = address_or_client, False
         else:
             self.client, self._owned = Client(address_or_client, set_as_default=False), True
+        if warm_up:  # the service's workers: every Dask worker, and each restarted one
+            self.client.register_plugin(_warm_up_plugin(), name="mountopt-warm-up")
 
     def map(self, task, specs):
         futures = self.client.map(task, list(specs), pure=False)
         return self.client.gather(futures)
 
-    def submit(self, task, spec):
-        return self.client.submit(task, spec, pure=False)
+    def submit(self, task, spec) -> DaskFuture:
+        return DaskFuture(self.client, self.client.submit(task, spec, pure=False))
 
     def close(self):
         if self._owned:
             self.client.close()
+
+
+class DaskFuture:
+    """A task on the cluster. `cancel()` stops it where it runs: a Dask worker cannot interrupt
+    a task's thread (IPOPT, a LAPACK call), so the worker process that runs it is killed and
+    its nanny starts a new one (other tasks it was running are lost with it: the scheduler
+    reruns them, or their jobs are requeued). A worker or scheduler lost under the task is
+    TaskDied, as a local process's death is."""
+
+    RESTART_TIMEOUT_S = 60
+
+    def __init__(self, client, future):
+        self.client, self.future = client, future
+        self._cancelled = False
+
+    def done(self) -> bool:
+        return self.future.done()
+
+    def result(self, timeout: float | None = None):
+        from concurrent.futures import CancelledError
+
+        from distributed import KilledWorker
+        from distributed.comm import CommClosedError
+
+        if self._cancelled:
+            raise TaskCancelled("the task was cancelled")
+        try:
+            return self.future.result(timeout=timeout)
+        except KilledWorker as exc:
+            raise TaskDied(None, f"the Dask workers running the task were lost ({exc})") \
+                from None
+        except (CancelledError, CommClosedError) as exc:  # not ours: the scheduler went away
+            raise TaskDied(None, f"the Dask scheduler lost the task ({type(exc).__name__}: "
+                           f"{exc})") from None
+
+    def running_on(self) -> list[str]:
+        """Addresses of the Dask workers processing the task now."""
+        with contextlib.suppress(Exception):  # the scheduler gone: nothing to ask
+            return [w for w, keys in self.client.processing().items()
+                    if self.future.key in keys]
+        return []
+
+    def cancel(self) -> bool:
+        if self.future.done():
+            return False
+        self._cancelled = True
+        workers = self.running_on()
+        with contextlib.suppress(Exception):
+            self.client.cancel(self.future, force=True)
+        if workers:  # in the background: the caller records the cancel at once
+            import threading
+
+            threading.Thread(target=self._stop_workers, args=(workers,), daemon=True,
+                             name="dask-stop").start()
+        return True
+
+    def _stop_workers(self, workers: list[str]) -> None:
+        """End the worker processes at once (SIGKILL, sent from the worker's own event loop,
+        which answers while its task thread computes); their nannies start new ones. A worker
+        without a nanny would not come back: it is asked to restart, which it refuses, and
+        its task runs to its end (its result is dropped)."""
+        with contextlib.suppress(Exception):
+            info = self.client.scheduler_info(n_workers=-1)["workers"]
+            nannied = [w for w in workers if info.get(w, {}).get("nanny")]
+            if nannied:
+                self.client.run(_kill_this_process, workers=nannied, wait=False)
+            rest = [w for w in workers if w not in nannied]
+            if rest:
+                self.client.restart_workers(rest, timeout=self.RESTART_TIMEOUT_S,
+                                            raise_for_error=False)
+
+
+async def _kill_this_process() -> None:  # a coroutine: run(wait=False) takes no other
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def _warm_up_plugin():
+    """A Dask worker plugin: import the commands and their backends in the background as a
+    worker starts (again, after a cancel restarted it), so its next job starts warm."""
+    from distributed import WorkerPlugin
+
+    class WarmUp(WorkerPlugin):
+        name = "mountopt-warm-up"
+
+        def setup(self, worker=None):
+            import threading
+
+            threading.Thread(target=_import_commands, daemon=True,
+                             name="mountopt-warm-up").start()
+
+    return WarmUp()
+
+
+def _import_commands() -> None:
+    import importlib
+
+    with contextlib.suppress(Exception):  # a warm-up only: a job reports its own errors
+        from mountopt import cli
+
+        for command in cli._available():
+            importlib.import_module(cli._module_name(command))
+        for name in ("casadi", "cvxpy", "scipy.optimize", "matplotlib.pyplot"):
+            with contextlib.suppress(ImportError):
+                importlib.import_module(name)

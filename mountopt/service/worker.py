@@ -159,7 +159,8 @@ def _work_waiting(store: Store) -> bool:
 def _executor(dask_scheduler: str | None):
     from mountopt import executor
 
-    return executor.Dask(dask_scheduler) if dask_scheduler else executor.LocalProcesses()
+    return executor.Dask(dask_scheduler, warm_up=True) if dask_scheduler else \
+        executor.LocalProcesses()
 
 
 WARM_UP_PROBLEM = """

@@ -1,0 +1,200 @@
+"""Cancel stops the work, on every executor: the job's process (local) or the Dask worker
+process running it (restarted by its nanny) stops using the CPU. A Dask worker killed under a
+job: the job is requeued under its lease and finishes exactly once.
+
+CPU is measured with psutil (a dependency of distributed) on the processes that can run a job:
+the server's worker processes and their children (local), the cluster's worker processes
+(Dask); 'idle' is under 0.1 of a core over a 0.5 s window."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import psutil
+import pytest
+from service_helpers import Server, assert_nothing_left, job_body, wait_final, wait_for
+
+IDLE_CORES = 0.1
+WINDOW_S = 0.5
+
+
+def _cpu_seconds(procs: list[psutil.Process]) -> float:
+    total = 0.0
+    for p in procs:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:  # ended meanwhile: its time no longer grows
+            pass
+    return total
+
+
+def _cores_used(find) -> float:
+    """Cores used over WINDOW_S by the processes `find()` returns (looked up at both ends, so a
+    process started in the window counts from its start)."""
+    before = {p.pid: p for p in find()}
+    t0 = {pid: _cpu_seconds([p]) for pid, p in before.items()}
+    time.sleep(WINDOW_S)
+    used = 0.0
+    for p in find():
+        now = _cpu_seconds([p])
+        if p.pid in t0:
+            used += now - t0[p.pid]
+        else:
+            used += now  # started within the window
+    return used / WINDOW_S
+
+
+def _wait_idle(find, timeout_s: float) -> float:
+    start = time.monotonic()
+    deadline = start + timeout_s
+    while time.monotonic() < deadline:
+        if _cores_used(find) < IDLE_CORES:
+            return time.monotonic() - start
+    raise AssertionError(f"still using the CPU {timeout_s} s after the cancel")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
+    except psutil.Error:
+        return False
+
+
+def _running(http, jid):
+    return wait_for(lambda: (j := http.get(f"/v1/jobs/{jid}").json())["status"] == "running"
+                    and j, 60, "job running")
+
+
+def _events(http, jid):
+    return [e["event"] for e in http.get(f"/v1/jobs/{jid}/events").json()["events"]]
+
+
+# ------------------------------------------------------------------------- local processes
+
+
+def test_cancel_on_local_processes_leaves_the_cpu_idle(tmp_path):
+    server = Server(tmp_path / "data", workers=1)
+    try:
+        server.start()
+
+        def workers():
+            return [c for pid in _worker_pids(server) for c in
+                    [psutil.Process(pid), *psutil.Process(pid).children(recursive=True)]]
+
+        with server.client() as http:
+            jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
+            _running(http, jid)
+            wait_for(lambda: _cores_used(workers) > 0.5, 60, "the solve using a core")
+            t = time.monotonic()
+            assert http.delete(f"/v1/jobs/{jid}").status_code == 202
+            assert wait_final(http, jid, 30)["status"] == "cancelled"
+            idle_s = _wait_idle(workers, 30)
+            print(f"\nlocal: cancel → cancelled + CPU idle in {time.monotonic() - t:.2f} s "
+                  f"(idle check {idle_s:.2f} s after 'cancelled')")
+            worker_pid = _worker_pids(server)[0]
+            assert psutil.Process(worker_pid).children(recursive=True) == []  # job killed
+            nxt = http.post("/v1/jobs", json=job_body("modes")).json()["id"]
+            assert wait_final(http, nxt, 60)["status"] == "succeeded"
+    finally:
+        server.stop()
+    assert_nothing_left(tmp_path / "data")
+
+
+def _worker_pids(server) -> list[int]:
+    with server.client() as http:
+        return http.get("/healthz").json()["worker_pids"]
+
+
+# -------------------------------------------------------------------------------- Dask
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    import dask
+    from distributed import Client, LocalCluster
+
+    # a task whose worker dies is not rerun by the scheduler: the service requeues its job
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                          dashboard_address=":0") as lc, \
+                Client(lc, set_as_default=False) as client:
+            yield lc, client
+
+
+def _dask_workers(client):
+    def find():
+        pids = client.run(os.getpid).values()
+        return [psutil.Process(pid) for pid in pids if psutil.pid_exists(pid)]
+    return find
+
+
+def test_cancel_on_dask_stops_the_work(cluster, tmp_path):
+    lc, client = cluster
+    server = Server(tmp_path / "data", "--dask-scheduler", lc.scheduler_address, workers=1)
+    find = _dask_workers(client)
+    try:
+        server.start()
+        with server.client() as http:
+            jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
+            _running(http, jid)
+            wait_for(lambda: _cores_used(find) > 0.5, 60, "the solve using a Dask worker")
+            old = {p.pid for p in find()}
+            t = time.monotonic()
+            assert http.delete(f"/v1/jobs/{jid}").status_code == 202
+            job = wait_final(http, jid, 90)
+            cancelled_s = time.monotonic() - t
+            assert job["status"] == "cancelled", job
+            # the process that ran the solve is gone, a new one took its place, and the
+            # cluster settles idle (the new worker's warm-up imports included)
+            wait_for(lambda: not any(_alive(pid) for pid in old), 60, "the old worker gone")
+            killed_s = time.monotonic() - t
+            wait_for(lambda: {p.pid for p in find()} - old, 60, "the worker restarted")
+            idle_s = _wait_idle(find, 60)
+            total_s = time.monotonic() - t
+            # the next job runs on the restarted worker, to its end
+            t2 = time.monotonic()
+            nxt = http.post("/v1/jobs", json=job_body("modes")).json()["id"]
+            assert wait_final(http, nxt, 120)["status"] == "succeeded"
+            print(f"\ndask: cancel → 'cancelled' {cancelled_s:.2f} s, the worker process "
+                  f"that ran it gone {killed_s:.2f} s, restarted worker idle {total_s:.2f} s "
+                  f"(idle check {idle_s:.2f} s); next modes job {time.monotonic() - t2:.2f} s")
+    finally:
+        server.stop()
+    assert_nothing_left(tmp_path / "data")
+
+
+def test_a_killed_dask_worker_requeues_the_job_which_finishes_once(cluster, tmp_path):
+    lc, client = cluster
+    server = Server(tmp_path / "data", "--dask-scheduler", lc.scheduler_address, workers=1)
+    find = _dask_workers(client)
+    try:
+        server.start()
+        with server.client() as http:
+            jid = http.post("/v1/jobs", json=job_body("modes")).json()["id"]
+            reference = wait_final(http, jid, 120)
+            assert reference["status"] == "succeeded"
+            expected = http.get(f"/v1/jobs/{jid}/result").json()
+
+            jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
+            _running(http, jid)
+            wait_for(lambda: _cores_used(find) > 0.5, 60, "the solve using a Dask worker")
+            for p in find():
+                os.kill(p.pid, signal.SIGKILL)
+            job = wait_final(http, jid, 300)
+            assert job["status"] == "succeeded", job
+            assert job["attempts"] == 2
+            events = _events(http, jid)
+            assert events.count("requeued") == 1 and events.count("claimed") == 2
+            assert events.count("succeeded") == 1 and events[-1] == "succeeded"
+            result = http.get(f"/v1/jobs/{jid}/result").json()
+            assert result["status"] == "optimal"
+            # the cluster still answers, and gives what it gave before the kill
+            again = http.post("/v1/jobs", json=job_body("modes")).json()["id"]
+            assert wait_final(http, again, 120)["status"] == "succeeded"
+            assert http.get(f"/v1/jobs/{again}/result").json()["modes"] == expected["modes"]
+    finally:
+        server.stop()
+    assert_nothing_left(tmp_path / "data")
