@@ -40,6 +40,13 @@ def add_arguments(parser):
     parser.add_argument("--lease", type=float, default=30.0, metavar="SECONDS",
                         help="a worker's lease on its job, renewed every third of it; a killed "
                         "worker's job is requeued once it runs out (default 30)")
+    parser.add_argument("--keep-days", type=float, metavar="DAYS",
+                        help="delete finished jobs (record and files) this many days after "
+                        "they finished (default: keep them)")
+    parser.add_argument("--max-jobs", type=int, metavar="N",
+                        help="keep at most N finished jobs, deleting the oldest (default: all)")
+    parser.add_argument("--retention-interval", type=float, default=60.0, metavar="SECONDS",
+                        help="how often --keep-days/--max-jobs are applied (default 60)")
     parser.add_argument("--allowed-host", action="append", default=[], metavar="NAME",
                         help="a name this server answers to in a request's Host and Origin, "
                         "besides the bound address and localhost (repeatable; `*`: any); "
@@ -79,11 +86,15 @@ def run(args) -> int:
           f"{', dask ' + args.dask_scheduler if args.dask_scheduler else ''}"
           f"{', token required' if token else ''})", file=sys.stderr, flush=True)
     supervisor.start()
+    retention = Retention(app.state.store, args.keep_days, args.max_jobs,
+                          args.retention_interval)
+    retention.start()
     _warm_up_validation()
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning", access_log=False))
     try:
         server.run(sockets=[sock])
     finally:
+        retention.stop()
         supervisor.stop()
     return 0
 
@@ -103,6 +114,12 @@ def _check_args(args, token, ProblemError) -> None:
                            ("--time-limit", args.time_limit, args.time_limit > 0),
                            ("--queue-limit", args.queue_limit, args.queue_limit >= 1),
                            ("--lease", args.lease, args.lease > 0),
+                           ("--keep-days", args.keep_days,
+                            args.keep_days is None or args.keep_days > 0),
+                           ("--max-jobs", args.max_jobs,
+                            args.max_jobs is None or args.max_jobs >= 1),
+                           ("--retention-interval", args.retention_interval,
+                            args.retention_interval > 0),
                            ("--max-request-bytes", args.max_request_bytes,
                             args.max_request_bytes >= 1024)):
         if not ok:
@@ -167,6 +184,40 @@ def _url_host(host: str) -> str:
     return f"[{host}]" if ":" in host else host
 
 
+class Retention:
+    """Applies --keep-days / --max-jobs at start and every `every_s` (a thread of the server;
+    the store's purge is one transaction a job, safe beside the workers)."""
+
+    def __init__(self, store, keep_days: float | None, max_jobs: int | None, every_s: float):
+        self.store, self.keep_days, self.max_jobs, self.every_s = store, keep_days, max_jobs, \
+            every_s
+        self._halt = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="retention", daemon=True)
+
+    def start(self) -> None:
+        if self.keep_days is not None or self.max_jobs is not None:
+            self._thread.start()
+
+    def _loop(self) -> None:
+        from mountopt.service.logs import log
+
+        while not self._halt.is_set():
+            try:
+                deleted = self.store.prune(self.keep_days, self.max_jobs)
+            except Exception as exc:  # noqa: BLE001 - a busy database: try again next time
+                log("retention_failed", error=f"{type(exc).__name__}: {exc}")
+            else:
+                if deleted:
+                    log("retention", deleted=deleted, keep_days=self.keep_days,
+                        max_jobs=self.max_jobs)
+            self._halt.wait(self.every_s)
+
+    def stop(self) -> None:
+        self._halt.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=10)
+
+
 class Supervisor:
     """Keeps n worker processes running: one that dies (killed, crashed) is started again."""
 
@@ -179,6 +230,7 @@ class Supervisor:
         self._halt = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="worker-supervisor", daemon=True)
         self._lock = threading.Lock()
+        self.restarts = 0  # workers started again after one died (for /metrics)
 
     def start(self) -> None:
         self._thread.start()
@@ -195,6 +247,9 @@ class Supervisor:
                 for i, proc in enumerate(self.procs):
                     if (proc is None or proc.poll() is not None) and \
                             time.monotonic() - self._started[i] > self.RESTART_GAP_S:
+                        if proc is not None:
+                            self.restarts += 1
+                            _log_restart(proc)
                         self.procs[i] = subprocess.Popen(self.argv, preexec_fn=_die_with_parent,
                                                          stdin=subprocess.DEVNULL,
                                                          env=_worker_env())
@@ -216,6 +271,12 @@ class Supervisor:
                 except subprocess.TimeoutExpired:
                     p.kill()
                     p.wait()
+
+
+def _log_restart(proc) -> None:
+    from mountopt.service.logs import log
+
+    log("worker_restarted", pid=proc.pid, exit_code=proc.returncode)
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")

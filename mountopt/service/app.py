@@ -22,9 +22,10 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException
 
-from mountopt.service import jobspec, page
+from mountopt.service import jobspec, metrics, page
 from mountopt.service.hosts import LOOPBACK_NAMES, HostCheck
 from mountopt.service.jobspec import JobRequest, RequestError, ValidateRequest
+from mountopt.service.logs import RequestLog
 from mountopt.service.notify import FinishWatch
 from mountopt.service.store import FINAL, STATUSES, IdempotencyConflict, Job, QueueFull, Store
 
@@ -50,7 +51,9 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.store, app.state.settings = store, settings
     _install_error_handlers(app)
     app.add_middleware(_ContentLengthLimit, limit=settings.max_request_bytes)
-    app.add_middleware(HostCheck, allowed=settings.allowed_hosts)  # outermost: first
+    app.add_middleware(HostCheck, allowed=settings.allowed_hosts)  # before anything else
+    app.state.http_counts = metrics.HttpCounts()
+    app.add_middleware(RequestLog, counts=app.state.http_counts)  # outermost: logs them all
 
     def authorised(request: Request) -> None:
         if settings.token is None:
@@ -71,6 +74,19 @@ def create_app(settings: Settings) -> FastAPI:
         return {"status": "ok", "jobs": store.counts(), "workers": settings.workers,
                 "worker_pids": supervisor.pids() if supervisor else [],
                 "executor": "dask" if settings.dask_scheduler else "local processes"}
+
+    @app.get("/metrics", tags=["service"], dependencies=[Depends(authorised)],
+             response_class=Response, responses={200: {"content": {metrics.CONTENT_TYPE: {}},
+                                                       "description": "Prometheus text"}})
+    def get_metrics():
+        """Jobs by state, queue depth, run-time histogram, requeues, worker restarts, HTTP
+        answers, in the Prometheus text format."""
+        supervisor = getattr(app.state, "supervisor", None)
+        text = metrics.render(store, workers=settings.workers,
+                              worker_pids=supervisor.pids() if supervisor else [],
+                              worker_restarts=supervisor.restarts if supervisor else 0,
+                              http=app.state.http_counts.snapshot())
+        return Response(text, media_type=metrics.CONTENT_TYPE)
 
     @v1.get("/schema", tags=["problems"])
     def schema():
@@ -193,11 +209,20 @@ def create_app(settings: Settings) -> FastAPI:
         return Response(path.read_bytes(), media_type=_media_type(path),
                         headers={"Content-Disposition": f'inline; filename="{path.name}"'})
 
-    @v1.delete("/jobs/{job_id}", tags=["jobs"])
-    def cancel(job_id: str):
-        """Cancel a queued job, or stop a running one (its worker stops it within a second).
-        A finished job is left as it is (409)."""
+    @v1.delete("/jobs/{job_id}", tags=["jobs"],
+               responses={204: {"description": "purged"}, 409: {"description": "already "
+                          "finished (cancel), or not finished yet (purge)"}})
+    def cancel(job_id: str, purge: bool = Query(False, description=
+               "delete the finished job: its record, events and files (204)")):
+        """Cancel a queued job, or stop a running one (its worker stops it within a second);
+        a finished job is left as it is (409). With `?purge=true`, delete a finished job
+        instead (a queued or running one: 409, cancel it first)."""
         job = _job(store, job_id)
+        if purge:
+            if job.status not in FINAL or not store.purge(job.id):
+                raise HTTPException(409, f"job {job.id} is {job.status}: only a finished job "
+                                    "is deleted; cancel it first (DELETE without purge)")
+            return Response(status_code=204)
         if job.status in FINAL:
             raise HTTPException(409, f"job {job.id} is already {job.status}")
         job = store.cancel(job.id)

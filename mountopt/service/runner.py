@@ -9,6 +9,7 @@ library API later changes this file only.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import io
 import json
@@ -21,6 +22,10 @@ from pathlib import Path
 
 PROBLEM_FILE = "problem.yaml"
 EXIT_INTERNAL = 70  # an exception the command did not turn into a message (EX_SOFTWARE)
+LOG_HEAD_CHARS = 1_000_000  # a job's stderr (stderr.txt) keeps its first million characters,
+LOG_TAIL_CHARS = 100_000  # and its last 100 000 (where the error is)
+NATIVE_LOG = "native-log.txt"  # what C code (IPOPT) writes to file descriptors 1 and 2
+MAX_FILE_BYTES = 64 * 1024 * 1024  # any one file a job's own process writes, that log included
 
 
 @dataclass(frozen=True)
@@ -55,7 +60,7 @@ def run_job(command: str, problem_text: str, options: list[str], job_dir: Path,
         (inp / name).write_text(text, encoding="utf-8")
     argv = [command, str(inp / PROBLEM_FILE), "--json", "--out", str(job_dir / "out"),
             *_with_input_paths(options, inp)]
-    out, err = io.StringIO(), io.StringIO()
+    out, err = io.StringIO(), CappedLog(LOG_HEAD_CHARS, LOG_TAIL_CHARS)
     start = time.perf_counter()
     before = common._progress_sink
     common._progress_sink = progress
@@ -75,6 +80,59 @@ def run_job(command: str, problem_text: str, options: list[str], job_dir: Path,
     elapsed = time.perf_counter() - start
     log = err.getvalue()
     return JobOutcome(int(code), out.getvalue(), _message(log, code), log, elapsed)
+
+
+class CappedLog(io.StringIO):
+    """A text stream that keeps the first `head` characters and the last `tail` ones (a
+    `--print-level 12` solve prints gigabytes): getvalue() says how many were dropped."""
+
+    def __init__(self, head: int, tail: int):
+        super().__init__()
+        self.head, self.tail_cap, self.dropped = head, tail, 0
+        self._kept = 0
+        self._tail: collections.deque[str] = collections.deque()
+        self._tail_len = 0
+
+    def write(self, text: str) -> int:
+        written = len(text)
+        room = self.head - self._kept
+        if room > 0:
+            self._kept += super().write(text[:room])
+            text = text[room:]
+        if text:
+            self._tail.append(text)
+            self._tail_len += len(text)
+            while self._tail_len - len(self._tail[0]) >= self.tail_cap:
+                gone = self._tail.popleft()
+                self._tail_len -= len(gone)
+                self.dropped += len(gone)
+        return written
+
+    def getvalue(self) -> str:
+        head = super().getvalue()
+        tail = "".join(self._tail)
+        if not self.dropped:
+            return head + tail
+        return (f"{head}\n[... {self.dropped} characters of log dropped: a job keeps its "
+                f"first {self.head} and its last ~{self.tail_cap} ...]\n{tail}")
+
+
+def cap_native_output(job_dir: Path) -> None:
+    """In a job's own process: what C code writes to stdout/stderr (IPOPT's log) goes to the
+    job's NATIVE_LOG, not the server's log, and no file the process writes grows past
+    MAX_FILE_BYTES (RLIMIT_FSIZE; with SIGXFSZ ignored, writes past it fail and C's printf
+    drops them). Forked children (the solver's case pool) inherit both."""
+    import resource
+    import signal
+
+    fd = os.open(Path(job_dir) / NATIVE_LOG, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    _soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    cap = MAX_FILE_BYTES if hard == resource.RLIM_INFINITY else min(MAX_FILE_BYTES, hard)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (cap, hard))
 
 
 def _with_input_paths(options: list[str], inp: Path) -> list[str]:
@@ -110,6 +168,7 @@ def execute(spec: dict) -> JobOutcome:
         if spec.get("own_process"):  # a process of its own (LocalProcesses): run in its folder
             os.chdir(spec["job_dir"])
             job_dir = Path(".")
+            cap_native_output(job_dir)
         else:
             job_dir = Path(spec["job_dir"])
         return run_job(spec["command"], spec["problem"], spec["options"], job_dir,

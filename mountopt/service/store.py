@@ -58,7 +58,13 @@ CREATE TABLE IF NOT EXISTS events (
     detail TEXT
 );
 CREATE INDEX IF NOT EXISTS events_job ON events (job_id);
+CREATE TABLE IF NOT EXISTS counters (
+    name TEXT PRIMARY KEY,
+    value REAL NOT NULL
+);
 """
+# run-time buckets of finished jobs (seconds), for /metrics' histogram
+DURATION_BUCKETS = (0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60, 120, 300, 900, 3600)
 
 
 class QueueFull(Exception):
@@ -259,6 +265,46 @@ class Store:
             rows = db.execute("SELECT status, COUNT(*) FROM jobs GROUP BY status").fetchall()
         return {s: 0 for s in STATUSES} | {r[0]: r[1] for r in rows}
 
+    def counters(self) -> dict[str, float]:
+        with self._read() as db:
+            return dict(db.execute("SELECT name, value FROM counters").fetchall())
+
+    def oldest_queued_age(self) -> float:
+        with self._read() as db:
+            row = db.execute("SELECT MIN(created) FROM jobs WHERE status = 'queued'").fetchone()
+        return 0.0 if row[0] is None else max(0.0, time.time() - row[0])
+
+    # ---------------------------------------------------------------- retention
+
+    def purge(self, job_id: str) -> bool:
+        """Delete a finished job: its row, its events and its folder. False if it is not
+        there or not finished (a queued or running job is cancelled first)."""
+        with self._tx(immediate=True) as db:
+            cur = db.execute(f"DELETE FROM jobs WHERE id = ? AND status IN {FINAL}", (job_id,))
+            if not cur.rowcount:
+                return False
+            db.execute("DELETE FROM events WHERE job_id = ?", (job_id,))
+            _count(db, "jobs_deleted")
+        shutil.rmtree(self.job_dir(job_id), ignore_errors=True)
+        return True
+
+    def prune(self, keep_days: float | None = None, max_jobs: int | None = None) -> int:
+        """Retention: delete finished jobs that finished more than keep_days ago, and the
+        oldest finished ones past the newest max_jobs finished. Queued and running jobs are
+        never deleted. Returns how many were."""
+        ids: set[str] = set()
+        with self._read() as db:
+            if keep_days is not None:
+                cutoff = time.time() - keep_days * 86400
+                ids |= {r[0] for r in db.execute(
+                    f"SELECT id FROM jobs WHERE status IN {FINAL} AND finished < ?",
+                    (cutoff,)).fetchall()}
+            if max_jobs is not None:
+                ids |= {r[0] for r in db.execute(
+                    f"SELECT id FROM jobs WHERE status IN {FINAL} ORDER BY seq DESC "
+                    "LIMIT -1 OFFSET ?", (max_jobs,)).fetchall()}
+        return sum(self.purge(job_id) for job_id in sorted(ids))
+
     # ---------------------------------------------------------------- worker side
 
     def claim(self, worker: str, lease_s: float, max_attempts: int) -> Job | None:
@@ -335,9 +381,13 @@ class Store:
                 if run.exists():  # a crash between this move and the commit, last time
                     shutil.rmtree(run)
                 os.replace(attempt_dir, run)
+            now = time.time()
             db.execute("UPDATE jobs SET status = ?, exit_code = ?, message = ?, finished = ?, "
                        "lease_until = NULL WHERE id = ?",
-                       (status, exit_code, message, time.time(), job_id))
+                       (status, exit_code, message, now, job_id))
+            started = db.execute("SELECT started FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if started[0] is not None:
+                _count_duration(db, max(0.0, now - started[0]))
             _event(db, job_id, status, worker, attempt, message)
         return True
 
@@ -359,3 +409,20 @@ def _event(db, job_id: str, event: str, worker: str | None = None, attempt: int 
            detail: str | None = None) -> None:
     db.execute("INSERT INTO events VALUES (?, ?, ?, ?, ?, ?)",
                (job_id, time.time(), event, worker, attempt, detail))
+    if event in FINAL or event in ("lease_expired", "requeued"):
+        _count(db, f"events_{event}")
+
+
+def _count(db, name: str, by: float = 1.0) -> None:
+    """Counters that outlive the jobs they count (retention deletes jobs, /metrics' totals
+    must never go down): kept in the same transaction as the change they count."""
+    db.execute("INSERT INTO counters VALUES (?, ?) ON CONFLICT (name) DO UPDATE SET value = "
+               "value + excluded.value", (name, by))
+
+
+def _count_duration(db, seconds: float) -> None:
+    _count(db, "duration_count")
+    _count(db, "duration_sum", seconds)
+    for le in DURATION_BUCKETS:
+        if seconds <= le:
+            _count(db, f"duration_le_{le:g}")

@@ -25,6 +25,7 @@ from pathlib import Path
 from mountopt.executor import TaskDied
 from mountopt.executor import wait as executor_wait
 from mountopt.service import runner
+from mountopt.service.logs import log
 from mountopt.service.store import Job, Store
 
 TICK_S = 0.02  # longest wait for a running job before looking at its lease and flags
@@ -74,15 +75,19 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
             "inputs": job.inputs, "job_dir": None if executor.remote else str(attempt_dir),
             "own_process": True}
     start = time.monotonic()
+    log("job_started", job_id=job.id, worker=worker, attempt=job.attempt, command=job.command)
     future = executor.submit(runner.execute, spec)
     beat, look = start + lease_s / 3, start
 
     def finish(status, exit_code=None, message=None, ran=False):
         """Record the end; the attempt's files become the job's only if the command ran to
         its end (a stopped job's partial files are dropped)."""
-        store.finish(job.id, worker, job.attempt, status, exit_code, message,
-                     attempt_dir if ran else None)
+        recorded = store.finish(job.id, worker, job.attempt, status, exit_code, message,
+                                attempt_dir if ran else None)
         _discard(attempt_dir)
+        log("job_finished", job_id=job.id, worker=worker, attempt=job.attempt, status=status,
+            exit_code=exit_code, seconds=round(time.monotonic() - start, 3),
+            recorded=recorded, message=(message or "")[:300] or None)
 
     while not executor_wait(future, TICK_S):
         now = time.monotonic()
@@ -118,6 +123,8 @@ def run(store: Store, executor, job: Job, worker: str, lease_s: float,
         if job.attempt < max_attempts:
             store.release(job.id, worker, job.attempt, count_attempt=True)
             _discard(attempt_dir)
+            log("job_requeued", job_id=job.id, worker=worker, attempt=job.attempt,
+                reason=str(exc))
         else:
             finish("failed", None, f"error: {exc}")
         return
