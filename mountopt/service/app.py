@@ -18,7 +18,7 @@ from urllib.parse import unquote
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException
 
@@ -44,6 +44,31 @@ class Settings:
     allowed_hosts: tuple[str, ...] = LOOPBACK_NAMES  # Host/Origin names served (hosts.py)
 
 
+class ErrorItem(BaseModel):
+    path: str
+    message: str
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx answer: a one-line `detail`, and `errors` with key paths where there are
+    several."""
+    detail: str
+    errors: list[ErrorItem] | None = None
+
+
+def _errors(**codes: str) -> dict:
+    return {int(code[1:]): {"model": ErrorBody, "description": why} for code, why in codes.items()}
+
+
+# answers any route can give (middleware: Host/Origin, body size)
+COMMON = _errors(_400="malformed request (JSON, Content-Length), or a Host that is not a name "
+                 "of this server", _403="an Origin (another site's page) not allowed",
+                 _413="request body over --max-request-bytes")
+V1 = COMMON | _errors(_401="missing or wrong token (a server started with --token)",
+                      _422="invalid parameters or body: every error with its key path")
+NO_JOB = _errors(_404="no such job")
+
+
 def create_app(settings: Settings) -> FastAPI:
     store = Store(settings.data)
     app = FastAPI(title="mountopt", version=_version(), description=__doc__,
@@ -66,9 +91,9 @@ def create_app(settings: Settings) -> FastAPI:
                                 "TOKEN` (the token the server was started with)",
                                 headers={"WWW-Authenticate": "Bearer"})
 
-    v1 = APIRouter(prefix="/v1", dependencies=[Depends(authorised)])
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(authorised)], responses=V1)
 
-    @app.get("/healthz", tags=["service"])
+    @app.get("/healthz", tags=["service"], responses=COMMON)
     def healthz():
         supervisor = getattr(app.state, "supervisor", None)
         return {"status": "ok", "jobs": store.counts(), "workers": settings.workers,
@@ -77,7 +102,8 @@ def create_app(settings: Settings) -> FastAPI:
 
     @app.get("/metrics", tags=["service"], dependencies=[Depends(authorised)],
              response_class=Response, responses={200: {"content": {metrics.CONTENT_TYPE: {}},
-                                                       "description": "Prometheus text"}})
+                                                       "description": "Prometheus text"}}
+             | COMMON | _errors(_401="missing or wrong token (a server started with --token)"))
     def get_metrics():
         """Jobs by state, queue depth, run-time histogram, requeues, worker restarts, HTTP
         answers, in the Prometheus text format."""
@@ -96,16 +122,17 @@ def create_app(settings: Settings) -> FastAPI:
         return problem_schema()
 
     @v1.post("/validate", tags=["problems"], openapi_extra=_body(ValidateRequest),
-             responses={422: {"description": "every error with its key path"}})
+             responses=_errors(_415="Content-Type not application/json"))
     async def validate(request: Request):
         """200 with the problem's name and unit warnings, or 422 with every error."""
         raw = await _json_body(request, settings)
         return await run_in_threadpool(_validate, raw)  # validation must not block the loop
 
     @v1.post("/jobs", status_code=202, tags=["jobs"], openapi_extra=_body(JobRequest),
-             responses={409: {"description": "Idempotency-Key reused with another body"},
-                        413: {"description": "request too large"},
-                        429: {"description": "queue full (see Retry-After)"}})
+             responses={200: {"description": "the job an Idempotency-Key made before"}}
+             | _errors(_409="Idempotency-Key reused with another body",
+                       _415="Content-Type not application/json",
+                       _429="queue full (see Retry-After)"))
     async def submit(request: Request):
         """Queue `command` on `problem`: 202 with the job's id, status and links."""
         raw = await _json_body(request, settings)
@@ -162,7 +189,7 @@ def create_app(settings: Settings) -> FastAPI:
 
     watch = FinishWatch(store)
 
-    @v1.get("/jobs/{job_id}", tags=["jobs"])
+    @v1.get("/jobs/{job_id}", tags=["jobs"], responses=NO_JOB)
     async def status(job_id: str, wait: float = Query(0, ge=0, le=60, description=
                      "answer as soon as the job has finished, or after this many seconds")):
         """Status, progress, timestamps; on failure the command's message and exit code."""
@@ -174,7 +201,7 @@ def create_app(settings: Settings) -> FastAPI:
             job = await run_in_threadpool(_job, store, job_id)
         return job_view(job, store)
 
-    @v1.get("/jobs/{job_id}/events", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/events", tags=["jobs"], responses=NO_JOB)
     def events(job_id: str):
         """The job's history: queued, claimed (per attempt), lease_expired, finished."""
         job = _job(store, job_id)
@@ -182,14 +209,18 @@ def create_app(settings: Settings) -> FastAPI:
             {"at": _iso(e["at"]), "event": e["event"], "worker": e["worker"],
              "attempt": e["attempt"], "detail": e["detail"]} for e in store.events(job.id)]}
 
-    @v1.get("/jobs/{job_id}/result", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/result", tags=["jobs"], response_class=Response,
+            responses={200: {"content": {"application/json": {}},
+                             "description": "the command's --json payload"}}
+            | _errors(_404="no such job, or a finished job without a result",
+                      _409="the job has not finished"))
     def result(job_id: str):
         """Exactly the command's `--json` payload."""
         job = _job(store, job_id)
         payload = _payload_file(store, job)
         return Response(payload.read_bytes(), media_type="application/json")
 
-    @v1.get("/jobs/{job_id}/files", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/files", tags=["jobs"], responses=NO_JOB)
     def files(job_id: str):
         """The job's output files (plots, design.yaml, report.md, CSVs)."""
         job = _job(store, job_id)
@@ -198,7 +229,10 @@ def create_app(settings: Settings) -> FastAPI:
              "url": f"/v1/jobs/{job.id}/files/{name}"}
             for name, path in output_files(store, job).items()]}
 
-    @v1.get("/jobs/{job_id}/files/{name:path}", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/files/{name:path}", tags=["jobs"], response_class=Response,
+            responses={200: {"content": {t: {} for t in sorted(set(_MEDIA.values()))},
+                             "description": "the file"}}
+            | _errors(_404="no such job, or not a file of the job"))
     def file(job_id: str, name: str):
         """One output file; only names that GET .../files lists are served."""
         job = _job(store, job_id)
@@ -210,8 +244,9 @@ def create_app(settings: Settings) -> FastAPI:
                         headers={"Content-Disposition": f'inline; filename="{path.name}"'})
 
     @v1.delete("/jobs/{job_id}", tags=["jobs"],
-               responses={204: {"description": "purged"}, 409: {"description": "already "
-                          "finished (cancel), or not finished yet (purge)"}})
+               responses={202: {"description": "a running job: its worker stops it"},
+                          204: {"description": "purged"}} | NO_JOB
+               | _errors(_409="already finished (cancel), or not finished yet (purge)"))
     def cancel(job_id: str, purge: bool = Query(False, description=
                "delete the finished job: its record, events and files (204)")):
         """Cancel a queued job, or stop a running one (its worker stops it within a second);
