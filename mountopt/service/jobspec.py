@@ -9,15 +9,18 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto")
+COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto", "robust")
+DESIGN_COMMANDS = ("check", "robust")  # the commands that take a `design` (their --design)
 PROBLEM_NAME = "problem.yaml"  # how messages name the submitted problem
 DESIGN_NAME = "design.yaml"
 # set by the service (each job has its own folder and answers in JSON), or not options at all
 _RESERVED = {"--out": "the service gives each job its own folder",
              "--json": "the service always runs commands with --json",
-             "--design": "send check's design as the request's `design` field",
+             "--design": "send check's or robust's design as the request's `design` field",
              "--help": "not an option of a job", "-h": "not an option of a job",
-             "--version": "not an option of a job"}
+             "--version": "not an option of a job",
+             "--dask-scheduler": "a job runs where the service runs it (no job names a host "
+             "to connect to)"}
 
 Problem = str | dict[str, Any]
 Options = list[str] | dict[str, str | int | float | bool | None]
@@ -31,7 +34,7 @@ class JobRequest(BaseModel):
     options: Options = Field(default_factory=list, description="the command's options as "
                              'on the command line (["--max-iter", "200"]) or as an object '
                              '({"max-iter": 200, "no-relaxation": true})')
-    design: Problem | None = Field(None, description="check only: the design to check "
+    design: Problem | None = Field(None, description="check and robust: the design "
                                    "(a problem file with changed design variables, e.g. a "
                                    "solve's design.yaml), YAML text or a JSON object")
     time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
@@ -168,8 +171,9 @@ def options_argv(command: str, options: Options, has_design: bool) -> list[str]:
         if hit:
             raise RequestError(f"options: {key}: {_RESERVED[hit]}")
     if has_design:
-        if command != "check":
-            raise RequestError(f"design: only `check` takes a design, not `{command}`")
+        if command not in DESIGN_COMMANDS:
+            raise RequestError(f"design: only {' and '.join(DESIGN_COMMANDS)} take a design, "
+                               f"not `{command}`")
         argv += ["--design", DESIGN_NAME]
     _parse(command, argv)
     return argv

@@ -175,11 +175,14 @@ def execute(spec: dict) -> JobOutcome:
                        spec.get("inputs"), progress=_file_progress(job_dir))
     from mountopt.optim import parallel
 
+    options = list(spec["options"])
+    if spec["command"] == "robust" and "--serial" not in options:
+        options.append("--serial")  # a Dask worker may not fork: its chunks in turn, here
     scratch = Path(tempfile.mkdtemp(prefix="mountopt-job-"))
     forks = parallel._IN_WORKER
     parallel._IN_WORKER = True  # a Dask worker (a daemon process) may not fork: cases in turn
     try:
-        outcome = run_job(spec["command"], spec["problem"], spec["options"], scratch,
+        outcome = run_job(spec["command"], spec["problem"], options, scratch,
                           spec.get("inputs"))
         files = {str(p.relative_to(scratch)): p.read_bytes()
                  for p in sorted(scratch.rglob("*")) if p.is_file()}
