@@ -67,13 +67,60 @@ class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
 
 
 def _check_tree(loader, root) -> None:
-    """The composed tree judged before anything is built from it: nesting bounded (a 5000-deep
-    [[[...]]] would exhaust Python's recursion limit when the data is used), aliases bounded (a
-    400-byte `&a [*a, *a, ...]` "billion laughs" file expands to 10^9 nodes when the data is
-    walked; `&a [*a]` to an endless one) and no duplicate key among a mapping's own keys
-    (PyYAML silently keeps the last one); a key set over a merged one (`<<: *anchor`) is an
-    override, not a duplicate. Iterative and linear in the nodes written, so any file is judged
-    in the time it takes to read it."""
+    """The composed tree judged before anything is built from it: its size bounded, nesting
+    bounded (a 5000-deep [[[...]]] would exhaust Python's recursion limit when the data is
+    used), aliases bounded (a 400-byte `&a [*a, *a, ...]` "billion laughs" file expands to 10^9
+    nodes when the data is walked; `&a [*a]` to an endless one) and no duplicate key among a
+    mapping's own keys (PyYAML silently keeps the last one); a key set over a merged one
+    (`<<: *anchor`) is an override, not a duplicate. Iterative and linear in the nodes
+    written: one pass, and a second (sizing what aliases expand to) only if there are any."""
+    stack, seen, nodes, aliased = [(root, 1)], set(), 1, False
+    while stack:
+        node, depth = stack.pop()
+        items = node.value
+        if not isinstance(items, list):  # a scalar
+            continue
+        if id(node) in seen:  # reached again: through an alias
+            aliased = True
+            continue
+        seen.add(id(node))
+        if depth > MAX_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"nested deeper than {MAX_DEPTH} levels (a problem file needs "
+                "about 5)", node.start_mark)
+        nodes += len(items) * (2 if isinstance(node, yaml.MappingNode) else 1)
+        if nodes > MAX_NODES:
+            raise yaml.composer.ComposerError(
+                None, None, f"more than {MAX_NODES} values (a problem file has about 1000)",
+                node.start_mark)
+        if isinstance(node, yaml.MappingNode):
+            _check_keys(loader, node)
+            stack.extend((n, depth + 1) for pair in items for n in pair)
+        else:
+            stack.extend((n, depth + 1) for n in items)
+    if aliased:
+        _check_aliases(root)
+
+
+MAX_NODES = 100_000  # values written in a file (a problem file has about 1000)
+
+
+def _check_keys(loader, node) -> None:
+    keys = {}
+    for key_node, _value in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        key = loader.construct_object(key_node, deep=True)
+        if key in keys:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r} (first at line {keys[key] + 1})",
+                key_node.start_mark)
+        keys[key] = key_node.start_mark.line
+
+
+def _check_aliases(root) -> None:
+    """What the aliases expand to: not endless, at most MAX_ALIAS_NODES more nodes than are
+    written, and no deeper than MAX_DEPTH where they are used."""
     written, sizes = _tree_sizes(root)
     expanded, height = sizes[id(root)] if sizes else (math.inf, math.inf)
     if math.isinf(expanded):
@@ -89,18 +136,6 @@ def _check_tree(loader, root) -> None:
             None, None, f"its aliases (*name) expand to {expanded - written:.3g} more nodes "
             f"than are written; at most {MAX_ALIAS_NODES} are accepted (a problem file's "
             "anchors repeat a list or a mapping a few times)", root.start_mark)
-    for node in _written_nodes(root):
-        if isinstance(node, yaml.MappingNode):
-            keys = {}
-            for key_node, _value in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue
-                key = loader.construct_object(key_node, deep=True)
-                if key in keys:
-                    raise yaml.constructor.ConstructorError(
-                        None, None, f"duplicate key {key!r} (first at line {keys[key] + 1})",
-                        key_node.start_mark)
-                keys[key] = key_node.start_mark.line
 
 
 MAX_ALIAS_NODES = 10_000  # nodes aliases may add to those written; a problem file adds ~50
@@ -110,18 +145,6 @@ def _children(node) -> list:
     if isinstance(node, yaml.MappingNode):
         return [n for pair in node.value for n in pair]
     return node.value if isinstance(node, yaml.SequenceNode) else []
-
-
-def _written_nodes(root) -> list:
-    """Every distinct node of the tree once (an alias is the node it names)."""
-    out, seen, stack = [], set(), [root]
-    while stack:
-        node = stack.pop()
-        if id(node) not in seen:
-            seen.add(id(node))
-            out.append(node)
-            stack.extend(_children(node))
-    return out
 
 
 def _tree_sizes(root) -> tuple[int, dict[int, tuple[float, float]]]:

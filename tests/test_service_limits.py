@@ -80,7 +80,12 @@ CASES = [
      "unknown key"),
     ("not UTF-8", "/v1/jobs", b'{"problem": "\xff"}', 400, "UTF-8"),
     ("not JSON", "/v1/jobs", "{problem", 400, "not valid JSON"),
+    ("200 000 values", "/v1/validate",
+     json.dumps({"problem": "a: [" + ",".join(["1"] * 200_000) + "]"}), 422,
+     "more than 100000 values"),
 ]
+# near the body limit (2 MiB): a million values, the most a body can carry
+BIG = json.dumps({"problem": "a: [" + ",".join(["1"] * 1_000_000) + "]"})
 
 
 @pytest.fixture(scope="module")
@@ -201,6 +206,63 @@ def test_bombs_against_a_running_server_keep_it_responsive(tmp_path):
     print(f"\n{len(answers)} hostile requests from 8 clients: answer max {max(bomb_s):.3f} s, "
           f"median {statistics.median(bomb_s):.3f} s; {len(probes)} /healthz probes: max "
           f"{max(probe_s):.3f} s, median {statistics.median(probe_s):.3f} s")
+
+
+def test_a_flood_of_the_largest_bodies_waits_its_turn(tmp_path):
+    """Four clients each post a body of a million values (1.9 MB, under the 2 MiB limit:
+    seconds of YAML composing each). Validations run a few at a time off the event loop, large
+    bodies in a lane of their own, so /healthz, job status and small validations keep
+    answering while they queue."""
+    assert len(BIG) < 2 * 1024 * 1024
+    server = Server(tmp_path / "data", workers=1)
+    answers, probes, small, stop = [], [], [], threading.Event()
+    try:
+        server.start()
+        with server.client() as http:
+            jid = http.post("/v1/jobs", json={"problem": TEXT, "command": "modes"}).json()["id"]
+
+        def flood():
+            with httpx.Client(base_url=server.url, timeout=300) as http:
+                t = time.perf_counter()
+                r = http.post("/v1/validate", content=BIG,
+                              headers={"content-type": "application/json"})
+                answers.append((r.status_code, r.json()["detail"], time.perf_counter() - t))
+
+        def probe():
+            with server.client() as http:
+                while not stop.is_set():
+                    for url in ("/healthz", f"/v1/jobs/{jid}"):
+                        t = time.perf_counter()
+                        r = http.get(url)
+                        probes.append((r.status_code, time.perf_counter() - t))
+                    t = time.perf_counter()  # a small validation: its own lane
+                    r = http.post("/v1/validate", json={"problem": TEXT})
+                    small.append((r.status_code, time.perf_counter() - t))
+                    time.sleep(0.1)
+
+        prober = threading.Thread(target=probe)
+        prober.start()
+        flooders = [threading.Thread(target=flood) for _ in range(4)]
+        for t in flooders:
+            t.start()
+        for t in flooders:
+            t.join(timeout=600)
+        stop.set()
+        prober.join(timeout=60)
+    finally:
+        server.stop()
+    assert_nothing_left(tmp_path / "data")
+    assert len(answers) == 4 and all(a[0] == 422 and "more than 100000 values" in a[1]
+                                     for a in answers), answers
+    assert probes and all(code == 200 for code, _ in probes)
+    assert small and all(code == 200 for code, _ in small)
+    probe_s = sorted(s for _, s in probes)
+    small_s = sorted(s for _, s in small)
+    print(f"\n4 bodies of 10^6 values: answered in {min(a[2] for a in answers):.1f}-"
+          f"{max(a[2] for a in answers):.1f} s; {len(probes)} probes (/healthz, job status) "
+          f"meanwhile: median {statistics.median(probe_s) * 1000:.0f} ms, max "
+          f"{probe_s[-1] * 1000:.0f} ms; {len(small)} small validations: median "
+          f"{statistics.median(small_s) * 1000:.0f} ms, max {small_s[-1] * 1000:.0f} ms")
 
 
 def test_foreign_host_is_refused_by_the_bound_server(tmp_path):

@@ -15,6 +15,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import unquote
 
+import anyio
+import anyio.to_thread
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
@@ -30,6 +32,10 @@ from mountopt.service.notify import FinishWatch
 from mountopt.service.store import FINAL, STATUSES, IdempotencyConflict, Job, QueueFull, Store
 
 COOKIE = "mountopt_token"
+# problems validated at once (threads; the rest wait their turn), in two lanes: a flood of
+# large bodies (seconds of YAML composing each) queues in its own lane, not before the rest
+VALIDATIONS_AT_ONCE = {"small": 2, "large": 1}
+LARGE_BODY_BYTES = 256 * 1024  # a problem file is ~30 kB
 
 
 @dataclass(frozen=True)
@@ -126,7 +132,7 @@ def create_app(settings: Settings) -> FastAPI:
     async def validate(request: Request):
         """200 with the problem's name and unit warnings, or 422 with every error."""
         raw = await _json_body(request, settings)
-        return await run_in_threadpool(_validate, raw)  # validation must not block the loop
+        return await _checked(request, _validate, raw)
 
     @v1.post("/jobs", status_code=202, tags=["jobs"], openapi_extra=_body(JobRequest),
              responses={200: {"description": "the job an Idempotency-Key made before"}}
@@ -136,7 +142,18 @@ def create_app(settings: Settings) -> FastAPI:
     async def submit(request: Request):
         """Queue `command` on `problem`: 202 with the job's id, status and links."""
         raw = await _json_body(request, settings)
-        return await run_in_threadpool(_submit, raw, request.headers.get("idempotency-key"))
+        return await _checked(request, _submit, raw, request.headers.get("idempotency-key"))
+
+    lanes = {lane: anyio.CapacityLimiter(n) for lane, n in VALIDATIONS_AT_ONCE.items()}
+
+    async def _checked(request: Request, fn, *args):
+        """Problem validation off the event loop, a few at a time: a flood of large bodies
+        queues in its lane, while small submissions, /healthz, status and results answer as
+        usual."""
+        length = request.headers.get("content-length", "")
+        small = length.isdigit() and int(length) <= LARGE_BODY_BYTES
+        return await anyio.to_thread.run_sync(fn, *args,
+                                              limiter=lanes["small" if small else "large"])
 
     def _validate(raw):
         body = _model(ValidateRequest, raw)
