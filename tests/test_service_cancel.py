@@ -8,6 +8,7 @@ the server's worker processes and their children (local), the cluster's worker p
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import time
@@ -197,4 +198,70 @@ def test_a_killed_dask_worker_requeues_the_job_which_finishes_once(cluster, tmp_
             assert http.get(f"/v1/jobs/{again}/result").json()["modes"] == expected["modes"]
     finally:
         server.stop()
+    assert_nothing_left(tmp_path / "data")
+
+
+@pytest.mark.slow
+def test_a_lost_dask_scheduler_requeues_the_job_which_finishes_once(tmp_path):
+    """The scheduler killed mid-job (its workers end with it, as `dask worker` does): the
+    job's future is lost, the job is requeued under its lease, and once a scheduler and a
+    worker are back at the same address it runs again and finishes, once."""
+    import socket
+    import subprocess
+    import sys
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    sock.close()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs: list[subprocess.Popen] = []
+
+    def start(argv, name):
+        log = open(tmp_path / f"{name}-{len(procs)}.log", "wb")
+        procs.append(subprocess.Popen(argv, stdout=log, stderr=log, start_new_session=True,
+                                      cwd=tmp_path))
+        return procs[-1]
+
+    def scheduler():
+        return start([*dask, "--host", "127.0.0.1", "--port", str(port),
+                      "--dashboard-address", ":0"], "scheduler")
+
+    def worker():
+        return start([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                      "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
+                      "--dashboard-address", ":0"], "worker")
+
+    server = Server(tmp_path / "data", "--dask-scheduler", address, workers=1)
+    try:
+        first = scheduler()
+        worker()
+        from distributed import Client
+
+        with Client(address, timeout=60, set_as_default=False) as c:
+            c.wait_for_workers(1, timeout=120)
+        server.start()
+        with server.client() as http:
+            jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
+            _running(http, jid)
+            time.sleep(2.0)
+            os.killpg(first.pid, signal.SIGKILL)
+            first.wait(timeout=30)
+            wait_for(lambda: "requeued" in _events(http, jid), 120, "the job requeued")
+            scheduler()
+            worker()
+            job = wait_final(http, jid, 600)
+            assert job["status"] == "succeeded", job
+            assert job["attempts"] == 2
+            events = _events(http, jid)
+            assert events.count("requeued") == 1 and events.count("claimed") == 2
+            assert events.count("succeeded") == 1 and events[-1] == "succeeded"
+            assert http.get(f"/v1/jobs/{jid}/result").json()["status"] == "optimal"
+    finally:
+        server.stop()
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
     assert_nothing_left(tmp_path / "data")
