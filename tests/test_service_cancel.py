@@ -4,7 +4,8 @@ job: the job is requeued under its lease and finishes exactly once.
 
 CPU is measured with psutil (a dependency of distributed) on the processes that can run a job:
 the server's worker processes and their children (local), the cluster's worker processes
-(Dask); 'idle' is under 0.1 of a core over a 0.5 s window."""
+(Dask). 'Computing' is 0.5 CPU-seconds used (however loaded the shared machine is), 'idle'
+under 0.1 of a core over a 0.5 s window."""
 
 from __future__ import annotations
 
@@ -48,6 +49,14 @@ def _cores_used(find) -> float:
     return used / WINDOW_S
 
 
+def _wait_working(find, cpu_s: float = 0.5, timeout_s: float = 120) -> None:
+    """Until the processes `find()` returns have used `cpu_s` of CPU more than now: the job is
+    computing (a rate would depend on how busy the shared machine is; this does not)."""
+    base = {p.pid: _cpu_seconds([p]) for p in find()}
+    wait_for(lambda: sum(_cpu_seconds([p]) - base.get(p.pid, 0.0) for p in find()) >= cpu_s,
+             timeout_s, "the job computing", every_s=0.2)
+
+
 def _wait_idle(find, timeout_s: float) -> float:
     start = time.monotonic()
     deadline = start + timeout_s
@@ -88,7 +97,7 @@ def test_cancel_on_local_processes_leaves_the_cpu_idle(tmp_path):
         with server.client() as http:
             jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
             _running(http, jid)
-            wait_for(lambda: _cores_used(workers) > 0.5, 60, "the solve using a core")
+            _wait_working(workers)
             t = time.monotonic()
             assert http.delete(f"/v1/jobs/{jid}").status_code == 202
             assert wait_final(http, jid, 30)["status"] == "cancelled"
@@ -127,8 +136,12 @@ def cluster():
 
 def _dask_workers(client):
     def find():
-        pids = client.run(os.getpid).values()
-        return [psutil.Process(pid) for pid in pids if psutil.pid_exists(pid)]
+        try:  # a worker being killed answers with an error, or not at all: not counted
+            pids = client.run(os.getpid, on_error="ignore").values()
+        except (OSError, TimeoutError):  # CommClosedError is an OSError
+            return []
+        return [psutil.Process(pid) for pid in pids
+                if isinstance(pid, int) and psutil.pid_exists(pid)]
     return find
 
 
@@ -141,7 +154,7 @@ def test_cancel_on_dask_stops_the_work(cluster, tmp_path):
         with server.client() as http:
             jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
             _running(http, jid)
-            wait_for(lambda: _cores_used(find) > 0.5, 60, "the solve using a Dask worker")
+            _wait_working(find)
             old = {p.pid for p in find()}
             t = time.monotonic()
             assert http.delete(f"/v1/jobs/{jid}").status_code == 202
@@ -181,14 +194,17 @@ def test_a_killed_dask_worker_requeues_the_job_which_finishes_once(cluster, tmp_
 
             jid = http.post("/v1/jobs", json=job_body("solve")).json()["id"]
             _running(http, jid)
-            wait_for(lambda: _cores_used(find) > 0.5, 60, "the solve using a Dask worker")
+            _wait_working(find)
             for p in find():
                 os.kill(p.pid, signal.SIGKILL)
-            job = wait_final(http, jid, 300)
+            job = wait_final(http, jid, 600)
             assert job["status"] == "succeeded", job
-            assert job["attempts"] == 2
+            # requeued once; once more if the retry reached the dying worker before the
+            # scheduler had removed it (allowed-failures 0: that task fails too)
             events = _events(http, jid)
-            assert events.count("requeued") == 1 and events.count("claimed") == 2
+            assert 2 <= job["attempts"] <= 3, (job, events)
+            assert events.count("requeued") == job["attempts"] - 1
+            assert events.count("claimed") == job["attempts"]
             assert events.count("succeeded") == 1 and events[-1] == "succeeded"
             result = http.get(f"/v1/jobs/{jid}/result").json()
             assert result["status"] == "optimal"
