@@ -15,19 +15,27 @@ from datetime import datetime, timezone
 from pathlib import Path
 from urllib.parse import unquote
 
+import anyio
+import anyio.to_thread
 from fastapi import APIRouter, Depends, FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException
 
-from mountopt.service import jobspec, page
+from mountopt.service import jobspec, metrics, page
+from mountopt.service.hosts import LOOPBACK_NAMES, HostCheck
 from mountopt.service.jobspec import JobRequest, RequestError, ValidateRequest
+from mountopt.service.logs import RequestLog
 from mountopt.service.notify import FinishWatch
 from mountopt.service.store import FINAL, STATUSES, IdempotencyConflict, Job, QueueFull, Store
 
 COOKIE = "mountopt_token"
+# problems validated at once (threads; the rest wait their turn), in two lanes: a flood of
+# large bodies (seconds of YAML composing each) queues in its own lane, not before the rest
+VALIDATIONS_AT_ONCE = {"small": 2, "large": 1}
+LARGE_BODY_BYTES = 256 * 1024  # a problem file is ~30 kB
 
 
 @dataclass(frozen=True)
@@ -39,6 +47,32 @@ class Settings:
     time_limit_s: float = 900.0
     workers: int = 1
     dask_scheduler: str | None = None
+    allowed_hosts: tuple[str, ...] = LOOPBACK_NAMES  # Host/Origin names served (hosts.py)
+
+
+class ErrorItem(BaseModel):
+    path: str
+    message: str
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx answer: a one-line `detail`, and `errors` with key paths where there are
+    several."""
+    detail: str
+    errors: list[ErrorItem] | None = None
+
+
+def _errors(**codes: str) -> dict:
+    return {int(code[1:]): {"model": ErrorBody, "description": why} for code, why in codes.items()}
+
+
+# answers any route can give (middleware: Host/Origin, body size)
+COMMON = _errors(_400="malformed request (JSON, Content-Length), or a Host that is not a name "
+                 "of this server", _403="an Origin (another site's page) not allowed",
+                 _413="request body over --max-request-bytes")
+V1 = COMMON | _errors(_401="missing or wrong token (a server started with --token)",
+                      _422="invalid parameters or body: every error with its key path")
+NO_JOB = _errors(_404="no such job")
 
 
 def create_app(settings: Settings) -> FastAPI:
@@ -48,6 +82,9 @@ def create_app(settings: Settings) -> FastAPI:
     app.state.store, app.state.settings = store, settings
     _install_error_handlers(app)
     app.add_middleware(_ContentLengthLimit, limit=settings.max_request_bytes)
+    app.add_middleware(HostCheck, allowed=settings.allowed_hosts)  # before anything else
+    app.state.http_counts = metrics.HttpCounts()
+    app.add_middleware(RequestLog, counts=app.state.http_counts)  # outermost: logs them all
 
     def authorised(request: Request) -> None:
         if settings.token is None:
@@ -60,9 +97,9 @@ def create_app(settings: Settings) -> FastAPI:
                                 "TOKEN` (the token the server was started with)",
                                 headers={"WWW-Authenticate": "Bearer"})
 
-    v1 = APIRouter(prefix="/v1", dependencies=[Depends(authorised)])
+    v1 = APIRouter(prefix="/v1", dependencies=[Depends(authorised)], responses=V1)
 
-    @app.get("/healthz", tags=["service"])
+    @app.get("/healthz", tags=["service"], responses=COMMON)
     def healthz():
         """200 when the service can run jobs; 503 with `problem` when its workers cannot
         start (they die before they are ready, again and again)."""
@@ -76,6 +113,20 @@ def create_app(settings: Settings) -> FastAPI:
                 "executor": "dask" if settings.dask_scheduler else "local processes"}
         return JSONResponse(body, status_code=200 if health["healthy"] else 503)
 
+    @app.get("/metrics", tags=["service"], dependencies=[Depends(authorised)],
+             response_class=Response, responses={200: {"content": {metrics.CONTENT_TYPE: {}},
+                                                       "description": "Prometheus text"}}
+             | COMMON | _errors(_401="missing or wrong token (a server started with --token)"))
+    def get_metrics():
+        """Jobs by state, queue depth, run-time histogram, requeues, worker restarts, HTTP
+        answers, in the Prometheus text format."""
+        supervisor = getattr(app.state, "supervisor", None)
+        text = metrics.render(store, workers=settings.workers,
+                              worker_pids=supervisor.pids() if supervisor else [],
+                              worker_restarts=supervisor.restarts if supervisor else 0,
+                              http=app.state.http_counts.snapshot())
+        return Response(text, media_type=metrics.CONTENT_TYPE)
+
     @v1.get("/schema", tags=["problems"])
     def schema():
         """The JSON schema of problem files (as `mountopt schema`)."""
@@ -84,20 +135,32 @@ def create_app(settings: Settings) -> FastAPI:
         return problem_schema()
 
     @v1.post("/validate", tags=["problems"], openapi_extra=_body(ValidateRequest),
-             responses={422: {"description": "every error with its key path"}})
+             responses=_errors(_415="Content-Type not application/json"))
     async def validate(request: Request):
         """200 with the problem's name and unit warnings, or 422 with every error."""
         raw = await _json_body(request, settings)
-        return await run_in_threadpool(_validate, raw)  # validation must not block the loop
+        return await _checked(request, _validate, raw)
 
     @v1.post("/jobs", status_code=202, tags=["jobs"], openapi_extra=_body(JobRequest),
-             responses={409: {"description": "Idempotency-Key reused with another body"},
-                        413: {"description": "request too large"},
-                        429: {"description": "queue full (see Retry-After)"}})
+             responses={200: {"description": "the job an Idempotency-Key made before"}}
+             | _errors(_409="Idempotency-Key reused with another body",
+                       _415="Content-Type not application/json",
+                       _429="queue full (see Retry-After)"))
     async def submit(request: Request):
         """Queue `command` on `problem`: 202 with the job's id, status and links."""
         raw = await _json_body(request, settings)
-        return await run_in_threadpool(_submit, raw, request.headers.get("idempotency-key"))
+        return await _checked(request, _submit, raw, request.headers.get("idempotency-key"))
+
+    lanes = {lane: anyio.CapacityLimiter(n) for lane, n in VALIDATIONS_AT_ONCE.items()}
+
+    async def _checked(request: Request, fn, *args):
+        """Problem validation off the event loop, a few at a time: a flood of large bodies
+        queues in its lane, while small submissions, /healthz, status and results answer as
+        usual."""
+        length = request.headers.get("content-length", "")
+        small = length.isdigit() and int(length) <= LARGE_BODY_BYTES
+        return await anyio.to_thread.run_sync(fn, *args,
+                                              limiter=lanes["small" if small else "large"])
 
     def _validate(raw):
         body = _model(ValidateRequest, raw)
@@ -151,7 +214,7 @@ def create_app(settings: Settings) -> FastAPI:
 
     watch = FinishWatch(store)
 
-    @v1.get("/jobs/{job_id}", tags=["jobs"])
+    @v1.get("/jobs/{job_id}", tags=["jobs"], responses=NO_JOB)
     async def status(job_id: str, wait: float = Query(0, ge=0, le=60, description=
                      "answer as soon as the job has finished, or after this many seconds")):
         """Status, progress, timestamps; on failure the command's message and exit code."""
@@ -163,7 +226,7 @@ def create_app(settings: Settings) -> FastAPI:
             job = await run_in_threadpool(_job, store, job_id)
         return job_view(job, store)
 
-    @v1.get("/jobs/{job_id}/events", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/events", tags=["jobs"], responses=NO_JOB)
     def events(job_id: str):
         """The job's history: queued, claimed (per attempt), lease_expired, finished."""
         job = _job(store, job_id)
@@ -171,14 +234,18 @@ def create_app(settings: Settings) -> FastAPI:
             {"at": _iso(e["at"]), "event": e["event"], "worker": e["worker"],
              "attempt": e["attempt"], "detail": e["detail"]} for e in store.events(job.id)]}
 
-    @v1.get("/jobs/{job_id}/result", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/result", tags=["jobs"], response_class=Response,
+            responses={200: {"content": {"application/json": {}},
+                             "description": "the command's --json payload"}}
+            | _errors(_404="no such job, or a finished job without a result",
+                      _409="the job has not finished"))
     def result(job_id: str):
         """Exactly the command's `--json` payload."""
         job = _job(store, job_id)
         payload = _payload_file(store, job)
         return Response(payload.read_bytes(), media_type="application/json")
 
-    @v1.get("/jobs/{job_id}/files", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/files", tags=["jobs"], responses=NO_JOB)
     def files(job_id: str):
         """The job's output files (plots, design.yaml, report.md, CSVs)."""
         job = _job(store, job_id)
@@ -187,7 +254,10 @@ def create_app(settings: Settings) -> FastAPI:
              "url": f"/v1/jobs/{job.id}/files/{name}"}
             for name, path in output_files(store, job).items()]}
 
-    @v1.get("/jobs/{job_id}/files/{name:path}", tags=["jobs"])
+    @v1.get("/jobs/{job_id}/files/{name:path}", tags=["jobs"], response_class=Response,
+            responses={200: {"content": {t: {} for t in sorted(set(_MEDIA.values()))},
+                             "description": "the file"}}
+            | _errors(_404="no such job, or not a file of the job"))
     def file(job_id: str, name: str):
         """One output file; only names that GET .../files lists are served."""
         job = _job(store, job_id)
@@ -198,11 +268,21 @@ def create_app(settings: Settings) -> FastAPI:
         return Response(path.read_bytes(), media_type=_media_type(path),
                         headers={"Content-Disposition": f'inline; filename="{path.name}"'})
 
-    @v1.delete("/jobs/{job_id}", tags=["jobs"])
-    def cancel(job_id: str):
-        """Cancel a queued job, or stop a running one (its worker stops it within a second).
-        A finished job is left as it is (409)."""
+    @v1.delete("/jobs/{job_id}", tags=["jobs"],
+               responses={202: {"description": "a running job: its worker stops it"},
+                          204: {"description": "purged"}} | NO_JOB
+               | _errors(_409="already finished (cancel), or not finished yet (purge)"))
+    def cancel(job_id: str, purge: bool = Query(False, description=
+               "delete the finished job: its record, events and files (204)")):
+        """Cancel a queued job, or stop a running one (its worker stops it within a second);
+        a finished job is left as it is (409). With `?purge=true`, delete a finished job
+        instead (a queued or running one: 409, cancel it first)."""
         job = _job(store, job_id)
+        if purge:
+            if job.status not in FINAL or not store.purge(job.id):
+                raise HTTPException(409, f"job {job.id} is {job.status}: only a finished job "
+                                    "is deleted; cancel it first (DELETE without purge)")
+            return Response(status_code=204)
         if job.status in FINAL:
             raise HTTPException(409, f"job {job.id} is already {job.status}")
         job = store.cancel(job.id)
@@ -309,7 +389,7 @@ async def _json_body(request: Request, settings: Settings):
         if len(raw) > limit:
             raise RequestError(f"request body: larger than the limit of {limit} bytes",
                                status=413)
-    return jobspec.parse_json_body(bytes(raw))
+    return await run_in_threadpool(jobspec.parse_json_body, bytes(raw))  # off the event loop
 
 
 def _model(model, raw):

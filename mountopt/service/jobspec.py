@@ -9,15 +9,18 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto")
+COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto", "robust")
+DESIGN_COMMANDS = ("check", "robust")  # the commands that take a `design` (their --design)
 PROBLEM_NAME = "problem.yaml"  # how messages name the submitted problem
 DESIGN_NAME = "design.yaml"
 # set by the service (each job has its own folder and answers in JSON), or not options at all
 _RESERVED = {"--out": "the service gives each job its own folder",
              "--json": "the service always runs commands with --json",
-             "--design": "send check's design as the request's `design` field",
+             "--design": "send check's or robust's design as the request's `design` field",
              "--help": "not an option of a job", "-h": "not an option of a job",
-             "--version": "not an option of a job"}
+             "--version": "not an option of a job",
+             "--dask-scheduler": "a job runs where the service runs it (no job names a host "
+             "to connect to)"}
 
 Problem = str | dict[str, Any]
 Options = list[str] | dict[str, str | int | float | bool | None]
@@ -31,7 +34,7 @@ class JobRequest(BaseModel):
     options: Options = Field(default_factory=list, description="the command's options as "
                              'on the command line (["--max-iter", "200"]) or as an object '
                              '({"max-iter": 200, "no-relaxation": true})')
-    design: Problem | None = Field(None, description="check only: the design to check "
+    design: Problem | None = Field(None, description="check and robust: the design "
                                    "(a problem file with changed design variables, e.g. a "
                                    "solve's design.yaml), YAML text or a JSON object")
     time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
@@ -58,17 +61,68 @@ def pydantic_errors(exc) -> RequestError:
     return RequestError(f"request body: {first['path']}: {first['message']}{more}", errors)
 
 
+MAX_JSON_DEPTH = 40  # nesting of a request body: a problem needs about 7, the request 2 more
+MAX_NUMBER_CHARS = 100  # as in problem files (model.problem.MAX_NUMBER_CHARS)
+
+
 def parse_json_body(raw: bytes) -> Any:
+    """The request body as JSON, refused (400) before any work if it is not plain JSON of a
+    bounded shape: nesting, numbers' length, no NaN/Infinity."""
     try:
-        return json.loads(raw)
+        data = json.loads(raw, parse_int=_json_int, parse_float=_json_float,
+                          parse_constant=_json_constant)
     except UnicodeDecodeError as exc:
         raise RequestError(f"request body: byte {exc.start}: expected UTF-8 JSON",
                            status=400) from None
     except RecursionError:
-        raise RequestError("request body: JSON nested too deeply", status=400) from None
+        raise RequestError(f"request body: JSON nested deeper than {MAX_JSON_DEPTH} levels",
+                           status=400) from None
     except json.JSONDecodeError as exc:
         raise RequestError(f"request body: line {exc.lineno}, column {exc.colno}: not valid "
                            f"JSON: {exc.msg}", status=400) from None
+    path = _too_deep(data)
+    if path is not None:
+        raise RequestError(f"request body: {path}: JSON nested deeper than {MAX_JSON_DEPTH} "
+                           "levels (a problem needs about 7)", status=400)
+    return data
+
+
+def _json_number(text: str) -> str:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise RequestError(f"request body: a number written with {len(text)} characters: "
+                           f"expected at most {MAX_NUMBER_CHARS}", status=400)
+    return text
+
+
+def _json_int(text: str) -> int:
+    return int(_json_number(text))
+
+
+def _json_float(text: str) -> float:
+    return float(_json_number(text))
+
+
+def _json_constant(name: str):
+    raise RequestError(f"request body: {name}: not JSON (write a number, or a string)",
+                       status=400)
+
+
+def _too_deep(data) -> str | None:
+    """The key path of the first value nested deeper than MAX_JSON_DEPTH, or None (iterative:
+    any depth is judged without recursion)."""
+    stack = [(data, "(body)", 1)]
+    while stack:
+        value, path, depth = stack.pop()
+        items = value.items() if isinstance(value, dict) else enumerate(value) \
+            if isinstance(value, list) else ()
+        for key, child in items:
+            if isinstance(child, (dict, list)):
+                where = f"{path}[{key}]" if isinstance(key, int) else \
+                    (key if path == "(body)" else f"{path}.{key}")
+                if depth + 1 > MAX_JSON_DEPTH:
+                    return where[:120]
+                stack.append((child, where, depth + 1))
+    return None
 
 
 def problem_text(problem: Problem) -> str:
@@ -120,8 +174,9 @@ def options_argv(command: str, options: Options, has_design: bool,
         if hit:
             raise RequestError(f"options: {key}: {_RESERVED[hit]}")
     if has_design:
-        if command != "check":
-            raise RequestError(f"design: only `check` takes a design, not `{command}`")
+        if command not in DESIGN_COMMANDS:
+            raise RequestError(f"design: only {' and '.join(DESIGN_COMMANDS)} take a design, "
+                               f"not `{command}`")
         argv += ["--design", DESIGN_NAME]
     ns, module = _parse(command, argv)
     if problem is not None:
