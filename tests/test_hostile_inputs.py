@@ -240,7 +240,9 @@ def test_a_mapping_of_rates_is_a_design():
 # ------------------------------------------------------------------------------------ HTTP
 @pytest.fixture
 def http(tmp_path):
-    with TestClient(create_app(Settings(data=tmp_path / "data"))) as client:
+    # a loopback Host: the service refuses any other (issue 27's Host check)
+    with TestClient(create_app(Settings(data=tmp_path / "data")),
+                    base_url="http://127.0.0.1") as client:
         yield client
 
 
