@@ -105,7 +105,7 @@ class SmoothModel:
         self.mass = system.mass_matrix()
         self.body = dp.body
         self.terms = {t: w for t, w in dp.spec.objective.items() if w}
-        self._idle = self._static = None
+        self._idle = None
         if {"dsr_idle", "mount_force_sum"} & set(self.terms) or any(
                 isinstance(c, DsrMax) for c in constraints):
             self._idle = _IdleTerms(dp, forces="mount_force_sum" in self.terms)

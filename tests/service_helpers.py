@@ -66,14 +66,7 @@ class Server:
     def stop(self) -> None:
         if self.proc is None:
             return
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                pass
-        _killpg(self.proc.pid, signal.SIGKILL)  # anything left in its group
-        self.proc.wait(timeout=30)
+        stop_process_group(self.proc)
         self._close_log()
 
     def _close_log(self) -> None:
@@ -86,6 +79,19 @@ class Server:
 
     def __exit__(self, *exc):
         self.stop()
+
+
+def stop_process_group(proc: subprocess.Popen) -> None:
+    """SIGTERM a server started in its own process group, give it 20 s, then SIGKILL whatever
+    is left in the group (its workers and their jobs)."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            pass
+    _killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
 
 
 def _killpg(pid: int, sig) -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from service_helpers import _killpg, wait_final, wait_for
+from service_helpers import stop_process_group, wait_final, wait_for
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "problems" / "paper_16dof.yaml"
@@ -110,12 +110,6 @@ def test_serve_runs_a_job_from_the_repository_root(fresh_python, tmp_path):
             assert len(http.get(f"/v1/jobs/{jid}/result").json()["modes"]) == 16
             assert http.get("/healthz").json()["worker_restarts"] == 0
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            pass
-        _killpg(proc.pid, 9)
-        proc.wait(timeout=30)
+        stop_process_group(proc)
     assert "Traceback" not in log.read_text(errors="replace")
 

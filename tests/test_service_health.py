@@ -11,7 +11,7 @@ import time
 
 import httpx
 import pytest
-from service_helpers import Server, _killpg, assert_nothing_left, wait_for
+from service_helpers import Server, assert_nothing_left, stop_process_group, wait_for
 
 # Breaks the worker's start the way a broken install does (an import that fails), in the
 # worker processes only: the server itself imports and serves as usual.
@@ -63,12 +63,6 @@ def test_healthz_is_503_with_the_reason_when_workers_cannot_start(tmp_path):
             # the rest of the service still answers
             assert http.get("/v1/jobs").status_code == 200
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            pass
-        _killpg(proc.pid, 9)
-        proc.wait(timeout=30)
+        stop_process_group(proc)
     time.sleep(0.1)
     assert_nothing_left(data)
