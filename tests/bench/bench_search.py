@@ -236,8 +236,14 @@ def main(argv=None) -> int:
                     help="design.solver.workers for solve (0: leave the problem's)")
     ap.add_argument("--names", nargs="+", metavar="NAME",
                     help="only these generated problems (e.g. rigid6_00 limits_windows_01)")
-    ap.add_argument("--json", metavar="OUT")
+    ap.add_argument("--json", metavar="OUT",
+                    help="rows written after every problem; an existing OUT is resumed "
+                         "(its problems are not run again)")
+    ap.add_argument("--summarize", nargs="+", metavar="JSON",
+                    help="print the tables of earlier --json runs together, run nothing")
     args = ap.parse_args(argv)
+    if args.summarize:
+        return summarize(args.summarize)
     families = tuple(args.family or problem_families.FAMILIES)
     count = args.count or (QUICK_COUNT if args.quick else None)
     counts = {f: count for f in families} if count else None
@@ -249,23 +255,71 @@ def main(argv=None) -> int:
           f"seed {args.seed}, yardstick {args.starts} starts, solve workers "
           f"{workers or '(problem default)'}", flush=True)
     print(HEADER, flush=True)
-    rows = []
+    rows = resumed_rows(args.json, args.seed, args.starts)
+    for r in rows:
+        print_row(r)
+    done = {r.name for r in rows}
     t0 = time.perf_counter()
     for p in problems:
+        if p.name in done:
+            continue
         rows.append(bench_one(p, args.starts, args.seed, workers))
         print_row(rows[-1])
+        if args.json:  # after every problem: a long run interrupted keeps what it measured
+            write_json(args.json, args.seed, args.starts, workers, rows)
+    print_tables(rows)
+    print(f"load average {loadavg()} (1, 5, 15 min) at end; bench wall "
+          f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+def print_tables(rows: list[Row]) -> dict:
     print()
+    families = [f for f in problem_families.FAMILIES if any(r.family == f for r in rows)]
     sums = {f: summary([r for r in rows if r.family == f]) for f in families}
     for f in families:
         print_summary(f, sums[f])
     sums["all"] = summary(rows)
     print_summary("all", sums["all"])
-    print(f"load average {loadavg()} (1, 5, 15 min) at end; bench wall "
-          f"{time.perf_counter() - t0:.0f} s")
-    if args.json:
-        Path(args.json).write_text(json.dumps(
-            {"seed": args.seed, "starts": args.starts, "solve_workers": workers,
-             "rows": [asdict(r) for r in rows], "summary": sums}, indent=1, default=float))
+    return sums
+
+
+def write_json(out: str, seed: int, starts: int, workers, rows: list[Row]) -> None:
+    sums = {f: summary([r for r in rows if r.family == f])
+            for f in {r.family for r in rows}}
+    sums["all"] = summary(rows)
+    tmp = Path(out + ".tmp")
+    tmp.write_text(json.dumps({"seed": seed, "starts": starts, "solve_workers": workers,
+                               "rows": [asdict(r) for r in rows], "summary": sums},
+                              indent=1, default=float))
+    tmp.replace(out)
+
+
+def read_rows(path: str) -> tuple[dict, list[Row]]:
+    data = json.loads(Path(path).read_text())
+    return data, [Row(**r) for r in data["rows"]]
+
+
+def resumed_rows(out: str | None, seed: int, starts: int) -> list[Row]:
+    """The rows of an earlier run into OUT with the same seed and starts (none otherwise)."""
+    if not out or not Path(out).exists():
+        return []
+    data, rows = read_rows(out)
+    if (data["seed"], data["starts"]) != (seed, starts):
+        raise SystemExit(f"{out}: written with seed {data['seed']} and {data['starts']} "
+                         f"starts, not {seed} and {starts}; give another --json")
+    print(f"resuming {out}: {len(rows)} problems already measured", flush=True)
+    return rows
+
+
+def summarize(paths: list[str]) -> int:
+    rows = []
+    for path in paths:
+        rows += read_rows(path)[1]
+    print(HEADER)
+    for r in rows:
+        print_row(r)
+    print_tables(rows)
     return 0
 
 
