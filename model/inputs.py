@@ -73,6 +73,8 @@ class Inputs:
     seat_rail: SeatRail | None
     damping: Damping
     load_cases: LoadCases | None
+    # excitation.conditions, each with its own SI excitation (`model.conditions`)
+    conditions: tuple = ()
     # what they were built from: a problem with another spec or other bodies rebuilds them
     spec: object = field(default=None, repr=False, compare=False)
     bodies: tuple = field(default=(), repr=False, compare=False)
@@ -89,15 +91,34 @@ def build_inputs(spec, system, error) -> Inputs:
                                           d.direction)
     damping = Damping(float(spec.damping.modal_ratio or 0.0), spec.damping.method)
     return Inputs(_excitation(spec, system, error), seat, damping,
-                  _load_cases(spec, system, error), spec, system.bodies)
+                  _load_cases(spec, system, error), _conditions(spec, system, error), spec,
+                  system.bodies)
 
 
-def _excitation(spec, system, error) -> Excitation | None:
-    from mountopt.model.excitation import engine_terms, harmonic_terms
+def _conditions(spec, system, error) -> tuple:
+    """Each declared operating condition with its SI excitation: its own force set when it
+    gives engine or harmonics, else the file's."""
+    from mountopt.model.conditions import Condition
 
     ex = spec.excitation
     if ex is None:
-        return None
+        return ()
+    out = []
+    for c in ex.conditions:
+        own = ex.model_copy(update={"engine": c.engine, "harmonics": c.harmonics}) \
+            if c.own_forces else ex
+        out.append(Condition(c.name, (float(c.rpm[0]), float(c.rpm[1])),
+                             _excitation_of(own, system, error)))
+    return tuple(out)
+
+
+def _excitation(spec, system, error) -> Excitation | None:
+    return None if spec.excitation is None else _excitation_of(spec.excitation, system, error)
+
+
+def _excitation_of(ex, system, error) -> Excitation:
+    from mountopt.model.excitation import engine_terms, harmonic_terms
+
     terms = []
     if ex.engine is not None:
         body = system.body(ex.body)

@@ -432,7 +432,8 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
 
 
 # what each objective term is computed from (every declared term is, whatever its weight)
-_OBJECTIVE_NEEDS = {"dsr_idle": ("dsr", "excitation"), "mount_force_peak": ("excitation",),
+_OBJECTIVE_NEEDS = {"dsr_idle": ("dsr", "excitation"), "dsr_band": ("dsr", "excitation"),
+                    "mount_force_peak": ("excitation",),
                     "mount_force_sum": ("excitation",), "deflection_total": ("load_cases",),
                     "deflection_max": ("load_cases",)}
 
@@ -451,7 +452,28 @@ def _objective_errors(file, spec: ProblemSpec) -> list[ProblemError]:
                                      f"needs a `{'`, `'.join(f'{m}:' for m in missing)}` "
                                      f"section (the term is computed from it); declare it or "
                                      "use another term"))
+    if "dsr_band" in spec.design.objective and spec.excitation is not None:
+        errs += _dsr_band_errors(file, spec)
     return errs
+
+
+def _dsr_band_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    """dsr_band needs exactly one statement of its band: the conditions, its own rpm, or the
+    idle band of the tolerances."""
+    own = spec.design.dsr_band_rpm
+    conditions = spec.excitation.conditions
+    tol = spec.tolerances
+    if own is not None and conditions:
+        return [ProblemError(file, "design.objective.dsr_band.rpm", list(own),
+                             "expected the band in one place: the file declares "
+                             "excitation.conditions, whose bands the term is the worst over; "
+                             "leave out rpm here or the conditions")]
+    if own is None and not conditions and (tol is None or tol.idle_rpm_band <= 0):
+        return [ProblemError(file, "design.objective.dsr_band", spec.design.objective["dsr_band"],
+                             "expected a speed band to take the worst DSR over: "
+                             "{weight: w, rpm: [low, high]}, excitation.conditions, or "
+                             "tolerances.idle_rpm_band (± rpm around the idle)")]
+    return []
 
 
 def _tolerance_errors(file, spec: ProblemSpec) -> list[ProblemError]:
@@ -517,15 +539,23 @@ def _mass_errors(file, path, b) -> list[ProblemError]:
     return []
 
 
+def _engines(spec: ProblemSpec) -> list[tuple[str, object]]:
+    """(key, engine spec) of the file's engine and of every condition's own engine."""
+    ex = spec.excitation
+    if ex is None:
+        return []
+    out = [("excitation.engine", ex.engine)] if ex.engine is not None else []
+    return out + [(f"excitation.conditions[{i}].engine", c.engine)
+                  for i, c in enumerate(ex.conditions) if c.engine is not None]
+
+
 def _engine_errors(file, spec: ProblemSpec) -> list[ProblemError]:
-    engine = spec.excitation.engine if spec.excitation else None
-    if engine is not None and engine.conrod_length_mm <= engine.crank_radius_mm:
-        return [ProblemError(file, "excitation.engine.conrod_length_mm",
-                             engine.conrod_length_mm,
-                             f"expected a connecting rod longer than the crank radius "
-                             f"({engine.crank_radius_mm:g} mm): a shorter one cannot follow "
-                             "the crank round (typically 3-4 × the crank radius)")]
-    return []
+    return [ProblemError(file, f"{key}.conrod_length_mm", engine.conrod_length_mm,
+                         f"expected a connecting rod longer than the crank radius "
+                         f"({engine.crank_radius_mm:g} mm): a shorter one cannot follow "
+                         "the crank round (typically 3-4 × the crank radius)")
+            for key, engine in _engines(spec)
+            if engine.conrod_length_mm <= engine.crank_radius_mm]
 
 
 def _inertia_errors(file, path, b) -> list[ProblemError]:
@@ -587,16 +617,16 @@ def _reference_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
                                      f"expected within {MAX_POINT_DISTANCE_M:g} m (mm, not "
                                      "another unit?)"))
     ex = spec.excitation
-    if ex and ex.engine and ex.body in bodies:
+    for key, engine in _engines(spec) if ex and ex.body in bodies else ():
         axis = bodies[ex.body].crank_axis
         if axis is None:
             errs.append(ProblemError(file, f"bodies.{ex.body}.crank_axis", None,
                                      "expected the crank axis direction of the excited body "
-                                     "(excitation.engine derives its orders from it)"))
-        elif not np.any(ex.engine.cylinder_axis) or np.linalg.norm(
-                np.cross(_unit(axis), _unit(ex.engine.cylinder_axis))) < 1e-6:
-            errs.append(ProblemError(file, "excitation.engine.cylinder_axis",
-                                     list(ex.engine.cylinder_axis),
+                                     f"({key} derives its orders from it)"))
+            break
+        if not np.any(engine.cylinder_axis) or np.linalg.norm(
+                np.cross(_unit(axis), _unit(engine.cylinder_axis))) < 1e-6:
+            errs.append(ProblemError(file, f"{key}.cylinder_axis", list(engine.cylinder_axis),
                                      "expected a non-zero bore direction not parallel to the "
                                      "crank axis "
                                      f"{list(axis)}"))

@@ -232,6 +232,51 @@ class HarmonicSpec(Strict):
         "the crank angle, 0 at top dead centre of cylinder 1")
 
 
+class ConditionSpec(Strict):
+    """An operating condition: a speed band the engine runs in (neutral idle, drive idle, AC
+    on, ...) and, optionally, its own force set. The `dsr_band` objective is the worst DSR
+    over every condition's band."""
+
+    name: str = Field(description="the condition's name (reports say which condition is "
+                      "the worst)")
+    rpm: tuple[Positive, Positive] = Field(
+        description="[low, high] speed band of the condition (rpm); [r, r] for one speed")
+    engine: EngineSpec | None = Field(
+        None, description="the condition's own engine data (with `harmonics`, the "
+        "condition's whole force set: the file's engine and harmonics then do not apply)")
+    harmonics: tuple[HarmonicSpec, ...] = Field(
+        (), description="the condition's own explicit harmonics (as `engine`: given, they "
+        "replace the file's force set)")
+
+    @field_validator("rpm")
+    @classmethod
+    def _band_ordered(cls, v):
+        if v[1] < v[0]:
+            raise ValueError("[low, high] with low ≤ high")
+        return v
+
+    @property
+    def own_forces(self) -> bool:
+        return self.engine is not None or bool(self.harmonics)
+
+
+class DsrBandSpec(Strict):
+    """`design.objective.dsr_band` as a mapping: its weight and, without
+    excitation.conditions, the speed band it is the worst over."""
+
+    weight: NonNegative = Field(description="weight of the term")
+    rpm: tuple[Positive, Positive] | None = Field(
+        None, description="[low, high] speed band (rpm) the DSR is the worst over (default: "
+        "the conditions' bands, else idle_rpm ± tolerances.idle_rpm_band)")
+
+    @field_validator("rpm")
+    @classmethod
+    def _band_ordered(cls, v):
+        if v is not None and v[1] < v[0]:
+            raise ValueError("[low, high] with low ≤ high")
+        return v
+
+
 class ExcitationSpec(Strict):
     body: str = Field("engine", description="the excited body: the harmonics act at its CG, "
                       "and the design constraints are on its modes")
@@ -247,6 +292,19 @@ class ExcitationSpec(Strict):
         (600.0, 6000.0), description="[low, high] speed range of the response sweep (rpm)")
     sweep_points: SweepPoints = Field(
         541, description="number of evenly spaced speeds in the sweep")
+    conditions: tuple[ConditionSpec, ...] = Field(
+        (), description="operating conditions (neutral idle 800–900 rpm, drive idle with its "
+        "own forces, AC on, ...): the `dsr_band` objective is the worst DSR over all their "
+        "bands, and `respond` reports each condition's worst")
+
+    @field_validator("conditions")
+    @classmethod
+    def _unique_conditions(cls, v):
+        names = [c.name for c in v]
+        dup = next((n for n in names if names.count(n) > 1), None)
+        if dup is not None:
+            raise ValueError(f"condition names must be unique; {dup!r} appears twice")
+        return v
 
     @field_validator("sweep_rpm")
     @classmethod
@@ -491,6 +549,7 @@ class ConstraintsSpec(Strict):
 
 OBJECTIVE_TERMS = (
     "dsr_idle",
+    "dsr_band",
     "mount_force_peak",
     "mount_force_sum",
     "deflection_total",
@@ -528,9 +587,11 @@ class DesignSpec(Strict):
         f"({GEOMETRY_VARIABLE})")
     constraints: ConstraintsSpec = Field(ConstraintsSpec(), description="what every design "
                                          "must meet")
-    objective: dict[str, NonNegative] = Field(
+    objective: dict[str, NonNegative | DsrBandSpec] = Field(
         description="term → weight (≥ 0) of a weighted sum, each dimensional term divided by "
-        "its baseline value: dsr_idle (DSR at idle), mount_force_peak / mount_force_sum "
+        "its baseline value: dsr_idle (DSR at idle), dsr_band (the worst DSR over a speed "
+        "band: every excitation.conditions band, or {weight, rpm: [low, high]}, or idle_rpm ± "
+        "tolerances.idle_rpm_band), mount_force_peak / mount_force_sum "
         "(dynamic mount forces at idle), deflection_total / deflection_max (static mount "
         "deflections), rate_deviation (from the baseline rates), decoupling (1 − KEF)",
         json_schema_extra={"propertyNames": {"enum": list(OBJECTIVE_TERMS)}})
@@ -555,9 +616,28 @@ class DesignSpec(Strict):
             hint = f" (did you mean {close!r}?)" if close else ""
             raise ValueError(f"objective terms from {', '.join(OBJECTIVE_TERMS)}; got unknown "
                              f"term {bad[0]!r}{hint}")
-        if not v or not any(w > 0 for w in v.values()):
+        if not v or not any(_weight(w) > 0 for w in v.values()):
             raise ValueError("at least one objective term with a positive weight")
+        bands = [t for t, w in v.items() if isinstance(w, DsrBandSpec) and t != "dsr_band"]
+        if bands:
+            raise ValueError(f"term {bands[0]!r} takes a weight (a number); only dsr_band "
+                             "takes {weight, rpm}")
         return v
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """term → weight (a dsr_band mapping's weight)."""
+        return {t: _weight(w) for t, w in self.objective.items()}
+
+    @property
+    def dsr_band_rpm(self) -> tuple[float, float] | None:
+        """The band `objective.dsr_band.rpm` names (None: not given)."""
+        w = self.objective.get("dsr_band")
+        return w.rpm if isinstance(w, DsrBandSpec) else None
+
+
+def _weight(w) -> float:
+    return float(w.weight if isinstance(w, DsrBandSpec) else w)
 
 
 # ------------------------------------------------------------------------------- tolerances

@@ -217,7 +217,7 @@ def plot_histograms(path, problem, dp, mc) -> None:
             for e in (c.lo_hz, c.hi_hz)]
         near = [e for e in edges if lo - 2 * span <= e <= hi + 2 * span]
         lo, hi = min([lo, *near]), max([hi, *near])
-        pad = 0.15 * (hi - lo)
+        pad = max(0.15 * (hi - lo), 1e-3 * max(abs(hi), 1.0))  # no scatter: a visible span
         ax.set_xlim(lo - pad, hi + pad)
         ax.set_title(f"{label}: p50 {spread.p50:.2f} Hz (nominal {spread.nominal_hz:.2f})",
                      fontsize=9)

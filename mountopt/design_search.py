@@ -147,7 +147,7 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "objective_terms": {t: {"start": result.terms_start.get(t),
                                 "optimum": result.terms.get(t),
                                 "weight": w, "unit": TERM_UNITS[t][0]}
-                            for t, w in dp.spec.objective.items()},
+                            for t, w in dp.spec.weights.items()},
         "variables": result.variables,
         "variables_start": _start_variables(dp),
         "bounds": _bounds(dp),

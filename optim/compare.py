@@ -187,7 +187,7 @@ def run_convex_bound(dp, relaxation) -> dict | None:
     if value is None:  # the relaxation excludes every design in the box
         return _row(BOUND_METHOD, Status.INFEASIBLE, None, None, None, None, wall,
                     note="the relaxed set is empty: no design in the box")
-    weight = dp.spec.objective["rate_deviation"]  # the term is not normalised (objective.py)
+    weight = dp.spec.weights["rate_deviation"]  # the term is not normalised (objective.py)
     return _row(BOUND_METHOD, "bound", weight * value, None, None, None, wall,
                 note="a certified bound (numpy Lagrangian of the solver's duals), not a "
                 "design: no verification applies")

@@ -72,7 +72,9 @@ SEED = 1  # not the IPOPT multistart's seed: the two stages sample the box diffe
 MAX_ITER = 100  # SLSQP iterations per local search (IPOPT polishes what it ends at)
 FTOL = 1e-8  # SLSQP's objective tolerance
 CONFIRM_ITER = 500  # ... and its iterations for the last run from each case's best
-OBJECTIVE_TERMS = ("dsr_idle", "mount_force_sum", "rate_deviation")
+OBJECTIVE_TERMS = ("dsr_idle", "dsr_band", "mount_force_sum", "rate_deviation")
+EXCHANGE_ROUNDS = 3  # grid points added at the fine band-worst's speed, at most, per case best
+EXCHANGE_RTOL = 1e-3  # ... when the fine value exceeds the grid's by more than this
 SUPPORTED = (Band, Window, Deflection, Compliance, DsrMax, RateRatio, Rotation)
 
 
@@ -85,7 +87,7 @@ def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
     other = sorted({type(c).__name__ for c in constraints if not isinstance(c, SUPPORTED)})
     if other:
         return f"constraints of kind {', '.join(other)} have no smooth model here"
-    terms = sorted(t for t, w in dp.spec.objective.items() if w and t not in OBJECTIVE_TERMS)
+    terms = sorted(t for t, w in dp.spec.weights.items() if w and t not in OBJECTIVE_TERMS)
     if terms:
         return f"objective terms {', '.join(terms)} have no smooth model here"
     return None
@@ -104,11 +106,12 @@ class SmoothModel:
         self.rate_map = np.asarray(dp.rate_map, dtype=float)
         self.mass = system.mass_matrix()
         self.body = dp.body
-        self.terms = {t: w for t, w in dp.spec.objective.items() if w}
+        self.terms = {t: w for t, w in dp.spec.weights.items() if w}
         self._idle = None
         if {"dsr_idle", "mount_force_sum"} & set(self.terms) or any(
                 isinstance(c, DsrMax) for c in constraints):
             self._idle = _IdleTerms(dp, forces="mount_force_sum" in self.terms)
+        self.band = _BandTerms(dp) if "dsr_band" in self.terms else None
         if any(isinstance(c, (Deflection, Compliance, Rotation)) for c in constraints):
             from mountopt.model.loads import load_vectors, static_ratios
 
@@ -149,8 +152,57 @@ class SmoothModel:
         x = np.asarray(x, dtype=float)
         if self._cache is None or self._cache[0] != self.below or \
                 not np.array_equal(self._cache[1], x):
-            self._cache = (self.below, x.copy(), *self.evaluate(np.exp(x)), self._state)
+            if self.band is None:
+                values = self.evaluate(np.exp(x))
+            else:
+                values = self._epigraph(x[:-1], x[-1])
+            self._cache = (self.below, x.copy(), *values, self._state)
         return self._cache[2:6]
+
+    def _epigraph(self, x, tau):
+        """The band term as an epigraph: a variable τ = ln(band-worst / baseline's) held
+        above ln(a_i / ref) at every grid speed i (the max itself is not smooth); the
+        objective has w·e^τ in the place of the term, or τ itself when it is the only term
+        (the same minimiser, and a scale-free one)."""
+        f, df, g, dg = self.evaluate(np.exp(x))
+        a, da = self._state.band
+        ref, w = self.refs["dsr_band"], self.terms["dsr_band"]
+        rest = len(self.terms) > 1
+        fun = f + w * np.exp(tau) if rest else tau
+        dfun = np.append(df, w * np.exp(tau) if rest else 1.0)
+        a = np.maximum(a, 1e-300)
+        rows = tau - np.log(a / ref)
+        drows = np.hstack([-da / a[:, None], np.ones((len(a), 1))])
+        g = np.concatenate([g, rows])
+        dg = np.vstack([np.hstack([dg, np.zeros((len(dg), 1))]), drows])
+        return fun, dfun, g, dg
+
+    def exchange(self, k) -> bool:
+        """The exchange step of the band term: where the fine band-worst of design k
+        (`model.conditions`) exceeds the largest DSR on the solver's grid by more than
+        EXCHANGE_RTOL, hold the epigraph at that speed too. True if a speed was added."""
+        if self.band is None:
+            return False
+        from mountopt.model.conditions import band_worst
+        from mountopt.optim.verify import design_problem_at
+
+        self.evaluate(k)
+        grid_top = float(np.max(self._state.band[0]))
+        fine = band_worst(design_problem_at(self.dp, k))
+        added = False
+        for c in fine.per_condition:
+            if c.dsr_mm_s2 > grid_top * (1 + EXCHANGE_RTOL):
+                added = self.band.add(c.condition, c.rpm) or added
+        return added
+
+    def epigraph_start(self, x) -> np.ndarray:
+        """x (ln k) with τ appended at the grid's band-worst of that design (or x alone
+        without a band term)."""
+        if self.band is None:
+            return x
+        self.evaluate(np.exp(x))
+        a, _ = self._state.band
+        return np.append(x, np.log(max(float(np.max(a)), 1e-300) / self.refs["dsr_band"]))
 
     def start_tracking(self, k) -> None:
         """A local search begins at k: the window labels are decided there by kinetic energy
@@ -190,6 +242,8 @@ class SmoothModel:
                 a, da = s.dsr
                 ref = self.refs[term]
                 total, grad = total + w * a / ref, grad + w * da / ref
+            elif term == "dsr_band":  # the epigraph variable carries it (`_epigraph`)
+                continue
             elif term == "mount_force_sum":
                 F, dF = s.idle["forces"]
                 total += w * float(F.sum()) / self.refs[term]
@@ -287,7 +341,7 @@ class _State:
     def __init__(self, model: SmoothModel, k, r, dr_dx, modes, dlam):
         self.model, self.k, self.r, self.dr_dx, self.modes, self.dlam = (
             model, k, r, dr_dx, modes, dlam)
-        self._freq = self._dsr = self._static = self._ident = None
+        self._freq = self._dsr = self._static = self._ident = self._band = None
 
     @property
     def frequencies(self):
@@ -318,6 +372,13 @@ class _State:
         if self._dsr is None:
             self._dsr = self.model._idle.at(self.r, self.dr_dx)
         return self._dsr
+
+    @property
+    def band(self):
+        """(a (grid speeds,) mm/s², ∂a/∂ln k) of the band term's grid."""
+        if self._band is None:
+            self._band = self.model.band.at(self.r, self.dr_dx)
+        return self._band
 
     @property
     def dsr(self):
@@ -429,6 +490,73 @@ class _IdleTerms:
         return out
 
 
+class _BandTerms:
+    """The DSR acceleration (mm/s², RSS over the orders at each speed) on the grid of every
+    band condition (`model.conditions`, SOLVER_STEP apart), with its gradient in the element
+    rates: the adjoint of `_IdleTerms`, all (speed, order) solves stacked in one call."""
+
+    def __init__(self, dp: DesignProblem):
+        from mountopt.model.conditions import SOLVER_STEP, band_conditions, band_grid
+
+        self.dp, self.basis = dp, dp.basis
+        self.conditions = band_conditions(dp.problem)
+        self.points = [(c, float(r)) for c in self.conditions
+                       for r in band_grid(c.rpm, SOLVER_STEP)]
+        self._stack()
+
+    def add(self, condition: str, rpm: float) -> bool:
+        """Hold the epigraph at one more speed (the exchange step); False if it is held."""
+        c = next(c for c in self.conditions if c.name == condition)
+        if any(p[0] is c and abs(p[1] - rpm) < 1e-6 for p in self.points):
+            return False
+        self.points.append((c, float(rpm)))
+        self._stack()
+        return True
+
+    def _stack(self):
+        from mountopt.model.batch_response import BatchIdle
+        from mountopt.model.conditions import condition_problem
+
+        by_condition: dict = {}
+        for c, r in self.points:
+            by_condition.setdefault(c.name, (c, []))[1].append(r)
+        omegas, forces, point = [], [], []
+        i = 0
+        for c, speeds in by_condition.values():
+            b = BatchIdle(condition_problem(self.dp.problem, c), speeds)
+            for terms in b.terms:
+                for w, f in terms:
+                    omegas.append(w)
+                    forces.append(f)
+                    point.append(i)
+                i += 1
+        self.b = b  # the matrices are the system's: the same for every condition
+        self.omega = np.array(omegas)
+        self.force = np.array(forces)  # (solves, n)
+        self.point = np.array(point)  # the grid point of each solve
+        self.n_points = i
+        self.speeds = [(c.name, r) for c, speeds in by_condition.values() for r in speeds]
+
+    def at(self, r: np.ndarray, dr_dx: np.ndarray):
+        b, basis = self.b, self.basis
+        n = b.n
+        z0 = ((r * (1 + 1j * b.eta)) @ b.vec_basis).reshape(n, n)
+        w = self.omega[:, None, None]
+        z = z0[None] - w**2 * b.mass[None] + 1j * w * b.viscous[None]
+        rhs = np.stack([self.force, np.broadcast_to(b.row, self.force.shape)], axis=2)
+        sol = np.linalg.solve(z, rhs)  # Z is complex symmetric: y = Z⁻¹ row is the adjoint
+        x, y = sol[:, :, 0], sol[:, :, 1]
+        s_ = x @ b.row
+        ds = -(y @ basis) * (1 + 1j * b.eta) * (x @ basis)  # (solves, rates)
+        w4 = self.omega**4
+        a2 = np.bincount(self.point, w4 * np.abs(s_) ** 2, self.n_points)
+        da2 = np.zeros((self.n_points, len(r)))
+        np.add.at(da2, self.point, (w4 * 2)[:, None] * np.real(np.conj(s_)[:, None] * ds))
+        a = np.sqrt(a2)
+        da = da2 / (2 * np.maximum(a, 1e-300))[:, None]
+        return units.to_mm_s2(a), units.to_mm_s2(da @ dr_dx)
+
+
 @dataclass(frozen=True)
 class SlsqpEnd:
     """SLSQP's last word on a candidate: converged to a KKT point (and verified), its message
@@ -511,13 +639,16 @@ def local_search(model: SmoothModel, x0: np.ndarray, lo: np.ndarray, hi: np.ndar
 
     model.below = below
     model.start_tracking(np.exp(x0))
+    bounds = list(zip(lo, hi, strict=True))
     with np.errstate(all="ignore"):
-        res = minimize(model.fun, x0, jac=model.jac, method="SLSQP",
-                       bounds=list(zip(lo, hi, strict=True)),
+        z0 = model.epigraph_start(np.asarray(x0, dtype=float))
+        if len(z0) > len(x0):
+            bounds.append((None, None))  # τ, the epigraph variable of the band term
+        res = minimize(model.fun, z0, jac=model.jac, method="SLSQP", bounds=bounds,
                        constraints=[{"type": "ineq", "fun": model.cons, "jac": model.cons_jac}],
                        options={"maxiter": max_iter or MAX_ITER, "ftol": FTOL},
                        callback=model.accept)
-    x = np.clip(res.x, lo, hi)
+    x = np.clip(res.x[:len(x0)], lo, hi)
     return (x, res) if result else x
 
 
@@ -623,11 +754,14 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
         """SLSQP once more from a case's best: its own word on whether that is a KKT point
         (the candidate then stands as a solver's optimum if IPOPT's polish does not beat it)."""
         m, k, value, evals, improved = item
-        x, res = local_search(model, np.log(k), lo, hi, m, result=True,
-                              max_iter=CONFIRM_ITER)
-        ok, v, _ = verifier(np.exp(x))
-        if ok and v <= value * (1 + 1e-9):
-            k, value = np.exp(x), v
+        for _ in range(EXCHANGE_ROUNDS + 1):
+            x, res = local_search(model, np.log(k), lo, hi, m, result=True,
+                                  max_iter=CONFIRM_ITER)
+            ok, v, _ = verifier(np.exp(x))
+            if ok and v <= value * (1 + 1e-9):
+                k, value = np.exp(x), v
+            if not model.exchange(k):
+                break
         return Candidate(k, float(value), m, improved, True,
                          SlsqpEnd(bool(res.success and ok), str(res.message), int(res.nit)))
 

@@ -135,7 +135,7 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         self.ca = ca
         self.dp = dp
         self.constraints = declared_constraints(dp) if constraints is None else constraints
-        self.terms = dict(dp.spec.objective)
+        self.terms = dict(dp.spec.weights)
         self.system = dp.system
         self.n = self.system.n
         self._start_system, self._start_modes = start_modes(dp)
@@ -144,6 +144,7 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         self.body_pairs = body_modes(self._start_modes, dp.body)
         self._x_parts, self._blocks = [], {}
         self._bilinear: list[dict] = []  # blocks M(x)·y − b with M affine in the rates
+        self._harmonic_sources: dict[str, tuple] = {}  # response block → (problem, rpm, order)
         self._g_parts, self._g_lb, self._g_ub, self._g_index = [], [], [], {}
         self.case_wall_s: dict[str, float] = {}  # last IPOPT time of each case (scheduling)
         self._build()
@@ -190,7 +191,8 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         needs = set().union(*(c.needs for c in self.constraints))
         eig = MODES in needs or "decoupling" in self.terms
         harmonic = RESPONSE in needs or any(
-            t in self.terms for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"))
+            t in self.terms for t in ("dsr_idle", "dsr_band", "mount_force_peak",
+                                      "mount_force_sum"))
         zeta = self.dp.problem.inputs.damping.modal_ratio
         eig = eig or (harmonic and zeta > 0)
         static = STATIC in needs or any(
@@ -410,8 +412,15 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         self._con("identity", share, IDENTITY_SHARE, np.inf)
 
     def _harmonic_block(self, rates, geometry, Ks, sym, zeta, ops):
-        """Real 2n form of the forced response at idle, one block per engine order."""
-        from mountopt.model.excitation import excitation_vectors
+        """Real 2n form of the forced response at idle, one block per engine order; with a
+        dsr_band term also at every speed of its grid (`model.conditions`, SOLVER_STEP apart),
+        each condition with its own forces."""
+        from mountopt.model.conditions import (
+            SOLVER_STEP,
+            band_conditions,
+            band_grid,
+            condition_problem,
+        )
         from mountopt.model.response import dsr_row
 
         ca, n, dp = self.ca, self.n, self.dp
@@ -428,25 +437,44 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             Phi, mu = sym["Phi"], sym["mu"]
             Cs = Cs + self.Ms @ Phi @ ca.diag(2 * zeta * ca.sqrt(mu)) @ Phi.T @ self.Ms
         row = dsr_row(problem) if problem.spec.dsr is not None else None
+        matrices = (Ks, Hs, Cs)
+        orders = self._speed_blocks(problem, rpm, "harmonic", matrices)
+        band = []
+        if "dsr_band" in self.terms:
+            for c in band_conditions(problem):
+                cp = condition_problem(problem, c)
+                for r in band_grid(c.rpm, SOLVER_STEP):
+                    band.append(self._speed_blocks(cp, float(r), f"band_{len(band)}", matrices))
+        return {"orders": orders, "dsr_row": row, "band": band}
+
+    def _speed_blocks(self, problem, rpm: float, tag: str, matrices) -> list[dict]:
+        """One block per engine order of the response at one speed (`problem`'s forces):
+        [[A, −B], [B, A]] y = b, A = Ks − Ω²Ms, B = Hs + ΩCs, the physical response
+        X = scale · D · y."""
+        from mountopt.model.excitation import excitation_vectors
+
+        n = self.n
+        Ks, Hs, Cs = matrices
         orders = []
         for j, (order, F) in enumerate(excitation_vectors(problem, rpm)):
+            name = f"{tag}_{j}"
+            self._harmonic_sources[name] = (problem, rpm, j)
             omega = units.rpm_to_rad_s(rpm, order)
             Om = omega / math.sqrt(self.w_ref2)
             DF = self.D @ F / self.w_ref2
             scale = float(np.linalg.norm(DF)) or 1.0
-            y = self._var(f"harmonic_{j}", 2 * n, -np.inf, np.inf)
+            y = self._var(name, 2 * n, -np.inf, np.inf)
             yr, yi = y[:n], y[n:]
             A = Ks - Om**2 * self.Ms
             B = Hs + Om * Cs
-            self._con(f"harmonic_{j}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
-            self._con(f"harmonic_{j}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
-            self._bilinear.append({"kind": "harmonic", "rows": f"harmonic_{j}_re",
-                                   "y": f"harmonic_{j}", "K": Ks, "H": Hs, "Om": Om, "C": Cs,
+            self._con(f"{name}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
+            self._con(f"{name}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
+            self._bilinear.append({"kind": "harmonic", "rows": f"{name}_re",
+                                   "y": name, "K": Ks, "H": Hs, "Om": Om, "C": Cs,
                                    "b": np.concatenate([DF.real, DF.imag]) / scale})
-            # physical response X = scale · D · Y
             xr, xi = scale * (self.D @ yr), scale * (self.D @ yi)
             orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
-        return {"orders": orders, "dsr_row": row}
+        return orders
 
     def _used_load_cases(self) -> set[str]:
         """Load cases some constraint or objective term reads: only they get static states
@@ -569,11 +597,11 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
 
     # ----------------------------------------------------------------------- objective
 
-    def _dsr_squared(self, sym):
-        """|a|² summed over orders, a in mm/s²."""
+    def _dsr_squared(self, sym, orders=None):
+        """|a|² summed over orders (the idle's, or another speed's), a in mm/s²."""
         row = sym["dsr_row"][None, :]
         total = 0
-        for o in sym["orders"]:
+        for o in sym["orders"] if orders is None else orders:
             w2 = units.to_mm(o["omega"] ** 2)  # ω² × displacement in mm = mm/s²
             total = total + (w2 * (row @ o["xr"])) ** 2 + (w2 * (row @ o["xi"])) ** 2
         return total
@@ -616,6 +644,16 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             if term == "dsr_idle":
                 squares[term] = self._dsr_squared(sym)
                 exprs[term] = ca.sqrt(squares[term])
+            elif term == "dsr_band":
+                # epigraph: t ≥ |a(rpm_i)|² / ref² at every grid speed, ref the start's worst
+                a2 = [self._dsr_squared(sym, orders) for orders in sym["band"]]
+                start = self._start_values({"a2": ca.vertcat(*a2)})["a2"]
+                ref2 = float(np.max(start)) or 1.0
+                t = self._var("band_peak", 1, 0.0, np.inf)
+                self._con("band_peak_epigraph", ca.vertcat(*[v / ref2 - t for v in a2]),
+                          -np.inf, 0.0)
+                squares[term] = ref2 * t
+                exprs[term] = math.sqrt(ref2) * ca.sqrt(t + 1e-16)
             elif term in ("mount_force_peak", "mount_force_sum"):
                 f2 = self._mount_force_squared(sym)
                 if term == "mount_force_sum":
@@ -719,11 +757,11 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
                 parts.append(np.linalg.solve(self.D, modes.shapes[:, perm]).reshape(-1, order="F"))
             elif name == "mu":
                 parts.append(self._x0_modes.eigenvalues[self._x0_perm] / self.w_ref2)
-            elif name.startswith("harmonic_"):
-                parts.append(self._harmonic_start(system, int(name.split("_")[1]), shared))
+            elif name in self._harmonic_sources:
+                parts.append(self._harmonic_start(system, name, shared))
             elif name.startswith("static_"):
                 parts.append(self._static_start(system, int(name.split("_")[1]), shared))
-            elif name in ("force_peak", "deflection_peak"):
+            elif name in ("force_peak", "deflection_peak", "band_peak"):
                 parts.append(np.ones(1))
         return np.concatenate(parts) if parts else np.zeros(0)
 
@@ -750,19 +788,20 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         rest = iter(j for j in range(n) if j not in set(perm))
         return [p if p is not None else next(rest) for p in perm]
 
-    def _harmonic_start(self, system, j, shared):
+    def _harmonic_start(self, system, name, shared):
         import dataclasses
 
         from mountopt.model.excitation import excitation_vectors
         from mountopt.model.response import dynamics
 
+        problem, rpm, j = self._harmonic_sources[name]
         if "dynamics" not in shared:
-            problem = dataclasses.replace(self.dp.problem, system=system)
-            rpm = problem.spec.excitation.idle_rpm
-            shared.update(dynamics=dynamics(problem), rpm=rpm,
-                          harmonics=excitation_vectors(problem, rpm))
-        order, F = shared["harmonics"][j]
-        omega = units.rpm_to_rad_s(shared["rpm"], order)
+            shared["dynamics"] = dynamics(dataclasses.replace(self.dp.problem, system=system))
+        key = ("forces", id(problem), rpm)
+        if key not in shared:  # the forces act at the body's CG: the design does not move it
+            shared[key] = excitation_vectors(problem, rpm)
+        order, F = shared[key][j]
+        omega = units.rpm_to_rad_s(rpm, order)
         X = shared["dynamics"].solve(np.array([omega]), F, "direct")[0]
         DF = self.D @ F / self.w_ref2
         scale = float(np.linalg.norm(DF)) or 1.0

@@ -12,7 +12,7 @@ with the same values, limits and acceptance (`holds`, the verification tolerance
   each row then takes its own maximum; otherwise the Hungarian algorithm runs for the sample);
 - static deflections and work: `model.batch_static.BatchStatic` (stacked solves);
 - DSR and mount forces at idle: `model.batch_response.BatchIdle` (stacked complex solves).
-  With `tolerances.idle_rpm_band` they are the worst over IDLE_BAND_POINTS speeds evenly across
+  With `tolerances.idle_rpm_band` they are the worst over speeds at most 5 rpm apart across
   idle ± band (both ends and the nominal among them): a resonance peak between two points can
   be missed. The isolation/exclusion bands stay at the nominal idle (their definition).
 
@@ -57,7 +57,6 @@ from mountopt.optim.verify import design_problem_at
 
 CHUNK_SAMPLES = 10_000  # samples per task (fixed: the seeds of the chunks depend on it)
 EVAL_ROWS = 1024  # samples per stacked evaluation inside a task (temporaries stay small)
-IDLE_BAND_POINTS = 5  # odd: the nominal idle is one of them
 MAX_CORNER_DIMS = 12  # up to 2^12 corners are all evaluated; beyond, one-at-a-time corners
 Z95 = 1.959963984540054  # Φ⁻¹(0.975)
 TIE_RTOL = 1e-9  # as model.modal._argmax_stable
@@ -353,15 +352,25 @@ def _unidentified(ok, rel, found, limit) -> tuple[np.ndarray, np.ndarray]:
 
 
 def idle_speeds(problem) -> list[float]:
-    """The speeds DSR and mount forces are evaluated at: idle, or IDLE_BAND_POINTS across
-    idle ± tolerances.idle_rpm_band (both ends and the nominal included)."""
+    """The speeds DSR and mount forces are evaluated at: the grid of the dsr_band objective's
+    bands (`model.conditions`, SOLVER_STEP apart, when every band condition has the file's
+    forces), else idle ± tolerances.idle_rpm_band at most SOLVER_STEP apart (both ends and
+    the nominal included), else the idle."""
+    from mountopt.model.conditions import SOLVER_STEP, band_conditions, band_grid
+
     ex = problem.spec.excitation
     if ex is None:
         return []
+    design = problem.spec.design
+    if design is not None and "dsr_band" in design.objective:
+        conditions = band_conditions(problem)
+        if all(c.excitation is problem.inputs.excitation for c in conditions):
+            return sorted({float(r) for c in conditions for r in band_grid(c.rpm, SOLVER_STEP)})
     band = problem.tolerances.idle_rpm_band if problem.tolerances else 0.0
     if not band:
         return [float(ex.idle_rpm)]
-    return np.linspace(ex.idle_rpm - band, ex.idle_rpm + band, IDLE_BAND_POINTS).tolist()
+    half = band_grid((ex.idle_rpm, ex.idle_rpm + band), SOLVER_STEP)
+    return sorted({float(r) for r in np.concatenate([2 * ex.idle_rpm - half, half])})
 
 
 def chunk_spec(problem, k, geometry, seed: int, chunk: int, size: int) -> dict:
@@ -638,8 +647,10 @@ def _aggregate(ev, tol, parts, samples, seed, chunk) -> MonteCarloRun:
              "verification tolerance reads them"]
     if len(ev.rpm) > 1:
         notes.append(f"DSR and mount forces: the worst over {len(ev.rpm)} speeds "
-                     f"{', '.join(f'{r:g}' for r in ev.rpm)} rpm (idle ± band, ends and "
-                     "nominal included); the isolation band stays at the nominal idle")
+                     f"{ev.rpm[0]:g}–{ev.rpm[-1]:g} rpm (the band objective's bands, or idle "
+                     "± band, ends and nominal included); the isolation band stays at the "
+                     "nominal idle; with the file's forces (a condition's own forces are not "
+                     "sampled)")
     result = RobustResult(samples, seed, chunk, ev.rpm, tol, y, tuple(constraints),
                           tuple(modes), pct(dsr), pct(force), elasticities(ev), tuple(notes))
     return MonteCarloRun(result, passed, freqs, tuple(ev.labels), dsr)

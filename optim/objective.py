@@ -2,6 +2,8 @@
 
 Terms (names used in the problem file's `design.objective`, each with an explicit weight):
 - dsr_idle: DSR acceleration at idle, root-sum-square over the declared orders (mm/s²);
+- dsr_band: the same acceleration at its worst over the speed bands of the operating
+  conditions (`model.conditions`: a 1-rpm grid refined around its maximum) (mm/s²);
 - mount_force_peak / mount_force_sum: amplitude of the dynamic force through each mount (every
   element attached to the excited body) at idle, all axes, RSS over orders; largest / sum (N);
 - deflection_total: √(Σ d²) over load cases, mounts and local axes (mm);
@@ -23,6 +25,7 @@ from mountopt.model.response import mount_names
 # term → (unit, normalised by its baseline value)
 TERM_UNITS = {
     "dsr_idle": ("mm/s^2", True),
+    "dsr_band": ("mm/s^2", True),
     "mount_force_peak": ("N", True),
     "mount_force_sum": ("N", True),
     "deflection_total": ("mm", True),
@@ -91,6 +94,10 @@ def objective_terms(dp, k, geometry=None, *, precomputed=None, modes=None) -> di
             out["mount_force_peak"] = max(forces.values())
         if "mount_force_sum" in terms:
             out["mount_force_sum"] = sum(forces.values())
+    if "dsr_band" in terms:
+        from mountopt.model.conditions import band_worst
+
+        out["dsr_band"] = band_worst(problem).dsr_mm_s2
     if {"deflection_total", "deflection_max"} & set(terms):
         d = mount_deflections_mm(problem, dp.body, deflections)
         if "deflection_total" in terms:
@@ -118,4 +125,4 @@ def objective_refs(dp) -> dict[str, float]:
 
 
 def weighted_objective(dp, terms: dict[str, float], refs: dict[str, float]) -> float:
-    return float(sum(w * terms[t] / refs[t] for t, w in dp.spec.objective.items()))
+    return float(sum(w * terms[t] / refs[t] for t, w in dp.spec.weights.items()))

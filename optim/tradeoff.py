@@ -33,7 +33,12 @@ SWEEP_PARALLEL_MIN = 16  # scales below which forking costs more than it saves
 
 
 def with_objective(dp: DesignProblem, objective: dict[str, float]) -> DesignProblem:
-    """The same design problem with another objective (the file is not touched)."""
+    """The same design problem with another objective (the file is not touched); a term the
+    file declares as a mapping (dsr_band with its rpm band) keeps it, with the new weight."""
+    declared = dp.spec.objective
+    objective = {t: (declared[t].model_copy(update={"weight": w})
+                     if hasattr(declared.get(t), "weight") else w)
+                 for t, w in objective.items()}
     design = dp.spec.model_copy(update={"objective": objective})
     spec = dp.problem.spec.model_copy(update={"design": design})
     return dataclasses.replace(dp, problem=dataclasses.replace(dp.problem, spec=spec))
@@ -55,7 +60,7 @@ def selected_mask(dp: DesignProblem, selection: str | None) -> np.ndarray:
 
 def nvh_term(dp: DesignProblem) -> str:
     """The NVH objective of the front: the declared one if any, else DSR or mount force."""
-    for t in ("dsr_idle", "mount_force_peak", "mount_force_sum"):
+    for t in ("dsr_band", "dsr_idle", "mount_force_peak", "mount_force_sum"):
         if t in dp.spec.objective:
             return t
     return "dsr_idle" if dp.problem.spec.dsr is not None else "mount_force_peak"

@@ -23,13 +23,10 @@
 # snubbers' work. The paper file's other six load cases and their deflection limits (12 mm u/v,
 # 10 mm w in the 1 g cases, 20 mm w in bump) stay; where a limit is looser than the linear
 # range (bump w 20 mm) the 15 mm linear range is the one that binds.
-# tolerances.idle_rpm_band 50: the idle drifts 800–900 rpm (temperature, AC load, gear);
-# `respond` resolves that band (a point every 5 rpm at least) and reports its worst DSR. The
-# objective stays the paper's DSR at exactly 850 rpm (dsr_idle); a band objective is a
-# separate change. Measured (mountopt solve, then mountopt respond on its design.yaml):
-# optimal, verified, DSR 0.268 mm/s² at 850 rpm but 5.29 at 800 rpm (the band's worst, a
-# notch at idle), three mounts on the 10:1 ratio, bump_2.5g at the 15 mm linear range, no
-# linear-range warning.
+# tolerances.idle_rpm_band 50: the idle drifts 800–900 rpm (temperature, AC load, gear); the
+# objective is the worst DSR over that band (dsr_band), not the paper's DSR at exactly 850 rpm,
+# whose optimum is a notch (0.268 mm/s² at 850 rpm but 5.29 at 800 with the limits above).
+# `respond` resolves the band (a point every 5 rpm at least) and reports its worst DSR.
 #
 # The paper statement's notes follow.
 #
@@ -381,7 +378,11 @@ design:
     isolation: {ratio: 1.4142135623730951}
     rate_ratio: {max: 10}          # every rubber mount: max/min of its three rates <= 10
     linear_range: true             # every load case: bodies <= 5°, mounts <= 15 mm per axis
-  objective: {dsr_idle: 1.0}
+  # the worst DSR over the idle band 800-900 rpm (tolerances.idle_rpm_band), not at exactly
+  # 850 rpm: held by the solvers on a 5-rpm grid, reported on a 1-rpm grid refined at its peak
+  objective: {dsr_band: 1.0}
 
 tolerances:
   idle_rpm_band: 50                # idle drifts 800-900 rpm: respond resolves and reports it
+  rates_percent: 5                 # rubber rates ±5 % part to part: `robust` samples them, and
+                                   # design.robust (solve --robust) holds the limits over them

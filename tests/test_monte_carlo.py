@@ -20,6 +20,7 @@ import yaml
 from mountopt.model.batch import BatchModal
 from mountopt.model.batch_response import BatchIdle
 from mountopt.model.batch_static import BatchStatic
+from mountopt.model.conditions import SOLVER_STEP
 from mountopt.model.loads import load_vectors, static_solve
 from mountopt.model.modal import solve_modes
 from mountopt.model.problem import from_dict, read_yaml
@@ -162,7 +163,9 @@ def test_monte_carlo_pass_fail_equals_verify_per_sample(mixed):
     n, chunk, seed = 200, 80, 11
     run = mc.run_monte_carlo(mixed, mixed.baseline, samples=n, seed=seed, chunk_samples=chunk)
     ev = mc.SampleEvaluator(mixed, mixed.baseline, rpm=mc.idle_speeds(mixed.problem))
-    assert len(ev.rpm) == mc.IDLE_BAND_POINTS and 850.0 in ev.rpm
+    band = mixed.problem.tolerances.idle_rpm_band
+    assert 850.0 in ev.rpm and (ev.rpm[0], ev.rpm[-1]) == (850.0 - band, 850.0 + band)
+    assert np.max(np.diff(ev.rpm)) <= SOLVER_STEP + 1e-9  # the band resolved, as the solvers
     reference = []
     for c, size in enumerate(mc.chunk_sizes(n, chunk)):
         d = mc.draw(mixed.problem.tolerances, ev.nominal, size, mc.chunk_rng(seed, c))
