@@ -470,7 +470,8 @@ class RpmBand:
 
 
 def declared_rpm_bands(problem) -> list[RpmBand]:
-    """The idle band (excitation.idle_rpm ± tolerances.idle_rpm_band) and the speeds at which
+    """The idle band (excitation.idle_rpm ± tolerances.idle_rpm_band), the bands of the
+    operating conditions that have the file's forces, and the speeds at which
     excitation.order excites the isolation band (design.constraints.isolation, widened by its
     margin_hz): 60·(f/r − Δ)/order to 60·(f·r + Δ)/order rpm."""
     ex = problem.spec.excitation
@@ -481,6 +482,9 @@ def declared_rpm_bands(problem) -> list[RpmBand]:
     if tol is not None and tol.idle_rpm_band > 0:
         out.append(RpmBand("idle band", ex.idle_rpm - tol.idle_rpm_band,
                            ex.idle_rpm + tol.idle_rpm_band))
+    for c in problem.inputs.conditions:  # with the file's forces: the sweep shows them
+        if c.excitation is problem.inputs.excitation:
+            out.append(RpmBand(f"condition {c.name}", *c.rpm))
     design = problem.spec.design
     iso = design.constraints.isolation if design is not None else None
     if iso is not None:

@@ -168,7 +168,20 @@ def _run_harmonic(problem, method):
     idle = dsr_idle(problem, method=method)
     sw = sweep(problem, rpm=band_resolved_rpm(problem), method=method)
     sw["bands"] = [_band_worst(b, sw) for b in declared_rpm_bands(problem)]
+    sw["band_worst"] = _conditions_worst(problem)
     return idle, sw, resonances(problem, solve_modes(problem.system))
+
+
+def _conditions_worst(problem) -> dict | None:
+    """The band-worst DSR of the operating conditions (model.conditions), each with its own
+    forces: with a `dsr` point and conditions or a dsr_band objective."""
+    design = problem.spec.design
+    wanted = problem.inputs.conditions or (design is not None and "dsr_band" in design.objective)
+    if problem.spec.dsr is None or not wanted:
+        return None
+    from mountopt.model.conditions import band_worst
+
+    return band_worst(problem).to_dict()
 
 
 def _band_worst(band, sw) -> dict:
@@ -209,6 +222,7 @@ def _harmonic_payload(idle, sw, res) -> dict:
             "mount_force_note": "magnitude: root-sum-square over local axes and orders (N)",
             "bands": sw["bands"],
         },
+        "band_worst": sw.get("band_worst"),
         "resonances": res,
     }
 

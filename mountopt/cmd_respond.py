@@ -161,6 +161,18 @@ def _write_load_cases(out, problem, cases, limits, plots=True) -> None:
                                f"{problem.name}: mount deflections per load case (static)")
 
 
+def _print_band_worst(worst: dict | None) -> None:
+    """The operating conditions' band-worst DSR (the dsr_band objective's value)."""
+    if worst is None:
+        return
+    print(f"  band-worst over the operating conditions: {worst['dsr_acceleration_mm_s2']:.3f} "
+          f"mm/s² ({worst['condition']}, {worst['rpm']:.1f} rpm) = {worst['definition']}")
+    for c in worst["per_condition"]:
+        lo, hi = c["rpm_band"]
+        print(f"    {c['condition']} {lo:g}–{hi:g} rpm: {c['dsr_acceleration_mm_s2']:.3f} mm/s² "
+              f"at {c['rpm']:.1f} rpm")
+
+
 def _print_harmonic(problem, idle, sw, res) -> None:
     from mountopt.model.response import BAND_RPM_STEP
 
@@ -185,6 +197,7 @@ def _print_harmonic(problem, idle, sw, res) -> None:
             print(f"  worst over the {band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} "
                   f"sweep points, at most {BAND_RPM_STEP:g} rpm apart): "
                   f"{band['worst_dsr_mm_s2']:.3f} mm/s² at {band['worst_rpm']:.0f} rpm")
+    _print_band_worst(sw.get("band_worst"))
     from mountopt.analysis import iso2631_idle
 
     iso = iso2631_idle(idle)

@@ -24,7 +24,7 @@ from mountopt.common import (
     progress_bar,
     results_dir,
 )
-from mountopt.design_search import design_returned
+from mountopt.design_search import design_returned, scatter_line
 
 
 def add_arguments(parser):
@@ -36,6 +36,9 @@ def add_arguments(parser):
                         help="skip the convex relaxation (declared bounds, declared start)")
     parser.add_argument("--convex-start", action="store_true",
                         help="start from the relaxation's max-margin design")
+    parser.add_argument("--robust", action="store_true",
+                        help="hold the constraints over the file's tolerances, as "
+                             "design.robust: true (the file is not changed)")
     parser.add_argument("--starts", type=_positive_int, metavar="N",
                         help="starts per side case (multistart; default "
                              "optim.multistart.DEFAULT_STARTS, 1 = one start per case)")
@@ -62,6 +65,7 @@ def solver_overrides(problem, args):
                                print_level=args.print_level,
                                relaxation=not getattr(args, "no_relaxation", False),
                                convex_start=getattr(args, "convex_start", False),
+                               robust=getattr(args, "robust", False),
                                source="(command line)",
                                name=lambda key: f"--{key.replace('_', '-')}")
 
@@ -277,8 +281,11 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
     for t, v in payload["objective_terms"].items():
         change = _change(v["optimum"], v["start"]) if v["start"] and v["optimum"] is not None \
             else "–"
-        lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])} | {change} | "
-                     f"{v['unit']} | {v['weight']:g} |")
+        lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])}{_where(v)} | "
+                     f"{change} | {v['unit']} | {v['weight']:g} |")
+    scatter = scatter_line(payload.get("scatter"))
+    if scatter:
+        lines += ["", f"Release view: the design {scatter}."]
     lines += ["", *_constraint_lines(payload, dp.spec.solver.verify_tol, level="###")]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
               f"{label} Hz | {label} mode | tracked as | KEF % |",
@@ -294,6 +301,15 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
         lines += ["![DSR acceleration against engine speed, start and design](dsr_vs_rpm.png)",
                   ""]
     return "\n".join(lines + _solver_lines(result, payload) + [""])
+
+
+def _where(term: dict) -> str:
+    """' (at 900.0 rpm, idle band; baseline at 800.0 rpm)' for a band term, else ''."""
+    at = term.get("worst_at")
+    if not at or at.get("optimum") is None:
+        return ""
+    o, s = at["optimum"], at["start"]
+    return f" (at {o['rpm']:.1f} rpm, {o['condition']}; baseline at {s['rpm']:.1f} rpm)"
 
 
 def _change(value: float, base: float) -> str:
@@ -450,7 +466,10 @@ def _print_design(dp, result, payload, constraints: str) -> None:
     label = _label(result)
     print(f"objective: {payload['objective_start']:.6g} -> {payload['objective']:.6g}")
     for t, v in payload["objective_terms"].items():
-        print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}")
+        print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}{_where(v)}")
+    scatter = scatter_line(payload.get("scatter"))
+    if scatter:
+        print(textwrap.fill(scatter, report.TERMINAL_WIDTH, subsequent_indent="  "))
     unit = dp.variable_units()
     rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", unit[name]]
             for name, value in payload["variables"].items()]

@@ -46,22 +46,24 @@ class Solved(NamedTuple):
 
 def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = None,
           print_level: int | None = None, relaxation: bool = True, convex_start: bool = False,
-          starts: int | None = None, progress=None) -> SolveResult:
+          starts: int | None = None, robust: bool = False, progress=None) -> SolveResult:
     """The declared design problem (`mountopt solve`): the convex relaxation first (a
     certified infeasible problem is not handed to IPOPT; `relaxation=False` skips it), then
     IPOPT on every side case of the isolation band, each design re-verified by the numpy
     model. `starts`: starts per side case (multistart; default
     `optim.multistart.DEFAULT_STARTS`). With `design.robust: true` the constraints hold over the
-    declared tolerance box (`result.robust` says how each was treated). `result.design` is
+    declared tolerance box (`result.robust` says how each was treated); `robust=True` asks
+    for that without editing the file. `result.design` is
     the returned design, only when it passed that verification. `progress(item)` is called
     once per IPOPT case."""
     arguments.flag("relaxation", relaxation)
     arguments.flag("convex_start", convex_start)
+    arguments.flag("robust", robust)
     if starts is not None:
         check_options((("starts", starts, 1, arguments.MAX_STARTS),))
     return solve_run(with_solver_options(as_problem(problem), tol=tol, max_iter=max_iter,
                                          print_level=print_level, relaxation=relaxation,
-                                         convex_start=convex_start),
+                                         convex_start=convex_start, robust=robust),
                      relaxation=relaxation, starts=starts, progress=progress).result
 
 
@@ -83,15 +85,24 @@ def solve_run(problem: Problem, *, relaxation: bool = True, starts: int | None =
 
 def with_solver_options(problem: Problem, *, tol=None, max_iter=None, print_level=None,
                         relaxation: bool = True, convex_start: bool = False,
-                        source: str = API_OPTIONS, name=_keyword) -> Problem:
+                        robust: bool = False, source: str = API_OPTIONS,
+                        name=_keyword) -> Problem:
     """The problem with solver options applied (the file itself is never modified), each
     checked by the schema of `design.solver`; an invalid one is reported against `source`
-    as `name(option)`."""
+    as `name(option)`. robust: as `design.robust: true` (needs a `tolerances:` section)."""
     import dataclasses
 
     design = problem.spec.design
     if design is None:
         raise problem.error("design", "(missing)", "a `design:` section is needed to solve")
+    if robust and not design.robust:
+        if problem.spec.tolerances is None:
+            raise ProblemError(source, name("robust"), True,
+                               f"expected {problem.path} to declare a `tolerances:` section "
+                               "(the box the constraints are to hold over)")
+        design = design.model_copy(update={"robust": True})
+        problem = dataclasses.replace(problem, spec=problem.spec.model_copy(
+            update={"design": design}))
     updates = {k: v for k, v in (("tol", tol), ("max_iter", max_iter),
                                  ("print_level", print_level)) if v is not None}
     if convex_start:
@@ -122,6 +133,65 @@ def _validated_solver(solver, updates: dict, source: str, name):
             from None
 
 
+SCATTER_SAMPLES = 500  # Monte Carlo samples of the design over the file's tolerances
+SCATTER_SEED = 0
+
+
+def _scatters(problem) -> bool:
+    """Does the file declare a production scatter (rates, masses or inertias)?"""
+    tol = problem.tolerances
+    return tol is not None and bool(tol.rates.any() or tol.masses.any() or tol.inertias.any())
+
+
+def _scatter(dp, result) -> dict:
+    """The design under the file's tolerances (optim.monte_carlo, SCATTER_SAMPLES samples):
+    the yield of the declared constraints and the spread of the DSR (band-worst over the
+    objective's bands, or idle ± the idle band) — what release asks of a nominal optimum."""
+    from mountopt.optim.monte_carlo import run_monte_carlo
+
+    r = run_monte_carlo(dp, result.k, result.geometry or None, samples=SCATTER_SAMPLES,
+                        seed=SCATTER_SEED).result
+    y = r.yield_estimate.to_dict()
+    dsr = r.dsr_percentiles
+    return {"samples": r.samples, "seed": SCATTER_SEED, "tolerances": r.tolerances.to_dict(),
+            "yield": {"value": y["yield"], "wilson_95": y["wilson_95"]},
+            "dsr_mm_s2": None if dsr is None else dict(zip(("p5", "p50", "p95"), dsr,
+                                                            strict=True)),
+            "speeds_rpm": [float(min(r.speeds_rpm)), float(max(r.speeds_rpm))]
+            if r.speeds_rpm else [],
+            "definition": "DSR: the worst over the speeds (5 rpm apart) of each sample; yield: "
+                          "every declared constraint met; rates, masses and inertias uniform "
+                          "over their ± tolerances"}
+
+
+def scatter_line(scatter: dict | None) -> str | None:
+    """One line for the reports: the yield and the DSR spread under the tolerances."""
+    if not scatter:
+        return None
+    y = scatter["yield"]
+    text = (f"under the file's tolerances ({scatter['samples']} Monte Carlo samples, seed "
+            f"{scatter['seed']}): yield {100 * y['value']:.1f} % (95 % Wilson "
+            f"{100 * y['wilson_95'][0]:.1f}–{100 * y['wilson_95'][1]:.1f} %)")
+    d = scatter["dsr_mm_s2"]
+    if d is not None:
+        lo, hi = scatter["speeds_rpm"]
+        where = f"worst over {lo:g}–{hi:g} rpm" if hi > lo else f"at {lo:g} rpm"
+        text += (f"; DSR ({where}) median {d['p50']:.3g}, 95th percentile {d['p95']:.3g} "
+                 "mm/s²")
+    return text
+
+
+def _band_where(dp, result) -> dict:
+    """Where the band-worst DSR is, at the start and at the design: {"worst_at": {"start",
+    "optimum": model.conditions.BandWorst.to_dict()}}."""
+    from mountopt.model.conditions import band_worst
+    from mountopt.optim.verify import design_problem_at
+
+    return {"worst_at": {
+        "start": band_worst(design_problem_at(dp, dp.start)).to_dict(),
+        "optimum": band_worst(design_problem_at(dp, result.k, result.geometry)).to_dict()}}
+
+
 def result_payload(dp, result, relaxation, notes) -> dict:
     from mountopt.optim.objective import TERM_UNITS
 
@@ -146,7 +216,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
         "objective_start": result.objective_start,
         "objective_terms": {t: {"start": result.terms_start.get(t),
                                 "optimum": result.terms.get(t),
-                                "weight": w, "unit": TERM_UNITS[t][0]}
+                                "weight": w, "unit": TERM_UNITS[t][0],
+                                **(_band_where(dp, result) if t == "dsr_band" else {})}
                             for t, w in dp.spec.weights.items()},
         "variables": result.variables,
         "variables_start": _start_variables(dp),
@@ -164,6 +235,8 @@ def result_payload(dp, result, relaxation, notes) -> dict:
     }
     if result.robust is not None:
         payload["robust"] = result.robust.to_dict()
+    if design_returned(result) and _scatters(dp.problem):
+        payload["scatter"] = _scatter(dp, result)
     return payload if payload["design_returned"] else _without_design(payload)
 
 
@@ -171,7 +244,8 @@ def _without_design(payload: dict) -> dict:
     """No design is returned: the design fields are empty, not filled with the start or an
     unverified point; that point's rates and constraints stay for diagnosis, named as such."""
     return dict(payload, objective=None, variables={}, modes_optimum=None, separation_margins=[],
-                objective_terms={t: dict(v, optimum=None)
+                objective_terms={t: dict(v, optimum=None, **(
+                    {"worst_at": dict(v["worst_at"], optimum=None)} if "worst_at" in v else {}))
                                  for t, v in payload["objective_terms"].items()},
                 least_violating_point=payload["variables"])
 

@@ -134,6 +134,8 @@ class ResponseResult(_Payload):
     load_cases: list
     limits: list
     notes: list[str]
+    # the operating conditions' band-worst DSR (model.conditions.BandWorst.to_dict())
+    band_worst: dict | None = None
 
     SHOWN = ("problem", "parts", "dsr_idle_mm_s2")
 
@@ -199,6 +201,7 @@ class SolveResult(_Payload):
     separation_margins: list[dict] = _field()  # per engine mode: distance to the band edge
     notes: list[str] = _field()
     robust: dict = _field()  # design.robust: true: how each constraint held over the tolerances
+    scatter: dict = _field()  # the design under the file's tolerances (Monte Carlo)
     least_violating_point: dict[str, float] = _field()
 
     SHOWN = ("problem", "status", "verified", "objective")
