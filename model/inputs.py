@@ -90,14 +90,14 @@ def build_inputs(spec, system, error) -> Inputs:
     seat = None if d is None else SeatRail(d.body, tuple(float(units.mm(c)) for c in d.point_mm),
                                           d.direction)
     damping = Damping(float(spec.damping.modal_ratio or 0.0), spec.damping.method)
-    return Inputs(_excitation(spec, system, error), seat, damping,
-                  _load_cases(spec, system, error), _conditions(spec, system, error), spec,
-                  system.bodies)
+    excitation = _excitation(spec, system, error)
+    return Inputs(excitation, seat, damping, _load_cases(spec, system, error),
+                  _conditions(spec, system, error, excitation), spec, system.bodies)
 
 
-def _conditions(spec, system, error) -> tuple:
+def _conditions(spec, system, error, excitation) -> tuple:
     """Each declared operating condition with its SI excitation: its own force set when it
-    gives engine or harmonics, else the file's."""
+    gives engine or harmonics, else the file's (the same object, `excitation`)."""
     from mountopt.model.conditions import Condition
 
     ex = spec.excitation
@@ -105,10 +105,10 @@ def _conditions(spec, system, error) -> tuple:
         return ()
     out = []
     for c in ex.conditions:
-        own = ex.model_copy(update={"engine": c.engine, "harmonics": c.harmonics}) \
-            if c.own_forces else ex
-        out.append(Condition(c.name, (float(c.rpm[0]), float(c.rpm[1])),
-                             _excitation_of(own, system, error)))
+        own = _excitation_of(ex.model_copy(update={"engine": c.engine,
+                                                   "harmonics": c.harmonics}), system, error) \
+            if c.own_forces else excitation
+        out.append(Condition(c.name, (float(c.rpm[0]), float(c.rpm[1])), own))
     return tuple(out)
 
 

@@ -273,3 +273,78 @@ def test_solve_with_conditions_is_locally_optimal_and_reports_the_true_worst():
     for _ in range(20):
         trial = np.clip(k * np.exp(rng.uniform(-0.02, 0.02, len(k))), lo, hi)
         assert band_worst(design_problem_at(dp, trial)).dsr_mm_s2 >= truth * (1 - 1e-3)
+
+
+def test_respond_reports_each_conditions_worst(tmp_path, capsys):
+    """respond prints and writes the band-worst of every condition: the values band_worst
+    gives (tested above against dsr_idle)."""
+    import json
+
+    from mountopt.cli import main
+
+    data = _data()
+    data["excitation"]["conditions"] = [{"name": "neutral", "rpm": [800, 900]},
+                                        {"name": "ac on", "rpm": [900, 900]}]
+    path = tmp_path / "cond.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    assert main(["respond", str(path), "--json", "--no-plots", "--out", str(tmp_path)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    worst = band_worst(from_dict(data, str(path)))
+    got = {c["condition"]: c["dsr_acceleration_mm_s2"]
+           for c in payload["band_worst"]["per_condition"]}
+    assert got == pytest.approx({c.condition: c.dsr_mm_s2 for c in worst.per_condition})
+    assert main(["respond", str(path), "--no-plots", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "neutral 800–900 rpm" in text and "ac on 900–900 rpm" in text
+    # the file's forces: the conditions are shaded bands of the sweep too
+    labels = [b["label"] for b in payload["sweep"]["bands"]]
+    assert "condition neutral" in labels
+
+
+def test_solve_robust_flag_needs_tolerances(capsys):
+    from mountopt.cli import main
+
+    assert main(["solve", str(PROBLEMS / "paper_16dof.yaml"), "--robust"]) == 2
+    err = capsys.readouterr().err
+    assert "--robust" in err and "tolerances:" in err
+
+
+@pytest.mark.slow  # the release solve: about 4 minutes on the loaded 2-core machine
+def test_release_problem_done_when(tmp_path, capsys):
+    """Issue 28's "Done when" on problems/paper_16dof_release.yaml: optimal and verified; the
+    band-worst DSR by `respond` on the written design.yaml at least 20× better than the
+    baseline's (its band-worst, measured here by respond on the file itself) and within 5 % of
+    the reported term; every rubber mount within 10:1; respond prints no linear-range
+    warning."""
+    import json
+
+    from mountopt.cli import main
+
+    src = PROBLEMS / "paper_16dof_release.yaml"
+    assert main(["solve", str(src), "--json", "--out", str(tmp_path)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["status"] == "optimal" and result["verified"]
+    design = tmp_path / "paper_16dof_release" / "solve" / "design.yaml"
+
+    def respond(path):
+        assert main(["respond", str(path), "--json", "--no-plots", "--out",
+                     str(tmp_path / "r")]) == 0
+        out = capsys.readouterr()
+        return json.loads(out.out), out.err
+
+    base, _ = respond(src)
+    after, warnings = respond(design)
+    idle = [b for b in after["sweep"]["bands"] if b["label"] == "idle band"][0]
+    base_idle = [b for b in base["sweep"]["bands"] if b["label"] == "idle band"][0]
+    assert idle["worst_dsr_mm_s2"] * 20 <= base_idle["worst_dsr_mm_s2"]
+    term = result["objective_terms"]["dsr_band"]
+    assert idle["worst_dsr_mm_s2"] == pytest.approx(term["optimum"], rel=0.05)
+    assert after["band_worst"]["dsr_acceleration_mm_s2"] == pytest.approx(term["optimum"],
+                                                                            rel=1e-9)
+    data = yaml.safe_load(design.read_text(encoding="utf-8"))
+    for name, e in data["elements"].items():
+        if e.get("kind", "mount") == "mount":
+            r = e["rates_n_per_mm"]
+            assert max(r) <= 10 * min(r) * (1 + 1e-4), name
+    assert "linear range" not in warnings and "small-angle" not in warnings, warnings
+    assert result["scatter"]["dsr_mm_s2"]["p95"] >= result["scatter"]["dsr_mm_s2"]["p50"]
