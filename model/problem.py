@@ -310,6 +310,8 @@ def _unwrap(tp: Any) -> Any:
         origin = typing.get_origin(tp)
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         if origin in (typing.Union, types.UnionType):
+            args = [typing.get_args(a)[0] if typing.get_origin(a) is typing.Annotated else a
+                    for a in args]  # tagged branches (a discriminated union)
             models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
             tp = models[0] if models else (args[0] if args else None)
         elif origin is typing.Annotated:

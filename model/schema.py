@@ -24,7 +24,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     WithJsonSchema,
     field_validator,
     model_validator,
@@ -275,6 +277,18 @@ class DsrBandSpec(Strict):
         if v is not None and v[1] < v[0]:
             raise ValueError("[low, high] with low ≤ high")
         return v
+
+
+def _weight_or_band(v) -> str:
+    return "band[mapping]" if isinstance(v, (dict, DsrBandSpec)) else "weight[number]"
+
+
+# an objective term's value: its weight, or (dsr_band) {weight, rpm}. The input's shape picks
+# the branch, so an error speaks of that branch alone; the tags hold "[" so that the error
+# paths drop them as they drop pydantic's own union tags (model.problem._pydantic_errors)
+ObjectiveWeight = Annotated[
+    Annotated[NonNegative, Tag("weight[number]")] | Annotated[DsrBandSpec, Tag("band[mapping]")],
+    Discriminator(_weight_or_band)]
 
 
 class ExcitationSpec(Strict):
@@ -587,7 +601,7 @@ class DesignSpec(Strict):
         f"({GEOMETRY_VARIABLE})")
     constraints: ConstraintsSpec = Field(ConstraintsSpec(), description="what every design "
                                          "must meet")
-    objective: dict[str, NonNegative | DsrBandSpec] = Field(
+    objective: dict[str, ObjectiveWeight] = Field(
         description="term → weight (≥ 0) of a weighted sum, each dimensional term divided by "
         "its baseline value: dsr_idle (DSR at idle), dsr_band (the worst DSR over a speed "
         "band: every excitation.conditions band, or {weight, rpm: [low, high]}, or idle_rpm ± "

@@ -313,7 +313,7 @@ def _model_paths(schema: dict):
         if "$ref" in node:
             return [((), node["$ref"].rsplit("/", 1)[1])]
         out = []
-        for branch in node.get("anyOf", []):
+        for branch in node.get("anyOf", []) + node.get("oneOf", []):
             out += models_in(branch)
         if node.get("type") == "array" and isinstance(node.get("items"), dict):
             out += [((0, *st), m) for st, m in models_in(node["items"])]
@@ -369,7 +369,7 @@ def test_an_unknown_key_at_any_depth_lists_the_allowed_keys():
 @pytest.mark.parametrize(("section", "key", "message"), [
     # the reviewer's examples: each inside an optional section
     ("excitation", "idle", "did you mean 'idle_rpm'? allowed keys: body, idle_rpm, order, "
-     "engine, harmonics, sweep_rpm, sweep_points"),
+     "engine, harmonics, sweep_rpm, sweep_points, conditions"),
     ("dsr", "point", "did you mean 'point_mm'? allowed keys: body, point_mm, direction"),
     ("load_cases", "static", "did you mean 'static_ratio'? allowed keys: body, static_ratio, "
      "cases, limits"),
@@ -403,12 +403,12 @@ def test_unknown_key_in_a_shipped_problem_names_the_closest_key(tmp_path, capsys
 def test_unknown_objective_term_names_the_closest_term(base):
     data = copy.deepcopy(base)
     data["design"] = {"variables": [{"element": "mount_1", "axis": "w", "lower_n_per_mm": 50,
-                                     "upper_n_per_mm": 300}], "objective": {"dsr": 1.0}}
+                                     "upper_n_per_mm": 300}], "objective": {"dsr_idl": 1.0}}
     (err,) = _all_errors(data)
-    assert str(err) == ("p.yaml: design.objective: {dsr}: expected objective terms from "
-                        "dsr_idle, mount_force_peak, mount_force_sum, deflection_total, "
-                        "deflection_max, rate_deviation, decoupling; got unknown term 'dsr' "
-                        "(did you mean 'dsr_idle'?)")
+    assert str(err) == ("p.yaml: design.objective: {dsr_idl}: expected objective terms from "
+                        "dsr_idle, dsr_band, mount_force_peak, mount_force_sum, "
+                        "deflection_total, deflection_max, rate_deviation, decoupling; got "
+                        "unknown term 'dsr_idl' (did you mean 'dsr_idle'?)")
 
 
 # ---------------------------------------------------------------------------- JSON schema
@@ -494,8 +494,10 @@ def test_schema_states_the_limits_validation_enforces():
     workers = prop("SolverSpec", "workers")["anyOf"][0]
     assert (workers["type"], workers["minimum"]) == ("integer", 1)
     objective = prop("DesignSpec", "objective")
-    assert objective["additionalProperties"]["minimum"] == 0
-    assert "dsr_idle" in objective["propertyNames"]["enum"]
+    weight, band = objective["additionalProperties"]["oneOf"]  # a weight, or {weight, rpm}
+    assert weight["minimum"] == 0 and band["$ref"].endswith("/DsrBandSpec")
+    assert defs["DsrBandSpec"]["properties"]["weight"]["minimum"] == 0
+    assert {"dsr_idle", "dsr_band"} <= set(objective["propertyNames"]["enum"])
 
 
 def test_every_schema_key_has_a_description_with_its_unit():
