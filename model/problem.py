@@ -369,7 +369,10 @@ def _closest_branch(errors: list[dict]) -> list[dict]:
     return keep
 
 
-def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
+def _pydantic_errors(file: str, exc: ValidationError, root: type[BaseModel] | None = None
+                     ) -> list[ProblemError]:
+    """One ProblemError per defect pydantic found validating `root` (default ProblemSpec)."""
+    root = root or ProblemSpec
     out = []
     for err in _closest_branch(exc.errors()):
         loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
@@ -378,7 +381,7 @@ def _pydantic_errors(file: str, exc: ValidationError) -> list[ProblemError]:
         path = _loc_path(loc)
         value = err.get("input")
         if err["type"] == "extra_forbidden":
-            owner = _model_at(ProblemSpec, loc[:-1])
+            owner = _model_at(root, loc[:-1])
             out.append(ProblemError(file, path, loc[-1], _unknown_key_message(loc[-1], owner)))
         elif err["type"] == "missing" and loc and isinstance(loc[-1], int):
             # a list shorter than its tuple ([1, 2] for a 3-vector): not a missing key
@@ -428,6 +431,58 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     errs += _variable_rate_errors(file, spec)
     errs += _objective_errors(file, spec)
     errs += _tolerance_errors(file, spec)
+    errs += _calibration_errors(file, spec)
+    return errs
+
+
+def written_value(spec: ProblemSpec, par) -> float:
+    """The value the file gives a calibration parameter (its unit; the inertia factor is 1)."""
+    from mountopt.model.schema import LOCAL_AXIS_INDEX, POINT_COORDINATES
+
+    if par.kind == "rate":
+        return float(spec.elements[par.element].rates_n_per_mm[LOCAL_AXIS_INDEX[par.axis]])
+    if par.kind == "point":
+        return float(spec.elements[par.element].point_mm[POINT_COORDINATES.index(par.point)])
+    body = spec.bodies[par.body]
+    if par.kind == "mass":
+        return float(body.mass_kg)
+    if par.kind == "cg":
+        return float(body.cg_mm[POINT_COORDINATES.index(par.quantity[-1])])
+    if par.kind == "inertia":
+        return 1.0
+    i, j = (POINT_COORDINATES.index(c) for c in par.quantity[-2:])
+    raw = np.array(body.inertia_kg_m2, dtype=float)
+    return float(raw[i, j] if raw.ndim == 2 else (raw[i] if i == j else 0.0))
+
+
+def _calibration_errors(file, spec: ProblemSpec) -> list[ProblemError]:
+    """Each calibration parameter names a declared element or body, and the file's value of
+    it (where the fit starts) lies within its bounds."""
+    if spec.calibration is None:
+        return []
+    errs = []
+    for i, par in enumerate(spec.calibration.parameters):
+        path = f"calibration.parameters[{i}]"
+        if par.element is not None and par.element not in spec.elements:
+            errs.append(ProblemError(file, f"{path}.element", par.element,
+                                     f"expected an element name {_names(spec.elements)}"))
+            continue
+        if par.body is not None and par.body not in spec.bodies:
+            errs.append(ProblemError(file, f"{path}.body", par.body,
+                                     f"expected a body name {_names(spec.bodies)}"))
+            continue
+        if par.kind == "rate" and par.bounds[1] > MAX_PLAUSIBLE_RATE_N_PER_MM:
+            errs.append(_too_stiff(file, f"{path}.upper_n_per_mm", par.bounds[1]))
+            continue
+        lo, hi = par.bounds
+        value = written_value(spec, par)
+        if not lo <= value <= hi:
+            keys = " and ".join(k for k in type(par).model_fields
+                                if k.startswith(("lower", "upper")) and getattr(par, k) is not None)
+            errs.append(ProblemError(file, path, par.name,
+                                     f"the file's value {value:g} lies outside the bounds "
+                                     f"[{lo:g}, {hi:g}] ({keys}); the fit starts at the file's "
+                                     "value: widen the bounds or change the value"))
     return errs
 
 
@@ -820,12 +875,17 @@ def _with_links(spec: ProblemSpec, rates: dict[str, float]) -> dict[str, float]:
     return rates
 
 
-def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
+def validate_model(root: type[BaseModel], data: Any, file: str):
+    """`data` validated as `root`; every defect a ProblemError (ProblemErrors if several)."""
     try:
-        spec = ProblemSpec.model_validate(data)
+        return root.model_validate(data)
     except ValidationError as exc:
-        errs = _pydantic_errors(file, exc)
+        errs = _pydantic_errors(file, exc, root)
         raise (errs[0] if len(errs) == 1 else ProblemErrors(errs)) from None
+
+
+def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
+    spec = validate_model(ProblemSpec, data, file)
     errs = _semantic_errors(file, spec)
     if errs:
         raise errs[0] if len(errs) == 1 else ProblemErrors(errs)

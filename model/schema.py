@@ -623,6 +623,120 @@ class TolerancesSpec(Strict):
         "forces count at their worst over the band")
 
 
+# ------------------------------------------------------------------------------ calibration
+
+LOCAL_AXIS_INDEX = {"u": 0, "v": 1, "w": 2}
+POINT_COORDINATES = ("x", "y", "z")
+BODY_QUANTITIES = ("mass", "cg_x", "cg_y", "cg_z", "inertia", "inertia_xx", "inertia_yy",
+                   "inertia_zz", "inertia_xy", "inertia_xz", "inertia_yz")
+# the bound keys of each kind of calibration parameter (the entry's unit)
+BOUND_KEYS = {"rate": ("lower_n_per_mm", "upper_n_per_mm"),
+              "point": ("lower_mm", "upper_mm"),
+              "mass": ("lower_kg", "upper_kg"),
+              "cg": ("lower_mm", "upper_mm"),
+              "inertia": ("lower", "upper"),
+              "inertia_entry": ("lower_kg_m2", "upper_kg_m2")}
+ALL_BOUND_KEYS = tuple(dict.fromkeys(k for pair in BOUND_KEYS.values() for k in pair))
+
+
+class PriorSpec(Strict):
+    """A Gaussian prior on a calibration parameter, in the parameter's own unit."""
+
+    mean: Number = Field(description="prior mean (the parameter's unit)")
+    std: Positive = Field(description="prior standard deviation (the parameter's unit)")
+
+
+class CalibrationParameterSpec(Strict):
+    """One quantity `mountopt calibrate` may move, within its bounds. A rate:
+    {element, axis, lower_n_per_mm, upper_n_per_mm}; an element point coordinate: {element,
+    point, lower_mm, upper_mm}; a body quantity: {body, quantity, <bounds>} with mass
+    (lower_kg, upper_kg), cg_x/cg_y/cg_z (lower_mm, upper_mm), inertia (a factor on the whole
+    tensor about the CG, 1 = as written: lower, upper) or one tensor entry inertia_xx …
+    inertia_yz as written in the file (lower_kg_m2, upper_kg_m2)."""
+
+    element: str | None = Field(None, description="the element whose rate or point moves")
+    axis: LocalAxis | None = Field(None, description="with element: the local axis of the "
+                                   "rate (u, v, w)")
+    point: Literal["x", "y", "z"] | None = Field(
+        None, description="with element: the coordinate of point_mm that moves (global axes)")
+    body: str | None = Field(None, description="the body whose quantity moves")
+    quantity: Literal[BODY_QUANTITIES] | None = Field(  # type: ignore[valid-type]
+        None, description="with body: mass, cg_x, cg_y, cg_z, inertia (a factor on the whole "
+        "tensor) or an entry inertia_xx, inertia_yy, inertia_zz, inertia_xy, inertia_xz, "
+        "inertia_yz")
+    lower_n_per_mm: Positive | None = Field(None, description="rate: lowest value (N/mm)")
+    upper_n_per_mm: Positive | None = Field(None, description="rate: highest value (N/mm)")
+    lower_mm: Number | None = Field(None, description="point or CG coordinate: lowest (mm)")
+    upper_mm: Number | None = Field(None, description="point or CG coordinate: highest (mm)")
+    lower_kg: Positive | None = Field(None, description="mass: lowest value (kg)")
+    upper_kg: Positive | None = Field(None, description="mass: highest value (kg)")
+    lower: Positive | None = Field(None, description="inertia factor: lowest (1 = as written)")
+    upper: Positive | None = Field(None, description="inertia factor: highest")
+    lower_kg_m2: Number | None = Field(None, description="inertia entry: lowest (kg·m²)")
+    upper_kg_m2: Number | None = Field(None, description="inertia entry: highest (kg·m²)")
+    prior: PriorSpec | None = Field(None, description="Gaussian prior {mean, std} in the "
+                                    "parameter's unit (a MAP fit); default none (least squares)")
+
+    @property
+    def kind(self) -> str:
+        if self.element is not None:
+            return "point" if self.point is not None else "rate"
+        q = self.quantity or ""
+        return {"mass": "mass", "inertia": "inertia"}.get(
+            q, "cg" if q.startswith("cg_") else "inertia_entry")
+
+    @property
+    def name(self) -> str:
+        """mount_1.w, mount_1.point_z, engine.mass, engine.cg_x, engine.inertia_xy."""
+        if self.element is not None:
+            return f"{self.element}.{self.axis or 'point_' + str(self.point)}"
+        return f"{self.body}.{self.quantity}"
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        lo, hi = BOUND_KEYS[self.kind]
+        return getattr(self, lo), getattr(self, hi)
+
+    @model_validator(mode="after")
+    def _one_quantity(self):
+        if (self.element is None) == (self.body is None):
+            raise ValueError("either `element` (with axis or point) or `body` (with quantity)")
+        if self.element is not None and (self.axis is None) == (self.point is None):
+            raise ValueError("with `element`: either `axis` (a rate: u, v, w) or `point` (a "
+                             "coordinate of point_mm: x, y, z)")
+        if self.element is not None and self.quantity is not None:
+            raise ValueError("`quantity` belongs to a `body` entry, not to an `element` one")
+        if self.body is not None and (self.quantity is None or self.axis or self.point):
+            raise ValueError("with `body`: `quantity` (" + ", ".join(BODY_QUANTITIES) + ") "
+                             "and no axis or point")
+        want = BOUND_KEYS[self.kind]
+        other = [k for k in ALL_BOUND_KEYS if k not in want and getattr(self, k) is not None]
+        if other or any(getattr(self, k) is None for k in want):
+            raise ValueError(f"bounds {want[0]} and {want[1]} for {self.name} (a {self.kind} "
+                             "parameter)" + (f", not {', '.join(other)}" if other else ""))
+        lo, hi = self.bounds
+        if not lo < hi:
+            raise ValueError(f"{want[0]} < {want[1]}, got {lo:g} and {hi:g}")
+        return self
+
+
+class CalibrationSpec(Strict):
+    parameters: tuple[CalibrationParameterSpec, ...] = Field(
+        description="the quantities `mountopt calibrate` fits to the measurements, each within "
+        "its bounds (shaped like design.variables)")
+
+    @field_validator("parameters")
+    @classmethod
+    def _some_parameters(cls, v):
+        if not v:
+            raise ValueError("at least one parameter (element and axis, with bounds)")
+        names = [p.name for p in v]
+        dup = next((n for n in names if names.count(n) > 1), None)
+        if dup:
+            raise ValueError(f"distinct parameters, got {dup} twice")
+        return v
+
+
 # ---------------------------------------------------------------------------------- problem
 
 # a problem name (from `name:` or the file stem) is a folder under --out: no path in it
@@ -652,6 +766,8 @@ class ProblemSpec(Strict):
                                       "pareto)")
     tolerances: TolerancesSpec | None = Field(
         None, description="production tolerances of rates, masses and idle speed (robust)")
+    calibration: CalibrationSpec | None = Field(
+        None, description="the parameters `mountopt calibrate` fits to measured modes")
 
     @field_validator("name")
     @classmethod

@@ -9,7 +9,8 @@
     result.design.write("design.yaml", problem)            # your file, only the design changed
 
 Each function takes a Problem or anything `load` takes, does what its command does
-(`mountopt modes`, `respond`, `check`, `robust`, `solve`, `compare`, `sweep`, `pareto`), with
+(`mountopt modes`, `respond`, `check`, `robust`, `solve`, `compare`, `sweep`, `pareto`,
+`calibrate`), with
 the same
 policy and the same numpy verification, and returns a frozen dataclass whose `to_dict()` is
 the command's `--json` payload and whose `from_dict` reads one back. The physics is in
@@ -59,6 +60,7 @@ _EXPORTS = {
     "check": "mountopt.analysis",
     "robust": "mountopt.analysis",
     "unit_warnings": "mountopt.analysis",
+    "calibrate": "mountopt.calibration",
     "solve": "mountopt.design_search",
     "compare": "mountopt.design_search",
     "sweep": "mountopt.design_search",
@@ -77,6 +79,7 @@ _EXPORTS = {
     "SweepResult": "mountopt.results",
     "ParetoResult": "mountopt.results",
     "RobustResult": "mountopt.results",
+    "CalibrationResult": "mountopt.results",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -311,3 +311,45 @@ class RobustResult(_Payload):
     @property
     def yield_percent(self) -> float:
         return 100.0 * self.yield_["yield"]
+
+
+@dataclasses.dataclass(frozen=True, repr=False)
+class CalibrationResult(_Payload):
+    """`mountopt calibrate`: the problem's calibration parameters fitted to measured modes,
+    with their stds, correlations, the mode pairing and what the data cannot determine.
+    `calibrated_yaml` (not in the payload) is the text of calibrated.yaml."""
+
+    problem: str
+    file: str
+    measured_file: str
+    status: str
+    stop: str
+    parameters: list[dict]
+    pairs: list[dict]
+    residuals: list[dict]
+    correlation: dict
+    unidentifiable: list[dict]
+    fit: dict
+    verification: dict
+    warnings: list[str]
+    tolerances: dict | None
+    mac_matrix: list | None
+    calibrated_yaml: str = dataclasses.field(default="", compare=False)
+
+    SHOWN = ("problem", "status", "values")
+    OUTSIDE_PAYLOAD: ClassVar[tuple[str, ...]] = ("calibrated_yaml",)
+
+    def to_dict(self) -> dict:
+        out = super().to_dict()
+        for key in self.OUTSIDE_PAYLOAD:
+            out.pop(key, None)
+        return out
+
+    @property
+    def values(self) -> dict[str, float]:
+        """Parameter name → calibrated value (its unit)."""
+        return {p["name"]: p["value"] for p in self.parameters}
+
+    @property
+    def stds(self) -> dict[str, float | None]:
+        return {p["name"]: p["std"] for p in self.parameters}

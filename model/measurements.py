@@ -1,0 +1,157 @@
+"""Measured modes for `mountopt calibrate`: the measurement file (YAML or CSV), validated at
+the edge into frozen objects.
+
+YAML: `modes: [{frequency_hz, std_hz?, shape?: {<body>.<dof>: value}}]` (frequencies in Hz,
+shapes as measured displacement/rotation amplitudes of the model's DOFs, any scale).
+CSV: a header row with `frequency_hz` and optionally `std_hz`, one mode per row.
+Every defect raises ProblemError naming the file, the entry, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from mountopt.model.problem import ProblemError, read_yaml, source_label, validate_model
+from mountopt.model.schema import Number, Positive, Strict
+from mountopt.model.system import System
+from pydantic import Field
+
+UNSUPPORTED = {"frf": "FRF points are not supported yet: calibrate fits measured modes "
+               "(frequencies, and shapes for the pairing); remove the `frf:` section"}
+
+
+class MeasuredModeSpec(Strict):
+    frequency_hz: Positive = Field(description="measured natural frequency (Hz)")
+    std_hz: Positive | None = Field(
+        None, description="its standard deviation (Hz); default: every mode weighted by "
+        "1/frequency and the scatter estimated from the residual")
+    shape: dict[str, Number] | None = Field(
+        None, description="measured mode shape: DOF label (e.g. engine.z, engine.rx) → "
+        "amplitude (any scale; rotations in rad per unit of the translations' metres)")
+
+
+class MeasuredSpec(Strict):
+    description: str = Field("", description="free text: the test, its date, the rig")
+    modes: tuple[MeasuredModeSpec, ...] = Field(description="measured modes")
+
+
+@dataclass(frozen=True)
+class MeasuredMode:
+    frequency_hz: float
+    std_hz: float | None
+    shape: dict[str, float] | None  # DOF label → amplitude
+
+
+@dataclass(frozen=True)
+class Measurements:
+    file: str
+    modes: tuple[MeasuredMode, ...]
+
+    @property
+    def frequencies_hz(self) -> np.ndarray:
+        return np.array([m.frequency_hz for m in self.modes])
+
+    @property
+    def has_shapes(self) -> bool:
+        return any(m.shape for m in self.modes)
+
+    @property
+    def has_stds(self) -> bool:
+        return all(m.std_hz is not None for m in self.modes)
+
+    def shape_rows(self, j: int, labels: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+        """Mode j's measured shape as (indices into `labels`, amplitudes), or None."""
+        shape = self.modes[j].shape
+        if not shape:
+            return None
+        return (np.array([labels.index(k) for k in shape]),
+                np.array(list(shape.values()), dtype=float))
+
+
+def load_measurements(path, system: System) -> Measurements:
+    """The measurement file at `path` (.csv as CSV, anything else as YAML), checked against
+    the model's DOFs."""
+    path = Path(path)
+    file = source_label(path)
+    data = _read_csv(path, file) if path.suffix.lower() == ".csv" else read_yaml(path)
+    return measurements_from_dict(data, system, file)
+
+
+def measurements_from_dict(data, system: System, file: str = "<measured>") -> Measurements:
+    if isinstance(data, dict):
+        for key, why in UNSUPPORTED.items():
+            if key in data:
+                raise ProblemError(file, key, "(section)", why)
+    spec = validate_model(MeasuredSpec, data, file)
+    if not spec.modes:
+        raise ProblemError(file, "modes", [], "expected at least one measured mode")
+    if len(spec.modes) > system.n:
+        raise ProblemError(file, "modes", f"{len(spec.modes)} modes",
+                           f"expected at most {system.n}: the model has {system.n} DOF "
+                           f"({system.n} modes)")
+    modes = []
+    for i, m in enumerate(spec.modes):
+        shape = None
+        if m.shape is not None:
+            shape = _checked_shape(file, f"modes[{i}].shape", m.shape, system)
+        modes.append(MeasuredMode(float(m.frequency_hz), m.std_hz, shape))
+    return Measurements(file, tuple(modes))
+
+
+def _checked_shape(file, path, shape: dict, system: System) -> dict[str, float]:
+    for label in shape:
+        if label not in system.dof_labels:
+            raise ProblemError(file, f"{path}.{label}", label,
+                               f"expected a DOF of the model ({', '.join(system.dof_labels)})")
+    if not any(abs(v) > 0 for v in shape.values()):
+        raise ProblemError(file, path, shape, "expected at least one non-zero amplitude")
+    return {k: float(v) for k, v in shape.items()}
+
+
+CSV_COLUMNS = ("frequency_hz", "std_hz")
+
+
+def _read_csv(path: Path, file: str) -> dict:
+    """A CSV of modes as the YAML form {modes: [...]}; numbers parsed here, judged by the
+    schema (an empty std_hz cell: none given)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ProblemError(file, "(file)", file, f"cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemError(file, "(file)", f"byte {exc.start}",
+                           "expected a UTF-8 text (CSV) file") from None
+    rows = csv.DictReader(io.StringIO(text))
+    header = [h.strip() for h in rows.fieldnames or []]
+    if "frequency_hz" not in header:
+        raise ProblemError(file, "line 1 (header)", ",".join(header),
+                           f"expected the columns {', '.join(CSV_COLUMNS)} (std_hz optional)")
+    extra = [h for h in header if h not in CSV_COLUMNS]
+    if extra:
+        raise ProblemError(file, "line 1 (header)", extra[0],
+                           f"unknown column; expected {', '.join(CSV_COLUMNS)}")
+    modes = []
+    for line, row in enumerate(rows, start=2):
+        entry = {}
+        for key, cell in row.items():
+            cell = (cell or "").strip()
+            if key is None or (key.strip() == "std_hz" and not cell):
+                continue
+            entry[key.strip()] = _csv_number(file, line, key.strip(), cell)
+        modes.append(entry)
+    return {"modes": modes}
+
+
+def _csv_number(file, line, key, cell):
+    try:
+        value = float(cell)
+    except ValueError:
+        raise ProblemError(file, f"line {line}, {key}", cell, "expected a number") from None
+    if not math.isfinite(value):
+        raise ProblemError(file, f"line {line}, {key}", cell, "expected a finite number")
+    return value

@@ -1,0 +1,189 @@
+"""Fit a problem's calibration parameters to measured modes: weighted least squares, or MAP
+with the parameters' Gaussian priors, within the bounds.
+
+Residuals: (f_model − f_measured) / σ per paired mode, σ the measured std_hz, or the measured
+frequency itself when no std is given (relative errors: the scatter is then estimated from the
+residual); a prior adds (θ − mean) / std. Positive quantities are fitted in ln θ (rates, mass,
+inertia), coordinates in θ / (upper − lower); the Jacobian is exact (model.sensitivity).
+scipy's bounded trust-region least squares (`trf`) runs from the file's values, and, when the
+residual there is not small, from further seeded starts spread over the box: the lowest cost
+wins. Shapes, where measured, pair modes by MAC; the pairing is redone at the optimum, and the
+fit repeated if it changed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from mountopt.model.calibration_parameters import Parameter, apply, derivatives
+from mountopt.model.measurements import Measurements
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import Problem
+from mountopt.model.sensitivity import eigenvalue_sensitivities, frequency_sensitivities
+from mountopt.optim.mode_pairing import Pairing, pair_modes
+
+SMALL_CHI2 = 3.0  # reduced χ² at or below this (stds given): the fit explains the data
+SMALL_RELATIVE = 1e-3  # rms relative residual at or below this (no stds): likewise
+TOL = 1e-14  # ftol, xtol, gtol of least_squares: noise-free data is met to round-off
+PAIRING_ROUNDS = 3
+STOP_REASONS = {-1: "the problem is improper (least_squares status -1)",
+                0: "the evaluation limit was reached",
+                1: "the gradient vanished (gtol)",
+                2: "the cost stopped decreasing (ftol)",
+                3: "the step became negligible (xtol)",
+                4: "the cost stopped decreasing and the step became negligible (ftol, xtol)"}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The model at one parameter point, paired to the measurements."""
+
+    values: np.ndarray  # file units
+    model_hz: np.ndarray  # all model frequencies, sorted
+    paired_hz: np.ndarray  # per measured mode
+    residuals: np.ndarray  # weighted, measurements then priors
+    jacobian: np.ndarray  # ∂residuals/∂p (p: the fitted coordinates)
+
+
+@dataclass(frozen=True)
+class FitRun:
+    start: np.ndarray
+    values: np.ndarray
+    cost: float
+    status: int
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class CalibrationFit:
+    parameters: tuple[Parameter, ...]
+    start: np.ndarray
+    values: np.ndarray
+    evaluation: Evaluation
+    pairing: Pairing
+    sigma_hz: np.ndarray  # the weights' σ per measured mode
+    stds_given: bool
+    runs: tuple[FitRun, ...]
+    best_run: int
+    converged: bool
+    stop: str
+    small_residual: bool
+
+    @property
+    def cost(self) -> float:
+        return float(self.evaluation.residuals @ self.evaluation.residuals)
+
+
+class Model:
+    """Residuals and their exact Jacobian as functions of the fitted coordinates p."""
+
+    def __init__(self, problem: Problem, pars: tuple[Parameter, ...], measured: Measurements):
+        self.problem, self.pars, self.measured = problem, pars, measured
+        f = measured.frequencies_hz
+        self.stds_given = measured.has_stds
+        self.sigma = np.array([m.std_hz for m in measured.modes], dtype=float) \
+            if self.stds_given else f.copy()
+        self.log = np.array([p.log for p in pars])
+        self.width = np.array([p.upper - p.lower for p in pars])
+        self.priors = [(i, p.prior) for i, p in enumerate(pars) if p.prior is not None]
+        self.pairing: Pairing | None = None
+
+    # coordinates ------------------------------------------------------------------------
+    def to_p(self, theta) -> np.ndarray:
+        theta = np.asarray(theta, dtype=float)
+        return np.where(self.log, np.log(np.where(self.log, theta, 1.0)), theta / self.width)
+
+    def to_theta(self, p) -> np.ndarray:
+        p = np.asarray(p, dtype=float)
+        return np.where(self.log, np.exp(np.where(self.log, p, 0.0)), p * self.width)
+
+    def bounds_p(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = self.to_p([p.lower for p in self.pars])
+        hi = self.to_p([p.upper for p in self.pars])
+        return lo, hi
+
+    # the model ---------------------------------------------------------------------------
+    def modes(self, theta):
+        system = apply(self.problem, self.pars, theta)
+        return system, solve_modes(system)
+
+    def pair(self, theta) -> Pairing:
+        system, modes = self.modes(theta)
+        shapes = [self.measured.shape_rows(j, system.dof_labels)
+                  for j in range(len(self.measured.modes))]
+        return pair_modes(self.measured.frequencies_hz, shapes, np.asarray(modes.shapes))
+
+    def evaluate(self, p) -> Evaluation:
+        theta = self.to_theta(p)
+        system, modes = self.modes(theta)
+        idx = np.array(self.pairing.model)
+        f_all = modes.frequencies_hz
+        lam_d = eigenvalue_sensitivities(np.asarray(modes.shapes)[:, idx],
+                                         np.asarray(modes.eigenvalues)[idx],
+                                         derivatives(self.problem, self.pars, system, theta))
+        df = frequency_sensitivities(f_all[idx], lam_d)
+        chain = np.where(self.log, theta, self.width)  # ∂θ/∂p
+        res = [(f_all[idx] - self.measured.frequencies_hz) / self.sigma]
+        jac = [df * chain / self.sigma[:, None]]
+        for i, (mean, std) in self.priors:
+            res.append(np.array([(theta[i] - mean) / std]))
+            row = np.zeros((1, len(self.pars)))
+            row[0, i] = chain[i] / std
+            jac.append(row)
+        return Evaluation(theta, f_all, f_all[idx], np.concatenate(res), np.vstack(jac))
+
+
+def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *,
+        starts: int = 8, seed: int = 0) -> CalibrationFit:
+    """The best fit of `pars` to `measured` (see the module doc); `starts` further starts at
+    most, drawn with `seed`, when the fit from the file's values leaves a residual."""
+    model = Model(problem, pars, measured)
+    start = np.array([p.start for p in pars])
+    model.pairing = model.pair(start)
+    for _ in range(PAIRING_ROUNDS):
+        runs = [_run(model, model.to_p(start))]
+        if not _small(model, runs[0]):
+            lo, hi = model.bounds_p()
+            rng = np.random.default_rng(seed)
+            for _k in range(starts):
+                runs.append(_run(model, rng.uniform(lo, hi)))
+        best = int(np.argmin([r.cost for r in runs]))
+        pairing = model.pair(runs[best].values)
+        if pairing.model == model.pairing.model:
+            break
+        model.pairing = pairing
+    run = runs[best]
+    evaluation = model.evaluate(model.to_p(run.values))
+    return CalibrationFit(pars, start, run.values, evaluation, model.pairing, model.sigma,
+                          model.stds_given, tuple(runs), best, run.status > 0,
+                          STOP_REASONS.get(run.status, f"least_squares status {run.status}"),
+                          _small(model, run))
+
+
+def _run(model: Model, p0: np.ndarray) -> FitRun:
+    from scipy.optimize import least_squares
+
+    lo, hi = model.bounds_p()
+    p0 = np.clip(p0, lo, hi)
+    cache: dict = {}
+
+    def evaluation(p):
+        key = p.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = model.evaluate(p)
+        return cache[key]
+
+    sol = least_squares(lambda p: evaluation(p).residuals, p0,
+                        jac=lambda p: evaluation(p).jacobian, bounds=(lo, hi), method="trf",
+                        xtol=TOL, ftol=TOL, gtol=TOL, max_nfev=200 * (len(p0) + 1))
+    return FitRun(model.to_theta(p0), model.to_theta(sol.x), float(2 * sol.cost),
+                  int(sol.status), int(sol.nfev))
+
+
+def _small(model: Model, run: FitRun) -> bool:
+    m = len(model.measured.modes)
+    if model.stds_given:
+        return run.cost / m <= SMALL_CHI2
+    return np.sqrt(run.cost / m) <= SMALL_RELATIVE
