@@ -162,7 +162,7 @@ def derivatives(problem: Problem, pars: tuple[Parameter, ...], system: System, v
     """(∂K/∂θ, ∂M/∂θ) per parameter at `system` (= apply(problem, pars, values)), SI per
     file unit; None where the matrix does not depend on it."""
     out = []
-    for par, value in zip(pars, values, strict=True):
+    for par in pars:
         if par.kind == "rate":
             out.append((_rate_derivative(system, par), None))
         elif par.kind == "point":

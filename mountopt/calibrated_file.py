@@ -11,6 +11,7 @@ folder), and a header says where the values came from. With posterior tolerances
 from __future__ import annotations
 
 import copy
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from mountopt.design_file import _comment, _compact, _dump, _flow, _flow_vectors, _plain, _yaml
 
 SUFFIX = "_calibrated"
+HEADER_WIDTH = 96  # the header's comment lines stay within the files' 100 columns
 MAX_TOLERANCE_PERCENT = 99.0  # the schema takes tolerances below 100 %
 
 
@@ -118,26 +120,125 @@ def _write_tolerances(doc, tolerances: dict) -> list[str]:
 
 def calibrated_file(problem, pars, values, header: str, tolerances: dict | None = None
                     ) -> tuple[str, list[str]]:
-    """(the text of calibrated.yaml, what changed): the user's file round-tripped with the
-    calibrated values; a problem without a file on disk is written from its data."""
+    """(the text of calibrated.yaml, what changed). The user's text is edited in place, value
+    by value, so its layout stays exactly as written; where it cannot be (an inertia written
+    as a diagonal that now needs its off-diagonal entries, a `tolerances:` section to merge
+    into, the file changed since it was read) the round-trip document is written instead
+    (comments and key order kept). A problem without a file on disk is written from its data."""
     path = Path(problem.path)
     y = _yaml()
-    doc = None
+    doc = text = None
     if path.is_file():
-        doc = y.load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+        doc = y.load(text)
         if _plain(doc) != _plain(problem.raw):  # the file changed since it was read
             doc = None
-    if doc is None:
-        doc = _flow_vectors(copy.deepcopy(problem.raw))
-    changes = _write_values(doc, pars, values)
     name = f"{problem.name}{SUFFIX}"
-    if "name" in doc:
-        doc["name"] = name
-    else:
-        doc.insert(0, "name", name)
+    body = None
+    if doc is not None and not (tolerances and "tolerances" in doc):
+        edited = _in_place(text, doc, pars, values, name)
+        if edited is not None:
+            body, changes = edited
+            if tolerances:
+                extra = CommentedMapFactory()
+                changes += _write_tolerances(extra, tolerances)
+                body = body.rstrip("\n") + "\n\n" + _dump(y, extra)
+            expected = y.load(text)
+            _write_values(expected, pars, values)
+            expected["name"] = name
+            if tolerances:
+                _write_tolerances(expected, tolerances)
+            if _plain(y.load(body)) != _plain(expected):
+                body = None  # the edit missed: the round trip is the safe path
+    if body is None:
+        if doc is None:
+            doc = _flow_vectors(copy.deepcopy(problem.raw))
+        changes = _write_values(doc, pars, values)
+        if "name" in doc:
+            doc["name"] = name
+        else:
+            doc.insert(0, "name", name)
+        if tolerances:
+            changes += _write_tolerances(doc, tolerances)
+        body = _dump(y, doc)
     changes.append(f"name: {name} (its results go to their own folder)")
-    if tolerances:
-        changes += _write_tolerances(doc, tolerances)
-    lines = [*header.rstrip("\n").splitlines(), f"Changed from {path}:"]
+    lines = [w for ln in header.rstrip("\n").splitlines()
+             for w in textwrap.wrap(ln, HEADER_WIDTH)] + [f"Changed from {path}:"]
     lines += [f"  {c}" for c in changes]
-    return "\n".join(_comment(ln) for ln in lines) + "\n\n" + _dump(y, doc), changes
+    return "\n".join(_comment(ln) for ln in lines) + "\n\n" + body, changes
+
+
+def CommentedMapFactory():  # noqa: N802 - a ruamel mapping, made where ruamel is imported
+    from ruamel.yaml.comments import CommentedMap
+
+    return CommentedMap()
+
+
+def _scalar_sites(doc, pars, values):
+    """(container, index or key, new value, change text) of every calibrated scalar, or None
+    when a value has no scalar of its own in the file (a diagonal inertia gaining entries)."""
+    sites = []
+    factors = {p.target: v for p, v in zip(pars, values, strict=True) if p.kind == "inertia"}
+    for par, value in zip(pars, values, strict=True):
+        if par.kind in ("rate", "point"):
+            key = "rates_n_per_mm" if par.kind == "rate" else "point_mm"
+            seq = doc["elements"][par.target][key]
+            sites.append((seq, par.index[0], value,
+                          f"elements.{par.target}.{key}[{par.index[0]}]"))
+        elif par.kind == "cg":
+            seq = doc["bodies"][par.target]["cg_mm"]
+            sites.append((seq, par.index[0], value, f"bodies.{par.target}.cg_mm[{par.index[0]}]"))
+        elif par.kind == "mass":
+            sites.append((doc["bodies"][par.target], "mass_kg", value,
+                          f"bodies.{par.target}.mass_kg"))
+    for body in dict.fromkeys(p.target for p in pars if p.kind in ("inertia", "inertia_entry")):
+        written = doc["bodies"][body]["inertia_kg_m2"]
+        diagonal = not hasattr(written[0], "__len__")
+        tensor = np.diag([float(x) for x in written]) if diagonal else \
+            np.array([[float(x) for x in row] for row in written])
+        for p, v in zip(pars, values, strict=True):
+            if p.target == body and p.kind == "inertia_entry":
+                i, j = p.index
+                if diagonal and i != j:
+                    return None
+                tensor[i, j] = tensor[j, i] = v
+        tensor = factors.get(body, 1.0) * tensor
+        for i in range(3):
+            for j in range(3 if not diagonal else 0):
+                sites.append((written[i], j, tensor[i, j],
+                              f"bodies.{body}.inertia_kg_m2[{i}][{j}]"))
+            if diagonal:
+                sites.append((written, i, tensor[i, i], f"bodies.{body}.inertia_kg_m2[{i}]"))
+    return sites
+
+
+def _in_place(text: str, doc, pars, values, name: str):
+    """(the edited text, changes), or None when some value cannot be edited in place."""
+    from mountopt.design_file import PLAIN, _apply_edits, _changed, _fmt, _token
+
+    lines = text.splitlines(keepends=True)
+    sites = _scalar_sites(doc, pars, values)
+    if sites is None:
+        return None
+    edits, changes = [], []
+    for container, where, new, label in sites:
+        old = container[where]
+        if not _changed(old, new):
+            continue
+        ln, col = container.lc.item(where) if isinstance(where, int) else \
+            container.lc.value(where)
+        span = _token(lines, ln, col)
+        if span is None:
+            return None
+        edits.append((ln, *span, _fmt(new)))
+        changes.append(f"{label}: {old} -> {_compact(new)}")
+    if "name" in doc:
+        ln, col = doc.lc.value("name")
+        span = _token(lines, ln, col, PLAIN)
+        if span is None:
+            return None
+        edits.append((ln, *span, name))
+    else:
+        ln, _ = doc.lc.key(next(iter(doc)))
+        edits.append((ln, 0, 0, f"name: {name}\n"))
+    return _apply_edits(text, edits), changes

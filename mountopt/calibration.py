@@ -76,7 +76,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     payload = {
         "problem": problem.name, "file": str(problem.path), "measured_file": meas.file,
         "status": status, "stop": fit.stop, "parameters": rows,
-        "pairs": _pairs(fit, meas), "residuals": _residuals(fit, meas),
+        "pairs": _pairs(problem, fit, meas), "residuals": _residuals(fit, meas),
         "correlation": {"names": [p.name for p in pars],
                         "matrix": _nan_to_none(ident.correlation)},
         "unidentifiable": unident, "fit": _fit_summary(fit, ident, meas),
@@ -212,10 +212,17 @@ def _null_directions(pars, values, ident) -> list[dict]:
     return out
 
 
-def _pairs(fit, meas) -> list[dict]:
+def _pairs(problem, fit, meas) -> list[dict]:
+    """Each measured mode's model mode (1-based, by frequency) with its frequency after the
+    fit and at the file's values (the same pairing)."""
+    from mountopt.model.calibration_parameters import apply
+    from mountopt.model.modal import solve_modes
+
     p = fit.pairing
+    start = solve_modes(apply(problem, fit.parameters, fit.start)).frequencies_hz
     return [{"measured": i, "measured_hz": m.frequency_hz, "model_mode": p.model[i] + 1,
-             "model_hz": float(fit.evaluation.paired_hz[i]), "by": p.by[i], "mac": p.mac[i]}
+             "model_hz": float(fit.evaluation.paired_hz[i]),
+             "start_hz": float(start[p.model[i]]), "by": p.by[i], "mac": p.mac[i]}
             for i, m in enumerate(meas.modes)]
 
 

@@ -29,6 +29,7 @@ COMMANDS = {
     "sweep": "scale rates from soft to hard (the paper's optimisation programme)",
     "pareto": "NVH vs durability front by the epsilon-constraint method",
     "robust": "Monte Carlo of a design over the declared production tolerances (yield)",
+    "calibrate": "fit rates, masses, inertia and points to measured modes (with stds)",
     "schema": "print the JSON schema of problem files",
     "serve": "the design-optimisation service: HTTP API, results page, job store, workers",
     "submit": "run a command on a problem through a `mountopt serve` server",

@@ -78,8 +78,10 @@ def results_dir(args, problem: Problem, *sub: str, outputs: tuple[str, ...] | No
 
 
 def _inputs(args) -> list[Path]:
-    """The files the command reads: the problem file and check's --design."""
-    return [Path(p) for p in (getattr(args, "file", None), getattr(args, "design", None))
+    """The files the command reads: the problem file, check's --design, calibrate's
+    --measured."""
+    return [Path(p) for p in (getattr(args, "file", None), getattr(args, "design", None),
+                              getattr(args, "measured", None))
             if p and Path(p).is_file()]
 
 

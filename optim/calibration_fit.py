@@ -150,9 +150,10 @@ def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *
                 runs.append(_run(model, rng.uniform(lo, hi)))
         best = int(np.argmin([r.cost for r in runs]))
         pairing = model.pair(runs[best].values)
-        if pairing.model == model.pairing.model:
+        same = pairing.model == model.pairing.model
+        model.pairing = pairing  # its MAC values at the optimum
+        if same:
             break
-        model.pairing = pairing
     run = runs[best]
     evaluation = model.evaluate(model.to_p(run.values))
     return CalibrationFit(pars, start, run.values, evaluation, model.pairing, model.sigma,
