@@ -62,10 +62,13 @@ class Parameter:
             return f"elements.{self.target}.rates_n_per_mm[{self.index[0]}]"
         if self.kind == "point":
             return f"elements.{self.target}.point_mm[{self.index[0]}]"
-        return {"mass": f"bodies.{self.target}.mass_kg",
-                "cg": f"bodies.{self.target}.cg_mm[{self.index[0]}]",
-                "inertia": f"bodies.{self.target}.inertia_kg_m2 (factor)"}.get(
-            self.kind, f"bodies.{self.target}.inertia_kg_m2[{self.index[0]}][{self.index[1]}]")
+        if self.kind == "mass":
+            return f"bodies.{self.target}.mass_kg"
+        if self.kind == "cg":
+            return f"bodies.{self.target}.cg_mm[{self.index[0]}]"
+        if self.kind == "inertia":
+            return f"bodies.{self.target}.inertia_kg_m2 (a factor on the whole tensor)"
+        return f"bodies.{self.target}.inertia_kg_m2[{self.index[0]}][{self.index[1]}]"
 
 
 def parameters(problem: Problem) -> tuple[Parameter, ...]:

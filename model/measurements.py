@@ -94,6 +94,13 @@ def measurements_from_dict(data, system: System, file: str = "<measured>") -> Me
         raise ProblemError(file, "modes", f"{len(spec.modes)} modes",
                            f"expected at most {system.n}: the model has {system.n} DOF "
                            f"({system.n} modes)")
+    given = [m.std_hz is not None for m in spec.modes]
+    if any(given) and not all(given):
+        i = given.index(False)
+        raise ProblemError(file, f"modes[{i}].std_hz", "(missing)",
+                           "expected std_hz for every mode or for none (without stds the "
+                           "modes are weighted by 1/frequency and the scatter is estimated "
+                           "from the residual)")
     modes = []
     for i, m in enumerate(spec.modes):
         shape = None

@@ -7,7 +7,8 @@ would and re-running the plain numpy modal analysis on it. Nothing here prints.
 
 Status: calibrated (converged, verified, every parameter determined), unidentifiable (some
 direction of the parameters changes no measured quantity: the values along it are the
-start's, not the data's), not_converged, not_verified.
+start's, not the data's), poor_fit (rms frequency error above 10 % after the fit: wrong unit,
+pairing or bounds), not_converged, not_verified.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     from mountopt.optim.identifiability import identifiability
 
     problem = as_problem(problem)
-    _check_options(starts, seed, tolerance_sigmas)
+    check_options(starts, seed, tolerance_sigmas)
     pars = parameters(problem)
     meas = _measurements(measured, problem)
     warnings = _before_fit(problem, pars, meas)
@@ -72,6 +73,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     warnings += _after_fit(meas, fit, unident)
     status = ("not_converged" if not fit.converged else
               "not_verified" if not verification["verified"] else
+              "poor_fit" if _rms_relative(meas, fit) > FAR_RELATIVE else
               "unidentifiable" if unident else "calibrated")
     payload = {
         "problem": problem.name, "file": str(problem.path), "measured_file": meas.file,
@@ -92,21 +94,24 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
 # ------------------------------------------------------------------------------ inputs
 
 
-def _check_options(starts, seed, sigmas) -> None:
+def check_options(starts, seed, sigmas, source: str = "(options)",
+                  name=lambda option: option) -> None:
+    """The fit's options, each named as the caller names it (`--starts` on the command
+    line)."""
     from mountopt import arguments
     from mountopt.model.problem import ProblemError
 
-    arguments.whole("starts", starts)
-    arguments.whole("seed", seed)
-    arguments.real("tolerance_sigmas", sigmas)
+    arguments.whole(name("starts"), starts, source=source)
+    arguments.whole(name("seed"), seed, source=source)
+    arguments.real(name("tolerance_sigmas"), sigmas, source=source)
     if not 0 <= starts <= MAX_STARTS:
-        raise ProblemError("(options)", "starts", starts,
+        raise ProblemError(source, name("starts"), starts,
                            f"expected a whole number from 0 to {MAX_STARTS}")
     if not 0 <= seed < 2**63:
-        raise ProblemError("(options)", "seed", seed, "expected a whole number from 0 to "
+        raise ProblemError(source, name("seed"), seed, "expected a whole number from 0 to "
                            "2^63 - 1")
     if not 0 < sigmas <= 10:
-        raise ProblemError("(options)", "tolerance_sigmas", sigmas,
+        raise ProblemError(source, name("tolerance_sigmas"), sigmas,
                            "expected a number of standard deviations above 0, at most 10")
 
 
@@ -317,8 +322,7 @@ def _calibrated_text(problem, pars, fit, meas, tol, sigmas) -> tuple[str, dict]:
 
 def _after_fit(meas, fit, unident) -> list[str]:
     out = []
-    rel = np.abs(fit.evaluation.paired_hz / meas.frequencies_hz - 1)
-    rms = float(np.sqrt(np.mean(rel**2)))
+    rms = _rms_relative(meas, fit)
     if rms > FAR_RELATIVE:
         out.append(f"{meas.file}: the model cannot get near the measured frequencies (rms "
                    f"error {100 * rms:.3g} % after the fit): check their unit (Hz), the "
@@ -327,6 +331,11 @@ def _after_fit(meas, fit, unident) -> list[str]:
         out.append("some parameter combinations are not determined by the measurements: see "
                    "`unidentifiable`")
     return out
+
+
+def _rms_relative(meas, fit) -> float:
+    rel = fit.evaluation.paired_hz / meas.frequencies_hz - 1
+    return float(np.sqrt(np.mean(rel**2)))
 
 
 def _nan_to_none(a) -> list:

@@ -77,6 +77,7 @@ def plot_frequencies(path: Path, payload: dict, start_hz: list[float], title: st
     err_after = 100 * (after / meas - 1)
     ax2.bar(idx - 0.2, err_start, 0.4, color="C1", label="start")
     ax2.bar(idx + 0.2, err_after, 0.4, color="C0", label="calibrated")
+    ax2.plot(idx + 0.2, err_after, "x", color="C0", ms=7)  # visible where the bar is ~0
     stds = [r["std_hz"] for r in payload["residuals"]]
     if all(s is not None for s in stds):
         band = 100 * np.array(stds) / meas

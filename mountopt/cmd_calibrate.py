@@ -5,8 +5,8 @@ Writes OUT/<problem-name>/calibrate/: calibration.json (the --json payload), cal
 (FILE with only the calibrated values changed, comments kept, a header saying so; with
 --posterior-tolerances its `tolerances:` carries the posterior), report.txt (the tables),
 frequencies.png (measured vs model, before and after) and mac.png (when shapes are measured).
-Exit codes: 0 calibrated, 1 not calibrated (not converged, not verified, or some parameter
-combination the measurements cannot determine), 2 invalid input.
+Exit codes: 0 calibrated, 1 not calibrated (not converged, not verified, a poor fit, or some
+parameter combination the measurements cannot determine), 2 invalid input.
 """
 
 from __future__ import annotations
@@ -47,9 +47,11 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from mountopt.calibration import calibration
+    from mountopt.calibration import calibration, check_options
 
     problem = load(args)
+    check_options(args.starts, args.seed, args.tolerance_sigmas, "(command line)",
+                  lambda option: f"--{option.replace('_', '-')}")
     folder = results_dir(args, problem, "calibrate", outputs=OUTPUTS)
     result = calibration(problem, args.measured, starts=args.starts, seed=args.seed,
                          posterior_tolerances=args.posterior_tolerances,

@@ -137,29 +137,42 @@ class Model:
 def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *,
         starts: int = 8, seed: int = 0) -> CalibrationFit:
     """The best fit of `pars` to `measured` (see the module doc); `starts` further starts at
-    most, drawn with `seed`, when the fit from the file's values leaves a residual."""
+    most, drawn with `seed`, when the fit from the file's values leaves a residual. Each start
+    pairs the modes afresh (by MAC where shapes are measured, at the start's values)."""
     model = Model(problem, pars, measured)
     start = np.array([p.start for p in pars])
-    model.pairing = model.pair(start)
-    for _ in range(PAIRING_ROUNDS):
-        runs = [_run(model, model.to_p(start))]
-        if not _small(model, runs[0]):
-            lo, hi = model.bounds_p()
-            rng = np.random.default_rng(seed)
-            for _k in range(starts):
-                runs.append(_run(model, rng.uniform(lo, hi)))
-        best = int(np.argmin([r.cost for r in runs]))
-        pairing = model.pair(runs[best].values)
-        same = pairing.model == model.pairing.model
-        model.pairing = pairing  # its MAC values at the optimum
-        if same:
-            break
-    run = runs[best]
+    results = [_paired_run(model, start)]
+    if not _small(model, results[0][0]):
+        lo, hi = model.bounds_p()
+        rng = np.random.default_rng(seed)
+        for _k in range(starts):
+            results.append(_paired_run(model, model.to_theta(rng.uniform(lo, hi))))
+    runs = tuple(r for r, _ in results)
+    best = int(np.argmin([r.cost for r in runs]))
+    run, model.pairing = results[best]
     evaluation = model.evaluate(model.to_p(run.values))
     return CalibrationFit(pars, start, run.values, evaluation, model.pairing, model.sigma,
-                          model.stds_given, tuple(runs), best, run.status > 0,
+                          model.stds_given, runs, best, run.status > 0,
                           STOP_REASONS.get(run.status, f"least_squares status {run.status}"),
                           _small(model, run))
+
+
+def _paired_run(model: Model, theta0: np.ndarray) -> tuple[FitRun, Pairing]:
+    """A fit from theta0 with the modes paired there; paired again at its optimum (and the
+    fit repeated from there) while the pairing changes, a few rounds at most. Returns the run
+    and the pairing at its optimum (its MAC values there)."""
+    model.pairing = model.pair(theta0)
+    p0 = model.to_p(theta0)
+    for _ in range(PAIRING_ROUNDS):
+        run = _run(model, p0)
+        pairing = model.pair(run.values)
+        same = pairing.model == model.pairing.model
+        model.pairing = pairing
+        if same:
+            break
+        p0 = model.to_p(run.values)
+    run = FitRun(theta0, run.values, run.cost, run.status, run.evaluations)
+    return run, model.pairing
 
 
 def _run(model: Model, p0: np.ndarray) -> FitRun:

@@ -1,0 +1,413 @@
+"""`mountopt calibrate` and `mountopt.calibrate`: model updating to measured modes.
+
+Every "measured" frequency here is an independent computation: the shipped problem file with
+rates (or a mass, a point) changed by known factors in its data, solved by model.modal —
+not through calibrate's own parameter mapping (model.calibration_parameters.apply).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import from_dict
+
+import mountopt
+from mountopt.cli import main
+
+PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "nvhteam_6dof.yaml"
+# the issue's factors: three rates changed by known amounts
+FACTORS = {("mount_1", 2): 1.35, ("mount_2", 0): 0.7, ("mount_3", 1): 1.2}
+NAMES = {("mount_1", 2): "mount_1.w", ("mount_2", 0): "mount_2.u", ("mount_3", 1): "mount_3.v"}
+RATE_PARAMETERS = """
+# what the test may move (appended to the shipped file)
+calibration:
+  parameters:
+    - {element: mount_1, axis: w, lower_n_per_mm: 30, upper_n_per_mm: 400}  # the big one
+    - {element: mount_2, axis: u, lower_n_per_mm: 30, upper_n_per_mm: 400}
+    - {element: mount_3, axis: v, lower_n_per_mm: 30, upper_n_per_mm: 400}
+"""
+
+
+def _raw() -> dict:
+    return yaml.safe_load(PROBLEM.read_text())
+
+
+def _true_modes(changes=FACTORS, mass_factor=1.0, point=None):
+    """Modes of the shipped file with rates × factors (and its mass, a point, changed)."""
+    raw = _raw()
+    for (element, axis), factor in changes.items():
+        raw["elements"][element]["rates_n_per_mm"][axis] *= factor
+    raw["bodies"]["engine"]["mass_kg"] *= mass_factor
+    if point is not None:
+        element, coord, value = point
+        raw["elements"][element]["point_mm"][coord] = value
+    return solve_modes(from_dict(raw, "truth").system)
+
+
+def _true_rates() -> dict[str, float]:
+    raw = _raw()
+    return {NAMES[key]: raw["elements"][key[0]]["rates_n_per_mm"][key[1]] * f
+            for key, f in FACTORS.items()}
+
+
+@pytest.fixture
+def problem_file(tmp_path) -> Path:
+    path = tmp_path / "car.yaml"
+    path.write_text(PROBLEM.read_text() + RATE_PARAMETERS)
+    return path
+
+
+def _measured(freqs, std_fraction=None, shapes=None) -> dict:
+    modes = []
+    for j, f in enumerate(freqs):
+        entry = {"frequency_hz": float(f)}
+        if std_fraction is not None:
+            entry["std_hz"] = float(std_fraction * f)
+        if shapes is not None:
+            entry["shape"] = shapes[j]
+        modes.append(entry)
+    return {"modes": modes}
+
+
+def _write(path: Path, data) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+# --------------------------------------------------------------------- the issue's "done when"
+
+
+def test_noise_free_rates_are_recovered_with_stds_and_the_file_reproduces_them(
+        problem_file, tmp_path, capsys):
+    truth = _true_modes().frequencies_hz
+    measured = _write(tmp_path / "m.yaml", _measured(truth, std_fraction=0.005))
+    out = tmp_path / "out"
+    code = main(["calibrate", str(problem_file), "--measured", str(measured), "--json",
+                 "--out", str(out), "--no-plots"])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 0, payload["warnings"]
+    assert payload["status"] == "calibrated"
+    values = {p["name"]: p for p in payload["parameters"]}
+    for name, true in _true_rates().items():
+        assert values[name]["value"] == pytest.approx(true, rel=1e-4)
+        assert values[name]["std"] is not None and values[name]["std"] > 0
+        assert values[name]["unit"] == "N/mm"
+    assert payload["verification"]["verified"]
+    # the written file, as the user runs it: `mountopt modes calibrated.yaml`
+    calibrated = out / "nvhteam_6dof" / "calibrate" / "calibrated.yaml"
+    assert main(["modes", str(calibrated), "--json", "--out", str(tmp_path / "o2"),
+                 "--no-plots"]) == 0
+    modes = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose([m["frequency_hz"] for m in modes["modes"]], truth, rtol=1e-5)
+
+
+def test_calibrated_yaml_keeps_the_users_file_except_the_calibrated_values(
+        problem_file, tmp_path):
+    truth = _true_modes().frequencies_hz
+    measured = _write(tmp_path / "m.yaml", _measured(truth, std_fraction=0.005))
+    assert main(["calibrate", str(problem_file), "--measured", str(measured),
+                 "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    written = (tmp_path / "out" / "nvhteam_6dof" / "calibrate" / "calibrated.yaml").read_text()
+    header, _, body = written.partition("\n\n")
+    assert header.startswith("# Calibrated by `mountopt calibrate`")
+    old, new = problem_file.read_text().splitlines(), body.splitlines()
+    assert len(old) == len(new)  # edited in place: the layout stays line by line
+    changed = [(a, b) for a, b in zip(old, new, strict=True) if a != b]
+    assert [b.strip() for _a, b in changed] == [
+        "name: nvhteam_6dof_calibrated", "rates_n_per_mm: [91, 200, 209.25]",
+        "rates_n_per_mm: [102.9, 61, 140]", "rates_n_per_mm: [80, 187.2, 150]"]
+    assert "# the big one" in body  # the user's comments stay
+
+
+def test_with_one_percent_noise_the_true_rates_lie_within_three_std(problem_file):
+    # the issue's check on one seeded draw of 1 % noise (seed 0, the first tried)
+    truth, true_rates = _true_modes().frequencies_hz, _true_rates()
+    noisy = truth * (1 + 0.01 * np.random.default_rng(0).standard_normal(len(truth)))
+    result = mountopt.calibrate(mountopt.load(problem_file), _measured(noisy, 0.01))
+    assert result.status == "calibrated"
+    for p in result.parameters:
+        assert abs(p["value"] - true_rates[p["name"]]) <= 3 * p["std"], p
+
+
+def test_the_stds_match_the_scatter_over_many_noisy_tests(problem_file):
+    """Over 40 seeded draws of 1 % noise, the errors / std behave as a standard normal: about
+    68 % within one std and nearly all within three. (A single draw can fail 3 std: one draw
+    here puts a 3.3 % error on one frequency, and the least-squares estimate, whose cost 5.8
+    is below the truth's 19.1, lies 3.4 std from it; that is the data, not the fit.)"""
+    problem = mountopt.load(problem_file)
+    truth, true_rates = _true_modes().frequencies_hz, _true_rates()
+    rng = np.random.default_rng(20261222)
+    z = []
+    for _trial in range(40):
+        noisy = truth * (1 + 0.01 * rng.standard_normal(len(truth)))
+        result = mountopt.calibrate(problem, _measured(noisy, std_fraction=0.01), starts=2)
+        z += [(p["value"] - true_rates[p["name"]]) / p["std"] for p in result.parameters]
+    z = np.abs(np.array(z))
+    # 120 checks: binomial sd of the 1-std fraction ≈ 0.043; 3 std: 0.3 % expected outside
+    assert 0.55 <= np.mean(z <= 1) <= 0.81, np.mean(z <= 1)
+    assert np.mean(z <= 3) >= 0.97, np.sort(z)[-5:]
+
+
+def test_mass_and_all_rates_together_are_reported_unidentifiable(tmp_path):
+    raw = _raw()
+    params = [{"body": "engine", "quantity": "mass", "lower_kg": 60, "upper_kg": 250},
+              {"body": "engine", "quantity": "inertia", "lower": 0.5, "upper": 2.0}]
+    params += [{"element": e, "axis": a, "lower_n_per_mm": 20, "upper_n_per_mm": 600}
+               for e in ("mount_1", "mount_2", "mount_3") for a in "uvw"]
+    raw["calibration"] = {"parameters": params}
+    measured = _measured(_true_modes().frequencies_hz, std_fraction=0.005)
+    result = mountopt.calibrate(mountopt.load(raw, "car.yaml"), measured, starts=0)
+    assert result.status == "unidentifiable"
+    scale = [u for u in result.unidentifiable if u["kind"] == "common_scale"]
+    assert len(scale) == 1
+    # the direction: every ln-parameter by the same amount, 1/√11 each
+    np.testing.assert_allclose(list(scale[0]["direction"].values()), 1 / np.sqrt(11),
+                               rtol=1e-3)
+    assert set(scale[0]["direction"]) == {"engine.mass", "engine.inertia"} | {
+        f"{e}.{a}" for e in ("mount_1", "mount_2", "mount_3") for a in "uvw"}
+    assert any("underdetermined" in w for w in result.warnings)  # 11 parameters, 6 modes
+    assert all(p["std"] is None for p in result.parameters)
+
+
+def test_mass_with_some_rates_fixed_is_not_called_confounded():
+    # negative control: with the inertia fixed, mass and rates do not scale together
+    raw = _raw()
+    raw["calibration"] = {"parameters": [
+        {"body": "engine", "quantity": "mass", "lower_kg": 60, "upper_kg": 250},
+        {"element": "mount_1", "axis": "w", "lower_n_per_mm": 30, "upper_n_per_mm": 400}]}
+    truth = _true_modes({("mount_1", 2): 1.2}, mass_factor=1.1).frequencies_hz
+    result = mountopt.calibrate(mountopt.load(raw, "car.yaml"), _measured(truth, 0.005))
+    assert result.status == "calibrated"
+    assert result.unidentifiable == []
+    assert result.values["engine.mass"] == pytest.approx(1.1 * 122.922, rel=1e-6)
+    assert result.values["mount_1.w"] == pytest.approx(1.2 * 155, rel=1e-6)
+
+
+def test_a_point_coordinate_and_the_mass_are_recovered_and_written(tmp_path, capsys):
+    raw = _raw()
+    raw["calibration"] = {"parameters": [
+        {"element": "mount_2", "point": "z", "lower_mm": 0, "upper_mm": 120},
+        {"body": "engine", "quantity": "mass", "lower_kg": 100, "upper_kg": 150}]}
+    path = tmp_path / "car.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    truth = _true_modes({}, mass_factor=0.95, point=("mount_2", 2, 80.0)).frequencies_hz
+    measured = _write(tmp_path / "m.yaml", _measured(truth))  # no stds: relative weights
+    assert main(["calibrate", str(path), "--measured", str(measured), "--json", "--out",
+                 str(tmp_path / "out"), "--no-plots"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    values = {p["name"]: p["value"] for p in payload["parameters"]}
+    assert values["mount_2.point_z"] == pytest.approx(80.0, rel=1e-6)
+    assert values["engine.mass"] == pytest.approx(0.95 * 122.922, rel=1e-6)
+    assert payload["fit"]["scale_source"] == "residual"
+    written = yaml.safe_load((tmp_path / "out" / "nvhteam_6dof" / "calibrate" /
+                              "calibrated.yaml").read_text())
+    assert written["elements"]["mount_2"]["point_mm"][2] == pytest.approx(80.0, abs=1e-6)
+    assert written["bodies"]["engine"]["mass_kg"] == pytest.approx(0.95 * 122.922, abs=1e-6)
+
+
+# --------------------------------------------------------------------------- derivatives
+
+
+def test_the_jacobian_is_the_derivative_of_the_residuals():
+    """Every kind of parameter: the exact Jacobian against central differences."""
+    from mountopt.model.calibration_parameters import parameters
+    from mountopt.model.measurements import measurements_from_dict
+    from mountopt.optim.calibration_fit import Model
+
+    raw = _raw()
+    raw["bodies"]["engine"]["inertia_convention"] = "products"  # the sign of an entry too
+    raw["bodies"]["engine"]["inertia_kg_m2"] = [[5.163, -0.301, 0.368], [-0.301, 3.458, -0.222],
+                                               [0.368, -0.222, 4.431]]
+    raw["calibration"] = {"parameters": [
+        {"element": "mount_1", "axis": "w", "lower_n_per_mm": 30, "upper_n_per_mm": 400},
+        {"element": "mount_3", "point": "x", "lower_mm": -1100, "upper_mm": -900},
+        {"body": "engine", "quantity": "cg_y", "lower_mm": -200, "upper_mm": -100},
+        {"body": "engine", "quantity": "mass", "lower_kg": 100, "upper_kg": 150},
+        {"body": "engine", "quantity": "inertia", "lower": 0.5, "upper": 2},
+        {"body": "engine", "quantity": "inertia_yy", "lower_kg_m2": 2, "upper_kg_m2": 5},
+        {"body": "engine", "quantity": "inertia_xz", "lower_kg_m2": -1, "upper_kg_m2": 1,
+         "prior": {"mean": 0.3, "std": 0.1}}]}
+    problem = from_dict(raw, "car.yaml")
+    pars = parameters(problem)
+    meas = measurements_from_dict(_measured(_true_modes().frequencies_hz, 0.01),
+                                  problem.system)
+    model = Model(problem, pars, meas)
+    p0 = model.to_p([p.start for p in pars]) + 0.01
+    model.pairing = model.pair(model.to_theta(p0))
+    jac = model.evaluate(p0).jacobian
+    h = 1e-6
+    for k in range(len(pars)):
+        step = np.zeros(len(pars))
+        step[k] = h
+        fd = (model.evaluate(p0 + step).residuals - model.evaluate(p0 - step).residuals) / (2 * h)
+        np.testing.assert_allclose(jac[:, k], fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max(),
+                                   err_msg=pars[k].name)
+
+
+# ------------------------------------------------------------------------- pairing, inputs
+
+
+def test_shapes_pair_shuffled_modes_by_mac(problem_file, tmp_path):
+    modes = _true_modes()
+    shapes = [{lab: float(modes.shapes[i, j]) for i, lab in enumerate(modes.dof_labels)}
+              for j in range(6)]
+    order = [3, 0, 5, 1, 4, 2]
+    measured = {"modes": [{"frequency_hz": float(modes.frequencies_hz[j]), "std_hz": 0.05,
+                           "shape": shapes[j]} for j in order]}
+    result = mountopt.calibrate(mountopt.load(problem_file), measured)
+    assert [p["model_mode"] - 1 for p in result.pairs] == order
+    assert all(p["by"] == "mac" and p["mac"] == pytest.approx(1.0, abs=1e-9)
+               for p in result.pairs)
+    assert result.status == "calibrated"
+    for name, true in _true_rates().items():
+        assert result.values[name] == pytest.approx(true, rel=1e-4)
+
+
+def test_mac_plot_and_report_are_written(problem_file, tmp_path):
+    modes = _true_modes()
+    measured = {"modes": [{"frequency_hz": float(modes.frequencies_hz[j]), "std_hz": 0.05,
+                           "shape": {"engine.z": float(modes.shapes[2, j]),
+                                     "engine.rx": float(modes.shapes[3, j])}}
+                          for j in range(6)]}
+    _write(tmp_path / "m.yaml", measured)
+    assert main(["calibrate", str(problem_file), "--measured", str(tmp_path / "m.yaml"),
+                 "--out", str(tmp_path / "out")]) == 0
+    folder = tmp_path / "out" / "nvhteam_6dof" / "calibrate"
+    for name in ("calibration.json", "calibrated.yaml", "report.txt", "frequencies.png",
+                 "mac.png"):
+        assert (folder / name).stat().st_size > 0, name
+    assert "f meas Hz" in (folder / "report.txt").read_text()
+
+
+def test_csv_measurements(problem_file, tmp_path):
+    truth = _true_modes().frequencies_hz
+    csv = tmp_path / "m.csv"
+    rows = "".join(f"{float(f)!r},{0.01 * float(f)!r}\n" for f in truth)
+    csv.write_text("frequency_hz,std_hz\n" + rows)
+    result = mountopt.calibrate(problem_file, csv)
+    for name, true in _true_rates().items():
+        assert result.values[name] == pytest.approx(true, rel=1e-4)
+
+
+def test_posterior_tolerances_are_what_robust_reads(problem_file, tmp_path):
+    truth = _true_modes().frequencies_hz
+    result = mountopt.calibrate(mountopt.load(problem_file), _measured(truth, 0.01),
+                                posterior_tolerances=True, tolerance_sigmas=2.0)
+    written = tmp_path / "calibrated.yaml"
+    written.write_text(result.calibrated_yaml)
+    tol = mountopt.load(written).tolerances.to_dict()["rates_percent"]
+    assert set(tol) == set(NAMES.values())
+    for p in result.parameters:
+        assert tol[p["name"]] == pytest.approx(2 * p["std_percent"], rel=1e-6)
+
+
+def test_fewer_modes_than_parameters_warns_underdetermined(problem_file):
+    truth = _true_modes().frequencies_hz[:2]
+    result = mountopt.calibrate(mountopt.load(problem_file), _measured(truth, 0.01), starts=0)
+    assert any("underdetermined" in w for w in result.warnings)
+    assert result.status == "unidentifiable"
+    assert result.unidentifiable and result.unidentifiable[0]["kind"] == "null_direction"
+
+
+def test_frequencies_in_rad_per_s_are_warned_about(problem_file, capsys, tmp_path):
+    truth = 2 * np.pi * _true_modes().frequencies_hz
+    measured = _write(tmp_path / "m.yaml", _measured(truth, 0.01))
+    code = main(["calibrate", str(problem_file), "--measured", str(measured), "--out",
+                 str(tmp_path / "out"), "--no-plots", "--starts", "1"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "rad/s" in err and "cannot get near" in err
+
+
+def _calibrate_error(tmp_path, capsys, problem_text: str, measured) -> str:
+    problem = tmp_path / "p.yaml"
+    problem.write_text(problem_text)
+    m = tmp_path / "m.yaml"
+    m.write_text(measured if isinstance(measured, str) else yaml.safe_dump(measured))
+    code = main(["calibrate", str(problem), "--measured", str(m), "--out",
+                 str(tmp_path / "out"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    return err
+
+
+GOOD_MEASURED = {"modes": [{"frequency_hz": 7.5}, {"frequency_hz": 8.0}, {"frequency_hz": 9.4},
+                           {"frequency_hz": 12.0}]}
+
+
+@pytest.mark.parametrize("parameters, expected", [
+    ("- {element: mount_9, axis: w, lower_n_per_mm: 30, upper_n_per_mm: 400}",
+     ["calibration.parameters[0].element", "'mount_9'", "mount_1, mount_2, mount_3"]),
+    ("- {element: mount_1, axis: q, lower_n_per_mm: 30, upper_n_per_mm: 400}",
+     ["calibration.parameters[0].axis", "'q'", "'u', 'v' or 'w'"]),
+    ("- {element: mount_1, axis: w, lower_mm: 30, upper_mm: 400}",
+     ["calibration.parameters[0]", "lower_n_per_mm and upper_n_per_mm"]),
+    ("- {element: mount_1, axis: w, lower_n_per_mm: 200, upper_n_per_mm: 400}",
+     ["calibration.parameters[0]", "mount_1.w", "155", "outside the bounds"]),
+    ("- {body: chassis, quantity: mass, lower_kg: 1, upper_kg: 400}",
+     ["calibration.parameters[0].body", "'chassis'", "engine"]),
+])
+def test_bad_parameters_name_the_entry(tmp_path, capsys, parameters, expected):
+    text = PROBLEM.read_text() + "calibration:\n  parameters:\n    " + parameters + "\n"
+    err = _calibrate_error(tmp_path, capsys, text, GOOD_MEASURED)
+    for part in expected:
+        assert part in err, err
+
+
+@pytest.mark.parametrize("measured, expected", [
+    ("modes:\n  - {frequency_hz: 7.5}\n  - {frequency_hz: .nan}\n",
+     ["m.yaml", "modes[1].frequency_hz", "finite number"]),
+    ("modes:\n  - {frequency_hz: 7.5}\n  - {frequency_hz: 8}\n  - {frequency_hz: -9.4}\n",
+     ["modes[2].frequency_hz", "-9.4", "greater than 0"]),
+    ("modes:\n  - {frequency_hz: 7.5, std_hz: 0.1}\n  - {frequency_hz: 8}\n",
+     ["modes[1].std_hz", "every mode or for none"]),
+    ("modes:\n  - {frequency_hz: 7.5, shape: {engine.q: 1}}\n",
+     ["modes[0].shape.engine.q", "engine.x"]),
+    ("modes:\n  - {frequency_hz: 7.5}\nfrf:\n  - {rpm: 800}\n", ["frf", "not supported"]),
+    ("modes:\n  - {frequency: 7.5}\n", ["modes[0].frequency", "unknown key",
+                                        "did you mean 'frequency_hz'"]),
+    ("modes: []\n", ["modes", "at least one"]),
+])
+def test_bad_measurements_name_the_entry(tmp_path, capsys, measured, expected):
+    err = _calibrate_error(tmp_path, capsys, PROBLEM.read_text() + RATE_PARAMETERS, measured)
+    for part in expected:
+        assert part in err, err
+
+
+def test_a_problem_without_a_calibration_section_is_an_input_error(tmp_path, capsys):
+    err = _calibrate_error(tmp_path, capsys, PROBLEM.read_text(), GOOD_MEASURED)
+    assert "calibration" in err and "parameters" in err
+
+
+def test_bad_options_name_the_option(problem_file, tmp_path, capsys):
+    m = _write(tmp_path / "m.yaml", GOOD_MEASURED)
+    code = main(["calibrate", str(problem_file), "--measured", str(m), "--starts", "-1",
+                 "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert "--starts" in capsys.readouterr().err
+
+
+def test_the_schema_documents_calibration(capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    props = schema["$defs"]["CalibrationParameterSpec"]["properties"]
+    for key in ("element", "axis", "point", "body", "quantity", "lower_n_per_mm", "lower_kg",
+                "prior"):
+        assert key in props
+
+
+def test_result_round_trips_through_to_dict(problem_file):
+    result = mountopt.calibrate(problem_file, _measured(_true_modes().frequencies_hz, 0.01))
+    payload = result.to_dict()
+    assert "calibrated_yaml" not in payload
+    assert json.loads(json.dumps(payload)) == payload
+    back = mountopt.CalibrationResult.from_dict(copy.deepcopy(payload))
+    assert back.to_dict() == payload
+    assert set(payload["parameters"][0]) >= {"name", "value", "start", "std", "unit"}
