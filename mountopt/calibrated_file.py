@@ -143,12 +143,12 @@ def calibrated_file(problem, pars, values, header: str, tolerances: dict | None 
                 extra = CommentedMapFactory()
                 changes += _write_tolerances(extra, tolerances)
                 body = body.rstrip("\n") + "\n\n" + _dump(y, extra)
-            expected = y.load(text)
+            expected = _plain(doc)
             _write_values(expected, pars, values)
             expected["name"] = name
             if tolerances:
                 _write_tolerances(expected, tolerances)
-            if _plain(y.load(body)) != _plain(expected):
+            if _plain(_read(body)) != _plain(expected):
                 body = None  # the edit missed: the round trip is the safe path
     if body is None:
         if doc is None:
@@ -166,6 +166,13 @@ def calibrated_file(problem, pars, values, header: str, tolerances: dict | None 
              for w in textwrap.wrap(ln, HEADER_WIDTH)] + [f"Changed from {path}:"]
     lines += [f"  {c}" for c in changes]
     return "\n".join(_comment(ln) for ln in lines) + "\n\n" + body, changes
+
+
+def _read(text: str):
+    """The data of a YAML text (libyaml's fast reader: only the values are compared)."""
+    from mountopt.model.problem import parse_yaml
+
+    return parse_yaml(text, "calibrated.yaml")
 
 
 def CommentedMapFactory():  # noqa: N802 - a ruamel mapping, made where ruamel is imported
