@@ -48,13 +48,16 @@ class Client:
 
     def submit(self, problem: Path | str | dict, command: str = "modes",
                options: list[str] | dict | None = None, *, design: Path | str | dict | None = None,
-               time_limit_s: float | None = None, idempotency_key: str | None = None) -> dict:
-        """Queue a job; `problem` is a file (Path), YAML text (str) or a dict. Returns the
-        job (id, status, links)."""
+               measured: Path | str | dict | None = None, time_limit_s: float | None = None,
+               idempotency_key: str | None = None) -> dict:
+        """Queue a job; `problem` is a file (Path), YAML text (str) or a dict; `design` (check,
+        robust) and `measured` (calibrate) likewise. Returns the job (id, status, links)."""
         body: dict[str, Any] = {"problem": _problem(problem), "command": command,
                                 "options": options or []}
         if design is not None:
             body["design"] = _problem(design)
+        if measured is not None:
+            body["measured"] = _problem(measured)
         if time_limit_s is not None:
             body["time_limit_s"] = time_limit_s
         headers = {"Idempotency-Key": idempotency_key} if idempotency_key else {}

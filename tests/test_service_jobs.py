@@ -189,3 +189,41 @@ def test_fuzz_every_bad_request_is_a_4xx_with_a_message(server):
         assert http.get("/healthz").json()["status"] == "ok"
         job = wait_final(http, jid, timeout_s=120)
         assert job["status"] == "succeeded"
+
+
+def _calibration_problem() -> tuple[str, dict]:
+    """Dataset A with one rate to calibrate, and its modes with that rate × 1.2 (computed
+    here by the plain model: the measurements)."""
+    from mountopt.model.modal import solve_modes
+    from mountopt.model.problem import from_dict
+
+    text = (PAPER.parent / "nvhteam_6dof.yaml").read_text() + (
+        "calibration:\n  parameters:\n    - {element: mount_1, axis: w, lower_n_per_mm: 30, "
+        "upper_n_per_mm: 400}\n")
+    raw = yaml.safe_load(text)
+    raw["elements"]["mount_1"]["rates_n_per_mm"][2] *= 1.2
+    f = solve_modes(from_dict(raw, "truth").system).frequencies_hz
+    return text, {"modes": [{"frequency_hz": float(x), "std_hz": 0.01 * float(x)} for x in f]}
+
+
+def test_calibrate_is_a_job_command(server, tmp_path):
+    text, measured = _calibration_problem()
+    with Client(server.url) as c:
+        job = c.wait(c.submit(text, "calibrate", ["--no-plots"], measured=measured)["id"],
+                     timeout=120)
+        assert job["status"] == "succeeded" and job["exit_code"] == 0, job
+        result = c.result(job["id"])
+        assert result["parameters"][0]["value"] == pytest.approx(155 * 1.2, rel=1e-6)
+        names = {f["name"] for f in c.files(job["id"])}
+        assert "calibrate/calibrated.yaml" in names
+        # a bad measurement is refused before a job exists, naming the entry
+        measured["modes"][1]["frequency_hz"] = -3
+        with pytest.raises(ServiceError) as exc:
+            c.submit(text, "calibrate", measured=measured)
+        assert exc.value.status == 422 and "modes[1].frequency_hz" in str(exc.value)
+        with pytest.raises(ServiceError) as exc:
+            c.submit(text, "calibrate")
+        assert exc.value.status == 422 and "measured" in str(exc.value)
+        with pytest.raises(ServiceError) as exc:
+            c.submit(text, "modes", measured={"modes": [{"frequency_hz": 7}]})
+        assert exc.value.status == 422 and "only calibrate" in str(exc.value)

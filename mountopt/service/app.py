@@ -176,8 +176,11 @@ def create_app(settings: Settings) -> FastAPI:
         if body.design is not None:
             inputs[jobspec.DESIGN_NAME] = jobspec.problem_text(body.design)
             jobspec.check_problem(inputs[jobspec.DESIGN_NAME], jobspec.DESIGN_NAME)
+        if body.measured is not None:
+            inputs[jobspec.MEASURED_NAME] = jobspec.problem_text(body.measured)
+            jobspec.check_measured(inputs[jobspec.MEASURED_NAME], problem)
         argv = jobspec.options_argv(body.command, body.options, body.design is not None,
-                                    problem)
+                                    problem, body.measured is not None)
         limit = min(body.time_limit_s or settings.time_limit_s, settings.time_limit_s)
         digest = hashlib.sha256(json.dumps(raw, sort_keys=True).encode()).hexdigest()
         try:

@@ -9,14 +9,17 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto", "robust")
+COMMANDS = ("modes", "respond", "check", "solve", "compare", "sweep", "pareto", "robust",
+            "calibrate")
 DESIGN_COMMANDS = ("check", "robust")  # the commands that take a `design` (their --design)
 PROBLEM_NAME = "problem.yaml"  # how messages name the submitted problem
 DESIGN_NAME = "design.yaml"
+MEASURED_NAME = "measured.yaml"  # calibrate's measurements (its --measured)
 # set by the service (each job has its own folder and answers in JSON), or not options at all
 _RESERVED = {"--out": "the service gives each job its own folder",
              "--json": "the service always runs commands with --json",
              "--design": "send check's or robust's design as the request's `design` field",
+             "--measured": "send calibrate's measurements as the request's `measured` field",
              "--help": "not an option of a job", "-h": "not an option of a job",
              "--version": "not an option of a job",
              "--dask-scheduler": "a job runs where the service runs it (no job names a host "
@@ -37,6 +40,9 @@ class JobRequest(BaseModel):
     design: Problem | None = Field(None, description="check and robust: the design "
                                    "(a problem file with changed design variables, e.g. a "
                                    "solve's design.yaml), YAML text or a JSON object")
+    measured: Problem | None = Field(None, description="calibrate: the measured modes "
+                                     "({modes: [{frequency_hz, std_hz?, shape?}]}), YAML text "
+                                     "or a JSON object")
     time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
                                        "seconds (at most the server's limit, the default)")
 
@@ -160,7 +166,7 @@ def _problem_error(e) -> dict:
 
 
 def options_argv(command: str, options: Options, has_design: bool,
-                 problem=None) -> list[str]:
+                 problem=None, has_measured: bool = False) -> list[str]:
     """The options as command-line arguments, parsed by the command's own parser (so the
     same rules and the same messages); check's design becomes `--design design.yaml`. With
     the problem, each option's value is checked as the command checks it before any work
@@ -178,6 +184,13 @@ def options_argv(command: str, options: Options, has_design: bool,
             raise RequestError(f"design: only {' and '.join(DESIGN_COMMANDS)} take a design, "
                                f"not `{command}`")
         argv += ["--design", DESIGN_NAME]
+    if command == "calibrate" and not has_measured:
+        raise RequestError("measured: calibrate needs the request's `measured` field (the "
+                           "measured modes: {modes: [{frequency_hz, std_hz?, shape?}]})")
+    if has_measured and command != "calibrate":
+        raise RequestError(f"measured: only calibrate takes measurements, not `{command}`")
+    if has_measured:
+        argv += ["--measured", MEASURED_NAME]
     ns, module = _parse(command, argv)
     if problem is not None:
         _check_values(module, ns, problem)
@@ -243,7 +256,23 @@ def _parse(command: str, argv: list[str]) -> tuple:
         raise RequestError("options: not accepted") from None
     # the service's own paths, however the options were spelled
     if ns.out != "results" or getattr(ns, "design", None) not in (None, DESIGN_NAME) \
+            or getattr(ns, "measured", None) not in (None, MEASURED_NAME) \
             or getattr(ns, "json", False):
         raise RequestError("options: the job's files and output are set by the service "
-                           "(--out, --json, --design are not options of a job)")
+                           "(--out, --json, --design, --measured are not options of a job)")
     return ns, module
+
+
+def check_measured(text: str, problem) -> None:
+    """calibrate's measurements validated as the command validates its --measured file."""
+    from mountopt.model.measurements import measurements_from_dict
+    from mountopt.model.problem import ProblemError, ProblemErrors, parse_yaml
+
+    try:
+        measurements_from_dict(parse_yaml(text, MEASURED_NAME), problem.system, MEASURED_NAME)
+    except ProblemErrors as exc:
+        errors = [{"path": f"measured.{e.path}", "message": str(e)} for e in exc.errors]
+        raise RequestError(str(exc.errors[0]), errors) from None
+    except ProblemError as exc:
+        raise RequestError(str(exc), [{"path": f"measured.{exc.path}",
+                                       "message": str(exc)}]) from None

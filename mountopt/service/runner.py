@@ -136,12 +136,13 @@ def cap_native_output(job_dir: Path) -> None:
 
 
 def _with_input_paths(options: list[str], inp: Path) -> list[str]:
-    """Options that name an input file (check's --design) carry the file's name in the job's
-    input folder; the path is made here, never taken from the request."""
+    """Options that name an input file (check's --design, calibrate's --measured) carry the
+    file's name in the job's input folder; the path is made here, never taken from the
+    request."""
     out, it = [], iter(options)
     for opt in it:
         out.append(opt)
-        if opt == "--design":
+        if opt in ("--design", "--measured"):
             out.append(str(inp / Path(next(it)).name))
     return out
 
