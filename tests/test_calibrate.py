@@ -411,3 +411,18 @@ def test_result_round_trips_through_to_dict(problem_file):
     back = mountopt.CalibrationResult.from_dict(copy.deepcopy(payload))
     assert back.to_dict() == payload
     assert set(payload["parameters"][0]) >= {"name", "value", "start", "std", "unit"}
+
+
+def test_the_readme_calibration_example_runs():
+    """The README's two YAML blocks (the parameters and M.yaml) as a user would paste them
+    into dataset A's file: they validate, name their parameters and run."""
+    readme = (PROBLEM.parents[1] / "README.md").read_text()
+    section = readme.split("### Calibration to test data")[1]
+    blocks = [b.split("```")[0] for b in section.split("```yaml\n")[1:3]]
+    problem = mountopt.load(PROBLEM.read_text() + blocks[0], "readme.yaml")
+    result = mountopt.calibrate(problem, yaml.safe_load(blocks[1]), starts=0)
+    assert [p["name"] for p in result.parameters] == [
+        "mount_1.w", "mount_2.point_z", "engine.mass", "engine.cg_x", "engine.inertia",
+        "engine.inertia_xz"]
+    assert result.pairs[0]["by"] == "mac" and result.pairs[1]["by"] == "order"
+    assert any("underdetermined" in w for w in result.warnings)  # 2 modes + 1 prior < 6
