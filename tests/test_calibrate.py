@@ -426,3 +426,39 @@ def test_the_readme_calibration_example_runs():
         "engine.inertia_xz"]
     assert result.pairs[0]["by"] == "mac" and result.pairs[1]["by"] == "order"
     assert any("underdetermined" in w for w in result.warnings)  # 2 modes + 1 prior < 6
+
+
+def test_inertia_entries_are_recovered_and_written_as_a_tensor(tmp_path, capsys):
+    """An inertia written as a diagonal: calibrating an off-diagonal entry writes the full
+    tensor (the round-trip path), and the file reproduces the modes."""
+    raw = _raw()
+    diag = [5.163, 3.458, 4.431]  # dataset A's diagonal, its products dropped
+    raw["bodies"]["engine"]["inertia_kg_m2"] = diag
+    truth_raw = copy.deepcopy(raw)
+    tensor = np.diag(diag).tolist()
+    tensor[0][2] = tensor[2][0] = -0.368
+    tensor[1][1] = 1.1 * diag[1]
+    truth_raw["bodies"]["engine"]["inertia_kg_m2"] = tensor
+    truth = solve_modes(from_dict(truth_raw, "truth").system).frequencies_hz
+    raw["calibration"] = {"parameters": [
+        {"body": "engine", "quantity": "inertia_xz", "lower_kg_m2": -1, "upper_kg_m2": 1},
+        {"body": "engine", "quantity": "inertia_yy", "lower_kg_m2": 2, "upper_kg_m2": 6}]}
+    path = tmp_path / "b.yaml"
+    path.write_text("# a comment the round trip keeps\n" + yaml.safe_dump(raw, sort_keys=False))
+    measured = _write(tmp_path / "m.yaml", _measured(truth, 0.005))
+    out = tmp_path / "out"
+    assert main(["calibrate", str(path), "--measured", str(measured), "--json", "--out",
+                 str(out), "--no-plots"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    values = {p["name"]: p["value"] for p in payload["parameters"]}
+    assert values["engine.inertia_xz"] == pytest.approx(-0.368, rel=1e-5)
+    assert values["engine.inertia_yy"] == pytest.approx(1.1 * diag[1], rel=1e-5)
+    calibrated = out / "nvhteam_6dof" / "calibrate" / "calibrated.yaml"
+    text = calibrated.read_text()
+    assert "# a comment the round trip keeps" in text
+    written = yaml.safe_load(text)["bodies"]["engine"]["inertia_kg_m2"]
+    np.testing.assert_allclose(written, tensor, atol=1e-6)
+    assert main(["modes", str(calibrated), "--json", "--out", str(tmp_path / "o2"),
+                 "--no-plots"]) == 0
+    modes = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose([m["frequency_hz"] for m in modes["modes"]], truth, rtol=1e-5)
