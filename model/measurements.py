@@ -4,6 +4,7 @@ the edge into frozen objects.
 YAML: `modes: [{frequency_hz, std_hz?, shape?: {<body>.<dof>: value}}]` (frequencies in Hz,
 shapes as measured displacement/rotation amplitudes of the model's DOFs, any scale).
 CSV: a header row with `frequency_hz` and optionally `std_hz`, one mode per row.
+Universal files (.uff, .unv: dataset 55 with nodes and units): model.universal_file.
 Every defect raises ProblemError naming the file, the entry, the value and what was expected.
 """
 
@@ -21,6 +22,7 @@ from mountopt.model.schema import Number, Positive, Strict
 from mountopt.model.system import System
 from pydantic import Field
 
+UNIVERSAL_SUFFIXES = (".uff", ".unv")
 UNSUPPORTED = {"frf": "FRF points are not supported yet: calibrate fits measured modes "
                "(frequencies, and shapes for the pairing); remove the `frf:` section"}
 
@@ -74,11 +76,17 @@ class Measurements:
 
 
 def load_measurements(path, system: System) -> Measurements:
-    """The measurement file at `path` (.csv as CSV, anything else as YAML), checked against
-    the model's DOFs."""
+    """The measurement file at `path` (.csv as CSV, .uff/.unv as a universal file, anything
+    else as YAML), checked against the model's DOFs."""
     path = Path(path)
     file = source_label(path)
-    data = _read_csv(path, file) if path.suffix.lower() == ".csv" else read_yaml(path)
+    suffix = path.suffix.lower()
+    if suffix in UNIVERSAL_SUFFIXES:
+        from mountopt.model.universal_file import read_universal_file
+
+        data = read_universal_file(path, file, system)
+    else:
+        data = _read_csv(path, file) if suffix == ".csv" else read_yaml(path)
     return measurements_from_dict(data, system, file)
 
 

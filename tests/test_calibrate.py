@@ -462,3 +462,60 @@ def test_inertia_entries_are_recovered_and_written_as_a_tensor(tmp_path, capsys)
                  "--no-plots"]) == 0
     modes = json.loads(capsys.readouterr().out)
     np.testing.assert_allclose([m["frequency_hz"] for m in modes["modes"]], truth, rtol=1e-5)
+
+
+def _write_uff(path: Path, modes, nodes_mm: dict[int, list[float]], units=True) -> Path:
+    """A universal file as a test rig writes one: units (164, mm), node coordinates (15) and
+    one dataset 55 per mode with each node's translation d = T(r − c)·q (in mm), q the mode's
+    CG motion from the model (an independent computation of what the nodes see)."""
+    import pyuff
+    from mountopt.model.system import point_transfer
+
+    cg = np.array(_raw()["bodies"]["engine"]["cg_mm"]) / 1000
+    sets = []
+    if units:
+        sets.append(pyuff.prepare_164(units_code=2, units_description="mm (milli newton)",
+                                      temp_mode=1, length=1000.0, force=1.0, temp=1.0,
+                                      temp_offset=273.15, return_full_dict=True))
+    nums = sorted(nodes_mm)
+    sets.append(pyuff.prepare_15(node_nums=nums, def_cs=[0] * len(nums),
+                                 disp_cs=[0] * len(nums), color=[1] * len(nums),
+                                 x=[nodes_mm[n][0] for n in nums],
+                                 y=[nodes_mm[n][1] for n in nums],
+                                 z=[nodes_mm[n][2] for n in nums], return_full_dict=True))
+    for j in range(len(modes.frequencies_hz)):
+        motion = np.array([point_transfer(np.array(nodes_mm[n]) / 1000 - cg) @ modes.shapes[:, j]
+                           for n in nums]) * 1000  # mm
+        sets.append(pyuff.prepare_55(
+            model_type=1, analysis_type=2, data_ch=2, spec_data_type=8, data_type=2,
+            n_data_per_node=3, r1=motion[:, 0], r2=motion[:, 1], r3=motion[:, 2],
+            load_case=1, mode_n=j + 1, freq=float(modes.frequencies_hz[j]), modal_m=1.0,
+            modal_damp_vis=0.0, modal_damp_his=0.0, node_nums=np.array(nums),
+            id1="calibration test", id2="mode", id3="NONE", id4="NONE", id5="NONE"))
+    uff = pyuff.UFF(str(path))
+    uff.write_sets(sets, mode="overwrite")
+    return path
+
+
+UFF_NODES = {1: [-714.684, 168.271, 440.660], 2: [-481.684, -490.681, 57.0],
+             3: [-995.594, -429.996, 116.167], 4: [-807.0, -154.0, 500.0]}
+
+
+def test_modes_from_a_universal_file_pair_by_mac_and_recover_the_rates(problem_file, tmp_path):
+    pytest.importorskip("pyuff")  # the `uff` extra (in `dev`): skipped, with its reason, without
+    path = _write_uff(tmp_path / "hammer.uff", _true_modes(), UFF_NODES)
+    result = mountopt.calibrate(problem_file, path)
+    assert all(p["by"] == "mac" and p["mac"] == pytest.approx(1.0, abs=1e-6)
+               for p in result.pairs)
+    # the format writes 6 significant digits (%13.5e): the rates follow to about 1e-5
+    for name, true in _true_rates().items():
+        assert result.values[name] == pytest.approx(true, rel=1e-3)
+
+
+def test_a_universal_file_without_units_is_refused(problem_file, tmp_path, capsys):
+    pytest.importorskip("pyuff")
+    path = _write_uff(tmp_path / "hammer.uff", _true_modes(), UFF_NODES, units=False)
+    code = main(["calibrate", str(problem_file), "--measured", str(path), "--out",
+                 str(tmp_path / "out"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 2 and "hammer.uff" in err and "dataset 164" in err, err
