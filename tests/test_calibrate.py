@@ -502,7 +502,7 @@ UFF_NODES = {1: [-714.684, 168.271, 440.660], 2: [-481.684, -490.681, 57.0],
 
 
 def test_modes_from_a_universal_file_pair_by_mac_and_recover_the_rates(problem_file, tmp_path):
-    pytest.importorskip("pyuff")  # the `uff` extra (in `dev`): skipped, with its reason, without
+    pytest.importorskip("pyuff")  # the `uff` extra (in `dev`); without it: a skip that says so
     path = _write_uff(tmp_path / "hammer.uff", _true_modes(), UFF_NODES)
     result = mountopt.calibrate(problem_file, path)
     assert all(p["by"] == "mac" and p["mac"] == pytest.approx(1.0, abs=1e-6)
