@@ -70,7 +70,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     tol = _posterior_tolerances(pars, rows, tolerance_sigmas, warnings) \
         if posterior_tolerances else None
     text, verification = _calibrated_text(problem, pars, fit, meas, tol, tolerance_sigmas)
-    warnings += _after_fit(meas, fit, unident)
+    warnings += _after_fit(meas, fit, unident, ident, rows)
     status = ("not_converged" if not fit.converged else
               "not_verified" if not verification["verified"] else
               "poor_fit" if _rms_relative(meas, fit) > FAR_RELATIVE else
@@ -144,7 +144,7 @@ def _before_fit(problem, pars, meas) -> list[str]:
                         "reported under `unidentifiable` (add measurements, priors, or fewer "
                         "parameters)")
     f_model = solve_modes(apply(problem, pars, [p.start for p in pars])).frequencies_hz
-    ratio = float(np.median(meas.frequencies_hz / f_model[:len(meas.modes)]))
+    ratio = float(np.median(np.sort(meas.frequencies_hz) / f_model[:len(meas.modes)]))
     if abs(ratio / RAD_PER_HZ - 1) < RAD_S_BAND:
         warnings.append(f"{meas.file}: modes[*].frequency_hz: the measured frequencies are "
                         f"{ratio:.2f} × the model's (2π = 6.28): were they written in rad/s? "
@@ -320,8 +320,17 @@ def _calibrated_text(problem, pars, fit, meas, tol, sigmas) -> tuple[str, dict]:
                   "the plain numpy model, against the fitted frequencies"}
 
 
-def _after_fit(meas, fit, unident) -> list[str]:
+def _after_fit(meas, fit, unident, ident, rows) -> list[str]:
     out = []
+    if not np.isfinite(ident.scale):
+        out.append(f"{meas.file}: no std_hz and no more modes than parameters: the scatter "
+                   "cannot be estimated from the residual, so no parameter gets a std (give "
+                   "std_hz, or measure more modes)")
+    for row in rows:
+        if row["at_bound"]:
+            out.append(f"{row['name']}: at its bound ({row['value']:g} {row['unit']}): the "
+                       "data pull it further; its std assumes an interior optimum (widen the "
+                       "bounds, or check the pairing)")
     rms = _rms_relative(meas, fit)
     if rms > FAR_RELATIVE:
         out.append(f"{meas.file}: the model cannot get near the measured frequencies (rms "
