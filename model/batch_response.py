@@ -4,6 +4,8 @@ For each design, order and speed the direct equation of `model.response`,
 
     (K(k) + iH(k) − ω²M + iωC + iωC_ζ)·X = F,   K + iH = B diag(k ∘ (1 + iη)) Bᵀ,
 
+(with dynamic tables, model.dynamic_rates, k ∘ (1 + iη) becomes k ∘ K*(ω)/k at each term's ω)
+
 is one stacked complex `np.linalg.solve` on (N, n, n): K and H are linear in the rates, C (the
 element dampers) and F (`model.excitation.excitation_sweep`) do not depend on them. With a modal
 damping ratio ζ the equivalent C_ζ = MΦ diag(2ζω_r) ΦᵀM needs each design's modes (pass them).
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 from mountopt.model import units
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.model.excitation import crank_speed, excitation_sweep
 from mountopt.model.response import dsr_row, mount_names
 from mountopt.model.system import damping_matrix, rate_basis
@@ -59,6 +62,20 @@ class BatchIdle:
         # (speed, order) → (ω, F (n,)); the orders at each speed as excitation_sweep lists them
         self.terms = [[(order * float(crank_speed(r)), np.asarray(f[0], dtype=complex))
                        for order, f, _ in excitation_sweep(problem, [r])] for r in self.rpm]
+        # dynamic tables: each term's factor on the rates, K*(ω)/k per column (None: constant
+        # rates, k(1 + iη) at every ω)
+        self.factors = None
+        if has_dynamic(system):
+            self.factors = [[self._factor(system, w) for w, _ in terms] for terms in self.terms]
+
+    def _factor(self, system, w: float) -> np.ndarray:
+        """(3E,) K*(ω)/k of every rate column at ω (rad/s)."""
+        out = 1 + 1j * self.eta
+        for p, (e, j) in enumerate(self.labels):
+            el = system.element(e)
+            if el.dynamic is not None:
+                out[p] = el.dynamic.complex_factor(w / (2 * np.pi), el.loss_factor)[j]
+        return out
 
     def evaluate(self, rates, mass=None, modes=None) -> tuple[np.ndarray | None, np.ndarray]:
         """(DSR (N, speeds) mm/s² or None without a `dsr` point, mount forces (N, speeds,
@@ -99,7 +116,11 @@ class BatchIdle:
         dsr = np.zeros((len(rates), len(self.rpm)))
         forces = np.zeros((len(rates), len(self.rpm), len(self.mount_columns)))
         for j, terms in enumerate(self.terms):
-            for w, f in terms:
+            for t, (w, f) in enumerate(terms):
+                if self.factors is not None:  # K*(ω) of this term's frequency
+                    complex_rates = rates * self.factors[j][t]
+                    z0 = (complex_rates @ self.vec_basis).reshape(-1, n, n)
+                    mount_k = complex_rates[:, self.mount_columns]
                 z = z0 - w * w * mass + 1j * w * self.viscous
                 if zeta_c is not None:
                     z = z + 1j * w * zeta_c

@@ -1,7 +1,7 @@
 """Batched static load cases: K_s(k) u = F for N rate vectors at once (sweeps, Monte Carlo).
 
 The static stiffness is linear in the rates, K_s(k) = B diag(k ∘ s) Bᵀ with s each rate's
-static ratio (`model.loads.static_ratios`), so every design's K_s is one row of a matrix product
+static ratio (`model.loads.static_axis_ratios`), so every design's K_s is one row of a matrix product
 (N × 3E) @ (3E × n²), and all load cases of all designs are one stacked `np.linalg.solve` on
 (N, n, n) with the cases as right-hand sides. Element deflections are Bᵀu (the rows of Bᵀ are
 the local-axis deflection maps, `model.system.rate_basis`).
@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from mountopt.model.loads import load_vectors, static_ratios
+from mountopt.model.loads import load_vectors, static_axis_ratios
 from mountopt.model.system import rate_basis
 
 DEFAULT_CHUNK = 2048
@@ -34,8 +34,8 @@ class BatchStatic:
         basis, labels = rate_basis(system)
         n, self.n_rates = system.n, basis.shape[1]
         self.n, self.chunk_size = n, int(chunk_size)
-        ratio = static_ratios(problem)
-        self.static_ratio = np.array([ratio[e] for e, _ in labels], dtype=float)
+        ratio = static_axis_ratios(problem)  # per axis: a dynamic table's 0 Hz scale
+        self.static_ratio = np.array([ratio[e][j] for e, j in labels], dtype=float)
         self.labels = labels
         self.maps = np.ascontiguousarray(basis)  # (n, 3E): deflections = u @ maps
         self.vec_basis = np.einsum("ip,jp->pij", basis, basis).reshape(self.n_rates, n * n)

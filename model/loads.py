@@ -73,9 +73,30 @@ def static_ratios(problem) -> dict[str, float]:
             for name, e in problem.spec.elements.items()}
 
 
+def static_axis_ratios(problem) -> dict[str, np.ndarray]:
+    """(3,) static / nominal rate ratio per element and local axis: as `static_ratios`, except
+    that on the axes of a dynamic table the table's scale at 0 Hz replaces the file-wide
+    default; an element's own `static_ratio` wins over its table
+    (model.dynamic_rates.static_scale; `static_conflicts` warns when they differ)."""
+    from mountopt.model.dynamic_rates import static_scale
+
+    ratio = static_ratios(problem)
+    out = {}
+    for e in problem.system.elements:
+        own = problem.spec.elements[e.name].static_ratio
+        out[e.name] = (np.full(3, ratio[e.name]) if e.dynamic is None
+                       else static_scale(e, own, ratio[e.name]))
+    return out
+
+
 def static_rates(problem, rates: Mapping | None = None) -> dict[str, np.ndarray]:
-    """Static rates (N/m) per element: (rates or declared rates) × static ratio."""
+    """Static rates (N/m) per element: (rates or declared rates) × static ratio (per axis with
+    a dynamic table: `static_axis_ratios`)."""
     rates = rates or {}
+    if any(e.dynamic is not None for e in problem.system.elements):
+        axis_ratio = static_axis_ratios(problem)
+        return {e.name: np.asarray(rates.get(e.name, e.rates), dtype=float) * axis_ratio[e.name]
+                for e in problem.system.elements}
     ratio = static_ratios(problem)
     return {e.name: np.asarray(rates.get(e.name, e.rates), dtype=float) * ratio[e.name]
             for e in problem.system.elements}

@@ -33,7 +33,10 @@ def unit_warnings(problem) -> list[str]:
     found = (_point_spread(spec) + _metre_points(spec) + _dsr_point(spec) + _loss_factors(spec)
              + _load_factors(spec) + _excitation(spec) + _radian_angles(spec) + _inertias(spec)
              + _masses(spec) + _ratios(spec) + _lowest_frequency(problem))
-    return [f"{where}: {key}: {value}: {why}" for key, value, why in found]
+    from mountopt.model.dynamic_rates import static_conflicts
+
+    return [f"{where}: {key}: {value}: {why}" for key, value, why in found] + [
+        f"{where}: {text}" for text in static_conflicts(problem)]
 
 
 def _point_spread(spec) -> list[tuple]:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 from mountopt.model import units
+from mountopt.model.dynamic_rates import DynamicRates
 from mountopt.model.inputs import Inputs, build_inputs
 from mountopt.model.schema import ElementSpec, ProblemSpec, closest_name
 from mountopt.model.system import Body, Element, System
@@ -434,7 +435,20 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     errs += _objective_errors(file, spec)
     errs += _tolerance_errors(file, spec)
     errs += _calibration_errors(file, spec)
+    errs += _dynamic_errors(file, spec)
     return errs
+
+
+def _dynamic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
+    """Mode superposition assumes constant rates: with a dynamic table only the direct solve
+    (K*(ω) at each frequency) is exact."""
+    dyn = [n for n, e in spec.elements.items() if e.dynamic is not None]
+    if dyn and spec.damping.method == "modal":
+        return [ProblemError(file, "damping.method", "modal",
+                             "expected direct or auto: elements " + ", ".join(dyn) + " have "
+                             "frequency-dependent rates (dynamic), which mode superposition "
+                             "on fixed modes does not represent")]
+    return []
 
 
 def written_value(spec: ProblemSpec, par) -> float:
@@ -773,6 +787,7 @@ def to_system(spec: ProblemSpec, name: str) -> System:
             damping=tuple(units.damping(c) for c in e.damping_n_s_per_mm),
             loss_factor=e.loss_factor if e.loss_factor is not None else eta_global,
             kind=e.kind,
+            dynamic=DynamicRates.from_spec(e.dynamic) if e.dynamic is not None else None,
         )
         for n, e in spec.elements.items()
     )

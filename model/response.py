@@ -32,6 +32,7 @@ from mountopt.model.excitation import (
     isolation_band_hz,
     orders,
 )
+from mountopt.model.dynamic_rates import complex_rates, dynamic_elements
 from mountopt.model.modal import Modes, solve_modes
 from mountopt.model.system import (
     AXES,
@@ -148,6 +149,25 @@ def direct_solve(M, K, C, H, omegas, F, algorithm: str = "auto") -> np.ndarray:
     return X
 
 
+def direct_solve_varying(M, stiffness_at, C, omegas, F) -> np.ndarray:
+    """X (nf, n) with (Z(ω) − ω²M + iωC)·X = F, Z(ω) = stiffness_at(ω chunk) a (chunk, n, n)
+    complex stiffness that varies with frequency (dynamic rates): batched LU solves, since the
+    first-order diagonalisation of `direct_solve` needs one constant stiffness."""
+    M = np.asarray(M, dtype=float)
+    n = M.shape[0]
+    w = np.atleast_1d(np.asarray(omegas, dtype=float))
+    F = _forces(F, len(w), n)
+    C = np.zeros((n, n)) if C is None else np.asarray(C, dtype=float)
+    X = np.empty((len(w), n), dtype=complex)
+    for lo in range(0, len(w), DIRECT_CHUNK):
+        wc = w[lo:lo + DIRECT_CHUNK]
+        A = stiffness_at(wc) - (wc**2)[:, None, None] * M[None]
+        if C.any():
+            A = A + (1j * wc)[:, None, None] * C[None]
+        X[lo:lo + DIRECT_CHUNK] = np.linalg.solve(A, F[lo:lo + DIRECT_CHUNK, :, None])[..., 0]
+    return X
+
+
 def _direct_lu(M, A0, C, w, F) -> np.ndarray:
     n = M.shape[0]
     X = np.empty((len(w), n), dtype=complex)
@@ -224,7 +244,8 @@ def element_forces(system: System, q, rates: Mapping | None = None, omega=None
     The element deflection is u = Aᵀ(d_body − d_to). Without `omega` the force is the elastic
     k·u (static; `rates` overrides the declared rates, N/m). With `omega` (scalar or (nf,),
     rad/s) it is the dynamic force (k(1 + iη) + iωc)·u with the element's loss factor and
-    viscous dampers. Modal damping ratios are a property of the modes, not of an element, and
+    viscous dampers; an element with a dynamic table uses K*(ω) (model.dynamic_rates) in place
+    of k(1 + iη). Modal damping ratios are a property of the modes, not of an element, and
     add nothing here.
     """
     rates = rates or {}
@@ -237,6 +258,9 @@ def element_forces(system: System, q, rates: Mapping | None = None, omega=None
         k = np.asarray(rates.get(e.name, e.rates), dtype=float)
         if omega is None:
             out[e.name] = u * k
+        elif e.dynamic is not None:  # K*(ω) at each frequency (model.dynamic_rates)
+            w = np.asarray(omega, dtype=float)
+            out[e.name] = u * (complex_rates(e, w, k) + 1j * w[..., None] * np.asarray(e.damping))
         else:
             w = np.asarray(omega, dtype=float)[..., None]
             out[e.name] = u * (k * (1 + 1j * e.loss_factor) + 1j * w * np.asarray(e.damping))
@@ -260,6 +284,19 @@ class Dynamics:
     method: str  # "direct" | "modal"
     proportional: bool  # ΦᵀCΦ and ΦᵀHΦ diagonal
     rates: Mapping | None
+    # elements with dynamic tables: (element, deflection map (3, n), rates (3,) N/m); empty for
+    # constant rates, whose K + iH is the same at every frequency
+    varying: tuple = ()
+
+    def stiffness_at(self, omegas) -> np.ndarray:
+        """(nf, n, n) complex stiffness K*(ω) at each ω: K + iH with each dynamic element's
+        k(1 + iη) replaced by its K*(ω)."""
+        w = np.atleast_1d(np.asarray(omegas, dtype=float))
+        z = np.broadcast_to(self.K + 1j * self.H, (len(w), *self.K.shape)).copy()
+        for e, d, k in self.varying:
+            delta = complex_rates(e, w, k) - k * (1 + 1j * e.loss_factor)  # (nf, 3)
+            z += np.einsum("ai,fa,aj->fij", d, delta, d)
+        return z
 
     @property
     def reference(self) -> str:
@@ -278,9 +315,12 @@ class Dynamics:
 
     @property
     def damping_summary(self) -> dict:
-        return {"viscous": bool(self.C.any()), "hysteretic": bool(self.H.any()),
-                "modal_ratio": self.zeta, "proportional": self.proportional,
-                "undamped": not (self.C.any() or self.H.any() or self.zeta)}
+        out = {"viscous": bool(self.C.any()), "hysteretic": bool(self.H.any()),
+               "modal_ratio": self.zeta, "proportional": self.proportional,
+               "undamped": not (self.C.any() or self.H.any() or self.zeta)}
+        if self.varying:  # the elements whose K*(f) the direct solve evaluates per frequency
+            out["dynamic_rates"] = [e.name for e, _, _ in self.varying]
+        return out
 
     def solve(self, omegas, F, method: str | None = None) -> np.ndarray:
         method = method or self.method
@@ -292,6 +332,8 @@ class Dynamics:
         if self.zeta:
             C = C + modal_damping_matrix(self.M, self.modes.eigenvalues, self.modes.shapes,
                                          self.zeta)
+        if self.varying:
+            return direct_solve_varying(self.M, self.stiffness_at, C, omegas, F)
         return direct_solve(self.M, self.K, C, self.H, omegas, F)
 
 
@@ -320,11 +362,17 @@ def dynamics(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
     H = np.asarray(hysteretic, dtype=float) if hysteretic is not None else \
         hysteretic_matrix(system, rates)
     C = damping_matrix(system)
-    modes = solve_modes(system, K)
     zeta = problem.inputs.damping.modal_ratio
     requested = method or problem.inputs.damping.method
     if requested not in ("auto", "modal", "direct"):
         raise ValueError(f"method {requested!r}: expected auto, modal or direct")
+    varying = _varying_terms(system, rates)
+    if varying and stiffness is not None:
+        raise ValueError("stiffness given for a model with dynamic (frequency-dependent) "
+                         "rates: K*(ω) is assembled from the elements; pass rates= only")
+    if varying:
+        return _dynamic_rate_dynamics(system, K, C, H, zeta, requested, rates, varying)
+    modes = solve_modes(system, K)
     only_modal = not C.any() and not H.any()
     chosen = ("modal" if only_modal else "direct") if requested == "auto" else requested
     phi = modes.shapes
@@ -333,15 +381,39 @@ def dynamics(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
                     rates)
 
 
+def _varying_terms(system: System, rates: Mapping | None) -> tuple:
+    rates = rates or {}
+    return tuple((e, np.asarray(element_deflection_map(system, e)),
+                  np.asarray(rates.get(e.name, e.rates), dtype=float))
+                 for e in dynamic_elements(system))
+
+
+def _dynamic_rate_dynamics(system, K, C, H, zeta, requested, rates, varying) -> Dynamics:
+    """Dynamic tables: the direct solve with K*(ω) at each ω (mode superposition on fixed
+    modes would assume constant rates); the modes, for participation and a modal damping
+    ratio's C_ζ, are the self-consistent ones (model.dynamic_modes)."""
+    from mountopt.model.dynamic_modes import self_consistent_modes
+
+    if requested == "modal":
+        raise ValueError("method 'modal': elements " + ", ".join(e.name for e, _, _ in varying)
+                         + " have frequency-dependent rates; use the direct method")
+    modes = self_consistent_modes(system, rates).modes
+    return Dynamics(system, system.mass_matrix(), K, C, H, modes, zeta, "direct", False,
+                    rates, varying)
+
+
 def participation(dyn: Dynamics, row: np.ndarray, omega: float, X: np.ndarray) -> list[dict]:
     """Each mode's contribution to the acceleration row·(−ω²X) at one frequency.
 
-    X (n,) is projected on the modes, η = ΦᵀMX (exact for any damping: X = Φη). share_percent
+    X (n,) is projected on the modes, η = ΦᵀMX (exact for any damping: X = Φη; with dynamic
+    rates η solves Φη = X, the shapes not being M-orthogonal). share_percent
     = Re(c_r·conj(a)) / |a|² × 100 sums to 100 (negative: the mode cancels part of the rest);
     magnitude_mm_s2 = |c_r|. Sorted by magnitude, largest first.
     """
     phi = dyn.modes.shapes
-    eta = phi.T @ (dyn.M @ X)
+    # self-consistent shapes (dynamic rates) are each of their own K(f_r), not M-orthogonal to
+    # one another: the exact coordinates then solve Φη = X
+    eta = np.linalg.solve(phi, X) if dyn.varying else phi.T @ (dyn.M @ X)
     contrib = -(omega**2) * (row @ phi) * eta
     total = contrib.sum()
     denom = abs(total) ** 2 or 1.0
@@ -560,7 +632,10 @@ def sweep(problem, rpm=None, stiffness=None, rates: Mapping | None = None, hyste
 def resonances(problem, modes: Modes | None = None) -> list[dict]:
     """rpm at which each order meets each mode dominated by the excited body (sweep range)."""
     ex = _excitation(problem)
-    modes = modes or solve_modes(problem.system)
+    if modes is None:
+        from mountopt.model.dynamic_modes import system_modes  # self-consistent: dynamic rates
+
+        modes = system_modes(problem.system)
     lo, hi = ex.sweep_rpm
     out = []
     for j, (f, body) in enumerate(zip(modes.frequencies_hz, modes.dominant_bodies, strict=True)):

@@ -169,6 +169,41 @@ class BodySpec(Strict):
         return v
 
 
+MAX_TABLE_ROWS = 1000  # a supplier's data sheet has tens of rows
+
+
+class DynamicSpec(Strict):
+    """Tabulated frequency-dependent rates of an element (model.dynamic_rates): on `axes`,
+    K*(f) = rates_n_per_mm × scale(f) × (1 + i·η(f)), linear in f between rows and constant
+    beyond the ends; η replaces the element's loss_factor on those axes."""
+
+    table: tuple[tuple[NonNegative, Positive, NonNegative], ...] = Field(
+        description="rows [f_hz, scale, loss_factor], f_hz ≥ 0 strictly ascending, scale > 0 "
+        "(on rates_n_per_mm), loss factor η ≥ 0 (a fraction)")
+    axes: tuple[LocalAxis, ...] = Field(
+        ("u", "v", "w"), description="the local axes the table applies to (default all three)")
+
+    @field_validator("table")
+    @classmethod
+    def _sorted_rows(cls, v):
+        if not v:
+            raise ValueError("at least one row [f_hz, scale, loss_factor]")
+        if len(v) > MAX_TABLE_ROWS:
+            raise ValueError(f"at most {MAX_TABLE_ROWS} rows, got {len(v)}")
+        for j in range(1, len(v)):
+            if not v[j][0] > v[j - 1][0]:
+                raise ValueError(f"rows sorted by strictly ascending f_hz; row {j} has f_hz "
+                                 f"{v[j][0]:g} after {v[j - 1][0]:g} in row {j - 1}")
+        return v
+
+    @field_validator("axes")
+    @classmethod
+    def _distinct_axes(cls, v):
+        if not v or len(set(v)) != len(v):
+            raise ValueError("a non-empty list of distinct local axes from u, v, w")
+        return tuple(a for a in ("u", "v", "w") if a in v)
+
+
 class ElementSpec(Strict):
     """A three-rate elastic element between `body` and `to` (another body or ground)."""
 
@@ -189,6 +224,11 @@ class ElementSpec(Strict):
     static_ratio: Positive | None = Field(
         None, description="static / dynamic rate for the load cases; default "
         "load_cases.static_ratio for a mount or bushing, 1 otherwise")
+    dynamic: DynamicSpec | None = Field(
+        None, description="frequency-dependent rates {table: [[f_hz, scale, loss_factor], "
+        "...], axes: [u, v, w]}: K*(f) = rates × scale(f) × (1 + iη(f)) on those axes "
+        "(responses at each excitation frequency, self-consistent modes); the load cases "
+        "use the table at 0 Hz unless static_ratio is given")
     linear_range_mm: Positive | None = Field(
         None, description="deflection (mm, on any local axis) up to which the rates are "
         "linear: a load case deflecting the element further is warned about; default 15 mm "

@@ -60,7 +60,8 @@ class Element:
 
     rates: principal rates in local axes u, v, w (N/m); damping: viscous (N·s/m) per local
     axis; loss_factor: hysteretic η (adds iη·k); angles (rad): φ, θ, ψ of A = Rz(ψ)Ry(θ)Rx(φ).
-    body_b None means ground.
+    body_b None means ground. dynamic: a frequency-dependent rate law (the rates are then
+    those at scale 1; model.dynamic_rates).
     """
 
     name: str
@@ -72,6 +73,8 @@ class Element:
     damping: tuple[float, float, float] = (0.0, 0.0, 0.0)
     loss_factor: float = 0.0
     kind: str = "mount"
+    # model.dynamic_rates.DynamicRates: tabulated K*(f) on some axes; None: constant rates
+    dynamic: Any = None
 
 
 @dataclass(frozen=True)

@@ -41,12 +41,12 @@ def unit_loads(problem, body: str) -> dict[str, tuple[np.ndarray, str]]:
 
 def frequency_range_hz(problem) -> np.ndarray:
     """Log-spaced Hz covering every order over the sweep range and the lowest mode."""
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes
 
     ex = excitation_of(problem)
     lo_rpm, hi_rpm = ex.sweep_rpm
     ords = orders(problem) if ex.declares_forces else [ex.order]
-    f = solve_modes(problem.system).frequencies_hz
+    f = system_modes(problem.system).frequencies_hz
     lo = min(units.rpm_to_hz(lo_rpm, min(ords)), 0.5 * float(f[f > 0].min()))
     hi = max(units.rpm_to_hz(hi_rpm, max(ords)), 1.5 * float(f.max()))
     return np.geomspace(lo, hi, POINTS)

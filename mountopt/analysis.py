@@ -70,14 +70,22 @@ def excited_body(problem: Problem) -> str | None:
 def modes(problem: Problem) -> ModesResult:
     """Natural frequencies, mode names, KEF, energy per body, mode shapes, the torque-roll
     and elastic axes of the excited body (`mountopt modes`)."""
+    from mountopt.model.dynamic_modes import self_consistent_modes
+    from mountopt.model.dynamic_rates import has_dynamic
     from mountopt.model.modal import solve_modes
 
     problem = as_problem(problem)
     ratio, source = report.isolation_ratio(problem.spec)
     body = excited_body(problem)
-    rep = report.modes_dict(problem.system, solve_modes(problem.system), problem.excitation_hz,
+    nominal_hz = None
+    if has_dynamic(problem.system):  # each mode at its own frequency's rates, nominal beside
+        sc = self_consistent_modes(problem.system)
+        found, nominal_hz = sc.modes, sc.nominal_frequencies_hz
+    else:
+        found = solve_modes(problem.system)
+    rep = report.modes_dict(problem.system, found, problem.excitation_hz,
                             ratio, body or "engine", report.verify_tol(problem.spec),
-                            shapes=True, axes_body=body)
+                            shapes=True, axes_body=body, nominal_hz=nominal_hz)
     rep["isolation_ratio_source"] = source
     return ModesResult.from_dict(plain(rep))
 
@@ -156,7 +164,7 @@ def _nothing_to_run(problem):
 
 
 def _run_harmonic(problem, method):
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes
     from mountopt.model.response import (
         band_resolved_rpm,
         declared_rpm_bands,
@@ -169,7 +177,7 @@ def _run_harmonic(problem, method):
     sw = sweep(problem, rpm=band_resolved_rpm(problem), method=method)
     sw["bands"] = [_band_worst(b, sw) for b in declared_rpm_bands(problem)]
     sw["band_worst"] = _conditions_worst(problem)
-    return idle, sw, resonances(problem, solve_modes(problem.system))
+    return idle, sw, resonances(problem, system_modes(problem.system))
 
 
 def _conditions_worst(problem) -> dict | None:

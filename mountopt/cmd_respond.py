@@ -121,9 +121,9 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
                              f"speed (all orders; {sw['mount_force_method']} solve)")
     band = report.isolation_band(problem.excitation_hz, report.isolation_ratio(problem.spec)[0])
     rp.plot_transmissibility(out / "transmissibility.png", tr, problem, band)
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes  # self-consistent: dynamic rates
 
-    rp.plot_campbell(out / "campbell.png", problem, solve_modes(problem.system), res, band)
+    rp.plot_campbell(out / "campbell.png", problem, system_modes(problem.system), res, band)
     written += ["mount_forces_vs_rpm.png", "transmissibility.png", "campbell.png"]
     if idle["dsr"] is not None:
         rp.plot_dsr_frf(out / "dsr_frf.png", tr, problem, band)

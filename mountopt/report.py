@@ -121,12 +121,14 @@ def element_motion(system: System, shape: np.ndarray) -> dict[str, dict]:
 def modes_dict(system: System, modes: Modes, f_exc: float | None,
                ratio: float = ISOLATION_RATIO, body: str = "engine",
                tol: float | None = None, shapes: bool = False,
-               axes_body: str | None = None) -> dict:
+               axes_body: str | None = None, nominal_hz=None) -> dict:
     """Machine-readable modal results (the `mountopt modes --json` payload); `ratio` is the
     isolation ratio r of the band (f_exc/r, f_exc·r) that `near_excitation` marks, on the
     modes of the excited `body` only (those the isolation constraint covers), with the
     verification tolerance `tol` of `check`. With `shapes`, each mode's shape per DOF and at
-    each element; with `axes_body`, that body's torque-roll and elastic axes (model.axes)."""
+    each element; with `axes_body`, that body's torque-roll and elastic axes (model.axes).
+    nominal_hz: with dynamic rates, each (self-consistent) mode's nominal frequency (the
+    rates at scale 1), reported as `nominal_frequency_hz` so the shift is visible."""
     tra = tra_angles_deg(system, modes)
     out_modes = []
     names, dom, dec = modes.names, modes.dominant_dofs, modes.decoupling
@@ -143,6 +145,8 @@ def modes_dict(system: System, modes: Modes, f_exc: float | None,
                             for i, b in enumerate(modes.body_names)},
             "near_excitation": bodies[j] == body and near_excitation(f, f_exc, ratio, tol),
         }
+        if nominal_hz is not None:
+            entry["nominal_frequency_hz"] = float(nominal_hz[j])
         if tra is not None:
             entry["tra_angle_deg"] = None if np.isnan(tra[j]) else float(tra[j])
         if shapes:
@@ -295,7 +299,9 @@ def modes_table(report: dict) -> str:
     bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
     groups = energy_groups(bodies)
     has_tra = bool(report["modes"]) and "tra_angle_deg" in report["modes"][0]
-    headers = ["#", "Hz", "mode", "dominant DOF", "KEF %"] + [
+    nominal = bool(report["modes"]) and "nominal_frequency_hz" in report["modes"][0]
+    headers = ["#", "Hz"] + (["nominal Hz"] if nominal else []) + [
+        "mode", "dominant DOF", "KEF %"] + [
         f"{g} %" if len(m) == 1 else f"{g}s %" for g, m in groups.items()]
     if has_tra:
         headers.append("TRA angle")
@@ -303,8 +309,9 @@ def modes_table(report: dict) -> str:
     near = BAND_MARK
     rows = []
     for m in report["modes"]:
-        row = [m["number"], f"{m['frequency_hz']:.3f}", m["name"], m["dominant_dof"],
-               f"{m['decoupling_percent']:.1f}"]
+        row = [m["number"], f"{m['frequency_hz']:.3f}"] + (
+            [f"{m['nominal_frequency_hz']:.3f}"] if nominal else []) + [
+            m["name"], m["dominant_dof"], f"{m['decoupling_percent']:.1f}"]
         row += [f"{sum(m['body_energy'][b] for b in members):.1f}"
                 for members in groups.values()]
         if has_tra:
@@ -312,7 +319,7 @@ def modes_table(report: dict) -> str:
             row.append("-" if a is None else f"{a:.1f}°")
         row.append(near if m["near_excitation"] else "")
         rows.append(row)
-    aligns = "rrllr" + "r" * len(groups) + ("r" if has_tra else "") + "l"
+    aligns = ("rrrllr" if nominal else "rrllr") + "r" * len(groups) + ("r" if has_tra else "") + "l"
     table = format_table(headers, rows, aligns)
     if any(m["near_excitation"] for m in report["modes"]):
         # a factor, not Hz: "×1.5" (f/1.5 … 1.5 f), which "within 1.5" misread as ±1.5 Hz
