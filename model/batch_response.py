@@ -4,10 +4,10 @@ For each design, order and speed the direct equation of `model.response`,
 
     (K(k) + iH(k) − ω²M + iωC + iωC_ζ)·X = F,   K + iH = B diag(k ∘ (1 + iη)) Bᵀ,
 
-(with dynamic tables, model.dynamic_rates, k ∘ (1 + iη) becomes k ∘ K*(ω)/k at each term's ω)
-
 is one stacked complex `np.linalg.solve` on (N, n, n): K and H are linear in the rates, C (the
-element dampers) and F (`model.excitation.excitation_sweep`) do not depend on them. With a modal
+element dampers) and F (`model.excitation.excitation_sweep`) do not depend on them. With
+dynamic tables (model.dynamic_rates) the factor 1 + iη of a tabulated rate becomes K*(ω)/k at
+each term's ω, so K + iH is assembled per term. With a modal
 damping ratio ζ the equivalent C_ζ = MΦ diag(2ζω_r) ΦᵀM needs each design's modes (pass them).
 The DSR acceleration is −ω²·row·X, root-sum-square over the orders as `model.response.dsr_idle`;
 the mount forces (k(1 + iη) + iωc)·u per local axis, RSS over orders, as its `mount_force_n`.

@@ -1,9 +1,10 @@
 """Batched static load cases: K_s(k) u = F for N rate vectors at once (sweeps, Monte Carlo).
 
 The static stiffness is linear in the rates, K_s(k) = B diag(k ∘ s) Bᵀ with s each rate's
-static ratio (`model.loads.static_axis_ratios`), so every design's K_s is one row of a matrix product
-(N × 3E) @ (3E × n²), and all load cases of all designs are one stacked `np.linalg.solve` on
-(N, n, n) with the cases as right-hand sides. Element deflections are Bᵀu (the rows of Bᵀ are
+static ratio (`model.loads.static_axis_ratios`: per axis, a dynamic table's 0 Hz scale), so
+every design's K_s is one row of a matrix product (N × 3E) @ (3E × n²), and all load cases
+of all designs are one stacked `np.linalg.solve` on (N, n, n) with the cases as right-hand
+sides. Element deflections are Bᵀu (the rows of Bᵀ are
 the local-axis deflection maps, `model.system.rate_basis`).
 
 Loads: F = m·g·accel_g + the case's own forces and moments (`model.loads.load_vectors`). A mass

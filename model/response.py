@@ -26,13 +26,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
+from mountopt.model.dynamic_rates import complex_rates, dynamic_elements
 from mountopt.model.excitation import (
     crank_speed,
     excitation_sweep,
     isolation_band_hz,
     orders,
 )
-from mountopt.model.dynamic_rates import complex_rates, dynamic_elements
 from mountopt.model.modal import Modes, solve_modes
 from mountopt.model.system import (
     AXES,

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.optimize
-from mountopt.cli import main
 from mountopt.model import dynamic_modes
 from mountopt.model.batch_response import BatchIdle
 from mountopt.model.batch_static import BatchStatic
@@ -20,6 +19,8 @@ from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, load_
 from mountopt.model.response import dsr_idle, sweep
 from mountopt.model.system import rate_basis
 from mountopt.model.transmissibility import transmissibility
+
+from mountopt.cli import main
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
