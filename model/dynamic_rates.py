@@ -72,6 +72,17 @@ class DynamicRates:
         return np.where(self.mask, table[..., None], 1 + 1j * base_loss)
 
 
+def refuse_dynamic(problem, by: str) -> None:
+    """ProblemError (exit 2, HTTP 4xx) when the problem has dynamic tables and the caller's
+    model (`by`) assumes constant rates: refused rather than computed on the wrong model."""
+    dyn = [e.name for e in dynamic_elements(problem.system)]
+    if dyn:
+        raise problem.error(f"elements.{dyn[0]}.dynamic", "(a dynamic table)",
+                            f"dynamic (frequency-dependent) rates are not yet supported by {by}"
+                            ", whose model assumes constant rates; elements with tables: "
+                            + ", ".join(dyn) + " (`modes` and `respond` use them)")
+
+
 def has_dynamic(system) -> bool:
     return any(e.dynamic is not None for e in system.elements)
 

@@ -35,7 +35,7 @@ def load(source, file: str | None = None) -> Problem:
         from mountopt.optim.constraints import declared_constraints
         from mountopt.optim.design import design_problem
 
-        declared_constraints(design_problem(problem))
+        declared_constraints(design_problem(problem, validate_only=True))
     return problem
 
 

@@ -57,7 +57,10 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     from mountopt.optim.calibration_fit import fit as run_fit
     from mountopt.optim.identifiability import identifiability
 
+    from mountopt.model.dynamic_rates import refuse_dynamic
+
     problem = as_problem(problem)
+    refuse_dynamic(problem, "calibrate (it fits the nominal modes)")
     check_options(starts, seed, tolerance_sigmas)
     pars = parameters(problem)
     meas = _measurements(measured, problem)

@@ -176,23 +176,22 @@ def _refuse_dynamic_rates(problem: Problem) -> None:
     """The optimisers' models (CasADi, the batched modal and response kernels, the convex
     relaxation, the robust corners) assume constant rates: a problem with dynamic tables is
     refused rather than optimised, checked or certified on the wrong model."""
-    dyn = [e.name for e in problem.system.elements if e.dynamic is not None]
-    if dyn:
-        raise problem.error(f"elements.{dyn[0]}.dynamic", "(a dynamic table)",
-                            "dynamic (frequency-dependent) rates are not yet supported by the "
-                            "optimiser (solve, check, robust, sweep, pareto, compare): its "
-                            "models assume constant rates; elements with tables: "
-                            + ", ".join(dyn) + ". `modes` and `respond` use them")
+    from mountopt.model.dynamic_rates import refuse_dynamic
+
+    refuse_dynamic(problem, "the optimiser (solve, check, robust, sweep, pareto, compare)")
 
 
-def design_problem(problem: Problem) -> DesignProblem:
-    """Validate the `design:` section against the model and build the affine rate map."""
+def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:
+    """Validate the `design:` section against the model and build the affine rate map.
+    validate_only: for the load-time check of the section (every command), which does not
+    optimise, so dynamic tables are not refused there."""
     spec = problem.spec.design
     if spec is None:
         raise problem.error("design", "(missing)", "expected a `design:` section (variables, "
                             "constraints, objective), which this command needs")
     system = problem.system
-    _refuse_dynamic_rates(problem)
+    if not validate_only:
+        _refuse_dynamic_rates(problem)
     elements = {e.name: i for i, e in enumerate(system.elements)}
     n_rates = 3 * len(system.elements)
     own = np.array([r for e in system.elements for r in e.rates], dtype=float)

@@ -267,3 +267,81 @@ def test_optimiser_refuses_dynamic_rates(tmp_path, capsys, command):
     assert "dynamic (frequency-dependent) rates are not yet supported by the optimiser" in err
     assert f"{path}: elements." in err and ".dynamic" in err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
+
+
+def test_calibrate_refuses_dynamic_rates():
+    from mountopt.calibration import calibration
+
+    p = four_mounts(linear_table())
+    with pytest.raises(ProblemError, match=r"elements\.m0\.dynamic: .*not yet supported by "
+                       r"calibrate"):
+        calibration(p, "measured.yaml")
+
+
+# ------------------------------------------------------------------ commands on a dynamic file
+
+
+def stiffening_file(tmp_path) -> Path:
+    """paper_16dof with its mounts stiffening 1.4× from 0 to 40 Hz (test input)."""
+    import yaml
+
+    data = copy.deepcopy(load_problem(PROBLEMS / "paper_16dof.yaml").raw)
+    for el in data["elements"].values():
+        if el.get("kind", "mount") == "mount":
+            el["dynamic"] = {"table": [[0.0, 1.0, 0.08], [40.0, 1.4, 0.12]]}
+    path = tmp_path / "stiffening.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_modes_reports_self_consistent_and_nominal_frequencies(tmp_path, capsys):
+    import json
+
+    path = stiffening_file(tmp_path)
+    code = main(["modes", str(path), "--out", str(tmp_path / "out"), "--json", "--no-plots"])
+    rep = json.loads(capsys.readouterr().out)
+    assert code == 0
+    sc = self_consistent_modes(load_problem(path).system)
+    f = [m["frequency_hz"] for m in rep["modes"]]
+    f_nom = [m["nominal_frequency_hz"] for m in rep["modes"]]
+    assert f == pytest.approx(sc.modes.frequencies_hz.tolist(), rel=1e-12)
+    assert f_nom == pytest.approx(sc.nominal_frequencies_hz.tolist(), rel=1e-12)
+    # stiffening mounts: every engine mode moves up (the wheel hop modes, crossed by engine
+    # yaw, may move a little either way)
+    engine = [j for j, m in enumerate(rep["modes"]) if m["name"].startswith("engine")]
+    assert len(engine) == 6 and all(f[j] > 1.02 * f_nom[j] for j in engine)
+    # each frequency is an eigenfrequency of K(f) at itself: a root of det(K(f) − (2πf)²M)
+    system = load_problem(path).system
+    for fj in f:
+        own = solve_modes(system, dynamic_modes.stiffness_at(system, fj)).frequencies_hz
+        assert np.min(np.abs(own - fj)) <= 1e-9 * fj
+    code = main(["modes", str(path), "--out", str(tmp_path / "out"), "--no-plots"])
+    assert code == 0 and "nominal Hz" in capsys.readouterr().out
+
+
+def test_respond_runs_with_dynamic_rates(tmp_path, capsys):
+    import json
+
+    path = stiffening_file(tmp_path)
+    code = main(["respond", str(path), "--out", str(tmp_path / "out"), "--json", "--no-plots"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    idle = out["idle"]
+    assert idle["damping"]["dynamic_rates"]
+    assert idle["dsr_acceleration_mm_s2"] == pytest.approx(
+        dsr_idle(load_problem(path))["dsr_acceleration_mm_s2"], rel=1e-12)
+    shares = [m["share_percent"] for m in idle["per_order"][0]["participation"]]
+    assert sum(shares) == pytest.approx(100.0, abs=1e-6)  # Φη = X decomposes exactly
+
+
+def test_service_submission_refuses_optimiser_commands_on_dynamic_rates(tmp_path):
+    from mountopt.service import jobspec
+
+    text = stiffening_file(tmp_path).read_text()
+    problem, _ = jobspec.check_problem(text)  # valid: modes and respond run on it
+    jobspec.check_command(problem, "respond")
+    for command in ("solve", "check", "robust", "calibrate"):
+        with pytest.raises(jobspec.RequestError, match="not yet supported by") as exc:
+            jobspec.check_command(problem, command)
+        assert exc.value.status == 422
+        assert exc.value.errors[0]["path"] == "elements.engine_mount_RH.dynamic"

@@ -172,6 +172,7 @@ def create_app(settings: Settings) -> FastAPI:
         body = _model(JobRequest, raw)
         text = jobspec.problem_text(body.problem)
         problem, _ = jobspec.check_problem(text)
+        jobspec.check_command(problem, body.command)
         inputs = {}
         if body.design is not None:
             inputs[jobspec.DESIGN_NAME] = jobspec.problem_text(body.design)

@@ -151,7 +151,7 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
             from mountopt.optim.constraints import declared_constraints
             from mountopt.optim.design import design_problem
 
-            declared_constraints(design_problem(problem))
+            declared_constraints(design_problem(problem, validate_only=True))
     except ProblemErrors as exc:
         errors = [_problem_error(e) for e in exc.errors]
         raise RequestError(str(exc.errors[0]) + f" (and {len(errors) - 1} more)", errors) \
@@ -159,6 +159,23 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     except ProblemError as exc:
         raise RequestError(str(exc), [_problem_error(exc)]) from None
     return problem, list(unit_warnings(problem))
+
+
+CONSTANT_RATE_COMMANDS = ("check", "solve", "compare", "sweep", "pareto", "robust",
+                          "calibrate")  # their models assume constant rates
+
+
+def check_command(problem, command: str) -> None:
+    """A command whose model assumes constant rates, on a problem with dynamic tables: refused
+    at submission (422) with the command line's message, not failed in a worker."""
+    from mountopt.model.dynamic_rates import refuse_dynamic
+    from mountopt.model.problem import ProblemError
+
+    if command in CONSTANT_RATE_COMMANDS:
+        try:
+            refuse_dynamic(problem, f"`{command}`")
+        except ProblemError as exc:
+            raise RequestError(str(exc), [_problem_error(exc)]) from None
 
 
 def _problem_error(e) -> dict:
