@@ -54,10 +54,9 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
                 posterior_tolerances: bool = False, tolerance_sigmas: float = 3.0
                 ) -> Calibration:
     from mountopt.model.calibration_parameters import parameters
+    from mountopt.model.dynamic_rates import refuse_dynamic
     from mountopt.optim.calibration_fit import fit as run_fit
     from mountopt.optim.identifiability import identifiability
-
-    from mountopt.model.dynamic_rates import refuse_dynamic
 
     problem = as_problem(problem)
     refuse_dynamic(problem, "calibrate (it fits the nominal modes)")
