@@ -1,4 +1,4 @@
-"""Frequency-dependent (tabulated) element rates: K*(f) per element and local axis.
+"""Frequency-dependent element rates: K*(f) per element and local axis.
 
 An element's `dynamic: {table: [[f_hz, scale, loss_factor], ...], axes: [u, v, w]}` makes its
 complex rate on those axes
@@ -7,7 +7,9 @@ complex rate on those axes
 
 k the element's `rates_n_per_mm` (the rates at scale 1, which design variables move), scale and
 η linear in f between the table rows and held constant beyond its ends. The table's η replaces
-the element's loss factor on those axes; the other axes keep k(1 + iη_e).
+the element's loss factor on those axes; the other axes keep k(1 + iη_e). In place of the
+table, `fractional: {...}` or `hydromount: {...}` give K*(f)/k in closed form
+(model.mount_models).
 
 What uses it:
 - the harmonic response (model.response, model.batch_response): K*(f) at each excitation
@@ -21,8 +23,10 @@ What uses it:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from mountopt.model.mount_models import FractionalZener, Hydromount, TableLaw
 
 AXIS_INDEX = {"u": 0, "v": 1, "w": 2}
 SCALE_CONFLICT_RTOL = 1e-9  # static_ratio and the table's 0 Hz scale differ: warn
@@ -30,46 +34,51 @@ SCALE_CONFLICT_RTOL = 1e-9  # static_ratio and the table's 0 Hz scale differ: wa
 
 @dataclass(frozen=True)
 class DynamicRates:
-    """A tabulated rate law: rows (f Hz ascending, scale > 0, η ≥ 0) on a subset of axes."""
+    """A rate law K*(f)/k (a table or a closed-form model, model.mount_models) on a subset
+    of the element's local axes."""
 
-    f_hz: tuple[float, ...]
-    scale: tuple[float, ...]
-    loss_factor: tuple[float, ...]
+    law: Any  # TableLaw | FractionalZener | Hydromount: factor(f_hz) → complex K*(f)/k
     axes: tuple[bool, bool, bool] = (True, True, True)
 
     @classmethod
     def from_spec(cls, spec) -> DynamicRates:
         """From a validated `model.schema.DynamicSpec`."""
-        rows = np.asarray(spec.table, dtype=float).reshape(-1, 3)
         on = tuple(a in spec.axes for a in AXIS_INDEX)
-        return cls(tuple(rows[:, 0]), tuple(rows[:, 1]), tuple(rows[:, 2]), on)
+        if spec.table is not None:
+            rows = np.asarray(spec.table, dtype=float).reshape(-1, 3)
+            law = TableLaw(tuple(rows[:, 0]), tuple(rows[:, 1]), tuple(rows[:, 2]))
+        elif spec.fractional is not None:
+            m = spec.fractional
+            law = FractionalZener(m.static_scale, m.high_scale, m.f_relax_hz, m.alpha)
+        else:
+            m = spec.hydromount
+            law = Hydromount(m.rubber_scale, m.rubber_loss_factor, m.fluid_scale,
+                             m.compliance_ratio, m.track_hz, m.track_damping_ratio)
+        return cls(law, on)
 
     @property
     def mask(self) -> np.ndarray:
         return np.array(self.axes, dtype=bool)
 
-    def scale_at(self, f_hz) -> np.ndarray:
-        """scale(f), linear between rows, constant beyond the ends (np.interp's rule)."""
-        return np.interp(f_hz, self.f_hz, self.scale)
-
-    def loss_at(self, f_hz) -> np.ndarray:
-        return np.interp(f_hz, self.f_hz, self.loss_factor)
-
     @property
     def static_scale(self) -> float:
-        """scale at 0 Hz (the first row's, held constant below the table)."""
-        return float(self.scale_at(0.0))
+        """Re K*(0)/k: a table's first-row scale (held below the table), a model's s₀."""
+        return float(np.real(self.law.factor(0.0)))
+
+    @property
+    def has_loss(self) -> bool:
+        """Whether the law has any loss (η > 0 somewhere): a table's rows, a model always."""
+        return not isinstance(self.law, TableLaw) or any(self.law.loss_factor)
 
     def real_factor(self, f_hz: float) -> np.ndarray:
-        """(3,) factor on k of Re K*(f): scale(f) on the table's axes, 1 elsewhere."""
-        return np.where(self.mask, self.scale_at(f_hz), 1.0)
+        """(3,) factor on k of Re K*(f) on the law's axes, 1 elsewhere."""
+        return np.where(self.mask, np.real(self.law.factor(f_hz)), 1.0)
 
     def complex_factor(self, f_hz, base_loss: float) -> np.ndarray:
-        """(..., 3) factor on k of K*(f) at each f: scale(f)(1 + iη(f)) on the table's axes,
-        1 + i·base_loss (the element's own loss factor) elsewhere."""
-        f = np.asarray(f_hz, dtype=float)
-        table = self.scale_at(f) * (1 + 1j * self.loss_at(f))
-        return np.where(self.mask, table[..., None], 1 + 1j * base_loss)
+        """(..., 3) factor on k of K*(f) at each f: the law's on its axes, 1 + i·base_loss
+        (the element's own loss factor) elsewhere."""
+        law = self.law.factor(np.asarray(f_hz, dtype=float))
+        return np.where(self.mask, law[..., None], 1 + 1j * base_loss)
 
 
 def refuse_dynamic(problem, by: str) -> None:
@@ -133,6 +142,6 @@ def static_conflicts(problem) -> list[str]:
         s0 = e.dynamic.static_scale
         if abs(spec.static_ratio - s0) > SCALE_CONFLICT_RTOL * max(abs(s0), 1.0):
             out.append(f"elements.{e.name}.static_ratio: {spec.static_ratio:g}: differs "
-                       f"from its dynamic table's scale at 0 Hz ({s0:g}); the load cases use "
+                       f"from its dynamic rates' scale at 0 Hz ({s0:g}); the load cases use "
                        "static_ratio (an element's static_ratio wins over its table)")
     return out

@@ -320,7 +320,7 @@ class Dynamics:
                "undamped": not (self.C.any() or self.H.any() or self.zeta)}
         if self.varying:  # the elements whose K*(f) the direct solve evaluates per frequency
             out["dynamic_rates"] = [e.name for e, _, _ in self.varying]
-            table_eta = any(any(e.dynamic.loss_factor) for e, _, _ in self.varying)
+            table_eta = any(e.dynamic.has_loss for e, _, _ in self.varying)
             out["hysteretic"] = out["hysteretic"] or table_eta
             out["undamped"] = out["undamped"] and not table_eta
         return out

@@ -172,20 +172,67 @@ class BodySpec(Strict):
 MAX_TABLE_ROWS = 1000  # a supplier's data sheet has tens of rows
 
 
-class DynamicSpec(Strict):
-    """Tabulated frequency-dependent rates of an element (model.dynamic_rates): on `axes`,
-    K*(f) = rates_n_per_mm × scale(f) × (1 + i·η(f)), linear in f between rows and constant
-    beyond the ends; η replaces the element's loss_factor on those axes."""
+class FractionalSpec(Strict):
+    """Fractional Zener rubber model (model.mount_models): K*(f)/k = (s₀ + s∞(iΩ)^α) /
+    (1 + (iΩ)^α), Ω = f / f_relax_hz."""
 
-    table: tuple[tuple[NonNegative, Positive, NonNegative], ...] = Field(
-        description="rows [f_hz, scale, loss_factor], f_hz ≥ 0 strictly ascending, scale > 0 "
-        "(on rates_n_per_mm), loss factor η ≥ 0 (a fraction)")
+    static_scale: Positive = Field(description="s₀: K/k as f → 0 (the static rate's scale)")
+    high_scale: Positive = Field(description="s∞: K/k as f → ∞, greater than static_scale")
+    f_relax_hz: Positive = Field(description="relaxation frequency f_r (Hz)")
+    alpha: Fraction = Field(description="fractional order α, 0 < α ≤ 1 (1: standard linear "
+                            "solid)")
+
+    @model_validator(mode="after")
+    def _stiffening(self):
+        if not self.high_scale > self.static_scale:
+            raise ValueError(f"high_scale > static_scale, got {self.high_scale:g} and "
+                             f"{self.static_scale:g}")
+        return self
+
+
+class HydromountSpec(Strict):
+    """Hydromount with an inertia track (model.mount_models): K*(f)/k = s_r(1 + iη_r) +
+    s_f[1 − β / (1 − Ω² + 2iζΩ)], Ω = f / track_hz."""
+
+    rubber_scale: Positive = Field(description="s_r: the main rubber spring's rate / k")
+    rubber_loss_factor: NonNegative = Field(0.0, description="η_r of the main rubber spring")
+    fluid_scale: Positive = Field(description="s_f: A_p²/C₁ / k, the fluid's rate through "
+                                  "the upper chamber with the track blocked")
+    compliance_ratio: number(gt=0, lt=1) = Field(
+        description="β = C₂/(C₁ + C₂) of the chamber compliances, 0 < β < 1")
+    track_hz: Positive = Field(description="inertia-track resonance f_t (Hz)")
+    track_damping_ratio: Positive = Field(description="ζ of the track's fluid resistance")
+
+
+class DynamicSpec(Strict):
+    """Frequency-dependent rates of an element (model.dynamic_rates), one of `table`,
+    `fractional`, `hydromount`: on `axes`, K*(f) = rates_n_per_mm × its factor; a table gives
+    scale(f) × (1 + i·η(f)), linear in f between rows and constant beyond the ends. The law's
+    loss replaces the element's loss_factor on those axes."""
+
+    table: tuple[tuple[NonNegative, Positive, NonNegative], ...] | None = Field(
+        None, description="rows [f_hz, scale, loss_factor], f_hz ≥ 0 strictly ascending, "
+        "scale > 0 (on rates_n_per_mm), loss factor η ≥ 0 (a fraction)")
+    fractional: FractionalSpec | None = Field(
+        None, description="a fractional Zener rubber model in place of a table")
+    hydromount: HydromountSpec | None = Field(
+        None, description="an inertia-track hydromount model in place of a table")
     axes: tuple[LocalAxis, ...] = Field(
         ("u", "v", "w"), description="the local axes the table applies to (default all three)")
+
+    @model_validator(mode="after")
+    def _one_law(self):
+        given = [k for k in ("table", "fractional", "hydromount") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError("exactly one of table, fractional, hydromount"
+                             + (f", got {', '.join(given)}" if given else ""))
+        return self
 
     @field_validator("table")
     @classmethod
     def _sorted_rows(cls, v):
+        if v is None:
+            return v
         if not v:
             raise ValueError("at least one row [f_hz, scale, loss_factor]")
         if len(v) > MAX_TABLE_ROWS:
@@ -227,8 +274,9 @@ class ElementSpec(Strict):
     dynamic: DynamicSpec | None = Field(
         None, description="frequency-dependent rates {table: [[f_hz, scale, loss_factor], "
         "...], axes: [u, v, w]}: K*(f) = rates × scale(f) × (1 + iη(f)) on those axes "
-        "(responses at each excitation frequency, self-consistent modes); the load cases "
-        "use the table at 0 Hz unless static_ratio is given")
+        "(responses at each excitation frequency, self-consistent modes); or a closed-form "
+        "fractional or hydromount model in place of the table; the load cases use the law "
+        "at 0 Hz unless static_ratio is given")
     linear_range_mm: Positive | None = Field(
         None, description="deflection (mm, on any local axis) up to which the rates are "
         "linear: a load case deflecting the element further is warned about; default 15 mm "

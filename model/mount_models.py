@@ -1,0 +1,77 @@
+"""Closed-form mount models: K*(f)/k, a dimensionless factor on an element's rates.
+
+Alternatives to a measured table (model.dynamic_rates); each is written as a factor on the
+element's `rates_n_per_mm`, so design variables still move the rates and the model shapes them.
+
+Fractional Zener (fractional standard linear solid; Bagley & Torvik 1983, Pritz 1996):
+
+    K*(f)/k = (s₀ + s∞·(iΩ)^α) / (1 + (iΩ)^α),   Ω = f / f_r,   0 < α ≤ 1,
+
+s₀ the static scale (f → 0), s∞ > s₀ the high-frequency scale, f_r the relaxation frequency.
+α = 1 is the standard linear solid (Zener), whose loss factor η = (s∞ − s₀)Ω / (s₀ + s∞Ω²)
+peaks at Ω = √(s₀/s∞) with η_max = (s∞ − s₀) / (2√(s₀s∞)) (e.g. Lakes, Viscoelastic
+Materials, 2009, §2.6); α < 1 spreads the transition over more decades, as filled rubbers do.
+
+Hydromount with an inertia track (lumped parameters after Flower 1985 / Kim & Singh 1993,
+without the decoupler): a rubber spring k_r(1 + iη_r) in parallel with a piston of area A_p
+on an upper chamber of compliance C₁, joined to a lower chamber C₂ by a track of fluid
+inertance I and resistance R. With V the volume through the track,
+
+    C₁p₁ = A_p·x − V,  C₂p₂ = V,  I·V̈ + R·V̇ = p₁ − p₂,  F = k_r(1 + iη_r)·x + A_p·p₁,
+
+which gives K* = k_r(1 + iη_r) + (A_p²/C₁)·[1 − β / (1 − Ω² + 2iζΩ)], with β = C₂/(C₁ + C₂),
+Ω = f/f_t, f_t = √((1/C₁ + 1/C₂)/I)/2π the track resonance and ζ = R/(2Iω_t). Normalised by
+k: rubber_scale s_r = k_r/k, fluid_scale s_f = (A_p²/C₁)/k. Static: s_r + s_f(1 − β); high
+frequency: s_r + s_f; the loss factor peaks near the track resonance (the damping peak a
+hydromount is tuned for), and Re K* dips just below it (the notch) when ζ is small.
+Amplitude dependence (a decoupler's free play, the track's nonlinear resistance) is not
+modelled: the model is linear, valid for small amplitudes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TableLaw:
+    """Rows (f Hz ascending, scale, η): linear between rows, constant beyond the ends."""
+
+    f_hz: tuple[float, ...]
+    scale: tuple[float, ...]
+    loss_factor: tuple[float, ...]
+
+    def factor(self, f_hz) -> np.ndarray:
+        f = np.asarray(f_hz, dtype=float)
+        s = np.interp(f, self.f_hz, self.scale)
+        return s * (1 + 1j * np.interp(f, self.f_hz, self.loss_factor))
+
+
+@dataclass(frozen=True)
+class FractionalZener:
+    static_scale: float
+    high_scale: float
+    f_relax_hz: float
+    alpha: float
+
+    def factor(self, f_hz) -> np.ndarray:
+        x = (1j * np.asarray(f_hz, dtype=float) / self.f_relax_hz) ** self.alpha
+        return (self.static_scale + self.high_scale * x) / (1 + x)
+
+
+@dataclass(frozen=True)
+class Hydromount:
+    rubber_scale: float
+    rubber_loss_factor: float
+    fluid_scale: float
+    compliance_ratio: float  # β = C₂/(C₁ + C₂)
+    track_hz: float
+    track_damping_ratio: float
+
+    def factor(self, f_hz) -> np.ndarray:
+        om = np.asarray(f_hz, dtype=float) / self.track_hz
+        track = self.compliance_ratio / (1 - om**2 + 2j * self.track_damping_ratio * om)
+        return (self.rubber_scale * (1 + 1j * self.rubber_loss_factor)
+                + self.fluid_scale * (1 - track))
