@@ -8,11 +8,15 @@ diag(k_e·scale_e(f)) (AᵀL), and a mode is a root of the nonlinear eigenproble
 not an eigenvalue of the nominal K (scale 1), which is what a tool using the nominal rates for
 its modes reports (e.g. Nastran's PBUSHT, whose tables enter only the frequency response).
 
-Per mode, from its nominal frequency and shape: g(f) is the frequency of the eigenpair of
-(K(f), M) whose shape is closest (mass-weighted MAC) to the mode's current shape; the mode's
-frequency solves g(f) = f, found by secant steps on g(f) − f (a fixed-point step when a secant
-step is not defined). g(f*) = f* means (2πf*)² is an eigenvalue of K(f*): a root of the
-determinant above. The shape and KEF reported are those of that eigenpair of K(f*).
+Mode r (ascending order) solves h_r(f) = f_r(K(f)) − f = 0, f_r(K) the r-th eigenfrequency of
+(K, M): h_r(f*) = 0 means (2πf*)² is an eigenvalue of K(f*), a root of the determinant above.
+h_r is continuous (sorted eigenvalues are continuous in K), positive at small f and negative
+once f passes the largest f_r the rates reach, so a root exists; the one nearest the nominal
+frequency is bracketed by a geometric walk from it and found by Brent's method. Tracking by
+index rather than by shape (MAC) keeps the n solutions distinct: with a strongly frequency-
+dependent mount (a hydromount's notch and peak) shape tracking let two modes land on one
+root. The shape and KEF reported are those of that eigenpair of K(f*); a mode's name comes
+from its shape there, so it can differ from the nominal mode's of the same index.
 
 The shapes of different modes are each of their own K(f_r): they are mass-normalised but not
 M-orthogonal to one another (model.response solves Φη = X for participation).
@@ -24,14 +28,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+import scipy.linalg
+import scipy.optimize
 from mountopt.model.dynamic_rates import has_dynamic, real_rates_at
 from mountopt.model.modal import Modes, solve_modes
 from mountopt.model.system import System, assemble, stiffness_matrix
 
-FREQ_RTOL = 1e-10  # |g(f) − f| ≤ FREQ_RTOL·f: converged
-MAX_ITERATIONS = 60
-SAME_MODE_MAC = 0.99  # two modes whose solutions share a shape this closely: one mode twice
+FREQ_RTOL = 1e-12  # Brent's relative tolerance on the root f
+MAX_ITERATIONS = 100  # Brent iterations; also the steps of the bracket walk
+BRACKET_FACTOR = 1.1  # the bracket walk's step from the nominal frequency
 
 
 class ModeIterationError(ValueError):
@@ -44,7 +52,8 @@ class SelfConsistentModes:
 
     modes: Modes
     nominal: Modes
-    nominal_frequencies_hz: np.ndarray  # per self-consistent mode, the nominal one it came from
+    # per self-consistent mode, the frequency of the nominal mode of the same shape (MAC)
+    nominal_frequencies_hz: np.ndarray
     iterations: tuple[int, ...]
 
     def to_dict(self) -> dict:
@@ -72,7 +81,6 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     nominal = solve_modes(system, stiffness_matrix(system, rates))
     mass = system.mass_matrix()
     found = [_solve_one(system, mass, nominal, j, rates) for j in range(len(nominal))]
-    _check_distinct(nominal, found, mass)
     order = np.argsort([f for f, *_ in found], kind="stable")
     lam = np.array([(2 * np.pi * found[j][0]) ** 2 for j in order])
     cols = [found[j][1] for j in order]
@@ -83,55 +91,75 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     for a in arrays:
         a.flags.writeable = False
     modes = Modes(nominal.dof_labels, nominal.body_names, *arrays)
-    f_nom = nominal.frequencies_hz[order].copy()
+    f_nom = nominal.frequencies_hz[_nominal_partners(modes, nominal, mass)]
     f_nom.flags.writeable = False
     return SelfConsistentModes(modes, nominal, f_nom, tuple(found[j][2] for j in order))
 
 
-def _track(system, mass, f, shape, rates):
-    """g(f): the eigenpair of (K(f), M) closest in shape to `shape` → (frequency, modes, r)."""
-    modes = solve_modes(system, stiffness_at(system, max(f, 0.0), rates))
-    r = int(np.argmax(np.abs(modes.shapes.T @ (mass @ shape))))
-    return float(modes.frequencies_hz[r]), modes, r
+def _nominal_partners(modes: Modes, nominal: Modes, mass) -> np.ndarray:
+    """For each self-consistent mode, the nominal mode of the same shape: a one-to-one
+    assignment maximising the total mass-weighted MAC (modes that cross keep their partner,
+    which pairing by index would swap)."""
+    from scipy.optimize import linear_sum_assignment
+
+    mac = (nominal.shapes.T @ mass @ modes.shapes) ** 2  # mass-normalised shapes
+    rows, cols = linear_sum_assignment(-mac)
+    partner = np.empty(len(cols), dtype=int)
+    partner[cols] = rows
+    return partner
+
+
+def _eigenfrequency(system, mass, f, r, rates) -> float:
+    """f_r(K(f)): the r-th (ascending) eigenfrequency of (K(f), M), Hz."""
+    lam = scipy.linalg.eigh(stiffness_at(system, max(f, 0.0), rates), mass, eigvals_only=True)
+    return math.sqrt(max(float(lam[r]), 0.0)) / (2 * math.pi)
+
+
+def _bracket(h, f0: float) -> tuple[float, float] | None:
+    """[a, b] around the root of h nearest f0 on a geometric walk (h(a) > 0 > h(b))."""
+    h0 = h(f0)
+    if h0 == 0.0:
+        return f0, f0
+    step = BRACKET_FACTOR if h0 > 0 else 1 / BRACKET_FACTOR
+    a = f0
+    for _ in range(MAX_ITERATIONS):
+        b = a * step
+        hb = h(b)
+        if (hb < 0) if h0 > 0 else (hb > 0):
+            return (a, b) if h0 > 0 else (b, a)
+        a = b
+    return None
 
 
 def _solve_one(system, mass, nominal: Modes, j: int, rates):
-    """(f*, (modes at K(f*), column), iterations) of nominal mode j."""
+    """(f*, (modes at K(f*), column), evaluations) of the j-th mode: the root of
+    h(f) = f_j(K(f)) − f nearest the nominal frequency (Brent's method on a bracket)."""
     f0 = float(nominal.frequencies_hz[j])
     if f0 == 0.0:  # a free body's rigid mode: no spring acts, any K(f) leaves it at 0 Hz
         return 0.0, (nominal, j), 0
-    shape = nominal.shapes[:, j]
-    f_prev, h_prev = None, None
-    f = f0
-    for it in range(1, MAX_ITERATIONS + 1):
-        g, modes, r = _track(system, mass, f, shape, rates)
-        h = g - f
-        if abs(h) <= FREQ_RTOL * max(abs(f), 1e-300):
-            return g, (modes, r), it
-        shape = modes.shapes[:, r]
-        step_ok = h_prev is not None and h != h_prev
-        f_next = f - h * (f - f_prev) / (h - h_prev) if step_ok else g
-        if not np.isfinite(f_next) or f_next <= 0:
-            f_next = g  # a secant step out of range: fall back on the fixed-point step
-        f_prev, h_prev, f = f, h, f_next
-    raise ModeIterationError(
-        f"self-consistent mode {j + 1} ({nominal.names[j]}, nominal {f0:.4g} Hz) did not "
-        f"converge in {MAX_ITERATIONS} iterations of det(K(f) − (2πf)²M) = 0 (last f = "
-        f"{f:.6g} Hz, residual {h:.3g} Hz); check the dynamic tables of the elements (a "
-        "scale rising faster than f² has no solution near the nominal mode)")
 
+    def h(f):
+        return _eigenfrequency(system, mass, f, j, rates) - f
 
-def _check_distinct(nominal: Modes, found, mass) -> None:
-    shapes = [m.shapes[:, r] for _, (m, r), _ in found]
-    for a in range(len(shapes)):
-        for b in range(a):
-            if found[a][0] == 0.0 or found[b][0] == 0.0:
-                continue
-            mac = abs(shapes[a] @ mass @ shapes[b]) ** 2 / (
-                (shapes[a] @ mass @ shapes[a]) * (shapes[b] @ mass @ shapes[b]))
-            if mac > SAME_MODE_MAC and abs(found[a][0] - found[b][0]) <= \
-                    1e-6 * max(found[a][0], found[b][0]):
-                raise ModeIterationError(
-                    f"self-consistent modes {b + 1} ({nominal.names[b]}) and {a + 1} "
-                    f"({nominal.names[a]}) converged to the same mode at {found[a][0]:.6g} "
-                    "Hz; the dynamic tables move them through each other")
+    ends = _bracket(h, f0)
+    if ends is None:
+        raise ModeIterationError(
+            f"self-consistent mode {j + 1} ({nominal.names[j]}, nominal {f0:.4g} Hz): no "
+            f"solution of det(K(f) − (2πf)²M) = 0 found within a factor "
+            f"{BRACKET_FACTOR ** MAX_ITERATIONS:.3g} of the nominal frequency; check the "
+            "elements' dynamic rates (a scale rising as fast as f² or faster has no solution)")
+    a, b = ends
+    if a == b:
+        root, evaluations = a, 1
+    else:
+        root, info = scipy.optimize.brentq(h, a, b, xtol=1e-13 * a, rtol=FREQ_RTOL,
+                                           maxiter=MAX_ITERATIONS, full_output=True,
+                                           disp=False)
+        if not info.converged:
+            raise ModeIterationError(
+                f"self-consistent mode {j + 1} ({nominal.names[j]}, nominal {f0:.4g} Hz) did "
+                f"not converge in {MAX_ITERATIONS} iterations of det(K(f) − (2πf)²M) = 0 "
+                f"(last f = {root:.6g} Hz in [{a:.6g}, {b:.6g}] Hz)")
+        evaluations = info.function_calls
+    modes = solve_modes(system, stiffness_at(system, root, rates))
+    return float(modes.frequencies_hz[j]), (modes, j), evaluations

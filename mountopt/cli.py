@@ -120,13 +120,14 @@ def _json_only():
 
 def _input_error(args, exc: ValueError) -> int | None:
     """Print an input error (exit 2) in one line per defect; None for any other ValueError."""
+    from mountopt.model.dynamic_modes import ModeIterationError
     from mountopt.model.modal import UnrestrainedDofError
     from mountopt.model.problem import ProblemError, ProblemErrors, source_label
 
     if isinstance(exc, (ProblemError, ProblemErrors)):
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    if isinstance(exc, UnrestrainedDofError):
+    if isinstance(exc, (UnrestrainedDofError, ModeIterationError)):
         print(f"error: {source_label(getattr(args, 'file', ''))}: {exc}", file=sys.stderr)
         return EXIT_INPUT
     return None

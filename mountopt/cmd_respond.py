@@ -30,7 +30,7 @@ SHOWN_LIMITS = 12  # a longer deflection-limit table prints its smallest margins
 OUTPUTS = ("response.json", "sweep.csv", "dsr_sweep.png", "dsr_iso2631.png", "campbell.png",
            "mount_forces_vs_rpm.png",
            "transmissibility.csv", "transmissibility.png", "dsr_frf.png", "load_cases.csv",
-           "load_cases.png")
+           "load_cases.png", "dynamic_rates.png")
 
 
 def add_arguments(parser):
@@ -121,10 +121,19 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
                              f"speed (all orders; {sw['mount_force_method']} solve)")
     band = report.isolation_band(problem.excitation_hz, report.isolation_ratio(problem.spec)[0])
     rp.plot_transmissibility(out / "transmissibility.png", tr, problem, band)
-    from mountopt.model.dynamic_modes import system_modes  # self-consistent: dynamic rates
+    from mountopt.model.dynamic_modes import self_consistent_modes
+    from mountopt.model.dynamic_rates import has_dynamic
+    from mountopt.model.modal import solve_modes
 
-    rp.plot_campbell(out / "campbell.png", problem, system_modes(problem.system), res, band)
     written += ["mount_forces_vs_rpm.png", "transmissibility.png", "campbell.png"]
+    if has_dynamic(problem.system):  # self-consistent modes, the nominal ones beside them
+        sc = self_consistent_modes(problem.system)
+        rp.plot_campbell(out / "campbell.png", problem, sc.modes, res, band,
+                         nominal_hz=sc.nominal_frequencies_hz)
+        rp.plot_dynamic_rates(out / "dynamic_rates.png", problem, sc.modes, band)
+        written.append("dynamic_rates.png")
+    else:
+        rp.plot_campbell(out / "campbell.png", problem, solve_modes(problem.system), res, band)
     if idle["dsr"] is not None:
         rp.plot_dsr_frf(out / "dsr_frf.png", tr, problem, band)
         written.append("dsr_frf.png")

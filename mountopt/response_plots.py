@@ -207,12 +207,14 @@ def plot_dsr_iso2631(path: Path, rpm, a_w, idle: dict, iso: dict, title: str) ->
     plt.close(fig)
 
 
-def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) -> None:
+def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band,
+                  nominal_hz=None) -> None:
     """Campbell diagram: the natural frequencies against engine speed with a line f = order ×
     rpm / 60 per declared order; a crossing inside the sweep is a resonance (marked and
-    numbered as in the rpm plots). The model's rates do not depend on frequency, so every
-    mode is a horizontal line (no self-consistent frequency to iterate); the excited body's
-    modes are drawn solid, the other bodies' dotted."""
+    numbered as in the rpm plots). A mode's frequency does not depend on the engine speed, so
+    every mode is a horizontal line; the excited body's modes are drawn solid, the other
+    bodies' dotted. With dynamic rates `modes` are the self-consistent ones and `nominal_hz`
+    (per mode) the frequencies at scale 1, drawn dashed so the shift is visible."""
     from mountopt.model.excitation import orders
 
     plt = report.pyplot()
@@ -237,6 +239,12 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) 
                 ls="-" if mine else ":", zorder=2)
         if mine:
             own.append((float(f), name.split(" ", 1)[1]))
+    if nominal_hz is not None:
+        for f, body in zip(nominal_hz, modes.dominant_bodies, strict=True):
+            if body == ex.body:
+                ax.plot(rpm, [f, f], color="tab:cyan", lw=0.9, ls="--", zorder=1)
+        ax.plot([], [], color="tab:cyan", ls="--",
+                label=f"{ex.body} modes, nominal rates (scale 1)")
     for (f, name), y in zip(own, report.spread_labels([f for f, _ in own], 0.035 * top),
                             strict=True):  # names at the right, spread so none overlap
         ax.annotate(f"{name} {f:.1f} Hz", (hi, f), xytext=(hi + 0.03 * (hi - lo), y),
@@ -253,7 +261,8 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) 
                 zorder=4)
         ax.annotate(str(i), (r["rpm"], r["frequency_hz"]), xytext=(3, 3),
                     textcoords="offset points", fontsize=6.5, color="tab:red")
-    ax.plot([], [], color="tab:blue", label=f"{ex.body} modes")
+    ax.plot([], [], color="tab:blue", label=f"{ex.body} modes" + (
+        " (self-consistent, dynamic rates)" if nominal_hz is not None else ""))
     ax.plot([], [], color="0.6", ls=":", label="other bodies' modes")
     ax.plot([], [], "o", mfc="white", color="tab:red",
             label="resonance: an order meets a mode (numbered as in the rpm plots)")
@@ -270,5 +279,49 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) 
     ax.legend(fontsize=7, loc="lower right", framealpha=0.9)
     fig.subplots_adjust(left=0.08, right=0.82, bottom=0.11, top=0.9)  # mode names at right
     path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_dynamic_rates(path: Path, problem, modes, band) -> None:
+    """K′(f)/k and η(f) of every element with dynamic rates (its law's axes), with the
+    excited body's self-consistent modes (vertical lines), the orders' frequencies at idle
+    and the isolation band marked."""
+    from mountopt.model.dynamic_rates import dynamic_elements
+    from mountopt.model.excitation import orders
+
+    plt = report.pyplot()
+    ex = problem.spec.excitation
+    own = [f for f, b in zip(modes.frequencies_hz, modes.dominant_bodies, strict=True)
+           if b == ex.body and f > 0]
+    idle = [units.rpm_to_hz(ex.idle_rpm, o) for o in orders(problem)]
+    hi = 1.6 * max([*own, *idle, band[1] if band is not None else 0.0, 1.0])
+    f = np.linspace(0.0, hi, 800)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True)
+    for e in dynamic_elements(problem.system):
+        k = e.dynamic.law.factor(f)
+        axes = "".join(a for a, on in zip("uvw", e.dynamic.axes, strict=True) if on)
+        line, = top.plot(f, k.real, lw=1.3, label=f"{e.name} ({axes})")
+        bottom.plot(f, k.imag / k.real, lw=1.3, color=line.get_color())
+    for ax in (top, bottom):
+        if band is not None:
+            ax.axvspan(*band, color="tab:red", alpha=0.08)
+        for fi in idle:
+            ax.axvline(fi, color="tab:red", lw=1.0, ls="--")
+        for fm in own:
+            ax.axvline(fm, color="tab:blue", lw=0.7, ls=":")
+        ax.grid(alpha=0.3)
+    top.plot([], [], color="tab:red", ls="--", label="orders at idle")
+    top.plot([], [], color="tab:blue", ls=":", label=f"{ex.body} modes (self-consistent)")
+    if band is not None:
+        top.fill_between([], [], color="tab:red", alpha=0.08,
+                         label=f"isolation band {band[0]:.2f}–{band[1]:.2f} Hz")
+    top.set_ylabel("K′(f) / k  (storage rate ÷ rates_n_per_mm)")
+    bottom.set_ylabel("loss factor η(f) = K″/K′")
+    bottom.set_xlabel("frequency (Hz)")
+    top.set_xlim(0, hi)
+    top.set_title(f"{problem.name}: frequency-dependent mount rates", fontsize=9)
+    top.legend(fontsize=7, loc="best", framealpha=0.9)
+    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

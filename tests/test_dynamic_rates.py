@@ -345,3 +345,16 @@ def test_service_submission_refuses_optimiser_commands_on_dynamic_rates(tmp_path
             jobspec.check_command(problem, command)
         assert exc.value.status == 422
         assert exc.value.errors[0]["path"] == "elements.engine_mount_RH.dynamic"
+
+
+def test_respond_draws_the_rates_and_the_nominal_modes(tmp_path, capsys):
+    import yaml
+
+    path = tmp_path / "four.yaml"
+    path.write_text(yaml.safe_dump(four_mounts(linear_table()).raw))
+    code = main(["respond", str(path), "--out", str(tmp_path / "out")])
+    capsys.readouterr()
+    assert code == 0
+    folder = tmp_path / "out" / "four"
+    assert (folder / "dynamic_rates.png").stat().st_size > 0
+    assert (folder / "campbell.png").stat().st_size > 0
