@@ -26,9 +26,8 @@ Constant-rate models are not touched: `system_modes` returns `model.modal.solve_
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
