@@ -358,3 +358,16 @@ def test_respond_draws_the_rates_and_the_nominal_modes(tmp_path, capsys):
     folder = tmp_path / "out" / "four"
     assert (folder / "dynamic_rates.png").stat().st_size > 0
     assert (folder / "campbell.png").stat().st_size > 0
+
+
+def test_worked_example_modes_and_idle_dsr():
+    """problems/paper_16dof_dynamic.yaml: the README's numbers (rounded as written there)."""
+    dyn = load_problem(PROBLEMS / "paper_16dof_dynamic.yaml")
+    sc = self_consistent_modes(dyn.system)
+    engine = {n: f for n, f in zip(sc.modes.names, sc.modes.frequencies_hz, strict=True)
+              if n.startswith("engine")}
+    assert engine["engine roll"] == pytest.approx(11.02, abs=0.005)
+    assert engine["engine vertical"] == pytest.approx(7.80, abs=0.005)
+    assert dsr_idle(dyn)["dsr_acceleration_mm_s2"] == pytest.approx(53.1, abs=0.05)
+    const = load_problem(PROBLEMS / "paper_16dof.yaml")
+    assert dsr_idle(const)["dsr_acceleration_mm_s2"] == pytest.approx(31.9, abs=0.05)
