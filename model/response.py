@@ -16,6 +16,12 @@ and ΦᵀHΦ are diagonal (proportional damping), an approximation otherwise, in
 direct solve is also computed and reported as the reference. `auto`: modal when only modal
 damping is declared, direct otherwise.
 
+Dynamic rates (model.dynamic_rates): an element with a `dynamic` law has K*(ω) in place of
+k(1 + iη), so K + iH varies with ω; the direct solve then assembles it per frequency (batched
+LU), `auto` picks direct and `modal` is refused. The modes (participation, a modal ratio's
+C_ζ) are the self-consistent ones (model.dynamic_modes), not M-orthogonal to one another: C_ζ
+built on them is a damping matrix whose modal ratios are ζ only approximately.
+
 Acceleration of a point is −ω²·row·X; results are reported in mm/s² (model.units.to_mm_s2).
 """
 

@@ -31,6 +31,7 @@ COMMANDS = {
     "robust": "Monte Carlo of a design over the declared production tolerances (yield)",
     "calibrate": "fit rates, masses, inertia and points to measured modes (with stds)",
     "schema": "print the JSON schema of problem files",
+    "datasheet": "a supplier's dynamic-stiffness CSV as an element's `dynamic:` table",
     "serve": "the design-optimisation service: HTTP API, results page, job store, workers",
     "submit": "run a command on a problem through a `mountopt serve` server",
 }

@@ -358,9 +358,13 @@ def write_csv(path: Path, headers: Sequence[str], rows: Sequence[Sequence]) -> N
 def write_modes_csv(path: Path, report: dict) -> None:
     dofs = report["dofs"]
     bodies = list(report["modes"][0]["body_energy"]) if report["modes"] else []
-    headers = ["mode", "frequency_hz", "name", "dominant_dof", "decoupling_percent"]
+    nominal = bool(report["modes"]) and "nominal_frequency_hz" in report["modes"][0]
+    headers = ["mode", "frequency_hz"] + (["nominal_frequency_hz"] if nominal else []) + [
+        "name", "dominant_dof", "decoupling_percent"]
     headers += [f"energy_{b}_percent" for b in bodies] + [f"kef_{d}_percent" for d in dofs]
-    rows = [[m["number"], m["frequency_hz"], m["name"], m["dominant_dof"], m["decoupling_percent"],
+    rows = [[m["number"], m["frequency_hz"],
+             *([m["nominal_frequency_hz"]] if nominal else []),
+             m["name"], m["dominant_dof"], m["decoupling_percent"],
              *(m["body_energy"][b] for b in bodies), *(m["kef"][d] for d in dofs)]
             for m in report["modes"]]
     write_csv(path, headers, rows)
