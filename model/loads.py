@@ -108,7 +108,8 @@ def static_stiffness(problem, rates: Mapping | None = None) -> np.ndarray:
 
 
 def static_solve(problem, rates: Mapping | None = None) -> dict[str, np.ndarray]:
-    """u (n,) per load case from K_s·u = F (exact linear solve)."""
+    """u (n,) per load case from K_s·u = F (exact linear solve); with snubbers, the
+    non-linear equilibrium (model.snubbers)."""
     K = static_stiffness(problem, rates)
     M = problem.system.mass_matrix()
     lam = scipy.linalg.eigh(K, M, eigvals_only=True)
@@ -127,7 +128,27 @@ def static_solve(problem, rates: Mapping | None = None) -> dict[str, np.ndarray]
         if res > RESIDUAL_RTOL * max(np.linalg.norm(F[name]), 1e-300):
             raise problem.error(f"load_cases.cases.{name}", "(solve)",
                                 f"static solve residual {res:.3g} N: ill-conditioned stiffness")
-    return dict(zip(names, U, strict=True))
+    out = dict(zip(names, U, strict=True))
+    return _with_snubbers(problem, K, F, out)
+
+
+def _with_snubbers(problem, K, F, linear: dict) -> dict:
+    """With snubbers (model.snubbers) each case's equilibrium is non-linear: Newton from the
+    linear solution."""
+    from mountopt.model.snubbers import SnubberError, snubbers, solve_with_snubbers
+
+    items = snubbers(problem)
+    if not items:
+        return linear
+    out = {}
+    for name, u in linear.items():
+        try:
+            out[name] = solve_with_snubbers(K, F[name], items, u)[0]
+        except SnubberError as exc:
+            raise problem.error(f"load_cases.cases.{name}", "(snubbers)",
+                                f"expected a static equilibrium with the snubbers: {exc}") \
+                from None
+    return out
 
 
 def element_deflections(system: System, u) -> dict[str, np.ndarray]:
@@ -212,8 +233,12 @@ def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
     g = system.placement[lc.body]
     mounts = [e.name for e in system.elements if lc.body in (e.body_a, e.body_b)]
     out = []
+    from mountopt.model.snubbers import snubber_forces, snubbers
+
+    items = snubbers(problem)
     for case, u in u_cases.items():
         defl = element_deflections(system, u)
+        snub = snubber_forces(items, u)  # a snubber's force adds to the linear k_s·u
         cg = g @ u
         rows = [r for r in limits if r["load_case"] == case]
         out.append({
@@ -224,7 +249,8 @@ def load_case_report(problem, rates: Mapping | None = None) -> list[dict]:
             "cg_displacement_mm": units.to_mm(cg[:3]).tolist(),
             "cg_rotation_mrad": units.to_mrad(cg[3:]).tolist(),
             "mount_deflection_mm": {m: units.to_mm(defl[m]).tolist() for m in mounts},
-            "mount_force_n": {m: (k_static[m] * defl[m]).tolist() for m in mounts},
+            "mount_force_n": {m: (k_static[m] * defl[m] + snub.get(m, 0.0)).tolist()
+                              for m in mounts},
             "limits": rows,
             "violations": [r for r in rows if not r["satisfied"]],
             "linear_range_warnings": linear_range_warnings(problem, case, u),

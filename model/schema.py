@@ -204,6 +204,29 @@ class HydromountSpec(Strict):
     track_damping_ratio: Positive = Field(description="ζ of the track's fluid resistance")
 
 
+class SnubberSpec(Strict):
+    """A snubber on one local axis: free travel [lo, hi] (mm, lo < 0 < hi), then the
+    snubber's rate added to the element's static rate (model.snubbers)."""
+
+    travel_mm: tuple[Number, Number] = Field(
+        description="[lo, hi] free travel (mm) of the local deflection, lo < 0 < hi")
+    rate_n_per_mm: Positive = Field(description="the snubber's rate once it touches (N/mm), "
+                                    "added to the element's static rate")
+
+    @field_validator("travel_mm")
+    @classmethod
+    def _around_zero(cls, v):
+        if not v[0] < 0 < v[1]:
+            raise ValueError(f"[lo, hi] with lo < 0 < hi (mm), got [{v[0]:g}, {v[1]:g}]")
+        return v
+
+
+class SnubbersSpec(Strict):
+    u: SnubberSpec | None = Field(None, description="the snubber on local u")
+    v: SnubberSpec | None = Field(None, description="the snubber on local v")
+    w: SnubberSpec | None = Field(None, description="the snubber on local w")
+
+
 class DynamicSpec(Strict):
     """Frequency-dependent rates of an element (model.dynamic_rates), one of `table`,
     `fractional`, `hydromount`: on `axes`, K*(f) = rates_n_per_mm × its factor; a table gives
@@ -277,6 +300,11 @@ class ElementSpec(Strict):
         "(responses at each excitation frequency, self-consistent modes); or a closed-form "
         "fractional or hydromount model in place of the table; the load cases use the law "
         "at 0 Hz unless static_ratio is given")
+    snubbers: SnubbersSpec | None = Field(
+        None, description="piecewise-linear static force-deflection per local axis {u, v, w: "
+        "{travel_mm: [lo, hi], rate_n_per_mm}}: the load cases are solved non-linearly "
+        "(Newton on the static equilibrium); the harmonic response stays linear (small "
+        "amplitudes about the unloaded state)")
     linear_range_mm: Positive | None = Field(
         None, description="deflection (mm, on any local axis) up to which the rates are "
         "linear: a load case deflecting the element further is warned about; default 15 mm "

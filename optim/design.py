@@ -174,11 +174,14 @@ def rate_box(dp: DesignProblem, lower=None, upper=None) -> tuple[np.ndarray, np.
 
 def _refuse_dynamic_rates(problem: Problem) -> None:
     """The optimisers' models (CasADi, the batched modal and response kernels, the convex
-    relaxation, the robust corners) assume constant rates: a problem with dynamic tables is
-    refused rather than optimised, checked or certified on the wrong model."""
+    relaxation, the robust corners) assume constant rates and linear load cases: a problem
+    with dynamic rates or snubbers is refused rather than optimised, checked or certified on
+    the wrong model."""
     from mountopt.model.dynamic_rates import refuse_dynamic
+    from mountopt.model.snubbers import refuse_snubbers
 
     refuse_dynamic(problem, "the optimiser (solve, check, robust, sweep, pareto, compare)")
+    refuse_snubbers(problem, "the optimiser (solve, check, robust, sweep, pareto, compare)")
 
 
 def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:

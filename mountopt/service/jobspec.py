@@ -170,10 +170,12 @@ def check_command(problem, command: str) -> None:
     at submission (422) with the command line's message, not failed in a worker."""
     from mountopt.model.dynamic_rates import refuse_dynamic
     from mountopt.model.problem import ProblemError
+    from mountopt.model.snubbers import refuse_snubbers
 
     if command in CONSTANT_RATE_COMMANDS:
         try:
             refuse_dynamic(problem, f"`{command}`")
+            refuse_snubbers(problem, f"`{command}`")
         except ProblemError as exc:
             raise RequestError(str(exc), [_problem_error(exc)]) from None
 
