@@ -31,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 from mountopt.model.dynamic_rates import has_dynamic, real_rates_at
 from mountopt.model.modal import Modes, solve_modes
 from mountopt.model.system import System, assemble, stiffness_matrix
@@ -147,6 +146,8 @@ def _solve_one(system, mass, nominal: Modes, j: int, rates):
             f"solution of det(K(f) − (2πf)²M) = 0 found within a factor "
             f"{BRACKET_FACTOR ** MAX_ITERATIONS:.3g} of the nominal frequency; check the "
             "elements' dynamic rates (a scale rising as fast as f² or faster has no solution)")
+    import scipy.optimize  # lazy: `modes` on a constant-rate file never needs it (start-up)
+
     a, b = ends
     if a == b:
         root, evaluations = a, 1
