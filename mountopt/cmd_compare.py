@@ -156,7 +156,7 @@ def _bar_chart(path, name, rows) -> None:
         ax.set_xlim(-0.6, len(rows) - 0.4)
         ax.set_xticks(range(len(rows)), labels, fontsize=6.5, rotation=30, ha="right")
         ax.grid(axis="y", alpha=0.3, which="both")
-    fig.suptitle(f"{name}: solver comparison", fontsize=10)
+    fig.suptitle(f"{name}: which method finds the best verified design, and at what cost?",
+                 fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    report.save_figure(fig, path, 120)

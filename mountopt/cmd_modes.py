@@ -47,8 +47,11 @@ def run(args) -> int:
     figures = []
     if not args.no_plots:
         report.plot_kef_heatmap(out / "kef_heatmap.png", rep,
-                                f"{problem.name}: kinetic energy fractions")
-        report.plot_mode_map(out / "mode_map.png", {"modes": rep}, f"{problem.name}: mode map",
+                                f"{problem.name}: which DOFs each mode moves (kinetic energy "
+                                "fraction per DOF, %)")
+        report.plot_mode_map(out / "mode_map.png", {"modes": rep},
+                             f"{problem.name}: the natural frequencies of each body against "
+                             "the idle excitation and its isolation band",
                              report.declared_windows(problem.spec))
         figures = write_mode_figures(out, problem, rep, body)
         written += PLOTS

@@ -163,11 +163,10 @@ def plot(path, problem, out, sw) -> None:
     ax.yaxis.set_minor_formatter(NullFormatter())
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="best", framealpha=0.9)  # clear of the points
-    ax.set_title(f"{problem.name}: NVH against durability (ε-constraint, every point verified)",
-                 fontsize=10)
+    ax.set_title(f"{problem.name}: the lowest NVH for each allowed static deflection ε\n"
+                 "(ε-constraint; every point verified; the baseline for reference)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    report.save_figure(fig, path, 120)
 
 
 def point_yaml(dp, point: dict, index: int, term: str) -> str:

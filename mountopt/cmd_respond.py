@@ -113,8 +113,9 @@ def _write_harmonic(out, problem, idle, sw, res, plots=True) -> list[str]:
         return written
     if idle["dsr"] is not None:
         report.plot_dsr_sweep(out / "dsr_sweep.png", sw, idle, res,
-                              f"{problem.name}: DSR {problem.spec.dsr.direction} acceleration "
-                              f"({idle['method']})")
+                              f"{problem.name}: seat-rail (DSR) {problem.spec.dsr.direction} "
+                              "acceleration against engine speed, per order "
+                              f"({idle['method']} solve)")
         written.append("dsr_sweep.png")
     rp.plot_mount_forces_rpm(out / "mount_forces_vs_rpm.png", sw, idle, res,
                              f"{problem.name}: force each mount transmits, against engine "
@@ -158,7 +159,8 @@ def _write_load_cases(out, problem, cases, limits, plots=True) -> None:
                       for r in limits])
     if plots:
         report.plot_load_cases(out / "load_cases.png", cases, limits,
-                               f"{problem.name}: mount deflections per load case (static)")
+                               f"{problem.name}: static mount deflection per load case against "
+                               "its limits")
 
 
 def _print_harmonic(problem, idle, sw, res) -> None:

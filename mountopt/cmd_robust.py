@@ -197,7 +197,8 @@ def plot_histograms(path, problem, dp, mc) -> None:
         f = f[~np.isnan(f)]
         spread = modes[label]
         if f.size:
-            ax.hist(f, bins=50, color="tab:blue", alpha=0.75)
+            counts, _, _ = ax.hist(f, bins=50, color="tab:blue", alpha=0.75)
+            ax.set_ylim(0, 1.45 * counts.max())  # headroom: the legend clear of the bars
         for b in bands:
             ax.axvspan(b.lo_hz, b.hi_hz, color="tab:red", alpha=0.12,
                        label=f"{b.source} band {b.lo_hz:.2f}–{b.hi_hz:.2f} Hz")
@@ -227,11 +228,11 @@ def plot_histograms(path, problem, dp, mc) -> None:
     for ax in list(axes.flat)[len(labels):]:
         ax.set_visible(False)
     y = mc.result.yield_estimate
-    fig.suptitle(f"{problem.name}: engine mode frequencies over {y.samples} toleranced "
-                 f"samples (yield {100 * y.value:.1f} %)", fontsize=10)
+    fig.suptitle(f"{problem.name}: do the engine modes stay clear of the band and windows "
+                 f"under production tolerances? ({y.samples} samples; yield of every "
+                 f"constraint {100 * y.value:.1f} %)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    report.save_figure(fig, path, 110)
 
 
 def plot_elasticities(path, problem, el, tol) -> None:
@@ -260,5 +261,4 @@ def plot_elasticities(path, problem, el, tol) -> None:
     ax.set_title(f"{problem.name}: elasticity of the engine modes to the toleranced rates "
                  "(each row sums to 1/2 over all rates)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    report.save_figure(fig, path, 120)

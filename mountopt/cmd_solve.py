@@ -173,8 +173,10 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     before = {"modes": payload["modes_start"], "excitation_hz": dp.f_exc,
               "isolation_band_hz": _band(dp)}
     after = dict(before, modes=payload["modes_optimum"])
-    report.plot_mode_map(out / "mode_map.png", {"start": before, _label(result): after},
-                         f"{dp.problem.name}: modes before / after",
+    report.plot_mode_map(out / "mode_map.png", {_start_label(dp): before,
+                                                 _label(result): after},
+                         f"{dp.problem.name}: the natural frequencies, {_start_label(dp)} and "
+                         f"{_label(result)}, against the isolation band",
                          report.declared_windows(dp.problem.spec))
     written = {"result.json", "design.yaml", "report.md", "report.html", "mode_map.png"}
     curves = None
@@ -209,29 +211,53 @@ def _band(dp):
     return report.isolation_band(dp.f_exc, report.isolation_ratio(dp.problem.spec)[0])
 
 
+def _start_label(dp) -> str:
+    """What the solve started from: the baseline unless the file declares other starts."""
+    return "baseline" if np.allclose(dp.start, dp.baseline) else "start"
+
+
 def _dsr_curves(dp, result) -> dict:
-    """The DSR rpm sweep at the start and at the design, by label."""
+    """The DSR rpm sweep at the start and at the design, by label, each with its value at idle
+    itself ("idle_mm_s2": a design's notch at idle can lie between two sweep points)."""
     from mountopt.model.response import sweep
     from mountopt.optim.verify import design_problem_at
 
-    return {"start": sweep(design_problem_at(dp, dp.start)),
-            _label(result): sweep(design_problem_at(dp, result.k, result.geometry))}
+    idle = dp.problem.spec.excitation.idle_rpm
+    curves = {}
+    for label, problem in ((_start_label(dp), design_problem_at(dp, dp.start)),
+                           (_label(result), design_problem_at(dp, result.k, result.geometry))):
+        curves[label] = sweep(problem)
+        curves[label]["idle_mm_s2"] = float(sweep(problem, rpm=[idle])
+                                            ["dsr_acceleration_mm_s2"][0])
+    return curves
 
 
 def _plot_dsr(path, dp, curves: dict) -> None:
+    """The DSR against rpm of the start and the design, each with its value at idle, over the
+    declared speed bands (the isolation band's speeds, the idle band)."""
+    from mountopt.model.response import declared_rpm_bands
+
     plt = report.pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for label, sw in curves.items():
-        ax.semilogy(sw["rpm"], sw["dsr_acceleration_mm_s2"], label=label)
-    ax.axvline(dp.problem.spec.excitation.idle_rpm, color="tab:red", ls="--", lw=1, label="idle")
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    idle = dp.problem.spec.excitation.idle_rpm
+    for band, colour in zip(declared_rpm_bands(dp.problem), report.BAND_COLOURS,
+                            strict=False):
+        ax.axvspan(band.lo, band.hi, color=colour, alpha=0.18, lw=0, zorder=0,
+                   label=f"{band.label} {band.lo:.0f}–{band.hi:.0f} rpm")
+    ax.axvline(idle, color="tab:red", ls="--", lw=1, label=f"idle {idle:g} rpm")
+    for (label, sw), colour in zip(curves.items(), ("tab:gray", "tab:blue"), strict=True):
+        at_idle = float(sw["idle_mm_s2"])
+        ax.semilogy(sw["rpm"], sw["dsr_acceleration_mm_s2"], color=colour, lw=1.5,
+                    label=f"{label}: {at_idle:.3g} mm/s² at idle")
+        ax.plot([idle], [at_idle], "o", color=colour, ms=5, zorder=4)
     ax.set_xlabel("engine speed (rpm)")
-    ax.set_ylabel("DSR acceleration (mm/s²)")
-    ax.set_title(f"{dp.problem.name}: DSR acceleration before / after")
+    ax.set_ylabel("DSR acceleration (mm/s², RSS of the orders)")
+    ax.set_title(f"{dp.problem.name}: seat-rail (DSR) acceleration against engine speed, "
+                 f"{' and '.join(curves)}", fontsize=10)
     ax.grid(alpha=0.3, which="both")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)
+    report.save_figure(fig, path, 120)
 
 
 def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
@@ -289,9 +315,10 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
                      f"{b.get('tracked_as', '')} | {b['decoupling_percent']:.1f} |")
     lines += ["", _tracking_note(dp, payload, label)]
     lines += _separation_md(dp, payload)
-    lines += ["", "## Plots", "", "![modes at the start and at the design](mode_map.png)", ""]
+    lines += ["", "## Plots", "", f"![modes, {_start_label(dp)} and design](mode_map.png)", ""]
     if _has_dsr(dp):
-        lines += ["![DSR acceleration against engine speed, start and design](dsr_vs_rpm.png)",
+        lines += [f"![DSR acceleration against engine speed, {_start_label(dp)} and design]"
+                  "(dsr_vs_rpm.png)",
                   ""]
     return "\n".join(lines + _solver_lines(result, payload) + [""])
 

@@ -113,6 +113,33 @@ def _scale_axis(ax, s) -> None:
     ax.set_xlabel("rate scale s (every swept rate × s)")
 
 
+def baseline_line(ax, s):
+    """The declared rates (×1), where the sweep's scale axis includes it."""
+    if s.min() <= 1.0 <= s.max():
+        return ax.axvline(1.0, color="black", lw=1.0, ls=":", label="baseline (×1)")
+    return ax.plot([], [], color="black", ls=":", label="baseline (×1) outside the sweep")[0]
+
+
+def deflection_limits_met(rows):
+    """Per scale: every declared deflection limit holds (None without deflection limits)."""
+    names = [n for n in rows[0]["checks"] if n.startswith("deflection ")]
+    if not names:
+        return None
+    return np.array([all(r["checks"][n] for n in names) for r in rows])
+
+
+def runs(s, mask) -> list[tuple[float, float]]:
+    """(first, last) scale of each run of consecutive scales where `mask` holds."""
+    out, start = [], None
+    for k, ok in enumerate(mask):
+        if ok and start is None:
+            start = k
+        if start is not None and (not ok or k == len(mask) - 1):
+            out.append((float(s[start]), float(s[k if ok else k - 1])))
+            start = None
+    return out
+
+
 def plot(path, problem, dp, out) -> None:
     plt = report.pyplot()
     rows = out["rows"]
@@ -161,10 +188,14 @@ def plot(path, problem, dp, out) -> None:
         if ok:
             a1.axvline(x, color="tab:green", alpha=0.12, lw=4,
                        label="all constraints met" if k == int(np.argmax(feas)) else None)
+    if not feas.any():
+        a1.text(0.98, 0.03, "no scale meets every constraint", transform=a1.transAxes,
+                ha="right", va="bottom", fontsize=8, color="tab:red")
+    baseline_line(a1, s)
     a1.set_ylim(0, top)
     _scale_axis(a1, s)
     a1.set_ylabel("engine mode frequency (Hz)")
-    a1.legend(fontsize=6.5, loc="upper left", framealpha=0.9)
+    a1.legend(fontsize=7.5, loc="upper left", framealpha=0.9)
     a1.set_title("engine modes against the rate scale", fontsize=9)
     if two:
         a2 = axes[0, -1]
@@ -178,6 +209,14 @@ def plot(path, problem, dp, out) -> None:
             handles += a3.plot(s, [r["max_deflection_mm"] for r in rows], color="tab:orange",
                                label="max static mount deflection")
             a3.set_ylabel("max static mount deflection (mm)", color="tab:orange")
+        met = deflection_limits_met(rows)
+        if met is not None:
+            for lo, hi in runs(s, met):
+                a2.axvspan(lo, hi, color="tab:orange", alpha=0.1, lw=0, zorder=0)
+            handles.append(plt.Rectangle((0, 0), 1, 1, color="tab:orange", alpha=0.1,
+                                         label="every deflection limit met" if met.any() else
+                                         "no scale meets every deflection limit"))
+        handles.append(baseline_line(a2, s))
         if out["recommended"] is not None:
             handles.append(a2.axvline(out["recommended"], color="tab:green", ls="--",
                                       label=f"recommended ×{out['recommended']:.3g}"))
@@ -185,7 +224,9 @@ def plot(path, problem, dp, out) -> None:
         _scale_axis(a2, s)
         a2.set_title("NVH (soft is better) against durability (hard is better)" if has_dsr
                      and has_defl else "durability" if has_defl else "NVH", fontsize=9)
-    fig.suptitle(f"{problem.name}: soft-to-hard sweep", fontsize=10)
+    verdict = (f"yes, ×{s[feas].min():.3g} to ×{s[feas].max():.3g}" if feas.any() else
+               f"no scale in ×{s.min():.3g} to ×{s.max():.3g} does")
+    fig.suptitle(f"{problem.name}: can scaling every rate together meet every constraint? "
+                 f"{verdict}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    report.save_figure(fig, path, 120)

@@ -80,19 +80,21 @@ class ModeShapeFigure:
         self.mounts = [e for e in system.elements if body in (e.body_a, e.body_b)]
         self.mpts = np.array([e.point for e in self.mounts])
         self.box = float((self.corners.max(axis=0) - self.corners.min(axis=0)).max())
-        self.fig, self.axs = self.plt.subplots(1, 3, figsize=(15, 5.4), dpi=self.DPI)
+        # 12 in wide: shown ~1000 px wide (README, report), the 7.5 pt labels stay ≥ 7 px
+        self.fig, self.axs = self.plt.subplots(1, 3, figsize=(12, 4.8), dpi=self.DPI)
         self.deformed, self.moved_mounts = [], []
         for ax, view in zip(self.axs, VIEWS, strict=True):
             self._view(ax, view, axes)
         handles, labels = self.axs[0].get_legend_handles_labels()
         self.fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7),
-                        fontsize=7, frameon=False, bbox_to_anchor=(0.5, 0.035))
+                        fontsize=7.5, frameon=False, bbox_to_anchor=(0.5, 0.04),
+                        handlelength=1.6, columnspacing=1.2)
         self.fig.text(0.5, 0.012, "mounts: " + ", ".join(
             f"{k} {e.name}" for k, e in enumerate(self.mounts, 1)),
-            ha="center", fontsize=7, color="0.25")
-        self.title = self.fig.suptitle("", fontsize=9)
+            ha="center", fontsize=7.5, color="0.25")
+        self.title = self.fig.suptitle("", fontsize=9.5)
         # fixed margins: tight_layout would draw every figure twice
-        self.fig.subplots_adjust(left=0.05, right=0.99, top=0.83, bottom=0.2, wspace=0.22)
+        self.fig.subplots_adjust(left=0.06, right=0.99, top=0.82, bottom=0.22, wspace=0.25)
         # the legend copied the moving artists' looks above; from here they are drawn only
         # by save(), over the background
         for artist in (*self.deformed, *self.moved_mounts, self.title):
@@ -114,7 +116,7 @@ class ModeShapeFigure:
                                          color="tab:red", ms=7, label="mount, moved")[0])
         for k, p in enumerate(self.mpts, 1):
             ax.annotate(str(k), (mm(p[i]), mm(p[j])), xytext=(4, -8),
-                        textcoords="offset points", fontsize=7, color="0.25")
+                        textcoords="offset points", fontsize=7.5, color="0.25")
         ax.plot([mm(self.cg[i])], [mm(self.cg[j])], "+", color="black", ms=10, label="CG")
         _draw_axes(ax, axes, self.cg, self.box, i, j)
         ax.set_title(title, fontsize=9)

@@ -388,7 +388,37 @@ def pyplot():
     return plt
 
 
+# A figure is judged legible when its smallest text is at least MIN_TEXT_PX pixels tall with
+# the PNG shown REVIEW_WIDTH_PX wide: the content width of report.html (max-width 1100 px less
+# its padding) and of a README on GitHub.
+REVIEW_WIDTH_PX = 980
+MIN_TEXT_PX = 7.0
+
+
+def smallest_text_px(fig, width_px: float = REVIEW_WIDTH_PX) -> float:
+    """The font size (px) of the smallest visible, non-empty text of `fig` when its PNG is
+    shown `width_px` wide (the size does not depend on the dpi it was saved at)."""
+    from matplotlib.text import Text
+
+    scale = width_px / (fig.get_size_inches()[0] * 72.0)  # px per point at that width
+    sizes = [t.get_fontsize() for t in fig.findobj(Text)
+             if t.get_visible() and t.get_text().strip()]
+    return scale * min(sizes)
+
+
+def save_figure(fig, path: Path, dpi: int) -> None:
+    """Write `fig` as PNG (its folder made) and close it; the one place every plot is saved."""
+    plt = pyplot()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
+
+
 def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
+    """Kinetic energy fraction per DOF and mode; the modes the isolation constraint rejects
+    (inside the band, `near_excitation`) have their column labels in red and boxed."""
     plt = pyplot()
     dofs = report["dofs"]
     kef = np.array([[m["kef"][d] for m in report["modes"]] for d in dofs])
@@ -398,7 +428,15 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
     ax.set_yticks(range(len(dofs)), dofs, fontsize=8)
     ax.set_xticks(range(n_modes),
                   [f"{m['number']}\n{m['frequency_hz']:.2f}" for m in report["modes"]], fontsize=7)
-    ax.set_xlabel("mode / frequency (Hz)")
+    inside = [j for j, m in enumerate(report["modes"]) if m["near_excitation"]]
+    for j in inside:
+        ax.get_xticklabels()[j].set_color("tab:red")
+        ax.add_patch(plt.Rectangle((j - 0.5, -0.5), 1, len(dofs), fill=False,
+                                   edgecolor="tab:red", lw=1.6, zorder=3))
+    band = report.get("isolation_band_hz")
+    ax.set_xlabel("mode number / natural frequency (Hz)" + (
+        f"; red: inside the isolation band {band[0]:.2f}–{band[1]:.2f} Hz"
+        if inside and band else ""), fontsize=9)
     if n_modes <= 20:
         for i in range(len(dofs)):
             for j in range(n_modes):
@@ -411,9 +449,7 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
     # right), as tight_layout chose them: it lays every text out once more, a third of the time
     fixed_margins(fig, left=0.3 + 0.062 * max(len(d) for d in dofs), right=0.75,
                   bottom=0.7, top=0.36)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, 120)
 
 
 def fixed_margins(fig, *, left: float, right: float, bottom: float, top: float) -> None:
@@ -457,7 +493,7 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
                     if b in ("engine", "chassis", "wheel") else 9)
     step = 0.5  # x spacing of the window bars, each with its label beside it
     span = step * len(windows)
-    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(bodies) + 2.2 * span + 2.5), 5))
+    fig, ax = plt.subplots(figsize=(max(6, 2.2 * len(bodies) + 2.2 * span + 2.5), 5.6))
     f_exc = first["excitation_hz"]
     if f_exc:
         lo, hi = first["isolation_band_hz"]
@@ -506,12 +542,12 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
     ax.set_ylim(0, fmax)
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
+    # below the axes: inside, the legend hid the modes under it (a design's 22 Hz mode)
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=3,
+              frameon=False)
     ax.grid(axis="y", alpha=0.3)
-    fixed_margins(fig, left=0.65, right=0.15, bottom=0.4, top=0.36)  # as tight_layout chose
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    fixed_margins(fig, left=0.65, right=0.15, bottom=1.0, top=0.36)  # as tight_layout chose
+    save_figure(fig, path, 120)
 
 
 # -------------------------------------------------------------- forced response (respond)
@@ -578,9 +614,7 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
         fig.subplots_adjust(left=0.07, right=0.7, bottom=0.07, top=0.95, hspace=0.3)
     else:
         fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, 120)
 
 
 def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
@@ -663,9 +697,7 @@ def plot_load_cases(path: Path, rows: Sequence[dict], limits: Sequence[dict], ti
                  "x: over its limit)", fontsize=9)
     legend_rows = -(-(len(cases) + 1) // 4)
     fig.tight_layout(rect=(0, (0.25 * legend_rows + 0.15) / (3.3 * nrow + 1.2), 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, 120)
 
 
 def load_case_table(rows: Sequence[dict]) -> str:

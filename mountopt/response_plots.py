@@ -94,9 +94,7 @@ def plot_transmissibility(path: Path, tr: dict, problem, band) -> None:
     height = 4.1 * nrow + 0.8
     fig.subplots_adjust(left=0.07, right=0.98, top=1 - 0.95 / height, bottom=0.75 / height + 0.03,
                         hspace=0.62, wspace=0.2)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    report.save_figure(fig, path, 110)
 
 
 def plot_dsr_frf(path: Path, tr: dict, problem, band) -> None:
@@ -120,9 +118,7 @@ def plot_dsr_frf(path: Path, tr: dict, problem, band) -> None:
                  f"{tr['body']} CG ({tr['method']} solve; shaded: isolation band)", fontsize=10)
     fig.subplots_adjust(left=0.08 if len(groups) > 1 else 0.14, right=0.98, top=0.8,
                         bottom=0.12, wspace=0.25)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    report.save_figure(fig, path, 110)
 
 
 def plot_mount_forces_rpm(path: Path, sw: dict, idle: dict, resonances: Sequence[dict],
@@ -148,9 +144,7 @@ def plot_mount_forces_rpm(path: Path, sw: dict, idle: dict, resonances: Sequence
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    report.save_figure(fig, path, 110)
 
 
 def transmissibility_csv(path: Path, tr: dict) -> None:
@@ -202,9 +196,7 @@ def plot_dsr_iso2631(path: Path, rpm, a_w, idle: dict, iso: dict, title: str) ->
     ax.grid(alpha=0.3, zorder=2)
     ax.legend(fontsize=7, loc="upper left", framealpha=0.9)
     fig.subplots_adjust(left=0.1, right=0.98, bottom=0.12, top=0.92)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    report.save_figure(fig, path, 110)
 
 
 def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) -> None:
@@ -219,7 +211,7 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) 
     ex = problem.spec.excitation
     lo, hi = ex.sweep_rpm
     rpm = np.array([lo, hi], dtype=float)
-    fig, ax = plt.subplots(figsize=(9, 5.2))
+    fig, ax = plt.subplots(figsize=(9, 5.8))
     # up to a little above the modes and the band: the order lines leave through the top; the
     # speeds shown end a little after the lowest order has left (no crossing above)
     top = 1.3 * max(float(np.max(modes.frequencies_hz)), band[1] if band is not None else 0.0)
@@ -267,8 +259,8 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band) 
     ax.set_title(f"{problem.name}: Campbell diagram, natural frequencies and engine "
                  f"orders{shown}", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right", framealpha=0.9)
-    fig.subplots_adjust(left=0.08, right=0.82, bottom=0.11, top=0.9)  # mode names at right
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    # below the axes: inside, it hid the modes under it (a 13-DOF case's 8–12 Hz modes)
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3,
+              frameon=False)
+    fig.subplots_adjust(left=0.08, right=0.82, bottom=0.2, top=0.9)  # mode names at right
+    report.save_figure(fig, path, 110)

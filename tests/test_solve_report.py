@@ -50,5 +50,5 @@ def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem):
     tuned = problem.with_design(payload["variables"])
     best = sweep(tuned)["dsr_acceleration_mm_s2"]
     worst_line = next(ln for ln in answer.splitlines() if "worst DSR acceleration" in ln)
-    assert f"start {np.max(base):.4g} mm/s²" in worst_line
+    assert f"baseline {np.max(base):.4g} mm/s²" in worst_line  # the start is the baseline
     assert f"optimum {np.max(best):.4g} mm/s²" in worst_line
