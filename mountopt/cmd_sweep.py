@@ -176,7 +176,7 @@ def plot(path, problem, dp, out) -> None:
         for k, (labs, wlo, whi) in enumerate(windows):
             aw.plot([k, k], [wlo, min(whi, top)], color="tab:purple", lw=6, alpha=0.45,
                     solid_capstyle="butt")
-            aw.text(k + 0.12, wlo, f"{labs}: {wlo:g}–{whi:g} Hz", rotation=90, fontsize=6.5,
+            aw.text(k + 0.12, wlo, f"{labs}: {wlo:g}–{whi:g} Hz", rotation=90, fontsize=7.5,
                     va="bottom", ha="left", color="tab:purple")
         aw.set_xlim(-0.5, len(windows))
         aw.set_ylim(0, top)
@@ -220,7 +220,7 @@ def plot(path, problem, dp, out) -> None:
         if out["recommended"] is not None:
             handles.append(a2.axvline(out["recommended"], color="tab:green", ls="--",
                                       label=f"recommended ×{out['recommended']:.3g}"))
-        a2.legend(handles=handles, fontsize=7, loc="upper center", framealpha=0.9)
+        a2.legend(handles=handles, fontsize=7.5, loc="upper center", framealpha=0.9)
         _scale_axis(a2, s)
         a2.set_title("NVH (soft is better) against durability (hard is better)" if has_dsr
                      and has_defl else "durability" if has_defl else "NVH", fontsize=9)

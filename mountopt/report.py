@@ -395,12 +395,14 @@ REVIEW_WIDTH_PX = 980
 MIN_TEXT_PX = 7.0
 
 
-def smallest_text_px(fig, width_px: float = REVIEW_WIDTH_PX) -> float:
-    """The font size (px) of the smallest visible, non-empty text of `fig` when its PNG is
-    shown `width_px` wide (the size does not depend on the dpi it was saved at)."""
+def smallest_text_px(fig, dpi: float, width_px: float = REVIEW_WIDTH_PX) -> float:
+    """The font size (px) of the smallest visible, non-empty text of `fig`, saved at `dpi`,
+    when its PNG is shown `width_px` wide, or at its own size when it is narrower (a page does
+    not enlarge it)."""
     from matplotlib.text import Text
 
-    scale = width_px / (fig.get_size_inches()[0] * 72.0)  # px per point at that width
+    inches = fig.get_size_inches()[0]
+    scale = min(width_px, inches * dpi) / (inches * 72.0)  # px per point as shown
     sizes = [t.get_fontsize() for t in fig.findobj(Text)
              if t.get_visible() and t.get_text().strip()]
     return scale * min(sizes)

@@ -6,8 +6,10 @@ under a heading of their own."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from mountopt.model.problem import from_dict
 from mountopt.model.response import sweep
@@ -15,7 +17,12 @@ from mountopt.model.response import sweep
 from mountopt.cli import main
 
 
-def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem):
+def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem, monkeypatch):
+    from mountopt import report
+
+    saved, real = {}, report.save_figure
+    monkeypatch.setattr(report, "save_figure", lambda fig, path, dpi: (
+        saved.__setitem__(Path(path).name, (fig, dpi)), real(fig, path, dpi)))
     data = small_problem()
     path = tmp_path / "small.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -52,3 +59,22 @@ def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem):
     worst_line = next(ln for ln in answer.splitlines() if "worst DSR acceleration" in ln)
     assert f"baseline {np.max(base):.4g} mm/s²" in worst_line  # the start is the baseline
     assert f"optimum {np.max(best):.4g} mm/s²" in worst_line
+    # the DSR plot: the baseline and the design, each marked at idle with its value there
+    # (the model evaluated at idle itself), over the isolation band's speeds
+    fig, dpi = saved["dsr_vs_rpm.png"]
+    ax = fig.axes[0]
+    idle = data["excitation"]["idle_rpm"]
+    marks = {ln.get_color(): ln.get_ydata()[0] for ln in ax.get_lines()
+             if ln.get_marker() == "o"}
+    at_idle = [sweep(p, rpm=[idle])["dsr_acceleration_mm_s2"][0] for p in (problem, tuned)]
+    # (the design as result.json writes it, so to its printed digits)
+    assert [marks["tab:gray"], marks["tab:blue"]] == pytest.approx(at_idle, rel=1e-7)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[-2:] == [f"baseline: {at_idle[0]:.3g} mm/s² at idle",
+                           f"optimum: {at_idle[1]:.3g} mm/s² at idle"]
+    assert labels[0].startswith("isolation band at order 1")
+    assert report.smallest_text_px(fig, dpi) >= report.MIN_TEXT_PX
+    fig, dpi = saved["mode_map.png"]
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][-2:] == [
+        "baseline modes", "optimum modes"]
+    assert report.smallest_text_px(fig, dpi) >= report.MIN_TEXT_PX
