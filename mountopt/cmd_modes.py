@@ -17,13 +17,18 @@ from mountopt.common import (
 )
 
 OUTPUTS = ("modes.json", "modes.csv", "mode_shapes.csv", "kef_heatmap.png", "mode_map.png",
-           "mode_shapes/mode_*.png")
+           "mode_shapes/mode_*.png")  # the last only with --shapes
 PLOTS = ("kef_heatmap.png", "mode_map.png")
 
 
 def add_arguments(parser):
     add_file_arguments(parser)
-    add_no_plots_argument(parser)
+    plots = parser.add_mutually_exclusive_group()
+    add_no_plots_argument(plots)
+    # opt-in (issue 26): six three-view figures cost more than the rest of `modes` together
+    plots.add_argument("--shapes", action="store_true",
+                       help="also draw a three-view mode-shape figure per mode of the excited "
+                       "body (mode_shapes/mode_NN.png); without it an older run's are removed")
 
 
 def run(args) -> int:
@@ -53,15 +58,21 @@ def run(args) -> int:
                              f"{problem.name}: the natural frequencies of each body against "
                              "the idle excitation and its isolation band",
                              report.declared_windows(problem.spec))
-        figures = write_mode_figures(out, problem, rep, body)
         written += PLOTS
-    else:
-        write_mode_figures(out, problem, rep, None)  # removes an older run's figures
+    # an older run's mode-shape figures are removed unless this run draws them again
+    figures = write_mode_figures(out, problem, rep, body if args.shapes else None)
     clear_stale(out, OUTPUTS, set(written))  # no older plot beside the new tables
     if not args.json:
         print(f"wrote {out}/{', '.join(written)}"
               + (f", mode_shapes/ ({len(figures)} figures)" if figures else ""))
+        if not args.no_plots and not args.shapes and has_shape_figures(problem, body):
+            print("mode-shape figures (mode_shapes/mode_NN.png): add --shapes")
     return 0
+
+
+def has_shape_figures(problem, body: str | None) -> bool:
+    """`--shapes` would draw figures: the excited body has all six DOFs."""
+    return body is not None and len(problem.system.body(body).dofs) == 6
 
 
 def _print_table(problem, rep, ratio, source) -> None:
@@ -90,7 +101,7 @@ def write_mode_figures(out, problem, rep: dict, body: str | None) -> list[str]:
 
     folder = out / "mode_shapes"
     written = []
-    if body is not None and len(problem.system.body(body).dofs) == 6:
+    if has_shape_figures(problem, body):
         # a mode of another body (most kinetic energy elsewhere) gets no figure
         own = [m for m in rep["modes"] if max(m["body_energy"], key=m["body_energy"].get) == body]
         figure = ModeShapeFigure(problem.system, body, rep.get("axes"), problem.name) \

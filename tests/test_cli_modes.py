@@ -53,8 +53,7 @@ def test_json_payload(dataset_a_run):
 def test_files_are_written_into_out_problem_name(dataset_a_run):
     _, stdout, _, folder = dataset_a_run
     assert sorted(p.name for p in folder.iterdir()) == [
-        "kef_heatmap.png", "mode_map.png", "mode_shapes", "mode_shapes.csv", "modes.csv",
-        "modes.json"]
+        "kef_heatmap.png", "mode_map.png", "mode_shapes.csv", "modes.csv", "modes.json"]
     assert json.loads((folder / "modes.json").read_text()) == json.loads(stdout)
     for png in ("kef_heatmap.png", "mode_map.png"):
         data = (folder / png).read_bytes()

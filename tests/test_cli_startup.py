@@ -87,8 +87,9 @@ def test_modes_prints_its_table_before_drawing(tmp_path, capsys, monkeypatch):
 
 def test_no_plots_removes_an_older_runs_plots(tmp_path, capsys):
     folder = tmp_path / "paper_16dof"
-    assert main(["modes", str(PAPER), "--out", str(tmp_path)]) == 0
+    assert main(["modes", str(PAPER), "--shapes", "--out", str(tmp_path)]) == 0
     assert (folder / "mode_map.png").is_file()
+    assert len(list((folder / "mode_shapes").glob("mode_*.png"))) == 6  # the engine's modes
     assert main(["modes", str(PAPER), "--no-plots", "--out", str(tmp_path)]) == 0
     # the mode-shape figures go with the other plots (the empty folder stays)
     assert sorted(p.name for p in folder.iterdir()) == ["mode_shapes", "mode_shapes.csv",
@@ -117,3 +118,24 @@ def test_the_assignment_matches_scipy(seed):
         assert r2 == sorted(r2)
         if k % 3:  # no ties: the optimum is unique
             assert (list(r), list(c)) == (r2, c2)
+
+
+def test_mode_shape_figures_only_with_shapes_and_the_output_says_so(tmp_path, capsys):
+    folder = tmp_path / "paper_16dof"
+    assert main(["modes", str(PAPER), "--shapes", "--out", str(tmp_path)]) == 0
+    assert "mode_shapes/ (6 figures)" in capsys.readouterr().out
+    assert main(["modes", str(PAPER), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    # an older run's figures go (none left beside the new tables), and the output says how
+    # to draw them
+    assert not list((folder / "mode_shapes").iterdir())
+    assert (folder / "kef_heatmap.png").is_file() and (folder / "mode_map.png").is_file()
+    assert out.rstrip().endswith("mode-shape figures (mode_shapes/mode_NN.png): add --shapes")
+
+
+def test_shapes_and_no_plots_together_are_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["modes", str(PAPER), "--shapes", "--no-plots", "--out", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+    assert not (tmp_path / "paper_16dof").exists()

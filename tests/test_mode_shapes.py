@@ -23,7 +23,8 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 @pytest.fixture(scope="module")
 def modes_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("modes")
-    assert main(["modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--out", str(out)]) == 0
+    assert main(["modes", str(PROBLEMS / "nvhteam_6dof.yaml"), "--shapes", "--out",
+                 str(out)]) == 0
     return out / "nvhteam_6dof"
 
 

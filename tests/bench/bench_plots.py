@@ -14,6 +14,11 @@ seconds apart under the same load. Reported: the median and range (min-max) of t
 ratios, wall and CPU, and the load average before and after.
 
 Target (issue 26, item 6): `modes` with plots ≤ 2.5 × `modes --no-plots`.
+
+The floor is timed in the same rounds: one process that runs `modes --no-plots` and then
+imports matplotlib (Agg) and saves one minimal figure (a line on default axes), i.e. what any
+plotting at all adds to `modes --no-plots` before it draws anything `modes` needs. Its ratio
+to `--no-plots` is the lowest any `modes` with plots can reach with matplotlib.
 """
 
 from __future__ import annotations
@@ -43,6 +48,19 @@ def timed(cmd: list[str], cwd: Path) -> tuple[float, float]:
     return wall, usage.ru_utime + usage.ru_stime
 
 
+# `modes --no-plots`, then matplotlib imported and one minimal figure saved, in one process
+FLOOR = """
+from mountopt.cli import main
+assert main(["modes", *{args!r}]) == 0
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+fig, ax = plt.subplots()
+ax.plot([0, 1], [0, 1])
+fig.savefig({png!r})
+"""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rounds", type=int, default=5)
@@ -55,6 +73,9 @@ def main() -> None:
         cli = [sys.executable, "-m", "mountopt", "modes", PAPER]
         runs[label, "plots"] = (cli + ["--out", f"{out}/{label}-plots"], root)
         runs[label, "no-plots"] = (cli + ["--no-plots", "--out", f"{out}/{label}-tables"], root)
+    runs["floor", "floor"] = ([sys.executable, "-c", FLOOR.format(
+        args=[PAPER, "--no-plots", "--out", f"{out}/floor"], png=f"{out}/floor/minimal.png")],
+        ROOT)
     load0 = os.getloadavg()[0]
     for cmd, root in runs.values():  # warm the file cache and the font cache
         timed(cmd, root)
@@ -70,6 +91,12 @@ def main() -> None:
     figures = len(list(Path(out, "this-plots").rglob("*.png")))
     print(f"mountopt modes paper_16dof: {args.rounds} rounds, {figures} PNG files with plots; "
           f"load average {load0:.2f} before, {load1:.2f} after")
+    for kind, data in (("wall", wall), ("CPU", cpu)):
+        f, t = data["floor", "floor"], data["this", "no-plots"]
+        ratios = [a / b for a, b in zip(f, t, strict=True)]
+        print(f"floor {kind:4s} (--no-plots + import matplotlib + one minimal figure saved) "
+              f"{statistics.median(f):.2f} s [{min(f):.2f}-{max(f):.2f}]: ratio to --no-plots "
+              f"{statistics.median(ratios):.2f}x [{min(ratios):.2f}-{max(ratios):.2f}]")
     for label in checkouts:
         print(f"{label} ({checkouts[label]}):")
         for kind, data in (("wall", wall), ("CPU", cpu)):
