@@ -35,7 +35,7 @@ def test_mount_force_objective_solves_without_dsr(tmp_path, capsys):
     assert term["optimum"] < term["start"]
     # the reports: report.md embeds its plot, report.html inlines it and holds the problem
     folder = tmp_path / "rigid_base" / "solve"
-    assert "![modes at the start and at the design](mode_map.png)" in (
+    assert "![modes, baseline and design](mode_map.png)" in (
         folder / "report.md").read_text()
     html = (folder / "report.html").read_text(encoding="utf-8")
     assert 'src="data:image/png;base64,' in html and "dsr_vs_rpm" not in html
