@@ -413,7 +413,8 @@ def save_figure(fig, path: Path, dpi: int) -> None:
     plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        fig.savefig(path, dpi=dpi)
+        # zlib level 3: a third less time than the default 6, files about 20 % larger
+        fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})
     finally:
         plt.close(fig)
 
@@ -446,7 +447,7 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
                     ax.text(j, i, f"{kef[i, j]:.0f}", ha="center", va="center", fontsize=6,
                             color="white" if kef[i, j] < 60 else "black")
     fig.colorbar(im, ax=ax, label="KEF %")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
     # fixed margins (inches; the DOF labels' length on the left, the colour bar's labels on the
     # right), as tight_layout chose them: it lays every text out once more, a third of the time
     fixed_margins(fig, left=0.3 + 0.062 * max(len(d) for d in dofs), right=0.75,
@@ -511,14 +512,17 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
     for k, (label, rep) in enumerate(reports.items()):
         color = colors[k % len(colors)]
         engine = []
+        xs = []
         for m in rep["modes"]:
             b = m["name"].split(" ")[0]
-            x = bodies.index(b) - 0.3 + width * (k + 0.5)
-            ax.hlines(m["frequency_hz"], x - width * 0.45, x + width * 0.45, color=color, lw=2,
-                      label=(label if label == "modes" else f"{label} modes")
-                      if m is rep["modes"][0] else None)
+            xs.append(bodies.index(b) - 0.3 + width * (k + 0.5))
             if b == "engine":
-                engine.append((x, m))
+                engine.append((xs[-1], m))
+        # one collection for all the modes of a set: an artist per mode doubled the time
+        xs = np.array(xs)
+        ax.hlines([m["frequency_hz"] for m in rep["modes"]], xs - width * 0.45,
+                  xs + width * 0.45, color=color, lw=2,
+                  label=label if label == "modes" else f"{label} modes")
         # engine mode names: left of the first set, right of the last, spread so none overlap
         side = -1 if k == 0 and len(reports) > 1 else 1
         ys = spread_labels([m["frequency_hz"] for _, m in engine], gap)
@@ -543,7 +547,7 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
     ax.set_xlim(-0.7, len(bodies) - 0.3 + (span + 0.1 if windows else 0))
     ax.set_ylim(0, fmax)
     ax.set_ylabel("frequency (Hz)")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
     # below the axes: inside, the legend hid the modes under it (a design's 22 Hz mode)
     ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=3,
               frameon=False)
