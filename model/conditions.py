@@ -12,7 +12,8 @@ forces; without either, idle_rpm ± tolerances.idle_rpm_band.
 
 The value is the DSR acceleration (mm/s², root-sum-square over the orders at each speed, as
 `model.response.dsr_idle`) at its largest over the bands, taken on a FINE_STEP grid and then
-refined around the grid's maximum by a bounded scalar search, so that no peak between grid
+refined around the grid's maximum (and every other local maximum of the grid within 2 % of it:
+a minimax optimum levels several peaks) by a bounded scalar search, so that no peak between grid
 points is missed (a damped mount system's response is smooth on a 1-rpm scale: the narrowest
 peak, η = 0.08 at 14 Hz, is 30 rpm wide at the 1st order).
 """
@@ -27,6 +28,8 @@ import numpy as np
 FINE_STEP = 1.0  # rpm between the points of the grid the band-worst is taken on
 SOLVER_STEP = 5.0  # rpm between the points the solvers hold the epigraph on
 REFINE_XATOL = 1e-3  # rpm: the refinement's tolerance on the speed of the maximum
+PEAK_RTOL = 0.02  # grid peaks this close to the grid's largest are refined too
+MAX_PEAKS = 4
 
 
 @dataclass(frozen=True)
@@ -134,13 +137,24 @@ def condition_worst(problem, condition: Condition, step: float = FINE_STEP) -> C
     a = dsr_on(p, grid)
     j = int(np.argmax(a))
     best, at = float(a[j]), float(grid[j])
-    if len(grid) > 1:
+    for j in _peaks(a):
         lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
         res = minimize_scalar(lambda r: -float(dsr_on(p, [r])[0]), bounds=(lo, hi),
                               method="bounded", options={"xatol": REFINE_XATOL})
         if -res.fun > best:
             best, at = float(-res.fun), float(res.x)
     return ConditionWorst(condition.name, condition.rpm, best, at)
+
+
+def _peaks(a: np.ndarray) -> list[int]:
+    """The grid's local maxima within PEAK_RTOL of its largest, largest first (at most
+    MAX_PEAKS): a minimax optimum levels several peaks, any of which may be the true top."""
+    if len(a) < 2:
+        return []
+    padded = np.concatenate([[-np.inf], a, [-np.inf]])
+    local = np.flatnonzero((a >= padded[:-2]) & (a >= padded[2:]))
+    close = [int(j) for j in local if a[j] >= (1 - PEAK_RTOL) * a.max()]
+    return sorted(close, key=lambda j: -a[j])[:MAX_PEAKS]
 
 
 def band_worst(problem, step: float = FINE_STEP) -> BandWorst:

@@ -348,3 +348,15 @@ def test_release_problem_done_when(tmp_path, capsys):
             assert max(r) <= 10 * min(r) * (1 + 1e-4), name
     assert "linear range" not in warnings and "small-angle" not in warnings, warnings
     assert result["scatter"]["dsr_mm_s2"]["p95"] >= result["scatter"]["dsr_mm_s2"]["p50"]
+
+
+def test_every_levelled_peak_is_refined():
+    """A minimax optimum levels several peaks (the robust release design: 1.004599 mm/s² at
+    827.4 rpm and 1.004598 at 900): the refinement looks at each local maximum of the grid
+    within 2 % of the largest, largest first, and at no lower one."""
+    from mountopt.model.conditions import _peaks
+
+    a = np.array([1.0, 3.0, 2.0, 2.99, 1.0, 2.0, 0.5])
+    assert _peaks(a) == [1, 3]
+    assert _peaks(np.array([1.0, 2.0])) == [1]  # a band edge can be the peak
+    assert _peaks(np.array([5.0])) == []
