@@ -134,6 +134,34 @@ def cluster():
             yield lc, client
 
 
+def _final_with_a_worker(http, job_id: str, lc, client, timeout_s: float) -> dict:
+    """wait_final, with the cluster kept at one worker as a cluster manager keeps it: a nanny
+    restarting a killed worker can close for good and take the worker with it (the open race
+    dask/distributed#7312, seen here under load), which leaves the retry no worker to run on.
+    That is the cluster's loss, not the service's; the service's requeue is what is tested."""
+    from distributed.core import Status
+
+    deadline = time.monotonic() + timeout_s
+    gone_since = None
+    while time.monotonic() < deadline:
+        job = http.get(f"/v1/jobs/{job_id}").json()
+        if job["status"] in ("succeeded", "failed", "cancelled"):
+            return job
+        lost = all(w.status in (Status.closed, Status.failed) for w in lc.workers.values())
+        gone_since = (gone_since or time.monotonic()) if lost else None
+        if gone_since is not None and time.monotonic() - gone_since > NANNY_GONE_S:
+            lc.scale(0)
+            lc.sync(lc._correct_state)  # the closed nanny dropped, then a new one started
+            lc.scale(1)
+            client.wait_for_workers(1, timeout=120)
+            gone_since = None
+        time.sleep(0.2)
+    raise AssertionError(f"job {job_id} not finished in {timeout_s} s: {job}")
+
+
+NANNY_GONE_S = 10.0  # a nanny restarting its worker is back well within this
+
+
 def _dask_workers(client):
     def find():
         try:  # a worker being killed answers with an error, or not at all: not counted
@@ -197,7 +225,7 @@ def test_a_killed_dask_worker_requeues_the_job_which_finishes_once(cluster, tmp_
             _wait_working(find)
             for p in find():
                 os.kill(p.pid, signal.SIGKILL)
-            job = wait_final(http, jid, 600)
+            job = _final_with_a_worker(http, jid, lc, client, 600)
             assert job["status"] == "succeeded", job
             # requeued once; once more if the retry reached the dying worker before the
             # scheduler had removed it (allowed-failures 0: that task fails too)
