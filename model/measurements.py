@@ -2,7 +2,9 @@
 the edge into frozen objects.
 
 YAML: `modes: [{frequency_hz, std_hz?, shape?: {<body>.<dof>: value}}]` (frequencies in Hz,
-shapes as measured displacement/rotation amplitudes of the model's DOFs, any scale).
+shapes as measured displacement/rotation amplitudes of the model's DOFs, any scale), and
+optionally `frf: [{rpm | frequency_hz, output, value, std, order?}]`, measured response
+points (model.frf_points: the outputs and what each means).
 CSV: a header row with `frequency_hz` and optionally `std_hz`, one mode per row.
 Universal files (.uff, .unv: dataset 55 with nodes and units): model.universal_file.
 Every defect raises ProblemError naming the file, the entry, the value and what was expected.
@@ -17,14 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from typing import Literal
+
+from mountopt.model.frf_points import FrfPoint, frf_point
 from mountopt.model.problem import ProblemError, read_yaml, source_label, validate_model
 from mountopt.model.schema import Number, Positive, Strict
 from mountopt.model.system import System
 from pydantic import Field
 
 UNIVERSAL_SUFFIXES = (".uff", ".unv")
-UNSUPPORTED = {"frf": "FRF points are not supported yet: calibrate fits measured modes "
-               "(frequencies, and shapes for the pairing); remove the `frf:` section"}
 
 
 class MeasuredModeSpec(Strict):
@@ -37,9 +40,25 @@ class MeasuredModeSpec(Strict):
         "amplitude (any scale; rotations in rad per unit of the translations' metres)")
 
 
+class MeasuredFrfSpec(Strict):
+    output: Literal["dsr"] = Field(
+        description="dsr: the seat-rail acceleration amplitude (mm/s²) under the problem's "
+        "excitation: RSS over the orders at `rpm` (or order `order` only); at `frequency_hz` "
+        "the amplitude of order `order` (default excitation.order) there")
+    rpm: Positive | None = Field(None, description="engine speed (rpm), inside sweep_rpm")
+    frequency_hz: Positive | None = Field(
+        None, description="instead of rpm: the frequency of order `order` (Hz)")
+    order: Positive | None = Field(None, description="one engine order (default: RSS over the "
+                                   "orders with rpm, excitation.order with frequency_hz)")
+    value: Positive = Field(description="the measured value, in the output's unit (mm/s²)")
+    std: Positive = Field(description="its standard deviation, same unit")
+
+
 class MeasuredSpec(Strict):
     description: str = Field("", description="free text: the test, its date, the rig")
     modes: tuple[MeasuredModeSpec, ...] = Field(description="measured modes")
+    frf: tuple[MeasuredFrfSpec, ...] = Field(
+        (), description="measured response points (e.g. the DSR at idle), fitted with the modes")
 
 
 @dataclass(frozen=True)
@@ -53,6 +72,12 @@ class MeasuredMode:
 class Measurements:
     file: str
     modes: tuple[MeasuredMode, ...]
+    frf: tuple[FrfPoint, ...] = ()
+
+    @property
+    def count(self) -> int:
+        """Measured quantities: the modes' frequencies and the FRF points."""
+        return len(self.modes) + len(self.frf)
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -75,26 +100,24 @@ class Measurements:
                 np.array(list(shape.values()), dtype=float))
 
 
-def load_measurements(path, system: System) -> Measurements:
+def load_measurements(path, problem) -> Measurements:
     """The measurement file at `path` (.csv as CSV, .uff/.unv as a universal file, anything
-    else as YAML), checked against the model's DOFs."""
+    else as YAML), checked against the problem (its DOFs; FRF points: its excitation)."""
     path = Path(path)
     file = source_label(path)
     suffix = path.suffix.lower()
     if suffix in UNIVERSAL_SUFFIXES:
         from mountopt.model.universal_file import read_universal_file
 
-        data = read_universal_file(path, file, system)
+        data = read_universal_file(path, file, problem.system)
     else:
         data = _read_csv(path, file) if suffix == ".csv" else read_yaml(path)
-    return measurements_from_dict(data, system, file)
+    return measurements_from_dict(data, problem, file)
 
 
-def measurements_from_dict(data, system: System, file: str = "<measured>") -> Measurements:
-    if isinstance(data, dict):
-        for key, why in UNSUPPORTED.items():
-            if key in data:
-                raise ProblemError(file, key, "(section)", why)
+def measurements_from_dict(data, problem, file: str = "<measured>") -> Measurements:
+    """The measurements in `data` (the YAML form) checked against `problem`."""
+    system: System = problem.system
     spec = validate_model(MeasuredSpec, data, file)
     if not spec.modes:
         raise ProblemError(file, "modes", [], "expected at least one measured mode")
@@ -109,13 +132,18 @@ def measurements_from_dict(data, system: System, file: str = "<measured>") -> Me
                            "expected std_hz for every mode or for none (without stds the "
                            "modes are weighted by 1/frequency and the scatter is estimated "
                            "from the residual)")
+    if spec.frf and not all(given):
+        raise ProblemError(file, f"modes[{given.index(False)}].std_hz", "(missing)",
+                           "expected std_hz for every mode when `frf:` points are given (their "
+                           "stds are absolute, so the modes' must be too)")
+    frf = tuple(frf_point(file, i, f, problem) for i, f in enumerate(spec.frf))
     modes = []
     for i, m in enumerate(spec.modes):
         shape = None
         if m.shape is not None:
             shape = _checked_shape(file, f"modes[{i}].shape", m.shape, system)
         modes.append(MeasuredMode(float(m.frequency_hz), m.std_hz, shape))
-    return Measurements(file, tuple(modes))
+    return Measurements(file, tuple(modes), frf)
 
 
 def _checked_shape(file, path, shape: dict, system: System) -> dict[str, float]:

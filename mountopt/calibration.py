@@ -25,6 +25,8 @@ RAD_PER_HZ = 2 * np.pi
 RAD_S_BAND = 0.25  # measured/model within 2π·(1 ± this): the frequencies look like rad/s
 FAR_RELATIVE = 0.10  # rms relative residual above this after the fit: the model is not near
 VERIFY_RTOL = 1e-6  # the written file's frequencies vs the fit's (6 decimals written)
+# its FRF points: near a resonance a response amplifies the 6-decimal rounding of the rates
+FRF_VERIFY_RTOL = 1e-5
 SCALE_SHARE = 0.999  # the common-scale direction lies in the null space at least this much
 MAX_STARTS = 1000
 
@@ -66,7 +68,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
     warnings = _before_fit(problem, pars, meas)
     fit = run_fit(problem, pars, meas, starts=starts, seed=seed)
     ev = fit.evaluation
-    ident = identifiability(ev.jacobian, ev.residuals, len(meas.modes), fit.stds_given)
+    ident = identifiability(ev.jacobian, ev.residuals, meas.count, fit.stds_given)
     rows = _parameter_rows(pars, fit, ident)
     unident = _null_directions(pars, fit.values, ident)
     tol = _posterior_tolerances(pars, rows, tolerance_sigmas, warnings) \
@@ -81,6 +83,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
         "problem": problem.name, "file": str(problem.path), "measured_file": meas.file,
         "status": status, "stop": fit.stop, "parameters": rows,
         "pairs": _pairs(problem, fit, meas), "residuals": _residuals(fit, meas),
+        "frf_residuals": _frf_residuals(problem, fit, meas),
         "correlation": {"names": [p.name for p in pars],
                         "matrix": _nan_to_none(ident.correlation)},
         "unidentifiable": unident, "fit": _fit_summary(fit, ident, meas),
@@ -127,9 +130,9 @@ def _measurements(measured, problem):
     if isinstance(measured, Measurements):
         return measured
     if isinstance(measured, dict):
-        return measurements_from_dict(measured, problem.system)
+        return measurements_from_dict(measured, problem)
     if isinstance(measured, (str, Path)):
-        return load_measurements(measured, problem.system)
+        return load_measurements(measured, problem)
     raise TypeError(f"mountopt.calibrate: measured is a {type(measured).__name__}; expected "
                     "the path of a measurement file (YAML or CSV) or its data as a dict")
 
@@ -140,8 +143,8 @@ def _before_fit(problem, pars, meas) -> list[str]:
 
     warnings = []
     n_prior = sum(p.prior is not None for p in pars)
-    if len(meas.modes) + n_prior < len(pars):
-        warnings.append(f"{meas.file}: {len(meas.modes)} measured modes for {len(pars)} "
+    if meas.count + n_prior < len(pars):
+        warnings.append(f"{meas.file}: {_measured_words(meas)} for {len(pars)} "
                         "parameters: underdetermined; the directions the data cannot fix are "
                         "reported under `unidentifiable` (add measurements, priors, or fewer "
                         "parameters)")
@@ -245,11 +248,35 @@ def _residuals(fit, meas) -> list[dict]:
     return out
 
 
+def _frf_residuals(problem, fit, meas) -> list[dict]:
+    """Each measured FRF point against the model after the fit and at the file's values."""
+    from mountopt.model.calibration_parameters import apply
+    from mountopt.model.frf_points import model_values
+
+    if not meas.frf:
+        return []
+    start = model_values(problem, apply(problem, fit.parameters, fit.start), meas.frf)
+    n = len(meas.modes)
+    out = []
+    for i, (point, y) in enumerate(zip(meas.frf, fit.evaluation.frf_model, strict=True)):
+        err = float(y - point.value)
+        out.append({"measured": i, **point.to_dict(), "model": float(y),
+                    "start": float(start[i]), "error": err,
+                    "error_percent": 100 * err / point.value,
+                    "weighted": float(fit.evaluation.residuals[n + i])})
+    return out
+
+
+def _measured_words(meas) -> str:
+    words = f"{len(meas.modes)} measured modes"
+    return words + (f" and {len(meas.frf)} FRF points" if meas.frf else "")
+
+
 def _fit_summary(fit, ident, meas) -> dict:
     runs = fit.runs
     best = runs[fit.best_run].values
     same = sum(bool(np.allclose(r.values, best, rtol=1e-4)) for r in runs)
-    m = len(meas.modes)
+    m = meas.count
     return {"method": "MAP (priors)" if any(p.prior for p in fit.parameters)
             else "weighted least squares",
             "coordinates": "ln θ for positive quantities, θ/(upper − lower) for coordinates",
@@ -258,6 +285,9 @@ def _fit_summary(fit, ident, meas) -> dict:
             "cost": fit.cost, "chi2_per_measurement": fit.cost / m,
             "small_residual": fit.small_residual, "scale": ident.scale,
             "scale_source": ident.scale_source, "measurements": m,
+            "modes": len(meas.modes), "frf_points": len(meas.frf),
+            "frf_jacobian": "central differences in the fitted coordinates" if meas.frf
+            else None,
             "parameters": len(fit.parameters),
             "singular_values": ident.singular_values.tolist(),
             "starts": {"run": len(runs), "best": fit.best_run,
@@ -303,8 +333,8 @@ def _calibrated_text(problem, pars, fit, meas, tol, sigmas) -> tuple[str, dict]:
     from mountopt.model.modal import solve_modes
     from mountopt.model.problem import from_dict, parse_yaml
 
-    header = (f"Calibrated by `mountopt calibrate` to {meas.file} ({len(meas.modes)} "
-              f"measured modes): {', '.join(p.name for p in pars)}.")
+    header = (f"Calibrated by `mountopt calibrate` to {meas.file} ({_measured_words(meas)}): "
+              f"{', '.join(p.name for p in pars)}.")
     if tol:
         header += (f"\nPosterior as tolerances: ± {sigmas:g} std of each calibrated rate, mass "
                    "and inertia factor (uniform over the box; correlations not kept: the box "
@@ -316,10 +346,21 @@ def _calibrated_text(problem, pars, fit, meas, tol, sigmas) -> tuple[str, dict]:
     paired = f_all[list(fit.pairing.model)]
     fitted = fit.evaluation.paired_hz
     rel = float(np.max(np.abs(paired - fitted) / fitted))
-    return text, {"verified": rel <= VERIFY_RTOL, "max_relative_difference": rel,
-                  "tolerance": VERIFY_RTOL, "model_hz": paired.tolist(),
-                  "note": "calibrated.yaml loaded as a problem file and its modes solved by "
-                  "the plain numpy model, against the fitted frequencies"}
+    out = {"model_hz": paired.tolist(), "note": "calibrated.yaml loaded as a problem file and "
+           "its modes solved by the plain numpy model, against the fitted frequencies"}
+    if meas.frf:
+        from mountopt.model.frf_points import model_values
+
+        y = model_values(written, written.system, meas.frf)
+        frf_rel = float(np.max(np.abs(y - fit.evaluation.frf_model) / fit.evaluation.frf_model))
+        out.update(frf_model=y.tolist(), frf_max_relative_difference=frf_rel,
+                   frf_tolerance=FRF_VERIFY_RTOL,
+                   note=out["note"] + "; its FRF points by the numpy forced response")
+        ok = rel <= VERIFY_RTOL and frf_rel <= FRF_VERIFY_RTOL
+    else:
+        ok = rel <= VERIFY_RTOL
+    return text, {"verified": ok, "max_relative_difference": rel, "tolerance": VERIFY_RTOL,
+                  **out}
 
 
 def _after_fit(meas, fit, unident, ident, rows) -> list[str]:

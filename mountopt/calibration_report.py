@@ -33,6 +33,18 @@ def residual_table(payload: dict) -> str:
                                 "error Hz", "error %", "std Hz", "paired by"], rows, "rrrrrrrl")
 
 
+def frf_table(payload: dict) -> str:
+    rows = []
+    for r in payload["frf_residuals"]:
+        speed = f"{r['rpm']:.6g} rpm" + ("" if r["order"] is None else
+                                         f", order {r['order']:g} ({r['frequency_hz']:.4g} Hz)")
+        rows.append([r["measured"] + 1, r["output"], speed, r["unit"], f"{r['value']:.5g}",
+                     f"{r['start']:.5g}", f"{r['model']:.5g}", f"{r['error']:+.4g}",
+                     f"{r['error_percent']:+.3f}", f"{r['std']:.4g}"])
+    return report.format_table(["frf", "output", "at", "unit", "measured", "start", "model",
+                                "error", "error %", "std"], rows, "rllrrrrrrr")
+
+
 def correlation_table(payload: dict) -> str:
     names = payload["correlation"]["names"]
     rows = [[n, *(_num(v, "+.3f") for v in row)]
@@ -44,11 +56,15 @@ def text_report(payload: dict) -> str:
     fit = payload["fit"]
     lines = [f"{payload['problem']}: calibrated to {payload['measured_file']} — "
              f"{payload['status']} ({payload['stop']})",
-             f"{fit['method']}, {fit['measurements']} measured modes, {fit['parameters']} "
+             f"{fit['method']}, {fit['modes']} measured modes"
+             + (f" and {fit['frf_points']} FRF points" if fit["frf_points"] else "")
+             + f", {fit['parameters']} "
              f"parameters, {fit['starts']['run']} start(s) ({fit['starts']['reached_best']} "
              f"reached the best), cost {fit['cost']:.4g}, std scale {fit['scale']:.4g} "
              f"({fit['scale_source']})", "", parameter_table(payload), "",
              residual_table(payload), "", "correlation:", correlation_table(payload)]
+    if payload["frf_residuals"]:
+        lines[7:7] = ["FRF points (central-difference derivatives):", frf_table(payload), ""]
     for u in payload["unidentifiable"]:
         comps = ", ".join(f"{k} {v:+.3f}" for k, v in u["direction"].items())
         lines += ["", f"unidentifiable ({u['kind']}): {comps}", f"  {u['note']}"]
@@ -56,6 +72,9 @@ def text_report(payload: dict) -> str:
     lines += ["", f"verification: calibrated.yaml re-solved by the numpy model, largest relative "
               f"difference {v['max_relative_difference']:.2g} "
               f"({'verified' if v['verified'] else 'NOT verified'}, tolerance {v['tolerance']:g})"]
+    if "frf_max_relative_difference" in v:
+        lines.append(f"  FRF points re-computed: largest relative difference "
+                     f"{v['frf_max_relative_difference']:.2g} (tolerance {v['frf_tolerance']:g})")
     return "\n".join(lines)
 
 

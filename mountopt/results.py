@@ -337,6 +337,7 @@ class CalibrationResult(_Payload):
     warnings: list[str]
     tolerances: dict | None
     mac_matrix: list | None
+    frf_residuals: list[dict] = dataclasses.field(default_factory=list)
     calibrated_yaml: str = dataclasses.field(default="", compare=False)
 
     SHOWN = ("problem", "status", "values")

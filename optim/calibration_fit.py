@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model.calibration_parameters import Parameter, apply, derivatives
+from mountopt.model.frf_points import model_values
 from mountopt.model.measurements import Measurements
 from mountopt.model.modal import solve_modes
 from mountopt.model.problem import Problem
@@ -27,6 +28,7 @@ SMALL_CHI2 = 3.0  # reduced χ² at or below this (stds given): the fit explains
 SMALL_RELATIVE = 1e-3  # rms relative residual at or below this (no stds): likewise
 TOL = 1e-14  # ftol, xtol, gtol of least_squares: noise-free data is met to round-off
 PAIRING_ROUNDS = 3
+FRF_STEP = 1e-5  # central-difference step in p (relative 1e-5 for ln θ): error O(h²) ~ 1e-10
 STOP_REASONS = {-1: "the problem is improper (least_squares status -1)",
                 0: "the evaluation limit was reached",
                 1: "the gradient vanished (gtol)",
@@ -42,7 +44,8 @@ class Evaluation:
     values: np.ndarray  # file units
     model_hz: np.ndarray  # all model frequencies, sorted
     paired_hz: np.ndarray  # per measured mode
-    residuals: np.ndarray  # weighted, measurements then priors
+    frf_model: np.ndarray  # per measured FRF point, in its unit
+    residuals: np.ndarray  # weighted: modes, FRF points, then priors
     jacobian: np.ndarray  # ∂residuals/∂p (p: the fitted coordinates)
 
 
@@ -87,6 +90,8 @@ class Model:
         self.log = np.array([p.log for p in pars])
         self.width = np.array([p.upper - p.lower for p in pars])
         self.priors = [(i, p.prior) for i, p in enumerate(pars) if p.prior is not None]
+        self.frf_value = np.array([q.value for q in measured.frf], dtype=float)
+        self.frf_std = np.array([q.std for q in measured.frf], dtype=float)
         self.pairing: Pairing | None = None
 
     # coordinates ------------------------------------------------------------------------
@@ -126,12 +131,33 @@ class Model:
         chain = np.where(self.log, theta, self.width)  # ∂θ/∂p
         res = [(f_all[idx] - self.measured.frequencies_hz) / self.sigma]
         jac = [df * chain / self.sigma[:, None]]
+        y = np.zeros(0)
+        if self.frf_std.size:
+            y = model_values(self.problem, system, self.measured.frf)
+            res.append((y - self.frf_value) / self.frf_std)
+            jac.append(self.frf_jacobian(p) / self.frf_std[:, None])
         for i, (mean, std) in self.priors:
             res.append(np.array([(theta[i] - mean) / std]))
             row = np.zeros((1, len(self.pars)))
             row[0, i] = chain[i] / std
             jac.append(row)
-        return Evaluation(theta, f_all, f_all[idx], np.concatenate(res), np.vstack(jac))
+        return Evaluation(theta, f_all, f_all[idx], y, np.concatenate(res), np.vstack(jac))
+
+    def frf_values(self, p) -> np.ndarray:
+        theta = self.to_theta(p)
+        return model_values(self.problem, apply(self.problem, self.pars, theta),
+                            self.measured.frf)
+
+    def frf_jacobian(self, p) -> np.ndarray:
+        """∂y/∂p of the FRF points' model values, by central differences."""
+        p = np.asarray(p, dtype=float)
+        cols = []
+        for k in range(len(p)):
+            step = np.zeros(len(p))
+            step[k] = FRF_STEP
+            cols.append((self.frf_values(p + step) - self.frf_values(p - step))
+                        / (2 * FRF_STEP))
+        return np.column_stack(cols)
 
 
 def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *,
@@ -197,7 +223,7 @@ def _run(model: Model, p0: np.ndarray) -> FitRun:
 
 
 def _small(model: Model, run: FitRun) -> bool:
-    m = len(model.measured.modes)
+    m = model.measured.count
     if model.stds_given:
         return run.cost / m <= SMALL_CHI2
     return np.sqrt(run.cost / m) <= SMALL_RELATIVE

@@ -235,8 +235,7 @@ def test_the_jacobian_is_the_derivative_of_the_residuals():
          "prior": {"mean": 0.3, "std": 0.1}}]}
     problem = from_dict(raw, "car.yaml")
     pars = parameters(problem)
-    meas = measurements_from_dict(_measured(_true_modes().frequencies_hz, 0.01),
-                                  problem.system)
+    meas = measurements_from_dict(_measured(_true_modes().frequencies_hz, 0.01), problem)
     model = Model(problem, pars, meas)
     p0 = model.to_p([p.start for p in pars]) + 0.01
     model.pairing = model.pair(model.to_theta(p0))
@@ -370,7 +369,6 @@ def test_bad_parameters_name_the_entry(tmp_path, capsys, parameters, expected):
      ["modes[1].std_hz", "every mode or for none"]),
     ("modes:\n  - {frequency_hz: 7.5, shape: {engine.q: 1}}\n",
      ["modes[0].shape.engine.q", "engine.x"]),
-    ("modes:\n  - {frequency_hz: 7.5}\nfrf:\n  - {rpm: 800}\n", ["frf", "not supported"]),
     ("modes:\n  - {frequency: 7.5}\n", ["modes[0].frequency", "unknown key",
                                         "did you mean 'frequency_hz'"]),
     ("modes: []\n", ["modes", "at least one"]),

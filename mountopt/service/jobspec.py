@@ -288,7 +288,7 @@ def check_measured(text: str, problem) -> None:
     from mountopt.model.problem import ProblemError, ProblemErrors, parse_yaml
 
     try:
-        measurements_from_dict(parse_yaml(text, MEASURED_NAME), problem.system, MEASURED_NAME)
+        measurements_from_dict(parse_yaml(text, MEASURED_NAME), problem, MEASURED_NAME)
     except ProblemErrors as exc:
         errors = [{"path": f"measured.{e.path}", "message": str(e)} for e in exc.errors]
         raise RequestError(str(exc.errors[0]), errors) from None
