@@ -17,10 +17,9 @@ import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 from typing import Literal
 
+import numpy as np
 from mountopt.model.frf_points import FrfPoint, frf_point
 from mountopt.model.problem import ProblemError, read_yaml, source_label, validate_model
 from mountopt.model.schema import Number, Positive, Strict

@@ -1,0 +1,229 @@
+"""`mountopt calibrate` with measured FRF points (`frf:` entries, output `dsr`).
+
+Every "measured" value here is an independent computation: a problem file with rates (or the
+mass) changed in its data, its modes solved by model.modal and its seat-rail response by
+model.response.sweep — or, for the one-DOF case, the closed form — never through calibrate's
+own parameter mapping (model.calibration_parameters.apply).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mountopt.model import response
+from mountopt.model.modal import solve_modes
+from mountopt.model.problem import from_dict
+
+import mountopt
+from mountopt.cli import main
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+VEHICLE = PROBLEMS / "nvhteam_13dof.yaml"  # engine on mounts, chassis, wheels; a `dsr` point
+RATES = {"mount_1": 1.3, "mount_2": 0.8}  # the true w rates: the file's × these
+PARAMETERS = """
+calibration:
+  parameters:
+    - {element: mount_1, axis: w, lower_n_per_mm: 50, upper_n_per_mm: 400}
+    - {element: mount_2, axis: w, lower_n_per_mm: 50, upper_n_per_mm: 400}
+"""
+SPEEDS = (1000.0, 2500.0)  # rpm of the measured DSR points
+
+
+SECOND_ORDER = {"order": 4, "force_n": [0, 0, 40]}  # a second order: RSS differs from order 2
+
+
+def _vehicle(factors=RATES, two_orders=False) -> dict:
+    raw = yaml.safe_load(VEHICLE.read_text())
+    if two_orders:
+        raw["excitation"]["harmonics"].append(SECOND_ORDER)
+    for element, f in factors.items():
+        raw["elements"][element]["rates_n_per_mm"][2] *= f
+    return raw
+
+
+def _truth(factors=RATES):
+    """The vehicle with the true rates: its modes and DSR (RSS over orders) at SPEEDS."""
+    problem = from_dict(_vehicle(factors), "truth")
+    dsr = response.sweep(problem, rpm=list(SPEEDS))["dsr_acceleration_mm_s2"]
+    return solve_modes(problem.system).frequencies_hz, dsr
+
+
+def _measured(freqs, dsr, std=0.01) -> dict:
+    return {"modes": [{"frequency_hz": float(f), "std_hz": std * float(f)} for f in freqs],
+            "frf": [{"rpm": r, "output": "dsr", "value": float(v), "std": std * float(v)}
+                    for r, v in zip(SPEEDS, dsr, strict=True)]}
+
+
+def test_rates_are_recovered_from_modes_and_dsr_points(tmp_path, capsys):
+    freqs, dsr = _truth()
+    problem = tmp_path / "car.yaml"
+    problem.write_text(VEHICLE.read_text() + PARAMETERS)
+    m = tmp_path / "m.yaml"
+    m.write_text(yaml.safe_dump(_measured(freqs[:4], dsr)))  # the four lowest modes only
+    code = main(["calibrate", str(problem), "--measured", str(m), "--out", str(tmp_path / "o"),
+                 "--json", "--no-plots"])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 0, payload["warnings"]
+    assert payload["status"] == "calibrated"
+    values = {p["name"]: p for p in payload["parameters"]}
+    raw = yaml.safe_load(VEHICLE.read_text())
+    for element, f in RATES.items():
+        true = raw["elements"][element]["rates_n_per_mm"][2] * f
+        assert values[f"{element}.w"]["value"] == pytest.approx(true, rel=1e-4)
+        assert values[f"{element}.w"]["std"] > 0
+    rows = payload["frf_residuals"]
+    assert [r["rpm"] for r in rows] == list(SPEEDS)
+    for r, v in zip(rows, dsr, strict=True):
+        assert r["output"] == "dsr" and r["unit"] == "mm/s²" and r["value"] == v
+        assert r["model"] == pytest.approx(v, rel=1e-6)
+        assert r["start"] != pytest.approx(v, rel=1e-3)  # the file's rates did not fit
+    assert payload["fit"]["frf_points"] == 2 and payload["fit"]["measurements"] == 6
+    assert payload["verification"]["verified"]
+    assert payload["verification"]["frf_max_relative_difference"] < 1e-5
+    report = (tmp_path / "o" / "nvhteam_13dof" / "calibrate" / "report.txt").read_text()
+    assert "FRF points" in report and "2500 rpm" in report
+    # the written file, loaded as a problem, gives the measured DSR (independent: response)
+    written = mountopt.load(tmp_path / "o" / "nvhteam_13dof" / "calibrate" / "calibrated.yaml")
+    again = response.sweep(written, rpm=list(SPEEDS))["dsr_acceleration_mm_s2"]
+    np.testing.assert_allclose(again, dsr, rtol=1e-5)
+
+
+def test_the_frf_jacobian_is_the_derivative_of_the_response():
+    """The fit's central differences (through calibrate's parameter mapping) against a secant
+    of model.response on files with the rate changed in their data."""
+    from mountopt.model.calibration_parameters import parameters
+    from mountopt.model.measurements import measurements_from_dict
+    from mountopt.optim.calibration_fit import Model
+
+    freqs, dsr = _truth()
+    raw = {**_vehicle({}, two_orders=True), **yaml.safe_load(PARAMETERS)}
+    problem = from_dict(raw, "car.yaml")
+    meas = measurements_from_dict(_measured(freqs[:4], dsr), problem)
+    meas = type(meas)(meas.file, meas.modes, (*meas.frf, _order_point(problem)))
+    model = Model(problem, parameters(problem), meas)
+    p0 = model.to_p([p.start for p in model.pars])
+    # the values themselves: RSS over both orders, and order 2 alone at 1000 rpm
+    at_file = response.sweep(from_dict(_vehicle({}, two_orders=True), "file"), rpm=list(SPEEDS))
+    np.testing.assert_allclose(model.frf_values(p0), [*at_file["dsr_acceleration_mm_s2"],
+                                                      at_file["per_order"][2.0][0]], rtol=1e-12)
+    assert at_file["per_order"][2.0][0] < 0.99 * at_file["dsr_acceleration_mm_s2"][0]
+    jac = model.frf_jacobian(p0)
+    h = 1e-4
+    for k, element in enumerate(("mount_1", "mount_2")):
+        up, down = (response.sweep(from_dict(_vehicle({element: np.exp(s)}, True), "fd"),
+                                   rpm=list(SPEEDS)) for s in (h, -h))
+        secant = [(up["dsr_acceleration_mm_s2"][i] - down["dsr_acceleration_mm_s2"][i]) / (2 * h)
+                  for i in range(2)]
+        secant.append((up["per_order"][2.0][0] - down["per_order"][2.0][0]) / (2 * h))
+        np.testing.assert_allclose(jac[:, k], secant, rtol=1e-5)
+        assert np.all(np.abs(jac[:, k]) > 1e-3)  # each point responds to each rate
+
+
+def _order_point(problem):
+    """A spectral line: order 2 at 1000/60 × 2 = 33.33 Hz, i.e. 1000 rpm."""
+    from mountopt.model.frf_points import frf_point
+    from mountopt.model.measurements import MeasuredFrfSpec
+
+    spec = MeasuredFrfSpec(output="dsr", frequency_hz=2 * 1000 / 60, value=1.0, std=0.1)
+    point = frf_point("m.yaml", 2, spec, problem)
+    assert point.rpm == pytest.approx(1000.0) and point.order == 2.0
+    return point
+
+
+# One body, one DOF (z), one mount: f = √(k/m)/2π fixes only k/m; the seat-rail acceleration
+# under a force F at the crank frequency ω, |a| = ω²F / |k(1 + iη) − ω²m| (closed form),
+# fixes the scale.
+ONE_DOF = {
+    "name": "one_dof",
+    "bodies": {"engine": {"mass_kg": 100.0, "cg_mm": [0, 0, 0], "inertia_kg_m2": [1, 1, 1],
+                          "dofs": ["z"]}},
+    "elements": {"mount_1": {"body": "engine", "point_mm": [0, 0, 0],
+                             "rates_n_per_mm": [100, 100, 200]}},
+    "damping": {"loss_factor": 0.05},
+    "excitation": {"idle_rpm": 900, "order": 1, "sweep_rpm": [600, 6000],
+                   "harmonics": [{"order": 1, "force_n": [0, 0, 100]}]},
+    "dsr": {"body": "engine", "point_mm": [0, 0, 0], "direction": "z"},
+    "calibration": {"parameters": [
+        {"element": "mount_1", "axis": "w", "lower_n_per_mm": 50, "upper_n_per_mm": 800},
+        {"body": "engine", "quantity": "mass", "lower_kg": 50, "upper_kg": 400}]},
+}
+K_TRUE, M_TRUE = 260.0, 130.0  # N/mm, kg: the file's 200 N/mm, 100 kg both × 1.3
+
+
+def _closed_form(rpm: float) -> tuple[float, float]:
+    """(natural frequency Hz, |a| mm/s²) of the one-DOF model with the true k, m."""
+    k, m, w = K_TRUE * 1e3, M_TRUE, 2 * np.pi * rpm / 60
+    return np.sqrt(k / m) / (2 * np.pi), 1e3 * w**2 * 100 / abs(k * (1 + 0.05j) - w**2 * m)
+
+
+def test_frequencies_alone_cannot_separate_rate_and_mass_but_a_dsr_point_can():
+    f, a = _closed_form(1500.0)
+    modes = {"modes": [{"frequency_hz": f, "std_hz": 0.01}]}
+    alone = mountopt.calibrate(copy.deepcopy(ONE_DOF), modes, starts=0)
+    assert alone.status == "unidentifiable"
+    assert [u["kind"] for u in alone.unidentifiable] == ["common_scale"]
+    assert all(p["std"] is None for p in alone.parameters)
+    both = mountopt.calibrate(copy.deepcopy(ONE_DOF), {**modes, "frf": [
+        {"rpm": 1500.0, "output": "dsr", "value": a, "std": 0.01 * a}]})
+    assert both.status == "calibrated", both.warnings
+    assert both.unidentifiable == []
+    assert both.values["mount_1.w"] == pytest.approx(K_TRUE, rel=1e-6)
+    assert both.values["engine.mass"] == pytest.approx(M_TRUE, rel=1e-6)
+    assert all(p["std"] > 0 for p in both.parameters)
+
+
+# ------------------------------------------------------------------------- bad input
+
+
+def _error(tmp_path, capsys, problem_text: str, measured: str) -> str:
+    problem = tmp_path / "p.yaml"
+    problem.write_text(problem_text)
+    m = tmp_path / "m.yaml"
+    m.write_text(measured)
+    code = main(["calibrate", str(problem), "--measured", str(m), "--out",
+                 str(tmp_path / "out"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    return err
+
+
+MODE = "modes:\n  - {frequency_hz: 7.8, std_hz: 0.1}\nfrf:\n"
+
+
+@pytest.mark.parametrize(("entry", "expected"), [
+    ("  - {rpm: 1000, output: dsr, value: 30}\n", ["m.yaml", "frf[0].std", "missing"]),
+    ("  - {rpm: 1000, output: force, value: 30, std: 1}\n", ["frf[0].output", "force", "dsr"]),
+    ("  - {rpm: 1000, output: dsr, value: -30, std: 1}\n", ["frf[0].value", "-30",
+                                                             "greater than 0"]),
+    ("  - {rpm: 1000, output: dsr, value: 30, std: 0}\n", ["frf[0].std", "greater than 0"]),
+    ("  - {rpm: 1000, output: dsr, value: 30, std: 1}\n  - {rpm: 300, output: dsr, value: 30,"
+     " std: 1}\n", ["frf[1].rpm", "300", "sweep_rpm [600, 6000]"]),
+    ("  - {frequency_hz: 500, output: dsr, value: 30, std: 1}\n",
+     ["frf[0].frequency_hz", "500", "sweep_rpm", "order 2 at 15000 rpm"]),
+    ("  - {rpm: 1000, frequency_hz: 33, output: dsr, value: 30, std: 1}\n",
+     ["frf[0]", "exactly one of rpm"]),
+    ("  - {output: dsr, value: 30, std: 1}\n", ["frf[0]", "exactly one of rpm"]),
+    ("  - {rpm: 1000, order: 3, output: dsr, value: 30, std: 1}\n",
+     ["frf[0].order", "3", "expected an order the problem excites: 2"]),
+    ("  - {rpm: 1000, output: dsr, value: .nan, std: 1}\n", ["frf[0].value", "finite"]),
+])
+def test_bad_frf_entries_name_the_entry(tmp_path, capsys, entry, expected):
+    err = _error(tmp_path, capsys, VEHICLE.read_text() + PARAMETERS, MODE + entry)
+    for part in expected:
+        assert part in err, err
+
+
+def test_frf_points_need_mode_stds_and_a_seat_rail_point(tmp_path, capsys):
+    point = "  - {rpm: 1000, output: dsr, value: 30, std: 1}\n"
+    err = _error(tmp_path, capsys, VEHICLE.read_text() + PARAMETERS,
+                 "modes:\n  - {frequency_hz: 7.8}\nfrf:\n" + point)
+    assert "modes[0].std_hz" in err and "frf" in err
+    rigid = (PROBLEMS / "nvhteam_6dof.yaml").read_text() + PARAMETERS  # no `dsr` section
+    err = _error(tmp_path, capsys, rigid, MODE + point)
+    assert "frf[0]" in err and "`dsr` section" in err
