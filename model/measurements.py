@@ -110,7 +110,7 @@ def load_measurements(path, problem) -> Measurements:
 
         data = read_universal_file(path, file, problem.system)
     else:
-        data = _read_csv(path, file) if suffix == ".csv" else read_yaml(path)
+        data = read_csv(path, file) if suffix == ".csv" else read_yaml(path)
     return measurements_from_dict(data, problem, file)
 
 
@@ -158,7 +158,7 @@ def _checked_shape(file, path, shape: dict, system: System) -> dict[str, float]:
 CSV_COLUMNS = ("frequency_hz", "std_hz")
 
 
-def _read_csv(path: Path, file: str) -> dict:
+def read_csv(path: Path, file: str) -> dict:
     """A CSV of modes as the YAML form {modes: [...]}; numbers parsed here, judged by the
     schema (an empty std_hz cell: none given)."""
     try:

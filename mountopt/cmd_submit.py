@@ -24,6 +24,9 @@ def add_arguments(parser):
                         help="the command to run (default solve)")
     parser.add_argument("--options", default="", metavar="'OPTS'",
                         help="the command's options, quoted as one string: '--max-iter 200'")
+    parser.add_argument("--measured", metavar="M.yaml",
+                        help="calibrate: the measurement file (YAML, CSV or a universal file "
+                        ".uff/.unv, read here and sent as the job's `measured`)")
     parser.add_argument("--wait", action="store_true",
                         help="wait for the result, print it and exit with its exit code")
     parser.add_argument("--token", help="bearer token (default: $MOUNTOPT_TOKEN)")
@@ -50,11 +53,12 @@ def run(args) -> int:
         raise ProblemError("(command line)", "--options", args.options,
                            f"cannot be split into options ({exc}); expected the command's "
                            "options as on its command line, e.g. '--max-iter 200'") from None
+    measured = _measured(args.measured, path, text) if args.measured is not None else None
     import httpx
 
     try:
         with Client(args.server, token) as client:
-            job = client.submit(text, args.job_command, options)
+            job = client.submit(text, args.job_command, options, measured=measured)
             if not args.wait:
                 print(f"{job['id']} {job['status']} {args.server.rstrip('/')}"
                       f"{job['links']['self']}")
@@ -62,7 +66,11 @@ def run(args) -> int:
             job = client.wait(job["id"], timeout=args.timeout)
             payload = client.result_text(job["id"]) if job["status"] == "succeeded" else None
     except ServiceError as exc:
-        detail = exc.detail.replace("problem.yaml", str(path))  # name the user's file
+        detail = exc.detail.replace("problem.yaml", str(path))  # name the user's files
+        if args.measured is not None:
+            from mountopt.service.jobspec import MEASURED_NAME
+
+            detail = detail.replace(MEASURED_NAME, str(args.measured))
         print(f"error: {detail}" if not detail.startswith("error:") else detail,
               file=sys.stderr)
         return 2
@@ -78,3 +86,29 @@ def run(args) -> int:
     if job["message"]:
         print(job["message"], file=sys.stderr)
     return job["exit_code"] if job["exit_code"] is not None else EXIT_NOT_FINISHED
+
+
+def _measured(measured: str, problem_path, problem_text: str):
+    """The --measured file as the job's `measured` field: a YAML file's text; a CSV's or a
+    universal file's measurements in the YAML form (a universal file's node shapes are fitted
+    to the problem's body here, as `calibrate` would)."""
+    from pathlib import Path
+
+    from mountopt.model.measurements import UNIVERSAL_SUFFIXES, read_csv
+    from mountopt.model.problem import ProblemError, source_label
+
+    path = Path(measured)
+    suffix = path.suffix.lower()
+    if suffix == ".csv":
+        return read_csv(path, source_label(path))
+    if suffix in UNIVERSAL_SUFFIXES:
+        from mountopt.model.problem import from_dict, parse_yaml
+        from mountopt.model.universal_file import read_universal_file
+
+        problem = from_dict(parse_yaml(problem_text, str(problem_path)), str(problem_path))
+        return read_universal_file(path, source_label(path), problem.system)
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProblemError(str(path), "(file)", str(path),
+                           f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None

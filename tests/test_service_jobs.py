@@ -227,3 +227,28 @@ def test_calibrate_is_a_job_command(server, tmp_path):
         with pytest.raises(ServiceError) as exc:
             c.submit(text, "modes", measured={"modes": [{"frequency_hz": 7}]})
         assert exc.value.status == 422 and "only calibrate" in str(exc.value)
+
+
+def test_submit_sends_the_measured_file_of_calibrate(server, tmp_path):
+    import mountopt
+
+    text, measured = _calibration_problem()
+    problem = tmp_path / "car.yaml"
+    problem.write_text(text)
+    m = tmp_path / "m.yaml"
+    m.write_text(yaml.safe_dump(measured))
+    argv = [sys.executable, "-m", "mountopt", "submit", str(problem), "--server", server.url,
+            "--command", "calibrate", "--options=--no-plots", "--measured", str(m), "--wait"]
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    reference = mountopt.calibrate(mountopt.load(problem), m).to_dict()
+    got = json.loads(p.stdout)
+    assert got["parameters"][0]["value"] == pytest.approx(155 * 1.2, rel=1e-6)
+    assert _without_paths({**got, "measured_file": None}) == \
+        _without_paths({**reference, "measured_file": None})
+    # a bad FRF entry is refused at submission, naming the user's file and the entry
+    m.write_text(yaml.safe_dump({**measured, "frf": [{"rpm": 1000, "output": "dsr",
+                                                      "value": 30, "std": 1}]}))
+    p = subprocess.run(argv, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert p.returncode == 2 and p.stdout == ""
+    assert f"{m}: frf[0]" in p.stderr and "`dsr` section" in p.stderr, p.stderr
