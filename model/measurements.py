@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
 
@@ -72,6 +72,7 @@ class Measurements:
     file: str
     modes: tuple[MeasuredMode, ...]
     frf: tuple[FrfPoint, ...] = ()
+    notes: tuple[str, ...] = ()  # what the reader skipped (warnings)
 
     @property
     def count(self) -> int:
@@ -108,9 +109,9 @@ def load_measurements(path, problem) -> Measurements:
     if suffix in UNIVERSAL_SUFFIXES:
         from mountopt.model.universal_file import read_universal_file
 
-        data = read_universal_file(path, file, problem.system)
-    else:
-        data = read_csv(path, file) if suffix == ".csv" else read_yaml(path)
+        data, notes = read_universal_file(path, file, problem.system)
+        return replace(measurements_from_dict(data, problem, file), notes=tuple(notes))
+    data = read_csv(path, file) if suffix == ".csv" else read_yaml(path)
     return measurements_from_dict(data, problem, file)
 
 

@@ -8,7 +8,12 @@ are fitted, by least squares, to the rigid-body motion of the model's body, d = 
 (model.system.point_transfer), giving the body's CG DOFs as the measured shape; this needs
 one body in the model, at least three non-collinear nodes, and dataset 164 so that the
 coordinates' unit is known (its length factor: file units per metre). Without node
-coordinates only the frequencies are read. FRFs (dataset 58) are not read.
+coordinates only the frequencies are read.
+
+FRFs (dataset 58) are not read: a dataset 58 is a response per unit force (or a spectrum)
+without a standard deviation, while a calibration FRF point is the response under the
+problem's own excitation with its std (model.frf_points). A file with only datasets 58 is
+refused naming them; next to dataset 55 they are skipped with a warning (FRF_NOTE).
 """
 
 from __future__ import annotations
@@ -18,17 +23,27 @@ from mountopt.model.problem import ProblemError
 from mountopt.model.system import AXES, System, point_transfer
 
 NORMAL_MODE, COMPLEX_MODE = 2, 3
+FRF_DATASET = 58
+FRF_NOTE = ("FRFs from a universal file are not read (a dataset 58 is a response per unit "
+            "force or a spectrum, without a standard deviation): write the measured points as "
+            "`frf: [{rpm, output: dsr, value, std}]` entries of a YAML measurement file")
 
 
-def read_universal_file(path, file: str, system: System) -> dict:
-    """The file's modes in the YAML form {modes: [{frequency_hz, shape?}]}."""
+def read_universal_file(path, file: str, system: System) -> tuple[dict, list[str]]:
+    """The file's modes in the YAML form {modes: [{frequency_hz, shape?}]}, and warnings
+    (the datasets skipped)."""
     sets = _datasets(path, file)
     modal = [s for s in sets if s.get("type") == 55]
+    frfs = [k for k, s in enumerate(sets) if s.get("type") == FRF_DATASET]
     if not modal:
         found = sorted({s.get("type") for s in sets})
+        if frfs:
+            raise ProblemError(file, f"dataset {FRF_DATASET} (record {frfs[0] + 1})", found,
+                               "expected dataset 55 (modal results at nodes); " + FRF_NOTE)
         raise ProblemError(file, "(datasets)", found,
-                           "expected dataset 55 (modal results at nodes); FRFs (58) are not "
-                           "read")
+                           "expected dataset 55 (modal results at nodes)")
+    notes = [f"{file}: {len(frfs)} dataset(s) {FRF_DATASET} skipped (records "
+             f"{', '.join(str(k + 1) for k in frfs)}): {FRF_NOTE}"] if frfs else []
     nodes = _nodes(sets)
     factor = _length_factor(file, sets) if nodes else None
     body = system.bodies[0] if len(system.bodies) == 1 else None
@@ -38,7 +53,7 @@ def read_universal_file(path, file: str, system: System) -> dict:
         if nodes and body is not None:
             entry["shape"] = _rigid_fit(file, k, s, nodes, factor, body)
         modes.append(entry)
-    return {"modes": modes}
+    return {"modes": modes}, notes
 
 
 def _datasets(path, file) -> list[dict]:

@@ -141,7 +141,7 @@ def _before_fit(problem, pars, meas) -> list[str]:
     from mountopt.model.calibration_parameters import apply
     from mountopt.model.modal import solve_modes
 
-    warnings = []
+    warnings = list(meas.notes)
     n_prior = sum(p.prior is not None for p in pars)
     if meas.count + n_prior < len(pars):
         warnings.append(f"{meas.file}: {_measured_words(meas)} for {len(pars)} "

@@ -106,7 +106,10 @@ def _measured(measured: str, problem_path, problem_text: str):
         from mountopt.model.universal_file import read_universal_file
 
         problem = from_dict(parse_yaml(problem_text, str(problem_path)), str(problem_path))
-        return read_universal_file(path, source_label(path), problem.system)
+        data, notes = read_universal_file(path, source_label(path), problem.system)
+        for note in notes:
+            print(f"warning: {note}", file=sys.stderr)
+        return data
     try:
         return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:

@@ -227,3 +227,50 @@ def test_frf_points_need_mode_stds_and_a_seat_rail_point(tmp_path, capsys):
     rigid = (PROBLEMS / "nvhteam_6dof.yaml").read_text() + PARAMETERS  # no `dsr` section
     err = _error(tmp_path, capsys, rigid, MODE + point)
     assert "frf[0]" in err and "`dsr` section" in err
+
+
+# ------------------------------------------------------------- universal file, dataset 58
+
+
+def _frf_set():
+    """A dataset 58 as a rig writes one: an accelerance (m/s² per N) at a node, 0–50 Hz."""
+    import pyuff
+
+    f = np.linspace(0.0, 50.0, 51)
+    return pyuff.prepare_58(
+        binary=0, id1="FRF", id2="", id3="", id4="", id5="", func_type=4, ver_num=0,
+        load_case_id=0, rsp_ent_name="seat", rsp_node=4, rsp_dir=3, ref_ent_name="engine",
+        ref_node=1, ref_dir=3, ord_data_type=5, num_pts=len(f), abscissa_spacing=1,
+        abscissa_min=0.0, abscissa_inc=1.0, z_axis_value=0.0, abscissa_spec_data_type=18,
+        abscissa_len_unit_exp=0, abscissa_force_unit_exp=0, abscissa_temp_unit_exp=0,
+        abscissa_axis_units_lab="Hz", ordinate_spec_data_type=12, ordinate_len_unit_exp=1,
+        ordinate_force_unit_exp=0, ordinate_temp_unit_exp=0, ordinate_axis_units_lab="m/s^2",
+        orddenom_spec_data_type=13, orddenom_len_unit_exp=0, orddenom_force_unit_exp=1,
+        orddenom_temp_unit_exp=0, orddenom_axis_units_lab="N", z_axis_spec_data_type=0,
+        z_axis_len_unit_exp=0, z_axis_force_unit_exp=0, z_axis_temp_unit_exp=0,
+        z_axis_axis_units_lab="", data=(1 + 0.1j) * np.ones(len(f)), x=f,
+        return_full_dict=True)
+
+
+def test_a_universal_files_frfs_are_named_not_silently_dropped(tmp_path, capsys):
+    pytest.importorskip("pyuff")
+    import pyuff
+    from test_calibrate import PROBLEM, RATE_PARAMETERS, UFF_NODES, _true_modes, _write_uff
+
+    problem = tmp_path / "car.yaml"
+    problem.write_text(PROBLEM.read_text() + RATE_PARAMETERS)
+    # dataset 55 modes and a dataset 58: the modes are read, the FRF skipped with a warning
+    both = _write_uff(tmp_path / "hammer.uff", _true_modes(), UFF_NODES)
+    pyuff.UFF(str(both)).write_sets([_frf_set()], mode="add")
+    result = mountopt.calibrate(problem, both, starts=0)
+    assert result.status == "calibrated"
+    assert any("hammer.uff: 1 dataset(s) 58 skipped" in w and "frf:" in w
+               for w in result.warnings), result.warnings
+    # only a dataset 58: refused, naming it
+    only = tmp_path / "frf.uff"
+    pyuff.UFF(str(only)).write_sets([_frf_set()], mode="overwrite")
+    code = main(["calibrate", str(problem), "--measured", str(only), "--out",
+                 str(tmp_path / "out"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "frf.uff: dataset 58 (record 1)" in err and "not read" in err, err
