@@ -32,7 +32,8 @@ def add_arguments(parser):
     add_file_arguments(parser)
     add_no_plots_argument(parser)
     parser.add_argument("--measured", required=True, metavar="M.yaml",
-                        help="measured modes: YAML `modes: [{frequency_hz, std_hz?, shape?}]`, "
+                        help="measured modes: YAML `modes: [{frequency_hz, std_hz?, shape?}]` "
+                        "(and FRF points `frf: [{rpm|frequency_hz, output: dsr, value, std}]`), "
                         "a CSV with columns frequency_hz[, std_hz], or a universal file (.uff, "
                         ".unv: dataset 55, with pyuff)")
     parser.add_argument("--starts", type=int, default=8,

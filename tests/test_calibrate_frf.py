@@ -274,3 +274,17 @@ def test_a_universal_files_frfs_are_named_not_silently_dropped(tmp_path, capsys)
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert "frf.uff: dataset 58 (record 1)" in err and "not read" in err, err
+
+
+def test_the_readme_frf_example_runs():
+    """The README's FRF block on the file it names, with two rates as parameters."""
+    readme = (PROBLEMS.parent / "README.md").read_text()
+    section = readme.split("### Calibration to test data")[1]
+    block = section.split("```yaml\n")[3].split("```")[0]
+    assert "frf:" in block
+    result = mountopt.calibrate(mountopt.load(VEHICLE.read_text() + PARAMETERS, "readme.yaml"),
+                                yaml.safe_load(block), starts=0)
+    rows = result.frf_residuals
+    assert [(r["rpm"], r["order"]) for r in rows] == [(1000, None), (2400, 2), (2400, 2)]
+    assert rows[2]["frequency_hz"] == pytest.approx(80.0)
+    assert result.fit["frf_points"] == 3 and result.status != "not_converged"
