@@ -41,8 +41,9 @@ class JobRequest(BaseModel):
                                    "(a problem file with changed design variables, e.g. a "
                                    "solve's design.yaml), YAML text or a JSON object")
     measured: Problem | None = Field(None, description="calibrate: the measured modes "
-                                     "({modes: [{frequency_hz, std_hz?, shape?}]}), YAML text "
-                                     "or a JSON object")
+                                     "({modes: [{frequency_hz, std_hz?, shape?}]}, optional "
+                                     "frf: [{rpm|frequency_hz, output: dsr, value, std}]), "
+                                     "YAML text or a JSON object")
     time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
                                        "seconds (at most the server's limit, the default)")
 
