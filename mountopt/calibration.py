@@ -269,7 +269,8 @@ def _frf_residuals(problem, fit, meas) -> list[dict]:
 
 def _measured_words(meas) -> str:
     words = f"{len(meas.modes)} measured modes"
-    return words + (f" and {len(meas.frf)} FRF points" if meas.frf else "")
+    n = len(meas.frf)
+    return words + (f" and {n} FRF point" + "s" * (n > 1) if n else "")
 
 
 def _fit_summary(fit, ident, meas) -> dict:

@@ -57,7 +57,8 @@ def text_report(payload: dict) -> str:
     lines = [f"{payload['problem']}: calibrated to {payload['measured_file']} — "
              f"{payload['status']} ({payload['stop']})",
              f"{fit['method']}, {fit['modes']} measured modes"
-             + (f" and {fit['frf_points']} FRF points" if fit["frf_points"] else "")
+             + (f" and {fit['frf_points']} FRF point" + "s" * (fit["frf_points"] > 1)
+                if fit["frf_points"] else "")
              + f", {fit['parameters']} "
              f"parameters, {fit['starts']['run']} start(s) ({fit['starts']['reached_best']} "
              f"reached the best), cost {fit['cost']:.4g}, std scale {fit['scale']:.4g} "
