@@ -564,14 +564,15 @@ def declared_rpm_bands(problem) -> list[RpmBand]:
         out.append(RpmBand("idle band", ex.idle_rpm - tol.idle_rpm_band,
                            ex.idle_rpm + tol.idle_rpm_band))
     for c in problem.inputs.conditions:  # with the file's forces: the sweep shows them
-        if c.excitation is problem.inputs.excitation:
+        same = [b for b in out if (b.lo, b.hi) == tuple(c.rpm)]
+        if c.excitation is problem.inputs.excitation and not same:
             out.append(RpmBand(f"condition {c.name}", *c.rpm))
     design = problem.spec.design
     iso = design.constraints.isolation if design is not None else None
     if iso is not None:
         lo, hi = isolation_band_hz(problem.excitation_hz, iso.ratio)
         lo, hi = max(lo - iso.margin_hz, 0.0), hi + iso.margin_hz
-        out.append(RpmBand(f"isolation band at order {ex.order:g}", 60 * lo / ex.order,
+        out.append(RpmBand(f"isolation band (order {ex.order:g})", 60 * lo / ex.order,
                            60 * hi / ex.order))
     return out
 

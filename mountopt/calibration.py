@@ -7,8 +7,9 @@ would and re-running the plain numpy modal analysis on it. Nothing here prints.
 
 Status: calibrated (converged, verified, every parameter determined), unidentifiable (some
 direction of the parameters changes no measured quantity: the values along it are the
-start's, not the data's), poor_fit (rms frequency error above 10 % after the fit: wrong unit,
-pairing or bounds), not_converged, not_verified.
+start's, not the data's), poorly_determined (no such direction, but some std exceeds the value
+itself, or a coordinate's bounds: the data leave it practically free), poor_fit (rms frequency
+error above 10 % after the fit: wrong unit, pairing or bounds), not_converged, not_verified.
 """
 
 from __future__ import annotations
@@ -75,10 +76,16 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
         if posterior_tolerances else None
     text, verification = _calibrated_text(problem, pars, fit, meas, tol, tolerance_sigmas)
     warnings += _after_fit(meas, fit, unident, ident, rows)
+    vague = _poorly_determined(rows)
+    if vague and not unident:
+        warnings.append(f"poorly determined: {', '.join(vague)} (std above {POOR_STD:g} × the "
+                        "value, or above the width of its bounds for a coordinate): the data "
+                        "do not fix it; add measurements or priors")
     status = ("not_converged" if not fit.converged else
               "not_verified" if not verification["verified"] else
               "poor_fit" if _rms_relative(meas, fit) > FAR_RELATIVE else
-              "unidentifiable" if unident else "calibrated")
+              "unidentifiable" if unident else
+              "poorly_determined" if _poorly_determined(rows) else "calibrated")
     payload = {
         "problem": problem.name, "file": str(problem.path), "measured_file": meas.file,
         "status": status, "stop": fit.stop, "parameters": rows,
@@ -164,6 +171,24 @@ def _std_in_unit(par, value: float, std_p: float) -> float | None:
     if not np.isfinite(std_p):
         return None
     return float(value * std_p if par.log else (par.upper - par.lower) * std_p)
+
+
+POOR_STD = 1.0  # a std above this × the value (a coordinate: × its bounds' width): not fixed
+
+
+def _poorly_determined(rows: list[dict]) -> list[str]:
+    """Parameters whose std is as large as the value itself (a coordinate or a signed inertia
+    entry: as its box): the Gauss–Newton matrix is not singular, but the data leave them
+    practically free."""
+    out = []
+    for r in rows:
+        if r["std"] is None:
+            continue
+        relative = r["lower"] > 0 and r["unit"] != "mm"  # as CalibrationParameter.log
+        scale = abs(r["value"]) if relative else r["upper"] - r["lower"]
+        if r["std"] > POOR_STD * scale:
+            out.append(r["name"])
+    return out
 
 
 def _parameter_rows(pars, fit, ident) -> list[dict]:

@@ -205,8 +205,9 @@ def _print_harmonic(problem, idle, sw, res) -> None:
     for band in sw.get("bands", []):
         lo, hi = band["rpm"]
         if "worst_dsr_mm_s2" in band:
-            print(f"  worst over the {band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} "
-                  f"sweep points, at most {BAND_RPM_STEP:g} rpm apart): "
+            n = band["points"]
+            print(f"  worst over the {band['label']} {lo:.0f}–{hi:.0f} rpm ({n} "
+                  f"sweep point{'' if n == 1 else 's'}, at most {BAND_RPM_STEP:g} rpm apart): "
                   f"{band['worst_dsr_mm_s2']:.3f} mm/s² at {band['worst_rpm']:.0f} rpm")
     _print_band_worst(sw.get("band_worst"))
     from mountopt.analysis import iso2631_idle

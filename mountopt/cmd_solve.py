@@ -284,8 +284,19 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
     lines.append(f"- objective (weighted, baseline-normalised): {start:.6g} → {end:.6g}"
                  + (f" ({_change(end, start)})" if start else ""))
     lines.append(f"- constraints: {_constraint_summary(payload['constraints'])}")
+    band = payload["objective_terms"].get("dsr_band")
+    if band and band.get("worst_at"):
+        o, b = band["worst_at"]["optimum"], band["worst_at"]["start"]
+        lines.append(f"- band-worst DSR (the objective's speed bands): baseline "
+                     f"{b['dsr_acceleration_mm_s2']:.4g} mm/s² at {b['rpm']:.0f} rpm → {label} "
+                     f"**{o['dsr_acceleration_mm_s2']:.4g} mm/s²** at {o['rpm']:.0f} rpm "
+                     f"({o['condition']})")
     if dsr_curves:
         lines.append(f"- {_dsr_worst_line(dp, dsr_curves)}")
+    scatter = scatter_line(payload.get("scatter"))
+    if scatter:
+        y = payload["scatter"]["yield"]["value"]
+        lines.append(f"- {'**warning: low yield** ' if y < LOW_YIELD else ''}{scatter}")
     lines += _warning_lines(dp)
     lines += ["", f"### Rates: baseline → {label}", "",
               f"| variable | baseline | {label} | change | bounds | unit |",
@@ -309,9 +320,7 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
             else "–"
         lines.append(f"| {t} | {_fmt(v['start'])} | {_fmt(v['optimum'])}{_where(v)} | "
                      f"{change} | {v['unit']} | {v['weight']:g} |")
-    scatter = scatter_line(payload.get("scatter"))
-    if scatter:
-        lines += ["", f"Release view: the design {scatter}."]
+
     lines += ["", *_constraint_lines(payload, dp.spec.solver.verify_tol, level="###")]
     lines += ["", "## Modes before → after", "", f"| # | start Hz | start mode | label | "
               f"{label} Hz | {label} mode | tracked as | KEF % |",
@@ -328,6 +337,9 @@ def report_md(dp, result, payload, dsr_curves: dict | None = None) -> str:
                   "(dsr_vs_rpm.png)",
                   ""]
     return "\n".join(lines + _solver_lines(result, payload) + [""])
+
+
+LOW_YIELD = 0.9  # a yield under the tolerances below this is flagged in the answer
 
 
 def _where(term: dict) -> str:
@@ -496,7 +508,9 @@ def _print_design(dp, result, payload, constraints: str) -> None:
         print(f"  {t}: {_fmt(v['start'])} -> {_fmt(v['optimum'])} {v['unit']}{_where(v)}")
     scatter = scatter_line(payload.get("scatter"))
     if scatter:
-        print(textwrap.fill(scatter, report.TERMINAL_WIDTH, subsequent_indent="  "))
+        low = payload["scatter"]["yield"]["value"] < LOW_YIELD
+        print(textwrap.fill(("warning: low yield: " if low else "") + scatter,
+                            report.TERMINAL_WIDTH, subsequent_indent="  "))
     unit = dp.variable_units()
     rows = [[name, _fmt(payload["variables_start"].get(name)), f"{value:.3f}", unit[name]]
             for name, value in payload["variables"].items()]

@@ -627,7 +627,8 @@ def plot_dsr_sweep(path: Path, sweep: dict, idle: dict, resonances: Sequence[dic
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.02, 0.0), framealpha=0.9)
     if bands:
-        _band_zoom(zoom, rpm, total, min(bands, key=lambda b: b[0]["rpm"][1] - b[0]["rpm"][0]))
+        wide = [b for b in bands if b[0]["rpm"][1] > b[0]["rpm"][0]] or bands  # not one speed
+        _band_zoom(zoom, rpm, total, min(wide, key=lambda b: b[0]["rpm"][1] - b[0]["rpm"][0]))
         fig.subplots_adjust(left=0.07, right=0.7, bottom=0.07, top=0.95, hspace=0.3)
     else:
         fig.subplots_adjust(left=0.07, right=0.7, bottom=0.11, top=0.93)  # the lists at right
@@ -639,7 +640,7 @@ def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
     sweep point, so the spacing and the band's worst point can be seen."""
     band, colour = band_colour
     lo, hi = band["rpm"]
-    pad = 0.5 * (hi - lo)
+    pad = max(0.5 * (hi - lo), 25.0)  # a one-speed band still gets a span around it
     near = (rpm >= lo - pad) & (rpm <= hi + pad)
     ax.axvspan(lo, hi, color=colour, alpha=0.18)
     ax.semilogy(rpm[near], total[near], ".-", color="black", lw=0.8, ms=3,
@@ -654,8 +655,9 @@ def _band_zoom(ax, rpm: np.ndarray, total: np.ndarray, band_colour) -> None:
     for axis in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
         axis(FormatStrFormatter("%.3g"))  # plain numbers: a narrow range in log scale
     ax.tick_params(axis="y", which="both", labelsize=7)
-    ax.set_title(f"{band['label']} {lo:.0f}–{hi:.0f} rpm ({band['points']} sweep points in "
-                 "it)", fontsize=9)
+    points = band["points"]
+    ax.set_title(f"{band['label']} {lo:.0f}–{hi:.0f} rpm ({points} sweep "
+                 f"point{'' if points == 1 else 's'} in it)", fontsize=9)
     ax.set_xlabel("engine speed (rpm)")
     ax.set_ylabel("mm/s²")
     ax.grid(alpha=0.3, which="both")

@@ -296,9 +296,11 @@ def test_respond_reports_each_conditions_worst(tmp_path, capsys):
     assert main(["respond", str(path), "--no-plots", "--out", str(tmp_path)]) == 0
     text = capsys.readouterr().out
     assert "neutral 800–900 rpm" in text and "ac on 900–900 rpm" in text
-    # the file's forces: the conditions are shaded bands of the sweep too
-    labels = [b["label"] for b in payload["sweep"]["bands"]]
-    assert "condition neutral" in labels
+    # the file's forces: the conditions are shaded bands of the sweep too, a band the idle
+    # band already is (neutral 800–900) once
+    bands = payload["sweep"]["bands"]
+    assert "condition ac on" in [b["label"] for b in bands]
+    assert [b["rpm"] for b in bands].count([800.0, 900.0]) == 1
 
 
 def test_solve_robust_flag_needs_tolerances(capsys):

@@ -517,3 +517,21 @@ def test_a_universal_file_without_units_is_refused(problem_file, tmp_path, capsy
                  str(tmp_path / "out"), "--no-plots"])
     err = capsys.readouterr().err
     assert code == 2 and "hammer.uff" in err and "dataset 164" in err, err
+
+
+def test_a_std_as_large_as_the_value_is_poorly_determined_not_calibrated(problem_file):
+    """Six exact frequencies each given with a 50 % std: the fit is regular (no null
+    direction) but the stds of the rates exceed the rates themselves (Gauss–Newton: the
+    std scales with the measurement std, √(JᵀJ)⁻¹ with J ∝ 1/std), so the status says the
+    data do not fix them and the exit is 1, not "calibrated"."""
+    truth = _true_modes().frequencies_hz
+    sharp = mountopt.calibrate(mountopt.load(problem_file), _measured(truth, 0.005), starts=0)
+    assert sharp.status == "calibrated"
+    vague = mountopt.calibrate(mountopt.load(problem_file), _measured(truth, 0.5), starts=0)
+    stds = {p["name"]: p["std_percent"] for p in vague.parameters}
+    # the stds scale with the measurement std: 100× the sharp test's
+    for p in sharp.parameters:
+        assert stds[p["name"]] == pytest.approx(100 * p["std_percent"], rel=1e-3)
+    assert any(v > 100 for v in stds.values())
+    assert vague.status == "poorly_determined"
+    assert any("poorly determined" in w for w in vague.warnings)

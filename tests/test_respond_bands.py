@@ -40,7 +40,7 @@ def test_every_5_rpm_of_each_band_has_a_point(tmp_path, capsys):
     rpm = np.asarray(sw["rpm"])
     f = 850 / 60
     expected = {"idle band": (800.0, 900.0),
-                "isolation band at order 1": (60 * (f / 1.5 - 0.3), 60 * (f * 1.5 + 0.3))}
+                "isolation band (order 1)": (60 * (f / 1.5 - 0.3), 60 * (f * 1.5 + 0.3))}
     bands = {b["label"]: b for b in sw["bands"]}
     assert set(bands) == set(expected)
     for label, (lo, hi) in expected.items():

@@ -72,7 +72,7 @@ def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem, monke
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels[-2:] == [f"baseline: {at_idle[0]:.3g} mm/s² at idle",
                            f"optimum: {at_idle[1]:.3g} mm/s² at idle"]
-    assert labels[0].startswith("isolation band at order 1")
+    assert labels[0].startswith("isolation band (order 1)")
     assert report.smallest_text_px(fig, dpi) >= report.MIN_TEXT_PX
     fig, dpi = saved["mode_map.png"]
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][-2:] == [
