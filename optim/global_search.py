@@ -284,8 +284,9 @@ class SmoothModel:
             return np.where(engine, g, 1.0), np.where(engine[:, None], dg, 0.0)
         if isinstance(c, Window):
             j = s.identity.get(c.label)
-            if j is None:  # unidentified: violated, as the verification counts it
-                return np.array([-1.0]), np.zeros((1, len(s.k)))
+            if j is None:  # unidentified: violated, as the verification counts it (as many
+                rows = 1 + int(np.isfinite(c.hi_hz))  # rows as found: SLSQP's count is fixed)
+                return -np.ones(rows), np.zeros((rows, len(s.k)))
             f, df = s.frequencies
             out = [((f[j] - c.lo_hz) / max(c.lo_hz, 1.0), df[j] / max(c.lo_hz, 1.0))]
             if np.isfinite(c.hi_hz):

@@ -123,3 +123,23 @@ def test_what_the_stage_does_not_model_is_said():
     dp = design_problem(load_problem(PROBLEMS / "nvhteam_6dof.yaml"))  # positions as variables
     why = global_search.unsupported(dp, declared_constraints(dp))
     assert why == "mount positions or angles are design variables"
+
+
+def test_an_unidentified_window_label_keeps_the_number_of_margins():
+    """SLSQP needs the same number of constraint rows at every evaluation: a window whose
+    label no mode carries gives as many (violated) rows as one that is found (bench problem
+    limits_windows_04 crashed with 228 rows against 227 before)."""
+    from mountopt.optim.constraints import Window
+
+    dp = _rigid_force_problem()
+    cons = declared_constraints(dp)
+    windows = [c for c in cons if isinstance(c, Window)]
+    assert windows and any(np.isfinite(c.hi_hz) for c in windows)
+    model = global_search.SmoothModel(dp, cons, objective_refs(dp))
+    model.evaluate(dp.start)
+    state = model._state
+    found = [model._margins(c, state)[0].shape for c in windows]
+    state._ident = {}  # no mode carries any label
+    lost = [model._margins(c, state) for c in windows]
+    assert [g.shape for g, _ in lost] == found
+    assert all(np.all(g == -1.0) and np.all(dg == 0.0) for g, dg in lost)
