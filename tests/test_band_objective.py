@@ -341,8 +341,9 @@ def test_release_problem_done_when(tmp_path, capsys):
     assert idle["worst_dsr_mm_s2"] * 20 <= base_idle["worst_dsr_mm_s2"]
     term = result["objective_terms"]["dsr_band"]
     assert idle["worst_dsr_mm_s2"] == pytest.approx(term["optimum"], rel=0.05)
+    # design.yaml holds the rates to the digits it writes: the same band-worst to 1e-6
     assert after["band_worst"]["dsr_acceleration_mm_s2"] == pytest.approx(term["optimum"],
-                                                                            rel=1e-9)
+                                                                            rel=1e-6)
     data = yaml.safe_load(design.read_text(encoding="utf-8"))
     for name, e in data["elements"].items():
         if e.get("kind", "mount") == "mount":
