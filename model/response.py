@@ -581,12 +581,14 @@ def band_resolved_rpm(problem, step: float = BAND_RPM_STEP) -> np.ndarray:
     """The sweep speeds (excitation.sweep_rpm, sweep_points) with, inside every declared band,
     evenly spaced points at most `step` rpm apart (both band ends included), so that no notch
     or peak of the band hides between two points."""
+    from mountopt.model.conditions import band_grid
+
     ex = _excitation(problem)
     parts = [np.linspace(*ex.sweep_rpm, ex.sweep_points)]
     for band in declared_rpm_bands(problem):
         lo = max(band.lo, step)  # 0 rpm excites nothing
         if band.hi > lo:
-            parts.append(np.linspace(lo, band.hi, int(np.ceil((band.hi - lo) / step)) + 1))
+            parts.append(band_grid((lo, band.hi), step))
     return np.unique(np.concatenate(parts))
 
 

@@ -12,11 +12,19 @@ from __future__ import annotations
 
 import copy
 import textwrap
-from pathlib import Path
 
 import numpy as np
 
-from mountopt.design_file import _comment, _compact, _dump, _flow, _flow_vectors, _plain, _yaml
+from mountopt.design_file import (
+    _comment,
+    _compact,
+    _dump,
+    _flow,
+    _flow_vectors,
+    _plain,
+    _yaml,
+    users_document,
+)
 
 SUFFIX = "_calibrated"
 HEADER_WIDTH = 96  # the header's comment lines stay within the files' 100 columns
@@ -125,14 +133,8 @@ def calibrated_file(problem, pars, values, header: str, tolerances: dict | None 
     as a diagonal that now needs its off-diagonal entries, a `tolerances:` section to merge
     into, the file changed since it was read) the round-trip document is written instead
     (comments and key order kept). A problem without a file on disk is written from its data."""
-    path = Path(problem.path)
     y = _yaml()
-    doc = text = None
-    if path.is_file():
-        text = path.read_text(encoding="utf-8")
-        doc = y.load(text)
-        if _plain(doc) != _plain(problem.raw):  # the file changed since it was read
-            doc = None
+    text, doc = users_document(problem, y)
     name = f"{problem.name}{SUFFIX}"
     body = None
     if doc is not None and not (tolerances and "tolerances" in doc):
@@ -163,7 +165,7 @@ def calibrated_file(problem, pars, values, header: str, tolerances: dict | None 
         body = _dump(y, doc)
     changes.append(f"name: {name} (its results go to their own folder)")
     lines = [w for ln in header.rstrip("\n").splitlines()
-             for w in textwrap.wrap(ln, HEADER_WIDTH)] + [f"Changed from {path}:"]
+             for w in textwrap.wrap(ln, HEADER_WIDTH)] + [f"Changed from {problem.path}:"]
     lines += [f"  {c}" for c in changes]
     return "\n".join(_comment(ln) for ln in lines) + "\n\n" + body, changes
 

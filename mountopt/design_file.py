@@ -18,6 +18,17 @@ import numpy as np
 WIDTH = 100  # the problem files' line length: vectors stay on one line
 
 
+def users_document(problem, y) -> tuple[str | None, object | None]:
+    """(text, round-trip document) of the problem's own file, as the edits start from it;
+    the document is None when the file changed since it was read (or there is no file)."""
+    path = Path(problem.path)
+    if not path.is_file():
+        return None, None
+    text = path.read_text(encoding="utf-8")
+    doc = y.load(text)
+    return text, (doc if _plain(doc) == _plain(problem.raw) else None)
+
+
 def _yaml():
     from ruamel.yaml import YAML
 
@@ -76,14 +87,8 @@ def design_file(problem, data: dict, header: str) -> str:
     place, value by value (its layout stays exactly as written); when it cannot be (a vector of
     another length, the file changed since it was read), the round-trip document is written
     instead (comments and order kept). A problem without a file on disk is written from `data`."""
-    path = Path(problem.path)
     y = _yaml()
-    text = doc = None
-    if path.is_file():
-        text = path.read_text(encoding="utf-8")
-        doc = y.load(text)
-        if _plain(doc) != _plain(problem.raw):  # the file changed since it was read
-            doc = None
+    text, doc = users_document(problem, y)
     changes: list[str] = []
     if doc is None:
         body = _dump(y, _flow_vectors(data))
@@ -93,7 +98,7 @@ def design_file(problem, data: dict, header: str) -> str:
         if body is None or _plain(y.load(body)) != _plain(data):
             changes = _apply(doc, data)
             body = _dump(y, doc)
-    lines = [*header.rstrip("\n").splitlines(), f"Changed from {path}:"]
+    lines = [*header.rstrip("\n").splitlines(), f"Changed from {problem.path}:"]
     lines += [f"  {c}" for c in changes] or ["  nothing (the design is the file's own)"]
     return "\n".join(_comment(ln) for ln in lines) + "\n\n" + body
 
