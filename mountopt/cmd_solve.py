@@ -383,7 +383,8 @@ def _warning_lines(dp) -> list[str]:
     from mountopt.model.plausibility import unit_warnings
 
     found = unit_warnings(dp.problem)
-    return [f"- warning: {w}" for w in found] if found else ["- warnings: none"]
+    return ([f"- input warning: {w}" for w in found] if found
+            else ["- input warnings (values that look like a unit slip): none"])
 
 
 def _solver_lines(result, payload) -> list[str]:

@@ -536,7 +536,6 @@ class _BandTerms:
         self.force = np.array(forces)  # (solves, n)
         self.point = np.array(point)  # the grid point of each solve
         self.n_points = i
-        self.speeds = [(c.name, r) for c, speeds in by_condition.values() for r in speeds]
 
     def at(self, r: np.ndarray, dr_dx: np.ndarray):
         b, basis = self.b, self.basis

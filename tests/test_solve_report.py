@@ -50,7 +50,7 @@ def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem, monke
     table = answer.split("### Constraints")[1].split("\n\n")[1].splitlines()[2:]
     assert len(table) == n  # every constraint, each with value, limit, margin and ok
     assert all(len(row.split(" | ")) == 5 and row.endswith("| yes |") for row in table)
-    assert "- warnings: none" in answer
+    assert "- input warnings (values that look like a unit slip): none" in answer
     # the worst DSR over the declared sweep, from the model at the baseline and at the optimum
     problem = from_dict(data, str(path))
     base = sweep(problem)["dsr_acceleration_mm_s2"]
