@@ -186,7 +186,8 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     curves = None
     if _has_dsr(dp):
         curves = _dsr_curves(dp, result)
-        _plot_dsr(out / "dsr_vs_rpm.png", dp, curves)
+        _plot_dsr(out / "dsr_vs_rpm.png", dp, curves,
+                  payload["objective_terms"].get("dsr_band", {}).get("worst_at"))
         written.add("dsr_vs_rpm.png")
     write_reports(out, dp, report_md(dp, result, payload, curves))  # after the plots
     return written
@@ -236,9 +237,11 @@ def _dsr_curves(dp, result) -> dict:
     return curves
 
 
-def _plot_dsr(path, dp, curves: dict) -> None:
-    """The DSR against rpm of the start and the design, each with its value at idle, over the
-    declared speed bands (the isolation band's speeds, the idle band)."""
+def _plot_dsr(path, dp, curves: dict, worst_at: dict | None = None) -> None:
+    """The DSR against rpm of the start and the design, over the declared speed bands (the
+    isolation band's speeds, the idle band). Each curve's legend gives the value the
+    objective holds: its band-worst and where (worst_at, a `dsr_band` objective's), else its
+    value at idle; the point is marked."""
     from mountopt.model.response import declared_rpm_bands
 
     plt = report.pyplot()
@@ -249,11 +252,17 @@ def _plot_dsr(path, dp, curves: dict) -> None:
         ax.axvspan(band.lo, band.hi, color=colour, alpha=0.18, lw=0, zorder=0,
                    label=f"{band.label} {band.lo:.0f}–{band.hi:.0f} rpm")
     ax.axvline(idle, color="tab:red", ls="--", lw=1, label=f"idle {idle:g} rpm")
+    worst = dict(zip(curves, ("start", "optimum"), strict=True)) if worst_at else {}
     for (label, sw), colour in zip(curves.items(), ("tab:gray", "tab:blue"), strict=True):
-        at_idle = float(sw["idle_mm_s2"])
-        ax.semilogy(sw["rpm"], sw["dsr_acceleration_mm_s2"], color=colour, lw=1.5,
-                    label=f"{label}: {at_idle:.3g} mm/s² at idle")
-        ax.plot([idle], [at_idle], "o", color=colour, ms=5, zorder=4)
+        at = worst_at.get(worst[label]) if worst else None
+        if at is not None:
+            rpm, value = float(at["rpm"]), float(at["dsr_acceleration_mm_s2"])
+            text = f"{label}: band-worst {value:.3g} mm/s² at {rpm:.0f} rpm"
+        else:
+            rpm, value = idle, float(sw["idle_mm_s2"])
+            text = f"{label}: {value:.3g} mm/s² at idle"
+        ax.semilogy(sw["rpm"], sw["dsr_acceleration_mm_s2"], color=colour, lw=1.5, label=text)
+        ax.plot([rpm], [value], "o", color=colour, ms=5, zorder=4)
     ax.set_xlabel("engine speed (rpm)")
     ax.set_ylabel("DSR acceleration (mm/s², RSS of the orders)")
     ax.set_title(f"{dp.problem.name}: seat-rail (DSR) acceleration against engine speed, "

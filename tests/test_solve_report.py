@@ -78,3 +78,42 @@ def test_the_report_opens_with_the_answer(tmp_path, capsys, small_problem, monke
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][-2:] == [
         "baseline modes", "optimum modes"]
     assert report.smallest_text_px(fig, dpi) >= report.MIN_TEXT_PX
+
+
+def test_the_dsr_plot_of_a_band_objective_marks_each_band_worst(tmp_path, capsys,
+                                                                small_problem, monkeypatch):
+    """With a `dsr_band` objective the plot's legend and marks give what the objective holds:
+    each curve's band-worst and its speed, checked against the model on a 0.25-rpm grid over
+    the band (an independent sampling: the solver's is 1 rpm, then refined)."""
+    from mountopt import report
+
+    saved, real = {}, report.save_figure
+    monkeypatch.setattr(report, "save_figure", lambda fig, path, dpi: (
+        saved.__setitem__(Path(path).name, (fig, dpi)), real(fig, path, dpi)))
+    data = small_problem()
+    data["design"]["objective"] = {"dsr_band": {"weight": 1.0, "rpm": [800, 900]}}
+    path = tmp_path / "band.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    code = main(["solve", str(path), "--starts", "2", "--json", "--out", str(tmp_path)])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 0 and payload["verified"]
+    problem = from_dict(data, str(path))
+    grid = np.arange(800.0, 900.0 + 1e-9, 0.25)
+    expected = {}
+    for colour, p in (("tab:gray", problem),
+                      ("tab:blue", problem.with_design(payload["variables"]))):
+        dsr = sweep(p, rpm=grid)["dsr_acceleration_mm_s2"]
+        expected[colour] = (grid[np.argmax(dsr)], np.max(dsr))
+    fig, _ = saved["dsr_vs_rpm.png"]
+    ax = fig.axes[0]
+    marks = {ln.get_color(): (ln.get_xdata()[0], ln.get_ydata()[0]) for ln in ax.get_lines()
+             if ln.get_marker() == "o"}
+    for colour, (rpm, value) in expected.items():
+        assert marks[colour][0] == pytest.approx(rpm, abs=0.25)
+        # the refined maximum is at least the grid's, and the grid brackets it closely
+        assert value <= marks[colour][1] * (1 + 1e-9)
+        assert marks[colour][1] == pytest.approx(value, rel=1e-3)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[-2:] == [
+        f"baseline: band-worst {marks['tab:gray'][1]:.3g} mm/s² at {marks['tab:gray'][0]:.0f} rpm",
+        f"optimum: band-worst {marks['tab:blue'][1]:.3g} mm/s² at {marks['tab:blue'][0]:.0f} rpm"]
