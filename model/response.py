@@ -521,7 +521,10 @@ def dsr_idle(problem, stiffness=None, rates: Mapping | None = None, hysteretic=N
         return out
     dominant = max(per_order, key=lambda e: e["dsr_acceleration_mm_s2"])
     out.update(dsr_acceleration_mm_s2=float(np.sqrt(total_sq)), dsr=problem.spec.dsr.model_dump(),
-               top_modes={"order": dominant["order"], "modes": dominant["participation"][:5]})
+               top_modes={"order": dominant["order"], "modes": dominant["participation"][:5],
+                          "order_dsr_mm_s2": dominant["dsr_acceleration_mm_s2"],
+                          "sum_of_magnitudes_mm_s2": float(sum(
+                              m["magnitude_mm_s2"] for m in dominant["participation"]))})
     if both:
         out["modal_dsr_acceleration_mm_s2"] = out["dsr_acceleration_mm_s2"]
         out["direct_dsr_acceleration_mm_s2"] = float(np.sqrt(total_ref_sq))

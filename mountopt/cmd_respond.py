@@ -14,6 +14,8 @@ supports neither part.
 
 from __future__ import annotations
 
+import textwrap
+
 from mountopt import report
 from mountopt.analysis import order_key
 from mountopt.common import (
@@ -235,8 +237,28 @@ def _print_harmonic(problem, idle, sw, res) -> None:
         ["mode", "name", "Hz", "share %", "|a_r| mm/s²"],
         [[m["mode"], m["name"], f"{m['frequency_hz']:.2f}", f"{m['share_percent']:.1f}",
           f"{m['magnitude_mm_s2']:.3f}"] for m in top["modes"][:TOP_MODES]], "rlrrr"))
+    note = cancellation_note(top)
+    if note:
+        print(note)
 
     _print_forces_only(idle, sw, res, dsr=True)
+
+
+CANCELLING = 10.0  # Σ|a_r| over the order's own DSR at which the modes are said to cancel
+
+
+def cancellation_note(top: dict) -> str | None:
+    """A note when the modes' contributions largely cancel (a notch): the shares are then
+    several hundred or thousand percent, and the DSR is a small remainder of large opposing
+    terms, so it moves a lot with any of those modes' frequencies."""
+    total, summed = top["order_dsr_mm_s2"], top["sum_of_magnitudes_mm_s2"]
+    if summed < CANCELLING * total:
+        return None
+    return textwrap.fill(
+        f"note: the modes cancel here: their contributions' magnitudes sum to {summed:.3g} "
+        f"mm/s², {summed / total:.0f}× the order's {total:.3g} mm/s²; the DSR is a small "
+        "remainder of large opposing terms, so a small change of any of these modes moves it "
+        "a lot (see `mountopt robust` for its spread)", width=100, subsequent_indent="  ")
 
 
 def _print_forces_only(idle, sw, res, dsr: bool = False) -> None:

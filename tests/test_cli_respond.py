@@ -326,3 +326,29 @@ def test_a_load_case_outside_the_linear_model_is_warned_on_stderr(tmp_path, caps
     assert any(line.startswith(f"warning: {path}: load_cases.cases.torque: rotates engine by ")
                for line in lines), captured.err
     assert not any("cases.1g" in line for line in lines)
+
+
+def test_a_cancelling_notch_is_named_with_its_sum_of_magnitudes(tmp_path, capsys):
+    """At the release design's idle the modes' contributions cancel to a small remainder: the
+    report gives Σ|a_r| against the order's DSR (both recomputed here from the participation
+    of every mode) and says they cancel; the baseline paper case (no deep notch) gets no note."""
+    root = PROBLEMS.parent
+    design = root / "results" / "paper_16dof_release" / "solve" / "design.yaml"
+    for path, cancels in ((design, True), (PROBLEMS / "paper_16dof.yaml", False)):
+        assert main(["respond", str(path), "--no-plots", "--json", "--out",
+                     str(tmp_path / path.stem)]) == 0
+        top = json.loads(capsys.readouterr().out)["idle"]["top_modes"]
+        order = next(e for e in dsr_idle(load_problem(path))["per_order"]
+                     if e["order"] == top["order"])
+        summed = sum(m["magnitude_mm_s2"] for m in order["participation"])
+        assert top["sum_of_magnitudes_mm_s2"] == pytest.approx(summed, rel=1e-12)
+        assert top["order_dsr_mm_s2"] == pytest.approx(order["dsr_acceleration_mm_s2"],
+                                                       rel=1e-12)
+        # the shares are signed projections on the order's total: they sum to 100 % over all
+        assert sum(m["share_percent"] for m in order["participation"]) == pytest.approx(100.0)
+        assert (summed >= 10 * order["dsr_acceleration_mm_s2"]) is cancels
+        assert main(["respond", str(path), "--no-plots", "--out", str(tmp_path / path.stem)]) == 0
+        text = capsys.readouterr().out
+        assert ("note: the modes cancel here" in text) is cancels
+        if cancels:
+            assert f"sum to {summed:.3g} mm/s²" in text
