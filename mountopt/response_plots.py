@@ -4,6 +4,7 @@ against rpm. matplotlib is imported lazily (report.pyplot)."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -275,6 +276,32 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band,
     report.save_figure(fig, path, 110)
 
 
+def _same_law_groups(elements, f: np.ndarray) -> list[tuple[list[str], str, np.ndarray]]:
+    """(names, axes, K*(f)/k) per distinct curve: elements whose laws give the same factor on
+    the same axes share one line (five rubber mounts on one table are one curve, not five
+    drawn over one another)."""
+    groups: list[tuple[list[str], str, np.ndarray]] = []
+    for e in elements:
+        k = e.dynamic.law.factor(f)
+        axes = "".join(a for a, on in zip("uvw", e.dynamic.axes, strict=True) if on)
+        same = next((g for g in groups if g[1] == axes and np.allclose(g[2], k, rtol=1e-12,
+                                                                       atol=0.0)), None)
+        if same is None:
+            groups.append(([e.name], axes, k))
+        else:
+            same[0].append(e.name)
+    return groups
+
+
+def _law_label(names: list[str], axes: str) -> str:
+    """'engine_mount_RH (w)', or for a shared law 'the same law on 5 mounts (uvw):' and the
+    names wrapped under it."""
+    if len(names) == 1:
+        return f"{names[0]} ({axes})"
+    return f"the same law on {len(names)} mounts ({axes}):\n" + textwrap.fill(
+        ", ".join(names), 44)
+
+
 def plot_dynamic_rates(path: Path, problem, modes, band) -> None:
     """K′(f)/k and η(f) of every element with dynamic rates (its law's axes), with the
     excited body's self-consistent modes (vertical lines), the orders' frequencies at idle
@@ -290,10 +317,8 @@ def plot_dynamic_rates(path: Path, problem, modes, band) -> None:
     hi = 1.6 * max([*own, *idle, band[1] if band is not None else 0.0, 1.0])
     f = np.linspace(0.0, hi, 800)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.4), sharex=True)
-    for e in dynamic_elements(problem.system):
-        k = e.dynamic.law.factor(f)
-        axes = "".join(a for a, on in zip("uvw", e.dynamic.axes, strict=True) if on)
-        line, = top.plot(f, k.real, lw=1.3, label=f"{e.name} ({axes})")
+    for names, axes, k in _same_law_groups(dynamic_elements(problem.system), f):
+        line, = top.plot(f, k.real, lw=1.3, label=_law_label(names, axes))
         bottom.plot(f, k.imag / k.real, lw=1.3, color=line.get_color())
     for ax in (top, bottom):
         if band is not None:
@@ -308,7 +333,7 @@ def plot_dynamic_rates(path: Path, problem, modes, band) -> None:
     if band is not None:
         top.fill_between([], [], color="tab:red", alpha=0.08,
                          label=f"isolation band {band[0]:.2f}–{band[1]:.2f} Hz")
-    top.set_ylabel("K′(f) / k  (storage rate ÷ rates_n_per_mm)")
+    top.set_ylabel("K′(f) / k  (storage rate ÷ declared rate)")
     bottom.set_ylabel("loss factor η(f) = K″/K′")
     bottom.set_xlabel("frequency (Hz)")
     top.set_xlim(0, hi)

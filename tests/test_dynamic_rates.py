@@ -371,3 +371,28 @@ def test_worked_example_modes_and_idle_dsr():
     assert dsr_idle(dyn)["dsr_acceleration_mm_s2"] == pytest.approx(53.1, abs=0.05)
     const = load_problem(PROBLEMS / "paper_16dof.yaml")
     assert dsr_idle(const)["dsr_acceleration_mm_s2"] == pytest.approx(31.9, abs=0.05)
+
+
+def test_the_rates_figure_draws_one_line_per_distinct_law():
+    """paper_16dof_dynamic.yaml: one hydromount and five mounts on the same table (the file's
+    text, read here) give two curves, the shared one naming its five mounts, instead of five
+    lines drawn over one another."""
+    import yaml
+    from mountopt.model.dynamic_rates import dynamic_elements
+    from mountopt.model.problem import load_problem
+
+    from mountopt.response_plots import _law_label, _same_law_groups
+
+    path = Path(__file__).resolve().parents[1] / "problems" / "paper_16dof_dynamic.yaml"
+    raw = yaml.safe_load(path.read_text())["elements"]
+    by_law: dict[str, list[str]] = {}
+    for name, spec in raw.items():
+        if "dynamic" in spec:
+            by_law.setdefault(repr(spec["dynamic"]), []).append(name)
+    groups = _same_law_groups(dynamic_elements(load_problem(path).system),
+                              np.linspace(0.0, 60.0, 200))
+    assert sorted(sorted(g[0]) for g in groups) == sorted(sorted(v) for v in by_law.values())
+    shared = next(g for g in groups if len(g[0]) > 1)
+    label = _law_label(shared[0], shared[1])
+    assert label.startswith(f"the same law on {len(shared[0])} mounts (uvw):")
+    assert all(n in label.replace("\n", " ") for n in shared[0])
