@@ -807,6 +807,8 @@ class Problem:
     inputs: Inputs | None = field(default=None, compare=False)
     # the `tolerances:` section in SI fractions, built once at load; None without the section
     tolerances: Tolerances | None = field(default=None, compare=False)
+    # `design.catalogue` read and validated at load (model.catalogue); None without one
+    catalogue: Any = field(default=None, compare=False)
 
     def __post_init__(self):
         # a new design keeps them (dataclasses.replace passes them on); another spec or other
@@ -957,4 +959,7 @@ def from_dict(data: dict, file: str = "<problem>") -> Problem:
 def _problem(path: Path, name: str, spec: ProblemSpec, data: dict) -> Problem:
     system = to_system(spec, name)
     tol = build_tolerances(spec.tolerances, system) if spec.tolerances else None
-    return Problem(path, name, spec, system, data, tolerances=tol)
+    from mountopt.model.catalogue import build_catalogue
+
+    return Problem(path, name, spec, system, data, tolerances=tol,
+                   catalogue=build_catalogue(spec, path, source_label(path)))

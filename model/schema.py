@@ -706,6 +706,26 @@ class SolverSpec(Strict):
         None, description="processes solving the side cases in parallel; default one per core")
 
 
+class CatalogueSpec(Strict):
+    """`design.catalogue`: every element of design.variables picks a part (model.catalogue)."""
+
+    file: str | None = Field(None, description="CSV of the parts, relative to the problem "
+                             "file: columns part_id, u_n_per_mm, v_n_per_mm, w_n_per_mm, "
+                             "static_ratio, loss_factor, cost")
+    parts: tuple[dict, ...] | None = Field(None, description="the parts inline (instead of "
+                                           "`file`), maps with the CSV's columns as keys")
+    budget: NonNegative | None = Field(None, description="the chosen parts' total cost at most")
+    cost_weight: NonNegative = Field(0.0, description="objective += cost_weight × total cost")
+    max_nodes: Count = Field(200_000, description="branch-and-bound node limit (a limit "
+                             "reached reports the gap)")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.file is None) == (self.parts is None):
+            raise ValueError("exactly one of `file` (a CSV) or `parts` (inline)")
+        return self
+
+
 class DesignSpec(Strict):
     variables: tuple[VariableSpec, ...] = Field(description="the rates the optimiser tunes, "
                                                 "each within its bounds")
@@ -729,6 +749,9 @@ class DesignSpec(Strict):
     robust: Flag = Field(False, description="enforce the constraints over the whole "
                          "`tolerances:` box of the rates, not only at the nominal rates "
                          "(needs a tolerances section)")
+    catalogue: CatalogueSpec | None = Field(
+        None, description="pick each element of design.variables from a parts catalogue "
+        "(branch-and-bound; solve only)")
 
     @field_validator("variables")
     @classmethod

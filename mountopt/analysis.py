@@ -329,11 +329,21 @@ def check_input(problem: Problem, design=None) -> CheckInput:
     if design is None:
         return CheckInput(dp, dp.baseline, None, "baseline")
     if isinstance(design, Design):
-        return CheckInput(dp, *design.vectors(dp), "design")
+        return _with_parts(CheckInput(dp, *design.vectors(dp), "design"))
     if isinstance(design, (str, Path)):
-        return CheckInput(dp, *design_from_file(dp, design), str(design))
+        return _with_parts(CheckInput(dp, *design_from_file(dp, design), str(design)))
     raise TypeError(f"mountopt.check: design is a {type(design).__name__}; expected a "
                     "mountopt.Design or the path of a design file (str or Path)")
+
+
+def _with_parts(inp: CheckInput) -> CheckInput:
+    """A catalogue problem's design checked with its parts' static ratios and loss factors."""
+    cat = inp.dp.problem.catalogue
+    if cat is None:
+        return inp
+    from mountopt.optim.catalogue_search import dp_for_rates
+
+    return inp._replace(dp=dp_for_rates(inp.dp, cat, inp.k))
 
 
 def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:

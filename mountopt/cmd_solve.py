@@ -85,6 +85,10 @@ def run(args) -> int:
     from mountopt.design_search import solve_run
 
     problem = check_arguments(args, load(args))
+    if problem.catalogue is not None:  # parts from a catalogue: branch-and-bound
+        from mountopt.catalogue_solve import run as run_catalogue
+
+        return run_catalogue(args, problem)
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     progress = progress_bar("IPOPT cases")
     solved, dp, solution = solve_run(problem, relaxation=not args.no_relaxation,
