@@ -249,3 +249,20 @@ def inline_catalogue(data: dict, problem_path: Path) -> bool:
                      "static_ratio": p.static_ratio, "loss_factor": p.loss_factor,
                      "cost": p.cost} for p in parts]
     return True
+
+
+def inline_catalogue_text(text: str, problem_path: Path) -> str:
+    """A problem file's text with its catalogue file's parts inline (`inline_catalogue`), for
+    sending to the service; the text unchanged when it has no `design.catalogue.file` (or does
+    not parse: the service then reports that)."""
+    import yaml
+
+    from mountopt.model.problem import ProblemError, parse_yaml
+
+    try:
+        data = parse_yaml(text, str(problem_path))
+    except (ProblemError, ValueError):
+        return text
+    if not inline_catalogue(data, Path(problem_path)):
+        return text
+    return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)

@@ -146,5 +146,8 @@ def _transient():
 
 def _problem(problem: Path | str | dict) -> str | dict:
     if isinstance(problem, Path):
-        return problem.read_text(encoding="utf-8")
+        from mountopt.model.catalogue import inline_catalogue_text
+
+        # a catalogue file beside the problem does not travel: its parts go inline
+        return inline_catalogue_text(problem.read_text(encoding="utf-8"), problem)
     return problem

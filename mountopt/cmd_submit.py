@@ -53,6 +53,9 @@ def run(args) -> int:
         raise ProblemError("(command line)", "--options", args.options,
                            f"cannot be split into options ({exc}); expected the command's "
                            "options as on its command line, e.g. '--max-iter 200'") from None
+    from mountopt.model.catalogue import inline_catalogue_text
+
+    text = inline_catalogue_text(text, path)  # a catalogue file's parts travel inline
     measured = _measured(args.measured, path, text) if args.measured is not None else None
     import httpx
 
