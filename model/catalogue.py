@@ -256,7 +256,6 @@ def inline_catalogue_text(text: str, problem_path: Path) -> str:
     sending to the service; the text unchanged when it has no `design.catalogue.file` (or does
     not parse: the service then reports that)."""
     import yaml
-
     from mountopt.model.problem import ProblemError, parse_yaml
 
     try:

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-
-import mountopt
 from mountopt.model.problem import ProblemError, from_dict, load_problem
 from mountopt.optim.design import design_problem
 from mountopt.optim.verify import verify
+
+import mountopt
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "problems" / "catalogue_4mount.yaml"

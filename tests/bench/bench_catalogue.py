@@ -34,7 +34,6 @@ from mountopt.model.problem import load_problem
 from mountopt.optim.catalogue_search import _Tree, search
 from mountopt.optim.constraints import Deflection, Window, within_tolerance
 from mountopt.optim.design import design_problem
-from mountopt.optim.verify import verify
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEM = ROOT / "problems" / "catalogue_4mount.yaml"
