@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from mountopt.model import units
 from mountopt.model.catalogue import Catalogue, Part
+from mountopt.optim.constraints import Band, Window
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.result import Status
 
@@ -124,6 +125,9 @@ class _Tree:
         from mountopt.optim.constraints import declared_constraints
 
         self.constraints = declared_constraints(dp)
+        # the modal ones: what the screen reads, and what a leaf is checked on first (modes
+        # alone, without the parts' static ratios: a leaf failing them is infeasible anyway)
+        self.modal = [c for c in self.constraints if isinstance(c, (Window, Band))]
 
     def parts_of(self, choice) -> list[Part]:
         return [self.cat.parts[self.cands[i][c]] for i, c in enumerate(choice)]
@@ -162,11 +166,15 @@ class _Tree:
         from mountopt.optim.verify import verify
 
         parts = self.parts_of(choice)
-        dp = self.dp_with(parts)
         k = self.k_of(choice)
+        cost = float(sum(p.cost for p in parts))
+        if self.modal and len(self.modal) < len(self.constraints):
+            first = verify(self.dp, k, constraints=self.modal)
+            if not first.satisfied:
+                return _Leaf(math.inf, {}, cost, first, tuple(choice))
+        dp = self.dp_with(parts)
         ver = verify(dp, k, constraints=self.constraints)
         terms = objective_terms(dp, k, modes=ver.modes)
-        cost = float(sum(p.cost for p in parts))
         obj = weighted_objective(dp, terms, self.refs) + self.cat.cost_weight * cost
         return _Leaf(obj, terms, cost, ver, tuple(choice))
 
@@ -236,7 +244,8 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
             if best is not None and child_bound >= best.objective:
                 pruned["bound"] += 1
                 continue
-            if len(child) < n and screen_box(dp, tree.constraints, *tree.box(child)).infeasible:
+            if len(child) < n and tree.modal and \
+                    screen_box(dp, tree.modal, *tree.box(child)).infeasible:
                 pruned["screen (infeasible)"] += 1
                 continue
             heapq.heappush(heap, (child_bound, seq, child))

@@ -147,9 +147,9 @@ def main() -> None:
     fast = enum.feasible(rates, static)
     slow = [_verify_leaf(enum.tree, tuple(int(x) for x in r)) for r in sample]
     disagree = sum(bool(a) != s for a, (s, _) in zip(fast, slow, strict=True))
-    obj_err = max(abs(o - s) for o, (_, s) in zip(obj, slow, strict=True))
+    obj_err = max((abs(o - s) for o, (ok, s) in zip(obj, slow, strict=True) if ok), default=0.0)
     print(f"vectorised leaf check vs verify on {SAMPLE} random leaves: {disagree} disagree "
-          f"({int(fast.sum())} feasible), objective max |diff| {obj_err:.2e}")
+          f"({int(fast.sum())} feasible), objective max |diff| {obj_err:.2e} (feasible leaves)")
     ratios = []
     for rep in range(repeats):
         t0 = time.perf_counter()
@@ -165,9 +165,10 @@ def main() -> None:
         print(f"\nrepeat {rep + 1}: load average {_loads()}")
         print(f"  branch-and-bound: {bb.status}, objective {bb.objective!r}, parts {bb.parts}, "
               f"gap {bb.gap}")
-        print(f"    nodes explored {bb.nodes_explored} (created {bb.nodes_created}), leaves "
-              f"evaluated {bb.leaves_evaluated} = {bb.nodes_explored / total:.2%} of the "
-              f"enumeration's {total} leaves; {t_bb:.2f} s")
+        print(f"    nodes explored {bb.nodes_explored} ({bb.nodes_explored / total:.2%} of the "
+              f"enumeration's {total} leaves; created {bb.nodes_created}), leaves evaluated "
+              f"{bb.leaves_evaluated} ({bb.leaves_evaluated / total:.2%}), pruned {bb.pruned}; "
+              f"{t_bb:.2f} s")
         print(f"  enumeration: objective {e_obj!r}, parts {e_parts}; {n_feas} feasible leaves "
               f"of {total}; re-verified {ok} (objective {v_obj!r}); {t_en:.2f} s")
         print(f"  optimum equal: {abs(bb.objective - e_obj) <= 1e-12 * max(1, abs(e_obj))} "
