@@ -56,6 +56,7 @@ class Catalogue:
     budget: float | None
     cost_weight: float
     max_nodes: int
+    relaxation_depth: int | None = 0
 
     def part(self, part_id: str) -> Part:
         return next(p for p in self.parts if p.part_id == part_id)
@@ -196,7 +197,7 @@ def build_catalogue(spec, problem_path: Path, file_label: str) -> Catalogue | No
         parts, source = read_csv(path, str(path)), str(path)
     elements, candidates = _candidates(design, parts, file_label)
     return Catalogue(source, tuple(parts), elements, candidates, cat.budget, cat.cost_weight,
-                     cat.max_nodes)
+                     cat.max_nodes, cat.relaxation_depth)
 
 
 def _candidates(design, parts: list[Part], file_label: str) -> tuple[tuple[str, ...], dict]:

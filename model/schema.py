@@ -718,6 +718,10 @@ class CatalogueSpec(Strict):
     cost_weight: NonNegative = Field(0.0, description="objective += cost_weight × total cost")
     max_nodes: Count = Field(200_000, description="branch-and-bound node limit (a limit "
                              "reached reports the gap)")
+    relaxation_depth: integer(ge=0) | None = Field(
+        0, description="the convex relaxation (certified infeasibility, a certified "
+        "rate_deviation bound) at the nodes with at most this many parts fixed (0: the root "
+        "only; null: never); used where it is rigorous (one body on a rigid base)")
 
     @model_validator(mode="after")
     def _one_source(self):

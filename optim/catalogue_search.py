@@ -18,8 +18,12 @@ its pruning, so a tree searched to the end proves its answer:
   meets the windows and bands (within the verification tolerance). The budget prunes a node
   whose fixed cost plus the cheapest candidates of the free elements exceeds it.
 
-The convex relaxation (optim.convex) is not used as a node bound: its compliance statements
-take one static ratio per element, while the parts carry their own; the screen needs none.
+- The convex relaxation (`optim.convex.relax` on the node's box, at the nodes with at most
+  `relaxation_depth` parts fixed; default the root only): where it is rigorous (one body on a
+  rigid base), a certified infeasibility prunes the node and its certified rate_deviation bound
+  (`rate_deviation_bound`, plus the cheapest cost) may raise the node's bound. Each free element
+  takes its candidates' largest static ratio there, so the compliance statements stay a
+  relaxation.
 
 Leaves (all parts fixed) are evaluated with the plain numpy model, each element carrying its
 part's rates, static ratio and loss factor (`optim.verify.verify`, `optim.objective`). Search is
@@ -161,6 +165,36 @@ class _Tree:
                                                                         strict=True)))
         return self.problems[key]
 
+    def relaxed(self, choice) -> tuple[bool, float | None, str]:
+        """The convex relaxation of the node's box: (certified infeasible, a certified lower
+        bound of the objective or None, what happened). Each element whose part is not fixed
+        takes the largest static ratio of its candidates: the stiffest static model, so the
+        compliance statements stay a relaxation (compliance falls as the rates rise)."""
+        from mountopt.optim.convex import rate_deviation_bound, relax
+
+        lo, hi = self.box(choice)
+        variables = tuple(dataclasses.replace(v, lower=float(a), upper=float(b),
+                                              start=float(np.clip(v.start, a, b)))
+                          for v, a, b in zip(self.dp.variables, lo, hi, strict=True))
+        props = {}
+        for i, e in enumerate(self.elements):
+            cands = [self.cands[i][choice[i]]] if i < len(choice) else self.cands[i]
+            stiffest = max((self.cat.parts[p] for p in cands), key=lambda p: p.static_ratio)
+            props[e] = stiffest
+        dpn = dataclasses.replace(with_part_properties(self.dp, props), variables=variables)
+        r = relax(dpn)
+        if not r.rigorous:
+            return False, None, "not rigorous (coupled model): not used"
+        if r.feasible is False:
+            return bool(r.certified_infeasible), None, r.verdict
+        rd = rate_deviation_bound(dpn, r)
+        if rd is None:
+            return False, None, r.verdict
+        w_rd = self.weights.get("rate_deviation", 0.0) / self.refs.get("rate_deviation", 1.0)
+        d = len(choice)
+        cost = sum(self.costs[i][c] for i, c in enumerate(choice)) + sum(self.min_cost[d:])
+        return False, w_rd * rd + self.cat.cost_weight * cost, r.verdict
+
     def evaluate(self, choice) -> _Leaf:
         from mountopt.optim.objective import objective_terms, weighted_objective
         from mountopt.optim.verify import verify
@@ -205,9 +239,28 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
     tree = _Tree(dp, cat)
     n = len(tree.elements)
     budget = cat.budget
-    pruned = {"bound": 0, "screen (infeasible)": 0, "budget": 0, "leaf infeasible": 0}
-    root_bound = float(sum(tree.min_sep))
-    heap = [(root_bound, 0, ())]
+    pruned = {"bound": 0, "screen (infeasible)": 0, "convex (certified infeasible)": 0,
+              "budget": 0, "leaf infeasible": 0}
+    depth = cat.relaxation_depth
+    convex = {"solved": 0, "raised_bound": 0, "verdicts": {}}
+
+    def relaxed_bound(choice, bound):
+        """bound raised by the convex relaxation, or None when it proves the node empty."""
+        if depth is None or len(choice) > depth or len(choice) == n:
+            return bound
+        infeasible, lower, verdict = tree.relaxed(choice)
+        convex["solved"] += 1
+        convex["verdicts"][verdict] = convex["verdicts"].get(verdict, 0) + 1
+        if infeasible:
+            pruned["convex (certified infeasible)"] += 1
+            return None
+        if lower is not None and lower > bound:
+            convex["raised_bound"] += 1
+            return lower
+        return bound
+
+    root_bound = relaxed_bound((), float(sum(tree.min_sep)))
+    heap = [] if root_bound is None else [(root_bound, 0, ())]
     created, explored, leaves, seq = 1, 0, 0, 1
     best: _Leaf | None = None
     limit_hit = False
@@ -248,22 +301,30 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
                     screen_box(dp, tree.modal, *tree.box(child)).infeasible:
                 pruned["screen (infeasible)"] += 1
                 continue
+            child_bound = relaxed_bound(child, child_bound)
+            if child_bound is None:
+                continue
             heapq.heappush(heap, (child_bound, seq, child))
             seq += 1
     open_bound = heap[0][0] if heap else None
     return _result(dp, tree, best, open_bound, limit_hit, explored, created, leaves, pruned,
-                   time.perf_counter() - t0)
+                   time.perf_counter() - t0, convex)
 
 
 def _result(dp, tree: _Tree, best: _Leaf | None, open_bound, limit_hit, explored, created,
-            leaves, pruned, wall) -> CatalogueResult:
+            leaves, pruned, wall, convex) -> CatalogueResult:
     from mountopt.optim.verify import verify
 
     total = math.prod(len(c) for c in tree.cands)
+    depth = tree.cat.relaxation_depth
     note = ("valid lower bounds: the separable terms (rate_deviation, cost) at their least over "
             "each free element's candidates, every other term ≥ 0; infeasible subtrees pruned "
-            "by the eigenvalue screen (a proof, Weyl monotonicity); the convex relaxation is "
-            "not used as a node bound")
+            "by the eigenvalue screen (a proof, Weyl monotonicity)")
+    note += ("; the convex relaxation not used (relaxation_depth: null)" if depth is None else
+             f"; the convex relaxation (certified infeasibility and rate_deviation bound, where "
+             f"rigorous) at the nodes with at most {depth} parts fixed: {convex['solved']} "
+             f"solved, {convex['raised_bound']} raised the bound, verdicts "
+             f"{convex['verdicts']}")
     common = dict(budget=tree.cat.budget, bound_note=note, nodes_explored=explored,
                   nodes_created=created, leaves_evaluated=leaves, leaves_total=total,
                   pruned=pruned, wall_time_s=wall)

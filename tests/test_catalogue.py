@@ -88,8 +88,13 @@ def leaves():
     return [(dev + CW * cost, ok, cost, ids) for dev, ok, cost, ids in _enumerate(_tiny_data())]
 
 
-def test_branch_and_bound_equals_enumeration(leaves):
-    problem = from_dict(_tiny_data(), "tiny.yaml")
+@pytest.mark.parametrize("relaxation_depth", [None, 0, 2])
+def test_branch_and_bound_equals_enumeration(leaves, relaxation_depth):
+    """Whatever bounds are used (the convex relaxation at no node, the root, or every node
+    with up to two parts fixed), the optimum is the enumeration's."""
+    data = _tiny_data()
+    data["design"]["catalogue"]["relaxation_depth"] = relaxation_depth
+    problem = from_dict(data, "tiny.yaml")
     result = mountopt.solve(problem)
     best = min((o, ids) for o, ok, _, ids in leaves if ok)
     assert result.status == mountopt.Status.OPTIMAL and result.verified and result.gap == 0
@@ -101,6 +106,15 @@ def test_branch_and_bound_equals_enumeration(leaves):
     chosen = [result.parts[e] for e in ("mount_1", "mount_2", "mount_3")]
     assert next(o for o, ok, _, ids in leaves if list(ids) == chosen) == \
         pytest.approx(result.objective, rel=1e-12)
+
+
+def test_node_limit_reports_limit_not_optimal():
+    from mountopt.optim.catalogue_search import search
+
+    problem = from_dict(_tiny_data(), "tiny.yaml")
+    result = search(design_problem(problem), problem.catalogue, max_nodes=3)
+    assert result.status == mountopt.Status.LIMIT and result.nodes_explored == 3
+    assert result.parts == {} and "node limit" in result.message
 
 
 def test_budget_is_honoured():
