@@ -188,10 +188,10 @@ def build_catalogue(spec, problem_path: Path, file_label: str) -> Catalogue | No
     if cat.parts is not None:
         parts, source = inline_parts(cat.parts, file_label), "design.catalogue.parts"
     else:
-        if not Path(cat.file).expanduser().is_absolute() and not _on_disk(problem_path):
+        if not _on_disk(problem_path):  # e.g. a service job: no file of the server is read
             raise ProblemError(file_label, "design.catalogue.file", cat.file,
-                               "a relative parts file needs a problem read from a file; for a "
-                               "problem sent as text (a service job) give the parts inline as "
+                               "a parts file needs a problem read from a file; for a problem "
+                               "sent as text or data (a service job) give the parts inline as "
                                "design.catalogue.parts (`mountopt submit` does this itself)")
         path = catalogue_file(problem_path, cat.file)
         parts, source = read_csv(path, str(path)), str(path)
@@ -266,3 +266,18 @@ def inline_catalogue_text(text: str, problem_path: Path) -> str:
     if not inline_catalogue(data, Path(problem_path)):
         return text
     return yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+
+
+def refuse_file_reference(data, file: str) -> None:
+    """A problem received as text (a service job) may not name a parts file: no file of the
+    server is read for it. The parts travel inline (`inline_catalogue`)."""
+    from mountopt.model.problem import ProblemError
+
+    design = data.get("design") if isinstance(data, dict) else None
+    cat = design.get("catalogue") if isinstance(design, dict) else None
+    if isinstance(cat, dict) and "file" in cat:
+        raise ProblemError(file, "design.catalogue.file", cat["file"],
+                           "a problem sent to the service cannot name a parts file (the "
+                           "server reads none of its files): give the parts inline as "
+                           "design.catalogue.parts (`mountopt submit` and Client.submit(Path) "
+                           "do this themselves)")

@@ -80,6 +80,7 @@ _EXPORTS = {
     "ParetoResult": "mountopt.results",
     "RobustResult": "mountopt.results",
     "CalibrationResult": "mountopt.results",
+    "CatalogueResult": "mountopt.optim.catalogue_search",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -54,6 +54,11 @@ def test_catalogue_job_equals_the_command_line(tmp_path):
             for key in ("status", "parts", "objective", "cost", "gap", "nodes_explored",
                         "leaves_evaluated", "leaves_total"):
                 assert result[key] == reference[key], key
+            design = tmp_path / "cli" / "catalogue_job" / "solve" / "design.yaml"
+            job = c.wait(c.submit(path, "check", design=design)["id"], timeout=180)
+            assert job["status"] == "succeeded" and job["exit_code"] == 0, job
+            checked = c.result(job["id"])
+            assert all(x["satisfied"] for x in checked["constraints"])
             with pytest.raises(ServiceError) as exc:  # the file reference itself cannot travel
                 c.submit(path.read_text(), "solve")
             assert 400 <= exc.value.status < 500

@@ -147,7 +147,11 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, parse_yaml
 
     try:
-        problem = from_dict(parse_yaml(text, file), file)  # the command line's reader
+        from mountopt.model.catalogue import refuse_file_reference
+
+        data = parse_yaml(text, file)
+        refuse_file_reference(data, file)  # no file of the server is read for a job
+        problem = from_dict(data, file)  # the command line's reader
         if problem.spec.design is not None:
             from mountopt.optim.constraints import declared_constraints
             from mountopt.optim.design import design_problem
