@@ -206,6 +206,13 @@ def test_inline_parts_errors_and_element_rules():
     with pytest.raises(ProblemError, match="design.variables: 'mount_2': .*missing mount_2.v"):
         from_dict(data, "tiny.yaml")
     data = _tiny_data()
+    for v in data["design"]["variables"]:
+        if v["element"] == "mount_1" and v["axis"] == "u":
+            v["upper_n_per_mm"] = 50  # every part's u is 54 or more
+    with pytest.raises(ProblemError, match=r"design.variables: 'mount_1': no catalogue part "
+                                           r"has all three rates within .*u \[20, 50\]"):
+        from_dict(data, "tiny.yaml")
+    data = _tiny_data()
     data["design"]["catalogue"]["file"] = "x.csv"
     with pytest.raises(ProblemError, match="exactly one of"):
         from_dict(data, "tiny.yaml")
