@@ -170,6 +170,7 @@ class _Tree:
         bound of the objective or None, what happened). Each element whose part is not fixed
         takes the largest static ratio of its candidates: the stiffest static model, so the
         compliance statements stay a relaxation (compliance falls as the rates rise)."""
+        from mountopt.optim.constraints import declared_constraints, within_tolerance
         from mountopt.optim.convex import rate_deviation_bound, relax
 
         lo, hi = self.box(choice)
@@ -182,7 +183,10 @@ class _Tree:
             stiffest = max((self.cat.parts[p] for p in cands), key=lambda p: p.static_ratio)
             props[e] = stiffest
         dpn = dataclasses.replace(with_part_properties(self.dp, props), variables=variables)
-        r = relax(dpn)
+        # widened by the verification tolerance: the set then holds every design the leaf
+        # verification accepts, so neither its infeasibility nor its bound cuts one off
+        r = relax(dpn, constraints=within_tolerance(declared_constraints(dpn),
+                                                    dpn.spec.solver.verify_tol))
         if not r.rigorous:
             return False, None, "not rigorous (coupled model): not used"
         if r.feasible is False:
@@ -259,13 +263,17 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
             return lower
         return bound
 
-    root_bound = relaxed_bound((), float(sum(tree.min_sep)))
-    heap = [] if root_bound is None else [(root_bound, 0, ())]
+    # heap entries: (bound, order, choice, separable bound); the separable bound is kept apart
+    # because only it is additive (a child's = its parent's with one minimum replaced by the
+    # chosen part's value); a relaxation's bound of a parent holds for its children as it is
+    root_sep = float(sum(tree.min_sep))
+    root_bound = relaxed_bound((), root_sep)
+    heap = [] if root_bound is None else [(root_bound, 0, (), root_sep)]
     created, explored, leaves, seq = 1, 0, 0, 1
     best: _Leaf | None = None
     limit_hit = False
     while heap:
-        bound, _, choice = heap[0]
+        bound, _, choice, sep = heap[0]
         if best is not None and bound >= best.objective:
             break  # best-first: every open node is at least the incumbent
         if explored >= max_nodes:
@@ -289,7 +297,8 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
         for c in range(len(tree.cands[d])):
             child = (*choice, c)
             created += 1
-            child_bound = bound - tree.min_sep[d] + float(tree.sep[d][c])
+            child_sep = sep - tree.min_sep[d] + float(tree.sep[d][c])
+            child_bound = max(child_sep, bound)
             if budget is not None and fixed_cost + tree.costs[d][c] + rest_cost > budget * (
                     1 + 1e-12):
                 pruned["budget"] += 1
@@ -304,7 +313,7 @@ def search(dp: DesignProblem, cat: Catalogue, *, max_nodes: int | None = None,
             child_bound = relaxed_bound(child, child_bound)
             if child_bound is None:
                 continue
-            heapq.heappush(heap, (child_bound, seq, child))
+            heapq.heappush(heap, (child_bound, seq, child, child_sep))
             seq += 1
     open_bound = heap[0][0] if heap else None
     return _result(dp, tree, best, open_bound, limit_hit, explored, created, leaves, pruned,

@@ -108,6 +108,22 @@ def test_branch_and_bound_equals_enumeration(leaves, relaxation_depth):
         pytest.approx(result.objective, rel=1e-12)
 
 
+def test_unreachable_window_is_proven_infeasible_by_the_relaxation_or_the_screen():
+    """engine.z in [40, 45] Hz: no leaf meets it (the enumeration here); the root's convex
+    relaxation certifies it, and without the relaxation the screen rules out every child."""
+    data = _tiny_data()
+    data["design"]["constraints"]["windows"][0] = {"mode": "engine.z", "lo_hz": 40.0,
+                                                   "hi_hz": 45.0}
+    assert not any(ok for _, ok, _, _ in _enumerate(data))
+    result = mountopt.solve(from_dict(data, "tiny.yaml"))
+    assert result.status == mountopt.Status.INFEASIBLE and result.nodes_explored == 0
+    assert result.pruned["convex (certified infeasible)"] == 1
+    data["design"]["catalogue"]["relaxation_depth"] = None
+    result = mountopt.solve(from_dict(data, "tiny.yaml"))
+    assert result.status == mountopt.Status.INFEASIBLE and result.leaves_evaluated == 0
+    assert result.pruned["screen (infeasible)"] == 5
+
+
 def test_node_limit_reports_limit_not_optimal():
     from mountopt.optim.catalogue_search import search
 
