@@ -119,9 +119,12 @@ def read_csv(path: Path, shown: str) -> list[Part]:
     header = [h.strip() for h in (reader.fieldnames or [])]
     missing = [c for c in COLUMNS if c not in header]
     if missing:
+        first = text.splitlines()[0] if text.strip() else ""
+        hint = (" (this header is separated by ';': the file must use ',')"
+                if ";" in first and "," not in first else "")
         raise error("header (line 1)", ",".join(header) or "(empty)",
                     f"expected the column(s) {', '.join(missing)}; the columns are "
-                    f"{', '.join(COLUMNS)}")
+                    f"{', '.join(COLUMNS)}{hint}")
     reader.fieldnames = header
     parts, wheres = [], []
     for row in reader:

@@ -186,6 +186,8 @@ GOOD_ROW = "A1,91,200,155,0.6667,0.05,10"
     (f"{HEADER}\n{GOOD_ROW}\n{GOOD_ROW}\n", "row 2 (line 3), column part_id", "'A1'",
      "expected each part id once (also at row 1 (line 2))"),
     (f"{HEADER}\n", "rows", None, "expected at least one part"),
+    (HEADER.replace(",", ";") + "\n" + GOOD_ROW.replace(",", ";") + "\n", "header (line 1)",
+     None, "separated by ';'"),
 ])
 def test_csv_errors_name_file_row_column_and_value(tmp_path, csv_text, where, value, expected):
     path = _write(tmp_path, csv_text)
