@@ -18,8 +18,11 @@ OUTPUTS = ("result.json", "design.yaml", "report.md", "report.html", "mode_map.p
            "dsr_vs_rpm.png")
 
 
-def solve_catalogue(problem, progress=None):
-    """The catalogue problem solved: an `optim.catalogue_search.CatalogueResult`."""
+def solve_catalogue(problem, progress=None, relaxation: bool = True):
+    """The catalogue problem solved: (`optim.catalogue_search.CatalogueResult`, the design
+    problem). relaxation=False (--no-relaxation): no convex relaxation at any node."""
+    import dataclasses
+
     from mountopt.optim.catalogue_search import search
     from mountopt.optim.design import design_problem
 
@@ -27,7 +30,9 @@ def solve_catalogue(problem, progress=None):
         raise problem.error("design.robust", True, "not with design.catalogue (a catalogue "
                             "problem is solved at the nominal rates of its parts)")
     dp = design_problem(problem)
-    return search(dp, problem.catalogue, progress=progress), dp
+    cat = problem.catalogue if relaxation else dataclasses.replace(problem.catalogue,
+                                                                   relaxation_depth=None)
+    return search(dp, cat, progress=progress), dp
 
 
 def run(args, problem) -> int:
@@ -35,7 +40,7 @@ def run(args, problem) -> int:
     if getattr(args, "robust", False):
         raise problem.error("(command line) --robust", True, "not with design.catalogue")
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
-    result, dp = solve_catalogue(problem)
+    result, dp = solve_catalogue(problem, relaxation=not args.no_relaxation)
     payload = result.to_dict()
     payload["problem"] = problem.name
     report.write_json(out / "result.json", payload)

@@ -65,7 +65,7 @@ def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = 
     if problem.catalogue is not None:  # a CatalogueResult (optim.catalogue_search)
         from mountopt.catalogue_solve import solve_catalogue
 
-        return solve_catalogue(problem, progress=progress)[0]
+        return solve_catalogue(problem, progress=progress, relaxation=relaxation)[0]
     return solve_run(with_solver_options(as_problem(problem), tol=tol, max_iter=max_iter,
                                          print_level=print_level, relaxation=relaxation,
                                          convex_start=convex_start, robust=robust),
