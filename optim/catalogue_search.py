@@ -2,8 +2,8 @@
 
 Each element of design.variables picks one part. A node fixes the parts of the first d
 elements (in the catalogue's element order); the others are relaxed to continuous rates within
-the box hull of their remaining candidate parts. Two valid statements make a node's bound and
-its pruning, so a tree searched to the end proves its answer:
+the box hull of their remaining candidate parts. Three valid statements make a node's bound
+and its pruning, so a tree searched to the end proves its answer:
 
 - Objective bound. The declared objective is Σ w_t·term_t/ref_t (every weight and every term
   ≥ 0) plus cost_weight × total cost. rate_deviation, the mean of ((k − k_baseline)/k_baseline)²
@@ -17,13 +17,13 @@ its pruning, so a tree searched to the end proves its answer:
   in the box; a screen that rules out every case is a proof that no part choice below the node
   meets the windows and bands (within the verification tolerance). The budget prunes a node
   whose fixed cost plus the cheapest candidates of the free elements exceeds it.
-
 - The convex relaxation (`optim.convex.relax` on the node's box, at the nodes with at most
   `relaxation_depth` parts fixed; default the root only): where it is rigorous (one body on a
   rigid base), a certified infeasibility prunes the node and its certified rate_deviation bound
-  (`rate_deviation_bound`, plus the cheapest cost) may raise the node's bound. Each free element
-  takes its candidates' largest static ratio there, so the compliance statements stay a
-  relaxation.
+  (`rate_deviation_bound`, plus the cheapest cost) may raise the node's bound. Its statements
+  are widened by the verification tolerance, and each free element takes its candidates'
+  largest static ratio, so the set holds every leaf the verification accepts. A raised bound
+  is inherited by the children as it is (only the separable bound is updated per part).
 
 Leaves (all parts fixed) are evaluated with the plain numpy model, each element carrying its
 part's rates, static ratio and loss factor (`optim.verify.verify`, `optim.objective`). Search is
