@@ -1,5 +1,6 @@
 """`mountopt solve` on a problem with `design.catalogue`: the parts chosen by branch-and-bound
-(`optim.catalogue_search`), printed, and written as result.json, design.yaml and report.md.
+(`optim.catalogue_search`), printed, and written as result.json, design.yaml, report.md and
+report.html.
 
 design.yaml is the problem file with the chosen parts' rates filled in and the catalogue's
 `file:` made absolute (the copy lives in another folder); `check --design design.yaml` finds
@@ -44,11 +45,18 @@ def run(args, problem) -> int:
     payload = result.to_dict()
     payload["problem"] = problem.name
     report.write_json(out / "result.json", payload)
-    written = {"result.json", "report.md"}
+    written = {"result.json", "report.md", "report.html"}
+    files = {f"problem file ({problem.path})": Path(problem.path).read_text()}
     if result.verified:
         write_design(out / "design.yaml", dp, result)
         written.add("design.yaml")
-    (out / "report.md").write_text(report_md(problem, result))
+        files["design.yaml (this run's design)"] = (out / "design.yaml").read_text()
+    md = report_md(problem, result)
+    (out / "report.md").write_text(md)
+    from mountopt.html_report import write_html_report
+
+    write_html_report(out / "report.html", md, f"{problem.name}: mountopt solve (catalogue)",
+                      files)
     clear_stale(out, OUTPUTS, written)
     if args.json:
         print_json(payload)
