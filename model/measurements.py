@@ -3,8 +3,10 @@ the edge into frozen objects.
 
 YAML: `modes: [{frequency_hz, std_hz?, shape?: {<body>.<dof>: value}}]` (frequencies in Hz,
 shapes as measured displacement/rotation amplitudes of the model's DOFs, any scale), and
-optionally `frf: [{rpm | frequency_hz, output, value, std, order?}]`, measured response
-points (model.frf_points: the outputs and what each means).
+optionally `frf: [{rpm | frequency_hz, output, value, std, order?, response?, reference?}]`,
+measured response points (model.frf_points: the outputs and what each means), and `uff: {file,
+nodes, std_rel, frequencies_hz? | max_lines?, band_hz?}`: FRF points (and modes) from a
+universal file's datasets 58 (and 55), read into those two lists (model.universal_file).
 CSV: a header row with `frequency_hz` and optionally `std_hz`, one mode per row.
 Universal files (.uff, .unv: dataset 55 with nodes and units): model.universal_file.
 Every defect raises ProblemError naming the file, the entry, the value and what was expected.
@@ -22,7 +24,7 @@ from typing import Literal
 import numpy as np
 from mountopt.model.frf_points import FrfPoint, frf_point
 from mountopt.model.problem import ProblemError, read_yaml, source_label, validate_model
-from mountopt.model.schema import Number, Positive, Strict
+from mountopt.model.schema import Number, Positive, Strict, Vec3
 from mountopt.model.system import System
 from pydantic import Field
 
@@ -39,25 +41,70 @@ class MeasuredModeSpec(Strict):
         "amplitude (any scale; rotations in rad per unit of the translations' metres)")
 
 
+class FrfLocationSpec(Strict):
+    body: str = Field(description="a body of the model")
+    direction: Literal["x", "y", "z"] = Field(description="global direction of the response "
+                                              "or the force")
+    point_mm: Vec3 | None = Field(None, description="a point on the body (mm, global); "
+                                  "default: the body's CG")
+
+
 class MeasuredFrfSpec(Strict):
-    output: Literal["dsr"] = Field(
+    output: Literal["dsr", "accelerance", "mobility", "receptance"] = Field(
         description="dsr: the seat-rail acceleration amplitude (mm/s²) under the problem's "
         "excitation: RSS over the orders at `rpm` (or order `order` only); at `frequency_hz` "
-        "the amplitude of order `order` (default excitation.order) there")
+        "the amplitude of order `order` (default excitation.order) there. accelerance, "
+        "mobility, receptance: |response / force| from `reference` to `response` at "
+        "`frequency_hz`, in (mm/s²)/N, (mm/s)/N, mm/N")
     rpm: Positive | None = Field(None, description="engine speed (rpm), inside sweep_rpm")
     frequency_hz: Positive | None = Field(
-        None, description="instead of rpm: the frequency of order `order` (Hz)")
+        None, description="instead of rpm: the frequency of order `order` (Hz); a transfer "
+        "FRF's frequency")
     order: Positive | None = Field(None, description="one engine order (default: RSS over the "
                                    "orders with rpm, excitation.order with frequency_hz)")
-    value: Positive = Field(description="the measured value, in the output's unit (mm/s²)")
+    response: FrfLocationSpec | None = Field(None, description="transfer FRF: where the "
+                                             "response is measured")
+    reference: FrfLocationSpec | None = Field(None, description="transfer FRF: where the unit "
+                                              "force acts, and its direction")
+    value: Positive = Field(description="the measured value (a magnitude), in the output's "
+                            "unit")
     std: Positive = Field(description="its standard deviation, same unit")
+
+
+class UniversalNodeSpec(Strict):
+    body: str = Field(description="the body the node is on")
+    point_mm: Vec3 | None = Field(None, description="the node's point (mm, global); default: "
+                                  "the body's CG")
+
+
+class UniversalSpec(Strict):
+    file: str = Field(description="a universal file (.uff/.unv), relative to the measurement "
+                      "file: its datasets 58 (FRFs) become `frf:` points, its datasets 55 "
+                      "the modes when `modes:` is not given")
+    nodes: dict[int, str | UniversalNodeSpec] = Field(
+        default_factory=dict, description="UFF node number → a body (its CG) or {body, "
+        "point_mm}: where each dataset 58's response and reference nodes are in the model")
+    std_rel: Positive | None = Field(None, description="each FRF line's std as a fraction "
+                                     "of its magnitude (required: a dataset 58 has no std)")
+    frequencies_hz: tuple[Positive, ...] | None = Field(
+        None, description="the lines nearest these frequencies (Hz), per dataset")
+    max_lines: int | None = Field(None, ge=1, description="instead: at most this many lines "
+                                  "per dataset, evenly spaced over band_hz (default 20)")
+    band_hz: tuple[Positive, Positive] | None = Field(
+        None, description="only lines within [lo, hi] Hz (default: every line above 0 Hz)")
+    mode_std_rel: Positive | None = Field(
+        None, description="the std_hz of the file's modes (datasets 55) as a fraction of "
+        "their frequency (needed with FRF points, whose stds are absolute)")
 
 
 class MeasuredSpec(Strict):
     description: str = Field("", description="free text: the test, its date, the rig")
-    modes: tuple[MeasuredModeSpec, ...] = Field(description="measured modes")
+    modes: tuple[MeasuredModeSpec, ...] = Field(
+        (), description="measured modes (at least one, here or from `uff`)")
     frf: tuple[MeasuredFrfSpec, ...] = Field(
         (), description="measured response points (e.g. the DSR at idle), fitted with the modes")
+    uff: UniversalSpec | None = Field(None, description="FRFs (datasets 58) and modes (55) "
+                                      "from a universal file (pyuff)")
 
 
 @dataclass(frozen=True)
@@ -103,6 +150,13 @@ class Measurements:
 def load_measurements(path, problem) -> Measurements:
     """The measurement file at `path` (.csv as CSV, .uff/.unv as a universal file, anything
     else as YAML), checked against the problem (its DOFs; FRF points: its excitation)."""
+    data, notes, file = measured_data(path, problem)
+    return replace(measurements_from_dict(data, problem, file), notes=tuple(notes))
+
+
+def measured_data(path, problem) -> tuple[dict, list[str], str]:
+    """The file at `path` in the YAML form, a YAML file's `uff:` read into its `modes` and
+    `frf` (the file relative to the YAML's folder); the reader's warnings; the file's label."""
     path = Path(path)
     file = source_label(path)
     suffix = path.suffix.lower()
@@ -110,13 +164,43 @@ def load_measurements(path, problem) -> Measurements:
         from mountopt.model.universal_file import read_universal_file
 
         data, notes = read_universal_file(path, file, problem.system)
-        return replace(measurements_from_dict(data, problem, file), notes=tuple(notes))
+        return data, notes, file
     data = read_csv(path, file) if suffix == ".csv" else read_yaml(path)
-    return measurements_from_dict(data, problem, file)
+    data, notes = with_universal_file(data, problem, file, path.parent)
+    return data, notes, file
 
 
-def measurements_from_dict(data, problem, file: str = "<measured>") -> Measurements:
-    """The measurements in `data` (the YAML form) checked against `problem`."""
+def with_universal_file(data, problem, file: str, folder: Path | None
+                        ) -> tuple[dict, list[str]]:
+    """`data` with its `uff:` section (if any) read into `modes` and `frf`; folder None: the
+    caller may not read files (the service), so a `uff:` section is refused."""
+    if not isinstance(data, dict) or data.get("uff") is None:
+        return data, []
+    spec = validate_model(MeasuredSpec, data, file)
+    if folder is None:
+        raise ProblemError(file, "uff.file", spec.uff.file, "a universal file is read where "
+                           "the measurements are: `mountopt submit --measured M.yaml` reads "
+                           "it on the client; send `frf:` entries to the service")
+    from mountopt.model.universal_file import read_universal_frfs
+
+    target = Path(spec.uff.file)
+    target = target if target.is_absolute() else folder / target
+    modes, frf, notes = read_universal_frfs(target, file, spec.uff, problem.system)
+    out = {k: v for k, v in data.items() if k != "uff"}
+    if modes and spec.modes:
+        notes.append(f"{file}: uff.file {spec.uff.file}: its {len(modes)} dataset(s) 55 "
+                     "skipped (the file's `modes:` are used)")
+    elif modes:
+        out["modes"] = modes
+    out["frf"] = [*data.get("frf", []), *frf]
+    return out, notes
+
+
+def measurements_from_dict(data, problem, file: str = "<measured>",
+                           folder: Path | None = None) -> Measurements:
+    """The measurements in `data` (the YAML form) checked against `problem`; a `uff:`
+    section's file is read relative to `folder` (None: refused)."""
+    data, notes = with_universal_file(data, problem, file, folder)
     system: System = problem.system
     spec = validate_model(MeasuredSpec, data, file)
     if not spec.modes:
@@ -143,7 +227,7 @@ def measurements_from_dict(data, problem, file: str = "<measured>") -> Measureme
         if m.shape is not None:
             shape = _checked_shape(file, f"modes[{i}].shape", m.shape, system)
         modes.append(MeasuredMode(float(m.frequency_hz), m.std_hz, shape))
-    return Measurements(file, tuple(modes), frf)
+    return Measurements(file, tuple(modes), frf, tuple(notes))
 
 
 def _checked_shape(file, path, shape: dict, system: System) -> dict[str, float]:

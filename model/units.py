@@ -5,12 +5,12 @@ Problem files use mm, N/mm, N·s/mm, kg, kg·m², degrees, rpm, Hz, g. Everythin
 multiplies or divides by a unit factor; it calls one of these.
 
 Factors: MM (m per mm), MM_PER_M (mm per m), N_PER_MM (N/m per N/mm), NS_PER_MM (N·s/m per
-N·s/mm), DEG (rad per degree), MRAD_PER_RAD (mrad per rad), G (m/s² per g).
+N·s/mm), DEG (rad per degree), MRAD_PER_RAD (mrad per rad), G (m/s² per g), INCH (m per in).
 
 In (engineering → SI): mm, rate, damping, rad, g_force (kg × g → N), work_j (N·mm),
 rpm_to_rad_s, rpm_to_hz.
 Out (SI → engineering, for reports): to_mm, to_n_per_mm, to_deg, to_mrad, to_mm_s2, to_n_mm,
-hz_to_rpm.
+hz_to_rpm, frf_to_file (a transfer FRF per N: m → mm in the numerator, FRF_UNITS).
 """
 
 import math
@@ -22,6 +22,9 @@ NS_PER_MM = 1e3  # N·s/m per N·s/mm
 DEG = math.pi / 180.0  # rad per degree
 MRAD_PER_RAD = 1e3  # mrad per rad
 G = 9.80665  # m/s² per g (standard gravity)
+INCH = 0.0254  # m per inch
+# a measured transfer FRF's unit in a measurement file: response (mm-based) per N of force
+FRF_UNITS = {"accelerance": "(mm/s²)/N", "mobility": "(mm/s)/N", "receptance": "mm/N"}
 
 
 def rpm_to_hz(rpm: float, order: float = 1.0) -> float:
@@ -102,3 +105,8 @@ def to_mrad(value_rad):
 def to_n_mm(value_j):
     """Work or compliance in J (N·m) → N·mm."""
     return value_j * MM_PER_M
+
+
+def frf_to_file(value_si):
+    """A transfer FRF in (m/s²)/N, (m/s)/N or m/N → (mm/s²)/N, (mm/s)/N or mm/N."""
+    return value_si * MM_PER_M

@@ -136,12 +136,13 @@ def _measurements(measured, problem):
 
     if isinstance(measured, Measurements):
         return measured
-    if isinstance(measured, dict):
-        return measurements_from_dict(measured, problem)
+    if isinstance(measured, dict):  # a `uff:` file relative to the working directory
+        return measurements_from_dict(measured, problem, folder=Path.cwd())
     if isinstance(measured, (str, Path)):
         return load_measurements(measured, problem)
     raise TypeError(f"mountopt.calibrate: measured is a {type(measured).__name__}; expected "
-                    "the path of a measurement file (YAML or CSV) or its data as a dict")
+                    "the path of a measurement file (YAML, CSV or a universal file) or its "
+                    "data as a dict")
 
 
 def _before_fit(problem, pars, meas) -> list[str]:
@@ -318,8 +319,9 @@ def _fit_summary(fit, ident, meas) -> dict:
             "singular_values": ident.singular_values.tolist(),
             "starts": {"run": len(runs), "best": fit.best_run,
                        "reached_best": same,
-                       "note": "start 0 is the file's values; further seeded starts run only "
-                       "when its residual is not small"},
+                       "note": "start 0 is the file's values; with FRF points, when its "
+                       "residual is not small, start 1 is the fit to the modes alone; further "
+                       "seeded starts run only when the residual is still not small"},
             "evaluations": sum(r.evaluations for r in runs)}
 
 
@@ -400,6 +402,13 @@ def _after_fit(meas, fit, unident, ident, rows) -> list[str]:
             out.append(f"{row['name']}: at its bound ({row['value']:g} {row['unit']}): the "
                        "data pull it further; its std assumes an interior optimum (widen the "
                        "bounds, or check the pairing)")
+    from mountopt.optim.calibration_fit import SMALL_CHI2
+
+    if fit.stds_given and not fit.small_residual:
+        out.append(f"{meas.file}: the best fit leaves χ²/m = {fit.cost / meas.count:.3g} "
+                   f"(above {SMALL_CHI2:g}): it does not explain the measurements to their "
+                   "stds (a local minimum: try more --starts; or a model error, or stds too "
+                   "small)")
     rms = _rms_relative(meas, fit)
     if rms > FAR_RELATIVE:
         out.append(f"{meas.file}: the model cannot get near the measured frequencies (rms "

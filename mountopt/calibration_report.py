@@ -34,15 +34,28 @@ def residual_table(payload: dict) -> str:
 
 
 def frf_table(payload: dict) -> str:
-    rows = []
+    rows, paths = [], {}
     for r in payload["frf_residuals"]:
-        speed = f"{r['rpm']:.6g} rpm" + ("" if r["order"] is None else
-                                         f", order {r['order']:g} ({r['frequency_hz']:.4g} Hz)")
+        if r["rpm"] is None:  # a transfer FRF: its frequency and path (listed below)
+            path = f"{_where(r['reference'])} → {_where(r['response'])}"
+            speed = f"{r['frequency_hz']:.5g} Hz, path {paths.setdefault(path, len(paths) + 1)}"
+        else:
+            speed = f"{r['rpm']:.6g} rpm" + ("" if r["order"] is None else
+                                             f", order {r['order']:g} ({r['frequency_hz']:.4g}"
+                                             " Hz)")
         rows.append([r["measured"] + 1, r["output"], speed, r["unit"], f"{r['value']:.5g}",
                      f"{r['start']:.5g}", f"{r['model']:.5g}", f"{r['error']:+.4g}",
                      f"{r['error_percent']:+.3f}", f"{r['std']:.4g}"])
-    return report.format_table(["frf", "output", "at", "unit", "measured", "start", "model",
-                                "error", "error %", "std"], rows, "rllrrrrrrr")
+    table = report.format_table(["frf", "output", "at", "unit", "measured", "start", "model",
+                                 "error", "error %", "std"], rows, "rllrrrrrrr")
+    listed = [f"path {k}: {p} (force → response)" for p, k in paths.items()]
+    return "\n".join([table, *listed])
+
+
+def _where(loc: dict) -> str:
+    at = "its CG" if loc["point_mm"] is None else "(" + ", ".join(
+        f"{x:g}" for x in loc["point_mm"]) + ") mm"
+    return f"{loc['body']}.{loc['direction']} at {at}"
 
 
 def correlation_table(payload: dict) -> str:

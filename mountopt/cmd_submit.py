@@ -89,29 +89,31 @@ def run(args) -> int:
 
 
 def _measured(measured: str, problem_path, problem_text: str):
-    """The --measured file as the job's `measured` field: a YAML file's text; a CSV's or a
-    universal file's measurements in the YAML form (a universal file's node shapes are fitted
-    to the problem's body here, as `calibrate` would)."""
+    """The --measured file as the job's `measured` field: a YAML file's text; a CSV's, a
+    universal file's, or a YAML file's with a `uff:` section, measurements in the YAML form
+    (a universal file is read here, as `calibrate` would read it: the service reads no
+    files)."""
     from pathlib import Path
 
-    from mountopt.model.measurements import UNIVERSAL_SUFFIXES, read_csv
-    from mountopt.model.problem import ProblemError, source_label
+    from mountopt.model.measurements import UNIVERSAL_SUFFIXES, measured_data, read_csv
+    from mountopt.model.problem import ProblemError, from_dict, parse_yaml, source_label
 
     path = Path(measured)
     suffix = path.suffix.lower()
     if suffix == ".csv":
         return read_csv(path, source_label(path))
-    if suffix in UNIVERSAL_SUFFIXES:
-        from mountopt.model.problem import from_dict, parse_yaml
-        from mountopt.model.universal_file import read_universal_file
-
-        problem = from_dict(parse_yaml(problem_text, str(problem_path)), str(problem_path))
-        data, notes = read_universal_file(path, source_label(path), problem.system)
-        for note in notes:
-            print(f"warning: {note}", file=sys.stderr)
-        return data
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProblemError(str(path), "(file)", str(path),
-                           f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    if suffix not in UNIVERSAL_SUFFIXES:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ProblemError(str(path), "(file)", str(path),
+                               f"cannot be read ({getattr(exc, 'strerror', None) or exc})"
+                               ) from None
+        data = parse_yaml(text, source_label(path))
+        if not isinstance(data, dict) or data.get("uff") is None:
+            return text
+    problem = from_dict(parse_yaml(problem_text, str(problem_path)), str(problem_path))
+    data, notes, _file = measured_data(path, problem)
+    for note in notes:
+        print(f"warning: {note}", file=sys.stderr)
+    return data

@@ -13,7 +13,7 @@ fit repeated if it changed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from mountopt.model.calibration_parameters import Parameter, apply, derivatives
@@ -92,6 +92,9 @@ class Model:
         self.priors = [(i, p.prior) for i, p in enumerate(pars) if p.prior is not None]
         self.frf_value = np.array([q.value for q in measured.frf], dtype=float)
         self.frf_std = np.array([q.std for q in measured.frf], dtype=float)
+        # transfer FRFs in log magnitude (a resonance passing a line changes |H| by orders of
+        # magnitude: the linear misfit has local minima a fitted peak cannot climb out of)
+        self.frf_log = np.array([q.transfer for q in measured.frf], dtype=bool)
         self.pairing: Pairing | None = None
 
     # coordinates ------------------------------------------------------------------------
@@ -134,8 +137,8 @@ class Model:
         y = np.zeros(0)
         if self.frf_std.size:
             y = model_values(self.problem, system, self.measured.frf)
-            res.append((y - self.frf_value) / self.frf_std)
-            jac.append(self.frf_jacobian(p) / self.frf_std[:, None])
+            res.append(self.frf_residuals(y))
+            jac.append(self.frf_jacobian(p, y) / self.frf_std[:, None])
         for i, (mean, std) in self.priors:
             res.append(np.array([(theta[i] - mean) / std]))
             row = np.zeros((1, len(self.pars)))
@@ -148,8 +151,16 @@ class Model:
         return model_values(self.problem, apply(self.problem, self.pars, theta),
                             self.measured.frf)
 
-    def frf_jacobian(self, p) -> np.ndarray:
-        """∂y/∂p of the FRF points' model values, by central differences."""
+    def frf_residuals(self, y) -> np.ndarray:
+        """(y − value)/std; a transfer FRF's value·ln(y/value)/std, the same to first order
+        at y = value (so its std and weight are the linear ones) but bounded by a log."""
+        v, s = self.frf_value, self.frf_std
+        return np.where(self.frf_log, v * np.log(np.where(self.frf_log, y, 1.0) / v),
+                        y - v) / s
+
+    def frf_jacobian(self, p, y=None) -> np.ndarray:
+        """∂y/∂p of the FRF points' model values, by central differences (given y, the
+        values at p: ∂ of the residuals' numerators, value·∂ln y for transfer FRFs)."""
         p = np.asarray(p, dtype=float)
         cols = []
         for k in range(len(p)):
@@ -157,7 +168,10 @@ class Model:
             step[k] = FRF_STEP
             cols.append((self.frf_values(p + step) - self.frf_values(p - step))
                         / (2 * FRF_STEP))
-        return np.column_stack(cols)
+        jac = np.column_stack(cols)
+        if y is None:
+            return jac
+        return np.where(self.frf_log[:, None], jac * (self.frf_value / y)[:, None], jac)
 
 
 def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *,
@@ -168,7 +182,13 @@ def fit(problem: Problem, pars: tuple[Parameter, ...], measured: Measurements, *
     model = Model(problem, pars, measured)
     start = np.array([p.start for p in pars])
     results = [_paired_run(model, start)]
-    if not _small(model, results[0][0]):
+    if measured.frf and not _small(model, results[0][0]):
+        # FRF lines near lightly damped peaks make the misfit multi-modal: start again from
+        # the fit to the modes alone, which is near the right basin when the modes are
+        modes_only = Model(problem, pars, replace(measured, frf=()))
+        stage = _paired_run(modes_only, start)[0].values
+        results.append(_paired_run(model, stage))
+    if not _small(model, min((r for r, _ in results), key=lambda r: r.cost)):
         lo, hi = model.bounds_p()
         rng = np.random.default_rng(seed)
         for _k in range(starts):
