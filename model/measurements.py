@@ -192,7 +192,7 @@ def with_universal_file(data, problem, file: str, folder: Path | None
                      "skipped (the file's `modes:` are used)")
     elif modes:
         out["modes"] = modes
-    out["frf"] = [*data.get("frf", []), *frf]
+    out["frf"] = [*(data.get("frf") or []), *frf]
     return out, notes
 
 

@@ -203,9 +203,7 @@ def _label(text) -> str:
     if t in ("none", "nan"):
         return ""
     t = t.replace("(", "").replace(")", "")
-    for suffix in ("/n",):
-        if t.endswith(suffix) and t != suffix:
-            t = t[: -len(suffix)]
+    t = t[:-2] if t.endswith("/n") else t  # "(m/s^2)/N": the numerator's label
     return t[:-1] + "^2" if t.endswith("/s2") else t
 
 

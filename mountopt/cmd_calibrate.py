@@ -33,9 +33,12 @@ def add_arguments(parser):
     add_no_plots_argument(parser)
     parser.add_argument("--measured", required=True, metavar="M.yaml",
                         help="measured modes: YAML `modes: [{frequency_hz, std_hz?, shape?}]` "
-                        "(and FRF points `frf: [{rpm|frequency_hz, output: dsr, value, std}]`), "
-                        "a CSV with columns frequency_hz[, std_hz], or a universal file (.uff, "
-                        ".unv: dataset 55, with pyuff)")
+                        "(and FRF points `frf: [{rpm|frequency_hz, output: dsr, value, std}]` "
+                        "or `[{frequency_hz, output: accelerance|mobility|receptance, "
+                        "response: {body, direction, point_mm?}, reference: ..., value, std}]`,"
+                        " and FRFs from a universal file's datasets 58: `uff: {file, nodes, "
+                        "std_rel}`), a CSV with columns frequency_hz[, std_hz], or a universal "
+                        "file (.uff, .unv: dataset 55, with pyuff)")
     parser.add_argument("--starts", type=int, default=8,
                         help="further seeded starts when the fit from the file's values leaves "
                         "a residual (default 8)")

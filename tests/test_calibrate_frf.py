@@ -1,4 +1,5 @@
-"""`mountopt calibrate` with measured FRF points (`frf:` entries, output `dsr`).
+"""`mountopt calibrate` with measured FRF points (`frf:` entries, output `dsr`; transfer FRFs
+and the `uff:` section: test_calibrate_uff58.py).
 
 Every "measured" value here is an independent computation: a problem file with rates (or the
 mass) changed in its data, its modes solved by model.modal and its seat-rail response by
@@ -252,7 +253,8 @@ def _frf_set():
         return_full_dict=True)
 
 
-def test_a_universal_files_frfs_are_named_not_silently_dropped(tmp_path, capsys):
+def test_a_universal_files_frfs_given_directly_are_named_not_silently_dropped(tmp_path,
+                                                                             capsys):
     pytest.importorskip("pyuff")
     import pyuff
     from test_calibrate import PROBLEM, RATE_PARAMETERS, UFF_NODES, _true_modes, _write_uff
@@ -264,7 +266,7 @@ def test_a_universal_files_frfs_are_named_not_silently_dropped(tmp_path, capsys)
     pyuff.UFF(str(both)).write_sets([_frf_set()], mode="add")
     result = mountopt.calibrate(problem, both, starts=0)
     assert result.status == "calibrated"
-    assert any("hammer.uff: 1 dataset(s) 58 skipped" in w and "frf:" in w
+    assert any("hammer.uff: 1 dataset(s) 58 skipped" in w and "`uff: {file, nodes" in w
                for w in result.warnings), result.warnings
     # only a dataset 58: refused, naming it
     only = tmp_path / "frf.uff"
@@ -273,7 +275,7 @@ def test_a_universal_files_frfs_are_named_not_silently_dropped(tmp_path, capsys)
                  str(tmp_path / "out"), "--no-plots"])
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
-    assert "frf.uff: dataset 58 (record 1)" in err and "not read" in err, err
+    assert "frf.uff: dataset 58 (record 1)" in err and "`uff: {file, nodes" in err, err
 
 
 def test_the_readme_frf_example_runs():

@@ -397,7 +397,8 @@ def test_the_readme_uff_block_is_a_valid_measurement_file(tmp_path):
 
     readme = (ROOT / "README.md").read_text()
     section = readme.split("### Calibration to test data")[1]
-    block = next(b.split("```")[0] for b in section.split("```yaml\n")[1:] if "uff:" in b)
+    blocks = [b.split("```")[0] for b in section.split("```yaml\n")[1:]]
+    block = next(b for b in blocks if "\nuff:" in b)
     data = yaml.safe_load(block)
     sets = [_dataset((101, 3, 101, 3), _direct_frf(_raw(), (101, 3, 101, 3), LINES_HZ)),
             _dataset((103, -1, 101, 3), _direct_frf(_raw(), (103, -1, 101, 3), LINES_HZ))]
@@ -406,3 +407,9 @@ def test_the_readme_uff_block_is_a_valid_measurement_file(tmp_path):
                                   "M.yaml", folder=tmp_path)
     assert len(meas.frf) == 2 * len(data["uff"]["frequencies_hz"])
     assert {p.output for p in meas.frf} == {"accelerance"}
+    # and the transfer `frf:` block before it, with the modes of the uff block
+    transfer = yaml.safe_load(next(b for b in blocks if "output: accelerance" in b))
+    point = measurements_from_dict({"modes": data["modes"], **transfer},
+                                   mountopt.load(PROBLEM.read_text(), "car.yaml")).frf[0]
+    assert point.transfer and point.response == point.reference
+    assert point.response.point_mm == tuple(POINTS_MM[101])

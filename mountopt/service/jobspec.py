@@ -42,8 +42,11 @@ class JobRequest(BaseModel):
                                    "solve's design.yaml), YAML text or a JSON object")
     measured: Problem | None = Field(None, description="calibrate: the measured modes "
                                      "({modes: [{frequency_hz, std_hz?, shape?}]}, optional "
-                                     "frf: [{rpm|frequency_hz, output: dsr, value, std}]), "
-                                     "YAML text or a JSON object")
+                                     "frf: [{rpm|frequency_hz, output: dsr, value, std}] "
+                                     "or [{frequency_hz, output: accelerance|mobility|"
+                                     "receptance, response, reference, value, std}]; no "
+                                     "uff: the service reads no files, `mountopt submit` "
+                                     "reads it on the client), YAML text or a JSON object")
     time_limit_s: float | None = Field(None, gt=0, description="stop the job after this many "
                                        "seconds (at most the server's limit, the default)")
 
