@@ -274,6 +274,64 @@ def test_the_transfer_frf_jacobian_is_the_derivative_of_the_direct_solve():
         assert np.abs(secant).max() > 1e-2  # the rate moves these lines
 
 
+ONE_DOF_PARAMETERS = {"parameters": [
+    {"element": "mount_1", "axis": "w", "lower_n_per_mm": 50, "upper_n_per_mm": 800},
+    {"body": "engine", "quantity": "mass", "lower_kg": 50, "upper_kg": 400}]}
+K_TRUE, M_TRUE = 260.0, 130.0  # N/mm, kg: the file's 200 N/mm and 100 kg both × 1.3
+
+
+def test_a_hammer_tests_accelerance_fixes_what_the_frequency_cannot(tmp_path):
+    """One DOF: f = √(k/m)/2π fixes k/m only; a driving-point accelerance written to a
+    dataset 58 from the closed form −ω²/(k(1 + iη) − ω²m) fixes k and m."""
+    k, m = K_TRUE * 1e3, M_TRUE
+    w = 2 * np.pi * LINES_HZ
+    closed = -(w**2) / (k * (1 + 0.05j) - w**2 * m)  # m/s² per N
+    _write_uff(tmp_path / "hammer.uff", [_dataset((1, 3, 1, 3), closed)])
+    problem = {**copy.deepcopy(ONE_DOF), "calibration": ONE_DOF_PARAMETERS}
+    mode = {"frequency_hz": float(np.sqrt(k / m) / (2 * np.pi)), "std_hz": 0.01}
+    alone = mountopt.calibrate(copy.deepcopy(problem), {"modes": [mode]}, starts=0)
+    assert [u["kind"] for u in alone.unidentifiable] == ["common_scale"]
+    measured = tmp_path / "m.yaml"
+    measured.write_text(yaml.safe_dump({"modes": [mode], "uff": {
+        "file": "hammer.uff", "nodes": {1: "engine"}, "std_rel": 0.02, "max_lines": 8,
+        "band_hz": [1.0, 20.0]}}))
+    both = mountopt.calibrate(problem, measured, starts=0)
+    assert both.status == "calibrated", both.warnings
+    assert both.values["mount_1.w"] == pytest.approx(K_TRUE, rel=1e-6)
+    assert both.values["engine.mass"] == pytest.approx(M_TRUE, rel=1e-6)
+    assert both.unidentifiable == [] and all(p["std"] > 0 for p in both.parameters)
+    assert len(both.frf_residuals) == 8
+
+
+def test_with_noise_the_true_rates_lie_within_three_std(tmp_path):
+    """2 % multiplicative noise on the lines' magnitudes (std_rel 0.02), 0.5 % on the
+    frequencies (their std_hz), seeded: each true rate within 3 std of its estimate."""
+    rng = np.random.default_rng(7)
+    sets = []
+    raw = _raw()
+    for p in PATHS:
+        h = _direct_frf(raw, p, LINES_HZ)
+        sets.append(_dataset(p, h * (1 + 0.02 * rng.standard_normal(len(h)))))
+    _write_uff(tmp_path / "hammer.uff", sets)
+    f = _true_modes()
+    modes = [{"frequency_hz": float(x * (1 + 0.005 * rng.standard_normal())),
+              "std_hz": 0.005 * float(x)} for x in f]
+    measured = tmp_path / "m.yaml"
+    measured.write_text(yaml.safe_dump({"modes": modes, "uff": {
+        "file": "hammer.uff", "nodes": NODES, "std_rel": 0.02, "max_lines": 12,
+        "band_hz": [2, 30]}}))
+    result = mountopt.calibrate(PROBLEM.read_text() + PARAMETERS, measured, starts=0)
+    assert result.status == "calibrated", result.warnings
+    assert result.fit["chi2_per_measurement"] < 3  # the noise, not a wrong basin
+    file_rates = yaml.safe_load(PROBLEM.read_text())["elements"]
+    for row in result.parameters:
+        element, axis = row["name"].split(".")
+        true = file_rates[element]["rates_n_per_mm"]["uvw".index(axis)] * \
+            FACTORS[(element, "uvw".index(axis))]
+        assert abs(row["value"] - true) <= 3 * row["std"], row
+        assert row["value"] != pytest.approx(true, rel=1e-4)  # the noise moved it
+
+
 # ------------------------------------------------------------------------------ bad input
 
 
