@@ -126,6 +126,47 @@ def plot_frequencies(path: Path, payload: dict, start_hz: list[float], title: st
     plt.close(fig)
 
 
+def transfer_paths(payload: dict) -> dict[str, list[dict]]:
+    """The transfer FRF rows of frf_residuals grouped by path (force → response), in order."""
+    out: dict[str, list[dict]] = {}
+    for r in payload["frf_residuals"]:
+        if r["rpm"] is None:
+            out.setdefault(f"{_where(r['reference'])} → {_where(r['response'])}", []).append(r)
+    return out
+
+
+def plot_frf(path: Path, payload: dict, title: str) -> None:
+    """Each transfer path's measured lines (± std) and the model's values at them, at the
+    start and calibrated (log magnitude)."""
+    plt = report.pyplot()
+    paths = transfer_paths(payload)
+    cols = min(3, len(paths))
+    rows = -(-len(paths) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.4 * rows + 0.6), squeeze=False)
+    for k, (ax, (name, pts)) in enumerate(zip(axes.flat, paths.items(), strict=False)):
+        pts = sorted(pts, key=lambda r: r["frequency_hz"])
+        f = [r["frequency_hz"] for r in pts]
+        ax.errorbar(f, [r["value"] for r in pts], yerr=[r["std"] for r in pts], fmt="o",
+                    color="k", ms=4, capsize=2, lw=0.8, label="measured ± std")
+        ax.plot(f, [r["start"] for r in pts], ":", marker="s", mfc="none", color="C1", ms=4,
+                label="start (file's values)")
+        ax.plot(f, [r["model"] for r in pts], "-", marker="x", color="C0", ms=6,
+                label="calibrated")
+        ax.set_yscale("log")
+        ax.set(xlabel="frequency (Hz)", ylabel=f"{pts[0]['output']} {pts[0]['unit']}")
+        ax.set_title(f"path {k + 1}: force {name.replace(' → ', chr(10) + 'response ')}",
+                     fontsize=8)
+        ax.grid(True, which="both", lw=0.3, alpha=0.5)
+        if k == 0:
+            ax.legend(fontsize=7)
+    for ax in list(axes.flat)[len(paths):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title}: transfer FRFs (force → response)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_mac(path: Path, payload: dict, title: str) -> None:
     """The MAC of every measured shape with every model mode, the pairing marked."""
     plt = report.pyplot()

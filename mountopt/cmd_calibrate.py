@@ -4,7 +4,8 @@
 Writes OUT/<problem-name>/calibrate/: calibration.json (the --json payload), calibrated.yaml
 (FILE with only the calibrated values changed, comments kept, a header saying so; with
 --posterior-tolerances its `tolerances:` carries the posterior), report.txt (the tables),
-frequencies.png (measured vs model, before and after) and mac.png (when shapes are measured).
+frequencies.png (measured vs model, before and after), mac.png (when shapes are measured) and
+frf.png (transfer FRF points: measured, start and calibrated per path).
 Exit codes: 0 calibrated, 1 not calibrated (not converged, not verified, a poor fit, or some
 parameter combination the measurements cannot determine), 2 invalid input.
 """
@@ -24,8 +25,9 @@ from mountopt.common import (
     results_dir,
 )
 
-OUTPUTS = ("calibration.json", "calibrated.yaml", "report.txt", "frequencies.png", "mac.png")
-PLOTS = ("frequencies.png", "mac.png")
+OUTPUTS = ("calibration.json", "calibrated.yaml", "report.txt", "frequencies.png", "mac.png",
+           "frf.png")
+PLOTS = ("frequencies.png", "mac.png", "frf.png")
 
 
 def add_arguments(parser):
@@ -62,7 +64,13 @@ def run(args) -> int:
                          posterior_tolerances=args.posterior_tolerances,
                          tolerance_sigmas=args.tolerance_sigmas).result
     payload = result.to_dict()
-    from mountopt.calibration_report import plot_frequencies, plot_mac, text_report
+    from mountopt.calibration_report import (
+        plot_frequencies,
+        plot_frf,
+        plot_mac,
+        text_report,
+        transfer_paths,
+    )
 
     text = text_report(payload)
     report.write_json(folder / "calibration.json", payload)
@@ -84,6 +92,9 @@ def run(args) -> int:
         if payload["mac_matrix"] is not None:
             plot_mac(folder / "mac.png", payload, f"{problem.name}: calibration")
             written.add("mac.png")
+        if transfer_paths(payload):
+            plot_frf(folder / "frf.png", payload, f"{problem.name}: calibration")
+            written.add("frf.png")
     clear_stale(folder, OUTPUTS, written)
     if not args.json:
         print(f"wrote {folder}/{', '.join(sorted(written))}")

@@ -301,6 +301,12 @@ def test_a_hammer_tests_accelerance_fixes_what_the_frequency_cannot(tmp_path):
     assert both.values["engine.mass"] == pytest.approx(M_TRUE, rel=1e-6)
     assert both.unidentifiable == [] and all(p["std"] > 0 for p in both.parameters)
     assert len(both.frf_residuals) == 8
+    from mountopt.calibration_report import plot_frf, transfer_paths
+
+    payload = both.to_dict()
+    assert list(transfer_paths(payload)) == ["engine.z at its CG → engine.z at its CG"]
+    plot_frf(tmp_path / "frf.png", payload, "one_dof")
+    assert (tmp_path / "frf.png").stat().st_size > 10_000
 
 
 def test_with_noise_the_true_rates_lie_within_three_std(tmp_path):
