@@ -3,12 +3,16 @@ with the parameters' Gaussian priors, within the bounds.
 
 Residuals: (f_model − f_measured) / σ per paired mode, σ the measured std_hz, or the measured
 frequency itself when no std is given (relative errors: the scatter is then estimated from the
-residual); a prior adds (θ − mean) / std. Positive quantities are fitted in ln θ (rates, mass,
-inertia), coordinates in θ / (upper − lower); the Jacobian is exact (model.sensitivity).
-scipy's bounded trust-region least squares (`trf`) runs from the file's values, and, when the
-residual there is not small, from further seeded starts spread over the box: the lowest cost
-wins. Shapes, where measured, pair modes by MAC; the pairing is redone at the optimum, and the
-fit repeated if it changed.
+residual); a prior adds (θ − mean) / std. An FRF point adds (y − value) / std; a transfer FRF
+(accelerance, mobility, receptance) value·ln(y / value) / std, the same to first order at the
+fit but bounded where a lightly damped peak passes a line. Positive quantities are fitted in
+ln θ (rates, mass, inertia), coordinates in θ / (upper − lower); the Jacobian is exact for the
+modes (model.sensitivity), central differences for FRF points. scipy's bounded trust-region
+least squares (`trf`) runs from the file's values; with FRF points, when the residual there is
+not small, again from the fit to the modes alone (FRF misfits have local minima that the
+modes' basin avoids); and, when the residual is still not small, from further seeded starts
+spread over the box: the lowest cost wins. Shapes, where measured, pair modes by MAC; the
+pairing is redone at the optimum, and the fit repeated if it changed.
 """
 
 from __future__ import annotations
