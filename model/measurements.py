@@ -191,6 +191,11 @@ def with_universal_file(data, problem, file: str, folder: Path | None
         notes.append(f"{file}: uff.file {spec.uff.file}: its {len(modes)} dataset(s) 55 "
                      "skipped (the file's `modes:` are used)")
     elif modes:
+        if spec.uff.mode_std_rel is None:
+            raise ProblemError(file, "uff.mode_std_rel", "(missing)", f"expected the std of "
+                               f"{spec.uff.file}'s {len(modes)} modes (datasets 55) as a "
+                               "fraction of their frequency (e.g. 0.01): with FRF points the "
+                               "modes need absolute stds; or give them under `modes:`")
         out["modes"] = modes
     out["frf"] = [*(data.get("frf") or []), *frf]
     return out, notes

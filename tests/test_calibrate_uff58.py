@@ -338,6 +338,44 @@ def test_with_noise_the_true_rates_lie_within_three_std(tmp_path):
         assert row["value"] != pytest.approx(true, rel=1e-4)  # the noise moved it
 
 
+def test_modes_and_frfs_from_one_universal_file(tmp_path):
+    """Datasets 55 (the modes, with node coordinates and units in mm: test_calibrate's
+    writer) and 58 in one file; its modes' std from mode_std_rel, which is then required."""
+    from test_calibrate import UFF_NODES
+    from test_calibrate import _true_modes as true_modes  # the same FACTORS
+    from test_calibrate import _write_uff as write_modes
+
+    path = write_modes(tmp_path / "rig.uff", true_modes(), UFF_NODES)
+    pyuff.UFF(str(path)).write_sets(_truth_sets(1000.0, ordinate_axis_units_lab="mm/s^2"),
+                                    mode="add")
+    uff = {"file": "rig.uff", "nodes": NODES, "std_rel": 0.02, "max_lines": 12,
+           "band_hz": [2, 30]}
+    problem = PROBLEM.read_text() + PARAMETERS
+    result = mountopt.calibrate(problem, _write_yaml(tmp_path, {"uff": {
+        **uff, "mode_std_rel": 0.01}}), starts=0)
+    assert result.status == "calibrated", result.warnings
+    # dataset 55 holds a frequency to 6 significant digits (pyuff's format): 1e-5 relative
+    assert [p["measured_hz"] for p in result.pairs] == pytest.approx(list(_true_modes()),
+                                                                     rel=1e-5)
+    assert all(r["std_hz"] == pytest.approx(0.01 * r["measured_hz"]) for r in result.residuals)
+    assert len(result.frf_residuals) == 36
+    raw = yaml.safe_load(PROBLEM.read_text())
+    for (element, axis), factor in FACTORS.items():
+        true = raw["elements"][element]["rates_n_per_mm"][axis] * factor
+        # the rounded frequencies against the exact FRF lines: 1e-4 relative
+        assert result.values[f"{element}.{'uvw'[axis]}"] == pytest.approx(true, rel=1e-4)
+    from mountopt.model.problem import ProblemError
+
+    with pytest.raises(ProblemError, match="uff.mode_std_rel: '\\(missing\\)'"):
+        mountopt.calibrate(problem, _write_yaml(tmp_path, {"uff": uff}), starts=0)
+
+
+def _write_yaml(folder: Path, data: dict) -> Path:
+    path = folder / "m.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 # ------------------------------------------------------------------------------ bad input
 
 
