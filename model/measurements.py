@@ -178,9 +178,9 @@ def with_universal_file(data, problem, file: str, folder: Path | None
         return data, []
     spec = validate_model(MeasuredSpec, data, file)
     if folder is None:
-        raise ProblemError(file, "uff.file", spec.uff.file, "a universal file is read where "
-                           "the measurements are: `mountopt submit --measured M.yaml` reads "
-                           "it on the client; send `frf:` entries to the service")
+        raise ProblemError(file, "uff.file", spec.uff.file, "expected `frf:` entries: the "
+                           "service reads no files (`mountopt submit --measured M.yaml` reads "
+                           "the universal file on the client and sends its points)")
     from mountopt.model.universal_file import read_universal_frfs
 
     target = Path(spec.uff.file)
