@@ -11,8 +11,10 @@ coordinates' unit is known (its length factor: file units per metre). Without no
 coordinates only the frequencies are read.
 
 FRFs (dataset 58) are read through a measurement YAML's `uff:` section
-(read_universal_frfs), which says what the file cannot: where each node is in the model
-(`nodes: {101: engine}` the body's CG, or `{101: {body, point_mm}}`) and the lines' std
+(read_universal_frfs), which says what the file cannot: which body each node is on
+(`nodes: {101: engine}`: at the node's coordinates in dataset 15 or 2411, global axes, their
+unit from dataset 164, as for dataset 55 shapes; without coordinates at the body's CG, with a
+warning; `{101: {body, point_mm}}`: at that point) and the lines' std
 (`std_rel`: a dataset 58 has none). Each dataset must be an FRF (function type 4; others,
 e.g. coherence, are skipped with a warning) with a complex ordinate over frequency in Hz
 (abscissa data type 18, unit label Hz or none), a response per excitation force (ordinate data
@@ -132,17 +134,40 @@ def read_universal_frfs(path: Path, measured: str, spec, system: System
         raise ProblemError(measured, "uff.band_hz", list(spec.band_hz),
                            "expected [lo, hi] with lo < hi (Hz)")
     unit_sets = [s for s in sets if s.get("type") == 164]
+    geometry = _Geometry(file, sets)
     frf = []
     for k, s in frfs:
         where = f"dataset 58 (record {k + 1})"
         output, factor = _frf_units(file, where, s, unit_sets)
-        response = _node(file, measured, where, "rsp", s, spec.nodes, system)
-        reference = _node(file, measured, where, "ref", s, spec.nodes, system)
+        response = _node(file, measured, where, "rsp", s, spec.nodes, system, geometry)
+        reference = _node(file, measured, where, "ref", s, spec.nodes, system, geometry)
         for f, h in _lines(file, measured, where, s, spec):
             value = float(units.frf_to_file(abs(h) * factor))
             frf.append({"frequency_hz": f, "output": output, "response": response,
                         "reference": reference, "value": value, "std": spec.std_rel * value})
+    if geometry.at_cg:
+        notes.append(f"{file}: node(s) {', '.join(map(str, sorted(geometry.at_cg)))} have no "
+                     "coordinates (dataset 15 or 2411) and no uff.nodes point_mm: placed at "
+                     "their body's CG")
     return modes, frf, notes
+
+
+class _Geometry:
+    """The file's node coordinates, read once, in mm; which nodes fell back to the CG."""
+
+    def __init__(self, file, sets):
+        self.file, self.sets = file, sets
+        self.coordinates = _nodes(sets)
+        self._mm_per_unit = None
+        self.at_cg: set[int] = set()
+
+    def point_mm(self, node: int) -> list[float] | None:
+        if node not in self.coordinates:
+            self.at_cg.add(node)
+            return None
+        if self._mm_per_unit is None:  # dataset 164 says the coordinates' unit
+            self._mm_per_unit = units.to_mm(1.0 / _length_factor(self.file, self.sets))
+        return [float(x * self._mm_per_unit) for x in self.coordinates[node]]
 
 
 def _frf_units(file, where, s, unit_sets) -> tuple[str, float]:
@@ -207,7 +232,7 @@ def _label(text) -> str:
     return t[:-1] + "^2" if t.endswith("/s2") else t
 
 
-def _node(file, measured, where, side, s, nodes, system: System) -> dict:
+def _node(file, measured, where, side, s, nodes, system: System, geometry) -> dict:
     node, direction = int(s.get(f"{side}_node", 0)), int(s.get(f"{side}_dir", 0))
     if node not in nodes:
         raise ProblemError(file, f"{where}.{side}_node", node, f"expected a node of "
@@ -225,6 +250,10 @@ def _node(file, measured, where, side, s, nodes, system: System) -> dict:
     out = {"body": body, "direction": DIRECTIONS[abs(direction)]}
     if not isinstance(target, str) and target.point_mm is not None:
         out["point_mm"] = [float(x) for x in target.point_mm]
+    else:  # the node's own coordinates (global axes, as for dataset 55), else the CG
+        point = geometry.point_mm(node)
+        if point is not None:
+            out["point_mm"] = point
     return out
 
 

@@ -338,6 +338,35 @@ def test_with_noise_the_true_rates_lie_within_three_std(tmp_path):
         assert row["value"] != pytest.approx(true, rel=1e-4)  # the noise moved it
 
 
+def test_a_node_mapped_to_a_body_is_at_its_coordinates_in_the_file(tmp_path):
+    """Dataset 15 (in m, dataset 164 length 1) places nodes 101 and 103: `{101: engine}` then
+    reads as the explicit point; node 100, without coordinates, falls back to the CG, warned."""
+    from mountopt.model.measurements import load_measurements
+
+    units_m = pyuff.prepare_164(units_code=1, units_description="SI", temp_mode=1,
+                                length=1.0, force=1.0, temp=1.0, temp_offset=273.15,
+                                return_full_dict=True)
+    nums = sorted(POINTS_MM)
+    nodes15 = pyuff.prepare_15(node_nums=nums, def_cs=[0] * 2, disp_cs=[0] * 2, color=[1] * 2,
+                               x=[POINTS_MM[n][0] / 1000 for n in nums],
+                               y=[POINTS_MM[n][1] / 1000 for n in nums],
+                               z=[POINTS_MM[n][2] / 1000 for n in nums], return_full_dict=True)
+    _write_uff(tmp_path / "rig.uff", [units_m, nodes15, *_truth_sets()])
+    problem = mountopt.load(PROBLEM.read_text(), "car.yaml")
+    uff = {"file": "rig.uff", "std_rel": 0.05, "max_lines": 4}
+    by_body = load_measurements(_write_yaml(tmp_path, {"modes": [{"frequency_hz": 7.0,
+        "std_hz": 0.1}], "uff": {**uff, "nodes": {n: "engine" for n in NODES}}}), problem)
+    explicit = load_measurements(_write_yaml(tmp_path, {"modes": [{"frequency_hz": 7.0,
+        "std_hz": 0.1}], "uff": {**uff, "nodes": NODES}}), problem)
+    for a, b in zip(by_body.frf, explicit.frf, strict=True):
+        np.testing.assert_allclose(a.response.point_mm or (0, 0, 0),
+                                   b.response.point_mm or (0, 0, 0), rtol=1e-6)
+        assert (a.response.point_mm is None) == (b.response.point_mm is None)
+        assert a.value == b.value
+    assert by_body.frf[0].response.point_mm is not None
+    assert any("node(s) 100 have no coordinates" in n and "CG" in n for n in by_body.notes)
+
+
 def test_modes_and_frfs_from_one_universal_file(tmp_path):
     """Datasets 55 (the modes, with node coordinates and units in mm: test_calibrate's
     writer) and 58 in one file; its modes' std from mode_std_rel, which is then required."""
