@@ -9,7 +9,9 @@ Status: calibrated (converged, verified, every parameter determined), unidentifi
 direction of the parameters changes no measured quantity: the values along it are the
 start's, not the data's), poorly_determined (no such direction, but some std exceeds the value
 itself, or a coordinate's bounds: the data leave it practically free), poor_fit (rms frequency
-error above 10 % after the fit: wrong unit, pairing or bounds), not_converged, not_verified.
+error above 10 % after the fit: wrong unit, pairing or bounds; or, with stds given, χ²/m above
+optim.calibration_fit.SMALL_CHI2: the fit leaves the measurements, FRF points included, off by
+more than their stds), not_converged, not_verified.
 """
 
 from __future__ import annotations
@@ -83,7 +85,7 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
                         "do not fix it; add measurements or priors")
     status = ("not_converged" if not fit.converged else
               "not_verified" if not verification["verified"] else
-              "poor_fit" if _rms_relative(meas, fit) > FAR_RELATIVE else
+              "poor_fit" if _poor_fit(meas, fit) else
               "unidentifiable" if unident else
               "poorly_determined" if _poorly_determined(rows) else "calibrated")
     payload = {
@@ -418,6 +420,14 @@ def _after_fit(meas, fit, unident, ident, rows) -> list[str]:
         out.append("some parameter combinations are not determined by the measurements: see "
                    "`unidentifiable`")
     return out
+
+
+def _poor_fit(meas, fit) -> bool:
+    """The fit does not explain the data: the frequencies are far off (a unit or pairing
+    slip), or, with stds given, χ²/m is above SMALL_CHI2 (measured FRF points off their
+    model by more than their stds count too, which the frequency error alone does not see)."""
+    return _rms_relative(meas, fit) > FAR_RELATIVE or (fit.stds_given and
+                                                       not fit.small_residual)
 
 
 def _rms_relative(meas, fit) -> float:

@@ -290,3 +290,25 @@ def test_the_readme_frf_example_runs():
     assert [(r["rpm"], r["order"]) for r in rows] == [(1000, None), (2400, 2), (2400, 2)]
     assert rows[2]["frequency_hz"] == pytest.approx(80.0)
     assert result.fit["frf_points"] == 3 and result.status != "not_converged"
+
+
+def test_dsr_points_the_model_cannot_meet_make_a_poor_fit(tmp_path, capsys):
+    """The modes of the true vehicle with DSR points 3× the true ones at 1 % std: no rates
+    explain both (the frequencies pin the rates, and the DSR then misses by ~200 %, ≫ its
+    std), so χ²/m stays far above SMALL_CHI2 and the status is poor_fit (exit 1), though the
+    frequencies alone fit to well under the 10 % that flags a unit slip."""
+    from mountopt.optim.calibration_fit import SMALL_CHI2
+
+    freqs, dsr = _truth()
+    problem = tmp_path / "car.yaml"
+    problem.write_text(VEHICLE.read_text() + PARAMETERS)
+    m = tmp_path / "m.yaml"
+    m.write_text(yaml.safe_dump(_measured(freqs[:4], 3.0 * dsr)))
+    code = main(["calibrate", str(problem), "--measured", str(m), "--out", str(tmp_path / "o"),
+                 "--json", "--no-plots"])
+    payload = json.loads(capsys.readouterr().out)
+    assert code == 1 and payload["status"] == "poor_fit"
+    assert payload["fit"]["chi2_per_measurement"] > SMALL_CHI2
+    assert max(abs(r["model_hz"] / r["measured_hz"] - 1) for r in payload["residuals"]) < 0.1
+    assert min(r["model"] / r["value"] for r in payload["frf_residuals"]) < 0.9
+    assert any("does not explain the measurements" in w for w in payload["warnings"])
