@@ -248,11 +248,15 @@ def inline_catalogue(data: dict, problem_path: Path) -> bool:
     path = catalogue_file(problem_path, cat["file"])
     parts = read_csv(path, str(path))
     del cat["file"]
-    cat["parts"] = [{"part_id": p.part_id,
-                     **dict(zip(RATE_COLUMNS, p.rates_n_per_mm, strict=True)),
-                     "static_ratio": p.static_ratio, "loss_factor": p.loss_factor,
-                     "cost": p.cost} for p in parts]
+    cat["parts"] = part_rows(parts)
     return True
+
+
+def part_rows(parts) -> list[dict]:
+    """The parts as `design.catalogue.parts` entries (the CSV's columns as keys)."""
+    return [{"part_id": p.part_id, **dict(zip(RATE_COLUMNS, p.rates_n_per_mm, strict=True)),
+             "static_ratio": p.static_ratio, "loss_factor": p.loss_factor, "cost": p.cost}
+            for p in parts]
 
 
 def inline_catalogue_text(text: str, problem_path: Path) -> str:

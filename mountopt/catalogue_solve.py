@@ -3,7 +3,8 @@
 report.html.
 
 design.yaml is the problem file with the chosen parts' rates filled in and the catalogue's
-`file:` made absolute (the copy lives in another folder); `check --design design.yaml` finds
+parts inline (`parts:` instead of `file:`: the copy lives in another folder and must load
+without the CSV, also as a service job); `check --design design.yaml` finds
 each element's part by its rates and checks it with the part's static ratio and loss factor.
 """
 
@@ -76,17 +77,37 @@ def write_design(path: Path, dp, result) -> None:
               ".\n# The original problem file is unchanged; this copy has the chosen parts' "
               "rates filled in.\n")
     Design.of(dp, result.k).write(path, problem, header, name=f"{problem.name}_design")
-    # the copy lives elsewhere: its catalogue file, if relative, must still name the CSV
+    # the copy lives elsewhere and may be moved or sent on: it carries the parts inline, so it
+    # loads without the CSV (and a service job accepts it as it is)
     y = _yaml()
     doc = y.load(path.read_text(encoding="utf-8"))
     cat = doc["design"]["catalogue"]
     if "file" in cat:
-        cat["file"] = str(Path(problem.catalogue.source).resolve())
+        _inline_parts(cat, problem.catalogue)
+        y.width = 200  # a part a line
         import io
 
         buf = io.StringIO()
         y.dump(doc, buf)
         path.write_text(buf.getvalue(), encoding="utf-8")
+
+
+def _inline_parts(cat, catalogue) -> None:
+    """design.catalogue.file → design.catalogue.parts, one flow-style line per part."""
+    from ruamel.yaml.comments import CommentedMap, CommentedSeq
+
+    from mountopt.model.catalogue import part_rows
+
+    source = cat.pop("file")
+    rows = CommentedSeq()
+    for row in part_rows(catalogue.parts):
+        m = CommentedMap(row)
+        m.fa.set_flow_style()
+        rows.append(m)
+    cat["parts"] = rows
+    cat.yaml_set_comment_before_after_key(
+        "parts", before=f"the parts of {source}, copied here so that this design stands alone",
+        indent=4)
 
 
 def summary_text(problem, result) -> str:

@@ -265,3 +265,37 @@ def test_cli_solve_writes_a_design_that_check_accepts(tmp_path):
     margins = {c["name"]: c["margin"] for c in payload["checks"]}
     assert {c["name"]: c["margin"] for c in checked["constraints"]
             if not c["name"].startswith("bounds ")} == pytest.approx(margins)
+
+
+def test_the_design_written_from_a_csv_stands_alone(tmp_path):
+    """A catalogue given as a CSV file: solve's design.yaml carries the parts inline (the CSV's
+    rows, read here with the csv module), so moved to a folder without the CSV it still loads
+    and `check --design` accepts it there."""
+    import shutil
+
+    data = _tiny_data()
+    rows = [{k: str(v) for k, v in p.items()} for p in data["design"]["catalogue"]["parts"]]
+    header = list(rows[0])
+    (tmp_path / "parts.csv").write_text(
+        "\n".join([",".join(header)] + [",".join(r[h] for h in header) for r in rows]) + "\n")
+    data["design"]["catalogue"] = {"file": "parts.csv", "cost_weight": 0.002}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "mountopt", "solve", str(path), "--out",
+                        str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    design = moved / "design.yaml"
+    shutil.copy(out / "catalogue_tiny" / "solve" / "design.yaml", design)
+    cat = yaml.safe_load(design.read_text())["design"]["catalogue"]
+    assert "file" not in cat
+    assert [{k: str(v) for k, v in r.items()} for r in cat["parts"]] == \
+        [{k: str(float(v)) if k != "part_id" else v for k, v in r.items()} for r in rows]
+    load_problem(design)
+    p = subprocess.run([sys.executable, "-m", "mountopt", "check", str(path), "--design",
+                        "design.yaml", "--out", str(out), "--json"], capture_output=True,
+                       text=True, timeout=120, cwd=moved)
+    assert p.returncode == 0, p.stderr
+    assert all(c["satisfied"] for c in json.loads(p.stdout)["constraints"])
