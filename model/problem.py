@@ -436,6 +436,9 @@ def _semantic_errors(file: str, spec: ProblemSpec) -> list[ProblemError]:
     errs += _tolerance_errors(file, spec)
     errs += _calibration_errors(file, spec)
     errs += _dynamic_errors(file, spec)
+    from mountopt.model.shared_parts import shared_errors
+
+    errs += shared_errors(file, spec)
     return errs
 
 
@@ -807,6 +810,8 @@ class Problem:
     inputs: Inputs | None = field(default=None, compare=False)
     # the `tolerances:` section in SI fractions, built once at load; None without the section
     tolerances: Tolerances | None = field(default=None, compare=False)
+    # the variant of a file with `variants:` this problem is (model.variants), else None
+    variant: str | None = field(default=None, compare=False)
 
     def __post_init__(self):
         # a new design keeps them (dataclasses.replace passes them on); another spec or other
@@ -870,8 +875,8 @@ def _with_design_data(problem: Problem, design) -> dict:
             elements[element][key] = [round(float(v), DESIGN_DECIMALS) for v in values]
     for var in (data.get("design") or {}).get("variables", []):
         name = f"{var['element']}.{var['axis']}"
-        if name in design.rates:
-            value = min(max(float(design.rates[name]), var["lower_n_per_mm"]),
+        if name in rates:  # a shared part's other variables start where its leader does
+            value = min(max(float(rates[name]), var["lower_n_per_mm"]),
                         var["upper_n_per_mm"])
             var["start_n_per_mm"] = round(value, DESIGN_DECIMALS)
     return data
@@ -910,8 +915,10 @@ def _check_rate(problem, key, value) -> None:
 
 def _with_links(spec: ProblemSpec, rates: dict[str, float]) -> dict[str, float]:
     """The rates with every rate linked to one of them (design.links, chains followed)."""
+    from mountopt.model.shared_parts import shared_rates
+
     links = [p for link in (spec.design.links if spec.design is not None else ())
-             for p in link.pairs()]
+             for p in link.pairs()] + [p[:3] for p in shared_rates(spec)[0]]
     changed = True
     while changed:  # a chain a ← b ← c resolves in at most len(links) passes
         changed = False
@@ -939,22 +946,39 @@ def validate(data: dict, file: str = "<problem>") -> ProblemSpec:
     return spec
 
 
-def load_problem(path: str | Path) -> Problem:
-    """The problem file at `path`; `-` reads standard input (named `stdin` without `name:`)."""
+def load_problem(path: str | Path, variant: str | None = None) -> Problem:
+    """The problem file at `path`; `-` reads standard input (named `stdin` without `name:`).
+    A file with `variants:` gives the one named `variant` (model.variants)."""
     path = Path(path)
     data = read_yaml(path)
+    if "variants" in data or variant is not None:
+        return _one_variant(data, source_label(path), path, variant)
     spec = validate(data, source_label(path))
     name = spec.name or ("stdin" if str(path) == STDIN else path.stem)
     return _problem(path, name, spec, data)
 
 
-def from_dict(data: dict, file: str = "<problem>") -> Problem:
+def from_dict(data: dict, file: str = "<problem>", variant: str | None = None) -> Problem:
+    if "variants" in data or variant is not None:
+        return _one_variant(data, file, Path(file), variant)
     spec = validate(data, file)
     name = spec.name or Path(file).stem
     return _problem(Path(file), name, spec, data)
 
 
-def _problem(path: Path, name: str, spec: ProblemSpec, data: dict) -> Problem:
+def _one_variant(data: dict, file: str, path: Path, variant: str | None) -> Problem:
+    from mountopt.model.variants import choose_variant_error, load_variants
+
+    if "variants" not in data:
+        raise ProblemError(file, "--variant", variant, "the file declares no `variants:`")
+    variants = load_variants(data, file, path)
+    if variant is None:
+        raise choose_variant_error(file, variants.names)
+    return variants.variant(variant)
+
+
+def _problem(path: Path, name: str, spec: ProblemSpec, data: dict,
+             variant: str | None = None) -> Problem:
     system = to_system(spec, name)
     tol = build_tolerances(spec.tolerances, system) if spec.tolerances else None
-    return Problem(path, name, spec, system, data, tolerances=tol)
+    return Problem(path, name, spec, system, data, tolerances=tol, variant=variant)

@@ -710,6 +710,17 @@ class DesignSpec(Strict):
     variables: tuple[VariableSpec, ...] = Field(description="the rates the optimiser tunes, "
                                                 "each within its bounds")
     links: tuple[LinkSpec, ...] = Field((), description="rates tied to other rates")
+    shared: tuple[tuple[str, ...], ...] = Field(
+        (), description="groups of elements that are the same part: the same rates u, v, w in "
+        "each element's own local axes (a mirrored installation is declared by its "
+        "angles_deg); one design variable per group and axis (model.shared_parts)")
+    variants_objective: Literal["worst", "weighted"] = Field(
+        "worst", description="with `variants:`, the objective of the one design for all: "
+        "worst (the largest of the variants' objectives, each normalised by its own baseline) "
+        "or weighted (their sum with variant_weights)")
+    variant_weights: dict[str, Positive] = Field(
+        {}, description="variant name → weight (> 0) of the weighted variants objective; "
+        "a variant left out weighs 1")
     positions: tuple[PositionVarSpec, ...] = Field(
         (), description=f"attachment points that may move within a box ({GEOMETRY_VARIABLE})")
     angles: tuple[AngleVarSpec, ...] = Field(
@@ -954,6 +965,15 @@ MAX_NAME_LENGTH = 100  # a folder name; file systems allow 255 bytes, with room 
 PLAIN_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_.-]{{0,{MAX_NAME_LENGTH - 1}}}")
 
 
+class VariantSpec(BaseModel):
+    """One entry of `variants:`; its other keys are overrides of the file's top-level keys,
+    checked by model.variants (the merged variant is validated as a whole problem)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    name: str = Field(description="the variant's name (--variant NAME); letters, digits, "
+                      "'_', '-', '.'")
+
+
 class ProblemSpec(Strict):
     name: str | None = Field(None, description="results go to results/<name>/; default file "
                              "stem; at most 100 letters, digits, '_', '-', '.', not starting "
@@ -978,6 +998,11 @@ class ProblemSpec(Strict):
         None, description="production tolerances of rates, masses and idle speed (robust)")
     calibration: CalibrationSpec | None = Field(
         None, description="the parameters `mountopt calibrate` fits to measured modes")
+    variants: tuple[VariantSpec, ...] = Field(
+        (), description="variants of the vehicle in one file (powertrains, trims): each entry "
+        "is `name` plus overrides deep-merged onto the rest of the file (mappings merge key "
+        "by key; lists and scalars replace), each variant validated as a whole problem "
+        "(model.variants)")
 
     @field_validator("name")
     @classmethod

@@ -20,6 +20,7 @@ from mountopt.model import units
 from mountopt.model.modal import DIRECTION_NAMES, Modes, solve_modes
 from mountopt.model.problem import Problem, ProblemErrors
 from mountopt.model.schema import closest_name
+from mountopt.model.shared_parts import shared_rates
 from mountopt.model.system import LOCAL_AXES, System, rate_basis
 
 NAME_TO_AXIS = {v: k for k, v in DIRECTION_NAMES.items()} | {"bounce": "z"}
@@ -199,9 +200,12 @@ def design_problem(problem: Problem, validate_only: bool = False) -> DesignProbl
     n_rates = 3 * len(system.elements)
     own = np.array([r for e in system.elements for r in e.rates], dtype=float)
 
+    shared_links, followers = shared_rates(problem.spec)
     variables, var_col = [], {}
     for j, v in enumerate(spec.variables):
         path = f"design.variables[{j}]"
+        if f"{v.element}.{v.axis}" in followers:  # a shared part's: its leader's variable
+            continue
         if v.element not in elements:
             raise problem.error(f"{path}.element", v.element,
                                 f"expected an element name ({', '.join(elements)})")
@@ -217,7 +221,7 @@ def design_problem(problem: Problem, validate_only: bool = False) -> DesignProbl
         var_col[name] = len(variables)
         variables.append(RateVariable(name, v.element, axis, lo, hi, start, baseline))
 
-    links = _expand_links(problem, elements, var_col)
+    links = _expand_links(problem, elements, var_col) + shared_links
     base, pmap = own.copy(), np.zeros((n_rates, len(variables)))
     for name, col in var_col.items():
         el, ax = name.split(".")
