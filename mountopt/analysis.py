@@ -17,26 +17,80 @@ from mountopt.model.problem import Problem, from_dict, load_problem, parse_yaml
 from mountopt.results import CheckResult, ModesResult, ResponseResult, RobustResult, plain
 
 
-def load(source, file: str | None = None) -> Problem:
+def load(source, file: str | None = None, variant: str | None = None) -> Problem:
     """A problem, validated whole (its `design:` section too), from a path (str or Path), the
     YAML text of a problem file, or the same data as a dict. `file` names the source in error
-    messages when it is text or a dict. Invalid input raises `ProblemError` (or
+    messages when it is text or a dict; `variant` picks one of a file with `variants:`
+    (`load_variants` gives them all). Invalid input raises `ProblemError` (or
     `ProblemErrors`), whose message names the file, the key, the value and what was expected."""
     if isinstance(source, dict):
-        problem = from_dict(source, file or "<dict>")
+        problem = from_dict(source, file or "<dict>", variant)
     elif isinstance(source, str) and _is_text(source):
-        problem = from_dict(parse_yaml(source, file or "<text>"), file or "<text>")
+        problem = from_dict(parse_yaml(source, file or "<text>"), file or "<text>", variant)
     elif isinstance(source, (str, Path)):
-        problem = load_problem(source)
+        problem = load_problem(source, variant)
     else:
         raise TypeError(f"mountopt.load: {type(source).__name__} given; expected the path of "
                         "a problem file (str or Path), its YAML text, or the same as a dict")
-    if problem.spec.design is not None:
+    if problem.variant is not None:
+        _check_design_section(problem, str(problem.path), f"variant {problem.variant}")
+    elif problem.spec.design is not None:
         from mountopt.optim.constraints import declared_constraints
         from mountopt.optim.design import design_problem
 
         declared_constraints(design_problem(problem, validate_only=True))
     return problem
+
+
+def load_variants(source, file: str | None = None):
+    """Every variant of a file with `variants:` (`model.variants.VariantSet`), each validated
+    whole as `load` validates a problem (its `design:` section too): a path, YAML text or a
+    dict, as `load` takes."""
+    from mountopt.model.problem import STDIN, read_yaml, source_label
+    from mountopt.model.variants import load_variants as variants_of
+
+    if isinstance(source, dict):
+        data, file, path = source, file or "<dict>", Path(file or "<dict>")
+    elif isinstance(source, str) and _is_text(source):
+        file = file or "<text>"
+        data, path = parse_yaml(source, file), Path(file)
+    elif isinstance(source, (str, Path)):
+        path = Path(source)
+        data, file = read_yaml(path), source_label(path)
+    else:
+        raise TypeError(f"mountopt.load_variants: {type(source).__name__} given; expected a "
+                        "path, YAML text or a dict")
+    if "variants" not in data:
+        from mountopt.model.problem import ProblemError
+
+        raise ProblemError(file, "variants", "(missing)",
+                           "expected a `variants:` list (this file declares one problem)")
+    variants = variants_of(data, file, path if str(path) != STDIN else Path(STDIN))
+    for i, v in enumerate(variants.variants):
+        _check_design_section(v.problem, file, f"variants[{i}] ({v.name})")
+    return variants
+
+
+def _check_design_section(problem: Problem, file: str, where: str) -> None:
+    from mountopt.model.problem import ProblemError, ProblemErrors
+
+    if problem.spec.design is None:
+        return
+    from mountopt.optim.constraints import declared_constraints
+    from mountopt.optim.design import design_problem
+
+    try:
+        declared_constraints(design_problem(problem, validate_only=True))
+    except ProblemErrors as exc:
+        raise ProblemErrors([_named(e, file, where) for e in exc.errors]) from None
+    except ProblemError as exc:
+        raise _named(exc, file, where) from None
+
+
+def _named(e, file: str, where: str):
+    from mountopt.model.problem import ProblemError
+
+    return ProblemError(file, f"{where}: {e.path}", e.value, e.expected)
 
 
 def as_problem(problem) -> Problem:

@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # under --json, stdout carries the JSON alone: solver logs go to stderr
         with _json_only() if getattr(args, "json", False) else contextlib.nullcontext():
-            return int(module.run(args))
+            return int(_run(command, module, args))
     except ValueError as exc:
         code = _input_error(args, exc)
         if code is None:
@@ -111,6 +111,14 @@ def main(argv: list[str] | None = None) -> int:
         return code
     finally:
         sys.stdout = stdout
+
+
+def _run(command, module, args) -> int:
+    """The command; on a file with `variants:` and no --variant, each variant side by side."""
+    from mountopt.variant_runs import run_each, variant_names
+
+    names = variant_names(command, args)
+    return module.run(args) if names is None else run_each(command, module, args, names)
 
 
 def _json_only():

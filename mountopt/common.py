@@ -18,6 +18,9 @@ def add_file_arguments(parser, json_help="print machine-readable JSON on stdout"
     parser.add_argument("--json", action="store_true", help=json_help)
     parser.add_argument("--out", default="results",
                         help="results folder; output goes to OUT/<problem-name>/ (default results)")
+    parser.add_argument("--variant", metavar="NAME",
+                        help="a file with `variants:`: run this variant alone (default: every "
+                        "variant, side by side; solve: one design for all)")
 
 
 def add_no_plots_argument(parser):
@@ -31,7 +34,7 @@ def load(args) -> Problem:
     defect is an input error for every command), its unit-slip warnings on stderr."""
     from mountopt.analysis import load as load_source
 
-    problem = load_source(Path(args.file))
+    problem = load_source(Path(args.file), variant=getattr(args, "variant", None))
     if problem.spec.name is None:
         _check_stem(problem)
     warn_unit_slips(problem)
@@ -124,8 +127,15 @@ def clear_stale(folder: Path, outputs: tuple[str, ...], written: set[str]) -> No
 _json_stream = None  # where print_json writes while json_stdout() is active
 
 
+_json_payloads: list | None = None  # set by mountopt.variant_runs: payloads kept, not printed
+
+
 def print_json(payload: dict) -> None:
     from mountopt.report import _json_default
+
+    if _json_payloads is not None:
+        _json_payloads.append(payload)
+        return
 
     print(json.dumps(payload, indent=2, default=_json_default),
           file=_json_stream or sys.stdout, flush=True)  # out before any plot is drawn

@@ -173,7 +173,7 @@ def design_from_file(dp, path):
     from mountopt.model.system import LOCAL_AXES
     from mountopt.optim.design import rates_off_design
 
-    other = load_problem(path)
+    other = load_problem(path, dp.problem.variant)  # the same variant of a variants file
     file = str(path)
     same_model(dp, other)
     k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])
