@@ -83,7 +83,10 @@ def check_arguments(args, problem):
 
 def run(args) -> int:
     from mountopt.design_search import solve_run
+    from mountopt.variant_solve import declares_variants, run_cli
 
+    if args.variant is None and declares_variants(args.file):
+        return run_cli(args)  # one design for every variant
     problem = check_arguments(args, load(args))
     out = results_dir(args, problem, "solve", outputs=OUTPUTS)
     progress = progress_bar("IPOPT cases")
