@@ -73,10 +73,15 @@ def _group_errors(file, path, group, spec, variables) -> list[ProblemError]:
         b = spec.elements[first].rates_n_per_mm
         if tuple(a) != tuple(b):
             errs.append(ProblemError(
-                file, f"elements.{name}.rates_n_per_mm", list(a),
-                f"differs from {list(b)} of {first}, the same part ({path}); expected the "
+                file, f"elements.{name}.rates_n_per_mm", _plain(a),
+                f"differs from {_plain(b)} of {first}, the same part ({path}); expected the "
                 "same declared rates (the baseline design of a shared part)"))
     return errs
+
+
+def _plain(vector) -> list:
+    """Rates as written: 150, not 150.0."""
+    return [int(x) if float(x).is_integer() else float(x) for x in vector]
 
 
 def _bounds(v) -> str:

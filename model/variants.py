@@ -100,6 +100,7 @@ def load_variants(data: dict, file: str, path: Path) -> VariantSet:
     common = {k: v for k, v in data.items() if k != "variants"}
     problems, errors = [], []
     for i, (name, overrides) in enumerate(entries):
+        _check_design_overrides(file, i, name, overrides, common)
         merged = deep_merge(common, overrides)
         try:
             spec = validate(merged, file)
@@ -112,8 +113,7 @@ def load_variants(data: dict, file: str, path: Path) -> VariantSet:
     base_name = (data.get("name") if isinstance(data.get("name"), str) else None) \
         or ("stdin" if file == "<stdin>" else Path(file).stem)
     out = []
-    for i, name, spec, merged, overrides in problems:
-        _check_design_overrides(file, i, name, overrides, spec)
+    for _i, name, spec, merged, overrides in problems:
         problem = _problem(path, f"{base_name}.{name}", spec, merged, variant=name)
         out.append(Variant(name, problem, overrides))
     _check_weights(file, out)
@@ -177,8 +177,9 @@ def _variant_errors(file: str, errors: list, count: int):
 
 
 def _check_design_overrides(file: str, i: int, name: str, overrides: dict,
-                            spec: ProblemSpec) -> None:
-    """One design for all: a variant may not change what defines it."""
+                            common: dict) -> None:
+    """One design for all: a variant may not change what defines it (judged on the data as
+    written, before the merge is validated)."""
     design = overrides.get("design")
     if isinstance(design, dict):
         for key in FIXED_DESIGN_KEYS:
@@ -186,10 +187,13 @@ def _check_design_overrides(file: str, i: int, name: str, overrides: dict,
                 raise ProblemError(file, f"{_where(i, name)}: design.{key}", "(overridden)",
                                    "expected no override: one design serves every variant, "
                                    f"so design.{key} is the file's own for all of them")
-    variable_elements = {v.element for v in spec.design.variables} if spec.design else set()
-    for group in spec.design.shared if spec.design else ():
-        variable_elements |= set(group)
-    for element, values in (overrides.get("elements") or {}).items():
+    own = common.get("design") if isinstance(common.get("design"), dict) else {}
+    variable_elements = {v.get("element") for v in own.get("variables") or ()
+                         if isinstance(v, dict)}
+    for group in own.get("shared") or ():
+        variable_elements |= set(group) if isinstance(group, list) else set()
+    elements = overrides.get("elements")
+    for element, values in (elements.items() if isinstance(elements, dict) else ()):
         if element in variable_elements and isinstance(values, dict) \
                 and "rates_n_per_mm" in values:
             raise ProblemError(file, f"{_where(i, name)}: elements.{element}.rates_n_per_mm",

@@ -55,6 +55,8 @@ if _ROOT is not None:
 
 _EXPORTS = {
     "load": "mountopt.analysis",
+    "load_variants": "mountopt.analysis",
+    "VariantSolveResult": "mountopt.variant_solve",
     "modes": "mountopt.analysis",
     "respond": "mountopt.analysis",
     "check": "mountopt.analysis",

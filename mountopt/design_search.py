@@ -55,7 +55,18 @@ def solve(problem: Problem, *, tol: float | None = None, max_iter: int | None = 
     declared tolerance box (`result.robust` says how each was treated); `robust=True` asks
     for that without editing the file. `result.design` is
     the returned design, only when it passed that verification. `progress(item)` is called
-    once per IPOPT case."""
+    once per IPOPT case.
+    A file with `variants:` (a path, its text, a dict or a `VariantSet`) gives one design for
+    every variant (`mountopt.variant_solve`: a `VariantSolveResult`; `starts` and `progress`
+    apply, the IPOPT options do not)."""
+    if not isinstance(problem, Problem):
+        from mountopt.variant_solve import solve_api, variant_source
+
+        variants = variant_source(problem)
+        if variants is not None:
+            return solve_api(variants, starts=starts, progress=progress, tol=tol,
+                             max_iter=max_iter, print_level=print_level,
+                             relaxation=relaxation, convex_start=convex_start, robust=robust)
     arguments.flag("relaxation", relaxation)
     arguments.flag("convex_start", convex_start)
     arguments.flag("robust", robust)

@@ -229,6 +229,46 @@ def report_lines(result: VariantSolveResult) -> list[str]:
     return out
 
 
+def variant_source(source):
+    """The VariantSet of `source` when it declares `variants:` (a path, YAML text, a dict or a
+    VariantSet), else None."""
+    from pathlib import Path
+
+    from mountopt.analysis import _is_text, load_variants
+    from mountopt.model.problem import parse_yaml, read_yaml
+    from mountopt.model.variants import VariantSet
+
+    if isinstance(source, VariantSet):
+        return source
+    if isinstance(source, dict):
+        data = source
+    elif isinstance(source, str) and _is_text(source):
+        data = parse_yaml(source, "<text>")
+    elif isinstance(source, (str, Path)):
+        data = read_yaml(Path(source))
+    else:
+        return None
+    return load_variants(source) if isinstance(data.get("variants"), list) else None
+
+
+def solve_api(variant_set, *, starts=None, progress=None, **ipopt) -> VariantSolveResult:
+    """`mountopt.solve` on a file with variants."""
+    from mountopt import arguments
+    from mountopt.design_search import check_options
+    from mountopt.model.problem import ProblemError
+
+    defaults = {"tol": None, "max_iter": None, "print_level": None, "relaxation": True,
+                "convex_start": False, "robust": False}
+    for key, value in ipopt.items():
+        if value != defaults[key]:
+            raise ProblemError(arguments.API_OPTIONS, key, value,
+                               "not an option of the solve over variants (SLSQP on the numpy "
+                               "model); solve one variant with mountopt.load(..., variant=NAME)")
+    if starts is not None:
+        check_options((("starts", starts, 1, arguments.MAX_STARTS),))
+    return solve_variants(variant_set, starts=starts, progress=progress)[0]
+
+
 # --------------------------------------------------------------------------- command line
 
 OUTPUTS = ("result.json", "design.yaml", "report.md")

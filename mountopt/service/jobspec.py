@@ -147,7 +147,13 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     from mountopt.model.problem import ProblemError, ProblemErrors, from_dict, parse_yaml
 
     try:
-        problem = from_dict(parse_yaml(text, file), file)  # the command line's reader
+        data = parse_yaml(text, file)
+        if isinstance(data.get("variants"), list):  # every variant validated whole
+            from mountopt.analysis import load_variants
+
+            problem = load_variants(data, file).variants[0].problem
+            return problem, list(unit_warnings(problem))
+        problem = from_dict(data, file)  # the command line's reader
         if problem.spec.design is not None:
             from mountopt.optim.constraints import declared_constraints
             from mountopt.optim.design import design_problem
