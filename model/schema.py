@@ -18,7 +18,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -965,13 +965,25 @@ MAX_NAME_LENGTH = 100  # a folder name; file systems allow 255 bytes, with room 
 PLAIN_NAME = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_.-]{{0,{MAX_NAME_LENGTH - 1}}}")
 
 
-class VariantSpec(BaseModel):
+class VariantSpec(Strict):
     """One entry of `variants:`; its other keys are overrides of the file's top-level keys,
     checked by model.variants (the merged variant is validated as a whole problem)."""
 
-    model_config = ConfigDict(extra="allow", frozen=True)
     name: str = Field(description="the variant's name (--variant NAME); letters, digits, "
                       "'_', '-', '.'")
+    description: Any = Field(None, description="overrides `description`")
+    bodies: Any = Field(None, description="overrides of `bodies`, deep-merged")
+    elements: Any = Field(None, description="overrides of `elements`, deep-merged (not the "
+                          "rates of an element the design sets)")
+    excitation: Any = Field(None, description="overrides of `excitation`, deep-merged")
+    damping: Any = Field(None, description="overrides of `damping`, deep-merged")
+    dsr: Any = Field(None, description="overrides of `dsr`, deep-merged")
+    load_cases: Any = Field(None, description="overrides of `load_cases`, deep-merged")
+    design: Any = Field(None, description="overrides of `design` (constraints, objective, "
+                        "solver; not what defines the design: variables, links, shared, "
+                        "positions, angles, variants_objective, variant_weights)")
+    tolerances: Any = Field(None, description="overrides of `tolerances`, deep-merged")
+    calibration: Any = Field(None, description="overrides of `calibration`, deep-merged")
 
 
 class ProblemSpec(Strict):

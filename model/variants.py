@@ -25,12 +25,13 @@ from mountopt.model.problem import (
     source_label,
     validate,
 )
-from mountopt.model.schema import PLAIN_NAME, ProblemSpec, closest_name
+from mountopt.model.schema import PLAIN_NAME, ProblemSpec, VariantSpec, closest_name
 
 # design keys every variant shares (one design for all)
 FIXED_DESIGN_KEYS = ("variables", "links", "shared", "positions", "angles",
                      "variants_objective", "variant_weights")
 OVERRIDABLE = tuple(k for k in ProblemSpec.model_fields if k not in ("name", "variants"))
+VARIANT_KEYS = list(VariantSpec.model_fields)  # name, then the keys a variant overrides
 
 
 def deep_merge(base, overrides):
@@ -137,20 +138,22 @@ def _entries(data: dict, file: str) -> list[tuple[str, dict]]:
             raise ProblemError(file, path, entry, "expected a mapping with `name` and the "
                                "keys it overrides")
         name = entry.get("name")
-        if not isinstance(name, str) or not PLAIN_NAME.fullmatch(name):
+        named = isinstance(name, str) and PLAIN_NAME.fullmatch(name)
+        for key in entry:
+            if key != "name" and key not in OVERRIDABLE:
+                close = closest_name(str(key), VARIANT_KEYS)
+                hint = f"did you mean {close!r}? " if close else ""
+                raise ProblemError(file, f"{_where(i, name)}: {key}" if named else
+                                   f"{path}.{key}", key,
+                                   f"unknown key; {hint}allowed keys: "
+                                   + ", ".join(VARIANT_KEYS))
+        if not named:
             raise ProblemError(file, f"{path}.name", "(missing)" if name is None else name,
                                "expected a plain name (letters, digits, '_', '-', '.')")
         if name in seen:
             raise ProblemError(file, f"{path}.name", name,
                                f"expected a name of its own (variants[{seen[name]}] has it)")
         seen[name] = i
-        for key in entry:
-            if key != "name" and key not in OVERRIDABLE:
-                close = closest_name(str(key), list(OVERRIDABLE))
-                hint = f"did you mean {close!r}? " if close else ""
-                raise ProblemError(file, f"{_where(i, name)}: {key}", key,
-                                   f"unknown key; {hint}a variant overrides the file's keys: "
-                                   + ", ".join(OVERRIDABLE))
         out.append((name, {k: v for k, v in entry.items() if k != "name"}))
     return out
 

@@ -374,7 +374,8 @@ def test_an_unknown_key_at_any_depth_lists_the_allowed_keys():
     ("load_cases", "static", "did you mean 'static_ratio'? allowed keys: body, static_ratio, "
      "cases, limits"),
     ("design", "objectve", "did you mean 'objective'? allowed keys: variables, links, "
-     "positions, angles, constraints, objective, solver, robust"),
+     "shared, variants_objective, variant_weights, positions, angles, constraints, objective, "
+     "solver, robust"),
     ("design.constraints.isolation", "ration",
      "did you mean 'ratio'? allowed keys: body, ratio, margin_hz"),
     ("excitation.engine", "cylinder", "did you mean 'cylinders'? allowed keys: cylinders, "
