@@ -12,9 +12,7 @@ from __future__ import annotations
 import copy
 from pathlib import Path
 
-from mountopt import common
-from mountopt.model.problem import STDIN, ProblemError, read_yaml, source_label
-
+# nothing heavy at import: cli imports this module for every command (`schema`, `serve` too)
 SIDE_BY_SIDE = ("modes", "respond", "check", "robust", "sweep", "compare", "pareto",
                 "calibrate")
 
@@ -23,6 +21,8 @@ def variant_names(command: str | None, args) -> list[str] | None:
     """The variants to run side by side (None: run the command as usual)."""
     if command not in SIDE_BY_SIDE or getattr(args, "variant", None) is not None:
         return None
+    from mountopt.model.problem import STDIN, ProblemError, read_yaml
+
     file = getattr(args, "file", None)
     if not file or str(file) == STDIN:  # stdin is read once: the command says to pick one
         return None
@@ -42,6 +42,9 @@ def severity(code: int) -> int:
 
 
 def run_each(command: str, module, args, names: list[str]) -> int:
+    from mountopt import common
+    from mountopt.model.problem import source_label
+
     codes, payloads = {}, {}
     for i, name in enumerate(names):
         one = copy.copy(args)
@@ -70,6 +73,7 @@ def run_each(command: str, module, args, names: list[str]) -> int:
 
 def _summary(command: str, args, names: list[str], codes: dict) -> None:
     from mountopt import report
+    from mountopt.model.problem import source_label
 
     print(f"=== {source_label(args.file)}: {command} of {len(names)} variants side by side ===")
     if command == "modes":

@@ -318,8 +318,11 @@ def test_coupled_model_is_stated_on_the_rigid_base_and_never_certified():
 def shipped_design_problems():
     out = []
     for path in sorted(PROBLEMS.glob("*.yaml")):
-        if "design" in read_yaml(path):
-            out.append((path.name, design_problem(load_problem(path))))
+        data = read_yaml(path)
+        if "design" in data:  # each variant of a file with variants (issue 29)
+            for variant in [v["name"] for v in data.get("variants", [])] or [None]:
+                out.append((path.name if variant is None else f"{path.name} ({variant})",
+                            design_problem(load_problem(path, variant))))
     return out
 
 

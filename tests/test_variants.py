@@ -409,3 +409,31 @@ def test_paper_case_with_a_heavy_variant_solves_and_checks(tmp_path, capsys):
                                "--out", tmp_path)
         assert code == 0 and check["design_feasible"]
         assert check["design"] == pytest.approx(payload["variables"], rel=1e-6)
+
+
+@pytest.mark.slow
+def test_service_jobs_on_a_variants_file(tmp_path):
+    """A real `mountopt serve` (subprocess, loopback, one worker): solve over variants as a
+    job gives the command line's payload form; a job with options {variant: heavy} runs one."""
+    from service_helpers import Server, assert_nothing_left
+
+    from mountopt.client import Client
+
+    path = write(tmp_path, six_dof("worst"))
+    data = tmp_path / "data"
+    srv = Server(data, workers=1)
+    try:
+        srv.start()
+        with Client(srv.url) as c:
+            job = c.wait(c.submit(path, "solve", options={"starts": 1})["id"], timeout=300)
+            assert job["status"] == "succeeded" and job["exit_code"] == 0, job
+            result = mountopt.VariantSolveResult.from_dict(c.result(job["id"]))
+            assert result.verified and sorted(result.variants) == ["base", "heavy"]
+            verified_per_variant(result, six_dof("worst"))
+            job = c.wait(c.submit(path, "modes", options={"variant": "heavy"})["id"],
+                         timeout=120)
+            assert job["status"] == "succeeded" and job["exit_code"] == 0, job
+            assert c.result(job["id"])["problem"] == "six_variants.heavy"
+    finally:
+        srv.stop()
+        assert_nothing_left(data)
