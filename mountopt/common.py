@@ -46,8 +46,9 @@ def warn_unit_slips(problem: Problem) -> None:
     stderr: the schema cannot reject them, each is possible alone."""
     from mountopt.analysis import unit_warnings
 
+    where = "" if problem.variant is None else f"(variant {problem.variant}) "
     for warning in unit_warnings(problem):
-        print(f"warning: {warning}", file=sys.stderr)
+        print(f"warning: {where}{warning}", file=sys.stderr)
 
 
 def _check_stem(problem: Problem) -> None:

@@ -34,7 +34,8 @@ def variant_names(command: str | None, args) -> list[str] | None:
         return None
     from mountopt.analysis import load_variants
 
-    return load_variants(Path(file)).names  # every variant validated before any runs
+    variants = load_variants(Path(file))  # every variant validated before any runs
+    return variants.names
 
 
 def severity(code: int) -> int:
@@ -77,24 +78,52 @@ def _summary(command: str, args, names: list[str], codes: dict) -> None:
 
     print(f"=== {source_label(args.file)}: {command} of {len(names)} variants side by side ===")
     if command == "modes":
-        print(modes_side_by_side(args.file, names))
+        print(modes_side_by_side(args, names))
+    if command == "check":
+        print(checks_side_by_side(args, names))
     rows = [[n, str(codes[n])] for n in names]
     print(report.format_table(["variant", "exit code"], rows, "lr"))
 
 
-def modes_side_by_side(file, names: list[str]) -> str:
-    """The natural frequencies of every variant in adjacent columns, mode by mode (each
-    variant's own mode names: a heavier engine can reorder them)."""
-    from mountopt import report
-    from mountopt.analysis import load, modes
+def _written(args, name: str, *parts: str) -> dict:
+    """A variant's JSON file as its run wrote it (OUT/<problem>.<variant>/...)."""
+    import json
 
-    reps = [modes(load(Path(file), variant=n)) for n in names]
+    from mountopt.analysis import load
+
+    folder = Path(args.out, load(Path(args.file), variant=name).name, *parts)
+    return json.loads(folder.read_text(encoding="utf-8"))
+
+
+def modes_side_by_side(args, names: list[str]) -> str:
+    """The natural frequencies of every variant in adjacent columns, mode by mode (each
+    variant's own mode names: a heavier engine can reorder them), from each run's modes.json."""
+    from mountopt import report
+
+    reps = [_written(args, n, "modes.json")["modes"] for n in names]
     rows = []
-    for j in range(max(len(r.modes) for r in reps)):
+    for j in range(max(len(r) for r in reps)):
         row = [str(j + 1)]
         for r in reps:
-            row += ([f"{r.modes[j]['frequency_hz']:.3f}", r.modes[j]["name"]]
-                    if j < len(r.modes) else ["-", "-"])
+            row += [f"{r[j]['frequency_hz']:.3f}", r[j]["name"]] if j < len(r) else ["-", "-"]
         rows.append(row)
     head = ["mode"] + [h for n in names for h in (f"{n} Hz", f"{n} name")]
     return report.format_table(head, rows, "r" + "rl" * len(names))
+
+
+def checks_side_by_side(args, names: list[str]) -> str:
+    """Per variant: does the design meet every constraint, how many are violated, the
+    tightest one and the relaxation's verdict, from each run's check.json."""
+    from mountopt import report
+
+    rows = []
+    for n in names:
+        rep = _written(args, n, "check", "check.json")
+        cons = rep["constraints"]
+        worst = min(cons, key=report.relative_margin) if cons else None
+        rows.append([n, "yes" if rep["design_feasible"] else "no",
+                     f"{sum(not c['satisfied'] for c in cons)}/{len(cons)}",
+                     "-" if worst is None else f"{worst['name']} ({worst['margin']:.4g})",
+                     rep["relaxation"]["verdict"]])
+    return report.format_table(["variant", "meets all", "violated", "tightest (margin)",
+                                "relaxation"], rows, "lllll")

@@ -243,6 +243,11 @@ def test_check_side_by_side_exit_code_and_unknown_variant(tmp_path, capsys):
     code, both = run_json(capsys, "check", PAPER, "--out", tmp_path)
     assert code == 1 and both["exit_codes"] == {"base": 1, "heavy": 1}
     assert not any(v["design_feasible"] for v in both["by_variant"].values())
+    assert main(["check", str(PAPER), "--out", str(tmp_path)]) == 1
+    text = capsys.readouterr().out
+    for name, rep in both["by_variant"].items():
+        bad = sum(not c["satisfied"] for c in rep["constraints"])
+        assert f"{name:<7}  no         {bad}/{len(rep['constraints'])}" in text, text
     assert main(["check", str(PAPER), "--variant", "hevy", "--out", str(tmp_path)]) == 2
     assert "unknown variant; did you mean 'heavy'?" in capsys.readouterr().err
 
