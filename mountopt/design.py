@@ -173,7 +173,12 @@ def design_from_file(dp, path):
     from mountopt.model.system import LOCAL_AXES
     from mountopt.optim.design import rates_off_design
 
-    other = load_problem(path, dp.problem.variant)  # the same variant of a variants file
+    from mountopt.model.problem import read_yaml
+
+    variant = dp.problem.variant  # the same variant of a design file with variants; one
+    if variant is not None and "variants" not in read_yaml(Path(path)):  # without: as is
+        variant = None
+    other = load_problem(path, variant)
     file = str(path)
     same_model(dp, other)
     k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])

@@ -442,3 +442,24 @@ def test_service_jobs_on_a_variants_file(tmp_path):
     finally:
         srv.stop()
         assert_nothing_left(data)
+
+
+@pytest.mark.slow
+def test_solve_one_variant_with_ipopt_and_check_it(tmp_path, capsys):
+    """solve --variant heavy runs the single-problem policy (relaxation, IPOPT) on that variant,
+    shared parts as links; its design.yaml (a plain problem) checks on that variant (exit 0)
+    and its shared part's rates are equal."""
+    path = write(tmp_path, six_dof())
+    code, payload = run_json(capsys, "solve", path, "--variant", "heavy", "--starts", "1",
+                             "--out", tmp_path)
+    assert code == 0 and payload["verified"], payload.get("message")
+    design = tmp_path / "six_variants.heavy" / "solve" / "design.yaml"
+    els = read_yaml(design)["elements"]
+    assert els["mount_2"]["rates_n_per_mm"] == els["mount_3"]["rates_n_per_mm"]
+    code, check = run_json(capsys, "check", path, "--design", design, "--variant", "heavy",
+                           "--out", tmp_path)
+    assert code == 0 and check["design_feasible"]
+    heavy = mountopt.load(six_dof(), variant="heavy")
+    rates = {f"{n}.{a}": v for n, e in read_yaml(design)["elements"].items()
+             for a, v in zip("uvw", e["rates_n_per_mm"], strict=True)}
+    assert_meets(heavy, independent(heavy, rates))
