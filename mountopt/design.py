@@ -169,11 +169,9 @@ def design_from_file(dp, path):
     exactly the file's design. Its `name`, `description` and `design` section are not read
     (the problem's variables, bounds and constraints apply).
     """
-    from mountopt.model.problem import ProblemError, load_problem
+    from mountopt.model.problem import ProblemError, load_problem, read_yaml
     from mountopt.model.system import LOCAL_AXES
     from mountopt.optim.design import rates_off_design
-
-    from mountopt.model.problem import read_yaml
 
     variant = dp.problem.variant  # the same variant of a design file with variants; one
     if variant is not None and "variants" not in read_yaml(Path(path)):  # without: as is
