@@ -169,11 +169,14 @@ def design_from_file(dp, path):
     exactly the file's design. Its `name`, `description` and `design` section are not read
     (the problem's variables, bounds and constraints apply).
     """
-    from mountopt.model.problem import ProblemError, load_problem
+    from mountopt.model.problem import ProblemError, load_problem, read_yaml
     from mountopt.model.system import LOCAL_AXES
     from mountopt.optim.design import rates_off_design
 
-    other = load_problem(path)
+    variant = dp.problem.variant  # the same variant of a design file with variants; one
+    if variant is not None and "variants" not in read_yaml(Path(path)):  # without: as is
+        variant = None
+    other = load_problem(path, variant)
     file = str(path)
     same_model(dp, other)
     k = np.array([other.system.element(v.element).rates[v.axis] for v in dp.variables])

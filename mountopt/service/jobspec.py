@@ -154,6 +154,11 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
 
         data = parse_yaml(text, file)
         refuse_file_reference(data, file)  # no file of the server is read for a job
+        if isinstance(data.get("variants"), list):  # every variant validated whole
+            from mountopt.analysis import load_variants
+
+            problem = load_variants(data, file).variants[0].problem
+            return problem, list(unit_warnings(problem))
         problem = from_dict(data, file)  # the command line's reader
         if problem.spec.design is not None:
             from mountopt.optim.constraints import declared_constraints
