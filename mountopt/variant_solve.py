@@ -95,7 +95,9 @@ def solve_variants(variant_set, *, starts: int | None = None, progress=None):
     file = str(variant_set.path)
     if why:
         raise ProblemError(file, "design", "(variants)",
-                           f"solve over variants covers what optim.variants covers; {why}")
+                           f"one design for all variants is not supported here: {why}; "
+                           "solve one variant with --variant NAME (the file declares "
+                           f"{', '.join(variant_set.names)})")
     mode = members[0].dp.spec.variants_objective
     run = stacked.solve(members, mode, progress=progress,
                         **({} if starts is None else {"starts": starts}))

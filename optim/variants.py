@@ -19,7 +19,8 @@ multistart is a heuristic, not a proof of global optimality).
 Not covered (refused with the reason): what the smooth model does not cover
 (`global_search.unsupported`: geometry variables, modal damping, decoupling/separation
 constraints, objective terms other than dsr_idle, mount_force_sum, rate_deviation) and the
-dsr_band term (its own epigraph is per single problem here).
+dsr_band term (its own epigraph is per single problem here), and a parts catalogue (its
+branch-and-bound, optim.catalogue_search, works on one problem).
 """
 
 from __future__ import annotations
@@ -60,6 +61,10 @@ def unsupported(members: list[Member]) -> str | None:
         why = smooth_unsupported(m.dp, m.constraints)
         if why is None and m.dp.spec.weights.get("dsr_band"):
             why = "the objective has a dsr_band term"
+        if why is None and m.dp.problem.catalogue is not None:
+            # continuous rates would not be parts: branch-and-bound runs on one problem
+            why = ("design.catalogue: the parts are chosen by branch-and-bound on one "
+                   "problem, not over variants")
         if why:
             return f"variant {m.name}: {why}"
     return None

@@ -463,3 +463,17 @@ def test_solve_one_variant_with_ipopt_and_check_it(tmp_path, capsys):
     rates = {f"{n}.{a}": v for n, e in read_yaml(design)["elements"].items()
              for a, v in zip("uvw", e["rates_n_per_mm"], strict=True)}
     assert_meets(heavy, independent(heavy, rates))
+
+
+def test_one_design_over_variants_with_a_catalogue_is_refused_naming_the_way_out(tmp_path,
+                                                                                capsys):
+    """Continuous rates from the stacked solve would not be catalogue parts: refused (exit 2),
+    pointing to --variant, which runs the branch-and-bound on that variant."""
+    data = yaml.safe_load((PROBLEMS / "catalogue_4mount.yaml").read_text())
+    data["design"]["catalogue"]["file"] = str(PROBLEMS / "catalogue_parts.csv")
+    data["variants"] = [{"name": "base"},
+                        {"name": "heavy", "bodies": {"engine": {"mass_kg": HEAVY_MASS}}}]
+    path = write(tmp_path, data)
+    assert main(["solve", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "design.catalogue" in err and "--variant NAME" in err and "base, heavy" in err
