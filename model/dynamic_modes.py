@@ -94,6 +94,39 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     return SelfConsistentModes(modes, nominal, f_nom, tuple(found[j][2] for j in order))
 
 
+def frequency_gradient(system: System, modes: Modes, rates=None) -> dict[str, np.ndarray]:
+    """Element → (n_modes, 3) ∂f_j/∂r_{e,a} (Hz per N/m) of the self-consistent frequencies
+    `modes` (of `self_consistent_modes(system, rates).modes`) by implicit differentiation.
+
+    Mode j satisfies g(f, r) = λ_j(K(f, r)) − (2πf)² = 0 with λ_j = φᵀKφ (φ mass-normalised),
+    so ∂g/∂r_p = φᵀK_pφ, ∂g/∂f = φᵀK_fφ − 8π²f and
+
+        df/dr_p = φᵀ K_p φ / (8π² f − φᵀ K_f φ),
+
+    K_p = s_p(f)·b_p b_pᵀ (b_p the element axis' deflection row, s_p = Re K*(f)/k) and
+    K_f = Σ_p r_p s_p'(f)·b_p b_pᵀ. A constant-rate element has s = 1, s' = 0 (the
+    classical ∂λ/∂r_p = (b_pᵀφ)²). Exact where the tables are differentiable (between rows).
+    """
+    from mountopt.model.system import element_deflection_map
+
+    rates = rates or {}
+    f = modes.frequencies_hz
+    phi = modes.shapes
+    per = {}
+    denominator = 8 * math.pi**2 * f
+    for e in system.elements:
+        b_phi = element_deflection_map(system, e) @ phi  # (3, n_modes)
+        r = np.asarray(rates.get(e.name, e.rates), dtype=float)
+        if e.dynamic is None:
+            s, ds = np.ones((len(f), 3)), np.zeros((len(f), 3))
+        else:
+            s = np.array([e.dynamic.real_factor(fj) for fj in f])
+            ds = np.array([e.dynamic.real_slope(fj) for fj in f])
+        per[e.name] = (b_phi.T ** 2, s, ds, r)
+        denominator = denominator - np.sum(b_phi.T ** 2 * ds * r, axis=1)
+    return {name: s * bb / denominator[:, None] for name, (bb, s, ds, r) in per.items()}
+
+
 def _nominal_partners(modes: Modes, nominal: Modes, mass) -> np.ndarray:
     """For each self-consistent mode, the nominal mode of the same shape: a one-to-one
     assignment maximising the total mass-weighted MAC (modes that cross keep their partner,

@@ -74,6 +74,10 @@ class DynamicRates:
         """(3,) factor on k of Re K*(f) on the law's axes, 1 elsewhere."""
         return np.where(self.mask, np.real(self.law.factor(f_hz)), 1.0)
 
+    def real_slope(self, f_hz: float) -> np.ndarray:
+        """(3,) d(real_factor)/df (1/Hz): the law's slope on its axes, 0 elsewhere."""
+        return np.where(self.mask, self.law.real_slope(f_hz), 0.0)
+
     def complex_factor(self, f_hz, base_loss: float) -> np.ndarray:
         """(..., 3) factor on k of K*(f) at each f: the law's on its axes, 1 + i·base_loss
         (the element's own loss factor) elsewhere."""

@@ -48,6 +48,16 @@ class TableLaw:
         s = np.interp(f, self.f_hz, self.scale)
         return s * (1 + 1j * np.interp(f, self.f_hz, self.loss_factor))
 
+    def real_slope(self, f_hz: float) -> float:
+        """d Re K*(f)/k / df (1/Hz): the slope of the row segment holding f (0 beyond the
+        ends; at a row, the segment above it, as np.interp's right-continuous pieces)."""
+        f = float(f_hz)
+        fs, ss = self.f_hz, self.scale
+        for a, b, sa, sb in zip(fs[:-1], fs[1:], ss[:-1], ss[1:], strict=True):
+            if a <= f < b:
+                return (sb - sa) / (b - a)
+        return 0.0
+
 
 @dataclass(frozen=True)
 class FractionalZener:
@@ -59,6 +69,15 @@ class FractionalZener:
     def factor(self, f_hz) -> np.ndarray:
         x = (1j * np.asarray(f_hz, dtype=float) / self.f_relax_hz) ** self.alpha
         return (self.static_scale + self.high_scale * x) / (1 + x)
+
+    def real_slope(self, f_hz: float) -> float:
+        """d Re K*(f)/k / df (1/Hz): dK/dx = (s∞ − s₀)/(1 + x)², dx/df = αx/f."""
+        f = float(f_hz)
+        if f <= 0.0:
+            return 0.0
+        x = (1j * f / self.f_relax_hz) ** self.alpha
+        return float(np.real((self.high_scale - self.static_scale) / (1 + x) ** 2
+                             * self.alpha * x / f))
 
 
 @dataclass(frozen=True)
@@ -75,3 +94,11 @@ class Hydromount:
         track = self.compliance_ratio / (1 - om**2 + 2j * self.track_damping_ratio * om)
         return (self.rubber_scale * (1 + 1j * self.rubber_loss_factor)
                 + self.fluid_scale * (1 - track))
+
+    def real_slope(self, f_hz: float) -> float:
+        """d Re K*(f)/k / df (1/Hz): −s_f·d(track)/dΩ / f_t, d(track)/dΩ = −β·D'/D²,
+        D = 1 − Ω² + 2iζΩ, D' = −2Ω + 2iζ."""
+        om = float(f_hz) / self.track_hz
+        den = 1 - om**2 + 2j * self.track_damping_ratio * om
+        d_track = -self.compliance_ratio * (-2 * om + 2j * self.track_damping_ratio) / den**2
+        return float(np.real(-self.fluid_scale * d_track / self.track_hz))

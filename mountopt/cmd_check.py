@@ -98,6 +98,14 @@ def print_text(dp, payload, out) -> None:
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")
     print()
     print_screen(dp, payload["screen"])
+    from mountopt.optim.convex import NOT_RUN
+
+    if rel["model"] == NOT_RUN:  # a problem it does not bound (dynamic rates)
+        print(f"convex relaxation: {NOT_RUN}; {rel['notes'][0]}")
+        for n in payload["notes"]:
+            print(f"  note: {n}")
+        print(f"wrote {out}/check.json")
+        return
     print(f"convex relaxation ({rel['model']}; {rel['stats']['name']}): {rel['verdict']}")
     if rel["feasible"] is True:
         print("  the covered statements can be met within the rate bounds (a necessary "

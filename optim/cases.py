@@ -24,6 +24,7 @@ import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.model.modal import Modes
 from mountopt.optim.constraints import (
     Band,
@@ -213,8 +214,8 @@ def weyl_screen(dp: DesignProblem, case: SideCase, f_ref: float, lo: np.ndarray,
     bounded pairs are distinct eigenpairs, so THEOREM applies to them. A reason here is a
     proof about that case of the formulation, not about the declared problem (see
     screen_box)."""
-    if dp.geometry or not case.mu_bounds:
-        return None
+    if dp.geometry or not case.mu_bounds or has_dynamic(dp.system):
+        return None  # dynamic rates: the pairs are not eigenpairs of one K (no theorem)
     intervals = [(f_ref * np.sqrt(a), f_ref * np.sqrt(b)) for a, b in case.mu_bounds.values()]
     return weyl_reason(intervals, *corner_frequencies(dp, lo, hi, cache))
 
@@ -276,6 +277,10 @@ def screen_box(dp: DesignProblem, constraints: list[Constraint], lower=None,
     if dp.geometry:
         return Screen(False, reason="mount positions or angles are design variables: the "
                                     "eigenvalues are not monotone in them")
+    if has_dynamic(dp.system):
+        return Screen(False, reason="dynamic (frequency-dependent) rates: the modes are roots "
+                                    "of det(K(f) − (2πf)²M) = 0, not eigenvalues of one K, so "
+                                    "the eigenvalue bounds prove nothing about them")
     from mountopt.optim.verify import BOUND_RTOL
 
     tol = dp.spec.solver.verify_tol

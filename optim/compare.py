@@ -195,6 +195,9 @@ def run_convex_bound(dp, relaxation) -> dict | None:
 
 def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, seed: int = 0,
             progress=None) -> dict:
+    from mountopt.optim.design import refuse_dynamic_command
+
+    refuse_dynamic_command(dp.problem, "compare")  # its kernels keep constant rates
     relaxation = None
     try:
         from mountopt.optim.convex import relax

@@ -289,6 +289,8 @@ def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
     solver = solver.upper()
     if solver not in SOLVERS:
         raise ValueError(f"solver {solver!r}: expected one of {SOLVERS}")
+    if any(e.dynamic is not None for e in dp.system.elements):
+        return not_bounding(dp, solver, NO_CERTIFICATE_DYNAMIC)
     constraints = declared_constraints(dp) if constraints is None else constraints
     exact = _relax(dp, solver, constraints)
     if exact.feasible is not False:
@@ -301,6 +303,28 @@ def relax(dp: DesignProblem, *, solver: str = "CLARABEL",
         *widened.notes, f"the exact statements are infeasible, but not with the verification "
         f"tolerance ({tol:g}) that check accepts designs by: no certificate is claimed, and "
         "this relaxation is of the widened statements"])
+
+
+NO_CERTIFICATE_DYNAMIC = (
+    "no certificate: the relaxation does not bound a problem with frequency-dependent rates "
+    "(its statements are on the eigenvalues of one K(k); a mode here is a root of "
+    "det(K(f) − (2πf)²M) = 0 with K(f) the rates at that mode's own frequency)")
+NOT_RUN = "not run"
+
+
+def not_bounding(dp: DesignProblem, solver: str, reason: str) -> Relaxation:
+    """The relaxation of a problem it does not bound: not solved, nothing certified (feasible
+    None, not rigorous), the declared box as its bounds, the reason in its notes."""
+    return Relaxation(
+        status=Status.NO_DESIGN, feasible=None, certified_infeasible=False, certificate=None,
+        lower=dp.lower.copy(), upper=dp.upper.copy(),
+        bounds={nm: (units.to_n_per_mm(float(a)), units.to_n_per_mm(float(b)))
+                for nm, a, b in zip(dp.names, dp.lower, dp.upper, strict=True)},
+        max_margin_design=None, margin=None, covers=[], does_not_cover=[reason],
+        model=NOT_RUN, coupled_frequencies_hz=None,
+        stats=SolverStats(name=solver, return_status=NOT_RUN), cases=[], rigorous=False,
+        declared_lower=dp.lower, declared_upper=dp.upper, names=dp.names,
+        bounds_source=f"declared ({NOT_RUN})", notes=[reason])
 
 
 def _relax(dp: DesignProblem, solver: str, constraints: list[Constraint]) -> Relaxation:

@@ -172,16 +172,29 @@ def rate_box(dp: DesignProblem, lower=None, upper=None) -> tuple[np.ndarray, np.
 # ------------------------------------------------------------------------------ building
 
 
-def _refuse_dynamic_rates(problem: Problem) -> None:
-    """The optimisers' models (CasADi, the batched modal and response kernels, the convex
-    relaxation, the robust corners) assume constant rates and linear load cases: a problem
-    with dynamic rates or snubbers is refused rather than optimised, checked or certified on
-    the wrong model."""
-    from mountopt.model.dynamic_rates import refuse_dynamic
+def _refuse_snubbers(problem: Problem) -> None:
+    """The optimisers' load-case models (IPOPT's K_s u = F, the batched static kernels, the
+    relaxation) are linear: a problem with snubber curves (load cases solved by Newton on
+    the static equilibrium, model.snubbers) is refused rather than optimised or checked on
+    the linear model. Dynamic (frequency-dependent) rates are optimised (docs/dynamic.md)."""
     from mountopt.model.snubbers import refuse_snubbers
 
-    refuse_dynamic(problem, "the optimiser (solve, check, robust, sweep, pareto, compare)")
-    refuse_snubbers(problem, "the optimiser (solve, check, robust, sweep, pareto, compare)")
+    refuse_snubbers(problem, "the optimiser (solve, check, robust, sweep, pareto, compare; "
+                             "solving its load cases through the snubbers' Newton "
+                             "equilibria is not implemented)")
+
+
+DYNAMIC_COMMANDS = ("solve", "check", "robust")  # optimise / judge with self-consistent modes
+
+
+def refuse_dynamic_command(problem: Problem, command: str) -> None:
+    """ProblemError (exit 2, HTTP 4xx) for a command whose model keeps constant rates (the
+    batched sweep and Pareto kernels, the solver comparison), on a problem with dynamic
+    rates; solve, check and robust take them (DYNAMIC_COMMANDS)."""
+    from mountopt.model.dynamic_rates import refuse_dynamic
+
+    if command not in DYNAMIC_COMMANDS:
+        refuse_dynamic(problem, f"`{command}` (solve, check and robust take them)")
 
 
 def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:
@@ -194,7 +207,7 @@ def design_problem(problem: Problem, validate_only: bool = False) -> DesignProbl
                             "constraints, objective), which this command needs")
     system = problem.system
     if not validate_only:
-        _refuse_dynamic_rates(problem)
+        _refuse_snubbers(problem)
     elements = {e.name: i for i, e in enumerate(system.elements)}
     n_rates = 3 * len(system.elements)
     own = np.array([r for e in system.elements for r in e.rates], dtype=float)
@@ -447,5 +460,7 @@ def mode_label(text: str, body: str) -> str:
 
 
 def start_modes(dp: DesignProblem) -> tuple[System, Modes]:
+    from mountopt.model.dynamic_modes import system_modes
+
     system = dp.system_at(dp.start)
-    return system, solve_modes(system)
+    return system, system_modes(system)  # self-consistent with dynamic rates

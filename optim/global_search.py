@@ -82,6 +82,9 @@ def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
     """Why the smooth model cannot represent this problem (None: it can)."""
     if dp.geometry:
         return "mount positions or angles are design variables"
+    if any(e.dynamic is not None for e in dp.system.elements):
+        return ("dynamic (frequency-dependent) rates: its smooth model has one K for all "
+                "modes; IPOPT's per-mode form and the multistart search instead")
     if dp.problem.inputs.damping.modal_ratio:
         return "a modal damping ratio is declared"
     other = sorted({type(c).__name__ for c in constraints if not isinstance(c, SUPPORTED)})

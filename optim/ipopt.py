@@ -138,6 +138,9 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         self.terms = dict(dp.spec.weights)
         self.system = dp.system
         self.n = self.system.n
+        from mountopt.model.dynamic_rates import has_dynamic
+
+        self.dynamic = has_dynamic(self.system)  # per-mode K(f_j) (optim.dynamic_nlp)
         self._start_system, self._start_modes = start_modes(dp)
         self._scales()
         self.tracked = identify(self._start_system, self._start_modes, dp.body)
@@ -276,7 +279,8 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             "expand": self.eigen_form == "subset",
         }
         nlp = {"x": X, "f": objective, "g": G}
-        if self._bilinear and self.eigen_form != "square" and not dp.geometry and zeta == 0:
+        if self._bilinear and self.eigen_form != "square" and not dp.geometry and zeta == 0 \
+                and not self.dynamic:  # K(f_j), K*(ω) are not the affine matrices it takes
             try:
                 derivatives = self._bilinear_derivatives(X, objective, G)
                 nlp = derivatives.pop("nlp")  # g with the same affine matrices, on SX
@@ -342,6 +346,13 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         choice = self.dp.spec.solver.eigen_form
         if not eig:
             return "none"
+        if self.dynamic:
+            if harmonic and zeta > 0:
+                raise self.dp.problem.error(
+                    "damping.modal_ratio", zeta,
+                    "0 with dynamic (frequency-dependent) rates: modal damping needs the whole "
+                    "M-orthogonal basis of one K, which self-consistent modes are not")
+            return "subset"  # per mode on K(f_j): the square form has one K for all pairs
         if choice != "auto":
             return choice
         if (harmonic and zeta > 0) or self.n <= SQUARE_MAX_DOF:
@@ -364,8 +375,13 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         phi = self._var("phi", n * m, -np.inf, np.inf)
         mu = self._var("mu", m, 0.0, np.inf)
         P = ca.reshape(phi, n, m)
-        self._con("eig_r", ca.vec(Ks @ P - self.Ms @ P @ ca.diag(mu)), 0.0, 0.0)
-        self._bilinear.append({"kind": "eig", "rows": "eig_r", "K": Ks})
+        if self.dynamic:  # each pair on K(f_j) at its own frequency (optim.dynamic_nlp)
+            self._con("eig_r", ca.vertcat(*[
+                self._dynamic_Ks(self.f_ref * ca.sqrt(mu[i])) @ P[:, i]
+                - self.Ms @ P[:, i] * mu[i] for i in range(m)]), 0.0, 0.0)
+        else:
+            self._con("eig_r", ca.vec(Ks @ P - self.Ms @ P @ ca.diag(mu)), 0.0, 0.0)
+            self._bilinear.append({"kind": "eig", "rows": "eig_r", "K": Ks})
         gram = P.T @ self.Ms @ P
         self._con("eig_n", ca.diag(gram), 1.0, 1.0)
         if m > 1:
@@ -378,6 +394,30 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         mu_full = ca.vertcat(*[mu[cols.index(j)] if j in cols else _zeros(1, 1)
                                for j in range(n)])
         return {"Phi": Phi, "mu": mu_full}
+
+    def _dynamic_Ks(self, f):
+        """Scaled K(f) = Re K*(f) at a CasADi frequency f (Hz): each element's rates times
+        its law's Re K*(f)/k (optim.dynamic_nlp)."""
+        from mountopt.optim.dynamic_nlp import element_real_factor
+
+        rates = {e.name: self.rates_expr[e.name] * element_real_factor(e, f)
+                 for e in self.system.elements}
+        K = assemble(self.system, rates, ops=casadi_ops(), **self.geometry_expr)
+        return self._structural(self.D @ K @ self.D / self.w_ref2)
+
+    def _dynamic_matrices(self, omega: float, Cs):
+        """(Ks, Hs, Cs) of the response at a known ω with K*(ω) per element: the rates times
+        Re and Im of each element's K*(f)/k (1 + iη for a constant element)."""
+        from mountopt.optim.dynamic_nlp import element_complex_factor
+
+        ops, f = casadi_ops(), omega / (2 * math.pi)
+        fac = {e.name: element_complex_factor(e, f) for e in self.system.elements}
+        re = {e.name: self.rates_expr[e.name] * fac[e.name].real for e in self.system.elements}
+        im = {e.name: self.rates_expr[e.name] * fac[e.name].imag for e in self.system.elements}
+        K = assemble(self.system, re, ops=ops, **self.geometry_expr)
+        H = assemble(self.system, im, ops=ops, **self.geometry_expr)
+        return (self._structural(self.D @ K @ self.D / self.w_ref2),
+                self.D @ H @ self.D / self.w_ref2, Cs)
 
     def _mu_index(self, j: int) -> int:
         """Position in the variable vector of the eigenvalue of start mode j."""
@@ -460,6 +500,8 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             name = f"{tag}_{j}"
             self._harmonic_sources[name] = (problem, rpm, j)
             omega = units.rpm_to_rad_s(rpm, order)
+            if self.dynamic:  # K*(ω) at this order's frequency
+                Ks, Hs, Cs = self._dynamic_matrices(omega, matrices[2])
             Om = omega / math.sqrt(self.w_ref2)
             DF = self.D @ F / self.w_ref2
             scale = float(np.linalg.norm(DF)) or 1.0
@@ -469,9 +511,10 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             B = Hs + Om * Cs
             self._con(f"{name}_re", A @ yr - B @ yi - DF.real / scale, 0.0, 0.0)
             self._con(f"{name}_im", B @ yr + A @ yi - DF.imag / scale, 0.0, 0.0)
-            self._bilinear.append({"kind": "harmonic", "rows": f"{name}_re",
-                                   "y": name, "K": Ks, "H": Hs, "Om": Om, "C": Cs,
-                                   "b": np.concatenate([DF.real, DF.imag]) / scale})
+            if not self.dynamic:
+                self._bilinear.append({"kind": "harmonic", "rows": f"{name}_re",
+                                       "y": name, "K": Ks, "H": Hs, "Om": Om, "C": Cs,
+                                       "b": np.concatenate([DF.real, DF.imag]) / scale})
             xr, xi = scale * (self.D @ yr), scale * (self.D @ yi)
             orders.append({"order": order, "omega": omega, "xr": xr, "xi": xi})
         return orders
@@ -486,11 +529,12 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
         return used
 
     def _static_block(self, rates, geometry, ops):
-        from mountopt.model.loads import load_vectors, static_ratios
+        from mountopt.model.loads import load_vectors, static_axis_ratios, static_ratios
 
         n, dp = self.n, self.dp
         problem = dp.problem
-        ratio = static_ratios(problem)
+        # per axis with dynamic rates (a table's 0 Hz scale, model.loads.static_axis_ratios)
+        ratio = static_axis_ratios(problem) if self.dynamic else static_ratios(problem)
         Kst = assemble(self.system, {name: ratio[name] * rates[name] for name in rates},
                        ops=ops, **geometry)
         Kst_s = self.D @ Kst @ self.D / self.w_ref2
@@ -614,12 +658,18 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             e = self.system.element(name)
             dmap = element_deflection_map(self.system, e, self.points.get(e.name),
                                           self.angles.get(e.name), ops)
-            k = self.rates_expr[e.name]
+            k0 = self.rates_expr[e.name]
             c = np.asarray(e.damping)
             total = 0
             for o in sym["orders"]:
                 dr, di = dmap @ o["xr"], dmap @ o["xi"]
-                loss = e.loss_factor * k + o["omega"] * c
+                if self.dynamic:  # K*(ω) = k·(Re + i·Im) of the law at this order
+                    from mountopt.optim.dynamic_nlp import element_complex_factor
+
+                    fac = element_complex_factor(e, o["omega"] / (2 * math.pi))
+                    k, loss = k0 * fac.real, k0 * fac.imag + o["omega"] * c
+                else:
+                    k, loss = k0, e.loss_factor * k0 + o["omega"] * c
                 fr = k * dr - loss * di
                 fi = k * di + loss * dr
                 total = total + self.ca.sumsqr(fr) + self.ca.sumsqr(fi)
@@ -748,9 +798,9 @@ class IpoptFormulation(ClosedFormDerivatives, PhaseOneFit):
             elif name in {gv.name for gv in dp.geometry}:
                 parts.append(np.zeros(3))
             elif name == "phi":
-                from mountopt.model.modal import solve_modes
+                from mountopt.model.dynamic_modes import system_modes
 
-                modes = solve_modes(system)
+                modes = system_modes(system)  # self-consistent with dynamic rates
                 self._x0_modes = modes
                 perm = [self._column_order(system, modes)[j] for j in self.pair_columns]
                 self._x0_perm = perm

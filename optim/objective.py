@@ -108,10 +108,10 @@ def objective_terms(dp, k, geometry=None, *, precomputed=None, modes=None) -> di
         base = dp.baseline
         out["rate_deviation"] = float(np.mean(((np.asarray(k) - base) / base) ** 2))
     if "decoupling" in terms:
-        from mountopt.model.modal import solve_modes
+        from mountopt.model.dynamic_modes import system_modes
         from mountopt.optim.design import identify
 
-        modes = solve_modes(system) if modes is None else modes
+        modes = system_modes(system) if modes is None else modes
         ident = identify(system, modes, dp.body)
         vals = [1 - modes.kef[system.dof_index(lab), j] / 100 for lab, j in ident.items()]
         out["decoupling"] = float(np.mean(vals)) if vals else 0.0

@@ -89,7 +89,9 @@ class PhaseOneFit:
         dp = self.dp
         lo_k, hi_k = rate_box(dp, lower, upper)
         cols = sorted(case.mu_bounds)
-        if not cols or dp.geometry:
+        if not cols or dp.geometry or self.dynamic:
+            # with dynamic rates the eigenvalues of the nominal K are not the modes' (no
+            # verdict from them): IPOPT's own restoration brings the start onto the side
             return PhaseOne(k0)
         bounds = np.array([case.mu_bounds[j] for j in cols])
         B, T = dp.basis, dp.rate_map

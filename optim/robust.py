@@ -33,7 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.modal import solve_modes
+from mountopt.model.dynamic_modes import self_consistent_modes
+from mountopt.model.dynamic_modes import system_modes as solve_modes  # self-consistent if dynamic
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.optim.constraints import (
     Band,
     Compliance,
@@ -177,9 +179,12 @@ def system_with_rates(dp: DesignProblem, r: np.ndarray, geometry=None):
 
 
 def sorted_frequencies(system) -> np.ndarray:
+    """The sorted (self-consistent, with dynamic rates) frequencies of a system, Hz."""
     import scipy.linalg
     from mountopt.model.system import rate_basis
 
+    if has_dynamic(system):
+        return np.sort(self_consistent_modes(system).modes.frequencies_hz)
     B = rate_basis(system)[0]
     r = np.array([x for e in system.elements for x in e.rates], dtype=float)
     lam = scipy.linalg.eigvalsh((B * r) @ B.T, system.mass_matrix())

@@ -2,10 +2,11 @@
 `mountopt.solve` share.
 
 The convex relaxation runs first (unless switched off, or the solver options use neither of
-its outputs). A certified-infeasible relaxation ends the solve: IPOPT is not run. On a problem
-where the relaxation is rigorous its tightest bounds become IPOPT's box (`relaxed_bounds`),
-and its max-margin design may be the start (`convex_start`). Then every side case is solved
-and verified (`optim.case_driver.solve`).
+its outputs, or the rates are frequency-dependent: it does not bound that problem, so it is
+not run and nothing is certified). A certified-infeasible relaxation ends the solve: IPOPT is
+not run. On a problem where the relaxation is rigorous its tightest bounds become IPOPT's box
+(`relaxed_bounds`), and its max-margin design may be the start (`convex_start`). Then every
+side case is solved and verified (`optim.case_driver.solve`).
 """
 
 from __future__ import annotations
@@ -46,14 +47,21 @@ def solve_declared(dp: DesignProblem, *, use_relaxation: bool = True,
                    progress: Callable | None = None, starts: int | None = None) -> Solution:
     """Solve the declared problem the way `mountopt solve` does (see the module docstring).
     starts: starts per side case (default optim.multistart.DEFAULT_STARTS)."""
+    from mountopt.model.dynamic_rates import has_dynamic
     from mountopt.optim.case_driver import solve
     from mountopt.optim.multistart import DEFAULT_STARTS
 
-    relaxation = relaxation_for(dp, use_relaxation)
+    dynamic = has_dynamic(dp.system)
+    relaxation = None if dynamic else relaxation_for(dp, use_relaxation)
     if relaxation is not None and relaxation.certified_infeasible:
         return Solution(None, relaxation)
     lower = upper = start = None
     notes = []
+    if dynamic:
+        from mountopt.optim.convex import NO_CERTIFICATE_DYNAMIC
+
+        notes.append(NO_CERTIFICATE_DYNAMIC + "; the relaxation was not run and IPOPT keeps "
+                     "the declared box")
     if relaxation is not None and dp.spec.solver.relaxed_bounds and relaxation.feasible:
         if relaxation.rigorous:
             lower, upper = relaxation.lower, relaxation.upper

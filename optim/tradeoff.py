@@ -72,7 +72,9 @@ def nvh_term(dp: DesignProblem) -> str:
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
     from mountopt.model.batch import BatchModal
     from mountopt.model.modal import Modes
+    from mountopt.optim.design import refuse_dynamic_command
 
+    refuse_dynamic_command(dp.problem, "sweep")  # its kernels keep constant rates
     scales = np.asarray(scales, dtype=float)
     mask = selected_mask(dp, selection)
     designs = np.array([np.where(mask, dp.baseline * s, dp.baseline) for s in scales])
@@ -195,6 +197,9 @@ def transitions(rows) -> list[dict]:
 def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     """ε-constraint front NVH vs max static mount deflection, every point verified."""
     from mountopt.optim import case_driver, ipopt
+    from mountopt.optim.design import refuse_dynamic_command
+
+    refuse_dynamic_command(dp.problem, "pareto")  # its kernels keep constant rates
 
     if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
         raise dp.problem.error("load_cases", "(missing)",

@@ -1,6 +1,7 @@
 """Independent verification of a design with the plain numpy model.
 
-Whatever a solver returns is re-evaluated here from scratch: modal analysis (scipy eigh),
+Whatever a solver returns is re-evaluated here from scratch: modal analysis (scipy eigh; with
+dynamic rates the self-consistent modes of model.dynamic_modes, Brent per mode),
 mode identity by KEF, decoupling, static deflections (K u = F) and the DSR response. Each
 declared constraint becomes a Check with value, limit and margin (margin ≥ 0 means met).
 """
@@ -13,7 +14,7 @@ from functools import cached_property
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.modal import Modes, solve_modes
+from mountopt.model.modal import Modes
 from mountopt.optim.constraints import (
     Check,
     Constraint,
@@ -100,7 +101,10 @@ def verify(dp: DesignProblem, k, geometry=None, *, tol: float | None = None,
     constraints = declared_constraints(dp) if constraints is None else constraints
     problem = design_problem_at(dp, k, geometry)
     system = problem.system
-    modes = solve_modes(system) if modes is None else modes  # e.g. from the batched evaluation
+    if modes is None:  # else e.g. from the batched evaluation
+        from mountopt.model.dynamic_modes import system_modes
+
+        modes = system_modes(system)  # self-consistent with dynamic rates
     state = DesignState(problem, modes, identify(system, modes, dp.body), tol, precomputed)
     checks = [check for c in constraints for check in c.evaluate(state)]
     ident, dsr = state.identity, state.dsr_if_computed

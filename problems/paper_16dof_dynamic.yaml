@@ -13,9 +13,11 @@
 #   fluid 0.5 × 80 N/mm, inertia track tuned to 10 Hz (damping ratio 0.3); its u and v keep
 #   the paper case's constant rates. Its static w rate is the model at 0 Hz, (0.6 + 0.5 ×
 #   0.1) × 80 = 52 N/mm (the paper case: 0.7 × 80 = 56).
-# - No design section: the optimiser does not yet take dynamic rates (solve, check and robust
-#   refuse them); `mountopt modes` and `mountopt respond` use them (README, "Frequency-dependent
-#   mount rates", states the difference from the constant-rate answer).
+# - Design: the paper case's (paper_16dof.yaml): the 18 mount rates (at scale 1) in
+#   [20, 480] N/mm, every engine mode at least √2 × the idle frequency (isolation), DSR at idle
+#   minimised. `solve`, `check` and `robust` judge the modes at their own frequencies
+#   (self-consistent) and the idle response with K*(14.17 Hz); README, "Frequency-dependent
+#   mount rates", states the difference from the constant-rate answer.
 name: paper_16dof_dynamic
 description: >-
   The paper's 3-cylinder small car, 16 DOF (engine 6, chassis 6, wheels 4 × z), six engine
@@ -280,3 +282,26 @@ load_cases:
     - {element: engine_mount_lower, axis: v, limit_mm: 12, load_cases: *not_torque}
     - {element: engine_mount_lower, axis: w, limit_mm: 10, load_cases: *one_g}
     - {element: engine_mount_lower, axis: w, limit_mm: 20, load_cases: [bump_2.5g]}
+design:
+  variables:
+    - {element: engine_mount_RH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: engine_mount_RH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: engine_mount_RH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: trans_mount_LH, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: trans_mount_LH, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: trans_mount_LH, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: gearbox_mount, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: gearbox_mount, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: gearbox_mount, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_front, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_front, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_front, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_rear, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_rear, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: torque_rod_rear, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: engine_mount_lower, axis: u, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: engine_mount_lower, axis: v, lower_n_per_mm: 20, upper_n_per_mm: 480}
+    - {element: engine_mount_lower, axis: w, lower_n_per_mm: 20, upper_n_per_mm: 480}
+  constraints:
+    isolation: {ratio: 1.4142135623730951}
+  objective: {dsr_idle: 1.0}
