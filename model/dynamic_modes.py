@@ -78,7 +78,8 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     docstring). Raises ModeIterationError naming the mode when one does not converge."""
     nominal = solve_modes(system, stiffness_matrix(system, rates))
     mass = system.mass_matrix()
-    found = [_solve_one(system, mass, nominal, j, rates) for j in range(len(nominal))]
+    stiffness = _StiffnessAt(system, rates)
+    found = [_solve_one(system, mass, nominal, j, stiffness) for j in range(len(nominal))]
     order = np.argsort([f for f, *_ in found], kind="stable")
     lam = np.array([(2 * np.pi * found[j][0]) ** 2 for j in order])
     cols = [found[j][1] for j in order]
@@ -140,9 +141,31 @@ def _nominal_partners(modes: Modes, nominal: Modes, mass) -> np.ndarray:
     return partner
 
 
-def _eigenfrequency(system, mass, f, r, rates) -> float:
+class _StiffnessAt:
+    """K(f) = B diag(r ∘ s(f)) Bᵀ (B the rate basis, s each axis' Re K*(f)/k): the same
+    matrix as `stiffness_at`, without assembling element by element at every evaluation
+    (the Brent iterations evaluate it some 20 times per mode)."""
+
+    def __init__(self, system: System, rates=None):
+        from mountopt.model.system import rate_basis
+
+        rates = rates or {}
+        self.basis = rate_basis(system)[0]
+        self.r = np.concatenate([np.asarray(rates.get(e.name, e.rates), dtype=float)
+                                 for e in system.elements])
+        self.laws = [(3 * i, e.dynamic) for i, e in enumerate(system.elements)
+                     if e.dynamic is not None]
+
+    def __call__(self, f_hz: float) -> np.ndarray:
+        s = np.ones_like(self.r)
+        for start, dyn in self.laws:
+            s[start:start + 3] = dyn.real_factor(f_hz)
+        return (self.basis * (self.r * s)) @ self.basis.T
+
+
+def _eigenfrequency(system, mass, f, r, stiffness) -> float:
     """f_r(K(f)): the r-th (ascending) eigenfrequency of (K(f), M), Hz."""
-    lam = scipy.linalg.eigh(stiffness_at(system, max(f, 0.0), rates), mass, eigvals_only=True)
+    lam = scipy.linalg.eigh(stiffness(max(f, 0.0)), mass, eigvals_only=True)
     return math.sqrt(max(float(lam[r]), 0.0)) / (2 * math.pi)
 
 
@@ -162,7 +185,7 @@ def _bracket(h, f0: float) -> tuple[float, float] | None:
     return None
 
 
-def _solve_one(system, mass, nominal: Modes, j: int, rates):
+def _solve_one(system, mass, nominal: Modes, j: int, stiffness):
     """(f*, (modes at K(f*), column), evaluations) of the j-th mode: the root of
     h(f) = f_j(K(f)) − f nearest the nominal frequency (Brent's method on a bracket)."""
     f0 = float(nominal.frequencies_hz[j])
@@ -170,7 +193,7 @@ def _solve_one(system, mass, nominal: Modes, j: int, rates):
         return 0.0, (nominal, j), 0
 
     def h(f):
-        return _eigenfrequency(system, mass, f, j, rates) - f
+        return _eigenfrequency(system, mass, f, j, stiffness) - f
 
     ends = _bracket(h, f0)
     if ends is None:
@@ -194,5 +217,5 @@ def _solve_one(system, mass, nominal: Modes, j: int, rates):
                 f"not converge in {MAX_ITERATIONS} iterations of det(K(f) − (2πf)²M) = 0 "
                 f"(last f = {root:.6g} Hz in [{a:.6g}, {b:.6g}] Hz)")
         evaluations = info.function_calls
-    modes = solve_modes(system, stiffness_at(system, root, rates))
+    modes = solve_modes(system, stiffness(root))
     return float(modes.frequencies_hz[j]), (modes, j), evaluations

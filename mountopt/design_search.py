@@ -303,9 +303,9 @@ def design_returned(result) -> bool:
 
 
 def _modes(dp, k):
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes
 
-    return solve_modes(dp.system_at(k))
+    return system_modes(dp.system_at(k))  # self-consistent with dynamic rates
 
 
 # ----------------------------------------------------------------------------- compare

@@ -35,7 +35,9 @@ from functools import cached_property
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.batch import BatchModal
+from mountopt.model.batch import BatchModal, BatchModes
+from mountopt.model.dynamic_modes import frequency_gradient, self_consistent_modes
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.model.modal import solve_modes
 from mountopt.model.system import LOCAL_AXES, rate_basis
 from mountopt.model.tolerances import Tolerances
@@ -133,6 +135,7 @@ class SampleEvaluator:
         self.labels = [lab for lab in system.dof_labels if lab.split(".")[0] == self.body]
         self.label_rows = [system.dof_index(lab) for lab in self.labels]
         self.modal = BatchModal(system, chunk_size=EVAL_ROWS)
+        self.dynamic = has_dynamic(system)
         self._mass_pieces = _mass_pieces(system)
         ex = self.problem.spec.excitation
         self.rpm = () if ex is None else tuple(
@@ -167,8 +170,11 @@ class SampleEvaluator:
     def _evaluate(self, d: Draws) -> SampleBatch:
         varies = bool(np.any(d.mass != 1) or np.any(d.inertia != 1))
         mass = self.mass_matrices(d.mass, d.inertia) if varies else None
-        modes = self.modal.modes_with_mass(d.rates, mass) if varies else \
-            self.modal.modes(d.rates)
+        if self.dynamic:  # each sample's modes at their own frequencies
+            modes = self_consistent_batch(self, d)
+        else:
+            modes = self.modal.modes_with_mass(d.rates, mass) if varies else \
+                self.modal.modes(d.rates)
         state = _State(self, d, modes, mass)
         sat = np.empty((len(d), len(self.constraints)), dtype=bool)
         margin = np.empty((len(d), len(self.constraints)))
@@ -181,6 +187,21 @@ class SampleEvaluator:
         freqs[rows] = state.freq[rows[0], ident[rows]]
         dsr, force = state.idle if self.idle is not None else (None, None)
         return SampleBatch(sat, margin, freqs, dsr, force)
+
+
+def self_consistent_batch(ev: SampleEvaluator, d: Draws) -> BatchModes:
+    """The samples' self-consistent modes (model.dynamic_modes, Brent per mode), stacked as
+    the batched kernel's: with dynamic rates each mode is a root of det(K(f) − (2πf)²M) = 0,
+    which the stacked eigh of one K per sample does not give. One sample at a time (about
+    n Brent solves of ~10-20 eigh each per sample)."""
+    freqs, shapes, kefs = [], [], []
+    for i in range(len(d)):
+        system = sample_problem(ev, d.rates[i], d.mass[i], d.inertia[i]).system
+        m = self_consistent_modes(system).modes
+        freqs.append(m.frequencies_hz)
+        shapes.append(m.shapes)
+        kefs.append(m.kef)
+    return BatchModes(np.array(freqs), np.array(shapes), np.array(kefs))
 
 
 def _mass_pieces(system) -> tuple[np.ndarray, np.ndarray]:
@@ -744,10 +765,16 @@ def worst_corners(ev: SampleEvaluator, tol: Tolerances) -> tuple[list[Corner], s
 def elasticities(ev: SampleEvaluator) -> Elasticities:
     """∂ln f/∂ln k of the body's modes (as identified at the nominal design) to every rate."""
     system = ev.system
-    modes = solve_modes(system)
-    ident = identify(system, modes, ev.body)
     basis, labels = rate_basis(system)
-    values = frequency_elasticities(modes.eigenvalues, modes.shapes, basis, ev.nominal)
+    if ev.dynamic:  # implicit derivatives of the self-consistent frequencies
+        modes = self_consistent_modes(system).modes
+        grad = frequency_gradient(system, modes)  # element → (modes, 3) Hz per N/m
+        df = np.hstack([grad[e.name] for e in system.elements])  # (modes, 3E)
+        values = df * ev.nominal[None, :] / modes.frequencies_hz[:, None]
+    else:
+        modes = solve_modes(system)
+        values = frequency_elasticities(modes.eigenvalues, modes.shapes, basis, ev.nominal)
+    ident = identify(system, modes, ev.body)
     order = [lab for lab in ev.labels if lab in ident]
     return Elasticities(tuple(order), tuple(float(modes.frequencies_hz[ident[lab]])
                                             for lab in order),

@@ -1,5 +1,6 @@
 """Frequency-dependent (tabulated) rates: validation, the constant-rate limit, closed forms of
-an engine on four identical mounts, static rates, and the optimiser's refusal."""
+an engine on four identical mounts, static rates, and the refusal of the commands whose models
+keep constant rates (sweep, pareto, compare, calibrate)."""
 
 import copy
 import math
@@ -254,8 +255,10 @@ def test_modal_method_with_tables_is_refused():
 # --------------------------------------------------------------------- optimiser refusal
 
 
-@pytest.mark.parametrize("command", ["solve", "check", "robust"])
-def test_optimiser_refuses_dynamic_rates(tmp_path, capsys, command):
+@pytest.mark.parametrize("command", ["sweep", "pareto", "compare"])
+def test_constant_rate_commands_refuse_dynamic_rates(tmp_path, capsys, command):
+    # solve, check and robust take dynamic rates (tests/test_dynamic_solve.py); the batched
+    # sweep and Pareto kernels and the solver comparison keep constant rates and refuse them
     import yaml
 
     base = load_problem(PROBLEMS / "paper_16dof_robust.yaml")
@@ -264,7 +267,8 @@ def test_optimiser_refuses_dynamic_rates(tmp_path, capsys, command):
     code = main([command, str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2
-    assert "dynamic (frequency-dependent) rates are not yet supported by the optimiser" in err
+    assert (f"dynamic (frequency-dependent) rates are not yet supported by `{command}` (solve, "
+            "check and robust take them)") in err
     assert f"{path}: elements." in err and ".dynamic" in err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
 
@@ -334,13 +338,14 @@ def test_respond_runs_with_dynamic_rates(tmp_path, capsys):
     assert sum(shares) == pytest.approx(100.0, abs=1e-6)  # Φη = X decomposes exactly
 
 
-def test_service_submission_refuses_optimiser_commands_on_dynamic_rates(tmp_path):
+def test_service_submission_refuses_constant_rate_commands_on_dynamic_rates(tmp_path):
     from mountopt.service import jobspec
 
     text = stiffening_file(tmp_path).read_text()
     problem, _ = jobspec.check_problem(text)  # valid: modes and respond run on it
-    jobspec.check_command(problem, "respond")
-    for command in ("solve", "check", "robust", "calibrate"):
+    for command in ("respond", "solve", "check", "robust"):  # these take dynamic rates
+        jobspec.check_command(problem, command)
+    for command in ("sweep", "pareto", "compare", "calibrate"):
         with pytest.raises(jobspec.RequestError, match="not yet supported by") as exc:
             jobspec.check_command(problem, command)
         assert exc.value.status == 422
