@@ -155,7 +155,8 @@ def print_text(payload, result, folder, written) -> None:
               f"p50 {p50:.2f}, p95 {p95:.2f} mm/s²")
     print()
     el = result.elasticities
-    print("largest elasticities ∂ln f/∂ln k (each mode's sum over all rates is 1/2):")
+    print("largest elasticities ∂ln f/∂ln k (each mode's sum over all rates is 1/2 with "
+          "constant rates, more where mounts stiffen with frequency):")
     for m, f, row in zip(el.modes, el.frequencies_hz, el.values, strict=True):
         top = sorted(zip(el.rates, row, strict=True), key=lambda t: -abs(t[1]))[:3]
         print(f"  {m} ({f:.2f} Hz): " + ", ".join(f"{r} {v:.3f}" for r, v in top))
@@ -259,6 +260,6 @@ def plot_elasticities(path, problem, el, tol) -> None:
                         color="w" if data[i, j] < 0.6 * top else "k")
     fig.colorbar(im, ax=ax, label="∂ln f / ∂ln k")
     ax.set_title(f"{problem.name}: elasticity of the engine modes to the toleranced rates "
-                 "(each row sums to 1/2 over all rates)", fontsize=9)
+                 "(a row sums to 1/2 over all rates with constant rates)", fontsize=9)
     fig.tight_layout()
     report.save_figure(fig, path, 120)

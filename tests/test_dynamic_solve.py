@@ -28,7 +28,7 @@ WINDOWS = [{"mode": "engine.z", "lo_hz": 8.0, "hi_hz": 9.0},
            {"mode": "engine.rx", "lo_hz": 9.5, "hi_hz": 12.0}]
 
 
-def six_dof(table=TABLE, hydromount=False, loss_factor=0.1):
+def six_dof(table=TABLE, hydromount=False, loss_factor=0.1, tolerances=False):
     """Test input: a 150 kg engine on four unlike mounts, rigid base (6 DOF); design: the u
     and w rates of every mount, windows on bounce and roll, the least rate change."""
     def mount(point, rates):
@@ -51,9 +51,11 @@ def six_dof(table=TABLE, hydromount=False, loss_factor=0.1):
         "elements": elements,
         "excitation": {"body": "engine", "idle_rpm": 900,
                        "harmonics": [{"order": 1, "force_n": [0, 0, 300]}]},
+        # ±5 % per mount, one factor per element (2^4 corners), for robust
+        **({"tolerances": {"rates_percent": 5, "correlation": "per_element"}}
+           if tolerances else {}),
         "load_cases": {"body": "engine", "static_ratio": 0.7,
                        "cases": {"weight": {"accel_g": [0, 0, -1]}}},
-        "tolerances": {"rates_percent": 5},
         "design": {
             "variables": [{"element": f"m{i}", "axis": a, "lower_n_per_mm": 30,
                            "upper_n_per_mm": 600} for i in range(1, 5) for a in "uw"],
@@ -85,9 +87,15 @@ def test_frequency_gradient_matches_central_differences():
                 f.append(self_consistent_modes(p.system, {name: r}).modes.frequencies_hz)
             fd = (f[0] - f[1]) / (2 * h)
             assert np.max(np.abs(grad[name][:, a] - fd)) <= 1e-6 * np.max(np.abs(fd))
-    # the frequency dependence matters: the constant-rate ∂f/∂k (b_pᵀφ)²/(8π²f) differs
-    b = [e for e in p.system.elements if e.name == "m1"][0]
-    assert b.dynamic is not None
+    # the frequency dependence matters: without the K_f term of the denominator (the slope of
+    # the tables) the derivative of the lowest mode is off by more than 1 %
+    from mountopt.model.system import element_deflection_map
+
+    e = p.system.element("m1")
+    f0 = modes.frequencies_hz[0]
+    b_phi = element_deflection_map(p.system, e) @ modes.shapes[:, 0]
+    frozen = e.dynamic.real_factor(f0) * b_phi**2 / (8 * math.pi**2 * f0)
+    assert np.max(np.abs(frozen - grad["m1"][0]) / np.abs(grad["m1"][0])) > 0.01
 
 
 def test_frequency_gradient_of_a_pure_bounce_has_its_closed_form():
@@ -193,7 +201,7 @@ def test_flat_table_solve_reproduces_the_constant_rate_solve():
     assert flat.result.objective == pytest.approx(const.result.objective, rel=1e-6)
 
 
-def test_solve_then_check_and_robust_on_a_dynamic_file(tmp_path, capsys):
+def test_check_accepts_the_design_yaml_of_solve_on_a_dynamic_file(tmp_path, capsys):
     path = tmp_path / "six.yaml"
     path.write_text(yaml.safe_dump(six_dof()))
     out = tmp_path / "out"
@@ -217,8 +225,27 @@ def test_solve_then_check_and_robust_on_a_dynamic_file(tmp_path, capsys):
             f"window {w['mode']} "))
         f = sc.frequencies_hz[dof_mode(sc, written.system, w["mode"])]
         assert row["value"] == pytest.approx(f, rel=1e-9)
-    code = main(["robust", str(path), "--design", str(design), "--samples", "40",
-                 "--out", str(out), "--json"])
+
+
+def test_robust_on_a_dynamic_file_uses_self_consistent_modes(tmp_path, capsys):
+    path = tmp_path / "six.yaml"
+    path.write_text(yaml.safe_dump(six_dof(tolerances=True)))
+    code = main(["robust", str(path), "--samples", "40", "--serial", "--no-plots",
+                 "--out", str(tmp_path / "out"), "--json"])
     robust = json.loads(capsys.readouterr().out)
     assert code in (0, 1), robust
     assert robust["samples"] == 40
+    system = from_dict(six_dof()).system
+    sc = self_consistent_modes(system)
+    for label in ("engine.x", "engine.y", "engine.z"):  # below 14.17 Hz: softer than nominal
+        row = next(m for m in robust["modes"] if m["label"] == label)
+        j = dof_mode(sc.modes, system, label)
+        assert row["nominal_hz"] == pytest.approx(sc.modes.frequencies_hz[j], rel=1e-9)
+        assert row["nominal_hz"] < sc.nominal_frequencies_hz[j] - 0.05  # not the nominal K's
+    # the elasticities are the implicit derivatives: ∂ln f/∂ln k = k·(∂f/∂k)/f
+    grad = frequency_gradient(system, sc.modes)
+    el = robust["elasticities"]
+    j = dof_mode(sc.modes, system, "engine.z")
+    value = el["values"][el["modes"].index("engine.z")][el["rates"].index("m1.w")]
+    k = system.element("m1").rates[2]
+    assert value == pytest.approx(k * grad["m1"][j, 2] / sc.modes.frequencies_hz[j], rel=1e-9)
