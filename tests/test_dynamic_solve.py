@@ -3,7 +3,6 @@ of a self-consistent frequency, solve / check / robust on a dynamic problem, eac
 re-evaluated here by model.dynamic_modes, and the flat-table limit of the constant-rate solve.
 """
 
-import copy
 import json
 import math
 
