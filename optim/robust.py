@@ -62,6 +62,12 @@ CORNER_BOUND = (
     "eigenvalue is non-decreasing in every rate (Weyl / Courant-Fischer), so over the tolerance "
     "box the j-th frequency lies between the j-th frequencies at the all-low and all-high "
     "corners")
+CORNER_BOUND_DYNAMIC = (
+    "dynamic rates: each self-consistent frequency has df/dk_p = phi^T K_p phi / (8 pi^2 f - "
+    "phi^T K_f phi) >= 0 where the rates stiffen slower than f^2, so the sorted self-consistent "
+    "frequencies at the all-low and all-high corners bound the box when each mode's "
+    "f_j(K(f)) - f has a single root (a rubber table stiffening slowly); not a theorem for "
+    "every rate law, and the Monte Carlo checks it")
 TREATMENTS = {
     "band": "exact corner bound: the sorted-index frequency of each constrained mode at "
             "k(1-tol) and at k(1+tol) on the side of the band the nominal case needs",
@@ -395,7 +401,8 @@ def solve_robust(dp: DesignProblem, *, starts: int = 1, lower=None, upper=None, 
         tol.to_dict(), tuple({"constraint": c.name, "treatment": TREATMENTS[treatment_of(c)]}
                              for c in declared), rounds, _tightened_rows(declared, limits),
         tuple(checks), _monte_carlo(dp, result, samples, seed) if result is not None and
-        result.verified else None, tuple(messages), time.perf_counter() - t0)
+        result.verified else None, tuple(messages), time.perf_counter() - t0,
+        CORNER_BOUND_DYNAMIC if has_dynamic(dp.system) else CORNER_BOUND)
     return _robust_result(result, report, dp)
 
 

@@ -3,6 +3,7 @@ of a self-consistent frequency, solve / check / robust on a dynamic problem, eac
 re-evaluated here by model.dynamic_modes, and the flat-table limit of the constant-rate solve.
 """
 
+import dataclasses
 import json
 import math
 
@@ -248,3 +249,53 @@ def test_robust_on_a_dynamic_file_uses_self_consistent_modes(tmp_path, capsys):
     value = el["values"][el["modes"].index("engine.z")][el["rates"].index("m1.w")]
     k = system.element("m1").rates[2]
     assert value == pytest.approx(k * grad["m1"][j, 2] / sc.modes.frequencies_hz[j], rel=1e-9)
+
+
+@pytest.mark.slow
+def test_robust_solve_bounds_the_windows_by_self_consistent_corners():
+    # design.robust: true on dynamic rates (~45 s here): the corner checks are the sorted
+    # self-consistent frequencies at k(1 ∓ tol), recomputed here
+    data = six_dof(tolerances=True)
+    data["design"]["robust"] = True
+    dp, solution = solved(data, starts=1)
+    result = solution.result
+    assert result.verified and result.robust is not None
+    assert result.robust.theorem.startswith("dynamic rates")
+    r = np.asarray(dp.rate_vector(result.k), dtype=float).reshape(-1)
+    for check in result.robust.corner_checks:
+        j = int(check.name.split("sorted mode ")[1].rstrip(")")) - 1
+        factor = 0.95 if check.corner == "low" else 1.05
+        system = dp.system_at(result.k).replace_elements([
+            dataclasses.replace(e, rates=tuple(r[3 * i:3 * i + 3] * factor))
+            for i, e in enumerate(dp.system.elements)])
+        f = np.sort(self_consistent_modes(system).modes.frequencies_hz)
+        assert check.value == pytest.approx(f[j], rel=1e-9)
+        assert check.satisfied
+
+
+@pytest.mark.slow
+def test_the_dynamic_worked_example_solves_and_its_design_checks(tmp_path, capsys):
+    # problems/paper_16dof_dynamic.yaml (README; ~2.5 min on 2 loaded cores): optimal and
+    # verified; every engine mode of design.yaml, by its self-consistent frequency computed
+    # here, lies outside the isolation band (f_idle/√2, √2·f_idle) = (10.02, 20.04) Hz
+    # (model.excitation.isolation_band_hz, ratio √2); check --design accepts the design
+    from pathlib import Path
+
+    from mountopt.model.problem import load_problem
+
+    path = Path(__file__).resolve().parents[1] / "problems" / "paper_16dof_dynamic.yaml"
+    assert main(["solve", str(path), "--json", "--out", str(tmp_path)]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["status"] == "optimal" and payload["verified"]
+    design = tmp_path / "paper_16dof_dynamic" / "solve" / "design.yaml"
+    written = load_problem(design)
+    f_idle = written.excitation_hz
+    lo, hi = f_idle / math.sqrt(2), f_idle * math.sqrt(2)
+    sc = self_consistent_modes(written.system).modes
+    engine = [j for j in range(len(sc.frequencies_hz)) if sc.dominant_bodies[j] == "engine"]
+    assert len(engine) == 6
+    tol = 1e-4 * hi  # design.solver.verify_tol on the band edge
+    for j in engine:
+        f = sc.frequencies_hz[j]
+        assert f <= lo + tol or f >= hi - tol, (j, f)
+    assert main(["check", str(path), "--design", str(design), "--out", str(tmp_path / "c")]) == 0
