@@ -8,6 +8,9 @@ Blocks of variables, each added only when a constraint or objective term needs i
 - eigenpairs in the square diagonal form Φᵀ Ks Φ = diag(μ), Φᵀ Ms Φ = I (all n pairs; a subset
   would only give Ritz values), started from the numpy modal analysis, so each pair keeps its
   identity by continuity (methods.md: the only robust form for mode-specific constraints);
+- with dynamic (frequency-dependent) rates, one pair per tracked mode on K at its own
+  frequency, K(f_j) φ_j = (2πf_j)² M φ_j, φ_jᵀMφ_j = 1 (optim.dynamic_nlp says why), and the
+  responses with K*(ω) at each order's frequency;
 - per engine order at idle the real 2n form [[A, −B], [B, A]] [Yr; Yi] = [Gr; Gi] of
   (K + iH − ω²M + iωC) X = F, with C also holding modal damping Ms Φ diag(2ζ√μ) Φᵀ Ms;
 - per load case the static solve K_static u = F as equality constraints (never |K⁻¹|).
