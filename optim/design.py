@@ -184,17 +184,17 @@ def _refuse_snubbers(problem: Problem) -> None:
                              "equilibria is not implemented)")
 
 
-DYNAMIC_COMMANDS = ("solve", "check", "robust")  # optimise / judge with self-consistent modes
+DYNAMIC_COMMANDS = ("solve", "check", "robust", "sweep")  # judged by self-consistent modes
 
 
 def refuse_dynamic_command(problem: Problem, command: str) -> None:
     """ProblemError (exit 2, HTTP 4xx) for a command whose model keeps constant rates (the
-    batched sweep and Pareto kernels, the solver comparison), on a problem with dynamic
-    rates; solve, check and robust take them (DYNAMIC_COMMANDS)."""
+    Pareto continuation, the solver comparison), on a problem with dynamic rates; solve,
+    check, robust and sweep take them (DYNAMIC_COMMANDS)."""
     from mountopt.model.dynamic_rates import refuse_dynamic
 
     if command not in DYNAMIC_COMMANDS:
-        refuse_dynamic(problem, f"`{command}` (solve, check and robust take them)")
+        refuse_dynamic(problem, f"`{command}` (solve, check, robust and sweep take them)")
 
 
 def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:

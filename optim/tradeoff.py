@@ -70,18 +70,15 @@ def nvh_term(dp: DesignProblem) -> str:
 
 
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
-    from mountopt.model.batch import BatchModal
     from mountopt.model.modal import Modes
-    from mountopt.optim.design import refuse_dynamic_command
 
-    refuse_dynamic_command(dp.problem, "sweep")  # its kernels keep constant rates
     scales = np.asarray(scales, dtype=float)
     mask = selected_mask(dp, selection)
     designs = np.array([np.where(mask, dp.baseline * s, dp.baseline) for s in scales])
     t0 = time.perf_counter()
     rates = np.array([np.asarray(dp.rate_vector(k)).reshape(-1) for k in designs])
     system = dp.system
-    batch = BatchModal(system).modes(rates)
+    batch = sweep_modes(dp, designs, rates)
     body_names = tuple(b.name for b in system.bodies)
     refs = objective_refs(dp)
     has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
@@ -139,6 +136,20 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
             "rows": rows, "transitions": transitions(rows),
             "recommended": None if best is None else best["scale"],
             "wall_time_s": time.perf_counter() - t0}
+
+
+def sweep_modes(dp: DesignProblem, designs: np.ndarray, rates: np.ndarray):
+    """BatchModes of the designs: the stacked eigh of one K each, or with dynamic rates each
+    design's self-consistent modes (model.dynamic_modes, one design at a time)."""
+    from mountopt.model.batch import BatchModal, BatchModes
+    from mountopt.model.dynamic_modes import self_consistent_modes
+    from mountopt.model.dynamic_rates import has_dynamic
+
+    if not has_dynamic(dp.system):
+        return BatchModal(dp.system).modes(rates)
+    found = [self_consistent_modes(dp.system_at(k)).modes for k in designs]
+    return BatchModes(np.array([m.frequencies_hz for m in found]),
+                      np.array([m.shapes for m in found]), np.array([m.kef for m in found]))
 
 
 def batched_values(dp: DesignProblem, rates: np.ndarray, modes) -> list:

@@ -251,6 +251,26 @@ def test_robust_on_a_dynamic_file_uses_self_consistent_modes(tmp_path, capsys):
     assert value == pytest.approx(k * grad["m1"][j, 2] / sc.modes.frequencies_hz[j], rel=1e-9)
 
 
+
+def test_sweep_on_dynamic_rates_reports_self_consistent_modes():
+    from mountopt.optim.tradeoff import sweep
+    from mountopt.optim.verify import verify
+
+    dp = design_problem(from_dict(six_dof()))
+    out = sweep(dp, [0.8, 1.0, 1.25])
+    for row, s in zip(out["rows"], (0.8, 1.0, 1.25), strict=True):
+        k = dp.baseline * s
+        system = dp.system_at(k)
+        sc = self_consistent_modes(system).modes  # independent re-evaluation
+        f = sorted(m["frequency_hz"] for m in row["engine_modes"])
+        assert f == pytest.approx(np.sort(sc.frequencies_hz).tolist(), rel=1e-9)
+        assert row["feasible"] == verify(dp, k).satisfied
+    # the scaled designs are not the nominal K's modes
+    nominal = solve_modes(dp.system_at(dp.baseline)).frequencies_hz
+    f1 = sorted(m["frequency_hz"] for m in out["rows"][1]["engine_modes"])
+    assert np.max(np.abs(np.array(f1) - np.sort(nominal))) > 0.1
+
+
 @pytest.mark.slow
 def test_robust_solve_bounds_the_windows_by_self_consistent_corners():
     # design.robust: true on dynamic rates (~45 s here): the corner checks are the sorted
