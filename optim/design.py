@@ -184,17 +184,19 @@ def _refuse_snubbers(problem: Problem) -> None:
                              "equilibria is not implemented)")
 
 
-DYNAMIC_COMMANDS = ("solve", "check", "robust", "sweep")  # judged by self-consistent modes
+# commands whose every design is judged by self-consistent modes
+DYNAMIC_COMMANDS = ("solve", "check", "robust", "sweep", "pareto")
 
 
 def refuse_dynamic_command(problem: Problem, command: str) -> None:
     """ProblemError (exit 2, HTTP 4xx) for a command whose model keeps constant rates (the
-    Pareto continuation, the solver comparison), on a problem with dynamic rates; solve,
-    check, robust and sweep take them (DYNAMIC_COMMANDS)."""
+    solver comparison: its differential evolution and relaxation rows), on a problem with
+    dynamic rates; solve, check, robust, sweep and pareto take them (DYNAMIC_COMMANDS)."""
     from mountopt.model.dynamic_rates import refuse_dynamic
 
     if command not in DYNAMIC_COMMANDS:
-        refuse_dynamic(problem, f"`{command}` (solve, check, robust and sweep take them)")
+        refuse_dynamic(problem, f"`{command}` (solve, check, robust, sweep and pareto take "
+                                        "them)")
 
 
 def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:

@@ -1,6 +1,6 @@
 """Frequency-dependent (tabulated) rates: validation, the constant-rate limit, closed forms of
 an engine on four identical mounts, static rates, and the refusal of the commands whose models
-keep constant rates (pareto, compare, calibrate)."""
+keep constant rates (compare, calibrate)."""
 
 import copy
 import math
@@ -255,10 +255,10 @@ def test_modal_method_with_tables_is_refused():
 # --------------------------------------------------------------------- optimiser refusal
 
 
-@pytest.mark.parametrize("command", ["pareto", "compare"])
+@pytest.mark.parametrize("command", ["compare"])
 def test_constant_rate_commands_refuse_dynamic_rates(tmp_path, capsys, command):
-    # solve, check, robust and sweep take dynamic rates (tests/test_dynamic_solve.py); the
-    # Pareto continuation and the solver comparison keep constant rates and refuse them
+    # solve, check, robust, sweep and pareto take dynamic rates (tests/test_dynamic_solve.py);
+    # the solver comparison keeps constant rates and refuses them
     import yaml
 
     base = load_problem(PROBLEMS / "paper_16dof_robust.yaml")
@@ -268,7 +268,7 @@ def test_constant_rate_commands_refuse_dynamic_rates(tmp_path, capsys, command):
     err = capsys.readouterr().err
     assert code == 2
     assert (f"dynamic (frequency-dependent) rates are not yet supported by `{command}` (solve, "
-            "check, robust and sweep take them)") in err
+            "check, robust, sweep and pareto take them)") in err
     assert f"{path}: elements." in err and ".dynamic" in err
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
 
@@ -343,9 +343,9 @@ def test_service_submission_refuses_constant_rate_commands_on_dynamic_rates(tmp_
 
     text = stiffening_file(tmp_path).read_text()
     problem, _ = jobspec.check_problem(text)  # valid: modes and respond run on it
-    for command in ("respond", "solve", "check", "robust", "sweep"):  # these take them
+    for command in ("respond", "solve", "check", "robust", "sweep", "pareto"):  # take them
         jobspec.check_command(problem, command)
-    for command in ("pareto", "compare", "calibrate"):
+    for command in ("compare", "calibrate"):
         with pytest.raises(jobspec.RequestError, match="not yet supported by") as exc:
             jobspec.check_command(problem, command)
         assert exc.value.status == 422

@@ -271,6 +271,39 @@ def test_sweep_on_dynamic_rates_reports_self_consistent_modes():
     assert np.max(np.abs(np.array(f1) - np.sort(nominal))) > 0.1
 
 
+
+def test_pareto_on_dynamic_rates_gives_verified_points():
+    # every point's design re-evaluated here: windows at its self-consistent frequencies, the
+    # DSR with K*(f_idle) (model.response.dsr_idle), the deflection from the static solve
+    from mountopt.model.loads import element_deflections, static_solve
+    from mountopt.model.response import dsr_idle
+    from mountopt.optim.tradeoff import pareto
+    from mountopt.optim.verify import design_problem_at
+
+    data = six_dof()
+    data["dsr"] = {"body": "engine", "point_mm": [300, 0, 500], "direction": "z"}
+    data["design"]["objective"] = {"dsr_idle": 1.0}
+    data["load_cases"]["limits"] = [{"element": "m1", "axis": "w", "limit_mm": 30,
+                                     "load_cases": ["weight"]}]
+    dp = design_problem(from_dict(data))
+    out = pareto(dp, 3)
+    assert len(out["points"]) == 3
+    tol = dp.spec.solver.verify_tol
+    for p in out["points"]:
+        assert p["verified"]
+        k = np.array([p["variables"][v.name] * 1e3 for v in dp.variables])  # N/mm → N/m
+        problem = design_problem_at(dp, k)
+        sc = self_consistent_modes(problem.system).modes
+        for w in WINDOWS:
+            f = sc.frequencies_hz[dof_mode(sc, problem.system, w["mode"])]
+            assert w["lo_hz"] * (1 - tol) <= f <= w["hi_hz"] * (1 + tol)
+        assert p["nvh"] == pytest.approx(dsr_idle(problem)["dsr_acceleration_mm_s2"], rel=1e-6)
+        u = static_solve(problem)["weight"]
+        d = max(np.max(np.abs(v)) for name, v in element_deflections(problem.system, u).items()
+                if name.startswith("m")) * 1e3
+        assert p["max_deflection_mm"] == pytest.approx(d, rel=1e-6)
+
+
 @pytest.mark.slow
 def test_robust_solve_bounds_the_windows_by_self_consistent_corners():
     # design.robust: true on dynamic rates (~45 s here): the corner checks are the sorted

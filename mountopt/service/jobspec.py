@@ -167,10 +167,10 @@ CONSTANT_RATE_COMMANDS = ("check", "solve", "compare", "sweep", "pareto", "robus
 
 
 def check_command(problem, command: str) -> None:
-    """A command whose model assumes constant rates (all but solve, check, robust and sweep,
-    which use self-consistent modes), on a problem with dynamic tables, or with linear load cases on
-    a problem with snubbers: refused
-    at submission (422) with the command line's message, not failed in a worker."""
+    """A command whose model assumes constant rates (all but solve, check, robust, sweep and
+    pareto, which use self-consistent modes) on a problem with dynamic tables, or whose load
+    cases are linear on a problem with snubbers: refused at submission (422) with the command
+    line's message, not failed in a worker."""
     from mountopt.model.dynamic_rates import refuse_dynamic
     from mountopt.model.problem import ProblemError
     from mountopt.model.snubbers import refuse_snubbers
@@ -179,8 +179,8 @@ def check_command(problem, command: str) -> None:
     if command in CONSTANT_RATE_COMMANDS:
         try:
             if command not in DYNAMIC_COMMANDS:
-                refuse_dynamic(problem, f"`{command}` (solve, check, robust and sweep take "
-                                        "them)")
+                refuse_dynamic(problem, f"`{command}` (solve, check, robust, sweep and "
+                                        "pareto take them)")
             refuse_snubbers(problem, f"`{command}`")
         except ProblemError as exc:
             raise RequestError(str(exc), [_problem_error(exc)]) from None
