@@ -78,7 +78,8 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     docstring). Raises ModeIterationError naming the mode when one does not converge."""
     nominal = solve_modes(system, stiffness_matrix(system, rates))
     mass = system.mass_matrix()
-    found = [_solve_one(system, mass, nominal, j, rates) for j in range(len(nominal))]
+    stiffness = _StiffnessAt(system, rates)
+    found = [_solve_one(system, mass, nominal, j, stiffness) for j in range(len(nominal))]
     order = np.argsort([f for f, *_ in found], kind="stable")
     lam = np.array([(2 * np.pi * found[j][0]) ** 2 for j in order])
     cols = [found[j][1] for j in order]
@@ -94,6 +95,39 @@ def self_consistent_modes(system: System, rates=None) -> SelfConsistentModes:
     return SelfConsistentModes(modes, nominal, f_nom, tuple(found[j][2] for j in order))
 
 
+def frequency_gradient(system: System, modes: Modes, rates=None) -> dict[str, np.ndarray]:
+    """Element → (n_modes, 3) ∂f_j/∂r_{e,a} (Hz per N/m) of the self-consistent frequencies
+    `modes` (of `self_consistent_modes(system, rates).modes`) by implicit differentiation.
+
+    Mode j satisfies g(f, r) = λ_j(K(f, r)) − (2πf)² = 0 with λ_j = φᵀKφ (φ mass-normalised),
+    so ∂g/∂r_p = φᵀK_pφ, ∂g/∂f = φᵀK_fφ − 8π²f and
+
+        df/dr_p = φᵀ K_p φ / (8π² f − φᵀ K_f φ),
+
+    K_p = s_p(f)·b_p b_pᵀ (b_p the element axis' deflection row, s_p = Re K*(f)/k) and
+    K_f = Σ_p r_p s_p'(f)·b_p b_pᵀ. A constant-rate element has s = 1, s' = 0 (the
+    classical ∂λ/∂r_p = (b_pᵀφ)²). Exact where the tables are differentiable (between rows).
+    """
+    from mountopt.model.system import element_deflection_map
+
+    rates = rates or {}
+    f = modes.frequencies_hz
+    phi = modes.shapes
+    per = {}
+    denominator = 8 * math.pi**2 * f
+    for e in system.elements:
+        b_phi = element_deflection_map(system, e) @ phi  # (3, n_modes)
+        r = np.asarray(rates.get(e.name, e.rates), dtype=float)
+        if e.dynamic is None:
+            s, ds = np.ones((len(f), 3)), np.zeros((len(f), 3))
+        else:
+            s = np.array([e.dynamic.real_factor(fj) for fj in f])
+            ds = np.array([e.dynamic.real_slope(fj) for fj in f])
+        per[e.name] = (b_phi.T ** 2, s, ds, r)
+        denominator = denominator - np.sum(b_phi.T ** 2 * ds * r, axis=1)
+    return {name: s * bb / denominator[:, None] for name, (bb, s, ds, r) in per.items()}
+
+
 def _nominal_partners(modes: Modes, nominal: Modes, mass) -> np.ndarray:
     """For each self-consistent mode, the nominal mode of the same shape: a one-to-one
     assignment maximising the total mass-weighted MAC (modes that cross keep their partner,
@@ -107,9 +141,31 @@ def _nominal_partners(modes: Modes, nominal: Modes, mass) -> np.ndarray:
     return partner
 
 
-def _eigenfrequency(system, mass, f, r, rates) -> float:
+class _StiffnessAt:
+    """K(f) = B diag(r ∘ s(f)) Bᵀ (B the rate basis, s each axis' Re K*(f)/k): the same
+    matrix as `stiffness_at`, without assembling element by element at every evaluation
+    (the Brent iterations evaluate it some 20 times per mode)."""
+
+    def __init__(self, system: System, rates=None):
+        from mountopt.model.system import rate_basis
+
+        rates = rates or {}
+        self.basis = rate_basis(system)[0]
+        self.r = np.concatenate([np.asarray(rates.get(e.name, e.rates), dtype=float)
+                                 for e in system.elements])
+        self.laws = [(3 * i, e.dynamic) for i, e in enumerate(system.elements)
+                     if e.dynamic is not None]
+
+    def __call__(self, f_hz: float) -> np.ndarray:
+        s = np.ones_like(self.r)
+        for start, dyn in self.laws:
+            s[start:start + 3] = dyn.real_factor(f_hz)
+        return (self.basis * (self.r * s)) @ self.basis.T
+
+
+def _eigenfrequency(system, mass, f, r, stiffness) -> float:
     """f_r(K(f)): the r-th (ascending) eigenfrequency of (K(f), M), Hz."""
-    lam = scipy.linalg.eigh(stiffness_at(system, max(f, 0.0), rates), mass, eigvals_only=True)
+    lam = scipy.linalg.eigh(stiffness(max(f, 0.0)), mass, eigvals_only=True)
     return math.sqrt(max(float(lam[r]), 0.0)) / (2 * math.pi)
 
 
@@ -129,7 +185,7 @@ def _bracket(h, f0: float) -> tuple[float, float] | None:
     return None
 
 
-def _solve_one(system, mass, nominal: Modes, j: int, rates):
+def _solve_one(system, mass, nominal: Modes, j: int, stiffness):
     """(f*, (modes at K(f*), column), evaluations) of the j-th mode: the root of
     h(f) = f_j(K(f)) − f nearest the nominal frequency (Brent's method on a bracket)."""
     f0 = float(nominal.frequencies_hz[j])
@@ -137,7 +193,7 @@ def _solve_one(system, mass, nominal: Modes, j: int, rates):
         return 0.0, (nominal, j), 0
 
     def h(f):
-        return _eigenfrequency(system, mass, f, j, rates) - f
+        return _eigenfrequency(system, mass, f, j, stiffness) - f
 
     ends = _bracket(h, f0)
     if ends is None:
@@ -161,5 +217,5 @@ def _solve_one(system, mass, nominal: Modes, j: int, rates):
                 f"not converge in {MAX_ITERATIONS} iterations of det(K(f) − (2πf)²M) = 0 "
                 f"(last f = {root:.6g} Hz in [{a:.6g}, {b:.6g}] Hz)")
         evaluations = info.function_calls
-    modes = solve_modes(system, stiffness_at(system, root, rates))
+    modes = solve_modes(system, stiffness(root))
     return float(modes.frequencies_hz[j]), (modes, j), evaluations

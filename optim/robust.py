@@ -33,7 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from mountopt.model import units
-from mountopt.model.modal import solve_modes
+from mountopt.model.dynamic_modes import self_consistent_modes
+from mountopt.model.dynamic_modes import system_modes as solve_modes  # self-consistent if dynamic
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.optim.constraints import (
     Band,
     Compliance,
@@ -60,6 +62,12 @@ CORNER_BOUND = (
     "eigenvalue is non-decreasing in every rate (Weyl / Courant-Fischer), so over the tolerance "
     "box the j-th frequency lies between the j-th frequencies at the all-low and all-high "
     "corners")
+CORNER_BOUND_DYNAMIC = (
+    "dynamic rates: each self-consistent frequency has df/dk_p = phi^T K_p phi / (8 pi^2 f - "
+    "phi^T K_f phi) >= 0 where the rates stiffen slower than f^2, so the sorted self-consistent "
+    "frequencies at the all-low and all-high corners bound the box when each mode's "
+    "f_j(K(f)) - f has a single root (a rubber table stiffening slowly); not a theorem for "
+    "every rate law, and the Monte Carlo checks it")
 TREATMENTS = {
     "band": "exact corner bound: the sorted-index frequency of each constrained mode at "
             "k(1-tol) and at k(1+tol) on the side of the band the nominal case needs",
@@ -177,9 +185,12 @@ def system_with_rates(dp: DesignProblem, r: np.ndarray, geometry=None):
 
 
 def sorted_frequencies(system) -> np.ndarray:
+    """The sorted (self-consistent, with dynamic rates) frequencies of a system, Hz."""
     import scipy.linalg
     from mountopt.model.system import rate_basis
 
+    if has_dynamic(system):
+        return np.sort(self_consistent_modes(system).modes.frequencies_hz)
     B = rate_basis(system)[0]
     r = np.array([x for e in system.elements for x in e.rates], dtype=float)
     lam = scipy.linalg.eigvalsh((B * r) @ B.T, system.mass_matrix())
@@ -390,7 +401,8 @@ def solve_robust(dp: DesignProblem, *, starts: int = 1, lower=None, upper=None, 
         tol.to_dict(), tuple({"constraint": c.name, "treatment": TREATMENTS[treatment_of(c)]}
                              for c in declared), rounds, _tightened_rows(declared, limits),
         tuple(checks), _monte_carlo(dp, result, samples, seed) if result is not None and
-        result.verified else None, tuple(messages), time.perf_counter() - t0)
+        result.verified else None, tuple(messages), time.perf_counter() - t0,
+        CORNER_BOUND_DYNAMIC if has_dynamic(dp.system) else CORNER_BOUND)
     return _robust_result(result, report, dp)
 
 

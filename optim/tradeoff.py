@@ -70,7 +70,6 @@ def nvh_term(dp: DesignProblem) -> str:
 
 
 def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None) -> dict:
-    from mountopt.model.batch import BatchModal
     from mountopt.model.modal import Modes
 
     scales = np.asarray(scales, dtype=float)
@@ -79,7 +78,7 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
     t0 = time.perf_counter()
     rates = np.array([np.asarray(dp.rate_vector(k)).reshape(-1) for k in designs])
     system = dp.system
-    batch = BatchModal(system).modes(rates)
+    batch = sweep_modes(dp, designs, rates)
     body_names = tuple(b.name for b in system.bodies)
     refs = objective_refs(dp)
     has_dsr = dp.problem.spec.dsr is not None and dp.problem.spec.excitation is not None
@@ -139,6 +138,20 @@ def sweep(dp: DesignProblem, scales, selection: str | None = None, progress=None
             "wall_time_s": time.perf_counter() - t0}
 
 
+def sweep_modes(dp: DesignProblem, designs: np.ndarray, rates: np.ndarray):
+    """BatchModes of the designs: the stacked eigh of one K each, or with dynamic rates each
+    design's self-consistent modes (model.dynamic_modes, one design at a time)."""
+    from mountopt.model.batch import BatchModal, BatchModes
+    from mountopt.model.dynamic_modes import self_consistent_modes
+    from mountopt.model.dynamic_rates import has_dynamic
+
+    if not has_dynamic(dp.system):
+        return BatchModal(dp.system).modes(rates)
+    found = [self_consistent_modes(dp.system_at(k)).modes for k in designs]
+    return BatchModes(np.array([m.frequencies_hz for m in found]),
+                      np.array([m.shapes for m in found]), np.array([m.kef for m in found]))
+
+
 def batched_values(dp: DesignProblem, rates: np.ndarray, modes) -> list:
     """Per design (rows of `rates`, N/m, at the declared geometry): the static displacements
     of every load case and the idle DSR and mount forces, by the batched model (stacked
@@ -195,6 +208,9 @@ def transitions(rows) -> list[dict]:
 def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     """ε-constraint front NVH vs max static mount deflection, every point verified."""
     from mountopt.optim import case_driver, ipopt
+    from mountopt.optim.design import refuse_dynamic_command
+
+    refuse_dynamic_command(dp.problem, "pareto")  # its kernels keep constant rates
 
     if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
         raise dp.problem.error("load_cases", "(missing)",
