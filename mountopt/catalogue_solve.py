@@ -25,9 +25,12 @@ def solve_catalogue(problem, progress=None, relaxation: bool = True):
     problem). relaxation=False (--no-relaxation): no convex relaxation at any node."""
     import dataclasses
 
+    from mountopt.model.dynamic_rates import refuse_dynamic
     from mountopt.optim.catalogue_search import search
     from mountopt.optim.design import design_problem
 
+    # its pruning (the eigenvalue screen, the relaxation) is exact for constant rates only
+    refuse_dynamic(problem, "`solve` with design.catalogue (branch-and-bound)")
     if problem.spec.design.robust:
         raise problem.error("design.robust", True, "not with design.catalogue (a catalogue "
                             "problem is solved at the nominal rates of its parts)")

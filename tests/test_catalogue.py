@@ -299,3 +299,17 @@ def test_the_design_written_from_a_csv_stands_alone(tmp_path):
                        text=True, timeout=120, cwd=moved)
     assert p.returncode == 0, p.stderr
     assert all(c["satisfied"] for c in json.loads(p.stdout)["constraints"])
+
+
+def test_a_catalogue_with_dynamic_rates_is_refused(tmp_path):
+    """The branch-and-bound's pruning bounds hold for constant rates: a dynamic table is
+    refused (exit 2) naming the element, not solved on a wrong bound."""
+    data = _tiny_data()
+    data["elements"]["mount_1"]["dynamic"] = {"table": [[0, 0.8, 0.05], [50, 1.2, 0.1]]}
+    path = tmp_path / "dyn.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    p = subprocess.run([sys.executable, "-m", "mountopt", "solve", str(path), "--out",
+                        str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert "elements.mount_1.dynamic" in p.stderr and "design.catalogue" in p.stderr
+    assert "Traceback" not in p.stderr
