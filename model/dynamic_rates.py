@@ -53,7 +53,8 @@ class DynamicRates:
         else:
             m = spec.hydromount
             law = Hydromount(m.rubber_scale, m.rubber_loss_factor, m.fluid_scale,
-                             m.compliance_ratio, m.track_hz, m.track_damping_ratio)
+                             m.compliance_ratio, m.track_hz, m.track_damping_ratio,
+                             m.decoupler_hz, m.decoupler_damping_ratio)
         return cls(law, on)
 
     @property

@@ -192,7 +192,8 @@ class FractionalSpec(Strict):
 
 class HydromountSpec(Strict):
     """Hydromount with an inertia track (model.mount_models): K*(f)/k = s_r(1 + iη_r) +
-    s_f[1 − β / (1 − Ω² + 2iζΩ)], Ω = f / track_hz."""
+    s_f[1 − β / (1 − Ω² + 2iζΩ)], Ω = f / track_hz; with a decoupler path in parallel
+    (decoupler_hz, decoupler_damping_ratio) the track term is β·y/(1 + y), y = 1/z_t + 1/z_d."""
 
     rubber_scale: Positive = Field(description="s_r: the main rubber spring's rate / k")
     rubber_loss_factor: NonNegative = Field(0.0, description="η_r of the main rubber spring")
@@ -202,6 +203,19 @@ class HydromountSpec(Strict):
         description="β = C₂/(C₁ + C₂) of the chamber compliances, 0 < β < 1")
     track_hz: Positive = Field(description="inertia-track resonance f_t (Hz)")
     track_damping_ratio: Positive = Field(description="ζ of the track's fluid resistance")
+    decoupler_hz: Positive | None = Field(
+        None, description="a decoupler: the resonance f_d of its fluid path in parallel with "
+        "the track (linear, the plate inside its cage: small amplitudes); with "
+        "decoupler_damping_ratio")
+    decoupler_damping_ratio: Positive | None = Field(
+        None, description="ζ_d of the decoupler path's resistance (with decoupler_hz)")
+
+    @model_validator(mode="after")
+    def _decoupler_whole(self):
+        if (self.decoupler_hz is None) != (self.decoupler_damping_ratio is None):
+            raise ValueError("decoupler_hz and decoupler_damping_ratio come together (a "
+                             "decoupler needs both; give neither for the track alone)")
+        return self
 
 
 class SnubberSpec(Strict):

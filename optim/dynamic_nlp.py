@@ -47,11 +47,27 @@ def real_factor_expr(law, f):
         s0, s1 = law.static_scale, law.high_scale
         return ((s0 + s1 * a) * (1 + a) + s1 * b * b) / ((1 + a) ** 2 + b * b)
     if isinstance(law, Hydromount):
+        if law.decoupler_hz is not None:
+            return law.rubber_scale + law.fluid_scale * (
+                1 - law.compliance_ratio * _two_paths_real(law, f))
         om = f / law.track_hz
         re = 1 - om**2
         track = law.compliance_ratio * re / (re**2 + (2 * law.track_damping_ratio * om) ** 2)
         return law.rubber_scale + law.fluid_scale * (1 - track)
     raise TypeError(f"no CasADi form of the rate law {type(law).__name__}")
+
+
+def _two_paths_real(law, f):
+    """Re g of model.mount_models.Hydromount._paths in real arithmetic (CasADi has no complex
+    type): g = N/D, N = u_t + u_d, D = N + f·u_t·u_d, u = (−f/f_x + 2iζ_x)/f_x."""
+    def path(f_x, zeta):
+        return -f / f_x**2, 2 * zeta / f_x
+
+    (ar, ai), (br, bi) = path(law.track_hz, law.track_damping_ratio), \
+        path(law.decoupler_hz, law.decoupler_damping_ratio)
+    nr, ni = ar + br, ai + bi
+    dr, di = nr + f * (ar * br - ai * bi), ni + f * (ar * bi + ai * br)
+    return (nr * dr + ni * di) / (dr**2 + di**2)
 
 
 def element_real_factor(element, f):

@@ -85,6 +85,77 @@ def test_hydromount_matches_its_lumped_equations():
     assert 0.7 * law.track_hz < f_peak < 1.5 * law.track_hz and eta > 0.5
 
 
+# the decoupler's fluid path (test input, SI): a light plate's inertance and resistance
+INERT_D, RES_D = 2.0e4, 2.0e6
+
+
+def lumped_with_decoupler(f_hz):
+    """K* with a decoupler path in parallel with the track: unknowns V_t, V_d, p₁, p₂ from
+    C₁p₁ = A_p·x − V_t − V_d, C₂p₂ = V_t + V_d, Z_t·V_t = p₁ − p₂, Z_d·V_d = p₁ − p₂,
+    Z = (iω)²I + iωR, for x = 1; F = k_r(1 + iη_r) + A_p·p₁."""
+    out = []
+    for f in np.atleast_1d(f_hz):
+        s = 2j * math.pi * f
+        a = np.array([[1.0, 1.0, C1, 0.0], [-1.0, -1.0, 0.0, C2],
+                      [INERT * s**2 + RES * s, 0.0, -1.0, 1.0],
+                      [0.0, INERT_D * s**2 + RES_D * s, -1.0, 1.0]])
+        _, _, p1, _ = np.linalg.solve(a, np.array([A_P, 0.0, 0.0, 0.0], dtype=complex))
+        out.append(K_R * (1 + 1j * ETA_R) + A_P * p1)
+    return np.array(out)
+
+
+def decoupler_law(inert_d=INERT_D, res_d=RES_D):
+    track = hydromount_law()
+    wd = math.sqrt((1 / C1 + 1 / C2) / inert_d)
+    return Hydromount(track.rubber_scale, track.rubber_loss_factor, track.fluid_scale,
+                      track.compliance_ratio, track.track_hz, track.track_damping_ratio,
+                      decoupler_hz=wd / (2 * math.pi),
+                      decoupler_damping_ratio=res_d / (2 * inert_d * wd))
+
+
+def test_a_decoupler_matches_its_lumped_equations_and_limits():
+    law, track = decoupler_law(), hydromount_law()
+    f = np.geomspace(0.5, 400.0, 80)
+    assert K_REF * law.factor(f) == pytest.approx(lumped_with_decoupler(f), rel=1e-10)
+    # static and high-frequency limits are the track's (the chambers in series; both paths
+    # blocked by their inertia)
+    assert law.factor(0.0).real == pytest.approx(track.factor(0.0).real, rel=1e-12)
+    assert law.factor(1e7) == pytest.approx(track.factor(1e7), rel=1e-6)
+    # a blocked decoupler (inertance and resistance ×1e12) is the track alone (the leak through
+    # it is of order Z_t/Z_d ≈ 1e-12 · I_t/I_d ≈ 2e-10)
+    blocked = decoupler_law(INERT_D * 1e12, RES_D * 1e12)
+    assert blocked.factor(f) == pytest.approx(track.factor(f), rel=1e-8)
+    # the open plate short-circuits the track: the damping peak near the track falls well
+    # below the track-alone one, and the rate there stays near the static one
+    _, eta_track = loss_peak(track, 1.0, 100.0)
+    _, eta_open = loss_peak(law, 1.0, 0.5 * law.decoupler_hz)
+    assert eta_open < 0.5 * eta_track
+    # the derivative the self-consistent Newton and the implicit gradient use
+    for fi in (0.0, 3.0, track.track_hz, 40.0, law.decoupler_hz, 300.0):
+        h = 1e-6 * max(fi, 1.0)
+        fd = (law.factor(fi + h).real - law.factor(max(fi - h, 0.0)).real) / \
+            (fi + h - max(fi - h, 0.0))
+        assert law.real_slope(fi) == pytest.approx(fd, rel=1e-6, abs=1e-9)
+
+
+def test_the_casadi_real_part_of_a_decoupler_is_the_numpy_one():
+    import casadi as ca
+    from mountopt.optim.dynamic_nlp import real_factor_expr
+
+    law = decoupler_law()
+    f = ca.MX.sym("f")
+    fun = ca.Function("re", [f], [real_factor_expr(law, f)])
+    for fi in (0.0, 1.0, 9.7, 55.0, 250.0):
+        assert float(fun(fi)) == pytest.approx(law.factor(fi).real, rel=1e-12)
+
+
+def test_a_decoupler_needs_both_keys():
+    spec = hydromount_spec()
+    spec["hydromount"]["decoupler_hz"] = 120.0
+    with pytest.raises((ProblemError, ProblemErrors), match="decoupler_damping_ratio"):
+        four_mounts(spec)
+
+
 def four_mounts(dynamic, **extra_el):
     el = {"body": "engine", "rates_n_per_mm": [120.0, 90.0, 250.0], "loss_factor": 0.1,
           "dynamic": dynamic, **extra_el}
