@@ -55,7 +55,8 @@ def run(args) -> int:
                                 f"{problem.name}: which DOFs each mode moves (kinetic energy "
                                 "fraction per DOF, %)")
         report.plot_mode_map(out / "mode_map.png", {"modes": rep},
-                             f"{problem.name}: the natural frequencies of each body against "
+                             f"{problem.name}: {report.frequencies_phrase(problem)} of each "
+                             "body against "
                              "the idle excitation and its isolation band",
                              report.declared_windows(problem.spec))
         written += PLOTS

@@ -186,7 +186,8 @@ def write_outputs(out, dp, result, payload) -> set[str]:
     after = dict(before, modes=payload["modes_optimum"])
     report.plot_mode_map(out / "mode_map.png", {_start_label(dp): before,
                                                  _label(result): after},
-                         f"{dp.problem.name}: the natural frequencies, {_start_label(dp)} and "
+                         f"{dp.problem.name}: {report.frequencies_phrase(dp.problem)}, "
+                         f"{_start_label(dp)} and "
                          f"{_label(result)}, against the isolation band",
                          report.declared_windows(dp.problem.spec))
     written = {"result.json", "design.yaml", "report.md", "report.html", "mode_map.png"}

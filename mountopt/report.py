@@ -458,7 +458,8 @@ def plot_kef_heatmap(path: Path, report: dict, title: str) -> None:
                     ax.text(j, i, f"{kef[i, j]:.0f}", ha="center", va="center", fontsize=6,
                             color="white" if kef[i, j] < 60 else "black")
     fig.colorbar(im, ax=ax, label="KEF %")
-    ax.set_title(title, fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
+    lines = textwrap.wrap(title, TITLE_CHARS) or [""]
+    ax.set_title("\n".join(lines), fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
     # fixed margins (inches; the DOF labels' length on the left, the colour bar's labels on the
     # right), as tight_layout chose them: it lays every text out once more, a third of the time
     fixed_margins(fig, left=0.3 + 0.062 * max(len(d) for d in dofs), right=0.75,
@@ -489,6 +490,10 @@ def declared_windows(spec) -> list[tuple[str, float, float]]:
     for w in spec.design.constraints.windows:
         merged.setdefault((float(w.lo_hz), float(w.hi_hz)), []).append(w.mode)
     return [(", ".join(labs), lo, hi) for (lo, hi), labs in merged.items()]
+
+
+TITLE_CHARS = 100  # a mode map's title wraps beyond this (it would run off the figure)
+TITLE_LINE_IN = 0.18  # inches of top margin per extra title line
 
 
 def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
@@ -558,12 +563,14 @@ def plot_mode_map(path: Path, reports: dict[str, dict], title: str,
     ax.set_xlim(-0.7, len(bodies) - 0.3 + (span + 0.1 if windows else 0))
     ax.set_ylim(0, fmax)
     ax.set_ylabel("frequency (Hz)")
-    ax.set_title(title, fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
+    lines = textwrap.wrap(title, TITLE_CHARS) or [""]
+    ax.set_title("\n".join(lines), fontsize=10, y=1.0, pad=6)  # fixed: no top axis to clear
     # below the axes: inside, the legend hid the modes under it (a design's 22 Hz mode)
     ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=3,
               frameon=False)
     ax.grid(axis="y", alpha=0.3)
-    fixed_margins(fig, left=0.65, right=0.15, bottom=1.0, top=0.36)  # as tight_layout chose
+    fixed_margins(fig, left=0.65, right=0.15, bottom=1.0,
+                  top=0.36 + TITLE_LINE_IN * (len(lines) - 1))  # as tight_layout chose
     save_figure(fig, path, 120)
 
 
@@ -741,3 +748,11 @@ def limits_table(limits: Sequence[dict], keep: int | None = None) -> str:
     return format_table(["case", "element", "axis", "deflection mm", "limit mm", "margin mm",
                          ""], table, "lllrrrl")
 
+
+def frequencies_phrase(problem) -> str:
+    """'the natural frequencies', or with frequency-dependent rates 'the self-consistent natural
+    frequencies' (each mode's at the rates of its own frequency, not the nominal ones)."""
+    from mountopt.model.dynamic_rates import has_dynamic
+
+    return ("the self-consistent natural frequencies" if has_dynamic(problem.system)
+            else "the natural frequencies")

@@ -156,3 +156,20 @@ def test_runs_of_a_mask():
     assert runs(s, [True, True, False, True, True]) == [(1.0, 2.0), (4.0, 5.0)]
     assert runs(s, [False, False, True, False, False]) == [(3.0, 3.0)]
     assert runs(s, [False] * 5) == []
+
+
+def test_the_mode_map_of_dynamic_rates_says_self_consistent_and_its_title_fits(tmp_path,
+                                                                             figures):
+    """With frequency-dependent rates the map shows the self-consistent frequencies and says
+    so; the longer title wraps inside the figure (it ran off its right edge)."""
+    dynamic = PAPER.with_name("paper_16dof_dynamic.yaml")
+    for path, phrase in ((dynamic, "self-consistent natural frequencies"),
+                         (PAPER, "the natural frequencies")):
+        assert main(["modes", str(path), "--out", str(tmp_path)]) == 0
+        fig, _ = figures["mode_map.png"]
+        title = fig.axes[0].title
+        assert phrase in title.get_text().replace("\n", " ")
+        assert ("self-consistent" in title.get_text()) is (path == dynamic)
+        fig.canvas.draw()
+        box = title.get_window_extent()
+        assert 0 <= box.x0 and box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
