@@ -59,12 +59,10 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
                 posterior_tolerances: bool = False, tolerance_sigmas: float = 3.0
                 ) -> Calibration:
     from mountopt.model.calibration_parameters import parameters
-    from mountopt.model.dynamic_rates import refuse_dynamic
     from mountopt.optim.calibration_fit import fit as run_fit
     from mountopt.optim.identifiability import identifiability
 
     problem = as_problem(problem)
-    refuse_dynamic(problem, "calibrate (it fits the nominal modes)")
     check_options(starts, seed, tolerance_sigmas)
     pars = parameters(problem)
     meas = _measurements(measured, problem)
@@ -149,7 +147,7 @@ def _measurements(measured, problem):
 
 def _before_fit(problem, pars, meas) -> list[str]:
     from mountopt.model.calibration_parameters import apply
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes as solve_modes
 
     warnings = list(meas.notes)
     n_prior = sum(p.prior is not None for p in pars)
@@ -254,7 +252,7 @@ def _pairs(problem, fit, meas) -> list[dict]:
     """Each measured mode's model mode (1-based, by frequency) with its frequency after the
     fit and at the file's values (the same pairing)."""
     from mountopt.model.calibration_parameters import apply
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes as solve_modes
 
     p = fit.pairing
     start = solve_modes(apply(problem, fit.parameters, fit.start)).frequencies_hz
@@ -360,7 +358,7 @@ def _calibrated_text(problem, pars, fit, meas, tol, sigmas) -> tuple[str, dict]:
     """calibrated.yaml's text, and its verification: the text loaded as a problem file and
     its modes solved by the plain numpy model."""
     from mountopt.calibrated_file import calibrated_file
-    from mountopt.model.modal import solve_modes
+    from mountopt.model.dynamic_modes import system_modes as solve_modes
     from mountopt.model.problem import from_dict, parse_yaml
 
     header = (f"Calibrated by `mountopt calibrate` to {meas.file} ({_measured_words(meas)}): "

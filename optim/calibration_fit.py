@@ -21,9 +21,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from mountopt.model.calibration_parameters import Parameter, apply, derivatives
+from mountopt.model.dynamic_modes import system_modes
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.model.frf_points import model_values
 from mountopt.model.measurements import Measurements
-from mountopt.model.modal import solve_modes
 from mountopt.model.problem import Problem
 from mountopt.model.sensitivity import eigenvalue_sensitivities, frequency_sensitivities
 from mountopt.optim.mode_pairing import Pairing, pair_modes
@@ -117,8 +118,10 @@ class Model:
 
     # the model ---------------------------------------------------------------------------
     def modes(self, theta):
+        """The system at theta and its modes: self-consistent with frequency-dependent rates
+        (each mode at the rates of its own frequency, as a test measures it)."""
         system = apply(self.problem, self.pars, theta)
-        return system, solve_modes(system)
+        return system, system_modes(system)
 
     def pair(self, theta) -> Pairing:
         system, modes = self.modes(theta)
@@ -131,13 +134,16 @@ class Model:
         system, modes = self.modes(theta)
         idx = np.array(self.pairing.model)
         f_all = modes.frequencies_hz
-        lam_d = eigenvalue_sensitivities(np.asarray(modes.shapes)[:, idx],
-                                         np.asarray(modes.eigenvalues)[idx],
-                                         derivatives(self.problem, self.pars, system, theta))
-        df = frequency_sensitivities(f_all[idx], lam_d)
         chain = np.where(self.log, theta, self.width)  # ∂θ/∂p
+        if has_dynamic(system):
+            df_dp = self.dynamic_frequency_jacobian(p, idx)
+        else:
+            lam_d = eigenvalue_sensitivities(np.asarray(modes.shapes)[:, idx],
+                                             np.asarray(modes.eigenvalues)[idx],
+                                             derivatives(self.problem, self.pars, system, theta))
+            df_dp = frequency_sensitivities(f_all[idx], lam_d) * chain
         res = [(f_all[idx] - self.measured.frequencies_hz) / self.sigma]
-        jac = [df * chain / self.sigma[:, None]]
+        jac = [df_dp / self.sigma[:, None]]
         y = np.zeros(0)
         if self.frf_std.size:
             y = model_values(self.problem, system, self.measured.frf)
@@ -149,6 +155,20 @@ class Model:
             row[0, i] = chain[i] / std
             jac.append(row)
         return Evaluation(theta, f_all, f_all[idx], y, np.concatenate(res), np.vstack(jac))
+
+    def dynamic_frequency_jacobian(self, p, idx) -> np.ndarray:
+        """∂f/∂p of the paired self-consistent frequencies, by central differences in the
+        fitted coordinates (FRF_STEP, as the FRF points): the eigenvalue sensitivities above
+        hold for one K, and each self-consistent mode has its own K(f)."""
+        p = np.asarray(p, dtype=float)
+        cols = []
+        for k in range(len(p)):
+            step = np.zeros(len(p))
+            step[k] = FRF_STEP
+            hi = self.modes(self.to_theta(p + step))[1].frequencies_hz[idx]
+            lo = self.modes(self.to_theta(p - step))[1].frequencies_hz[idx]
+            cols.append((hi - lo) / (2 * FRF_STEP))
+        return np.column_stack(cols)
 
     def frf_values(self, p) -> np.ndarray:
         theta = self.to_theta(p)

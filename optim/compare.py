@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from mountopt.optim.convex import NOT_RUN
 from mountopt.optim.design import DesignProblem
 from mountopt.optim.objective import objective_refs, objective_terms, weighted_objective
 from mountopt.optim.result import Status, final_status
@@ -63,6 +64,9 @@ def run_convex_start(dp, relaxation) -> dict:
     if relaxation.certified_infeasible:
         return _row(method, Status.INFEASIBLE, None, None, None, None, 0.0,
                     note="certified infeasible by the convex relaxation: IPOPT not run")
+    if relaxation.model == NOT_RUN:  # a problem it does not bound (dynamic rates)
+        return _row(method, Status.ERROR, None, None, None, None, 0.0,
+                    note=f"not run: {relaxation.notes[0]}")
     t = time.perf_counter()
     box = (relaxation.lower, relaxation.upper) if relaxation.rigorous else (None, None)
     start = relaxation.max_margin_design
@@ -159,6 +163,8 @@ BOUND_METHOD = "convex relaxation (lower bound)"
 
 def convex_bound_skipped(dp, relaxation) -> str | None:
     """Why no lower-bound row is sound for this problem (None: the row applies)."""
+    if relaxation is not None and relaxation.model == NOT_RUN:
+        return f"no convex lower bound: {relaxation.notes[0]}"
     if set(dp.spec.objective) != {"rate_deviation"}:
         return ("no convex lower bound: the objective is not rate_deviation alone, and only "
                 "that term is convex in the rates")
@@ -195,9 +201,9 @@ def run_convex_bound(dp, relaxation) -> dict | None:
 
 def compare(dp: DesignProblem, *, de_maxiter: int = 50, de_popsize: int = 10, seed: int = 0,
             progress=None) -> dict:
-    from mountopt.optim.design import refuse_dynamic_command
 
-    refuse_dynamic_command(dp.problem, "compare")  # its kernels keep constant rates
+    # dynamic rates: every row verifies on the self-consistent modes; the relaxation does
+    # not bound the problem (optim.convex.relax says so), so no convex start or bound rows
     relaxation = None
     try:
         from mountopt.optim.convex import relax

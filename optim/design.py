@@ -186,20 +186,6 @@ def _refuse_snubbers(problem: Problem) -> None:
 
 
 # commands whose every design is judged by self-consistent modes
-DYNAMIC_COMMANDS = ("solve", "check", "robust", "sweep", "pareto")
-
-
-def refuse_dynamic_command(problem: Problem, command: str) -> None:
-    """ProblemError (exit 2, HTTP 4xx) for a command whose model keeps constant rates (the
-    solver comparison: its differential evolution and relaxation rows), on a problem with
-    dynamic rates; solve, check, robust, sweep and pareto take them (DYNAMIC_COMMANDS)."""
-    from mountopt.model.dynamic_rates import refuse_dynamic
-
-    if command not in DYNAMIC_COMMANDS:
-        refuse_dynamic(problem, f"`{command}` (solve, check, robust, sweep and pareto take "
-                                        "them)")
-
-
 def design_problem(problem: Problem, validate_only: bool = False) -> DesignProblem:
     """Validate the `design:` section against the model and build the affine rate map.
     validate_only: for the load-time check of the section (every command), which does not

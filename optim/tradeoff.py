@@ -208,9 +208,6 @@ def transitions(rows) -> list[dict]:
 def pareto(dp: DesignProblem, points: int = 30, progress=None) -> dict:
     """ε-constraint front NVH vs max static mount deflection, every point verified."""
     from mountopt.optim import case_driver, ipopt
-    from mountopt.optim.design import refuse_dynamic_command
-
-    refuse_dynamic_command(dp.problem, "pareto")  # its kernels keep constant rates
 
     if not (dp.problem.spec.load_cases and dp.problem.spec.load_cases.cases):
         raise dp.problem.error("load_cases", "(missing)",

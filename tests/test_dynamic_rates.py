@@ -1,6 +1,6 @@
 """Frequency-dependent (tabulated) rates: validation, the constant-rate limit, closed forms of
-an engine on four identical mounts, static rates, and the refusal of the commands whose models
-keep constant rates (compare, calibrate)."""
+an engine on four identical mounts, static rates, calibrate on self-consistent frequencies, and
+every command taking them (the optimisers: tests/test_dynamic_solve.py)."""
 
 import copy
 import math
@@ -252,34 +252,39 @@ def test_modal_method_with_tables_is_refused():
         from_dict(data, "mounts.yaml")
 
 
-# --------------------------------------------------------------------- optimiser refusal
+# ------------------------------------------------------------ calibrate on dynamic rates
 
 
-@pytest.mark.parametrize("command", ["compare"])
-def test_constant_rate_commands_refuse_dynamic_rates(tmp_path, capsys, command):
-    # solve, check, robust, sweep and pareto take dynamic rates (tests/test_dynamic_solve.py);
-    # the solver comparison keeps constant rates and refuses them
+def test_calibrate_takes_self_consistent_frequencies(tmp_path):
+    """The bounce of the four-mount engine (a pure z mode) measured on the true engine of
+    180 kg: the closed-form root of (2πf)²·m = 4·k_w·(1 + a·f). Calibrating the mass from it
+    recovers 180 kg only when the model's frequency is the self-consistent one (the nominal
+    √(4k_w/m)/2π would give m/(1 + a·f) instead), and calibrated.yaml reproduces it."""
     import yaml
 
-    base = load_problem(PROBLEMS / "paper_16dof_robust.yaml")
-    path = tmp_path / "dyn.yaml"
-    path.write_text(yaml.safe_dump(with_flat_tables(base.raw)))
-    code = main([command, str(path), "--out", str(tmp_path / "out")])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert (f"dynamic (frequency-dependent) rates are not yet supported by `{command}` (solve, "
-            "check, robust, sweep and pareto take them)") in err
-    assert f"{path}: elements." in err and ".dynamic" in err
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
+    from mountopt.calibration import calibrate
 
-
-def test_calibrate_refuses_dynamic_rates():
-    from mountopt.calibration import calibration
-
-    p = four_mounts(linear_table())
-    with pytest.raises(ProblemError, match=r"elements\.m0\.dynamic: .*not yet supported by "
-                       r"calibrate"):
-        calibration(p, "measured.yaml")
+    kw, m_true = 1e3 * KW_N_PER_MM, 180.0
+    f_meas = scipy.optimize.brentq(lambda f: (2 * math.pi * f) ** 2 * m_true
+                                   - 4 * kw * (1 + SLOPE * f), 1.0, 100.0, xtol=1e-14)
+    data = copy.deepcopy(four_mounts(linear_table()).raw)
+    data["calibration"] = {"parameters": [
+        {"body": "engine", "quantity": "mass", "lower_kg": 100, "upper_kg": 250}]}
+    problem = tmp_path / "four.yaml"
+    problem.write_text(yaml.safe_dump(data, sort_keys=False))
+    measured = tmp_path / "m.yaml"
+    # the shape pairs it with the model's bounce by MAC (by frequency order it would be mode 1)
+    measured.write_text(yaml.safe_dump({"modes": [{"frequency_hz": f_meas, "std_hz": 0.01,
+                                                   "shape": {"engine.z": 1.0}}]}))
+    payload = calibrate(str(problem), str(measured)).to_dict()
+    assert payload["status"] == "calibrated", payload["warnings"]
+    (row,) = payload["parameters"]
+    assert row["value"] == pytest.approx(m_true, rel=1e-6)
+    # the mass a nominal-mode fit would give, 4k_w/(2πf)²: far off, so the test discriminates
+    assert abs(4 * kw / (2 * math.pi * f_meas) ** 2 / m_true - 1) > 0.05
+    (pair,) = payload["pairs"]
+    assert pair["model_hz"] == pytest.approx(f_meas, rel=1e-8)
+    assert payload["verification"]["verified"]
 
 
 # ------------------------------------------------------------------ commands on a dynamic file
@@ -338,18 +343,14 @@ def test_respond_runs_with_dynamic_rates(tmp_path, capsys):
     assert sum(shares) == pytest.approx(100.0, abs=1e-6)  # Φη = X decomposes exactly
 
 
-def test_service_submission_refuses_constant_rate_commands_on_dynamic_rates(tmp_path):
+def test_service_submission_takes_every_command_on_dynamic_rates(tmp_path):
     from mountopt.service import jobspec
 
     text = stiffening_file(tmp_path).read_text()
-    problem, _ = jobspec.check_problem(text)  # valid: modes and respond run on it
-    for command in ("respond", "solve", "check", "robust", "sweep", "pareto"):  # take them
-        jobspec.check_command(problem, command)
-    for command in ("compare", "calibrate"):
-        with pytest.raises(jobspec.RequestError, match="not yet supported by") as exc:
-            jobspec.check_command(problem, command)
-        assert exc.value.status == 422
-        assert exc.value.errors[0]["path"] == "elements.engine_mount_RH.dynamic"
+    problem, _ = jobspec.check_problem(text)
+    for command in ("modes", "respond", "solve", "check", "robust", "sweep", "pareto",
+                    "compare", "calibrate"):
+        jobspec.check_command(problem, command)  # none refused (snubbers: test_snubbers)
 
 
 def test_respond_draws_the_rates_and_the_nominal_modes(tmp_path, capsys):

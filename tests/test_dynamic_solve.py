@@ -352,3 +352,46 @@ def test_the_dynamic_worked_example_solves_and_its_design_checks(tmp_path, capsy
         f = sc.frequencies_hz[j]
         assert f <= lo + tol or f >= hi - tol, (j, f)
     assert main(["check", str(path), "--design", str(design), "--out", str(tmp_path / "c")]) == 0
+
+
+@pytest.mark.slow
+def test_compare_runs_on_dynamic_rates_and_certifies_nothing(tmp_path, capsys):
+    """compare on the six-DOF hydromount input: every verified row's objective is the rate
+    deviation recomputed here from its rates (mean ((k − k₀)/k₀)², the file's rates as k₀),
+    its windows hold at the self-consistent frequencies of its design (each a root of
+    det(K(f) − (2πf)²M) = 0, checked here), and no convex row claims anything."""
+    from mountopt.model.dynamic_modes import stiffness_at
+
+    data = six_dof(hydromount=True)
+    path = tmp_path / "six.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert main(["compare", str(path), "--de-maxiter", "4", "--de-popsize", "4", "--json",
+                 "--out", str(tmp_path / "o")]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    rows = {r["method"]: r for r in payload["runs"]}
+    convex = rows["ipopt (convex start, relaxed bounds)"]
+    assert not convex["verified"] and "no certificate" in convex["note"]
+    assert any("no convex lower bound: no certificate" in n for n in payload["notes"])
+    base = {f"{e}.{a}": data["elements"][e]["rates_n_per_mm"]["uvw".index(a)]
+            for e in ("m1", "m2", "m3", "m4") for a in "uw"}
+    verified = [r for r in payload["runs"] if r["verified"]]
+    assert any(r["method"].startswith("ipopt (baseline") for r in verified)
+    for r in verified:
+        dev = np.mean([((r["variables"][n] - b) / b) ** 2 for n, b in base.items()])
+        assert r["objective"] == pytest.approx(dev, rel=1e-9)
+        design = copy_with_rates(data, r["variables"])
+        system = from_dict(design).system
+        freqs = self_consistent_modes(system).modes.frequencies_hz
+        for f in freqs:
+            own = solve_modes(system, stiffness_at(system, f)).frequencies_hz
+            assert np.min(np.abs(own - f)) <= 1e-9 * f
+        for w in WINDOWS:  # some mode of the (one-body) engine lies in each window
+            assert any(w["lo_hz"] * (1 - 1e-4) <= f <= w["hi_hz"] * (1 + 1e-4) for f in freqs)
+
+
+def copy_with_rates(data: dict, variables: dict) -> dict:
+    out = yaml.safe_load(yaml.safe_dump(data))
+    for name, value in variables.items():
+        e, a = name.split(".")
+        out["elements"][e]["rates_n_per_mm"]["uvw".index(a)] = value
+    return out

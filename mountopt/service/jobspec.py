@@ -174,25 +174,19 @@ def check_problem(text: str, file: str = PROBLEM_NAME) -> tuple[Any, list[str]]:
     return problem, list(unit_warnings(problem))
 
 
-CONSTANT_RATE_COMMANDS = ("check", "solve", "compare", "sweep", "pareto", "robust",
-                          "calibrate")  # their models assume constant rates
+LINEAR_LOAD_COMMANDS = ("check", "solve", "compare", "sweep", "pareto", "robust",
+                        "calibrate")  # their load cases are linear (no snubber curves)
 
 
 def check_command(problem, command: str) -> None:
-    """A command whose model assumes constant rates (all but solve, check, robust, sweep and
-    pareto, which use self-consistent modes) on a problem with dynamic tables, or whose load
-    cases are linear on a problem with snubbers: refused at submission (422) with the command
-    line's message, not failed in a worker."""
-    from mountopt.model.dynamic_rates import refuse_dynamic
+    """A command whose load cases are linear, on a problem with snubbers: refused at
+    submission (422) with the command line's message, not failed in a worker. (Dynamic
+    rates are taken by every command: self-consistent modes, K*(f) responses.)"""
     from mountopt.model.problem import ProblemError
     from mountopt.model.snubbers import refuse_snubbers
-    from mountopt.optim.design import DYNAMIC_COMMANDS
 
-    if command in CONSTANT_RATE_COMMANDS:
+    if command in LINEAR_LOAD_COMMANDS:
         try:
-            if command not in DYNAMIC_COMMANDS:
-                refuse_dynamic(problem, f"`{command}` (solve, check, robust, sweep and "
-                                        "pareto take them)")
             refuse_snubbers(problem, f"`{command}`")
         except ProblemError as exc:
             raise RequestError(str(exc), [_problem_error(exc)]) from None
