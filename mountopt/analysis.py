@@ -405,16 +405,18 @@ def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
 
     dp, k, geometry = inp.dp, inp.k, inp.geometry
     result = assess(dp, k, geometry, solver=solver.upper())
+    parts = _catalogue_parts(dp, k)
+    buyable = parts is None or None not in parts.values()
     if result.infeasible:
         code = EXIT_INFEASIBLE
     else:
-        code = EXIT_OK if result.design_ok else EXIT_NOT_MET
+        code = EXIT_OK if result.design_ok and buyable else EXIT_NOT_MET
     payload = {
         "problem": dp.problem.name,
         "file": str(dp.problem.path),
         "design_source": inp.source,
         "design": dp.variables_n_per_mm(k),
-        "design_feasible": result.design_ok,
+        "design_feasible": result.design_ok and buyable,
         "constraints": [c.to_dict() for c in result.checks],
         "max_violation": result.verification.max_violation,
         "verify_tol": dp.spec.solver.verify_tol,
@@ -425,8 +427,19 @@ def checked(inp: CheckInput, *, solver: str = "clarabel") -> Checked:
         "relaxation": result.relaxation.to_dict(),
         "exit_code": code,
         "notes": list(result.notes),
+        "catalogue_parts": parts,
     }
     return Checked(CheckResult.from_dict(plain(payload)), dp, result)
+
+
+def _catalogue_parts(dp, k) -> dict | None:
+    """A catalogue problem's parts per element (None: no catalogue)."""
+    cat = dp.problem.catalogue
+    if cat is None:
+        return None
+    from mountopt.optim.catalogue_search import part_ids
+
+    return part_ids(dp, cat, k)
 
 
 # ------------------------------------------------------------------------------ robust

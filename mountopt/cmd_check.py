@@ -94,6 +94,12 @@ def print_text(dp, payload, out) -> None:
         print(textwrap.fill(report.tolerance_note(dp.spec.solver.verify_tol),
                             report.TERMINAL_WIDTH))
     bad = sum(not c["satisfied"] for c in payload["constraints"])
+    parts = payload.get("catalogue_parts")
+    if parts is not None:
+        print("catalogue parts: " + ", ".join(
+            f"{e} {p}" if p is not None else f"{e} NONE (its rates are no part of the "
+            "catalogue: not a buyable design)" for e, p in parts.items()))
+        bad += sum(p is None for p in parts.values())
     print(f"design meets every declared constraint: "
           f"{'yes' if payload['design_feasible'] else f'no ({bad} violated)'}")
     print()

@@ -164,6 +164,8 @@ class CheckResult(_Payload):
     relaxation: dict
     exit_code: int
     notes: list[str]
+    # a catalogue problem's design: element → its part id (None: its rates are no part's)
+    catalogue_parts: dict[str, str | None] | None = None
 
     SHOWN = ("problem", "design_source", "design_feasible", "verdict")
     ENUMS = {"verdict": Verdict}

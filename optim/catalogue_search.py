@@ -373,16 +373,8 @@ def dp_for_rates(dp: DesignProblem, cat: Catalogue, k) -> DesignProblem:
     whose rates its design rates k (N/m) are: how `check` evaluates a catalogue design (a
     design.yaml holds the rates only). An element whose rates are no part's keeps the file's
     values; rates shared by parts of different properties are refused (which part is meant?)."""
-    k = np.asarray(k, dtype=float)
-    columns = {e: [None, None, None] for e in cat.elements}
-    for j, v in enumerate(dp.variables):
-        if v.element in columns:
-            columns[v.element][v.axis] = j
     chosen = {}
-    for e in cat.elements:
-        rates = np.array([k[j] for j in columns[e]])
-        same = [cat.parts[i] for i in cat.candidates[e]
-                if np.allclose(cat.parts[i].rates, rates, rtol=1e-6, atol=0.0)]
+    for e, same in _matching_parts(dp, cat, k).items():
         props = {(p.static_ratio, p.loss_factor) for p in same}
         if len(props) > 1:
             raise dp.problem.error(
@@ -392,3 +384,25 @@ def dp_for_rates(dp: DesignProblem, cat: Catalogue, k) -> DesignProblem:
         if same:
             chosen[e] = same[0]
     return with_part_properties(dp, chosen) if chosen else dp
+
+
+def _matching_parts(dp: DesignProblem, cat: Catalogue, k) -> dict[str, list[Part]]:
+    """element → the candidate parts whose rates its design rates k (N/m) are (to 1e-6)."""
+    k = np.asarray(k, dtype=float)
+    columns = {e: [None, None, None] for e in cat.elements}
+    for j, v in enumerate(dp.variables):
+        if v.element in columns:
+            columns[v.element][v.axis] = j
+    out = {}
+    for e in cat.elements:
+        rates = np.array([k[j] for j in columns[e]])
+        out[e] = [cat.parts[i] for i in cat.candidates[e]
+                  if np.allclose(cat.parts[i].rates, rates, rtol=1e-6, atol=0.0)]
+    return out
+
+
+def part_ids(dp: DesignProblem, cat: Catalogue, k) -> dict[str, str | None]:
+    """element → the id of the part its design rates are, None where they are no part's (a
+    design with such an element cannot be bought: check says so)."""
+    return {e: (same[0].part_id if same else None)
+            for e, same in _matching_parts(dp, cat, k).items()}

@@ -313,3 +313,33 @@ def test_a_catalogue_with_dynamic_rates_is_refused(tmp_path):
     assert p.returncode == 2
     assert "elements.mount_1.dynamic" in p.stderr and "design.catalogue" in p.stderr
     assert "Traceback" not in p.stderr
+
+
+def test_check_names_each_part_and_fails_a_design_that_is_no_part(tmp_path):
+    """check of solve's design names each element's part (the ids solve chose); with one rate
+    moved off every part (85 N/mm: no row of the catalogue has it) the design meets its
+    constraints but is not buyable: design_feasible false, exit 1, the element named."""
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(_tiny_data(), sort_keys=False))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "mountopt", "solve", str(path), "--out",
+                        str(out), "--json"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    chosen = json.loads(p.stdout)["parts"]
+    design = out / "catalogue_tiny" / "solve" / "design.yaml"
+    checked = mountopt.check(str(path), str(design)).to_dict()
+    assert checked["catalogue_parts"] == chosen and checked["design_feasible"]
+    data = yaml.safe_load(design.read_text())
+    element = sorted(chosen)[0]
+    parts = {r["part_id"]: r for r in data["design"]["catalogue"]["parts"]}
+    assert all(r["u_n_per_mm"] != 85.0 for r in parts.values())
+    data["elements"][element]["rates_n_per_mm"][0] = 85.0
+    off = tmp_path / "off.yaml"
+    off.write_text(yaml.safe_dump(data, sort_keys=False))
+    p = subprocess.run([sys.executable, "-m", "mountopt", "check", str(path), "--design",
+                        str(off), "--out", str(out)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 1, p.stderr
+    assert f"{element} NONE (its rates are no part of the catalogue" in p.stdout
+    off_check = mountopt.check(str(path), str(off)).to_dict()
+    assert off_check["catalogue_parts"][element] is None and not off_check["design_feasible"]
