@@ -86,6 +86,11 @@ def calibration(problem, measured, *, starts: int = 8, seed: int = 0,
               "poor_fit" if _poor_fit(meas, fit) else
               "unidentifiable" if unident else
               "poorly_determined" if _poorly_determined(rows) else "calibrated")
+    if status == "poor_fit":
+        warnings.append("poor fit: the parameters' stds assume a model that explains the "
+                        "data to their stds; here it does not, so the stds understate the "
+                        "uncertainty (a value can be many std from the truth): fix the model "
+                        "or the data before using them (or --posterior-tolerances)")
     payload = {
         "problem": problem.name, "file": str(problem.path), "measured_file": meas.file,
         "status": status, "stop": fit.stop, "parameters": rows,

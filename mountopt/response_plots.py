@@ -270,9 +270,12 @@ def plot_campbell(path: Path, problem, modes, resonances: Sequence[dict], band,
                  f"orders{shown}", fontsize=9)
     ax.grid(alpha=0.3)
     # below the axes: inside, it hid the modes under it (a 13-DOF case's 8–12 Hz modes)
-    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3,
+    # two columns with the dynamic entries (longer labels): three ran off the left edge
+    two = nominal_hz is not None
+    ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2 if two else 3,
               frameon=False)
-    fig.subplots_adjust(left=0.08, right=0.82, bottom=0.2, top=0.9)  # mode names at right
+    fig.subplots_adjust(left=0.08, right=0.82, bottom=0.24 if two else 0.2,
+                        top=0.9)  # mode names at right
     report.save_figure(fig, path, 110)
 
 

@@ -84,7 +84,7 @@ def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
         return "mount positions or angles are design variables"
     if any(e.dynamic is not None for e in dp.system.elements):
         return ("dynamic (frequency-dependent) rates: its smooth model has one K for all "
-                "modes; IPOPT's per-mode form and the multistart search instead")
+                "modes, and a self-consistent mode has its own K(f)")
     if dp.problem.inputs.damping.modal_ratio:
         return "a modal damping ratio is declared"
     other = sorted({type(c).__name__ for c in constraints if not isinstance(c, SUPPORTED)})

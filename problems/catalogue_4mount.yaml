@@ -2,10 +2,10 @@
 # The engine of Dataset A (hojjatkarami/NVHteam, InputParameters.m, as in nvhteam_6dof.yaml:
 # mass, CG, inertia and the three mount points) on a rigid base, with a fourth mount, a lower
 # roll restrictor below the engine, ASSUMED (point and baseline rates chosen for this example;
-# the source has three mounts). The parts in catalogue_parts.csv are SYNTHETIC (24 parts,
+# the source has three mounts). The parts in catalogue_parts.csv are SYNTHETIC (20 parts,
 # made for this example: not a real supplier's list).
 name: catalogue_4mount
-description: Dataset A engine on four mounts, each picked from a 24-part catalogue.
+description: Dataset A engine on four mounts, each picked from a 20-part catalogue.
 
 bodies:
   engine:

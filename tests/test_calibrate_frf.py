@@ -312,3 +312,4 @@ def test_dsr_points_the_model_cannot_meet_make_a_poor_fit(tmp_path, capsys):
     assert max(abs(r["model_hz"] / r["measured_hz"] - 1) for r in payload["residuals"]) < 0.1
     assert min(r["model"] / r["value"] for r in payload["frf_residuals"]) < 0.9
     assert any("does not explain the measurements" in w for w in payload["warnings"])
+    assert any(w.startswith("poor fit: the parameters' stds") for w in payload["warnings"])
