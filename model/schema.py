@@ -204,7 +204,7 @@ class HydromountSpec(Strict):
     track_hz: Positive = Field(description="inertia-track resonance f_t (Hz)")
     track_damping_ratio: Positive = Field(description="ζ of the track's fluid resistance")
     decoupler_hz: Positive | None = Field(
-        None, description="a decoupler: the resonance f_d of its fluid path in parallel with "
+        None, description="a decoupler: the resonance f_d (Hz) of its fluid path in parallel with "
         "the track (linear, the plate inside its cage: small amplitudes); with "
         "decoupler_damping_ratio")
     decoupler_damping_ratio: Positive | None = Field(
