@@ -32,7 +32,8 @@ def unit_warnings(problem) -> list[str]:
     spec, where = problem.spec, str(problem.path)
     found = (_point_spread(spec) + _metre_points(spec) + _dsr_point(spec) + _loss_factors(spec)
              + _load_factors(spec) + _excitation(spec) + _radian_angles(spec) + _inertias(spec)
-             + _masses(spec) + _ratios(spec) + _lowest_frequency(problem))
+             + _masses(spec) + _ratios(spec) + _dynamic_tables(spec) + _catalogue(problem)
+             + _lowest_frequency(problem))
     from mountopt.model.dynamic_rates import static_conflicts
 
     return [f"{where}: {key}: {value}: {why}" for key, value, why in found] + [
@@ -104,6 +105,41 @@ def _ratios(spec) -> list[tuple]:
                           "the band's frequency ratio"))
     return [(key, v, f"above {MAX_RATIO:g}: {what} is a ratio, not a percentage "
              "(0.67 for 67 %)") for key, v, what in found if v > MAX_RATIO]
+
+
+def _dynamic_tables(spec) -> list[tuple]:
+    """A dynamic table's scale or loss factor written as a percentage (scale 70 for 0.7, η 10
+    for 0.1), and a hydromount's rubber loss factor likewise: the first such row per element."""
+    found = []
+    for n, el in spec.elements.items():
+        dyn = el.dynamic
+        if dyn is None:
+            continue
+        for i, (_, scale, eta) in enumerate(dyn.table or ()):
+            if scale > MAX_RATIO or eta > MAX_LOSS_FACTOR:
+                found.append((f"elements.{n}.dynamic.table[{i}]", [_, scale, eta],
+                              f"scale above {MAX_RATIO:g} or loss factor above "
+                              f"{MAX_LOSS_FACTOR:g}: both are fractions (0.7 and 0.1, not 70 "
+                              "and 10)"))
+                break
+        hydro = dyn.hydromount
+        if hydro is not None and hydro.rubber_loss_factor > MAX_LOSS_FACTOR:
+            found.append((f"elements.{n}.dynamic.hydromount.rubber_loss_factor",
+                          hydro.rubber_loss_factor,
+                          f"above {MAX_LOSS_FACTOR:g}: η is a fraction (0.08 for 8 %)"))
+    return found
+
+
+def _catalogue(problem) -> list[tuple]:
+    """A catalogue part's static ratio or loss factor written as a percentage."""
+    cat = getattr(problem, "catalogue", None)
+    if cat is None:
+        return []
+    return [(f"design.catalogue ({cat.source}) part {p.part_id}",
+             {"static_ratio": p.static_ratio, "loss_factor": p.loss_factor},
+             f"static ratio above {MAX_RATIO:g} or loss factor above {MAX_LOSS_FACTOR:g}: "
+             "both are fractions (0.75 and 0.08, not 75 and 8)")
+            for p in cat.parts if p.static_ratio > MAX_RATIO or p.loss_factor > MAX_LOSS_FACTOR]
 
 
 def _dsr_point(spec) -> list[tuple]:

@@ -145,3 +145,22 @@ def test_every_command_prints_the_warnings_on_stderr(tmp_path, capsys):
     cap = capsys.readouterr()
     __import__("json").loads(cap.out)  # stdout stays the JSON payload alone
     assert "warning: " in cap.err and "not kN/mm" in cap.err
+
+
+def test_percentages_in_dynamic_tables_and_catalogue_parts_are_named():
+    """A table row written in percent (scale 70, η 10) and a catalogue part's static ratio 75
+    are named; the shipped dynamic and catalogue files give no warning."""
+    dynamic = copy.deepcopy(read_yaml(PROBLEMS / "paper_16dof_dynamic.yaml"))
+    assert unit_warnings(from_dict(copy.deepcopy(dynamic), "slip.yaml")) == []
+    dynamic["elements"]["trans_mount_LH"]["dynamic"]["table"][1] = [14.17, 100, 10]
+    found = unit_warnings(from_dict(dynamic, "slip.yaml"))
+    assert any("elements.trans_mount_LH.dynamic.table[1]" in w and "fractions" in w
+               for w in found), found
+    cat = copy.deepcopy(read_yaml(PROBLEMS / "catalogue_4mount.yaml"))
+    cat["design"]["catalogue"] = {"parts": [
+        {"part_id": "A", "u_n_per_mm": 80, "v_n_per_mm": 90, "w_n_per_mm": 160,
+         "static_ratio": 0.75, "loss_factor": 0.08, "cost": 10},
+        {"part_id": "B", "u_n_per_mm": 70, "v_n_per_mm": 100, "w_n_per_mm": 60,
+         "static_ratio": 75, "loss_factor": 0.05, "cost": 12}]}
+    found = unit_warnings(from_dict(cat, "slip.yaml"))
+    assert len(found) == 1 and "part B" in found[0] and "fractions" in found[0], found
