@@ -241,14 +241,19 @@ def test_inline_parts_errors_and_element_rules():
         from_dict(data, "problem.yaml")  # not a file on disk: a relative file cannot be read
 
 
-def test_cli_solve_writes_a_design_that_check_accepts(tmp_path):
+def _cli_solve_tiny(tmp_path) -> tuple[Path, Path, dict]:
+    """`mountopt solve` of the tiny catalogue problem as a user runs it: (problem, out, JSON)."""
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(_tiny_data(), sort_keys=False))
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "mountopt", "solve", str(path), "--out",
                         str(out), "--json"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
-    payload = json.loads(p.stdout)
+    return path, out, json.loads(p.stdout)
+
+
+def test_cli_solve_writes_a_design_that_check_accepts(tmp_path):
+    path, out, payload = _cli_solve_tiny(tmp_path)
     assert payload["status"] == "optimal" and payload["gap"] == 0
     design = out / "catalogue_tiny" / "solve" / "design.yaml"
     written = load_problem(design)
@@ -319,13 +324,8 @@ def test_check_names_each_part_and_fails_a_design_that_is_no_part(tmp_path):
     """check of solve's design names each element's part (the ids solve chose); with one rate
     moved off every part (85 N/mm: no row of the catalogue has it) the design meets its
     constraints but is not buyable: design_feasible false, exit 1, the element named."""
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(_tiny_data(), sort_keys=False))
-    out = tmp_path / "out"
-    p = subprocess.run([sys.executable, "-m", "mountopt", "solve", str(path), "--out",
-                        str(out), "--json"], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    chosen = json.loads(p.stdout)["parts"]
+    path, out, payload = _cli_solve_tiny(tmp_path)
+    chosen = payload["parts"]
     design = out / "catalogue_tiny" / "solve" / "design.yaml"
     checked = mountopt.check(str(path), str(design)).to_dict()
     assert checked["catalogue_parts"] == chosen and checked["design_feasible"]
