@@ -60,7 +60,7 @@ from mountopt.optim.constraints import (
     Window,
 )
 from mountopt.optim.design import DesignProblem, identify
-from mountopt.optim.mode_tracking import ModeTracker
+from mountopt.optim.mode_tracking import STICKY_KEF, ModeTracker
 
 STARTS = 48  # Sobol starts over all side cases (at least MIN_STARTS per case), after the
 MIN_STARTS = 8  # 8 axis patterns of each case
@@ -99,7 +99,8 @@ def unsupported(dp: DesignProblem, constraints: list[Constraint]) -> str | None:
 class SmoothModel:
     """Objective and constraint margins of a design, with their gradients in x = ln k."""
 
-    def __init__(self, dp: DesignProblem, constraints: list[Constraint], refs: dict):
+    def __init__(self, dp: DesignProblem, constraints: list[Constraint], refs: dict,
+                 sticky: float = STICKY_KEF):
         from mountopt.model.system import rate_basis
 
         self.dp, self.constraints, self.refs = dp, constraints, refs
@@ -135,7 +136,7 @@ class SmoothModel:
         self.evaluations = 0
         self.below: int | None = None  # the side case the band margins hold (local_search)
         labelled = any(isinstance(c, Window) for c in constraints)
-        self.tracker = ModeTracker(system, self.body) if labelled else None
+        self.tracker = ModeTracker(system, self.body, sticky) if labelled else None
         self._state = None
 
     # the SLSQP callbacks: one evaluation serves all four
@@ -596,14 +597,17 @@ class GlobalStage:
     evaluations: int = 0
     wall_time_s: float = 0.0
     candidates: tuple[Candidate, ...] = field(default_factory=tuple)
+    passes: int = 1  # 2 with windows: labels followed by shape, then re-decided (`run`)
 
     def report_lines(self) -> list[str]:
         """Plain lines for the printed and written reports."""
         if not self.applicable:
             return [f"global stage not run: {self.reason} (the IPOPT multistart runs instead)"]
+        twice = (" in two passes (window labels followed by shape, then re-decided by KEF "
+                 "at every design)" if self.passes == 2 else "")
         out = [f"global stage: {self.starts} local searches on the numpy model ({self.verified} "
-               f"ended verified), {self.hops} basin-hopping restarts, {self.wall_time_s:.1f} s; "
-               "each case's best polished by IPOPT"]
+               f"ended verified){twice}, {self.hops} basin-hopping restarts, "
+               f"{self.wall_time_s:.1f} s; each case's best polished by IPOPT"]
         for c in self.candidates:
             case = "nearer sides" if c.below is None else f"{c.below} below the band"
             hops = ("no hops (too far behind)" if c.improvements is None
@@ -619,6 +623,7 @@ class GlobalStage:
                            f"at least {MIN_STARTS} per case), "
                            f"the declared start, then {HOPS} basin-hopping restarts (±{HOP:g} "
                            "in ln k) from each case's best" if self.applicable else "not run"),
+                "passes": self.passes,
                 "local_searches": self.starts, "verified": self.verified, "hops": self.hops,
                 "evaluations": self.evaluations, "wall_time_s": self.wall_time_s,
                 "case_bests": [{"below": c.below, "objective": c.objective,
@@ -692,15 +697,45 @@ def run(dp: DesignProblem, constraints: list[Constraint], refs: dict, box, verif
     max(MIN_STARTS, starts / cases) Sobol points, plus one from the declared start with each
     mode on its nearer side; then a chain of `hops` perturbed restarts from each case's best
     (monotonic basin hopping).
+    With windows it runs twice: the window labels followed by shape (optim.mode_tracking),
+    then re-decided by kinetic energy at every design (the verification's rule, STICKY 0),
+    each case keeping the better verified best. Following by shape keeps a label on its mode
+    through a search; but a better design can sit where two strongly coupled modes share a
+    DOF's energy and the assignment hands the label to the other one, which a followed label
+    never reaches (limits_windows_08: 0.00495 followed, 0.00422 re-decided; docs/search.md).
     verifier(k) -> (satisfied, objective, relative violation): the numpy verification that
     decides which end points count. Returns each case's best verified design, best first."""
-    from mountopt.optim import multistart, parallel
-
     why = unsupported(dp, constraints)
     if why:
         return GlobalStage(False, why)
+    args = (dp, constraints, refs, box, verifier, counts, starts, hops, workers, seed)
+    followed = _run(*args, sticky=STICKY_KEF)
+    if not any(isinstance(c, Window) for c in constraints):
+        return followed
+    return _merged(followed, _run(*args, sticky=0.0))
+
+
+def _merged(a: GlobalStage, b: GlobalStage) -> GlobalStage:
+    """Both passes' work, and per side case the better best: a verified one before an
+    unverified (least violating) one, then the lower objective."""
+    best: dict = {}
+    for c in a.candidates + b.candidates:
+        key = (not c.verified, c.objective)
+        if c.below not in best or key < (not best[c.below].verified, best[c.below].objective):
+            best[c.below] = c
+    candidates = sorted(best.values(), key=lambda c: (not c.verified, c.objective))
+    return GlobalStage(True, "", a.starts + b.starts, a.verified + b.verified, a.hops + b.hops,
+                       a.evaluations + b.evaluations, a.wall_time_s + b.wall_time_s,
+                       tuple(candidates), passes=2)
+
+
+def _run(dp, constraints, refs, box, verifier, counts, starts, hops, workers, seed, *,
+         sticky: float) -> GlobalStage:
+    """One pass of the global stage (`run`), window labels kept with `sticky`."""
+    from mountopt.optim import multistart, parallel
+
     t0 = time.perf_counter()
-    model = SmoothModel(dp, constraints, refs)
+    model = SmoothModel(dp, constraints, refs, sticky)
     lo, hi = np.log(box[0]), np.log(np.maximum(box[1], box[0]))
     x_start = np.log(np.clip(dp.start, box[0], box[1]))
     per_case = max(MIN_STARTS, -(-starts // len(counts)))  # ceil: every case the same

@@ -26,8 +26,9 @@ class ModeTracker:
     """Labels of one body's modes, each following its mode by shape from accepted iterate to
     accepted iterate."""
 
-    def __init__(self, system, body: str):
+    def __init__(self, system, body: str, sticky: float = STICKY_KEF):
         self.system, self.body = system, body
+        self.sticky = sticky  # 0: the best assignment at every design (the verification's)
         self.mass = system.mass_matrix()
         self.reference: dict[str, np.ndarray] = {}  # label → its mode's shape, last accepted
 
@@ -56,8 +57,8 @@ class ModeTracker:
 
     def labels(self, kef: np.ndarray, shapes: np.ndarray, candidates) -> dict[str, int]:
         """label → mode at a new design: the assignment that follows the shapes while its
-        total KEF (percent, rows DOF, columns mode) is within STICKY_KEF of the best
-        assignment's, else the best (the verification's)."""
+        total KEF (percent, rows DOF, columns mode) is within `sticky` (STICKY_KEF) of the
+        best assignment's, else the best (the verification's)."""
         cols = list(candidates)
         rows = [self.system.dof_index(lab) for lab in self._labels()]
         if not cols or not rows:
@@ -71,7 +72,7 @@ class ModeTracker:
         def total(assignment):
             return sum(kef[self.system.dof_index(lab), j] for lab, j in assignment.items())
 
-        return followed if total(followed) >= total(best) - STICKY_KEF else best
+        return followed if total(followed) >= total(best) - self.sticky else best
 
     def _labels(self) -> list[str]:
         return [lab for lab in self.system.dof_labels if lab.split(".")[0] == self.body]

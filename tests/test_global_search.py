@@ -143,3 +143,45 @@ def test_an_unidentified_window_label_keeps_the_number_of_margins():
     lost = [model._margins(c, state) for c in windows]
     assert [g.shape for g, _ in lost] == found
     assert all(np.all(g == -1.0) and np.all(dg == 0.0) for g, dg in lost)
+
+
+def test_the_two_passes_keep_each_cases_better_best():
+    """With windows the stage runs twice (labels followed by shape, then re-decided by KEF);
+    per side case the merged stage keeps a verified best before an unverified one, then the
+    lower objective, and counts both passes' work."""
+    C, S = global_search.Candidate, global_search.GlobalStage
+    k = np.ones(2)
+    followed = S(True, "", 10, 4, 3, 100, 1.0, (C(k, 0.5, None, 1, True), C(k, 2.0, 3, 0, True),
+                                                C(k, 9.0, 4, None, False)))
+    redecided = S(True, "", 10, 5, 3, 120, 2.0, (C(2 * k, 0.4, None, 0, True),
+                                                 C(2 * k, 3.0, 3, 1, True),
+                                                 C(2 * k, 8.0, 4, None, True)))
+    merged = global_search._merged(followed, redecided)
+    by_case = {c.below: c for c in merged.candidates}
+    assert by_case[None].objective == 0.4 and by_case[3].objective == 2.0
+    assert by_case[4].verified and by_case[4].objective == 8.0  # verified beats unverified 9
+    assert [c.objective for c in merged.candidates] == [0.4, 2.0, 8.0]
+    assert (merged.starts, merged.verified, merged.hops, merged.evaluations, merged.passes) == \
+        (20, 9, 6, 220, 2)
+    assert merged.wall_time_s == 3.0
+
+
+@pytest.mark.slow
+def test_a_window_label_on_a_coupled_mode_is_reached():
+    """limits_windows_08 of the bench's seeded generator (tests/bench/problem_families.py,
+    seed 0): the independent 30-start SLSQP yardstick found 0.00426522 (its row in
+    docs/bench/search_rigid6_limits_windows.json), at a design where the roll window's label
+    sits on a mostly-bounce mode; the search with labels only followed by shape ended at
+    0.00495169 (16 % worse). With the re-decided pass it must come within 1 % of the
+    yardstick or better, verified."""
+    import sys
+
+    import mountopt
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "bench"))
+    import problem_families
+
+    p = problem_families.generate_one("limits_windows", 8, seed=0)
+    assert p.name == "limits_windows_08"
+    result = mountopt.solve(p.load())
+    assert result.verified and result.objective <= 0.00426522 * 1.01
