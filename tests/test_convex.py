@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mountopt.model.dynamic_rates import has_dynamic
 from mountopt.model.problem import from_dict, load_problem, read_yaml
 from mountopt.model.system import stiffness_matrix
 from mountopt.optim import convex
-from mountopt.optim.convex import relax
+from mountopt.optim.convex import NO_CERTIFICATE_DYNAMIC, NOT_RUN, relax
 from mountopt.optim.design import design_problem
 from mountopt.optim.result import Status
 from scipy.optimize import linear_sum_assignment
@@ -340,6 +341,11 @@ def test_clarabel_and_scs_agree():
     not_converged = set()
     for name, dp in problems:
         a, b = relax(dp, solver="CLARABEL"), relax(dp, solver="SCS")
+        if has_dynamic(dp.system):  # no relaxation bounds it: neither solver runs, both say so
+            for r in (a, b):
+                assert r.model == NOT_RUN and r.feasible is None, name
+                assert r.notes == [NO_CERTIFICATE_DYNAMIC] and not r.certified_infeasible
+            continue
         assert a.status == Status.OPTIMAL or a.feasible is False, (name, a.status)
         if b.status != Status.OPTIMAL and b.feasible is not False:
             not_converged.add(name)  # SCS did not converge: nothing to compare
