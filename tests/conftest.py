@@ -112,3 +112,27 @@ def small_problem():
     """Factory: small_problem() -> a fresh problem dict (make_small_problem), shared by
     test_tradeoff and test_parallel without one test module importing another."""
     return make_small_problem
+
+
+@pytest.fixture
+def calibrate_error(tmp_path, capsys):
+    """calibrate_error(problem_text, measured) -> stderr of `mountopt calibrate` on them
+    (measured: YAML text or data), asserting an input error: exit 2 and no traceback. Shared
+    by the calibrate tests without one test module importing another."""
+    import yaml
+
+    from mountopt.cli import main
+
+    def run(problem_text: str, measured) -> str:
+        problem = tmp_path / "p.yaml"
+        problem.write_text(problem_text)
+        m = tmp_path / "m.yaml"
+        m.write_text(measured if isinstance(measured, str) else yaml.safe_dump(measured))
+        code = main(["calibrate", str(problem), "--measured", str(m), "--out",
+                     str(tmp_path / "out"), "--no-plots"])
+        err = capsys.readouterr().err
+        assert code == 2, err
+        assert "Traceback" not in err
+        return err
+
+    return run

@@ -324,19 +324,6 @@ def test_frequencies_in_rad_per_s_are_warned_about(problem_file, capsys, tmp_pat
     assert "rad/s" in err and "cannot get near" in err
 
 
-def _calibrate_error(tmp_path, capsys, problem_text: str, measured) -> str:
-    problem = tmp_path / "p.yaml"
-    problem.write_text(problem_text)
-    m = tmp_path / "m.yaml"
-    m.write_text(measured if isinstance(measured, str) else yaml.safe_dump(measured))
-    code = main(["calibrate", str(problem), "--measured", str(m), "--out",
-                 str(tmp_path / "out"), "--no-plots"])
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert "Traceback" not in err
-    return err
-
-
 GOOD_MEASURED = {"modes": [{"frequency_hz": 7.5}, {"frequency_hz": 8.0}, {"frequency_hz": 9.4},
                            {"frequency_hz": 12.0}]}
 
@@ -353,9 +340,9 @@ GOOD_MEASURED = {"modes": [{"frequency_hz": 7.5}, {"frequency_hz": 8.0}, {"frequ
     ("- {body: chassis, quantity: mass, lower_kg: 1, upper_kg: 400}",
      ["calibration.parameters[0].body", "'chassis'", "engine"]),
 ])
-def test_bad_parameters_name_the_entry(tmp_path, capsys, parameters, expected):
+def test_bad_parameters_name_the_entry(parameters, expected, calibrate_error):
     text = PROBLEM.read_text() + "calibration:\n  parameters:\n    " + parameters + "\n"
-    err = _calibrate_error(tmp_path, capsys, text, GOOD_MEASURED)
+    err = calibrate_error(text, GOOD_MEASURED)
     for part in expected:
         assert part in err, err
 
@@ -373,14 +360,14 @@ def test_bad_parameters_name_the_entry(tmp_path, capsys, parameters, expected):
                                         "did you mean 'frequency_hz'"]),
     ("modes: []\n", ["modes", "at least one"]),
 ])
-def test_bad_measurements_name_the_entry(tmp_path, capsys, measured, expected):
-    err = _calibrate_error(tmp_path, capsys, PROBLEM.read_text() + RATE_PARAMETERS, measured)
+def test_bad_measurements_name_the_entry(measured, expected, calibrate_error):
+    err = calibrate_error(PROBLEM.read_text() + RATE_PARAMETERS, measured)
     for part in expected:
         assert part in err, err
 
 
-def test_a_problem_without_a_calibration_section_is_an_input_error(tmp_path, capsys):
-    err = _calibrate_error(tmp_path, capsys, PROBLEM.read_text(), GOOD_MEASURED)
+def test_a_problem_without_a_calibration_section_is_an_input_error(calibrate_error):
+    err = calibrate_error(PROBLEM.read_text(), GOOD_MEASURED)
     assert "calibration" in err and "parameters" in err
 
 

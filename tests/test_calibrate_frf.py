@@ -181,19 +181,6 @@ def test_frequencies_alone_cannot_separate_rate_and_mass_but_a_dsr_point_can():
 # ------------------------------------------------------------------------- bad input
 
 
-def _error(tmp_path, capsys, problem_text: str, measured: str) -> str:
-    problem = tmp_path / "p.yaml"
-    problem.write_text(problem_text)
-    m = tmp_path / "m.yaml"
-    m.write_text(measured)
-    code = main(["calibrate", str(problem), "--measured", str(m), "--out",
-                 str(tmp_path / "out"), "--no-plots"])
-    err = capsys.readouterr().err
-    assert code == 2, err
-    assert "Traceback" not in err
-    return err
-
-
 MODE = "modes:\n  - {frequency_hz: 7.8, std_hz: 0.1}\nfrf:\n"
 
 
@@ -214,19 +201,19 @@ MODE = "modes:\n  - {frequency_hz: 7.8, std_hz: 0.1}\nfrf:\n"
      ["frf[0].order", "3", "expected an order the problem excites: 2"]),
     ("  - {rpm: 1000, output: dsr, value: .nan, std: 1}\n", ["frf[0].value", "finite"]),
 ])
-def test_bad_frf_entries_name_the_entry(tmp_path, capsys, entry, expected):
-    err = _error(tmp_path, capsys, VEHICLE.read_text() + PARAMETERS, MODE + entry)
+def test_bad_frf_entries_name_the_entry(entry, expected, calibrate_error):
+    err = calibrate_error(VEHICLE.read_text() + PARAMETERS, MODE + entry)
     for part in expected:
         assert part in err, err
 
 
-def test_frf_points_need_mode_stds_and_a_seat_rail_point(tmp_path, capsys):
+def test_frf_points_need_mode_stds_and_a_seat_rail_point(calibrate_error):
     point = "  - {rpm: 1000, output: dsr, value: 30, std: 1}\n"
-    err = _error(tmp_path, capsys, VEHICLE.read_text() + PARAMETERS,
+    err = calibrate_error(VEHICLE.read_text() + PARAMETERS,
                  "modes:\n  - {frequency_hz: 7.8}\nfrf:\n" + point)
     assert "modes[0].std_hz" in err and "frf" in err
     rigid = (PROBLEMS / "nvhteam_6dof.yaml").read_text() + PARAMETERS  # no `dsr` section
-    err = _error(tmp_path, capsys, rigid, MODE + point)
+    err = calibrate_error(rigid, MODE + point)
     assert "frf[0]" in err and "`dsr` section" in err
 
 
